@@ -9,13 +9,25 @@ A card is a small TOML (or JSON) document in SI units describing one small-strai
     [prony]                         # G(t)/G0 = g_inf + sum g_i exp(-t/tau_i); bulk optional
     shear_weights = [0.3, 0.2]
     times = [0.05, 2.0]
-    [norton]                        # deviatoric creep rate 3/2 A q^(n-1) s (uniaxial A sigma^n)
-    A = 1.0e-20
-    n = 3.0
+    [norton]                        # strain-hardening Norton dashpot (below)
+    A = 1.0e-20                     # Pa^-n s^-1
+    n = 3.0                         # any n > 0
+    # hardening = 0.4               # alpha >= 0, optional (default 0: plain Norton)
     [strength]                      # optional: sigma_f = sigma_0 (rate/rate_0)^k
     sigma_0 = 5.0e6
     rate_0 = 1.0e-3
     k = 0.1
+
+The Norton dashpot (laws ``norton`` and ``prony-norton``) is J2, deviatoric and isochoric with strain
+hardening on the accumulated equivalent creep strain p = ∫ sqrt(2/3 ε̇_cr:ε̇_cr) dt::
+
+    ṗ = A q^n p^(-α),   ε̇_cr = 3/2 ṗ s/q          (uniaxial: ε̇_cr = A |σ|^n p^(-α) sign σ)
+
+with q the von Mises stress, s the stress deviator, α = ``hardening``.  α = 0 is plain Norton creep
+(ε̇_cr = 3/2 A q^(n-1) s).  At constant stress from p = 0 it integrates to the time-hardening power law
+p(t) = ((1+α) A q^n t)^(1/(1+α)) (Vyalov type, ε ∝ t^(1/(1+α))).  n < 1 is allowed (the ice bonds of
+the micro model creep with m = 0.1 and the homogenised exponent comes out below 1).  ``to_dict`` writes
+``hardening`` only when it is not 0, so a card without it round-trips unchanged.
 
 Any other top-level table (uncertainty, fit, validity, provenance, ...) is kept verbatim in
 ``MaterialCard.extra`` and written back out, so a card survives load/save and its provenance reaches
@@ -74,8 +86,9 @@ class PronyParams:
 
 @dataclass(frozen=True)
 class NortonParams:
-    A: float
-    n: float
+    A: float                  # Pa^-n s^-1
+    n: float                  # stress exponent, > 0
+    hardening: float = 0.0    # α in ṗ = A q^n p^(-α), >= 0
 
 
 @dataclass(frozen=True)
@@ -148,8 +161,9 @@ class MaterialCard:
                 _numbers(pr, "prony.bulk_times", source) if "bulk_times" in pr else None)
         norton = None
         if "norton" in data:
-            no = _take(data["norton"], "norton", source, required=("A", "n"))
-            norton = NortonParams(_number(no, "norton.A", source), _number(no, "norton.n", source))
+            no = _take(data["norton"], "norton", source, required=("A", "n"), optional=("hardening",))
+            norton = NortonParams(_number(no, "norton.A", source), _number(no, "norton.n", source),
+                                  _number(no, "norton.hardening", source) if "hardening" in no else 0.0)
         strength = None
         if "strength" in data:
             st = _take(data["strength"], "strength", source, required=("sigma_0", "rate_0", "k"))
@@ -171,6 +185,8 @@ class MaterialCard:
             out["prony"] = pr
         if self.norton is not None:
             out["norton"] = {"A": self.norton.A, "n": self.norton.n}
+            if self.norton.hardening != 0.0:  # old cards (no hardening) round-trip unchanged
+                out["norton"]["hardening"] = self.norton.hardening
         if self.strength is not None:
             out["strength"] = {"sigma_0": self.strength.sigma_0, "rate_0": self.strength.rate_0,
                                "k": self.strength.k}
@@ -274,10 +290,9 @@ def _validate(card: MaterialCard) -> None:
             _check_series(card, "prony.bulk_weights", p.bulk_weights, "prony.bulk_times", p.bulk_times)
     if card.norton is not None:
         _finite_positive(card, "norton.A", card.norton.A)
-        if not math.isfinite(card.norton.n) or card.norton.n < 1.0:
-            _fail(card, "norton.n", card.norton.n,
-                  "an exponent n >= 1 (the implicit J2 return and its tangent need a creep rate that "
-                  "vanishes smoothly at zero stress)")
+        if not math.isfinite(card.norton.n) or card.norton.n <= 0.0:
+            _fail(card, "norton.n", card.norton.n, "a finite stress exponent n > 0")
+        _finite_positive(card, "norton.hardening", card.norton.hardening, strict=False)
     if card.strength is not None:
         _finite_positive(card, "strength.sigma_0", card.strength.sigma_0)
         _finite_positive(card, "strength.rate_0", card.strength.rate_0)

@@ -6,16 +6,19 @@ Under uniaxial stress σ every card law reduces to two scalar channels plus a da
   acting on the axial deviatoric viscoelastic strain e11;
 * bulk channel: the mean stress σ/3 acts on the volume strain θ with K(t) (elastic unless the card
   has bulk weights);
-* Norton dashpot (norton, prony-norton): axial creep rate A |σ|^(n-1) σ, which is what the J2 rate
-  3/2 A q^(n-1) s gives for uniaxial stress.
+* Norton dashpot (norton, prony-norton): axial creep rate A |σ|^n p^(-α) sign σ with p = ∫|ė_cr| dt,
+  which is what the J2 rate ṗ = A q^n p^(-α), ε̇_cr = 3/2 ṗ s/q gives for uniaxial stress.
 
 The axial strain is ε = e11 + e_cr + θ/3.  Each channel is updated with the exact recursion for strain
 that is linear within a step (so Prony relaxation under piecewise-linear strain is exact to round-off)
-and the dashpot with backward Euler, exactly as the 3D laws do at the quadrature points.  Written here
+and the dashpot with backward Euler on H = p^(1+α)/(1+α): H_new = H_old + Δt A |σ_new|^n,
+p_new = ((1+α) H_new)^(1/(1+α)) (exact at constant stress for any step; α = 0: Δp = Δt A |σ|^n),
+exactly as the 3D laws do at the quadrature points (:func:`macro.laws.base.j2_return`).  Written here
 independently of those laws on purpose: the FEM bar tests compare the two.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -91,8 +94,9 @@ def uniaxial_response(card: "MaterialCard", times, strain=None, stress=None,
     pr = card.prony
     shear = _Channel(2.0 * el.shear_modulus, pr.shear_weights if pr else None, pr.times if pr else None)
     bulk = _Channel(el.bulk_modulus, pr.bulk_weights if pr else None, pr.bulk_times if pr else None)
-    A, n = (card.norton.A, card.norton.n) if card.norton is not None else (0.0, 1.0)
-    e_cr = 0.0
+    nt = card.norton
+    A, n, alpha = (nt.A, nt.n, nt.hardening) if nt is not None else (0.0, 1.0, 0.0)
+    e_cr = p = 0.0
 
     out = np.zeros((4, t.size))  # strain, stress, creep, lateral
     t_prev, c_prev = t[0], 0.0
@@ -106,10 +110,11 @@ def uniaxial_response(card: "MaterialCard", times, strain=None, stress=None,
             if stress is not None:
                 sig = c
             else:
-                sig = _solve_stress(c, ks, os_, kb, ob, e_cr, dt * A, n)
+                sig = _solve_stress(c, ks, os_, kb, ob, e_cr, dt * A, n, p, alpha)
             e11 = (2.0 * sig / 3.0 - os_) / ks
             theta = (sig / 3.0 - ob) / kb
-            e_cr = e_cr + dt * A * abs(sig) ** (n - 1.0) * sig
+            dp = _hardening_increment(dt * A * abs(sig) ** n, p, alpha)[0]
+            e_cr, p = e_cr + math.copysign(dp, sig), p + dp
             shear.commit(dt, e11)
             bulk.commit(dt, theta)
         c_prev, t_prev = control[k], t[k]
@@ -118,12 +123,29 @@ def uniaxial_response(card: "MaterialCard", times, strain=None, stress=None,
     return UniaxialResponse(t.copy(), out[0], out[1], out[2], out[3])
 
 
-def _solve_stress(eps, ks, os_, kb, ob, e_cr, dtA, n):
-    """Solve ε = (2σ/3 - os)/ks + (σ/3 - ob)/(3 kb) + e_cr + dtA |σ|^(n-1) σ for σ.
+def _hardening_increment(dH: float, p_old: float, alpha: float):
+    """Δp and p_new^(-α) for H = p^(1+α)/(1+α) advanced by ΔH (the scalar twin of
+    macro.laws.base.hardening_increment: the same formula, cancellation-free when ΔH << H_old)."""
+    if alpha == 0.0:
+        return dH, 1.0
+    a1 = 1.0 + alpha
+    h_old = p_old ** a1 / a1
+    if h_old > 0.0 and dH < h_old:
+        dp = p_old * math.expm1(math.log1p(dH / h_old) / a1)
+    else:
+        dp = (a1 * (h_old + dH)) ** (1.0 / a1) - p_old
+    p_new = p_old + dp
+    return dp, (p_new ** -alpha if p_new > 0.0 else math.inf)
+
+
+def _solve_stress(eps, ks, os_, kb, ob, e_cr, dtA, n, p_old, alpha):
+    """Solve ε = (2σ/3 - os)/ks + (σ/3 - ob)/(3 kb) + e_cr + sign(σ) Δp(|σ|) for σ, where
+    Δp(|σ|) = ((1+α)(H_old + Δt A |σ|^n))^(1/(1+α)) - p_old is the backward-Euler dashpot increment.
 
     The right side is strictly increasing in σ and the dashpot term has the sign of σ, so the root lies
     between 0 and the creep-free solution; Newton inside that shrinking bracket (bisection when a step
-    leaves it) converges from the creep-free start.
+    leaves it, which happens for n < 1 where the dashpot term is concave and infinitely steep at σ = 0)
+    converges from the creep-free start.
     """
     a = 2.0 / (3.0 * ks) + 1.0 / (9.0 * kb)
     b = -os_ / ks - ob / (3.0 * kb) + e_cr - eps
@@ -131,18 +153,21 @@ def _solve_stress(eps, ks, os_, kb, ob, e_cr, dtA, n):
     if dtA == 0.0 or sig == 0.0:
         return sig
     lo, hi = min(0.0, sig), max(0.0, sig)
-    scale = abs(sig)
+    tol = 1e-14 * abs(sig)
     for _ in range(200):
-        f = a * sig + b + dtA * abs(sig) ** (n - 1.0) * sig
+        dp, soft = _hardening_increment(dtA * abs(sig) ** n, p_old, alpha)
+        f = a * sig + b + math.copysign(dp, sig)
         if f > 0:
             hi = sig
         else:
             lo = sig
-        df = a + dtA * n * abs(sig) ** (n - 1.0)
-        new = sig - f / df
+        new = sig - f / (a + dtA * n * abs(sig) ** (n - 1.0) * soft)
+        if abs(new - sig) <= tol:
+            return new
         if not lo < new < hi:
             new = 0.5 * (lo + hi)
-        if abs(new - sig) <= 1e-14 * scale or hi - lo <= 1e-14 * scale:
+        if hi - lo <= tol:
             return new
         sig = new
-    raise RuntimeError("uniaxial_response: the stress update did not converge")  # pragma: no cover
+    raise RuntimeError(f"uniaxial_response: the stress update did not converge (strain {eps!r}, "
+                       f"A dt = {dtA:.3g}, n = {n:g}, hardening = {alpha:g})")

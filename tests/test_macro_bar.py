@@ -18,12 +18,19 @@ E, NU, L = 3.0e8, 0.3, 1.0
 EL = {"youngs_modulus": E, "poisson": NU}
 PR = {"shear_weights": [0.3, 0.2], "times": [0.05, 2.0]}
 NO = {"A": 1.0e-20, "n": 3.0}
+# strain-hardening, sublinear dashpot (what the micro fits give): creep strain 2.8e-3 in 4 s at 1 MPa;
+# held at 2e-3 the stress falls to 22 % by 3 s.  (With n < 1 it would reach zero in finite time,
+# t_full ~ 5.6 s here; the run stops before, since once every force of an unloaded body is at
+# round-off the solver's relative residual tolerance cannot be met.)
+NO_H = {"A": 1.0e-7, "n": 0.4, "hardening": 0.5}
 CARDS = {
     "elastic": {"law": "elastic", "elastic": EL},
     "prony": {"law": "prony", "elastic": EL, "prony": {**PR, "bulk_weights": PR["shear_weights"],
                                                        "bulk_times": PR["times"]}},
     "norton": {"law": "norton", "elastic": EL, "norton": NO},
     "prony-norton": {"law": "prony-norton", "elastic": EL, "prony": PR, "norton": NO},
+    "norton-hardening": {"law": "norton", "elastic": EL, "norton": NO_H},
+    "prony-norton-hardening": {"law": "prony-norton", "elastic": EL, "prony": PR, "norton": NO_H},
 }
 
 
@@ -72,7 +79,7 @@ def test_relaxation_matches_1d_integrator(name, formulation):
         exact = rate * E * ((1 - g.sum()) * m + np.sum(g[:, None] * tau[:, None] * (
             np.exp(-(t - m) / tau[:, None]) - np.exp(-t / tau[:, None])), axis=0))
         assert np.abs(sig - exact).max() < 1e-8 * exact.max()
-    if name in ("norton", "prony-norton"):
+    if name != "elastic" and name != "prony":
         assert sig[-1] < 0.5 * sig.max()                                 # it does relax
 
 
@@ -86,6 +93,9 @@ def test_creep_matches_1d_integrator(name, formulation):
     assert np.abs(eps - ref.strain).max() < 1e-7 * np.abs(ref.strain).max()
     if name == "norton":  # constant stress: backward Euler exact
         assert np.allclose(eps, 1e6 / E + NO["A"] * 1e6 ** NO["n"] * t, rtol=1e-7)
+    if name == "norton-hardening":  # exact too, in H = p^(1+α)/(1+α): p = ((1+α) A σ^n t)^(1/(1+α))
+        a1 = 1 + NO_H["hardening"]
+        assert np.allclose(eps, 1e6 / E + (a1 * NO_H["A"] * 1e6 ** NO_H["n"] * t) ** (1 / a1), rtol=1e-7)
 
 
 def test_norton_relaxation_closed_form_fem():
@@ -103,3 +113,40 @@ def test_norton_relaxation_closed_form_fem():
     exact = (s0 ** (1 - n) + (n - 1) * E * A * t) ** (1 / (1 - n))
     assert sig[-1] < 0.5 * s0
     assert np.max(np.abs(sig / exact - 1)) < 0.005
+
+
+def _long_bar_strain_step(card):
+    """3D bar of 8 elements, end displacement ramped from rest over the first step.  Newton starts that
+    step with the interior nodes at rest, so the elements away from the loaded end are at exactly zero
+    stress in the first iteration."""
+    mesh = meshes.box((L, 0.2, 0.2), (8, 1, 1))
+    bcs = [Dirichlet("xmin", ("x",)), Dirichlet("ymin", ("y",)), Dirichlet("zmin", ("z",)),
+           Dirichlet("xmax", ("x",), 2e-3 * L, Amplitude(((0.0, 0.0), (0.1, 1.0))))]
+    disc = Discretisation(mesh, "3d", 1)
+    prob = Problem(disc, law_from_card(card), LoadSet(disc, bcs, []), linear_solver="direct")
+    out = []
+    Simulation(prob, Controls(1.0, dt_initial=0.1, fixed_steps=True),
+               [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))]).run()
+    return np.array(out).T
+
+
+def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
+    """n = 0.4: at zero stress g'(0) is infinite and the consistent limit of dq/dq_trial is 0, which
+    leaves the unloaded elements with bulk stiffness only.  The law returns the elastic predictor there,
+    so the step converges and the bar follows the 1D integrator (1e-7, the Newton tolerance); with the
+    consistent limit instead the factorisation is exactly singular (checked below)."""
+    from macro.laws import base
+    from macro.solver import ConvergenceError
+    card = MaterialCard.from_dict(CARDS["norton-hardening"])
+    t, sig = _long_bar_strain_step(card)
+    ref = uniaxial_response(card, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress
+    assert np.abs(sig - ref).max() < 1e-7 * np.abs(ref).max()
+
+    solve = base.j2_return
+
+    def consistent_limit(q_trial, shear, dtA, n, p_old=0.0, alpha=0.0):
+        q, dq = solve(q_trial, shear, dtA, n, p_old, alpha)
+        return q, np.where((q_trial == 0) & (dtA > 0), 0.0, dq)
+    monkeypatch.setattr(base, "j2_return", consistent_limit)
+    with pytest.raises(ConvergenceError, match="singular"):
+        _long_bar_strain_step(card)

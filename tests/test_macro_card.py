@@ -51,6 +51,32 @@ def test_python_construction_matches_dict():
     assert MaterialCard.from_dict(card.to_dict()) == card
 
 
+def test_hardening_and_exponent_below_one_round_trip(tmp_path):
+    """n < 1 with strain hardening (what the micro fits need) loads, survives TOML and JSON, and
+    reaches the laws."""
+    from macro.laws import law_from_card
+    text = CARD.replace("n = 3.0", "n = 0.4\nhardening = 0.5")
+    (tmp_path / "h.toml").write_text(text)
+    card = load_card(tmp_path / "h.toml")
+    assert (card.norton.n, card.norton.hardening) == (0.4, 0.5)
+    for name, writer in (("a.toml", card.write_toml), ("a.json", card.write_json)):
+        writer(tmp_path / name)
+        assert load_card(tmp_path / name) == card
+    assert card.to_dict()["norton"] == {"A": 1.0e-20, "n": 0.4, "hardening": 0.5}
+    assert law_from_card(card).hardening == 0.5
+
+
+def test_card_without_hardening_round_trips_unchanged(tmp_path):
+    """An old card (no hardening key) means α = 0 and is written back without the key."""
+    import tomllib
+    (tmp_path / "c.toml").write_text(CARD)
+    card = load_card(tmp_path / "c.toml")
+    assert card.norton.hardening == 0.0
+    assert card.to_dict() == tomllib.loads(CARD)
+    card.write_toml(tmp_path / "again.toml")
+    assert "hardening" not in (tmp_path / "again.toml").read_text()
+
+
 def _variant(**changes):
     import tomllib
     data = tomllib.loads(CARD)
@@ -77,7 +103,13 @@ def _variant(**changes):
     ({"prony__times": [0.05, -2.0]}, "prony.times[1] = -2.0: expected a finite number > 0"),
     ({"prony__bulk_weights": [0.1]}, "prony.bulk_times is missing"),
     ({"prony__shear_weights": "0.3"}, "prony.shear_weights = '0.3': expected a non-empty list of numbers"),
-    ({"norton__n": 0.5}, "norton.n = 0.5: expected an exponent n >= 1"),
+    ({"norton__n": 0.0}, "norton.n = 0.0: expected a finite stress exponent n > 0"),
+    ({"norton__n": -0.4}, "norton.n = -0.4: expected a finite stress exponent n > 0"),
+    ({"norton__n": float("nan")}, "norton.n = nan: expected a finite stress exponent n > 0"),
+    ({"norton__hardening": -0.1}, "norton.hardening = -0.1: expected a finite number >= 0"),
+    ({"norton__hardening": float("inf")}, "norton.hardening = inf: expected a finite number >= 0"),
+    ({"norton__hardening": "0.4"}, "norton.hardening = '0.4': expected a number"),
+    ({"norton__alpha": 0.4}, "unknown key norton.alpha = 0.4; expected A, n, hardening"),
     ({"norton__A": "1e-20"}, "norton.A = '1e-20': expected a number"),
     ({"norton": None}, "table [norton] is missing; law = 'prony-norton' needs it"),
     ({"law": "elastic"}, "table [prony] is given but law = 'elastic' does not use it"),

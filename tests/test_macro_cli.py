@@ -93,11 +93,11 @@ def test_shaft_bad_input_one_line(tmp_path, card, capsys, argv, fragment):
 
 def test_bad_card_one_line(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
-    bad.write_text(CARD.replace("n = 3.0", "n = 0.2"))
+    bad.write_text(CARD.replace("n = 3.0", "n = -0.2"))
     rc = main(["shaft", "--card", str(bad), "--inner-radius", "1", "--outer-radius", "2", "--pressure",
                "1e6", "--duration", "10", "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err.strip()
-    assert rc == 2 and "norton.n = 0.2: expected an exponent n >= 1" in err and "\n" not in err
+    assert rc == 2 and "norton.n = -0.2: expected a finite stress exponent n > 0" in err and "\n" not in err
 
 
 def test_run_custom_model_from_gmsh_file(tmp_path, card):

@@ -114,6 +114,78 @@ def test_prony_norton_creep_closed_form():
     assert np.allclose(r.creep_strain, A * sig ** n * t, rtol=1e-13)
 
 
+@pytest.mark.parametrize("law", ["norton", "prony-norton"])
+@pytest.mark.parametrize("n, alpha", [(0.4, 0.5), (3.0, 0.4), (0.1, 2.0)])
+def test_hardening_creep_at_constant_stress_is_exact_for_any_step(law, n, alpha):
+    """ṗ = A σ^n p^(-α) from rest: p(t) = ((1+α) A σ^n t)^(1/(1+α)).  Backward Euler in
+    H = p^(1+α)/(1+α) advances H by Δt A σ^n, exact at constant stress whatever the step: one step per
+    interval (steps growing from 1e-3 s to ~1e4 s) and 50 substeps agree with it to round-off (the
+    sums of Δt round at ~1e-15; 1e-10 leaves room), in tension and compression."""
+    A = {0.4: 2e-10, 3.0: 1e-26, 0.1: 1e-10}[n]    # creep strain ~0.05 at 1e5 s
+    tables = {"norton": {"A": A, "n": n, "hardening": alpha}}
+    if law == "prony-norton":
+        tables["prony"] = {"shear_weights": [0.6], "times": [1.0]}
+    c = card(law, **tables)
+    t = np.concatenate([[0.0], np.geomspace(1e-3, 1e5, 25)])
+    for sig in (2e6, -2e6):
+        exact = np.sign(sig) * ((1 + alpha) * A * abs(sig) ** n * t) ** (1 / (1 + alpha))
+        for substeps in (1, 50):
+            r = uniaxial_response(c, t, stress=np.full_like(t, sig), substeps=substeps)
+            assert np.allclose(r.creep_strain, exact, rtol=1e-10, atol=0)
+    assert 1e-3 < abs(exact[-1]) < 1.0        # the creep is large, not negligible
+
+
+def _hardening_relaxation(n, alpha, A, eps):
+    """Norton at constant strain, σ = E (ε - p), ṗ = A σ^n p^(-α): separating variables,
+    t(p) = ∫_0^p x^α (E (ε - x))^(-n) dx / A = t_full I_(p/ε)(1+α, 1-n) (regularised incomplete beta,
+    n < 1), and the stress reaches 0 in the finite time t_full = ε^(1+α-n) B(1+α, 1-n) / (A E^n)."""
+    from scipy import optimize, special
+    t_full = eps ** (1 + alpha - n) * special.beta(1 + alpha, 1 - n) / (A * E ** n)
+
+    def stress(t):
+        if t >= t_full:
+            return 0.0
+        p = optimize.brentq(lambda x: t_full * special.betainc(1 + alpha, 1 - n, x / eps) - t, 0.0, eps,
+                            xtol=1e-22, rtol=1e-15)
+        return E * (eps - p)
+    return t_full, stress
+
+
+def test_hardening_relaxation_sublinear_converges_at_first_order():
+    """n = 0.4, α = 0.5, strain held from t = 0 until σ has dropped to ~1 % (0.9 t_full).  Against a
+    256-substep reference the errors at 4, 8, 16 substeps halve per doubling (ratios 1.9-2.1,
+    measured 1.95, 1.97); against the incomplete-beta closed form the error is < 0.5 % of σ0 at
+    16 substeps (measured 0.16 %) and also halves."""
+    n, alpha, A, eps = 0.4, 0.5, 1e-5, 1e-3
+    c = card("norton", norton={"A": A, "n": n, "hardening": alpha})
+    t_full, stress = _hardening_relaxation(n, alpha, A, eps)
+    t = np.concatenate([[0.0], np.geomspace(1e-4 * t_full, 0.9 * t_full, 40)])
+    hold = np.full_like(t, eps)
+    ref = uniaxial_response(c, t, strain=hold, substeps=256).stress
+    exact = np.array([stress(tk) for tk in t])
+    s0 = E * eps
+    self_errs, exact_errs = [], []
+    for sub in (4, 8, 16):
+        r = uniaxial_response(c, t, strain=hold, substeps=sub).stress
+        self_errs.append(np.abs(r - ref).max() / s0)
+        exact_errs.append(np.abs(r - exact).max() / s0)
+    for errs in (self_errs, exact_errs):
+        assert 1.9 < errs[0] / errs[1] < 2.1 and 1.9 < errs[1] / errs[2] < 2.1, errs
+    assert exact_errs[-1] < 5e-3
+    assert np.abs(ref - exact).max() / s0 < 1.5e-4        # the reference itself, ~1/16 of 16 substeps
+    assert exact[-1] < 0.02 * s0 and np.all(np.diff(ref) <= 0)
+
+
+def test_sublinear_norton_relaxes_completely_in_finite_time():
+    """n < 1: past t_full the closed form is σ = 0; the backward-Euler stress has become negligible."""
+    n, alpha, A, eps = 0.4, 0.5, 1e-5, 1e-3
+    t_full, _ = _hardening_relaxation(n, alpha, A, eps)
+    c = card("norton", norton={"A": A, "n": n, "hardening": alpha})
+    t = np.concatenate([[0.0], np.linspace(0.01, 3.0, 300) * t_full])
+    r = uniaxial_response(c, t, strain=np.full_like(t, eps), substeps=4)
+    assert np.all(r.stress >= 0) and r.stress[-1] < 1e-3 * E * eps
+
+
 def test_bad_arguments():
     c = card("elastic")
     with pytest.raises(ValueError, match="exactly one of strain= or stress="):

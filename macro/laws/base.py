@@ -44,36 +44,114 @@ def equivalent_creep_strain(history: dict, point_shape) -> np.ndarray:
     return history["p_cr"] if "p_cr" in history else np.zeros(point_shape)
 
 
-def j2_return(q_trial: np.ndarray, c: np.ndarray | float, n: float):
-    """Solve q + c q^n = q_trial (backward-Euler Norton return, c = 3 G Δt A) for q >= 0.
+def hardening_increment(dH, p_old, alpha: float):
+    """Δp = p_new - p_old and p_new^(-α) for the hardening variable H = p^(1+α)/(1+α) advanced by ΔH.
 
-    Returns q and dq/dq_trial.  g(q) = q + c q^n - q_trial is increasing and convex for n >= 1, so
-    Newton started from an upper bound of the root decreases monotonically onto it; the start
-    min(q_trial, (q_trial/c)^(1/n)) is such a bound and already close when the creep term dominates.
+    p_new = ((1+α)(H_old + ΔH))^(1/(1+α)).  When ΔH << H_old the difference p_new - p_old would cancel,
+    so there it is formed as p_old·expm1(log1p(ΔH/H_old)/(1+α)) (the same number, to round-off).
+    α = 0 gives Δp = ΔH exactly (plain backward-Euler Norton)."""
+    if alpha == 0.0:
+        return dH, 1.0
+    a1 = 1.0 + alpha
+    h_old = p_old ** a1 / a1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = dH / h_old                                    # inf/nan where H_old = 0: direct form
+        small = p_old * np.expm1(np.log1p(x) / a1)
+        direct = (a1 * (h_old + dH)) ** (1.0 / a1) - p_old
+        dp = np.where(x < 1.0, small, direct)
+        return dp, (p_old + dp) ** -alpha
+
+
+def _creep_term(x, p_old, c3, dtA, n, alpha):
+    """Δp(q) and 3G dΔp/dq = 3G Δt A n q^(n-1) p_new^(-α) at q = x > 0."""
+    xn1 = x ** (n - 1.0)
+    dp, soft = hardening_increment(dtA * xn1 * x, p_old, alpha)
+    slope = c3 * dtA * n * xn1 * soft
+    # 0·∞ only where Δt A q^n underflows to 0 (q ~ 1e-100 Pa for n = 3): the creep term is nil there
+    return dp, np.where(np.isnan(slope), 0.0, slope) if alpha else slope
+
+
+def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: float = 0.0):
+    """Backward-Euler return of the strain-hardening Norton dashpot ṗ = A q^n p^(-α) for q in [0, q_trial].
+
+    H = p^(1+α)/(1+α) is advanced by backward Euler, H_new = H_old + Δt A q^n (exact at constant
+    stress for any step; α = 0: Δp = Δt A q^n), and the radial return q = q_trial - 3G Δp gives
+
+        g(q) = q + 3G [p_new(q) - p_old] - q_trial = 0,   p_new(q) = ((1+α)(H_old + Δt A q^n))^(1/(1+α)).
+
+    g is strictly increasing with g(0) = -q_trial and g(q_trial) >= 0, so the root is unique in
+    [0, q_trial].  For n <= 1 g is concave and g'(0) may be infinite, so plain Newton can leave the
+    bracket: Newton steps are kept inside the shrinking bracket, bisection otherwise.  The start
+    min(q_trial, q_c), q_c the root without the elastic term (3G Δp(q_c) = q_trial, g(q_c) = q_c >= 0),
+    is an upper bound, close when creep dominates; for n >= 1, α = 0 (convex g) Newton descends
+    monotonically from it without bisection.
+
+    Returns q and dq/dq_trial = 1/g'(q), g'(q) = 1 + 3G Δt A n q^(n-1) p_new^(-α).  At q_trial = 0 the
+    consistent value 1/g'(0) is returned where it is finite; where g'(0) is infinite (n < 1, or
+    p_old = 0 with n < 1 + α) it would be 0 and make an unloaded body's stiffness singular, so the
+    elastic predictor value dq = 1 is returned instead (a predictor, not the consistent tangent, and only
+    at exactly zero stress).
     """
     q_trial = np.asarray(q_trial, dtype=float)
-    c = np.broadcast_to(np.asarray(c, dtype=float), q_trial.shape)
-    q = q_trial.copy()
-    active = (c > 0) & (q_trial > 0)
-    if np.any(active):
-        qt, cc = q_trial[active], c[active]
-        x = np.minimum(qt, (qt / cc) ** (1.0 / n))
-        for _ in range(100):
-            xn1 = x ** (n - 1.0)
-            g = x + cc * xn1 * x - qt
-            step = g / (1.0 + cc * n * xn1)
-            x = x - step
-            if np.all(np.abs(step) <= 1e-14 * qt):
+    p_old = np.broadcast_to(np.asarray(p_old, dtype=float), q_trial.shape)
+    c3 = 3.0 * shear
+    q, dq = q_trial.copy(), np.ones_like(q_trial)
+    if dtA <= 0.0:
+        return q, dq
+    # below the smallest normal number (subnormal q_trial) the point counts as unloaded: a relative
+    # tolerance would underflow there
+    rest = q_trial < np.finfo(float).tiny
+    active = ~rest & np.isfinite(q_trial)
+    qt, po = q_trial[active], p_old[active]
+    if qt.size:
+        # ΔH = H(p_old + q_trial/3G) - H(p_old) makes 3G Δp = q_trial (formed without cancellation)
+        d, a1 = qt / c3, 1.0 + alpha
+        if alpha == 0.0:
+            dh_c = d
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dh_c = np.where(po > 0, po ** a1 / a1 * np.expm1(a1 * np.log1p(d / po)), d ** a1 / a1)
+        q_c = (dh_c / dtA) ** (1.0 / n)
+        x = np.where(q_c > 0, np.minimum(qt, q_c), qt)     # q_c underflows for tiny q_trial, n < 1
+        lo, hi = np.zeros_like(qt), qt.copy()
+        tol = 1e-14 * qt
+        for _ in range(200):
+            dp, slope = _creep_term(x, po, c3, dtA, n, alpha)
+            g = x + c3 * dp - qt
+            above = g > 0
+            hi = np.where(above, x, hi)
+            lo = np.where(above, lo, x)
+            step = g / (1.0 + slope)
+            new = x - step
+            converged = np.abs(step) <= tol
+            if np.all(converged):
+                x = new
                 break
-        else:  # pragma: no cover - the convex Newton iteration converges long before this
-            raise RuntimeError("Norton return mapping did not converge")
+            outside = ~((new > lo) & (new < hi)) & ~converged
+            x = np.where(outside, 0.5 * (lo + hi), new) if outside.any() else new
+            if np.all(converged | (hi - lo <= tol)):
+                break
+        else:
+            raise RuntimeError(
+                f"Norton return mapping (A dt = {dtA:.3g}, n = {n:g}, hardening = {alpha:g}) did not "
+                f"converge in 200 iterations at {np.count_nonzero(~converged)} points")
         q[active] = x
-    dq = 1.0 / (1.0 + c * n * np.where(q > 0, q, 0.0) ** (n - 1.0))
+        dq[active] = 1.0 / (1.0 + _creep_term(x, po, c3, dtA, n, alpha)[1])
+    # q_trial = 0: Δp ~ C q^e near q = 0, so g'(0) = 1 + 3G C [e = 1] (+inf for e < 1, 1 for e > 1)
+    zero = rest
+    if np.any(zero):
+        virgin = (p_old[zero] == 0) & (alpha > 0)
+        e = np.where(virgin, n / (1.0 + alpha), n)
+        with np.errstate(divide="ignore"):
+            C = np.where(virgin, ((1.0 + alpha) * dtA) ** (1.0 / (1.0 + alpha)), dtA * p_old[zero] ** -alpha)
+        slope = np.where(e > 1, 0.0, np.where(e < 1, np.inf, c3 * C))
+        dq[zero] = np.where(np.isinf(slope), 1.0, 1.0 / (1.0 + slope))
     return q, dq
 
 
-def j2_stress_and_tangent(bulk, shear, eps, s_trial, pressure_offset, n, c):
-    """Stress and tangent of the radial return for a deviatoric trial stress ``s_trial``.
+def j2_stress_and_tangent(bulk, shear, eps, s_trial, pressure_offset, dtA, n, p_old, alpha):
+    """Stress and tangent of the radial return for a deviatoric trial stress ``s_trial``
+    (Norton dashpot with Δt A = ``dtA``, exponent n, hardening α, history p_old; see :func:`j2_return`).
 
     σ = p 1 + (q/q_trial) s_trial with p = K tr ε + pressure_offset; the tangent is
     3K J + 2G [ (q/q_trial) P + (dq/dq_trial - q/q_trial) N⊗N ] with N = s_trial/|s_trial|.
@@ -81,9 +159,9 @@ def j2_stress_and_tangent(bulk, shear, eps, s_trial, pressure_offset, n, c):
     """
     s_norm = tensor.norm(s_trial)
     q_trial = tensor.SQRT3_2 * s_norm
-    q, dq = j2_return(q_trial, c, n)
+    q, dq = j2_return(q_trial, shear, dtA, n, p_old, alpha)
     safe = q_trial > 0
-    # limit of q/q_trial at zero trial stress: 1 for n > 1, 1/(1+c) for n = 1
+    # at zero trial stress q/q_trial -> dq/dq_trial (its finite limit, or the predictor value 1)
     ratio = np.where(safe, q / np.where(safe, q_trial, 1.0), dq)
     normal = s_trial / np.where(safe, s_norm, 1.0)
     stress = ratio * s_trial

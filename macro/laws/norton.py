@@ -1,11 +1,13 @@
-"""Elasticity in series with a J2 Norton dashpot, backward Euler with radial return.
+"""Elasticity in series with a strain-hardening J2 Norton dashpot, backward Euler with radial return.
 
-ε = ε_e + ε_cr,  σ = K tr ε_e 1 + 2G dev ε_e,  ε̇_cr = 3/2 A q^(n-1) s  (uniaxial: ε̇ = A σ^n).
+ε = ε_e + ε_cr,  σ = K tr ε_e 1 + 2G dev ε_e,  ṗ = A q^n p^(-α),  ε̇_cr = 3/2 ṗ s/q
+(uniaxial: ε̇ = A |σ|^n p^(-α) sign σ; α = 0: ε̇_cr = 3/2 A q^(n-1) s).
 
 Backward Euler keeps the deviatoric stress parallel to the elastic trial stress
-s_trial = 2G (dev ε - ε_cr,old), and the equivalent stress solves the scalar equation
-q + 3 G Δt A q^n = q_trial (:func:`macro.laws.base.j2_return`); the consistent tangent is the
-standard radial-return one (Simo & Hughes 1998, §3.3) with dq/dq_trial = 1/(1 + 3GΔtA n q^(n-1)).
+s_trial = 2G (dev ε - ε_cr,old); H = p^(1+α)/(1+α) is advanced by H += Δt A q^n and the equivalent
+stress solves q + 3G [p_new(q) - p_old] = q_trial (:func:`macro.laws.base.j2_return`; α = 0:
+q + 3 G Δt A q^n = q_trial).  The consistent tangent is the standard radial-return one (Simo & Hughes
+1998, §3.3) with dq/dq_trial = 1/(1 + 3GΔtA n q^(n-1) p_new^(-α)).
 
 History: ``eps_cr`` creep strain (6,), ``p_cr`` accumulated equivalent creep strain.
 """
@@ -25,11 +27,13 @@ class Norton:
     shear_modulus: float
     A: float
     n: float
+    hardening: float = 0.0
     name = "norton"
 
     @classmethod
     def from_card(cls, card) -> "Norton":
-        return cls(card.elastic.bulk_modulus, card.elastic.shear_modulus, card.norton.A, card.norton.n)
+        return cls(card.elastic.bulk_modulus, card.elastic.shear_modulus, card.norton.A, card.norton.n,
+                   card.norton.hardening)
 
     def history_fields(self) -> dict:
         return {"eps_cr": (6,), "p_cr": ()}
@@ -38,6 +42,6 @@ class Norton:
         G, K = self.shear_modulus, self.bulk_modulus
         s_trial = 2.0 * G * (tensor.deviator(eps) - history["eps_cr"])
         stress, tangent, dp, deps_cr = j2_stress_and_tangent(
-            K, G, eps, s_trial, 0.0, self.n, 3.0 * G * dt * self.A)
+            K, G, eps, s_trial, 0.0, dt * self.A, self.n, history["p_cr"], self.hardening)
         new = {"eps_cr": history["eps_cr"] + deps_cr, "p_cr": history["p_cr"] + dp}
         return LawUpdate(stress, tangent, new, dp)

@@ -2,7 +2,8 @@
 
 Total strain ε = ε_ve + ε_cr with the same stress on both: σ follows the Prony recursion
 (:mod:`macro.laws.prony`) applied to the viscoelastic strain ε_ve = ε - ε_cr, and the dashpot creeps
-with ε̇_cr = 3/2 A q^(n-1) s (backward Euler).  Within a step the Prony stress is affine in the new
+with ṗ = A q^n p^(-α), ε̇_cr = 3/2 ṗ s/q (backward Euler in H = p^(1+α)/(1+α), see
+:func:`macro.laws.base.j2_return`).  Within a step the Prony stress is affine in the new
 viscoelastic deviator, s = 2 G_alg e_ve + 2 s_off, so with Δε_cr = Δp · 3/2 s/q the stress stays
 parallel to the trial s_trial = 2 G_alg (dev ε - ε_cr,old) + 2 s_off and the Norton return applies
 unchanged with G replaced by the algorithmic modulus G_alg = G0 (g∞ + Σ g_i γ_i).  The volume strain
@@ -29,11 +30,12 @@ class PronyNorton:
     bulk: RelaxingModulus
     A: float
     n: float
+    hardening: float = 0.0
     name = "prony-norton"
 
     @classmethod
     def from_card(cls, card) -> "PronyNorton":
-        return cls(*shear_and_bulk(card), card.norton.A, card.norton.n)
+        return cls(*shear_and_bulk(card), card.norton.A, card.norton.n, card.norton.hardening)
 
     def history_fields(self) -> dict:
         return {"eps": (6,), "eps_cr": (6,), "p_cr": (),
@@ -46,7 +48,7 @@ class PronyNorton:
         k_alg, p_off = self.bulk.step(dt, history["hb"], th_old)
         s_trial = 2.0 * (g_alg * (tensor.deviator(eps) - history["eps_cr"]) + s_off)
         stress, tangent, dp, deps_cr = j2_stress_and_tangent(
-            k_alg, g_alg, eps, s_trial, p_off, self.n, 3.0 * g_alg * dt * self.A)
+            k_alg, g_alg, eps, s_trial, p_off, dt * self.A, self.n, history["p_cr"], self.hardening)
         eps_cr = history["eps_cr"] + deps_cr
         e_ve_new = tensor.deviator(eps) - eps_cr
         new = {"eps": eps.copy(), "eps_cr": eps_cr, "p_cr": history["p_cr"] + dp,
