@@ -11,6 +11,13 @@ Thick-walled cylinder a <= r <= b, inner face free, external pressure p > 0, pla
   Derivation: incompressibility and ε̇_z = 0 give u̇ = C/r; the Norton rate gives
   σ_θ - σ_r ∝ r^(-c), and equilibrium dσ_r/dr = (σ_θ - σ_r)/r with σ_r(a) = 0, σ_r(b) = -p fixes the
   constant.  n = 1 gives back Lamé for the stresses.
+* Strain-hardening Norton creep ṗ = A q^n p^(-α) (the card's ``norton.hardening`` = α > 0) has no
+  steady state, but with elastic strains neglected it has an exact stationary-stress solution: the
+  stresses stay fixed and p(r, t) = ((1+α) A q(r)^n t)^(1/(1+α)) integrates the law point by point.
+  Compatibility (u = C(t)/r, p = (2/√3) C/r²) then needs q ∝ r^(-2(1+α)/n), which is the Odqvist field
+  above with the exponent N = n/(1+α).  The inner wall moves inward by
+  u(a, t) = (√3/2) a ((1+α) A q_a^n t)^(1/(1+α)),  q_a = (√3/2) (2p/N) / (1 - (a/b)^(2/N)),
+  i.e. ∝ t^(1/(1+α)) (Vyalov's power-hardening convergence); α = 0 gives u̇(a) t above.
 
 Silo (Janssen 1895): σ_v(z) = γ D/(4 μ K) (1 - e^(-4 μ K z / D)), wall pressure σ_h = K σ_v, wall shear
 μ σ_h, with z the depth below the free surface, D the diameter, μ the wall friction coefficient and K
@@ -48,6 +55,17 @@ def norton_tube_convergence_rate(a, b, p, A, n):
     """Steady inward velocity of the inner wall (m/s)."""
     q = (2 * p / n) / (1 - (a / b) ** (2.0 / n))
     return (np.sqrt(3) / 2) ** (n + 1) * A * a * q**n
+
+
+def norton_tube_creep_convergence(a, b, p, A, n, t, hardening=0.0):
+    """Inward creep displacement of the inner wall after time t in the stationary stress field (m):
+    u̇(a) t for plain Norton, (√3/2) a ((1+α) A q_a^n t)^(1/(1+α)) with strain hardening α."""
+    if hardening == 0.0:
+        return norton_tube_convergence_rate(a, b, p, A, n) * t
+    a1 = 1.0 + hardening
+    N = n / a1
+    q_a = (np.sqrt(3) / 2) * (2 * p / N) / (1 - (a / b) ** (2.0 / N))
+    return (np.sqrt(3) / 2) * a * (a1 * A * q_a**n * t) ** (1.0 / a1)
 
 
 def janssen_vertical(depth, unit_weight, diameter, friction, ratio):

@@ -9,15 +9,18 @@ ground (here from the card: σ_f = σ_0 (rate/rate_0)^k at a design strain rate)
 * Deformation criterion (after Vyalov): the wall is thick enough when the inner-wall convergence at the
   end of the unsupported period t stays below an allowable value u_allow.  Vyalov's original formula
   uses his power-hardening creep law and the unsupported height; here the criterion is evaluated with
-  the card's own law in the plane-strain closed form: u(t) = u_elastic(a) + u̇_steady(a) t, with the
-  Lamé displacement and the Odqvist/Finnie–Heller steady Norton rate (macro.closed_forms), solved for the
-  outer radius by bisection.  It neglects the primary (redistribution) creep, which the FEM includes.
+  the card's own law in the plane-strain closed form: u(t) = u_elastic(a) + u_creep(a, t), with the
+  Lamé displacement and the creep of the stationary stress field (macro.closed_forms): for plain Norton
+  the Odqvist/Finnie–Heller steady rate times t; with strain hardening (card ``norton.hardening`` = α
+  > 0, no steady state) the exact stationary solution of the hardening law, u_creep ∝ t^(1/(1+α)) in
+  the Odqvist field of exponent n/(1+α).  Solved for the outer radius by bisection.  It neglects the
+  primary (redistribution) creep from the Lamé field, which the FEM includes.
 """
 from __future__ import annotations
 
 import math
 
-from .closed_forms import lame_displacement, norton_tube_convergence_rate
+from .closed_forms import lame_displacement, norton_tube_creep_convergence
 
 
 def lame_clapeyron_thickness(a: float, p: float, sigma: float) -> float:
@@ -29,20 +32,20 @@ def domke_thickness(a: float, p: float, sigma: float) -> float:
     return a * (0.29 * x + 2.3 * x * x)
 
 
-def convergence_estimate(a, b, p, E, nu, A, n, t) -> float:
-    """Inward inner-wall convergence after time t (elastic + steady creep)."""
+def convergence_estimate(a, b, p, E, nu, A, n, t, hardening=0.0) -> float:
+    """Inward inner-wall convergence after time t (elastic + creep of the stationary stress field)."""
     u = -lame_displacement(a, b, p, E, nu, a)
-    return u + (norton_tube_convergence_rate(a, b, p, A, n) * t if A > 0 else 0.0)
+    return u + (norton_tube_creep_convergence(a, b, p, A, n, t, hardening) if A > 0 else 0.0)
 
 
-def deformation_criterion_thickness(a, p, E, nu, A, n, t, u_allow) -> float:
+def deformation_criterion_thickness(a, p, E, nu, A, n, t, u_allow, hardening=0.0) -> float:
     """Smallest wall thickness with convergence_estimate <= u_allow (inf if none up to b = 50 a)."""
     lo, hi = a * (1 + 1e-6), 50 * a
-    if convergence_estimate(a, hi, p, E, nu, A, n, t) > u_allow:
+    if convergence_estimate(a, hi, p, E, nu, A, n, t, hardening) > u_allow:
         return math.inf
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if convergence_estimate(a, mid, p, E, nu, A, n, t) > u_allow:
+        if convergence_estimate(a, mid, p, E, nu, A, n, t, hardening) > u_allow:
             lo = mid
         else:
             hi = mid

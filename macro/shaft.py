@@ -131,22 +131,29 @@ def radial_profile(problem, state, model: ShaftModel, npts: int = 41) -> dict:
 def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
     a, b, p, t = model.inner_radius, model.outer_radius, model.pressure, model.duration
     E, nu = card.elastic.youngs_modulus, card.elastic.poisson
-    A, n = (card.norton.A, card.norton.n) if card.norton is not None else (0.0, 1.0)
+    no = card.norton
+    A, n, alpha = (no.A, no.n, no.hardening) if no is not None else (0.0, 1.0, 0.0)
     u_allow = model.allowable_convergence or 0.01 * a
     out = {"inner_radius_m": a, "outer_radius_m": b, "thickness_m": b - a, "pressure_Pa": p,
            "duration_s": t, "allowable_convergence_m": u_allow,
            "fem_convergence_m": fem_convergence,
-           "estimate_convergence_m": design.convergence_estimate(a, b, p, E, nu, A, n, t),
+           "estimate_convergence_m": design.convergence_estimate(a, b, p, E, nu, A, n, t, alpha),
            "deformation_criterion_thickness_m": design.deformation_criterion_thickness(
-               a, p, E, nu, A, n, t, u_allow)}
+               a, p, E, nu, A, n, t, u_allow, alpha)}
     if card.strength is not None:
         rate = model.design_rate or card.strength.rate_0
         sigma = float(card.strength.strength(rate))
         out.update({"design_rate_per_s": rate, "design_strength_Pa": sigma,
                     "lame_clapeyron_thickness_m": design.lame_clapeyron_thickness(a, p, sigma),
                     "domke_thickness_m": design.domke_thickness(a, p, sigma)})
-    if card.norton is not None:
+    if no is not None and alpha == 0.0:
         out["steady_convergence_rate_m_per_s"] = closed_forms.norton_tube_convergence_rate(a, b, p, A, n)
+    elif no is not None:
+        # strain hardening has no steady rate: the stationary solution's creep and its (decaying,
+        # ∝ t^(-α/(1+α))) rate at the end of the period
+        u_cr = float(closed_forms.norton_tube_creep_convergence(a, b, p, A, n, t, alpha))
+        out["stationary_creep_convergence_m"] = u_cr
+        out["stationary_convergence_rate_at_end_m_per_s"] = u_cr / ((1 + alpha) * t) if t > 0 else math.inf
     return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in out.items()}
 
 

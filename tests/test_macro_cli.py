@@ -152,3 +152,24 @@ def test_run_shaft_model_with_earth_pressure_from_depth(tmp_path, card):
     import json
     design = json.loads((tmp_path / "o" / "design.json").read_text())["design"]
     assert design["pressure_Pa"] == pytest.approx(1e6)
+
+
+def test_shaft_with_hardening_card_reports_the_stationary_creep(tmp_path, capsys):
+    """A strain-hardening card (n = 0.4, α = 0.4) has no steady creep rate: design.json gives the
+    stationary solution's creep (closed_forms.norton_tube_creep_convergence) and its rate at the end
+    instead, and the deformation criterion uses it; the FEM creeps past the glassy Lamé value."""
+    import json
+    text = CARD.replace("A = 1.0e-26\nn = 3.0", "A = 1.0e-11\nn = 0.4\nhardening = 0.4")
+    (tmp_path / "h.toml").write_text(text)
+    out = tmp_path / "h"
+    rc = main(["shaft", "--card", str(tmp_path / "h.toml"), "--inner-radius", "1", "--outer-radius", "2",
+               "--pressure", "1e6", "--duration", "1e5", "--out", str(out), "--radial-elements", "6"])
+    assert rc == 0 and "deformation criterion thickness" in capsys.readouterr().out
+    d = json.loads((out / "design.json").read_text())["design"]
+    assert "steady_convergence_rate_m_per_s" not in d
+    u_cr = cf.norton_tube_creep_convergence(1.0, 2.0, 1e6, 1e-11, 0.4, 1e5, 0.4)
+    u_el = -cf.lame_displacement(1.0, 2.0, 1e6, 3e8, 0.3, 1.0)
+    assert d["stationary_creep_convergence_m"] == pytest.approx(u_cr, rel=1e-12)
+    assert d["stationary_convergence_rate_at_end_m_per_s"] == pytest.approx(u_cr / (1.4 * 1e5), rel=1e-12)
+    assert d["estimate_convergence_m"] == pytest.approx(u_el + u_cr, rel=1e-12)
+    assert d["fem_convergence_m"] > 1.5 * u_el

@@ -10,7 +10,7 @@ from macro.laws import law_from_card
 from macro.loads import Dirichlet, LoadSet, Pressure
 from macro.output import element_average
 from macro.shaft import ShaftModel, run_shaft
-from macro.solver import Controls, Problem, Simulation
+from macro.solver import Controls, Output, Problem, Simulation
 
 E, NU, P, A_IN, B_OUT = 3.0e8, 0.3, 1.0e6, 1.0, 2.0
 ELASTIC = MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E, "poisson": NU}})
@@ -117,3 +117,51 @@ def test_closed_forms_are_consistent():
     assert np.allclose(sr, lr) and np.allclose(st, lt)
     sr3 = cf.norton_tube_stresses(A_IN, B_OUT, P, 3.0, np.array([A_IN, B_OUT]))[0]
     assert sr3[0] == pytest.approx(0.0, abs=1e-9) and sr3[1] == pytest.approx(-P)
+
+
+def test_hardening_tube_approaches_the_stationary_solution():
+    """Strain hardening (n = 3, α = 0.5): with elastic strains neglected the stresses are stationary in
+    the Odqvist field of exponent N = n/(1+α) = 2 and the inner wall creeps inward by
+    (√3/2) a ((1+α) A q_a^n t)^(1/(1+α)) (macro.closed_forms).  The FEM starts from Lamé and
+    redistributes; with T the time at which this creep equals the elastic strain p/E, after 250 T the
+    element-average stresses are within 1 % of p (measured 0.60 %), the convergence within 1 % of
+    Lamé + stationary creep (measured 0.43 %) and the last step's rate within 0.5 % of the closed-form
+    rate (measured 0.05 %); after 4000 T on 16 elements the stresses are within 0.3 % (measured 0.13 %)."""
+    n, alpha, A = 3.0, 0.5, 1.0e-26
+    card = MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": E, "poisson": NU},
+                                   "norton": {"A": A, "n": n, "hardening": alpha}})
+    N = n / (1 + alpha)
+    q_a = np.sqrt(3) / 2 * (2 * P / N) / (1 - (A_IN / B_OUT) ** (2 / N))
+    T = (P / E) ** (1 + alpha) / ((1 + alpha) * A * q_a ** n)
+    u_el = -cf.lame_displacement(A_IN, B_OUT, P, E, NU, A_IN)
+    for nr, t_end, tol in ((8, 250 * T, 0.01), (16, 4000 * T, 0.003)):
+        disc, prob = ring(2, nr, card)
+        inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
+        hist = []
+        st = Simulation(prob, Controls(t_end, dt_initial=1e-4 * T, creep_increment=2e-3),
+                        [Output(lambda _, s: hist.append((s.t, -s.u[inner].mean())))]).run()
+        sr, sth, sz = cf.norton_tube_stresses(A_IN, B_OUT, P, N, disc.x[0])
+        err = max(np.abs(element_average(disc, st.stress[k]) - element_average(disc, ex)).max() / P
+                  for k, ex in ((0, sr), (2, sth), (1, sz)))
+        assert err < tol
+        (t0, u0), (t1, u1) = hist[-2:]
+        u_cr = cf.norton_tube_creep_convergence(A_IN, B_OUT, P, A, n, t1, alpha)
+        assert abs(u1 / (u_el + u_cr) - 1) < 0.01
+        assert abs((u1 - u0) / (t1 - t0) / (u_cr / ((1 + alpha) * t1)) - 1) < 0.005
+
+
+def test_stationary_creep_closed_form_and_design_with_hardening():
+    """α = 0 is the steady rate times t; the hardening convergence grows as t^(1/(1+α)); the
+    deformation criterion's thickness meets u_allow with the hardening law."""
+    from macro import design
+    rate = cf.norton_tube_convergence_rate(A_IN, B_OUT, P, A_CREEP, N)
+    assert cf.norton_tube_creep_convergence(A_IN, B_OUT, P, A_CREEP, N, 7.0) == rate * 7.0
+    u1, u2 = (cf.norton_tube_creep_convergence(A_IN, B_OUT, P, 2e-10, 0.4, t, 0.5) for t in (1e3, 8e3))
+    assert u2 / u1 == pytest.approx(8.0 ** (1 / 1.5), rel=1e-13)
+    args = (A_IN, P, E, NU, 2e-10, 0.4, 1e4)
+    thick = design.deformation_criterion_thickness(*args, 0.02, hardening=0.5)
+    assert 0.1 < thick < 10
+    assert design.convergence_estimate(A_IN, A_IN + thick, *args[1:], hardening=0.5) == pytest.approx(
+        0.02, rel=1e-6)
+    # the steady formula would answer differently (here: p < 1, so p^(-α) > 1 creeps faster)
+    assert design.deformation_criterion_thickness(*args, 0.02) < 0.8 * thick

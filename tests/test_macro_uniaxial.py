@@ -152,10 +152,11 @@ def _hardening_relaxation(n, alpha, A, eps):
 
 
 def test_hardening_relaxation_sublinear_converges_at_first_order():
-    """n = 0.4, α = 0.5, strain held from t = 0 until σ has dropped to ~1 % (0.9 t_full).  Against a
-    256-substep reference the errors at 4, 8, 16 substeps halve per doubling (ratios 1.9-2.1,
-    measured 1.95, 1.97); against the incomplete-beta closed form the error is < 0.5 % of σ0 at
-    16 substeps (measured 0.16 %) and also halves."""
+    """n = 0.4, α = 0.5, strain held from t = 0 until σ has dropped to ~1 % (0.9 t_full), 40 intervals
+    growing geometrically.  Against a 256-substep reference the errors at 4, 8, 16 substeps halve per
+    doubling (ratios within 1.8-2.2, measured 1.99, 2.05: the reference's own error, 1e-4 of σ0, shows
+    in the last one); against the incomplete-beta closed form the ratios are 1.96, 1.98 (within
+    1.9-2.1) and the error at 16 substeps is < 0.5 % of σ0 (measured 0.157 %)."""
     n, alpha, A, eps = 0.4, 0.5, 1e-5, 1e-3
     c = card("norton", norton={"A": A, "n": n, "hardening": alpha})
     t_full, stress = _hardening_relaxation(n, alpha, A, eps)
@@ -169,8 +170,8 @@ def test_hardening_relaxation_sublinear_converges_at_first_order():
         r = uniaxial_response(c, t, strain=hold, substeps=sub).stress
         self_errs.append(np.abs(r - ref).max() / s0)
         exact_errs.append(np.abs(r - exact).max() / s0)
-    for errs in (self_errs, exact_errs):
-        assert 1.9 < errs[0] / errs[1] < 2.1 and 1.9 < errs[1] / errs[2] < 2.1, errs
+    for errs, (lo, hi) in ((self_errs, (1.8, 2.2)), (exact_errs, (1.9, 2.1))):
+        assert lo < errs[0] / errs[1] < hi and lo < errs[1] / errs[2] < hi, errs
     assert exact_errs[-1] < 5e-3
     assert np.abs(ref - exact).max() / s0 < 1.5e-4        # the reference itself, ~1/16 of 16 substeps
     assert exact[-1] < 0.02 * s0 and np.all(np.diff(ref) <= 0)
