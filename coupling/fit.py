@@ -47,7 +47,7 @@ from scipy.optimize import least_squares, nnls
 from macro.atomic import write_text
 from macro.card import CardError, MaterialCard
 
-from .law import PathResponse, relaxation_modulus, simulate, unit_responses
+from .law import PathResponse, _integrate, relaxation_modulus, simulate, unit_responses
 
 HEADER = ("time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
           "broken_bonds")
@@ -60,6 +60,12 @@ PREDICTION_SUBSTEPS = 8          # backward-Euler dashpot sub-steps per sample i
 # packing would be read as creep; at 3 % of a stress curve's weight it still sets ν (when no confined
 # test does) but leaves the creep parameters to the stress curves (tests/test_coupling_fit.py, dilatancy).
 LATERAL_WEIGHT = 0.03
+N_BOUNDS = (0.05, 30.0)          # Norton exponent: the micro bonds creep with m = 0.1, the fits need n < 1
+ALPHA_BOUNDS = (0.0, 5.0)        # strain-hardening exponent α in ṗ = A q^n p^(-α)
+# The equation-error fit is exact on data the law itself made (its linear model is the integrated law)
+# and close on data with noise and seed scatter (a few %); the output-error polish, ~100x dearer, is run
+# only when some fitted curve is further than this from the integrated law
+POLISH_ABOVE = 0.03
 
 
 class FitError(ValueError):
@@ -386,6 +392,7 @@ class Params:
     weights: np.ndarray        # g_i on the grid (0 where NNLS dropped the term)
     A: float | None
     n: float | None
+    alpha: float | None = None  # Norton strain-hardening exponent (card: norton.hardening)
     sigma_0: float | None = None
     rate_0: float | None = None
     k: float | None = None
@@ -402,6 +409,8 @@ class Params:
             data["prony"] = {"shear_weights": w, "times": tau, "bulk_weights": w, "bulk_times": tau}
         if self.A is not None:
             data["norton"] = {"A": self.A, "n": self.n}
+            if self.alpha:
+                data["norton"]["hardening"] = self.alpha
         data["law"] = {(True, True): "prony-norton", (True, False): "prony", (False, True): "norton",
                        (False, False): "elastic"}[("prony" in data, "norton" in data)]
         if self.sigma_0 is not None:
@@ -417,14 +426,15 @@ class Params:
         if self.A is not None:
             # A alone scatters by orders of magnitude with n; the creep rate at σ_ref does not
             out.update(A=self.A, log10_A=math.log10(self.A), n=self.n,
-                       creep_rate_at_sigma_ref=self.A * self.sigma_ref ** self.n)
+                       creep_rate_at_sigma_ref=self.A * self.sigma_ref ** self.n,
+                       hardening=self.alpha or 0.0)
         if self.sigma_0 is not None:
             out.update(sigma_0=self.sigma_0, k=self.k)
         return out
 
 
 class _VarPro:
-    """Equation-error residual of a set of experiments as a function of θ = (ν[, log10 ε̇_ref, n]) and,
+    """Equation-error residual of a set of experiments as a function of θ = (ν[, log10 ε̇_ref, n, α]) and,
     in the refinement stage, of the relaxation times."""
 
     def __init__(self, experiments: list[Experiment], taus: np.ndarray, norton: bool, sigma_ref: float,
@@ -445,9 +455,9 @@ class _VarPro:
         return R
 
     def _block(self, e: Experiment) -> _Block:
-        t, eps, sa = e.part("time"), e.part("axial_strain"), e.part("axial_stress")
-        sl = e.part("lateral_stress") if e.confined else np.zeros_like(sa)
-        er = np.zeros_like(sa) if e.confined else e.part("lateral_strain")
+        t, eps, sa = at_rest(e, "time"), at_rest(e, "axial_strain"), at_rest(e, "axial_stress")
+        sl = at_rest(e, "lateral_stress") if e.confined else np.zeros_like(sa)
+        er = np.zeros_like(sa) if e.confined else at_rest(e, "lateral_strain")
         sqn = math.sqrt(t.size)
         if e.kind == "creep":
             # weight the stress residual so that it reads as a strain error relative to the final strain
@@ -473,9 +483,14 @@ class _VarPro:
     def creep(self, b: _Block, theta) -> np.ndarray:
         if not self.norton:
             return np.zeros_like(b.t)
-        rate = 10.0 ** theta[1] * np.sign(b.q) * (np.abs(b.q) / self.sigma_ref) ** theta[2]
+        # ṗ = A |q|^n p^(-α): the hardening variable H = p^(1+α)/(1+α) grows by ∫ A |q|^n dt, and the
+        # creep strain follows p with the sign of the stress
+        alpha = theta[3]
+        H = np.zeros_like(b.t)
+        H[1:] = np.cumsum(10.0 ** theta[1] * _power_integral(b.t, b.q / self.sigma_ref, theta[2]))
+        p = H if alpha == 0.0 else ((1.0 + alpha) * H) ** (1.0 / (1.0 + alpha))
         c = np.zeros_like(b.t)
-        c[1:] = np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(b.t))   # trapezoid: the continuous law
+        c[1:] = np.cumsum(np.sign(b.q[1:] + b.q[:-1]) * np.diff(p))
         return c
 
     def system(self, theta, taus=None):
@@ -526,6 +541,29 @@ class _VarPro:
         return self.solve_moduli(theta, taus)[1]
 
 
+def _power_integral(t, x, n):
+    """∫ |x|^n dt over each sample interval, x linear in between (exact; the trapezoid rule is not near
+    x = 0 when n < 1, where |x|^n has an infinite slope, and the first interval of every test starts
+    there)."""
+    dt = np.diff(t)
+    a, b = np.abs(x[:-1]), np.abs(x[1:])
+    cross = x[:-1] * x[1:] < 0
+    # a sign change inside the interval: the two pieces run from 0 up to |a| and to |b|
+    with np.errstate(divide="ignore", invalid="ignore"):
+        same = np.where(np.abs(b - a) > 1e-9 * np.maximum(a, b),
+                        (b ** (n + 1.0) - a ** (n + 1.0)) / ((n + 1.0) * (b - a)), 0.5 * (a ** n + b ** n))
+        split = (a ** (n + 1.0) + b ** (n + 1.0)) / ((n + 1.0) * (a + b))
+    return dt * np.where(cross, split, same)
+
+
+def at_rest(e: Experiment, name: str) -> np.ndarray:
+    """The fitted part of a column, with the state at rest (t = 0, all values 0) in front when the curve
+    starts later: the micro runs start from rest at t = 0 and write their first sample one interval
+    in, which read alone would be a jump from rest (the glassy response) instead of the ramp it was."""
+    x = e.part(name)
+    return np.concatenate([[0.0], x]) if e.time[0] > 0 else x
+
+
 def _initial_nu(experiments: list[Experiment]) -> float:
     """ν from the first third of the unconfined curves (creep still small): LS slope of ε_r vs ε."""
     num = den = 0.0
@@ -555,7 +593,7 @@ def _initial_norton(creep: list[Experiment], sigma_ref: float):
     x, y = np.array(pts).T
     if np.ptp(x) > 1e-6:
         n, a = np.polyfit(x, y, 1)
-        n = float(np.clip(n, 1.0, 10.0))
+        n = float(np.clip(n, N_BOUNDS[0], 10.0))
     else:
         n = 3.0
     a = float(np.mean(y - n * x))
@@ -592,7 +630,8 @@ def _candidate_spectra(w: np.ndarray, taus: np.ndarray) -> list[np.ndarray]:
 
 
 def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bool,
-                     sigma_ref: float, refine: bool = True, lateral_range: float = 1.0) -> Params:
+                     sigma_ref: float, refine: bool = True, lateral_range: float = 1.0,
+                     polish_output: bool = True) -> Params:
     """Step 1 of the procedure on one set of experiments (one seed or all).
 
     Stage a: NNLS moduli on the fixed grid ``taus`` inside least_squares over θ.  Stage b (``refine``):
@@ -606,8 +645,10 @@ def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bo
     if norton:
         x0, n0 = _initial_norton([e for e in experiments if e.kind == "creep"], sigma_ref)
         # a few starts: the late creep rate also holds delayed viscoelastic creep, so it overestimates
-        starts = [(nu0, x0 + dx, nn) for dx in (0.0, -0.5, -1.0) for nn in sorted({n0, 1.5, 3.0, 6.0})]
-        lo, hi = [-0.9, -15.0, 1.0], [0.499, 3.0, 30.0]
+        # hardening lowers the rate at p = 1 below the observed one by α log10(p), p ~ 1e-3: go down far
+        starts = [(nu0, x0 + dx, nn, al) for dx in (0.5, 0.0, -0.5, -1.0, -1.5, -2.0, -3.0)
+                  for nn in sorted({n0, 0.1, 0.3, 1.0, 3.0}) for al in (0.0, 0.5, 1.5)]
+        lo, hi = [-0.9, -15.0, N_BOUNDS[0], ALPHA_BOUNDS[0]], [0.499, 3.0, N_BOUNDS[1], ALPHA_BOUNDS[1]]
     else:
         starts, lo, hi = [(nu0,)], [-0.9], [0.499]
     costs = [float(np.sum(vp.residual(np.array(s)) ** 2)) for s in starts]
@@ -648,12 +689,116 @@ def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bo
     if not e0 > 0:
         raise FitError("no positive relaxation modulus fits the data (all NNLS moduli are zero): check the "
                        "sign convention (compression positive) and the curves")
-    A = n = None
+    A = n = alpha = None
     if norton:
-        n = float(theta[2])
+        n, alpha = float(theta[2]), float(theta[3])
         A = 10.0 ** float(theta[1]) / sigma_ref ** n
-    return Params(e0, float(theta[0]), times, w[1:] / e0, A, n, sigma_ref=sigma_ref, cost=cost,
-                  status=status)
+    p = Params(e0, float(theta[0]), times, w[1:] / e0, A, n, alpha, sigma_ref=sigma_ref, cost=cost,
+               status=status)
+    return polish(experiments, p, lateral_range) if polish_output else p
+
+
+class _OutputError:
+    """Residual of the integrated law against the curves: the rows of :func:`experiment_error` (so the
+    sum of squares is the sum of the squared reported errors), the lateral stress of confined tests
+    on the same scale, and the lateral strain of unconfined ones at LATERAL_WEIGHT."""
+
+    def __init__(self, experiments: list[Experiment], lateral_range: float = 1.0):
+        self.items = []
+        for e in experiments:
+            t, ctrl = at_rest(e, "time"), at_rest(e, "axial_strain" if e.control == "strain" else "axial_stress")
+            skip = 1 if e.time[0] > 0 else 0          # the prepended state at rest is not a sample
+            sa, ea = e.part("axial_stress"), e.part("axial_strain")
+            ref = float(np.max(np.abs(sa))) if e.control == "strain" else abs(float(np.median(ea[-5:])))
+            lat, w_lat = None, 0.0
+            if e.confined:
+                lat, w_lat = e.part("lateral_stress"), 1.0 / float(np.max(np.abs(sa)))
+            elif np.any(e.lateral_strain != 0):
+                mask = sa <= lateral_range * float(np.max(sa)) if e.kind == "rate" else np.ones(sa.size, bool)
+                lat = np.where(mask, e.part("lateral_strain"), np.nan)
+                w_lat = LATERAL_WEIGHT / max(float(np.nanmax(np.abs(lat))), 1e-300)
+            self.items.append((e, t, ctrl, skip, ea if e.control == "stress" else sa, 1.0 / max(ref, 1e-300),
+                               lat, w_lat, 1.0 / math.sqrt(sa.size)))
+
+    def axial_rows(self):
+        """(start, stop) of each experiment's axial rows in the residual (their norm is its error)."""
+        k = 0
+        for e, t, ctrl, skip, meas, *_, lat, w_lat, sq in self.items:
+            yield k, k + meas.size
+            k += meas.size * (2 if lat is not None else 1)
+
+    def __call__(self, arrays) -> np.ndarray:
+        out = []
+        for e, t, ctrl, skip, meas, w, lat, w_lat, sq in self.items:
+            r = _integrate(t, ctrl, e.control == "stress", e.confined, *arrays, PREDICTION_SUBSTEPS)
+            pred = r[0 if e.control == "stress" else 1, skip:]
+            out.append((pred - meas) * (w * sq))
+            if lat is not None:
+                pl = r[3, skip:] if e.confined else -r[2, skip:]
+                out.append(np.nan_to_num((pl - lat) * (w_lat * sq)))
+        return np.concatenate(out)
+
+
+def polish(experiments: list[Experiment], p: Params, lateral_range: float = 1.0) -> Params:
+    """Stage c: move every parameter of ``p`` (moduli, relaxation times, ν, creep rate, n, α) by least
+    squares on the output error of the integrated law, keep the result if it lowers that error.
+
+    The equation error of stages a-b drives the dashpot with the *measured* stress; with n < 1 that
+    misplaces creep near zero stress, where the law's own stress differs most from the micro one, so
+    the parameters it gives are a start, not the answer (on the full micro set the polish takes the
+    fit errors from 13-18 % to 3-7 %)."""
+    oe = _OutputError(experiments, lateral_range)
+    active = np.nonzero(p.weights > 0)[0]
+    taus = p.times[active]
+    m = taus.size
+    e_arms = p.youngs_modulus * p.weights[active]
+    e_inf = p.youngs_modulus * (1.0 - p.weights.sum())
+    floor = math.log10(p.youngs_modulus) - 8.0           # a modulus this small is a term switched off
+    norton = p.A is not None
+    x0 = [max(math.log10(max(e_inf, 1e-300)), floor), *np.maximum(np.log10(e_arms), floor),
+          *np.log10(taus), p.poisson]
+    lo = [floor] * (1 + m) + [math.log10(taus.min()) - 2.0] * m + [-0.9]
+    hi = [math.log10(p.youngs_modulus) + 3.0] * (1 + m) + [math.log10(taus.max()) + 2.0] * m + [0.499]
+    if norton:
+        x0 += [math.log10(p.A * p.sigma_ref ** p.n), p.n, p.alpha]
+        lo += [-15.0, N_BOUNDS[0], ALPHA_BOUNDS[0]]
+        hi += [3.0, N_BOUNDS[1], ALPHA_BOUNDS[1]]
+    x0 = np.clip(np.array(x0, dtype=float), lo, hi)
+
+    def unpack(x):
+        moduli = 10.0 ** x[:1 + m]
+        moduli[x[:1 + m] <= floor + 1e-9] = 0.0
+        e0 = float(moduli.sum())
+        w, tau, nu = moduli[1:] / e0, 10.0 ** x[1 + m:1 + 2 * m], float(x[1 + 2 * m])
+        A = n = alpha = None
+        if norton:
+            n, alpha = float(x[-2]), float(x[-1])
+            A = 10.0 ** float(x[-3]) / p.sigma_ref ** n
+        return e0, w, tau, nu, A, n, alpha
+
+    def arrays(x):
+        e0, w, tau, nu, A, n, alpha = unpack(x)
+        g0, k0 = e0 / (2.0 * (1.0 + nu)), e0 / (3.0 * (1.0 - 2.0 * nu))
+        return (2.0 * g0, w, tau, k0, w, tau, A or 0.0, n or 1.0, alpha or 0.0)
+
+    def residual(x):
+        return oe(arrays(x))
+    r0 = residual(x0)
+    start = float(np.sum(r0 ** 2))
+    worst = max(float(np.sqrt(np.sum(r0[i:j] ** 2))) for i, j in oe.axial_rows())
+    if worst < POLISH_ABOVE:
+        return p
+    sol = least_squares(residual, x0, bounds=(lo, hi), max_nfev=40 * x0.size, method="trf",
+                        x_scale="jac", ftol=1e-7, xtol=1e-7, gtol=1e-8, diff_step=1e-6)
+    if not sol.cost * 2.0 < start:
+        return p
+    e0, w, tau, nu, A, n, alpha = unpack(sol.x)
+    order = np.argsort(tau)
+    keep = w[order] > 1e-9
+    return Params(e0, nu, tau[order][keep], w[order][keep], A, n, alpha, sigma_ref=p.sigma_ref,
+                  cost=float(2.0 * sol.cost),
+                  status=f"{p.status}; output-error polish: {sol.message} ({sol.nfev} evaluations, "
+                         f"squared error {start:.4g} -> {2.0 * sol.cost:.4g})")
 
 
 def fit_strength(experiments: list[Experiment], rate_0: float):
@@ -677,12 +822,17 @@ def fit_strength(experiments: list[Experiment], rate_0: float):
 # -- predictions and errors ----------------------------------------------------------------------------
 def predict(card: MaterialCard, e: Experiment, end: int | None = None,
             substeps: int = PREDICTION_SUBSTEPS) -> PathResponse:
-    """The card's response to the experiment's measured control history (first ``end`` samples)."""
+    """The card's response to the experiment's measured control history (first ``end`` samples),
+    integrated from rest at t = 0 when the curve starts later (see :func:`at_rest`)."""
     end = e.fit_end if end is None else end
-    t = e.time[:end]
-    if e.control == "strain":
-        return simulate(card, t, strain=e.axial_strain[:end], confined=e.confined, substeps=substeps)
-    return simulate(card, t, stress=e.axial_stress[:end], confined=e.confined, substeps=substeps)
+    name = "axial_strain" if e.control == "strain" else "axial_stress"
+    t, ctrl = e.time[:end], getattr(e, name)[:end]
+    skip = 1 if e.time[0] > 0 else 0
+    if skip:
+        t, ctrl = np.concatenate([[0.0], t]), np.concatenate([[0.0], ctrl])
+    r = simulate(card, t, confined=e.confined, substeps=substeps,
+                 **{"strain" if e.control == "strain" else "stress": ctrl})
+    return PathResponse(*(getattr(r, f)[skip:] for f in PathResponse.__dataclass_fields__))
 
 
 def experiment_error(e: Experiment, pred: PathResponse) -> float:
@@ -718,10 +868,12 @@ def creep_time_check(card: MaterialCard, e: Experiment, fraction: float = CREEP_
     dur = float(t[-1] - t[k0])
     s_tail = float(np.mean(sig[int(0.9 * sig.size):]))
     extra = t[-1] + np.geomspace(max(dur, 1e-300) * 1e-2, 100.0 * max(dur, 1e-300), 200)
-    tt = np.concatenate([t, extra])
-    ss = np.concatenate([sig, np.full(extra.size, s_tail)])
+    tt = np.concatenate([[0.0], t, extra] if t[0] > 0 else [t, extra])
+    ss = np.concatenate([[0.0], sig, np.full(extra.size, s_tail)] if t[0] > 0 else
+                        [sig, np.full(extra.size, s_tail)])
     r = simulate(card, tt, stress=ss, confined=e.confined, substeps=PREDICTION_SUBSTEPS)
-    t_law = _first_crossing(tt[k0:], r.axial_strain[k0:], target)
+    skip = 1 if t[0] > 0 else 0
+    t_law = _first_crossing(tt[skip + k0:], r.axial_strain[skip + k0:], target)
     if t_micro is not None:
         out["time_micro_s"] = t_micro - float(t[k0])
     if t_law is not None:
@@ -957,13 +1109,16 @@ def _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_no
         out["strength_note"] = strength_note
     notes = []
     if norton:
-        if pooled.n <= 1.0 + 1e-6 or pooled.n >= 30.0 - 1e-6:
-            notes.append(f"Norton n = {pooled.n:.4g} is at a bound of [1, 30]: the stress dependence of "
-                         "creep is not identified by these experiments")
+        if pooled.n <= N_BOUNDS[0] * (1 + 1e-6) or pooled.n >= N_BOUNDS[1] * (1 - 1e-6):
+            notes.append(f"Norton n = {pooled.n:.4g} is at a bound of [{N_BOUNDS[0]:g}, {N_BOUNDS[1]:g}]: the "
+                         "stress dependence of creep is not identified by these experiments")
+        if pooled.alpha >= ALPHA_BOUNDS[1] * (1 - 1e-6):
+            notes.append(f"the hardening exponent α = {pooled.alpha:.4g} is at its bound {ALPHA_BOUNDS[1]:g}")
         creep_exps = [e for e in fitted if e.kind == "creep"]
         hold = max(float(e.time[e.fit_end - 1] - e.time[0]) for e in creep_exps)
         final = min(abs(float(e.axial_strain[e.fit_end - 1])) for e in creep_exps)
-        dashpot = pooled.A * min(e.level for e in creep_exps) ** pooled.n * hold
+        a1 = 1.0 + pooled.alpha
+        dashpot = (a1 * pooled.A * min(e.level for e in creep_exps) ** pooled.n * hold) ** (1.0 / a1)
         if dashpot < 1e-3 * final:
             notes.append(f"the Norton dashpot adds {dashpot:.3g} strain over the longest hold ({hold:.3g} s) at "
                          "the lowest creep stress, < 0.1 % of the creep strain: the creep seen is viscoelastic "
@@ -978,7 +1133,7 @@ def _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_no
     out["seed_status"] = {str(s): p.status for s, p in seed_params.items()}
     theta = [pooled.poisson]
     if norton:
-        theta += [math.log10(pooled.A * sigma_ref ** pooled.n), pooled.n]
+        theta += [math.log10(pooled.A * sigma_ref ** pooled.n), pooled.n, pooled.alpha]
     vp = _VarPro(fitted, taus, norton, sigma_ref, lateral_range)
     # ν from the lateral strain alone: closed-form LS of ε_r - c/2 = ν (ε - c) given the fitted creep
     num = den = 0.0

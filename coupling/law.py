@@ -11,11 +11,12 @@ The state is axisymmetric, so the law needs only scalars: with axial/lateral str
 
     p = K(t) * dθ                       bulk channel (elastic unless the card has bulk weights)
     2q/3 = 2G(t) * d(e - c)             shear channel, G(t) = G0 (g∞ + Σ g_i e^(-t/τ_i))
-    ċ = A |q|^(n-1) q                   axial Norton creep strain (J2 flow: radial creep -c/2)
+    ċ = A |q|^n p^(-α) sign(q)          axial Norton creep strain (J2 flow: radial creep -c/2),
+                                        p = ∫|ċ| dt, α = the card's norton.hardening (0: plain Norton)
 
 (``*`` = Stieltjes convolution).  The update is the one of :mod:`macro.uniaxial` and the 3D laws: the
-exact Prony recursion for strain linear within a step, backward Euler for the dashpot, one monotone
-scalar equation per step.  So on the unconfined path :func:`simulate` and
+exact Prony recursion for strain linear within a step, backward Euler for the dashpot on the hardening
+variable H = p^(1+α)/(1+α) (exact under constant stress), one monotone scalar equation per step.  So on the unconfined path :func:`simulate` and
 ``macro.uniaxial.uniaxial_response`` give the same numbers to round-off (a test checks it); this module
 adds the confined path and runs ~1000x faster (numba), which the fit and the synthetic generator need.
 
@@ -55,8 +56,9 @@ def law_arrays(card):
     gt = np.asarray(pr.times if pr else (), dtype=float)
     bw = np.asarray(pr.bulk_weights if pr is not None and pr.bulk_weights is not None else (), dtype=float)
     bt = np.asarray(pr.bulk_times if pr is not None and pr.bulk_times is not None else (), dtype=float)
-    A, n = (card.norton.A, card.norton.n) if card.norton is not None else (0.0, 1.0)
-    return (2.0 * el.shear_modulus, gw, gt, el.bulk_modulus, bw, bt, float(A), float(n))
+    no = card.norton
+    A, n, alpha = (no.A, no.n, getattr(no, "hardening", 0.0)) if no is not None else (0.0, 1.0, 0.0)
+    return (2.0 * el.shear_modulus, gw, gt, el.bulk_modulus, bw, bt, float(A), float(n), float(alpha))
 
 
 def simulate(card, times, strain=None, stress=None, confined: bool = False,
@@ -130,19 +132,50 @@ def _unit_responses(t, x, taus):
 
 
 @njit(cache=True)
-def _solve(a, d, b, n):
-    """Root of a x + d |x|^(n-1) x = b (a > 0, d >= 0, n >= 1): increasing, convex in |x|, so Newton
-    from the upper bound min(|b|/a, (|b|/d)^(1/n)) falls monotonically onto the root."""
+def _creep_increment(y, d, n, alpha, p, h):
+    """Δp and dΔp/dy of one step at stress magnitude y (backward Euler on H = p^(1+α)/(1+α)).
+
+    H_new = H + d y^n, p_new = ((1+α) H_new)^(1/(1+α)); written as p (1 + d y^n / H)^(1/(1+α)) - p so
+    that a small increment on a large p keeps its digits.  α = 0: Δp = d y^n exactly (plain Norton)."""
+    if y <= 0.0 or d == 0.0:
+        return 0.0, 0.0
+    r = d * y ** n
+    if alpha == 0.0:
+        return r, n * r / y
+    if h > 0.0:
+        dp = p * math.expm1(math.log1p(r / h) / (1.0 + alpha))
+    else:
+        dp = ((1.0 + alpha) * r) ** (1.0 / (1.0 + alpha))
+    return dp, n * r / y * (p + dp) ** (-alpha)
+
+
+@njit(cache=True)
+def _solve(a, d, b, n, alpha, p, h):
+    """Root x of a x + sign(x) Δp(|x|) = b (a > 0): the step's stress-like unknown with the dashpot.
+
+    The left side is increasing in |x| and has the sign of x, so |x| lies in [0, |b|/a]; Newton from
+    the top of that bracket, with bisection whenever a step leaves it (n < 1: not convex, infinite
+    slope at 0)."""
     if d == 0.0 or b == 0.0:
         return b / a
     yb = abs(b)
-    y = min(yb / a, (yb / d) ** (1.0 / n))
-    for _ in range(200):
-        yn1 = y ** (n - 1.0)
-        step = (a * y + d * yn1 * y - yb) / (a + n * d * yn1)
-        y -= step
-        if abs(step) <= 1e-15 * y or y <= 0.0:
+    lo = 0.0
+    hi = yb / a
+    y = hi
+    for _ in range(300):
+        dp, ddp = _creep_increment(y, d, n, alpha, p, h)
+        g = a * y + dp - yb
+        if g > 0.0:
+            hi = y
+        else:
+            lo = y
+        y_new = y - g / (a + ddp)
+        if not lo < y_new < hi:
+            y_new = 0.5 * (lo + hi)
+        if abs(y_new - y) <= 1e-15 * y or hi - lo <= 1e-15 * hi:
+            y = y_new
             break
+        y = y_new
     return y if b > 0 else -y
 
 
@@ -160,7 +193,7 @@ def _channel(m0, w, taus, beta, gamma, h, strain_old):
 
 
 @njit(cache=True)
-def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, substeps):
+def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, alpha, substeps):
     out = np.zeros((5, t.size))           # axial strain, axial stress, radial strain, lateral stress, c
     hs = np.zeros(gw.size)
     hb = np.zeros(bw.size)
@@ -171,6 +204,8 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
     es = 0.0      # shear-channel strain (viscoelastic axial deviator) at the end of the last step
     th = 0.0      # volume strain
     c = 0.0       # axial creep strain
+    p = 0.0       # accumulated equivalent creep strain (= ∫|ċ| dt on these axial paths)
+    hv = 0.0      # hardening variable H = p^(1+α)/(1+α)
     t_prev = t[0]
     c_prev = 0.0
     eps = 0.0
@@ -190,9 +225,12 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
                     sig = val
                 else:
                     sig = _solve(2.0 / (3.0 * ks) + 1.0 / (9.0 * kb), d,
-                                 val + os_ / ks + ob / (3.0 * kb) - c, n)
+                                 val + os_ / ks + ob / (3.0 * kb) - c, n, alpha, p, hv)
                 q = sig
-                c += d * abs(q) ** (n - 1.0) * q
+                dp = _creep_increment(abs(q), d, n, alpha, p, hv)[0]
+                c += dp if q > 0 else -dp
+                p += dp
+                hv = p ** (1.0 + alpha) / (1.0 + alpha)
                 e_new = (2.0 * sig / 3.0 - os_) / ks
                 th_new = (sig / 3.0 - ob) / kb
                 eps = e_new + c + th_new / 3.0
@@ -202,17 +240,20 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
                 if stress_control:
                     sig = val
                     q = _solve(2.0 / (3.0 * ks) + 4.0 / (9.0 * kb), d,
-                               2.0 * (sig - ob) / (3.0 * kb) - c + os_ / ks, n)
+                               2.0 * (sig - ob) / (3.0 * kb) - c + os_ / ks, n, alpha, p, hv)
                     eps = (sig - ob - 2.0 * q / 3.0) / kb
                 else:
                     eps = val
-                    q = _solve(2.0 / (3.0 * ks), d, 2.0 * eps / 3.0 - c + os_ / ks, n)
-                c += d * abs(q) ** (n - 1.0) * q
+                    q = _solve(2.0 / (3.0 * ks), d, 2.0 * eps / 3.0 - c + os_ / ks, n, alpha, p, hv)
+                dp = _creep_increment(abs(q), d, n, alpha, p, hv)[0]
+                c += dp if q > 0 else -dp
+                p += dp
+                hv = p ** (1.0 + alpha) / (1.0 + alpha)
                 th_new = eps
                 e_new = 2.0 * eps / 3.0 - c
-                p = kb * th_new + ob
-                sa = p + 2.0 * q / 3.0
-                sl = p - q / 3.0
+                pm = kb * th_new + ob                           # mean stress
+                sa = pm + 2.0 * q / 3.0
+                sl = pm - q / 3.0
             for i in range(gw.size):
                 hs[i] = bs[i] * hs[i] + gw[i] * cs[i] * (e_new - es)
             for i in range(bw.size):

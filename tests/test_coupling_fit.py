@@ -253,3 +253,26 @@ def test_creep_too_slow_to_see_is_reported(tmp_path):
     r = fit_experiments(tmp_path)
     assert any("creep seen is viscoelastic" in n for n in r.diagnostics["notes"])
     assert max(r.fit_errors.values()) < 1e-3        # the rest of the law is still found
+
+
+HARD = MaterialCard.from_dict({
+    "law": "prony-norton", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
+    "prony": {"shear_weights": G, "times": TAU, "bulk_weights": G, "bulk_times": TAU},
+    "norton": {"A": 7e-7, "n": 0.4, "hardening": 0.5},
+    "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
+
+
+def test_recovers_a_strain_hardening_dashpot_with_n_below_one(tmp_path):
+    """The law the micro data need (n < 1, α > 0, see coupling/README.md): on its own data the fit finds
+    n, α and the creep rate, and the hold-out is exact.  Tolerances: the creep strain of the equation-error
+    model integrates A|σ|^n over the samples by the trapezoid rule (~1e-4 here)."""
+    write_synthetic_experiments(tmp_path, HARD, [0], RATES, CREEP, RELAX, points=150, confined=[0.1])
+    r = fit_experiments(tmp_path)
+    p, c = r.params, r.card
+    assert c.law == "prony-norton" and c.norton.hardening == p.alpha
+    assert rel(p.n, 0.4) < 2e-3 and rel(p.alpha, 0.5) < 2e-3
+    assert rel(p.A * p.sigma_ref ** p.n, 7e-7 * p.sigma_ref ** 0.4) < 5e-3
+    assert rel(p.youngs_modulus, 3e8) < 1e-3 and rel(p.poisson, 0.3) < 1e-3
+    assert max(r.fit_errors.values()) < 2e-3
+    assert r.holdout["within_target"] and r.holdout["max_rms"] < 2e-3
+    assert abs(r.holdout["results"]["creep_2e6_seed0"]["time_error"]) < 1e-2

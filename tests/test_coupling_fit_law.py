@@ -26,23 +26,45 @@ def history():
     return t, np.minimum(t / 0.01, 1.0)
 
 
+HARDENING = {"A": 1e-7, "n": 0.4, "hardening": 0.5}     # n < 1 with strain hardening, as the micro data need
+
+
+@pytest.mark.parametrize("norton, tol", [({"A": 1e-20, "n": 3.0}, 1e-12), (HARDENING, 1e-10)])
 @pytest.mark.parametrize("substeps", [1, 3])
-def test_unconfined_path_equals_macro_uniaxial(substeps):
-    """Same update (exact Prony recursion, backward-Euler dashpot), written twice: equal to round-off,
-    for strain and stress control, with a bulk spectrum different from the shear one."""
-    c = card()
+def test_unconfined_path_equals_macro_uniaxial(substeps, norton, tol):
+    """Same update (exact Prony recursion, backward Euler on the dashpot's hardening variable), written
+    twice: equal to round-off, for strain and stress control, with a bulk spectrum different from the
+    shear one.  (With hardening the two codes form Δp = p[(1 + ΔH/H)^(1/(1+α)) - 1] with different
+    branches, a few ulps apart per step: 1e-10.)"""
+    c = card(norton=norton)
     t, ramp = history()
     r = simulate(c, t, strain=2e-3 * ramp, substeps=substeps)
     m = uniaxial_response(c, t, strain=2e-3 * ramp, substeps=substeps)
-    assert np.abs(r.axial_stress - m.stress).max() < 1e-12 * np.abs(m.stress).max()
+    assert np.abs(r.axial_stress - m.stress).max() < tol * np.abs(m.stress).max()
     # compression-positive axial values, lateral strain positive for expansion
-    assert np.abs(r.lateral_strain + m.lateral_strain).max() < 1e-12 * np.abs(m.lateral_strain).max()
+    assert np.abs(r.lateral_strain + m.lateral_strain).max() < tol * np.abs(m.lateral_strain).max()
     assert np.all(r.lateral_strain[1:] > 0)
-    assert np.abs(r.creep_strain - m.creep_strain).max() < 1e-12 * np.abs(m.creep_strain).max()
+    assert np.abs(r.creep_strain - m.creep_strain).max() < tol * np.abs(m.creep_strain).max()
+    assert m.creep_strain[-1] > 0.05 * 2e-3       # the dashpot matters in this history
     r = simulate(c, t, stress=6e5 * ramp, substeps=substeps)
     m = uniaxial_response(c, t, stress=6e5 * ramp, substeps=substeps)
-    assert np.abs(r.axial_strain - m.strain).max() < 1e-12 * np.abs(m.strain).max()
+    assert np.abs(r.axial_strain - m.strain).max() < tol * np.abs(m.strain).max()
     assert np.all(r.lateral_stress == 0)
+
+
+@pytest.mark.parametrize("substeps", [1, 7])
+def test_hardening_creep_at_constant_stress_is_exact_for_any_step(substeps):
+    """ṗ = A σ^n p^(-α) at constant σ from p = 0 gives p = ((1+α) A σ^n t)^(1/(1+α)); backward Euler on
+    H = p^(1+α)/(1+α) advances H by Δt A σ^n exactly, so the creep strain is exact to round-off even
+    with one step over four decades of time (plain backward Euler on p would be 30 % off in step 1)."""
+    c = card("norton", norton=HARDENING)
+    t = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 9)])
+    sig = 4e5
+    r = simulate(c, t, stress=np.full(t.size, sig), substeps=substeps)
+    a1 = 1.0 + HARDENING["hardening"]
+    exact = (a1 * HARDENING["A"] * sig ** HARDENING["n"] * t) ** (1.0 / a1)
+    assert np.allclose(r.creep_strain, exact, rtol=1e-12, atol=0)
+    assert np.allclose(r.axial_strain, sig / E + exact, rtol=1e-12)
 
 
 def test_confined_elastic_is_uniaxial_strain_modulus():
