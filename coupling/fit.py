@@ -691,7 +691,7 @@ def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bo
                        "sign convention (compression positive) and the curves")
     A = n = alpha = None
     if norton:
-        n, alpha = float(theta[2]), float(theta[3])
+        n, alpha = float(theta[2]), _off_below(float(theta[3]))
         A = 10.0 ** float(theta[1]) / sigma_ref ** n
     p = Params(e0, float(theta[0]), times, w[1:] / e0, A, n, alpha, sigma_ref=sigma_ref, cost=cost,
                status=status)
@@ -772,7 +772,7 @@ def polish(experiments: list[Experiment], p: Params, lateral_range: float = 1.0)
         w, tau, nu = moduli[1:] / e0, 10.0 ** x[1 + m:1 + 2 * m], float(x[1 + 2 * m])
         A = n = alpha = None
         if norton:
-            n, alpha = float(x[-2]), float(x[-1])
+            n, alpha = float(x[-2]), _off_below(float(x[-1]))
             A = 10.0 ** float(x[-3]) / p.sigma_ref ** n
         return e0, w, tau, nu, A, n, alpha
 
@@ -793,12 +793,33 @@ def polish(experiments: list[Experiment], p: Params, lateral_range: float = 1.0)
     if not sol.cost * 2.0 < start:
         return p
     e0, w, tau, nu, A, n, alpha = unpack(sol.x)
-    order = np.argsort(tau)
-    keep = w[order] > 1e-9
-    return Params(e0, nu, tau[order][keep], w[order][keep], A, n, alpha, sigma_ref=p.sigma_ref,
+    tau, w = _merged_terms(tau, w)
+    return Params(e0, nu, tau, w, A, n, alpha, sigma_ref=p.sigma_ref,
                   cost=float(2.0 * sol.cost),
                   status=f"{p.status}; output-error polish: {sol.message} ({sol.nfev} evaluations, "
                          f"squared error {start:.4g} -> {2.0 * sol.cost:.4g})")
+
+
+def _merged_terms(tau, w, rtol: float = 0.01):
+    """Sorted Prony terms without the switched-off ones; terms the optimiser drove to within 1 % of one
+    time (often onto a bound; no data tell them apart) are one term at their weighted log-mean time."""
+    order = np.argsort(tau)
+    groups: list[list[int]] = []
+    for i in order:
+        if w[i] <= 1e-9:
+            continue
+        if groups and tau[i] <= tau[groups[-1][0]] * (1.0 + rtol):
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    out_w = np.array([w[g].sum() for g in groups])
+    out_t = np.array([math.exp(np.sum(w[g] * np.log(tau[g])) / w[g].sum()) for g in groups])
+    return out_t, out_w
+
+
+def _off_below(alpha: float, tiny: float = 1e-8) -> float:
+    """The optimiser keeps bounded parameters strictly inside: α ~ 1e-10 is its bound 0 (no hardening)."""
+    return 0.0 if alpha < tiny else alpha
 
 
 def fit_strength(experiments: list[Experiment], rate_0: float):
