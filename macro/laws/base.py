@@ -138,14 +138,14 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
         q[active] = x
         dq[active] = 1.0 / (1.0 + _creep_term(x, po, c3, dtA, n, alpha)[1])
     # q_trial = 0: Δp ~ C q^e near q = 0, so g'(0) = 1 + 3G C [e = 1] (+inf for e < 1, 1 for e > 1)
-    zero = rest
-    if np.any(zero):
-        virgin = (p_old[zero] == 0) & (alpha > 0)
-        e = np.where(virgin, n / (1.0 + alpha), n)
+    if np.any(rest):
+        po, a1 = p_old[rest], 1.0 + alpha
+        virgin = (po == 0) & (alpha > 0)
+        e = np.where(virgin, n / a1, n)
         with np.errstate(divide="ignore"):
-            C = np.where(virgin, ((1.0 + alpha) * dtA) ** (1.0 / (1.0 + alpha)), dtA * p_old[zero] ** -alpha)
+            C = np.where(virgin, (a1 * dtA) ** (1.0 / a1), dtA * po ** -alpha)
         slope = np.where(e > 1, 0.0, np.where(e < 1, np.inf, c3 * C))
-        dq[zero] = np.where(np.isinf(slope), 1.0, 1.0 / (1.0 + slope))
+        dq[rest] = np.where(np.isinf(slope), 1.0, 1.0 / (1.0 + slope))
     return q, dq
 
 
