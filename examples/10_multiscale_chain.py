@@ -4,11 +4,12 @@
    particle model: constant strain rate at several rates, servo-controlled creep, relaxation after a
    strain step, a confined test, over packing seeds (`icebond coupling experiments`).
 2. Fit of the homogenised law (`icebond coupling fit`): a generalised Maxwell solid
-   G(t) = G0 (g_inf + sum g_i exp(-t/tau_i)) in series with a Norton dashpot (uniaxial creep rate
-   A sigma^n) and a rate-dependent strength sigma_f = sigma_0 (rate/rate_0)^k, with parameters from
-   the pooled seeds, their seed-to-seed scatter, and hold-out validation on a rate and a creep level
-   the fit did not see. The micro model runs 200 x faster than the experiments (paper Sec. 3.2), so the
-   card is converted to real time: tau_i -> 200 tau_i, A -> A/200, rate_0 -> rate_0/200.
+   G(t) = G0 (g_inf + sum g_i exp(-t/tau_i)) in series with a strain-hardening Norton dashpot
+   (uniaxial creep rate A sigma^n p^-alpha, p the accumulated creep strain; the micro bonds creep with
+   m = 0.1, so n comes out well below 1) and a rate-dependent strength sigma_f = sigma_0 (rate/rate_0)^k,
+   with parameters from the pooled seeds, their seed-to-seed scatter, and hold-out validation on a rate
+   and a creep level the fit did not see. The micro model runs 200 x faster than the experiments (paper
+   Sec. 3.2), so the card is converted to real time: tau_i -> 200 tau_i, A -> A/200, rate_0 -> rate_0/200.
 3. A frozen shaft wall (inner radius a, outer radius b, earth pressure p on the outer face, plane
    strain) under the card's law (`icebond macro shaft`): inner-wall convergence over the unsupported
    period and the stress profile, next to the classic thickness formulas (Lame-Clapeyron, Domke,
@@ -39,7 +40,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--inner-radius", type=float, default=3.0)
     ap.add_argument("--outer-radius", type=float, default=5.0)
     ap.add_argument("--pressure", type=float, default=0.5e6, help="earth pressure on the frozen wall (Pa)")
-    ap.add_argument("--duration", type=float, default=3600.0, help="unsupported period (s)")
+    ap.add_argument("--duration", type=float, default=600.0, help="unsupported period (s)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     quiet = (lambda s: None) if a.smoke else print

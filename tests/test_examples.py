@@ -2,6 +2,7 @@
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -31,21 +32,23 @@ def test_02_bond_creep(tmp_path):
 
 
 def test_10_multiscale_chain(tmp_path):
-    s = load("10_multiscale_chain").main(["--out", str(tmp_path), "--smoke"])
+    s = load("10_multiscale_chain").main(["--out", str(tmp_path), "--smoke", "--duration", "60"])
     assert s["holdout_within_target"] and s["holdout_max_rms"] < 0.1
     assert (tmp_path / "card.toml").is_file() and (tmp_path / "shaft" / "convergence.csv").is_file()
-    # an hour is much longer than every relaxation time (real time), so the wall has reached the relaxed
-    # modulus E_inf = E g_inf (bulk and shear relax alike here): Lame in plane strain for an external
-    # pressure p on r = b gives the inner-wall convergence u(a) = 2 a (1 - nu^2) p b^2 / (E_inf (b^2 - a^2))
-    assert max(s["relaxation_times_s"]) < 3600.0 / 50
     import tomllib
 
     card = tomllib.loads((tmp_path / "card.toml").read_text())
     assert card["prony"]["shear_weights"] == card["prony"].get("bulk_weights", card["prony"]["shear_weights"])
-    e_inf = s["youngs_modulus_Pa"] * (1 - sum(s["prony_weights"]))
+    # the micro bonds creep almost independently of stress (m = 0.1): the fitted dashpot has n < 1
+    assert card["norton"]["n"] < 1.0
+    t, u = np.loadtxt(tmp_path / "shaft" / "convergence.csv", delimiter=",", skiprows=1, unpack=True)
+    # at t = 0 the wall answers with the glassy moduli: Lame in plane strain for an external pressure p
+    # on r = b gives the inner-wall convergence u(a) = 2 a (1 - nu^2) p b^2 / (E0 (b^2 - a^2))
     a, b, p, nu = 3.0, 5.0, 0.5e6, s["poisson"]
-    lame = 2 * a * (1 - nu**2) * p * b**2 / (e_inf * (b**2 - a**2))
-    norton_share = card["norton"]["A"] * (p * 2 * b**2 / (b**2 - a**2)) ** card["norton"]["n"] * 3600.0 * a
-    assert norton_share < 0.01 * lame  # the fitted dashpot is negligible over the hour
-    assert s["final_convergence_m"] == pytest.approx(lame, rel=0.03)  # coarse smoke mesh (6 P2 elements)
-    assert s["extrapolated"]  # an hour is beyond the micro experiments' time range: the summary says so
+    lame = 2 * a * (1 - nu**2) * p * b**2 / (s["youngs_modulus_Pa"] * (b**2 - a**2))
+    assert t[0] == 0.0 and u[0] == pytest.approx(lame, rel=0.03)  # coarse smoke mesh (6 P2 elements)
+    # under the constant pressure the wall only creeps inwards, and over a minute (real time) the
+    # dashpot carries most of the convergence
+    assert np.all(np.diff(u) > 0) and u[-1] > 2 * u[0]
+    assert s["final_convergence_m"] == pytest.approx(u[-1], rel=1e-9)
+    assert s["extrapolated"]  # a minute is beyond the micro experiments' time range: the summary says so
