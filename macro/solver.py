@@ -22,6 +22,8 @@ from .discretisation import FreeSystem
 from .laws import creep_strain, equivalent_creep_strain, init_history
 from .linsolve import LinearSolver, LinearSolverError, vector_norm
 
+FORCE_FLOOR = 1e-6      # of the largest force seen: the residual scale once every force has relaxed away
+
 
 class ConvergenceError(RuntimeError):
     """Newton did not converge even with the smallest allowed time step, or the iterative linear
@@ -93,6 +95,10 @@ class Problem:
         self.system = FreeSystem(disc, loads.constrained)
         self.wall_maps = [self.system.scatter_pairs(w.dofs) for w in self.walls]
         self.free = self.system.free
+        # largest force norm of any converged step: residuals are measured against at least
+        # FORCE_FLOOR of it, so a body that relaxes to zero stress (Norton n < 1 does, in finite time)
+        # under held displacements and no load still converges instead of chasing round-off
+        self.force_scale = 0.0
         # the wall's friction makes the tangent non-symmetric; the laws' tangents are symmetric
         self.solver = LinearSolver(symmetric=not self.walls, options=linear_solver, dim=disc.dim,
                                    near_nullspace=disc.rigid_body_modes(), free=self.free,
@@ -117,7 +123,7 @@ class Problem:
             f -= fw
             walls.append((traction, D, new_slip))
         r = f_ext - f
-        ref = max(ref, vector_norm(f_ext))
+        ref = max(ref, vector_norm(f_ext), FORCE_FLOOR * self.force_scale)
         return eps, upd, walls, r, ref
 
     def matrix(self, upd, walls):
@@ -166,6 +172,7 @@ class Problem:
             rnorm, u, (eps, upd, walls, r, ref) = best
         rate = (tensor.equivalent_strain(eps - state.strain) / dt if dt > 0
                 else np.full(self.disc.point_shape, np.nan))
+        self.force_scale = max(self.force_scale, ref)
         return State(t_new, state.step + 1, u, upd.history, [w[2] for w in walls], eps, upd.stress,
                      upd.creep_increment, rate, dt, it, [w[0] for w in walls])
 

@@ -19,9 +19,8 @@ EL = {"youngs_modulus": E, "poisson": NU}
 PR = {"shear_weights": [0.3, 0.2], "times": [0.05, 2.0]}
 NO = {"A": 1.0e-20, "n": 3.0}
 # strain-hardening, sublinear dashpot (what the micro fits give): creep strain 2.8e-3 in 4 s at 1 MPa;
-# held at 2e-3 the stress falls to 22 % by 3 s.  (With n < 1 it would reach zero in finite time,
-# t_full ~ 5.6 s here; the run stops before, since once every force of an unloaded body is at
-# round-off the solver's relative residual tolerance cannot be met.)
+# held at 2e-3 the stress falls to 22 % by 3 s.  (With n < 1 it reaches zero in finite time,
+# t_full ~ 5.6 s here; the 1D comparisons stop before, the last test below runs past it.)
 NO_H = {"A": 1.0e-7, "n": 0.4, "hardening": 0.5}
 CARDS = {
     "elastic": {"law": "elastic", "elastic": EL},
@@ -150,3 +149,17 @@ def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
     monkeypatch.setattr(base, "j2_return", consistent_limit)
     with pytest.raises(ConvergenceError, match="singular"):
         _long_bar_strain_step(card)
+
+
+def test_bar_relaxes_to_zero_stress_and_the_solver_carries_on():
+    """n < 1: held at a fixed strain the stress reaches zero in finite time (t ~ 5.6 s here) and stays
+    there.  Past that point every force of the unloaded bar is round-off, so the Newton residual is
+    measured against a floor (1e-6 of the largest force seen) and the steps keep converging."""
+    card = MaterialCard.from_dict(CARDS["norton-hardening"])
+    t, eps, sig, _ = bar(card, "3d", "strain", Amplitude(((0.0, 0.0), (0.1, 1.0))), 10.0, 0.1)
+    ref = uniaxial_response(card, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress
+    assert t[-1] == pytest.approx(10.0)
+    early = t <= 3.0
+    assert np.abs(sig[early] - ref[early]).max() < 1e-6 * np.abs(ref).max()
+    assert np.abs(sig[t >= 8.0]).max() < 1e-12 * np.abs(sig).max() > 0
+    assert np.abs(ref[-1]) < 1e-15 * np.abs(ref).max()
