@@ -29,7 +29,7 @@ from .fit import FitResult, group_label, level_name, write_json
 from .law import relaxation_modulus
 
 _PARAM_LABELS = {"youngs_modulus": "E", "poisson": "ν", "creep_rate_at_sigma_ref": "ε̇(σ_ref)",
-                 "n": "n", "sigma_0": "σ_0", "k": "k"}
+                 "n": "n", "hardening": "α", "sigma_0": "σ_0", "k": "k"}
 
 
 def plot_fit(result: FitResult, folder) -> list[Path]:
@@ -145,7 +145,7 @@ def _seeds_figure(result: FitResult) -> Figure:
     fig = Figure(figsize=(7.5, 4.2), layout="constrained")
     ax = fig.subplots()
     ref = result.params.flat()
-    keys = [k for k in _PARAM_LABELS if k in ref]
+    keys = [k for k in _PARAM_LABELS if k in ref and ref[k] != 0]   # a ratio to 0 (α off, k = 0) says nothing
     std = result.uncertainty.get("std", {})
     for j, key in enumerate(keys):
         vals = np.array([sp.flat()[key] for sp in result.seed_params.values()])
