@@ -2,7 +2,7 @@
 
 A card is a small TOML (or JSON) document in SI units describing one small-strain law::
 
-    law = "prony-norton"            # also "elastic", "prony", "norton"
+    law = "prony-norton"            # also "elastic", "prony", "norton", "norton-branches"
     [elastic]                       # instantaneous (glassy) moduli
     youngs_modulus = 3.0e8
     poisson = 0.3
@@ -29,6 +29,20 @@ p(t) = ((1+α) A q^n t)^(1/(1+α)) (Vyalov type, ε ∝ t^(1/(1+α))).  n < 1 is
 the micro model creep with m = 0.1 and the homogenised exponent comes out below 1).  ``to_dict`` writes
 ``hardening`` only when it is not 0, so a card without it round-trips unchanged.
 
+The law ``norton-branches`` (:mod:`macro.laws.norton_branches`) is a spring in parallel with Maxwell
+branches whose dashpots are strain-hardening power laws; it takes ``[elastic]`` (glassy moduli,
+E = E_inf + Σ E_i) and ``[branches]`` instead of ``[prony]``/``[norton]``::
+
+    law = "norton-branches"
+    [elastic]
+    youngs_modulus = 1.4e8
+    poisson = 0.1
+    [branches]                      # branch i: spring E_i = weights[i] E with a Norton dashpot
+    weights = [0.5, 0.3]            # >= 0, sum <= 1; E_inf = (1 - sum) E is the equilibrium spring
+    rates = [10.0, 0.3]             # a_i (1/s) in ṗ_i = a_i |s_i|^n p_i^(-α), one per weight
+    n = 0.4                         # > 0
+    hardening = 0.4                 # α >= 0, optional (default 0, written only when not 0)
+
 Any other top-level table (uncertainty, fit, validity, provenance, ...) is kept verbatim in
 ``MaterialCard.extra`` and written back out, so a card survives load/save and its provenance reaches
 the macro outputs.  Validation stops at the first problem with one line that names the key, the value
@@ -45,9 +59,11 @@ from typing import Any
 
 from .atomic import write_text
 
-LAWS = ("elastic", "prony", "norton", "prony-norton")
-_USES = {"elastic": set(), "prony": {"prony"}, "norton": {"norton"}, "prony-norton": {"prony", "norton"}}
-_LAW_TABLES = ("elastic", "prony", "norton", "strength")
+LAWS = ("elastic", "prony", "norton", "prony-norton", "norton-branches")
+_USES = {"elastic": set(), "prony": {"prony"}, "norton": {"norton"}, "prony-norton": {"prony", "norton"},
+         "norton-branches": {"branches"}}
+_OPTIONAL_TABLES = ("prony", "norton", "branches")    # present exactly when the law uses them
+_LAW_TABLES = ("elastic", *_OPTIONAL_TABLES, "strength")
 
 
 class CardError(ValueError):
@@ -92,6 +108,21 @@ class NortonParams:
 
 
 @dataclass(frozen=True)
+class BranchesParams:
+    """Maxwell branches of the ``norton-branches`` law: branch i is a spring E_i = weights[i]·E in
+    series with the dashpot ṗ_i = rates[i] |s_i|^n p_i^(-hardening) (s_i the branch's elastic strain)."""
+    weights: tuple[float, ...]
+    rates: tuple[float, ...]  # a_i, 1/s
+    n: float                  # exponent, > 0
+    hardening: float = 0.0    # α >= 0
+
+    @property
+    def infinity(self) -> float:
+        """E_inf / E = 1 - Σ weights (the equilibrium spring)."""
+        return 1.0 - sum(self.weights)
+
+
+@dataclass(frozen=True)
 class StrengthParams:
     sigma_0: float
     rate_0: float
@@ -113,6 +144,7 @@ class MaterialCard:
     strength: StrengthParams | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     source: str = field(default="card", compare=False)
+    branches: BranchesParams | None = None
 
     def __post_init__(self):
         _validate(self)
@@ -135,7 +167,7 @@ class MaterialCard:
             if table in data and not isinstance(data[table], dict):
                 raise CardError(f"{source}: {table} = {data[table]!r}: expected a table [{table}]")
         used = _USES[law]
-        for table in ("prony", "norton"):
+        for table in _OPTIONAL_TABLES:
             if table in data and table not in used:
                 raise CardError(f"{source}: table [{table}] is given but law = {law!r} does not use it "
                                 f"(remove it or choose a law that includes {table})")
@@ -164,6 +196,14 @@ class MaterialCard:
             no = _take(data["norton"], "norton", source, required=("A", "n"), optional=("hardening",))
             norton = NortonParams(_number(no, "norton.A", source), _number(no, "norton.n", source),
                                   _number(no, "norton.hardening", source) if "hardening" in no else 0.0)
+        branches = None
+        if "branches" in data:
+            br = _take(data["branches"], "branches", source, required=("weights", "rates", "n"),
+                       optional=("hardening",))
+            branches = BranchesParams(
+                _numbers(br, "branches.weights", source), _numbers(br, "branches.rates", source),
+                _number(br, "branches.n", source),
+                _number(br, "branches.hardening", source) if "hardening" in br else 0.0)
         strength = None
         if "strength" in data:
             st = _take(data["strength"], "strength", source, required=("sigma_0", "rate_0", "k"))
@@ -171,7 +211,7 @@ class MaterialCard:
                                       _number(st, "strength.rate_0", source),
                                       _number(st, "strength.k", source))
         extra = {k: v for k, v in data.items() if k != "law" and k not in _LAW_TABLES}
-        return cls(law, elastic, prony, norton, strength, extra, source)
+        return cls(law, elastic, prony, norton, strength, extra, source, branches)
 
     def to_dict(self) -> dict:
         out: dict[str, Any] = {"law": self.law,
@@ -187,6 +227,11 @@ class MaterialCard:
             out["norton"] = {"A": self.norton.A, "n": self.norton.n}
             if self.norton.hardening != 0.0:  # old cards (no hardening) round-trip unchanged
                 out["norton"]["hardening"] = self.norton.hardening
+        if self.branches is not None:
+            b = self.branches
+            out["branches"] = {"weights": list(b.weights), "rates": list(b.rates), "n": b.n}
+            if b.hardening != 0.0:
+                out["branches"]["hardening"] = b.hardening
         if self.strength is not None:
             out["strength"] = {"sigma_0": self.strength.sigma_0, "rate_0": self.strength.rate_0,
                                "k": self.strength.k}
@@ -253,10 +298,10 @@ def _finite_positive(card, dotted, value, strict=True):
         _fail(card, dotted, value, "a finite number > 0" if strict else "a finite number >= 0")
 
 
-def _check_series(card, wname, weights, tname, times):
+def _check_series(card, wname, weights, tname, times, per="relaxation time"):
     if len(weights) != len(times):
         raise CardError(f"{card.source}: {wname} has {len(weights)} entries but {tname} has "
-                        f"{len(times)}: expected one relaxation time per weight")
+                        f"{len(times)}: expected one {per} per weight")
     for i, g in enumerate(weights):
         if not math.isfinite(g) or g < 0:
             _fail(card, f"{wname}[{i}]", g, "a weight >= 0")
@@ -275,7 +320,7 @@ def _validate(card: MaterialCard) -> None:
     if not (-1.0 < e.poisson < 0.5):
         _fail(card, "elastic.poisson", e.poisson, "a Poisson ratio with -1 < nu < 0.5")
     used = _USES[card.law]
-    for name in ("prony", "norton"):
+    for name in _OPTIONAL_TABLES:
         present = getattr(card, name) is not None
         if present and name not in used:
             raise CardError(f"{card.source}: [{name}] is given but law = {card.law!r} does not use it")
@@ -293,6 +338,12 @@ def _validate(card: MaterialCard) -> None:
         if not math.isfinite(card.norton.n) or card.norton.n <= 0.0:
             _fail(card, "norton.n", card.norton.n, "a finite stress exponent n > 0")
         _finite_positive(card, "norton.hardening", card.norton.hardening, strict=False)
+    if card.branches is not None:
+        b = card.branches
+        _check_series(card, "branches.weights", b.weights, "branches.rates", b.rates, per="rate")
+        if not math.isfinite(b.n) or b.n <= 0.0:
+            _fail(card, "branches.n", b.n, "a finite exponent n > 0")
+        _finite_positive(card, "branches.hardening", b.hardening, strict=False)
     if card.strength is not None:
         _finite_positive(card, "strength.sigma_0", card.strength.sigma_0)
         _finite_positive(card, "strength.rate_0", card.strength.rate_0)
@@ -305,5 +356,5 @@ def _validate(card: MaterialCard) -> None:
 
 from .uniaxial import UniaxialResponse, uniaxial_response  # noqa: E402  (re-export for coupling)
 
-__all__ = ["CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams",
+__all__ = ["BranchesParams", "CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams",
            "StrengthParams", "UniaxialResponse", "load_card", "uniaxial_response", "LAWS"]

@@ -15,12 +15,25 @@ ground (here from the card: σ_f = σ_0 (rate/rate_0)^k at a design strain rate)
   > 0, no steady state) the exact stationary solution of the hardening law, u_creep ∝ t^(1/(1+α)) in
   the Odqvist field of exponent n/(1+α).  Solved for the outer radius by bisection.  It neglects the
   primary (redistribution) creep from the Lamé field, which the FEM includes.
+
+  The law ``norton-branches`` (parallel Maxwell branches with power-law dashpots, volumetric creep,
+  an equilibrium spring) has neither a steady nor a stationary-stress closed form for the tube (for
+  n ≠ 1 the stresses redistribute and depend on the whole history), so no estimate is made for it:
+  :func:`estimate_unavailable` gives the reason that the shaft's ``design.json`` reports instead.
 """
 from __future__ import annotations
 
 import math
 
 from .closed_forms import lame_displacement, norton_tube_creep_convergence
+
+
+def estimate_unavailable(card) -> str | None:
+    """Why the deformation-criterion estimate does not apply to the card's law (None when it does)."""
+    if card.law == "norton-branches":
+        return ("law 'norton-branches' has no steady or stationary-stress closed form for the tube "
+                "(its branch stresses redistribute with the history); use the FEM convergence")
+    return None
 
 
 def lame_clapeyron_thickness(a: float, p: float, sigma: float) -> float:

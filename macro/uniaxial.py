@@ -15,6 +15,14 @@ and the dashpot with backward Euler on H = p^(1+α)/(1+α): H_new = H_old + Δt 
 p_new = ((1+α) H_new)^(1/(1+α)) (exact at constant stress for any step; α = 0: Δp = Δt A |σ|^n),
 exactly as the 3D laws do at the quadrature points (:func:`macro.laws.base.j2_return`).  Written here
 independently of those laws on purpose: the FEM bar tests compare the two.
+
+The law ``norton-branches`` is integrated by :func:`_branches_response`: under uniaxial stress each
+branch is uniaxial with the scalar elastic strain s_i, σ = E_inf ε + Σ E_i s_i, and a step updates
+every branch from its trial s_old + Δε by the scalar backward-Euler equation |s| + Δp(|s|) = |s_trial|
+(the same H update).  Under strain control that is explicit in ε; under stress control the monotone
+equation E_inf ε + Σ E_i s_i(ε) = σ is solved for ε by Newton in a bracket with bisection.  Its
+``creep_strain`` is that of the branch ensemble, ε - Σ E_i s_i / Σ E_i (0 without branch stiffness),
+and ``lateral_strain`` = -ν ε exactly.
 """
 from __future__ import annotations
 
@@ -89,6 +97,8 @@ def uniaxial_response(card: "MaterialCard", times, strain=None, stress=None,
     if int(substeps) < 1:
         raise ValueError("uniaxial_response: substeps must be >= 1")
     substeps = int(substeps)
+    if card.law == "norton-branches":
+        return _branches_response(card, t, control, stress is not None, substeps)
 
     el = card.elastic
     pr = card.prony
@@ -171,3 +181,118 @@ def _solve_stress(eps, ks, os_, kb, ob, e_cr, dtA, n, p_old, alpha):
         sig = new
     raise RuntimeError(f"uniaxial_response: the stress update did not converge (strain {eps!r}, "
                        f"A dt = {dtA:.3g}, n = {n:g}, hardening = {alpha:g})")
+
+
+# -- norton-branches ---------------------------------------------------------------------------------
+def _branch_return(x_t: float, dta: float, n: float, p_old: float, alpha: float):
+    """Solve x + Δp(x) = x_t for x in [0, x_t] (Δp: backward Euler on H = p^(1+α)/(1+α) with
+    ΔH = Δt a x^n); returns x, dx/dx_t = 1/(1 + Δt a n x^(n-1) p_new^(-α)) and Δp.  Newton from the
+    upper bound x_t, bisection whenever a step leaves the shrinking bracket (n < 1: concave, infinitely
+    steep at 0).  At Δt a = 0, or x_t = 0 (below the smallest normal number: a relative tolerance would
+    underflow), the step is elastic (dx = 1)."""
+    if dta == 0.0 or x_t < np.finfo(float).tiny:
+        return x_t, 1.0, 0.0
+    lo, hi, x = 0.0, x_t, x_t
+    tol = 1e-15 * x_t
+    for _ in range(300):
+        dp, soft = _hardening_increment(dta * x ** n, p_old, alpha)
+        g = x + dp - x_t
+        if g > 0:
+            hi = x
+        else:
+            lo = x
+        new = x - g / (1.0 + dta * n * x ** (n - 1.0) * soft)
+        if not lo < new < hi:                        # x stays > 0: the root is, since g(0) = -x_t
+            new = 0.5 * (lo + hi)
+        if abs(new - x) <= tol or hi - lo <= tol:
+            x = new
+            break
+        x = new
+    else:
+        raise RuntimeError(f"uniaxial_response: branch return did not converge (a dt = {dta:.3g}, "
+                           f"n = {n:g}, hardening = {alpha:g})")
+    dp, soft = _hardening_increment(dta * x ** n, p_old, alpha)
+    return x, 1.0 / (1.0 + dta * n * x ** (n - 1.0) * soft) if x > 0 else 0.0, dp
+
+
+def _branches_step(eps, eps_old, s_old, p_old, dt, rates, n, alpha):
+    """Branch elastic strains, d s_i/d ε and Δp_i after a step to axial strain eps."""
+    s, ds, dp = np.empty_like(s_old), np.empty_like(s_old), np.empty_like(s_old)
+    for i, a in enumerate(rates):
+        s_t = s_old[i] + (eps - eps_old)
+        x, dx, dp[i] = _branch_return(abs(float(s_t)), dt * a, n, p_old[i], alpha)
+        s[i], ds[i] = math.copysign(x, s_t), dx
+    return s, ds, dp
+
+
+def _branches_response(card, t, control, stress_control: bool, substeps: int) -> UniaxialResponse:
+    b = card.branches
+    E = card.elastic.youngs_modulus
+    e_i = E * np.asarray(b.weights, dtype=float)
+    e_inf, e_sum = E - e_i.sum(), e_i.sum()
+    rates, n, alpha = np.asarray(b.rates, dtype=float), b.n, b.hardening
+    s, p = np.zeros(e_i.size), np.zeros(e_i.size)
+    eps_old = 0.0
+    out = np.zeros((4, t.size))
+    t_prev, c_prev = t[0], 0.0
+    for k in range(t.size):
+        for j in range(1, substeps + 1):
+            dt = (t[k] - t_prev) / substeps
+            c = c_prev + j / substeps * (control[k] - c_prev)
+            if stress_control:
+                eps = _solve_branches_strain(c, eps_old, s, p, dt, e_inf, e_i, rates, n, alpha)
+            else:
+                eps = c
+            s, _, dp = _branches_step(eps, eps_old, s, p, dt, rates, n, alpha)
+            p, eps_old = p + dp, eps
+        c_prev, t_prev = control[k], t[k]
+        sig = e_inf * eps_old + float(e_i @ s)
+        creep = eps_old - float(e_i @ s) / e_sum if e_sum > 0 else 0.0
+        out[:, k] = (eps_old, c if stress_control else sig, creep, -card.elastic.poisson * eps_old)
+    return UniaxialResponse(t.copy(), out[0], out[1], out[2], out[3])
+
+
+def _solve_branches_strain(sigma, eps_old, s_old, p_old, dt, e_inf, e_i, rates, n, alpha):
+    """ε with F(ε) = E_inf ε + Σ E_i s_i(ε) - σ = 0.  F is continuous and strictly increasing
+    (d s_i/dε = dx_i in (0, 1]) and unbounded, so the root is unique: Newton from the elastic (glassy)
+    solution, first widening a bracket by doubling steps, then kept inside it by bisection."""
+    def f(eps):
+        s, ds, _ = _branches_step(eps, eps_old, s_old, p_old, dt, rates, n, alpha)
+        return e_inf * eps + float(e_i @ s) - sigma, e_inf + float(e_i @ ds)
+
+    E = e_inf + e_i.sum()
+    x = eps_old + (sigma - e_inf * eps_old - float(e_i @ s_old)) / E      # no creep in the step
+    fx, dfx = f(x)
+    if fx == 0.0:
+        return x
+    scale = max(abs(x), abs(eps_old), abs(sigma) / E, np.finfo(float).tiny)
+    h = max(abs(x - eps_old), scale * 1e-3)
+    lo = hi = x
+    direction = 1.0 if fx < 0 else -1.0
+    while True:                                      # widen until F changes sign
+        y = x + direction * h
+        fy, dfy = f(y)
+        if (fy > 0) == (direction > 0):
+            break
+        x, fx, dfx = y, fy, dfy                      # the bracket's near end moves along
+        h *= 2.0
+        if h > 1e30 * scale:
+            raise RuntimeError(f"uniaxial_response: no strain found for stress {sigma!r}")
+    lo, hi = (x, y) if direction > 0 else (y, x)
+    tol = 1e-15 * scale
+    for _ in range(300):
+        new = x - fx / dfx if dfx > 0 else math.nan
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi)
+        if abs(new - x) <= tol or hi - lo <= tol:
+            return new
+        x = new
+        fx, dfx = f(x)
+        if fx == 0.0:
+            return x
+        if fx > 0:
+            hi = x
+        else:
+            lo = x
+    raise RuntimeError(f"uniaxial_response: the strain update did not converge (stress {sigma!r}, "
+                       f"n = {n:g}, hardening = {alpha:g})")

@@ -1,0 +1,124 @@
+"""A spring in parallel with Maxwell branches whose dashpots are strain-hardening power laws.
+
+With C~ the isotropic elasticity tensor of Young's modulus 1 and the card's Poisson ratio ν,
+
+    σ = E_inf C~:ε + Σ_i E_i C~:s_i,     ε = s_i + ε_cr,i   (s_i: branch i's elastic strain)
+
+E_i = w_i E (card ``branches.weights``), E_inf = (1 - Σ w_i) E, so E is the glassy modulus.  Branch
+creep flows along the branch's own elastic strain, measured in the energy norm |s| = sqrt(s:C~:s)
+(for uniaxial stress |s| = |axial strain|):
+
+    ε̇_cr,i = ṗ_i s_i/|s_i|,   ṗ_i = a_i |s_i|^n p_i^(-α)
+
+(a_i = ``rates``, n, α = ``hardening``; p_i the accumulated branch creep strain in the same norm).
+Each branch therefore creeps with the elastic Poisson ratio (volumetric creep included; ν does not
+relax) and under uniaxial stress every branch stays uniaxial: σ = E_inf ε + Σ E_i s_i with
+ṡ_i = ε̇ - a_i |s_i|^n p_i^(-α) sign s_i and lateral strain -ν ε.  n = 1, α = 0 is a Prony series
+with equal bulk and shear spectra, τ_i = 1/a_i.
+
+Step (backward Euler on H = p^(1+α)/(1+α), as the hardening Norton dashpot): the trial
+s_t = s_old + (ε_new - ε_old) keeps its direction, s_new = (x/x_t) s_t with x_t = |s_t|, and x solves
+x + Δp(x) = x_t, Δp(x) = ((1+α)(H_old + Δt a x^n))^(1/(1+α)) - p_old — the scalar equation of the J2
+return with 3G = 1, solved by :func:`macro.laws.base.j2_return` (Newton in a shrinking bracket with
+bisection, n < 1 allowed).  Consistent tangent
+
+    dσ/dε = E_inf C~ + Σ_i E_i [ r C~ + (dx - r) (C~:N)⊗(C~:N) ],   N = s_t/x_t, r = x/x_t,
+    dx = dx/dx_t = 1/(1 + Δt a n x^(n-1) p_new^(-α)).
+
+At exactly x_t = 0, r = dx = the value j2_return gives there: its consistent limit where finite
+(n > 1: 1; n = 1: 1/(1 + Δt a p_old^(-α))), the elastic predictor 1 where the limit is 0 (n < 1, or
+p_old = 0 with n < 1 + α), which would leave an unloaded body without stiffness.  Δt = 0 is elastic.
+
+History: ``eps`` total strain (6,), ``s`` branch elastic strains (m, 6), ``p`` branch creep (m,), and
+for the outputs ``p_cr`` = Σ E_i p_i / Σ E_i and ``eps_cr`` = ε - Σ E_i s_i / Σ E_i (the creep strain of
+the branch ensemble; both 0 without branch stiffness).  ``creep_increment`` is the E_i-weighted mean Δp.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import tensor
+from .base import LawUpdate, hardening_increment, j2_return
+
+
+@dataclass(frozen=True)
+class NortonBranches:
+    youngs_modulus: float
+    poisson: float
+    weights: tuple
+    rates: tuple
+    n: float
+    hardening: float = 0.0
+    name = "norton-branches"
+
+    @classmethod
+    def from_card(cls, card) -> "NortonBranches":
+        b = card.branches
+        return cls(card.elastic.youngs_modulus, card.elastic.poisson, tuple(b.weights), tuple(b.rates),
+                   b.n, b.hardening)
+
+    # unit-modulus elasticity C~ (E = 1, the card's ν)
+    @property
+    def unit_bulk(self) -> float:
+        return 1.0 / (3.0 * (1.0 - 2.0 * self.poisson))
+
+    @property
+    def unit_shear(self) -> float:
+        return 1.0 / (2.0 * (1.0 + self.poisson))
+
+    def history_fields(self) -> dict:
+        m = len(self.weights)
+        return {"eps": (6,), "s": (m, 6), "p": (m,), "eps_cr": (6,), "p_cr": ()}
+
+    def _unit_contract(self, t: np.ndarray) -> np.ndarray:
+        """C~ : t for tensors (6, ...): 2G~ t + λ~ tr t 1."""
+        g2, lam = 2.0 * self.unit_shear, self.unit_bulk - 2.0 * self.unit_shear / 3.0
+        out = g2 * t
+        tr = lam * tensor.trace(t)
+        out[0] += tr
+        out[1] += tr
+        out[2] += tr
+        return out
+
+    def update(self, eps: np.ndarray, history: dict, dt: float) -> LawUpdate:
+        pts = eps.shape[1:]
+        E = self.youngs_modulus
+        e_i = E * np.asarray(self.weights, dtype=float)
+        e_inf = E - e_i.sum()
+        e_sum = e_i.sum()
+        c_unit = tensor.isotropic_tangent(self.unit_bulk, self.unit_shear, pts)
+        de = eps - history["eps"]
+        total = e_inf * eps                               # E_inf ε + Σ E_i s_i (strain-like)
+        tangent = e_inf * c_unit
+        s_new = np.empty_like(history["s"])
+        p_new = np.empty_like(history["p"])
+        dp_mean = np.zeros(pts)
+        for i, (ei, a) in enumerate(zip(e_i, self.rates)):
+            s_t = history["s"][i] + de
+            cs = self._unit_contract(s_t)
+            x_t = np.sqrt(np.maximum(np.einsum("i...,i...->...", s_t, cs), 0.0))
+            p_old = history["p"][i]
+            x, dx = j2_return(x_t, 1.0 / 3.0, dt * a, self.n, p_old, self.hardening)
+            safe = x_t > 0
+            ratio = np.where(safe, x / np.where(safe, x_t, 1.0), dx)
+            s_new[i] = ratio * s_t
+            # Δp from the converged x (accurate where Δp << x_t, unlike x_t - x); 0 for dt = 0
+            dp = hardening_increment(dt * a * x ** self.n, p_old, self.hardening)[0] if dt > 0 \
+                else np.zeros(pts)
+            p_new[i] = p_old + dp
+            total = total + ei * s_new[i]
+            cn = cs / np.where(safe, x_t, 1.0)
+            tangent = tangent + ei * (ratio * c_unit
+                                      + (dx - ratio) * np.einsum("i...,j...->ij...", cn, cn))
+            if e_sum > 0:
+                dp_mean = dp_mean + (ei / e_sum) * dp
+        stress = self._unit_contract(total)
+        if e_sum > 0:
+            eps_cr = eps - np.einsum("i,i...->...", e_i, s_new) / e_sum
+            p_cr = np.einsum("i,i...->...", e_i, p_new) / e_sum
+        else:
+            eps_cr, p_cr = np.zeros_like(eps), np.zeros(pts)
+        new = {"eps": eps.copy(), "s": s_new, "p": p_new, "eps_cr": eps_cr, "p_cr": p_cr}
+        return LawUpdate(stress, tangent, new, dp_mean)

@@ -1,0 +1,372 @@
+"""The ``norton-branches`` law: a spring in parallel with strain-hardening Norton Maxwell branches.
+
+Card checks, closed forms (linear Maxwell relaxation, hardening creep at constant stress), the
+consistent tangent, the 3D point law against the 1D integrator, FEM bars, a confined point and the
+shaft model.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from macro import closed_forms as cf
+from macro import meshes, tensor
+from macro.card import BranchesParams, CardError, ElasticParams, MaterialCard, load_card, uniaxial_response
+from macro.discretisation import Discretisation
+from macro.laws import REGISTRY, init_history, law_from_card
+from macro.laws.norton_branches import NortonBranches
+from macro.loads import Amplitude, Dirichlet, LoadSet, Pressure
+from macro.solver import Controls, Output, Problem, Simulation
+
+E, NU = 1.4e8, 0.1
+CARD_TEXT = """law = "norton-branches"
+[elastic]
+youngs_modulus = 1.4e8
+poisson = 0.1
+[branches]
+weights = [0.5, 0.3]
+rates = [10.0, 0.3]
+n = 0.4
+hardening = 0.4
+[strength]
+sigma_0 = 5.0e6
+rate_0 = 1.0e-3
+k = 0.1
+[provenance]
+fit = "micro"
+"""
+
+
+# rates for n = 0.4 such that the branches relax over ~0.1-2 s at strains ~1e-3 (relaxation time
+# ~ s^(1-n)/a; the card's example rates 10 and 0.3 relax within milliseconds there)
+def card(weights=(0.5, 0.3), rates=(0.02, 0.003), n=0.4, alpha=0.4, e=E, nu=NU):
+    return MaterialCard.from_dict({"law": "norton-branches",
+                                   "elastic": {"youngs_modulus": e, "poisson": nu},
+                                   "branches": {"weights": list(weights), "rates": list(rates), "n": n,
+                                                "hardening": alpha}})
+
+
+# -- card -------------------------------------------------------------------------------------------
+def test_card_loads_and_round_trips(tmp_path):
+    (tmp_path / "c.toml").write_text(CARD_TEXT)
+    c = load_card(tmp_path / "c.toml")
+    assert c.law == "norton-branches" and c.prony is None and c.norton is None
+    assert c.branches == BranchesParams((0.5, 0.3), (10.0, 0.3), 0.4, 0.4)
+    assert c.branches.infinity == pytest.approx(0.2)
+    assert c.extra["provenance"]["fit"] == "micro"
+    for name, writer in (("a.toml", c.write_toml), ("a.json", c.write_json)):
+        writer(tmp_path / name)
+        assert load_card(tmp_path / name) == c
+    # hardening 0 is the default and is not written
+    c0 = MaterialCard("norton-branches", ElasticParams(E, NU), branches=BranchesParams((1.0,), (2.0,), 1.0))
+    assert c0.to_dict()["branches"] == {"weights": [1.0], "rates": [2.0], "n": 1.0}
+    assert MaterialCard.from_dict(c0.to_dict()) == c0
+    assert isinstance(law_from_card(c), NortonBranches) and REGISTRY["norton-branches"] is NortonBranches
+    # the other laws have no branches
+    assert MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E,
+                                                                 "poisson": NU}}).branches is None
+
+
+def _variant(**changes):
+    data = {"law": "norton-branches", "elastic": {"youngs_modulus": E, "poisson": NU},
+            "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.3], "n": 0.4, "hardening": 0.4}}
+    for key, value in changes.items():
+        if "." in key:
+            table, k = key.split(".")
+            if value is None:
+                del data[table][k]
+            else:
+                data[table][k] = value
+        elif value is None:
+            del data[key]
+        else:
+            data[key] = value
+    return data
+
+
+@pytest.mark.parametrize("changes, fragment", [
+    ({"branches.weights": [0.5, -0.1]}, "branches.weights[1] = -0.1: expected a weight >= 0"),
+    ({"branches.weights": [0.8, 0.3]}, "branches.weights = [0.8, 0.3]: expected weights with sum <= 1"),
+    ({"branches.weights": [0.5, float("nan")]}, "branches.weights[1] = nan"),
+    ({"branches.weights": []}, "branches.weights = []: expected a non-empty list of numbers"),
+    ({"branches.rates": [10.0, 0.0]}, "branches.rates[1] = 0.0: expected a finite number > 0"),
+    ({"branches.rates": [10.0, float("inf")]}, "branches.rates[1] = inf: expected a finite number > 0"),
+    ({"branches.rates": [10.0]}, "branches.weights has 2 entries but branches.rates has 1: "
+                                 "expected one rate per weight"),
+    ({"branches.n": 0.0}, "branches.n = 0.0: expected a finite exponent n > 0"),
+    ({"branches.n": float("inf")}, "branches.n = inf: expected a finite exponent n > 0"),
+    ({"branches.n": "0.4"}, "branches.n = '0.4': expected a number"),
+    ({"branches.hardening": -0.1}, "branches.hardening = -0.1: expected a finite number >= 0"),
+    ({"branches.hardening": float("nan")}, "branches.hardening = nan: expected a finite number >= 0"),
+    ({"branches.n": None}, "key branches.n is missing"),
+    ({"branches.tau": 1.0}, "unknown key branches.tau = 1.0; expected weights, rates, n, hardening"),
+    ({"branches": None}, "table [branches] is missing; law = 'norton-branches' needs it"),
+    ({"prony": {"shear_weights": [0.3], "times": [1.0]}},
+     "table [prony] is given but law = 'norton-branches' does not use it"),
+    ({"norton": {"A": 1e-20, "n": 3.0}}, "table [norton] is given but law = 'norton-branches'"),
+    ({"law": "elastic"}, "table [branches] is given but law = 'elastic' does not use it"),
+    ({"branches": [1, 2]}, "branches = [1, 2]: expected a table [branches]"),
+])
+def test_bad_branch_cards_give_one_clear_line(changes, fragment):
+    with pytest.raises(CardError) as exc:
+        MaterialCard.from_dict(_variant(**changes), source="c.toml")
+    msg = str(exc.value)
+    assert fragment in msg and msg.startswith("c.toml: ") and "\n" not in msg
+
+
+def test_python_construction_is_validated():
+    with pytest.raises(CardError, match="branches.rates has 1: expected one rate per weight"):
+        MaterialCard("norton-branches", ElasticParams(E, NU), branches=BranchesParams((0.5, 0.2), (1.0,), 1.0))
+    with pytest.raises(CardError, match=r"\[branches\] is missing"):
+        MaterialCard("norton-branches", ElasticParams(E, NU))
+
+
+# -- closed forms -----------------------------------------------------------------------------------
+def test_linear_branch_relaxation_first_order_and_small_steps():
+    """n = 1, α = 0, one branch, E_inf = 0: σ = E ε0 e^(-a t) after a strain step.  Backward Euler
+    gives σ0 (1 + aΔt)^(-k): max error σ0 aΔt/(2e) + O(Δt²), so halving Δt halves it (ratios measured
+    1.98-1.99) and aΔt = 1.25e-3 is within 1e-3 of σ0 (measured 2.3e-4)."""
+    c = card(weights=(1.0,), rates=(10.0,), n=1.0, alpha=0.0)
+    t = np.linspace(0.0, 0.5, 101)
+    exact = E * 1e-3 * np.exp(-10.0 * t)
+    errs = [np.abs(uniaxial_response(c, t, strain=np.full_like(t, 1e-3), substeps=s).stress - exact).max()
+            / (E * 1e-3) for s in (1, 2, 4, 8)]
+    ratios = np.array(errs[:-1]) / np.array(errs[1:])
+    assert np.all(np.abs(ratios - 2.0) < 0.1), ratios
+    fine = uniaxial_response(c, t, strain=np.full_like(t, 1e-3), substeps=40)
+    assert np.abs(fine.stress - exact).max() < 1e-3 * E * 1e-3
+    assert np.allclose(fine.lateral_strain, -NU * 1e-3, rtol=1e-15)
+    # the creep strain of the ensemble: ε - s = ε0 (1 - e^(-at)) up to the same error
+    assert np.abs(fine.creep_strain - 1e-3 * (1 - np.exp(-10 * t))).max() < 1e-3 * 1e-3
+
+
+@pytest.mark.parametrize("n, alpha", [(0.4, 0.5), (3.0, 0.4), (0.1, 2.0), (1.0, 0.0), (0.4, 0.0)])
+@pytest.mark.parametrize("sigma", [1e6, -1e6])
+def test_constant_stress_creep_is_exact_for_any_step(n, alpha, sigma):
+    """One branch, E_inf = 0, constant stress from rest: s = σ/E throughout, so the branch creeps at
+    ṗ = a |σ/E|^n p^(-α), p = ((1+α) a |σ/E|^n t)^(1/(1+α)), which backward Euler on H reproduces for
+    any step (Newton to 1e-15; measured <= 5e-15 relative)."""
+    a = 0.7
+    c = card(weights=(1.0,), rates=(a,), n=n, alpha=alpha)
+    for times in (np.array([0.0, 100.0]), np.geomspace(1e-3, 1e4, 8), np.linspace(0.0, 100.0, 50)):
+        times = np.concatenate([[0.0], times[times > 0]])
+        for sub in (1, 7):
+            res = uniaxial_response(c, times, stress=np.full_like(times, sigma), substeps=sub)
+            exact = np.sign(sigma) * ((1 + alpha) * a * (abs(sigma) / E) ** n * times) ** (1 / (1 + alpha))
+            assert np.abs(res.creep_strain - exact).max() < 1e-10 * np.abs(exact).max()
+            assert np.abs(res.strain - sigma / E - exact).max() < 1e-10 * np.abs(exact).max()
+            assert np.allclose(res.stress, sigma, rtol=0)
+
+
+# -- the 3D point law -------------------------------------------------------------------------------
+BRANCH_CASES = [(n, alpha) for n in (0.3, 1.0) for alpha in (0.0, 0.5)]
+
+
+@pytest.mark.parametrize("n, alpha", BRANCH_CASES)
+@pytest.mark.parametrize("dt", [0.0, 0.1, 50.0])
+def test_tangent_matches_finite_differences(n, alpha, dt):
+    """Central differences of the stress update, general 3D strain, three branches (creep from
+    negligible to complete over Δt = 0.1 and 50 s); O(h²) ~ 1e-10 relative, tolerance 1e-6 of the
+    largest entry (measured <= 1.0e-9)."""
+    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 0.003), n=n, alpha=alpha))
+    rng = np.random.default_rng(3)
+    pts = (3, 2)
+    eps0 = 2e-3 * rng.standard_normal((6, *pts))
+    hist = law.update(eps0, init_history(law, pts), 0.3).history
+    assert np.all(hist["p"] > 0)
+    eps = eps0 + 1e-3 * rng.standard_normal((6, *pts))
+    res = law.update(eps, hist, dt)
+    h = 1e-9
+    fd = np.zeros_like(res.tangent)
+    for j in range(6):
+        d = np.zeros_like(eps)
+        d[j] = h
+        fd[:, j] = (law.update(eps + d, hist, dt).stress - law.update(eps - d, hist, dt).stress) / (2 * h)
+    scale = np.abs(res.tangent).max()
+    assert np.abs(res.tangent - fd).max() < 1e-6 * scale
+    # the branches' part on its own scale where it is not relaxed away (>= 1 % of the total; at n = 0.3,
+    # α = 0, Δt = 50 it is 2.7 % and the error 3.8e-8 of it; at α = 0.5, Δt = 50 it is 1e-6, below
+    # what differences resolve)
+    c_inf = 0.1 * tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), pts)
+    branch = np.abs(res.tangent - c_inf).max()
+    if branch >= 1e-2 * scale:
+        assert np.abs(res.tangent - fd).max() < 1e-6 * branch
+    assert np.abs(res.tangent - np.swapaxes(res.tangent, 0, 1)).max() < 1e-13 * scale
+    if dt == 0:
+        c = tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), pts)
+        assert np.abs(res.tangent - c).max() < 1e-12 * scale
+        assert np.array_equal(res.history["p"], hist["p"])
+
+
+@pytest.mark.parametrize("n, alpha", [(0.4, 0.4), (1.0, 0.0), (3.0, 0.5)])
+def test_zero_strain_tangent_is_never_singular(n, alpha):
+    """At exactly zero trial strain the branch uses j2_return's value: elastic predictor for n < 1
+    (or from rest with n < 1 + α), the consistent 1/(1 + aΔt) for n = 1, α = 0, 1 for n > 1."""
+    law = law_from_card(card(weights=(1.0,), rates=(2.0,), n=n, alpha=alpha))
+    res = law.update(np.zeros((6, 1)), init_history(law, (1,)), 0.5)
+    c = tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), (1,))
+    expected = 1.0 / (1.0 + 0.5 * 2.0) if (n, alpha) == (1.0, 0.0) else 1.0
+    assert np.allclose(res.tangent, expected * c, rtol=1e-14, atol=0)
+    assert np.all(res.stress == 0) and np.all(res.creep_increment == 0)
+
+
+def _point_uniaxial(law, times, axial):
+    """The 3D law driven with ε = e (1, -ν, -ν, 0, 0, 0): must give uniaxial stress."""
+    hist = init_history(law, (1,))
+    out, t_prev = [], times[0]
+    for t, e in zip(times, axial):
+        eps = np.array([e, -NU * e, -NU * e, 0, 0, 0], dtype=float)[:, None]
+        res = law.update(eps, hist, t - t_prev)
+        hist, t_prev = res.history, t
+        out.append((res.stress[:, 0], hist["eps_cr"][0, 0], hist["p_cr"][0]))
+    return out
+
+
+@pytest.mark.parametrize("n, alpha", [(0.4, 0.4), (1.0, 0.0), (3.0, 0.5)])
+def test_3d_point_under_uniaxial_stress_equals_1d_integrator(n, alpha):
+    """Lateral strain -ν ε is exact (every branch stays uniaxial), so the 3D law under that strain has
+    zero lateral stress (< 1e-9 of σ, round-off of C~:s) and the 1D integrator's stress (< 1e-8: both
+    Newton solves stop at ~1e-14; measured ~1e-15)."""
+    c = card(n=n, alpha=alpha, rates={0.4: (0.02, 0.003), 1.0: (10.0, 0.3), 3.0: (1e6, 3e4)}[n])
+    law = law_from_card(c)
+    t = np.linspace(0.0, 3.0, 61)
+    e = 2e-3 * np.minimum(t / 0.2, 1.0) * np.where(t < 2.0, 1.0, -0.5)
+    ref = uniaxial_response(c, t, strain=e)
+    pts = _point_uniaxial(law, t, e)
+    sig = np.array([p[0] for p in pts])
+    scale = np.abs(ref.stress).max()
+    assert np.abs(sig[:, 1:]).max() < 1e-9 * scale
+    assert np.abs(sig[:, 0] - ref.stress).max() < 1e-8 * scale
+    assert np.abs(np.array([p[1] for p in pts]) - ref.creep_strain).max() < 1e-8 * np.abs(e).max()
+    assert ref.stress[-1] < 0 < ref.stress[30] < 0.8 * ref.stress.max()   # relaxes, then reversed
+
+
+def test_confined_point_keeps_the_elastic_lateral_ratio():
+    """Uniaxial strain ε = e(t) e1 (ramp, hold, partial unload): every branch strain stays ∝ e1, so
+    σ22/σ11 = σ33/σ11 = ν/(1-ν) at all times (to round-off) while σ11 relaxes."""
+    law = law_from_card(card())
+    hist = init_history(law, (1,))
+    t = np.linspace(0.0, 5.0, 101)
+    e = 1e-3 * np.interp(t, [0, 0.5, 3, 4], [0, 1, 1, 0.4])
+    t_prev, s11 = 0.0, []
+    for ti, ei in zip(t, e):
+        res = law.update(np.array([ei, 0, 0, 0, 0, 0.0])[:, None], hist, ti - t_prev)
+        hist, t_prev = res.history, ti
+        s = res.stress[:, 0]
+        s11.append(s[0])
+        if s[0] != 0:
+            assert s[1] / s[0] == pytest.approx(NU / (1 - NU), rel=1e-12)
+            assert s[2] / s[0] == pytest.approx(NU / (1 - NU), rel=1e-12)
+            assert np.abs(s[3:]).max() <= 1e-12 * abs(s[0])
+    s11 = np.array(s11)
+    # held at 1e-3 the sublinear branches relax completely in finite time, to the equilibrium spring
+    assert s11[60] < 0.85 * s11.max()
+    assert s11[60] == pytest.approx(0.2 * E * (1 - NU) / ((1 + NU) * (1 - 2 * NU)) * 1e-3, rel=1e-9)
+
+
+# -- FEM ---------------------------------------------------------------------------------------------
+def bar(c, formulation, load, amplitude, duration, dt, length=1.0):
+    """Uniaxial bar (as tests/test_macro_bar.py); returns t, axial strain, axial stress, lateral
+    strain (from the free lateral face), stress spread."""
+    if formulation == "3d":
+        width = 0.2
+        mesh = meshes.box((length, width, width), (2, 1, 1))
+        bcs = [Dirichlet("xmin", ("x",)), Dirichlet("ymin", ("y",)), Dirichlet("zmin", ("z",))]
+        end, axis, comp, side, lat = "xmax", 0, 0, "ymax", 1
+    else:
+        width = 0.1
+        mesh = meshes.rectangle(0.0, width, 0.0, length, 1, 2)
+        bcs = [Dirichlet("left", ("r",)), Dirichlet("bottom", ("z",))]
+        end, axis, comp, side, lat = "top", 1, 1, "right", 0
+    disc = Discretisation(mesh, formulation, 1)
+    if load == "strain":
+        bcs.append(Dirichlet(end, ("x" if formulation == "3d" else "z",), 2e-3 * length, amplitude))
+        loads = []
+    else:
+        loads = [Pressure(end, -1e6, amplitude=amplitude)]
+    prob = Problem(disc, law_from_card(c), LoadSet(disc, bcs, loads))
+    end_dofs = disc.basis.get_dofs(mesh.boundaries[end]).all(f"u^{axis + 1}")
+    side_dofs = disc.basis.get_dofs(mesh.boundaries[side]).all(f"u^{lat + 1}")
+    out = []
+
+    def rec(_, st):
+        out.append((st.t, st.u[end_dofs].mean() / length, st.stress[comp].mean(),
+                    st.u[side_dofs].mean() / width, np.ptp(st.stress[comp])))
+
+    Simulation(prob, Controls(duration, dt_initial=dt, fixed_steps=True), [Output(rec)]).run()
+    return np.array(out).T
+
+
+@pytest.mark.parametrize("formulation", ["3d", "axisymmetric"])
+@pytest.mark.parametrize("load", ["strain", "stress"])
+def test_fem_bar_matches_1d_integrator(formulation, load):
+    """Homogeneous bar: FEM = 1D integrator to the Newton tolerance (1e-8 relative; bound 1e-7,
+    measured 4e-11 strain control, 3e-15 stress control) under strain (ramp and hold: relaxation) and
+    stress control (creep), and the lateral strain is -ν ε (bound 1e-7 of ε, measured 1.5e-10)."""
+    c = card()
+    amp = Amplitude(((0.0, 0.0), (0.2, 1.0))) if load == "strain" else Amplitude()
+    t, eps, sig, lat, spread = bar(c, formulation, load, amp, 3.0, 0.05)
+    assert np.abs(spread).max() < 1e-8 * np.abs(sig).max()
+    assert np.abs(lat + NU * eps).max() < 1e-7 * np.abs(eps).max()
+    if load == "strain":
+        ref = uniaxial_response(c, t, strain=eps)
+        assert np.abs(sig - ref.stress).max() < 1e-7 * np.abs(ref.stress).max()
+        assert sig[-1] < 0.5 * sig.max()
+    else:
+        assert np.allclose(sig, 1e6, rtol=5e-8, atol=0)     # Newton at 1e-8 of the forces (7.9e-9)
+        ref = uniaxial_response(c, t, stress=sig)
+        assert np.abs(eps - ref.strain).max() < 1e-7 * np.abs(ref.strain).max()
+        assert eps[-1] > 1.5 * eps[0]
+
+
+def test_fem_bar_strain_step_from_rest_sublinear():
+    """8-element 3D bar, end displacement from rest (points at exactly zero strain in the first
+    Newton iteration, n = 0.4 < 1): converges thanks to the predictor tangent, = 1D to 1e-7."""
+    c = card()
+    mesh = meshes.box((1.0, 0.2, 0.2), (8, 1, 1))
+    disc = Discretisation(mesh, "3d", 1)
+    bcs = [Dirichlet("xmin", ("x",)), Dirichlet("ymin", ("y",)), Dirichlet("zmin", ("z",)),
+           Dirichlet("xmax", ("x",), 2e-3, Amplitude(((0.0, 0.0), (0.1, 1.0))))]
+    prob = Problem(disc, law_from_card(c), LoadSet(disc, bcs, []))
+    out = []
+    Simulation(prob, Controls(1.0, dt_initial=0.1, fixed_steps=True),
+               [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))]).run()
+    t, sig = np.array(out).T
+    ref = uniaxial_response(c, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress
+    assert np.abs(sig - ref).max() < 1e-7 * np.abs(ref).max()
+
+
+def test_shaft_runs_with_branches_card_and_starts_at_glassy_lame(tmp_path, capsys):
+    """The shaft model accepts the card; at t = 0 the step is elastic with the glassy moduli, so the
+    inner convergence equals the elastic card's on the same mesh (Newton tolerance: < 1e-7) and the
+    plane-strain Lamé value within the mesh error (6×6 P2 chords: measured 0.58 %, bound 1 %); it creeps
+    afterwards.  design.json reports the deformation-criterion estimate as unavailable (with the reason)
+instead of evaluating a Norton formula that does not apply, and the command prints no thickness for it."""
+    from macro.cli import main
+    from macro.shaft import ShaftModel, run_shaft
+    c = card()
+    model = ShaftModel(1.0, 2.0, 1e6, 100.0, radial_elements=6, angular_elements=6)
+    res = run_shaft(c, model)
+    elastic = MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E, "poisson": NU}})
+    ref = run_shaft(elastic, ShaftModel(1.0, 2.0, 1e6, 0.0, radial_elements=6, angular_elements=6))
+    assert res.time[0] == 0 and res.time[-1] == pytest.approx(100.0)
+    assert res.convergence[0] == pytest.approx(ref.convergence[0], rel=1e-7)
+    assert res.convergence[0] == pytest.approx(-cf.lame_displacement(1.0, 2.0, 1e6, E, NU, 1.0), rel=0.01)
+    assert res.convergence[-1] > 1.5 * res.convergence[0]
+    assert "estimate_convergence_m" not in res.design
+    assert "deformation_criterion_thickness_m" not in res.design
+    assert "norton-branches" in res.design["deformation_criterion_unavailable"]
+    # the command line: same files and headers, the strength formulas printed
+    (tmp_path / "c.toml").write_text(CARD_TEXT)
+    out = tmp_path / "o"
+    rc = main(["shaft", "--card", str(tmp_path / "c.toml"), "--inner-radius", "1", "--outer-radius", "2",
+               "--pressure", "1e6", "--duration", "100", "--out", str(out), "--radial-elements", "4"])
+    text = capsys.readouterr().out
+    assert rc == 0 and "lame clapeyron thickness" in text and "deformation criterion" not in text
+    assert (out / "convergence.csv").read_text().splitlines()[0] == "time_s,convergence_m"
+    assert (out / "profile.csv").read_text().splitlines()[0] == \
+        "r_m,sigma_r_Pa,sigma_theta_Pa,sigma_z_Pa,eq_creep_strain"
+    d = json.loads((out / "design.json").read_text())["design"]
+    assert "deformation_criterion_thickness_m" not in d and "steady_convergence_rate_m_per_s" not in d
+    assert d["deformation_criterion_unavailable"] == res.design["deformation_criterion_unavailable"]
+    assert d["fem_convergence_m"] > 0
