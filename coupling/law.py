@@ -38,6 +38,9 @@ import numpy as np
 from numba import njit
 
 
+BRANCHES = "norton-branches"
+
+
 @dataclass(frozen=True)
 class PathResponse:
     """Response along one path, compression-positive, lateral strain positive for expansion."""
@@ -79,9 +82,29 @@ def simulate(card, times, strain=None, stress=None, confined: bool = False,
         raise ValueError("simulate: the control history must be finite and shaped like times")
     if int(substeps) < 1:
         raise ValueError("simulate: substeps must be >= 1")
-    out = _integrate(t, ctrl, stress is not None, bool(confined), *law_arrays(card), int(substeps))
+    if card.law == BRANCHES:
+        out = _integrate_branches(t, ctrl, stress is not None, bool(confined), *branch_arrays(card),
+                                  int(substeps))
+    else:
+        out = _integrate(t, ctrl, stress is not None, bool(confined), *law_arrays(card), int(substeps))
     # kernel works in the tension-positive frame of the law; lateral strain flips to "expansion +"
     return PathResponse(t.copy(), out[0], out[1], -out[2], out[3], out[4])
+
+
+def branch_arrays(card):
+    """A norton-branches card as the kernel's arrays: (E_inf, E_i, a_i, n, α, ν)."""
+    br, el = card.branches, card.elastic
+    w = np.asarray(br.weights, dtype=float)
+    return (el.youngs_modulus * (1.0 - w.sum()), el.youngs_modulus * w, np.asarray(br.rates, dtype=float),
+            float(br.n), float(br.hardening), float(el.poisson))
+
+
+def branch_responses(t, x, rates, n, alpha, substeps: int = 1) -> np.ndarray:
+    """S[k, i]: elastic strain of a unit branch i (rate a_i) under the strain history x (linear between
+    samples, at rest before t[0]): ṡ = ẋ - a_i |s|^n p^(-α) sign(s), ṗ = a_i |s|^n p^(-α).  A branch's
+    stress is E_i S[:, i], so the stress of the law is linear in the moduli (the fit's NNLS)."""
+    return _branch_responses(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(x, dtype=float),
+                             np.ascontiguousarray(rates, dtype=float), float(n), float(alpha), int(substeps))
 
 
 def unit_responses(t, x, taus) -> np.ndarray:
@@ -90,10 +113,16 @@ def unit_responses(t, x, taus) -> np.ndarray:
                            np.ascontiguousarray(taus, dtype=float))
 
 
-def relaxation_modulus(card, t) -> np.ndarray:
+def relaxation_modulus(card, t, strain: float = 0.01) -> np.ndarray:
     """Uniaxial relaxation modulus E(t) of the card (closed form, valid when the bulk spectrum is the
-    shear spectrum, as in the cards the fit writes; otherwise use :func:`simulate` with a strain step)."""
+    shear spectrum, as in the cards the fit writes; otherwise use :func:`simulate` with a strain step).
+    A norton-branches card is nonlinear: its σ(t)/ε after a jump to ``strain``, integrated (64 steps
+    per sample interval)."""
     t = np.asarray(t, dtype=float)
+    if card.law == BRANCHES:
+        tt = np.concatenate([[0.0], t])
+        r = simulate(card, tt, strain=np.full(tt.size, strain), substeps=64)
+        return r.axial_stress[1:] / strain
     pr = card.prony
     if pr is None:
         return np.full_like(t, card.elastic.youngs_modulus)
@@ -268,4 +297,121 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
         out[2, k] = 0.0 if confined else th / 3.0 - (es + c) / 2.0
         out[3, k] = sl
         out[4, k] = c
+    return out
+
+
+# -- norton-branches ----------------------------------------------------------------------------------
+@njit(cache=True)
+def _branch_step(s, de, dt, a, n, alpha, p):
+    """One backward-Euler step of a unit branch: trial s + de, creep along it (H form); (s, Δp)."""
+    st = s + de
+    xt = abs(st)
+    d = dt * a
+    h = p ** (1.0 + alpha) / (1.0 + alpha)
+    x = _solve(1.0, d, xt, n, alpha, p, h)
+    dp = _creep_increment(x, d, n, alpha, p, h)[0]
+    return (x if st >= 0.0 else -x), dp
+
+
+@njit(cache=True)
+def _branch_responses(t, x, rates, n, alpha, substeps):
+    m = rates.size
+    out = np.zeros((t.size, m))
+    s = np.zeros(m)
+    p = np.zeros(m)
+    for i in range(m):
+        s[i] = x[0]                    # jump from rest: elastic
+        out[0, i] = s[i]
+    for k in range(1, t.size):
+        dt = (t[k] - t[k - 1]) / substeps
+        de = (x[k] - x[k - 1]) / substeps
+        for _ in range(substeps):
+            for i in range(m):
+                s[i], dp = _branch_step(s[i], de, dt, rates[i], n, alpha, p[i])
+                p[i] += dp
+        for i in range(m):
+            out[k, i] = s[i]
+    return out
+
+
+@njit(cache=True)
+def _branches_at(y_old, de, dt, rates, n, alpha, p, y_new, dp):
+    """Every branch's step for the same (norm-scaled) strain increment de, into y_new and dp."""
+    for i in range(rates.size):
+        y_new[i], dp[i] = _branch_step(y_old[i], de, dt, rates[i], n, alpha, p[i])
+
+
+@njit(cache=True)
+def _integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, alpha, nu, substeps):
+    """Both paths.  The branches' creep flows along their elastic strain with the elastic ν, so on
+    either path every branch keeps the path's shape: unconfined s_i = y_i diag(1, -ν, -ν) (norm |y_i|);
+    confined s_i = x_i diag(1, 0, 0), norm sqrt(m) |x_i| with m = M/E, so y_i = sqrt(m) x_i follows the
+    unconfined scalar law driven by sqrt(m) ε."""
+    out = np.zeros((5, t.size))
+    mm = (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu))
+    ll = nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
+    g = math.sqrt(mm) if confined else 1.0             # branch norm per unit axial strain
+    ka = mm if confined else 1.0                         # axial modulus per unit E
+    kl = ll if confined else 0.0                         # lateral modulus per unit E
+    m = rates.size
+    y = np.zeros(m)
+    p = np.zeros(m)
+    yn = np.empty(m)
+    dpn = np.empty(m)
+    esum = E.sum()
+    eps = 0.0
+    t_prev = t[0]
+    c_prev = 0.0
+    for k in range(t.size):
+        dt = (t[k] - t_prev) / substeps
+        for j in range(1, substeps + 1):
+            val = c_prev + (ctrl[k] - c_prev) * j / substeps
+            if not stress_control:
+                eps_new = val
+            else:
+                # σ_a(ε) = ka E_inf ε + (ka/g) Σ E_i y_i(ε) is increasing in ε: Newton in a bracket
+                lo = -1.0
+                hi = 1.0
+                eps_new = eps
+                for _ in range(200):
+                    _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn)
+                    f = ka * einf * eps_new - val
+                    df = ka * einf
+                    for i in range(m):
+                        f += ka / g * E[i] * yn[i]
+                        # dy/dε from the branch's scalar equation (elastic where it does not creep)
+                        x = abs(yn[i])
+                        if x > 0.0 and dpn[i] > 0.0:
+                            hh = p[i] ** (1.0 + alpha) / (1.0 + alpha)
+                            ddp = _creep_increment(x, dt * rates[i], n, alpha, p[i], hh)[1]
+                            df += ka * E[i] / (1.0 + ddp)
+                        else:
+                            df += ka * E[i]
+                    if f > 0.0:
+                        hi = eps_new
+                    else:
+                        lo = eps_new
+                    step = f / df
+                    new = eps_new - step
+                    if not lo < new < hi:
+                        new = 0.5 * (lo + hi)
+                    if abs(new - eps_new) <= 1e-15 * max(abs(new), 1e-300) or hi - lo <= 1e-16:
+                        eps_new = new
+                        break
+                    eps_new = new
+            _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn)
+            for i in range(m):
+                y[i] = yn[i]
+                p[i] += dpn[i]
+            eps = eps_new
+        t_prev = t[k]
+        c_prev = ctrl[k]
+        bs = 0.0
+        for i in range(m):
+            bs += E[i] * y[i]
+        out[0, k] = eps
+        out[1, k] = ka * einf * eps + ka / g * bs
+        out[2, k] = 0.0 if confined else -nu * eps
+        out[3, k] = kl * einf * eps + kl / g * bs
+        out[4, k] = eps - (bs / g / esum if esum > 0.0 else eps)
     return out

@@ -162,3 +162,46 @@ def test_the_fits_linear_model_is_the_integrated_law():
     assert cc[-1] > 1e-2 * eps[-1]       # creep matters in this history
     assert np.abs(model(mm * eps - 2 * uu * cc) - r.axial_stress).max() < 1e-12 * r.axial_stress.max()
     assert np.abs(model(ll * eps + uu * cc) - r.lateral_stress).max() < 1e-12 * r.axial_stress.max()
+
+
+def branches_card(weights=(0.5, 0.3), rates=(50.0, 0.5), n=0.4, hardening=0.4):
+    return MaterialCard.from_dict({"law": "norton-branches", "elastic": {"youngs_modulus": E, "poisson": NU},
+                                   "branches": {"weights": list(weights), "rates": list(rates), "n": n,
+                                                "hardening": hardening}})
+
+
+def test_branches_single_branch_creep_is_exact_and_paths_keep_their_shape():
+    """One branch without an equilibrium spring under constant stress: p = ((1+α) a (σ/E)^n t)^(1/(1+α))
+    exactly (H form), for one step over four decades.  Several branches: the unconfined lateral strain
+    is ν ε and the confined lateral/axial stress ratio ν/(1-ν) at all times (every branch creeps with
+    the elastic ν)."""
+    c = branches_card((1.0,), (5.0,), 0.4, 0.5)
+    t = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 9)])
+    sig = 4e5
+    r = simulate(c, t, stress=np.full(t.size, sig))
+    exact = (1.5 * 5.0 * (sig / E) ** 0.4 * t) ** (1.0 / 1.5)
+    assert np.allclose(r.creep_strain, exact, rtol=1e-12, atol=0)
+    assert np.allclose(r.axial_strain, sig / E + exact, rtol=1e-12)
+    c = branches_card()
+    t = np.linspace(0, 1, 101)
+    eps = 1e-2 * np.minimum(t / 0.1, 1.0)
+    r = simulate(c, t, strain=eps, substeps=3)
+    assert np.allclose(r.lateral_strain, NU * eps, rtol=1e-14, atol=0)
+    rc = simulate(c, t, strain=eps, confined=True, substeps=3)
+    assert np.allclose(rc.lateral_stress[1:] / rc.axial_stress[1:], NU / (1 - NU), rtol=1e-12)
+    # the equilibrium spring is what is left once the branches have relaxed (n < 1: in finite time)
+    assert r.axial_stress[-1] == pytest.approx(0.2 * E * 1e-2, rel=1e-9)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_branches_unconfined_path_equals_macro_uniaxial(substeps):
+    """coupling.law and macro.uniaxial integrate a norton-branches card independently: same update,
+    equal to round-off (both controls)."""
+    c = branches_card()
+    t, ramp = history()
+    r = simulate(c, t, strain=2e-3 * ramp, substeps=substeps)
+    m = uniaxial_response(c, t, strain=2e-3 * ramp, substeps=substeps)
+    assert np.abs(r.axial_stress - m.stress).max() < 1e-10 * np.abs(m.stress).max()
+    r = simulate(c, t, stress=3e5 * ramp, substeps=substeps)
+    m = uniaxial_response(c, t, stress=3e5 * ramp, substeps=substeps)
+    assert np.abs(r.axial_strain - m.strain).max() < 1e-10 * np.abs(m.strain).max()
