@@ -33,9 +33,12 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
                         bulk_times=None if prony.bulk_times is None else tuple(t * factor for t in prony.bulk_times))
     norton = card.norton if card.norton is None else replace(card.norton, A=card.norton.A / factor)
     strength = card.strength if card.strength is None else replace(card.strength, rate_0=card.strength.rate_0 / factor)
+    branches = getattr(card, "branches", None)
+    if branches is not None:   # ṗ_i = a_i |s_i|^n p_i^(-α): a rate, like Norton's A
+        branches = replace(branches, rates=tuple(a / factor for a in branches.rates))
     prov["time_scale"] = float(factor)
-    prov["time_scale_note"] = ("relaxation times x S, Norton A / S, strength rate_0 / S: micro (accelerated) "
-                               "time converted to real time")
+    prov["time_scale_note"] = ("relaxation times x S, Norton A / S, branch rates / S, strength rate_0 / S: "
+                               "micro (accelerated) time converted to real time")
     extra = dict(card.extra, provenance=prov)
     validity = dict(extra.get("validity", {}))
     for key in ("time_s", "relaxation_times_s"):
@@ -46,7 +49,7 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
     if validity:
         extra["validity"] = validity
     extra = _rescale_tables(extra, factor)
-    return replace(card, prony=prony, norton=norton, strength=strength, extra=extra)
+    return replace(card, prony=prony, norton=norton, branches=branches, strength=strength, extra=extra)
 
 
 def _rescale_tables(extra: dict, S: float) -> dict:

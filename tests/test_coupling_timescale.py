@@ -29,6 +29,21 @@ def test_scaled_card_gives_the_same_response_on_the_stretched_time_axis():
         to_real_time(c, 0.0)
 
 
+def test_scaled_branches_card_gives_the_same_response():
+    """norton-branches: the branch rates are rates (÷ S), so the stretched response is the same curve."""
+    S = 200.0
+    c = MaterialCard.from_dict({"law": "norton-branches", "elastic": {"youngs_modulus": 8e7, "poisson": 0.15},
+                                "branches": {"weights": [0.5, 0.3], "rates": [50.0, 0.5], "n": 0.4,
+                                             "hardening": 0.4}})
+    r = to_real_time(c, S)
+    assert r.branches.rates == (50.0 / S, 0.5 / S)
+    t = np.linspace(0, 0.05, 400)
+    eps = np.minimum(t / 0.01, 1.0) * 5e-3
+    a = uniaxial_response(c, t, strain=eps).stress
+    b = uniaxial_response(r, S * t, strain=eps).stress
+    np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9 * np.abs(a).max())
+
+
 def test_fit_tables_follow_the_time_scale():
     S = 200.0
     c = card()
