@@ -41,7 +41,7 @@ class UniaxialResponse:
     time: np.ndarray           # s
     strain: np.ndarray         # axial strain
     stress: np.ndarray         # axial stress, Pa (tension positive)
-    creep_strain: np.ndarray   # axial Norton creep strain
+    creep_strain: np.ndarray   # axial Norton creep strain (norton-branches: ε - Σ E_i s_i / Σ E_i)
     lateral_strain: np.ndarray
 
 

@@ -116,7 +116,8 @@ def test_bad_branch_cards_give_one_clear_line(changes, fragment):
 
 def test_python_construction_is_validated():
     with pytest.raises(CardError, match="branches.rates has 1: expected one rate per weight"):
-        MaterialCard("norton-branches", ElasticParams(E, NU), branches=BranchesParams((0.5, 0.2), (1.0,), 1.0))
+        MaterialCard("norton-branches", ElasticParams(E, NU),
+                     branches=BranchesParams((0.5, 0.2), (1.0,), 1.0))
     with pytest.raises(CardError, match=r"\[branches\] is missing"):
         MaterialCard("norton-branches", ElasticParams(E, NU))
 
@@ -370,3 +371,5 @@ instead of evaluating a Norton formula that does not apply, and the command prin
     assert "deformation_criterion_thickness_m" not in d and "steady_convergence_rate_m_per_s" not in d
     assert d["deformation_criterion_unavailable"] == res.design["deformation_criterion_unavailable"]
     assert d["fem_convergence_m"] > 0
+    prof = np.array([r.split(",") for r in (out / "profile.csv").read_text().splitlines()[1:]], dtype=float)
+    assert np.all(prof[:, 4] > 0)                       # eq_creep_strain: the branches' mean creep

@@ -27,6 +27,9 @@ CARDS = {
     "prony-norton": {"law": "prony-norton", "elastic": EL, "prony": PR, "norton": NO},
     # creep that relaxes the stress within one step: the tangent moves far from the glassy one at t = 0
     "fast-norton": {"law": "norton", "elastic": EL, "norton": {"A": 1.0e-25, "n": 3.0}},
+    "norton-branches": {"law": "norton-branches", "elastic": EL,
+                        "branches": {"weights": [0.4, 0.3], "rates": [1e-3, 1e-5], "n": 0.4,
+                                     "hardening": 0.4}},
 }
 
 
