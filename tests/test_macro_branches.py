@@ -17,6 +17,7 @@ from macro.laws import REGISTRY, init_history, law_from_card
 from macro.laws.norton_branches import NortonBranches
 from macro.loads import Amplitude, Dirichlet, LoadSet, Pressure
 from macro.solver import Controls, Output, Problem, Simulation
+from fd_tangent import central_difference_tangent
 
 E, NU = 1.4e8, 0.1
 CARD_TEXT = """law = "norton-branches"
@@ -178,11 +179,7 @@ def test_tangent_matches_finite_differences(n, alpha, dt):
     eps = eps0 + 1e-3 * rng.standard_normal((6, *pts))
     res = law.update(eps, hist, dt)
     h = 1e-9
-    fd = np.zeros_like(res.tangent)
-    for j in range(6):
-        d = np.zeros_like(eps)
-        d[j] = h
-        fd[:, j] = (law.update(eps + d, hist, dt).stress - law.update(eps - d, hist, dt).stress) / (2 * h)
+    fd = central_difference_tangent(law, eps, hist, dt, h)
     scale = np.abs(res.tangent).max()
     assert np.abs(res.tangent - fd).max() < 1e-6 * scale
     # the branches' part on its own scale where it is not relaxed away (>= 1 % of the total; at n = 0.3,

@@ -6,6 +6,7 @@ from macro import tensor
 from macro.card import MaterialCard, uniaxial_response
 from macro.laws import init_history, law_from_card
 from macro.laws.base import j2_return
+from fd_tangent import central_difference_tangent
 
 BASE = {"elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3}}
 PRONY = {"shear_weights": [0.3, 0.2], "times": [0.05, 2.0]}
@@ -53,11 +54,7 @@ def test_tangent_matches_finite_differences(name, dt):
     eps = eps0 + 5e-3 * rng.standard_normal((6, *pts))
     res = law.update(eps, hist, dt)
     h = 1e-7
-    fd = np.zeros_like(res.tangent)
-    for j in range(6):
-        d = np.zeros_like(eps)
-        d[j] = h
-        fd[:, j] = (law.update(eps + d, hist, dt).stress - law.update(eps - d, hist, dt).stress) / (2 * h)
+    fd = central_difference_tangent(law, eps, hist, dt, h)
     scale = np.abs(res.tangent).max()
     assert np.abs(res.tangent - fd).max() < 1e-6 * scale
     # the deviatoric part on its own scale: after a long step with n < 1 the creep has relaxed the
