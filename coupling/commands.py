@@ -21,6 +21,9 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--time-scale", type=float, default=1.0,
                    help="real seconds per micro second (200 for the paper's accelerated punch): the card's "
                         "times are stretched and its rates shrunk by this factor (default 1: micro time)")
+    f.add_argument("--law", choices=("prony-norton", "norton-branches"), default="prony-norton",
+                   help="law to fit: Prony series in series with a strain-hardening Norton dashpot "
+                        "(default), or a spring in parallel with strain-hardening Norton branches")
     return ap
 
 
@@ -62,13 +65,14 @@ def _fit(args) -> int:
     from .report import plot_fit
     from .timescale import to_real_time
 
-    result = fit_experiments(args.folder)
+    result = fit_experiments(args.folder, law=args.law)
     out = Path(args.out)
     # the card may go to real time; the plots compare the law with the micro curves in micro time
     write_card(replace(result, card=to_real_time(result.card, args.time_scale)), out)
     report = out.parent / f"{out.stem}_report"
     pngs = plot_fit(result, report)
     hold = result.holdout
-    print(f"card written to {out} (and {out.with_suffix('.json')}); {len(pngs)} plots in {report}; "
+    print(f"law {result.card.law}: card written to {out} (and {out.with_suffix('.json')}); {len(pngs)} plots "
+          f"in {report}; "
           f"hold-out RMS {hold.get('max_rms', float('nan')):.3f} (target {hold.get('target_rms', 0.1)})")
     return 0

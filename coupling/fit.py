@@ -47,7 +47,8 @@ from scipy.optimize import least_squares, nnls
 from macro.atomic import write_text
 from macro.card import CardError, MaterialCard
 
-from .law import PathResponse, _integrate, relaxation_modulus, simulate, unit_responses
+from .fit_branches import fit_branches, rate_grid
+from .law import BRANCHES, PathResponse, _integrate, relaxation_modulus, simulate, unit_responses
 
 HEADER = ("time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
           "broken_bonds")
@@ -942,10 +943,16 @@ class FitResult:
         return {s: p.card(source=f"fit seed {s}") for s, p in self.seed_params.items()}
 
 
+LAWS = ("prony-norton", BRANCHES)
+
+
 def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=None,
                     per_decade: int = 2, refine: bool | None = None,
-                    lateral_range: float = 1.0) -> FitResult:
+                    lateral_range: float = 1.0, law: str = "prony-norton") -> FitResult:
     """Fit the law to the experiments in ``folder`` (see the module docstring and coupling/README.md).
+
+    ``law``: "prony-norton" (default) or "norton-branches" (:mod:`coupling.fit_branches`; ``n_prony``,
+    ``times``, ``per_decade`` and ``refine`` are then not used).
 
     ``holdout``: see :func:`select_holdout` (None = one interior rate and one creep level).
     ``n_prony``: number of log-spaced relaxation times (None: ``per_decade`` per decade at round times).
@@ -957,6 +964,8 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
     """
     if not (_is_number(lateral_range) and 0.0 < lateral_range <= 1.0):
         raise FitError(f"lateral_range = {lateral_range!r}: expected a fraction of the peak in (0, 1]")
+    if law not in LAWS:
+        raise FitError(f"law = {law!r}: expected one of {', '.join(LAWS)}")
     if refine is None:
         refine = times is None
     data = load_experiments(folder)
@@ -982,8 +991,14 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
     rates = [e.level for e in fitted if e.kind == "rate" and not e.confined]
     rate_0 = 10.0 ** round(math.log10(float(np.exp(np.mean(np.log(rates)))))) if rates else 1.0
 
-    def fit_set(exps) -> tuple[Params, str]:
-        p = fit_viscoelastic(exps, taus, norton, sigma_ref, refine, lateral_range)
+    branches = law == BRANCHES
+    grid = rate_grid(fitted) if branches else None
+
+    def fit_set(exps):
+        if branches:
+            p = fit_branches(exps, grid, lateral_range)
+        else:
+            p = fit_viscoelastic(exps, taus, norton, sigma_ref, refine, lateral_range)
         s0, k, note = fit_strength(exps, rate_0)
         if s0 is not None:
             p.sigma_0, p.rate_0, p.k = s0, rate_0, k
@@ -1008,9 +1023,15 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
     hold = _holdout_table(card0, data.experiments, held, notes, predictions)
     unc = _uncertainty(pooled, seed_params, taus)
     validity = _validity(fitted, taus)
-    prov = _provenance(data, taus, held, norton, sigma_ref)
-    diag = _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_notes, seed_params,
-                        lateral_range)
+    if branches:
+        validity.pop("relaxation_times_s")
+        validity["branch_rates_per_s"] = [float(grid[0]), float(grid[-1])]
+    prov = _provenance(data, taus, held, norton, sigma_ref, law, grid)
+    if branches:
+        diag = _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params)
+    else:
+        diag = _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_notes, seed_params,
+                            lateral_range)
     diag["lateral_strain_error"] = {e.name: lateral_error(e, predictions[e.name]) for e in data.experiments
                                     if not e.confined and np.any(e.lateral_strain != 0)}
     extra = {"uncertainty": unc,
@@ -1101,7 +1122,7 @@ def _validity(fitted: list[Experiment], taus) -> dict:
     return out
 
 
-def _provenance(data: ExperimentSet, taus, held, norton, sigma_ref) -> dict:
+def _provenance(data: ExperimentSet, taus, held, norton, sigma_ref, law="prony-norton", grid=None) -> dict:
     try:
         from importlib.metadata import version
 
@@ -1114,11 +1135,48 @@ def _provenance(data: ExperimentSet, taus, held, norton, sigma_ref) -> dict:
            "experiments_folder": str(data.folder.resolve()), "experiments_sha256": data.sha256,
            "n_experiments": len(data.experiments),
            "method": "variable projection: NNLS moduli on a fixed tau grid inside least_squares over "
-                     "(nu, log10 creep rate at sigma_ref, n); bulk spectrum = shear spectrum; strength "
-                     "from unconfined peaks; card = fit to all seeds together",
+                     "(nu, log10 creep rate at sigma_ref, n, alpha); bulk spectrum = shear spectrum; "
+                     "output-error polish of every parameter; strength from unconfined peaks; card = fit "
+                     "to all seeds together",
            "tau_grid_s": taus}
-    if norton:
+    if law == BRANCHES:
+        out["method"] = ("variable projection: NNLS branch moduli on a fixed grid of branch rates, nu by "
+                         "least_squares, (n, alpha) searched on a grid; strength from unconfined peaks; "
+                         "card = fit to all seeds together")
+        out.pop("tau_grid_s")
+        out["branch_rate_grid_per_s"] = grid
+    elif norton:
         out["norton_sigma_ref_Pa"] = sigma_ref
+    return out
+
+
+def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
+    """Optimiser status, (n, α) at the edge of the search grid, and ν from the unconfined lateral strain
+    alone (ε_r = ν ε exactly for this law)."""
+    from .fit_branches import ALPHA_GRID, N_GRID
+    out: dict[str, Any] = {"optimizer": pooled.status, "cost": pooled.cost}
+    if strength_note:
+        out["strength_note"] = strength_note
+    notes = []
+    if pooled.n in (N_GRID[0], N_GRID[-1]) or pooled.alpha in (ALPHA_GRID[0], ALPHA_GRID[-1]):
+        notes.append(f"(n, α) = ({pooled.n:g}, {pooled.alpha:g}) is at the edge of the search grid "
+                     f"n in {N_GRID}, α in {ALPHA_GRID}")
+    for p in ([pooled] + list(seed_params.values())):
+        if not -0.9 + 1e-6 < p.poisson < 0.499 - 1e-6:
+            notes.append(f"Poisson's ratio {p.poisson:.4g} is at a bound of (-0.9, 0.499)")
+            break
+    if notes:
+        out["notes"] = notes
+    out["seed_notes"] = {str(s): n for s, n in seed_notes.items() if n}
+    out["seed_status"] = {str(s): p.status for s, p in seed_params.items()}
+    num = den = 0.0
+    for e in fitted:
+        if not e.confined and np.any(e.lateral_strain != 0):
+            ea, er = e.part("axial_strain"), e.part("lateral_strain")
+            num += float(ea @ er)
+            den += float(ea @ ea)
+    if den > 0:
+        out["poisson_from_lateral_strain"] = num / den
     return out
 
 

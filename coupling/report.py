@@ -121,7 +121,8 @@ def _spectrum_figure(result: FitResult) -> Figure:
     ax1.vlines(p.times[keep], 0, p.weights[keep], color="k", lw=2)
     ax1.plot(p.times[keep], p.weights[keep], "ks", label="card (all seeds)")
     ax1.set_xscale("log")
-    ax1.set_xlabel("relaxation time τ_i / s")
+    branches = getattr(p, "law", None) == "norton-branches"
+    ax1.set_xlabel("branch time 1/a_i / s (at unit strain, p = 1)" if branches else "relaxation time τ_i / s")
     ax1.set_ylabel("weight g_i")
     ax1.set_title(f"spectrum: g_inf = {1 - p.weights.sum():.3f}", fontsize=10)
     ax1.grid(alpha=0.3)
@@ -135,7 +136,8 @@ def _spectrum_figure(result: FitResult) -> Figure:
     ax2.set_xscale("log")
     ax2.set_xlabel("time / s")
     ax2.set_ylabel("E(t) / E0")
-    ax2.set_title(f"relaxation modulus, E0 = {p.youngs_modulus / 1e6:.4g} MPa", fontsize=10)
+    ax2.set_title(f"relaxation modulus{' after a 1 % strain step (nonlinear law)' if branches else ''}, "
+                  f"E0 = {p.youngs_modulus / 1e6:.4g} MPa", fontsize=10)
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7)
     return fig
@@ -215,6 +217,9 @@ def summary_text(result: FitResult) -> str:
     if c.prony is not None:
         lines.append("  prony times / s       " + " ".join(f"{t:.4g}" for t in c.prony.times))
         lines.append("  prony weights         " + " ".join(f"{g:.4g}" for g in c.prony.shear_weights))
+    if getattr(c, "branches", None) is not None:
+        lines.append("  branch rates / (1/s)  " + " ".join(f"{a:.4g}" for a in c.branches.rates))
+        lines.append("  branch weights        " + " ".join(f"{g:.4g}" for g in c.branches.weights))
     lines += ["", "fit error (relative RMS; stress/peak, creep: strain/final)"]
     for name, err in sorted(result.fit_errors.items()):
         lines.append(f"  {name:<40}{100 * err:8.3f} %")

@@ -276,3 +276,31 @@ def test_recovers_a_strain_hardening_dashpot_with_n_below_one(tmp_path):
     assert max(r.fit_errors.values()) < 2e-3
     assert r.holdout["within_target"] and r.holdout["max_rms"] < 2e-3
     assert abs(r.holdout["results"]["creep_2e6_seed0"]["time_error"]) < 1e-2
+
+
+BR = MaterialCard.from_dict({
+    "law": "norton-branches", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
+    "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.1], "n": 0.4, "hardening": 0.4},
+    "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
+
+
+def test_recovers_a_norton_branches_card(tmp_path):
+    """--law norton-branches on the law's own data: (n, α) on the search grid and the branch rates on
+    the rate grid are found exactly, ν exactly (ε_r = ν ε for this law), the equilibrium spring and the
+    two branch moduli within 1 % (the equation-error stage takes two backward-Euler sub-steps per
+    sample; measured 0.01-0.8 %).  Not asserted: the glassy E.  Extra branches faster than the fastest
+    true one take up the sub-step error (a few % of E at 100 1/s); they relax within the first samples,
+    so the fit and hold-out errors stay ~1e-4."""
+    write_synthetic_experiments(tmp_path, BR, [0], RATES, CREEP, RELAX, points=150, confined=[0.1])
+    r = fit_experiments(tmp_path, law="norton-branches")
+    c = r.card
+    assert c.law == "norton-branches"
+    assert (c.branches.n, c.branches.hardening) == (0.4, 0.4)
+    assert rel(c.elastic.poisson, 0.3) < 1e-3
+    E = c.elastic.youngs_modulus
+    moduli = dict(zip(np.round(np.log10(c.branches.rates), 6), E * np.array(c.branches.weights)))
+    assert rel(E * (1 - sum(c.branches.weights)), 0.2 * 3e8) < 1e-2
+    assert rel(moduli[-1.0], 0.3 * 3e8) < 1e-2 and rel(moduli[1.0], 0.5 * 3e8) < 1e-2
+    assert max(r.fit_errors.values()) < 1e-3 and r.holdout["max_rms"] < 1e-3
+    assert r.provenance["branch_rate_grid_per_s"][0] <= 0.1 and "tau_grid_s" not in r.provenance
+    assert "branch_rates_per_s" in r.validity
