@@ -414,13 +414,7 @@ class Params:
                 data["norton"]["hardening"] = self.alpha
         data["law"] = {(True, True): "prony-norton", (True, False): "prony", (False, True): "norton",
                        (False, False): "elastic"}[("prony" in data, "norton" in data)]
-        if self.sigma_0 is not None:
-            data["strength"] = {"sigma_0": self.sigma_0, "rate_0": self.rate_0, "k": self.k}
-        data.update(extra or {})
-        try:
-            return MaterialCard.from_dict(data, source=source)
-        except CardError as exc:
-            raise FitError(f"the fitted parameters do not make a valid card: {exc}") from None
+        return finish_card(data, self, extra, source)
 
     def flat(self) -> dict[str, float]:
         out = {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}
@@ -432,6 +426,18 @@ class Params:
         if self.sigma_0 is not None:
             out.update(sigma_0=self.sigma_0, k=self.k)
         return out
+
+
+def finish_card(data: dict, p, extra: dict | None, source: str) -> MaterialCard:
+    """The card of a fitted parameter set ``p`` from its law tables ``data``: strength and extra tables
+    added, validated (a FitError if the fitted numbers do not make a valid card)."""
+    if p.sigma_0 is not None:
+        data["strength"] = {"sigma_0": p.sigma_0, "rate_0": p.rate_0, "k": p.k}
+    data.update(extra or {})
+    try:
+        return MaterialCard.from_dict(data, source=source)
+    except CardError as exc:
+        raise FitError(f"the fitted parameters do not make a valid card: {exc}") from None
 
 
 class _VarPro:
@@ -460,14 +466,7 @@ class _VarPro:
         sl = at_rest(e, "lateral_stress") if e.confined else np.zeros_like(sa)
         er = np.zeros_like(sa) if e.confined else at_rest(e, "lateral_strain")
         sqn = math.sqrt(t.size)
-        if e.kind == "creep":
-            # weight the stress residual so that it reads as a strain error relative to the final strain
-            # (the metric the creep fit is judged by): δσ ≈ E_glassy δε, E_glassy ≈ σ_hold/ε_hold
-            k_hold = int(np.argmax(sa >= 0.95 * e.level)) if np.any(sa >= 0.95 * e.level) else 0
-            e_glassy = max(float(sa[k_hold]) / max(float(eps[k_hold]), 1e-300), 1e-300)
-            scale = e_glassy * max(abs(float(np.median(eps[-5:]))), 1e-300)
-        else:
-            scale = max(float(np.max(np.abs(sa))), 1e-300)
+        scale = residual_scale(e, eps, sa)
         w_lat = 0.0
         mask = np.ones(t.size, dtype=bool)
         if e.confined:
@@ -555,6 +554,17 @@ def _power_integral(t, x, n):
                         (b ** (n + 1.0) - a ** (n + 1.0)) / ((n + 1.0) * (b - a)), 0.5 * (a ** n + b ** n))
         split = (a ** (n + 1.0) + b ** (n + 1.0)) / ((n + 1.0) * (a + b))
     return dt * np.where(cross, split, same)
+
+
+def residual_scale(e: Experiment, eps, sa) -> float:
+    """Stress scale of an experiment's equation-error rows: its peak stress, or for creep tests
+    E_glassy ε_final, so that the residual reads as a strain error relative to the final strain (the
+    metric the creep fit is judged by): δσ ≈ E_glassy δε, E_glassy ≈ σ_hold/ε_hold."""
+    if e.kind == "creep":
+        k_hold = int(np.argmax(sa >= 0.95 * e.level)) if np.any(sa >= 0.95 * e.level) else 0
+        e_glassy = max(float(sa[k_hold]) / max(float(eps[k_hold]), 1e-300), 1e-300)
+        return e_glassy * max(abs(float(np.median(eps[-5:]))), 1e-300)
+    return max(float(np.max(np.abs(sa))), 1e-300)
 
 
 def at_rest(e: Experiment, name: str) -> np.ndarray:
@@ -1150,6 +1160,18 @@ def _provenance(data: ExperimentSet, taus, held, norton, sigma_ref, law="prony-n
     return out
 
 
+def _seed_and_bound_notes(out: dict, notes: list, pooled, seed_params, seed_notes) -> None:
+    """The diagnostics both laws share: ν at a bound (pooled or any seed), the notes, the seeds' status."""
+    for p in ([pooled] + list(seed_params.values())):
+        if not -0.9 + 1e-6 < p.poisson < 0.499 - 1e-6:
+            notes.append(f"Poisson's ratio {p.poisson:.4g} is at a bound of (-0.9, 0.499)")
+            break
+    if notes:
+        out["notes"] = notes
+    out["seed_notes"] = {str(s): n for s, n in seed_notes.items() if n}
+    out["seed_status"] = {str(s): p.status for s, p in seed_params.items()}
+
+
 def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
     """Optimiser status, (n, α) at the edge of the search grid, and ν from the unconfined lateral strain
     alone (ε_r = ν ε exactly for this law)."""
@@ -1161,14 +1183,7 @@ def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params) 
     if pooled.n in (N_GRID[0], N_GRID[-1]) or pooled.alpha in (ALPHA_GRID[0], ALPHA_GRID[-1]):
         notes.append(f"(n, α) = ({pooled.n:g}, {pooled.alpha:g}) is at the edge of the search grid "
                      f"n in {N_GRID}, α in {ALPHA_GRID}")
-    for p in ([pooled] + list(seed_params.values())):
-        if not -0.9 + 1e-6 < p.poisson < 0.499 - 1e-6:
-            notes.append(f"Poisson's ratio {p.poisson:.4g} is at a bound of (-0.9, 0.499)")
-            break
-    if notes:
-        out["notes"] = notes
-    out["seed_notes"] = {str(s): n for s, n in seed_notes.items() if n}
-    out["seed_status"] = {str(s): p.status for s, p in seed_params.items()}
+    _seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
     num = den = 0.0
     for e in fitted:
         if not e.confined and np.any(e.lateral_strain != 0):
@@ -1202,14 +1217,7 @@ def _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_no
             notes.append(f"the Norton dashpot adds {dashpot:.3g} strain over the longest hold ({hold:.3g} s) at "
                          "the lowest creep stress, < 0.1 % of the creep strain: the creep seen is viscoelastic "
                          "(longer holds are needed to identify steady creep)")
-    for p in ([pooled] + list(seed_params.values())):
-        if not -0.9 + 1e-6 < p.poisson < 0.499 - 1e-6:
-            notes.append(f"Poisson's ratio {p.poisson:.4g} is at a bound of (-0.9, 0.499)")
-            break
-    if notes:
-        out["notes"] = notes
-    out["seed_notes"] = {str(s): n for s, n in seed_notes.items() if n}
-    out["seed_status"] = {str(s): p.status for s, p in seed_params.items()}
+    _seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
     theta = [pooled.poisson]
     if norton:
         theta += [math.log10(pooled.A * sigma_ref ** pooled.n), pooled.n, pooled.alpha]

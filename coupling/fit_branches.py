@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares, nnls
 
-from macro.card import CardError, MaterialCard
+from macro.card import MaterialCard
 
 from .law import BRANCHES, branch_responses
 
@@ -56,17 +56,10 @@ class BranchParams:
                               "rates": [float(v) for v in self.rates[keep]], "n": self.n}
         if self.alpha:
             br["hardening"] = self.alpha
-        data: dict[str, Any] = {"law": BRANCHES,
-                                "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson},
-                                "branches": br}
-        if self.sigma_0 is not None:
-            data["strength"] = {"sigma_0": self.sigma_0, "rate_0": self.rate_0, "k": self.k}
-        data.update(extra or {})
-        try:
-            return MaterialCard.from_dict(data, source=source)
-        except CardError as exc:
-            from .fit import FitError
-            raise FitError(f"the fitted parameters do not make a valid card: {exc}") from None
+        from .fit import finish_card
+        return finish_card({"law": BRANCHES, "branches": br,
+                            "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}},
+                           self, extra, source)
 
     def flat(self) -> dict[str, float]:
         out = {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson, "n": self.n,
@@ -91,19 +84,13 @@ class _BranchVarPro:
     """Equation-error residual as a function of θ = (ν, n, α), the moduli by NNLS."""
 
     def __init__(self, experiments, rates, lateral_range: float = 1.0):
-        from .fit import LATERAL_WEIGHT, at_rest
+        from .fit import LATERAL_WEIGHT, at_rest, residual_scale
         self.rates = rates
         self.blocks = []
         for e in experiments:
             t, eps, sa = at_rest(e, "time"), at_rest(e, "axial_strain"), at_rest(e, "axial_stress")
             sqn = math.sqrt(t.size)
-            if e.kind == "creep":
-                # as in coupling.fit: a stress residual that reads as a strain error / final strain
-                k = int(np.argmax(sa >= 0.95 * e.level)) if np.any(sa >= 0.95 * e.level) else 0
-                e_glassy = max(float(sa[k]) / max(float(eps[k]), 1e-300), 1e-300)
-                scale = e_glassy * max(abs(float(np.median(eps[-5:]))), 1e-300)
-            else:
-                scale = max(float(np.max(np.abs(sa))), 1e-300)
+            scale = residual_scale(e, eps, sa)
             lat = w_lat = None
             if e.confined:
                 lat, w_lat = at_rest(e, "lateral_stress"), 1.0 / (scale * sqn)
