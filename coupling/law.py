@@ -209,6 +209,14 @@ def _solve(a, d, b, n, alpha, p, h):
 
 
 @njit(cache=True)
+def _advance_dashpot(q, d, n, alpha, c, p, h):
+    """Commit the step's creep at the stress difference q: axial creep strain c, p and H."""
+    dp = _creep_increment(abs(q), d, n, alpha, p, h)[0]
+    p += dp
+    return (c + dp if q > 0 else c - dp), p, p ** (1.0 + alpha) / (1.0 + alpha)
+
+
+@njit(cache=True)
 def _channel(m0, w, taus, beta, gamma, h, strain_old):
     """Algorithmic modulus and offset of one relaxing channel: stress = k * strain_new + off."""
     winf = 1.0
@@ -256,10 +264,7 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
                     sig = _solve(2.0 / (3.0 * ks) + 1.0 / (9.0 * kb), d,
                                  val + os_ / ks + ob / (3.0 * kb) - c, n, alpha, p, hv)
                 q = sig
-                dp = _creep_increment(abs(q), d, n, alpha, p, hv)[0]
-                c += dp if q > 0 else -dp
-                p += dp
-                hv = p ** (1.0 + alpha) / (1.0 + alpha)
+                c, p, hv = _advance_dashpot(q, d, n, alpha, c, p, hv)
                 e_new = (2.0 * sig / 3.0 - os_) / ks
                 th_new = (sig / 3.0 - ob) / kb
                 eps = e_new + c + th_new / 3.0
@@ -274,10 +279,7 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
                 else:
                     eps = val
                     q = _solve(2.0 / (3.0 * ks), d, 2.0 * eps / 3.0 - c + os_ / ks, n, alpha, p, hv)
-                dp = _creep_increment(abs(q), d, n, alpha, p, hv)[0]
-                c += dp if q > 0 else -dp
-                p += dp
-                hv = p ** (1.0 + alpha) / (1.0 + alpha)
+                c, p, hv = _advance_dashpot(q, d, n, alpha, c, p, hv)
                 th_new = eps
                 e_new = 2.0 * eps / 3.0 - c
                 pm = kb * th_new + ob                           # mean stress
@@ -303,14 +305,15 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
 # -- norton-branches ----------------------------------------------------------------------------------
 @njit(cache=True)
 def _branch_step(s, de, dt, a, n, alpha, p):
-    """One backward-Euler step of a unit branch: trial s + de, creep along it (H form); (s, Δp)."""
+    """One backward-Euler step of a unit branch: trial s + de, creep along it (H form).  Returns the new
+    s, Δp and ds/d(trial) = 1/(1 + dΔp/dx) (1 where it does not creep)."""
     st = s + de
     xt = abs(st)
     d = dt * a
     h = p ** (1.0 + alpha) / (1.0 + alpha)
     x = _solve(1.0, d, xt, n, alpha, p, h)
-    dp = _creep_increment(x, d, n, alpha, p, h)[0]
-    return (x if st >= 0.0 else -x), dp
+    dp, ddp = _creep_increment(x, d, n, alpha, p, h)
+    return (x if st >= 0.0 else -x), dp, 1.0 / (1.0 + ddp)
 
 
 @njit(cache=True)
@@ -327,7 +330,7 @@ def _branch_responses(t, x, rates, n, alpha, substeps):
         de = (x[k] - x[k - 1]) / substeps
         for _ in range(substeps):
             for i in range(m):
-                s[i], dp = _branch_step(s[i], de, dt, rates[i], n, alpha, p[i])
+                s[i], dp, _ = _branch_step(s[i], de, dt, rates[i], n, alpha, p[i])
                 p[i] += dp
         for i in range(m):
             out[k, i] = s[i]
@@ -335,10 +338,10 @@ def _branch_responses(t, x, rates, n, alpha, substeps):
 
 
 @njit(cache=True)
-def _branches_at(y_old, de, dt, rates, n, alpha, p, y_new, dp):
-    """Every branch's step for the same (norm-scaled) strain increment de, into y_new and dp."""
+def _branches_at(y_old, de, dt, rates, n, alpha, p, y_new, dp, slope):
+    """Every branch's step for the same (norm-scaled) strain increment de, into y_new, dp and slope."""
     for i in range(rates.size):
-        y_new[i], dp[i] = _branch_step(y_old[i], de, dt, rates[i], n, alpha, p[i])
+        y_new[i], dp[i], slope[i] = _branch_step(y_old[i], de, dt, rates[i], n, alpha, p[i])
 
 
 @njit(cache=True)
@@ -358,6 +361,7 @@ def _integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, al
     p = np.zeros(m)
     yn = np.empty(m)
     dpn = np.empty(m)
+    slope = np.empty(m)
     esum = E.sum()
     eps = 0.0
     t_prev = t[0]
@@ -374,19 +378,12 @@ def _integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, al
                 hi = 1.0
                 eps_new = eps
                 for _ in range(200):
-                    _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn)
+                    _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn, slope)
                     f = ka * einf * eps_new - val
                     df = ka * einf
                     for i in range(m):
                         f += ka / g * E[i] * yn[i]
-                        # dy/dε from the branch's scalar equation (elastic where it does not creep)
-                        x = abs(yn[i])
-                        if x > 0.0 and dpn[i] > 0.0:
-                            hh = p[i] ** (1.0 + alpha) / (1.0 + alpha)
-                            ddp = _creep_increment(x, dt * rates[i], n, alpha, p[i], hh)[1]
-                            df += ka * E[i] / (1.0 + ddp)
-                        else:
-                            df += ka * E[i]
+                        df += ka * E[i] * slope[i]      # dy_i/dε = g slope_i
                     if f > 0.0:
                         hi = eps_new
                     else:
@@ -399,7 +396,7 @@ def _integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, al
                         eps_new = new
                         break
                     eps_new = new
-            _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn)
+            _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn, slope)
             for i in range(m):
                 y[i] = yn[i]
                 p[i] += dpn[i]
