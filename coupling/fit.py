@@ -694,12 +694,7 @@ def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bo
                         c_r, f"grid: {sol.message}; times refined from {tau_c.size} terms: {ref.message} "
                              f"({ref.nfev} evaluations)")
     _, theta, times, w, cost, status = best
-    # round-off leaves some NNLS moduli at ~1e-15 E0 instead of 0; such terms are not on the card
-    w = np.where(w < 1e-9 * w.sum(), 0.0, w)
-    e0 = float(w.sum())
-    if not e0 > 0:
-        raise FitError("no positive relaxation modulus fits the data (all NNLS moduli are zero): check the "
-                       "sign convention (compression positive) and the curves")
+    w, e0 = nnls_moduli(w, "relaxation")
     A = n = alpha = None
     if norton:
         n, alpha = float(theta[2]), _off_below(float(theta[3]))
@@ -826,6 +821,17 @@ def _merged_terms(tau, w, rtol: float = 0.01):
     out_w = np.array([w[g].sum() for g in groups])
     out_t = np.array([math.exp(np.sum(w[g] * np.log(tau[g])) / w[g].sum()) for g in groups])
     return out_t, out_w
+
+
+def nnls_moduli(w: np.ndarray, what: str):
+    """NNLS moduli without round-off terms (~1e-15 E0 instead of 0; such terms are not on the card) and
+    their sum E0; a FitError when nothing positive is left."""
+    w = np.where(w < 1e-9 * w.sum(), 0.0, w)
+    e0 = float(w.sum())
+    if not e0 > 0:
+        raise FitError(f"no positive {what} modulus fits the data (all NNLS moduli are zero): check the "
+                       "sign convention (compression positive) and the curves")
+    return w, e0
 
 
 def _off_below(alpha: float, tiny: float = 1e-8) -> float:

@@ -151,7 +151,7 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0) -> BranchP
     """Equation error on the rate grid for each (n, α) of the search grid and ν by least squares;
     the best (n, α) wins.  Branches whose unit response stays below 1e-3 of the strain in every curve
     (they relax within the first sample) are left out: their modulus is not identified."""
-    from .fit import FitError, _initial_nu, _merged_terms
+    from .fit import _initial_nu, _merged_terms, nnls_moduli
     rates = rate_grid(experiments) if rates is None else np.asarray(rates, dtype=float)
     vp = _BranchVarPro(experiments, rates, lateral_range)
     nu0 = _initial_nu(experiments)
@@ -169,11 +169,7 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0) -> BranchP
             if best is None or cost < best[0]:
                 best = (cost, float(sol.x[0]), n, alpha, sub.rates, w)
     cost, nu, n, alpha, r_used, w = best
-    w = np.where(w < 1e-9 * w.sum(), 0.0, w)
-    e0 = float(w.sum())
-    if not e0 > 0:
-        raise FitError("no positive branch modulus fits the data (all NNLS moduli are zero): check the sign "
-                       "convention (compression positive) and the curves")
+    w, e0 = nnls_moduli(w, "branch")
     a, g = _merged_terms(r_used, w[1:] / e0)
     return BranchParams(e0, nu, a, g, n, alpha, cost=cost,
                         status=f"grid search over n in {N_GRID}, alpha in {ALPHA_GRID}: n = {n}, alpha = {alpha}")

@@ -125,21 +125,15 @@ def write_synthetic_experiments(folder, card: MaterialCard, seeds, rates, creep_
             entries.append(({"name": name, "kind": "rate", "seed": seed, "strain_rate": float(r),
                              "confined": True}, _noisy(cols, noise, rng, stress_control=False, confined=True)))
         for s in creep_stresses:
-            name = f"creep_{level_name(s)}_seed{seed}"
-            t = _ramp_hold_times(creep_ramp_s, creep_duration_s, points)
-            ramp = np.minimum(t / creep_ramp_s, 1.0) if creep_ramp_s > 0 else np.ones_like(t)
-            res = simulate(c, t, stress=float(s) * ramp, substeps=substeps)
-            entries.append(({"name": name, "kind": "creep", "seed": seed, "stress_Pa": float(s),
-                             "confined": False},
-                            _noisy(_columns(res, np.zeros(t.size)), noise, rng, stress_control=True)))
+            cols = _ramp_hold(c, "stress", float(s), creep_ramp_s, creep_duration_s, points, substeps)
+            entries.append(({"name": f"creep_{level_name(s)}_seed{seed}", "kind": "creep", "seed": seed,
+                             "stress_Pa": float(s), "confined": False},
+                            _noisy(cols, noise, rng, stress_control=True)))
         for e in relax_strains:
-            name = f"relax_{level_name(e)}_seed{seed}"
-            t = _ramp_hold_times(ramp_time_s, relax_duration_s, points)
-            ramp = np.minimum(t / ramp_time_s, 1.0) if ramp_time_s > 0 else np.ones_like(t)
-            res = simulate(c, t, strain=float(e) * ramp, substeps=substeps)
-            entries.append(({"name": name, "kind": "relaxation", "seed": seed, "strain": float(e),
-                             "ramp_time_s": float(ramp_time_s), "confined": False},
-                            _noisy(_columns(res, np.zeros(t.size)), noise, rng, stress_control=False)))
+            cols = _ramp_hold(c, "strain", float(e), ramp_time_s, relax_duration_s, points, substeps)
+            entries.append(({"name": f"relax_{level_name(e)}_seed{seed}", "kind": "relaxation", "seed": seed,
+                             "strain": float(e), "ramp_time_s": float(ramp_time_s), "confined": False},
+                            _noisy(cols, noise, rng, stress_control=False)))
     experiments = []
     for meta, cols in entries:
         meta["curve"] = f"{meta['name']}/curve.csv"
@@ -171,6 +165,15 @@ def _version() -> str:
         return version("icebond")
     except Exception:  # not installed: the source tree's version
         return "0.1.0"
+
+
+def _ramp_hold(card, control: str, level: float, ramp: float, duration: float, points: int, substeps: int):
+    """The columns of a test whose ``control`` (stress or strain) ramps linearly to ``level`` over
+    ``ramp`` and is held to ``duration`` (unconfined)."""
+    t = _ramp_hold_times(ramp, duration, points)
+    shape = np.minimum(t / ramp, 1.0) if ramp > 0 else np.ones_like(t)
+    res = simulate(card, t, substeps=substeps, **{control: level * shape})
+    return _columns(res, np.zeros(t.size))
 
 
 def _ramp_hold_times(ramp: float, duration: float, points: int) -> np.ndarray:
