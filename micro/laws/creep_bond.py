@@ -255,7 +255,7 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         fx = -sig * ab * nx - kt * ux
         fy = -sig * ab * ny - kt * uy
         fz = -sig * ab * nz - kt * uz
-        add_pair_force(f, i, j, fx, fy, fz)
+        add_pair_force(f, i, f, j, fx, fy, fz)
         # the shear force acts at the centre: torque (h n) x (-F_j) on both particles
         cx = -h * (ny * (-kt * uz) - nz * (-kt * uy))
         cy = -h * (nz * (-kt * ux) - nx * (-kt * uz))

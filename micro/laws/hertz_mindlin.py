@@ -196,7 +196,7 @@ def pair_contact_forces(x, v, w, f, t, r, mass, inertia, mat, pairs, pair_bond, 
         uhist[p, 0] = ux
         uhist[p, 1] = uy
         uhist[p, 2] = uz
-        add_pair_force(f, i, j, fx, fy, fz)
+        add_pair_force(f, i, f, j, fx, fy, fz)
         # tangential part only makes torque: t_i = ai n x (-F), t_j = -aj n x F
         tx = ny * fz - nz * fy
         ty = nz * fx - nx * fz
@@ -267,12 +267,7 @@ def wall_contact_forces(x, v, w, f, t, r, mass, inertia, mat, n_local, wall_kind
             whist[i, k, 0] = ux
             whist[i, k, 1] = uy
             whist[i, k, 2] = uz
-            f[i, 0] += fx
-            f[i, 1] += fy
-            f[i, 2] += fz
-            wall_force[k, 0] -= fx
-            wall_force[k, 1] -= fy
-            wall_force[k, 2] -= fz
+            add_pair_force(wall_force, k, f, i, fx, fy, fz)
             wall_force[k, 3] += fx * nx + fy * ny + fz * nz
             # torque on the particle: (-ai n) x F
             t[i, 0] -= ai * (ny * fz - nz * fy)
