@@ -34,15 +34,16 @@ CARDS = {
 
 
 def bar(card, formulation, load, amplitude, duration, dt):
-    """Uniaxial bar along x (3D box) or z (axisymmetric cylinder); returns times, strain, stress."""
+    """Uniaxial bar along x (3D box) or z (axisymmetric cylinder); returns times, axial strain, axial
+    stress, lateral strain (from the free lateral face) and the spread of the axial stress."""
     if formulation == "3d":
         mesh = meshes.box((L, 0.2, 0.2), (2, 1, 1))
         bcs = [Dirichlet("xmin", ("x",)), Dirichlet("ymin", ("y",)), Dirichlet("zmin", ("z",))]
-        end, axis, comp = "xmax", 0, 0
+        end, axis, comp, side, lat, width = "xmax", 0, 0, "ymax", 1, 0.2
     else:
         mesh = meshes.rectangle(0.0, 0.1, 0.0, L, 1, 2)
         bcs = [Dirichlet("left", ("r",)), Dirichlet("bottom", ("z",))]
-        end, axis, comp = "top", 1, 1
+        end, axis, comp, side, lat, width = "top", 1, 1, "right", 0, 0.1
     disc = Discretisation(mesh, formulation, 1)
     if load == "strain":
         bcs.append(Dirichlet(end, ("x" if formulation == "3d" else "z",), 2e-3 * L, amplitude))
@@ -52,9 +53,11 @@ def bar(card, formulation, load, amplitude, duration, dt):
     prob = Problem(disc, law_from_card(card), LoadSet(disc, bcs, loads))
     out = []
     end_dofs = disc.basis.get_dofs(mesh.boundaries[end]).all(f"u^{axis + 1}")
+    side_dofs = disc.basis.get_dofs(mesh.boundaries[side]).all(f"u^{lat + 1}")
 
     def rec(_, st):
-        out.append((st.t, st.u[end_dofs].mean() / L, st.stress[comp].mean(), np.ptp(st.stress[comp])))
+        out.append((st.t, st.u[end_dofs].mean() / L, st.stress[comp].mean(),
+                    st.u[side_dofs].mean() / width, np.ptp(st.stress[comp])))
 
     Simulation(prob, Controls(duration, dt_initial=dt, fixed_steps=True), [Output(rec)]).run()
     return np.array(out).T
@@ -65,7 +68,7 @@ def bar(card, formulation, load, amplitude, duration, dt):
 def test_relaxation_matches_1d_integrator(name, formulation):
     card = MaterialCard.from_dict(CARDS[name])
     amp = Amplitude(((0.0, 0.0), (0.2, 1.0)))
-    t, eps, sig, spread = bar(card, formulation, "strain", amp, 3.0, 0.05)
+    t, eps, sig, _, spread = bar(card, formulation, "strain", amp, 3.0, 0.05)
     ref = uniaxial_response(card, t, strain=eps)
     assert np.abs(spread).max() < 1e-8 * np.abs(sig).max()           # homogeneous
     assert np.abs(sig - ref.stress).max() < 1e-7 * np.abs(ref.stress).max()
@@ -86,7 +89,7 @@ def test_relaxation_matches_1d_integrator(name, formulation):
 @pytest.mark.parametrize("name", list(CARDS))
 def test_creep_matches_1d_integrator(name, formulation):
     card = MaterialCard.from_dict(CARDS[name])
-    t, eps, sig, _ = bar(card, formulation, "stress", Amplitude(), 4.0, 0.05)
+    t, eps, sig, _, _ = bar(card, formulation, "stress", Amplitude(), 4.0, 0.05)
     assert np.allclose(sig, 1e6, rtol=1e-8)
     ref = uniaxial_response(card, t, stress=sig)
     assert np.abs(eps - ref.strain).max() < 1e-7 * np.abs(ref.strain).max()
@@ -156,7 +159,7 @@ def test_bar_relaxes_to_zero_stress_and_the_solver_carries_on():
     there.  Past that point every force of the unloaded bar is round-off, so the Newton residual is
     measured against a floor (1e-6 of the largest force seen) and the steps keep converging."""
     card = MaterialCard.from_dict(CARDS["norton-hardening"])
-    t, eps, sig, _ = bar(card, "3d", "strain", Amplitude(((0.0, 0.0), (0.1, 1.0))), 10.0, 0.1)
+    t, eps, sig, _, _ = bar(card, "3d", "strain", Amplitude(((0.0, 0.0), (0.1, 1.0))), 10.0, 0.1)
     ref = uniaxial_response(card, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress
     assert t[-1] == pytest.approx(10.0)
     early = t <= 3.0

@@ -15,9 +15,10 @@ from macro.card import BranchesParams, CardError, ElasticParams, MaterialCard, l
 from macro.discretisation import Discretisation
 from macro.laws import REGISTRY, init_history, law_from_card
 from macro.laws.norton_branches import NortonBranches
-from macro.loads import Amplitude, Dirichlet, LoadSet, Pressure
+from macro.loads import Amplitude, Dirichlet, LoadSet
 from macro.solver import Controls, Output, Problem, Simulation
 from fd_tangent import central_difference_tangent
+from test_macro_bar import bar   # uniaxial FEM bar: t, axial strain, stress, lateral strain, spread
 
 E, NU = 1.4e8, 0.1
 CARD_TEXT = """law = "norton-branches"
@@ -263,38 +264,6 @@ def test_confined_point_keeps_the_elastic_lateral_ratio():
 
 
 # -- FEM ---------------------------------------------------------------------------------------------
-def bar(c, formulation, load, amplitude, duration, dt, length=1.0):
-    """Uniaxial bar (as tests/test_macro_bar.py); returns t, axial strain, axial stress, lateral
-    strain (from the free lateral face), stress spread."""
-    if formulation == "3d":
-        width = 0.2
-        mesh = meshes.box((length, width, width), (2, 1, 1))
-        bcs = [Dirichlet("xmin", ("x",)), Dirichlet("ymin", ("y",)), Dirichlet("zmin", ("z",))]
-        end, axis, comp, side, lat = "xmax", 0, 0, "ymax", 1
-    else:
-        width = 0.1
-        mesh = meshes.rectangle(0.0, width, 0.0, length, 1, 2)
-        bcs = [Dirichlet("left", ("r",)), Dirichlet("bottom", ("z",))]
-        end, axis, comp, side, lat = "top", 1, 1, "right", 0
-    disc = Discretisation(mesh, formulation, 1)
-    if load == "strain":
-        bcs.append(Dirichlet(end, ("x" if formulation == "3d" else "z",), 2e-3 * length, amplitude))
-        loads = []
-    else:
-        loads = [Pressure(end, -1e6, amplitude=amplitude)]
-    prob = Problem(disc, law_from_card(c), LoadSet(disc, bcs, loads))
-    end_dofs = disc.basis.get_dofs(mesh.boundaries[end]).all(f"u^{axis + 1}")
-    side_dofs = disc.basis.get_dofs(mesh.boundaries[side]).all(f"u^{lat + 1}")
-    out = []
-
-    def rec(_, st):
-        out.append((st.t, st.u[end_dofs].mean() / length, st.stress[comp].mean(),
-                    st.u[side_dofs].mean() / width, np.ptp(st.stress[comp])))
-
-    Simulation(prob, Controls(duration, dt_initial=dt, fixed_steps=True), [Output(rec)]).run()
-    return np.array(out).T
-
-
 @pytest.mark.parametrize("formulation", ["3d", "axisymmetric"])
 @pytest.mark.parametrize("load", ["strain", "stress"])
 def test_fem_bar_matches_1d_integrator(formulation, load):
