@@ -81,7 +81,11 @@ def rate_grid(experiments, per_decade: int = 2) -> np.ndarray:
 
 
 class _BranchVarPro:
-    """Equation-error residual as a function of θ = (ν, n, α), the moduli by NNLS."""
+    """Equation-error residual as a function of ν for one (n, α), the moduli by NNLS.
+
+    The unit responses of the unconfined curves do not depend on ν: they are computed once per (n, α)
+    (:meth:`drive`) and reused by every ν the least squares tries; only the confined curves, whose
+    branches see sqrt(M/E) ε, are integrated again."""
 
     def __init__(self, experiments, rates, lateral_range: float = 1.0):
         from .fit import LATERAL_WEIGHT, at_rest, residual_scale
@@ -100,47 +104,40 @@ class _BranchVarPro:
                 lat = np.where(mask, er, np.nan)
                 w_lat = LATERAL_WEIGHT / (max(float(np.nanmax(np.abs(lat))), 1e-300) * math.sqrt(mask.sum()))
             self.blocks.append((e, t, eps, sa, 1.0 / (scale * sqn), lat, w_lat))
-        self._cache: dict = {}
 
-    def resolved(self, n, alpha) -> np.ndarray:
-        """Branches whose unit response reaches 1e-3 of the strain in some curve."""
-        ok = np.zeros(self.rates.size, dtype=bool)
-        for e, t, eps, *_ in self.blocks:
-            S = self._responses(t, eps, n, alpha)
-            ok |= np.max(np.abs(S), axis=0) >= 1e-3 * max(float(np.max(np.abs(eps))), 1e-300)
-        return ok
+    def drive(self, n, alpha):
+        """(branches kept, their unit responses to each curve's measured strain): a branch is kept when
+        its response reaches 1e-3 of the strain in some curve."""
+        S = [branch_responses(t, eps, self.rates, n, alpha, VARPRO_SUBSTEPS) for _, t, eps, *_ in self.blocks]
+        keep = np.zeros(self.rates.size, dtype=bool)
+        for (_, _, eps, *_), Si in zip(self.blocks, S):
+            keep |= np.max(np.abs(Si), axis=0) >= 1e-3 * max(float(np.max(np.abs(eps))), 1e-300)
+        return keep, [Si[:, keep] for Si in S]
 
-    def _responses(self, t, x, n, alpha):
-        return branch_responses(t, x, self.rates, n, alpha, VARPRO_SUBSTEPS)
-
-    def system(self, theta):
-        nu, n, alpha = theta
+    def system(self, nu, n, alpha, keep, S):
         d = (1.0 + nu) * (1.0 - 2.0 * nu)
         m, l = (1.0 - nu) / d, nu / d
         g = math.sqrt(m)
         rows, rhs, extra = [], [], []
-        for e, t, eps, sa, w, lat, w_lat in self.blocks:
+        for (e, t, eps, sa, w, lat, w_lat), Si in zip(self.blocks, S):
             if e.confined:
-                S = self._responses(t, g * eps, n, alpha)
-                rows += [w * np.column_stack([m * eps, g * S]), w_lat * np.column_stack([l * eps, l / g * S])]
+                Sc = branch_responses(t, g * eps, self.rates[keep], n, alpha, VARPRO_SUBSTEPS)
+                rows += [w * np.column_stack([m * eps, g * Sc]), w_lat * np.column_stack([l * eps, l / g * Sc])]
                 rhs += [w * sa, w_lat * lat]
             else:
-                rows.append(w * np.column_stack([eps, self._responses(t, eps, n, alpha)]))
+                rows.append(w * np.column_stack([eps, Si]))
                 rhs.append(w * sa)
                 if lat is not None:
                     extra.append(np.nan_to_num(w_lat * (nu * eps - lat)))
         return np.vstack(rows), np.concatenate(rhs), (np.concatenate(extra) if extra else np.zeros(0))
 
-    def solve_moduli(self, theta):
-        Phi, y, lat = self.system(theta)
+    def solve_moduli(self, nu, n, alpha, keep, S):
+        Phi, y, lat = self.system(nu, n, alpha, keep, S)
         norm = np.linalg.norm(Phi, axis=0)
         norm[norm == 0] = 1.0
         x, _ = nnls(Phi / norm, y, maxiter=50 * Phi.shape[1])
         w = x / norm
         return w, np.concatenate([Phi @ w - y, lat])
-
-    def residual(self, theta):
-        return self.solve_moduli(theta)[1]
 
 
 N_GRID = (0.2, 0.3, 0.4, 0.6)         # (n, α) searched on a grid: least squares in them runs off to
@@ -158,16 +155,13 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0) -> BranchP
     best = None
     for n in N_GRID:
         for alpha in ALPHA_GRID:
-            keep = vp.resolved(n, alpha)
-            sub = _BranchVarPro.__new__(_BranchVarPro)
-            sub.__dict__.update(vp.__dict__)
-            sub.rates = rates[keep]
-            sol = least_squares(lambda x: sub.residual((x[0], n, alpha)), [nu0], bounds=([-0.9], [0.499]),
-                                method="trf", xtol=1e-10, ftol=1e-10)
-            w, res = sub.solve_moduli((sol.x[0], n, alpha))
+            keep, S = vp.drive(n, alpha)
+            sol = least_squares(lambda x: vp.solve_moduli(x[0], n, alpha, keep, S)[1], [nu0],
+                                bounds=([-0.9], [0.499]), method="trf", xtol=1e-10, ftol=1e-10)
+            w, res = vp.solve_moduli(float(sol.x[0]), n, alpha, keep, S)
             cost = float(np.sum(res ** 2))
             if best is None or cost < best[0]:
-                best = (cost, float(sol.x[0]), n, alpha, sub.rates, w)
+                best = (cost, float(sol.x[0]), n, alpha, rates[keep], w)
     cost, nu, n, alpha, r_used, w = best
     w, e0 = nnls_moduli(w, "branch")
     a, g = _merged_terms(r_used, w[1:] / e0)
