@@ -30,6 +30,21 @@ def _past_peak_case():
     return c
 
 
+def _shared_dir(comm, tmp_path_factory, name):
+    """One temporary folder for every rank (made on rank 0)."""
+    from pathlib import Path
+
+    return Path(comm.bcast(str(tmp_path_factory.mktemp(name)) if comm.Get_rank() == 0 else None, root=0))
+
+
+def _run_farm(comm, base, batch_toml):
+    """Write base/batch.toml on rank 0 and run it on every rank into base/out."""
+    if comm.Get_rank() == 0:
+        (base / "batch.toml").write_text(batch_toml)
+    comm.Barrier()
+    return run_batch(base / "batch.toml", base / "out", comm=comm, progress=lambda s: None)
+
+
 def _broken_sets(test):
     """Record the set of broken bond ids at every curve sample."""
     sets = []
@@ -127,10 +142,7 @@ def test_bond_across_the_boundary_breaks_once_and_on_both_sides(comm):
 
 
 def test_task_farm_reports_a_failing_case_and_finishes_the_others(comm, tmp_path_factory):
-    base = comm.bcast(str(tmp_path_factory.mktemp("farm")) if comm.Get_rank() == 0 else None, root=0)
-    from pathlib import Path
-
-    base = Path(base)
+    base = _shared_dir(comm, tmp_path_factory, "farm")
     if comm.Get_rank() == 0:
         # a valid case that fails when it runs: no random packing reaches a porosity of 0.2
         from micro.case import case_to_toml
@@ -138,12 +150,10 @@ def test_task_farm_reports_a_failing_case_and_finishes_the_others(comm, tmp_path
         bad = paper_case("polyethylene", scale=0.7)
         bad.packing.porosity = 0.2
         (base / "bad.toml").write_text(case_to_toml(bad))
-        (base / "batch.toml").write_text(
-            '[[cases]]\nname = "broken_case"\nfile = "bad.toml"\n'
-            '[sweep]\nmaterial = ["polyethylene"]\nscale = 0.6\nseed = [0, 1, 2]\n'
-            '[overrides]\n"loading.end_strain" = 0.002\n"output.vtk_frames" = 0\n')
-    comm.Barrier()
-    report = run_batch(base / "batch.toml", base / "out", comm=comm, progress=lambda s: None)
+    report = _run_farm(comm, base,
+                       '[[cases]]\nname = "broken_case"\nfile = "bad.toml"\n'
+                       '[sweep]\nmaterial = ["polyethylene"]\nscale = 0.6\nseed = [0, 1, 2]\n'
+                       '[overrides]\n"loading.end_strain" = 0.002\n"output.vtk_frames" = 0\n')
     assert report["failed"] == ["broken_case"] and report["done"] == 3
     if comm.Get_rank() == 0:
         for seed in range(3):
@@ -157,16 +167,11 @@ def test_task_farm_reports_a_failing_case_and_finishes_the_others(comm, tmp_path
 
 
 def test_task_farm_with_two_ranks_per_case_matches_the_serial_run(comm, tmp_path_factory):
-    from pathlib import Path
-
-    base = Path(comm.bcast(str(tmp_path_factory.mktemp("farm2")) if comm.Get_rank() == 0 else None, root=0))
-    if comm.Get_rank() == 0:
-        (base / "batch.toml").write_text(
-            '[batch]\nranks_per_case = 2\n'
-            '[[cases]]\nname = "pe"\npaper = { material = "polyethylene", scale = 0.7 }\n'
-            '[overrides]\n"loading.end_strain" = 0.01\n"output.vtk_frames" = 1\n')
-    comm.Barrier()
-    report = run_batch(base / "batch.toml", base / "out", comm=comm, progress=lambda s: None)
+    base = _shared_dir(comm, tmp_path_factory, "farm2")
+    report = _run_farm(comm, base,
+                       '[batch]\nranks_per_case = 2\n'
+                       '[[cases]]\nname = "pe"\npaper = { material = "polyethylene", scale = 0.7 }\n'
+                       '[overrides]\n"loading.end_strain" = 0.01\n"output.vtk_frames" = 1\n')
     assert report["done"] == 1 and report["ranks_per_case"] == 2
     case = paper_case("polyethylene", "high", 100, scale=0.7)
     case.loading.end_strain = 0.01
@@ -182,9 +187,7 @@ def test_task_farm_with_two_ranks_per_case_matches_the_serial_run(comm, tmp_path
 
 
 def test_checkpoint_of_a_serial_run_restarts_on_two_ranks(comm, tmp_path_factory):
-    from pathlib import Path
-
-    out = Path(comm.bcast(str(tmp_path_factory.mktemp("restart")) if comm.Get_rank() == 0 else None, root=0))
+    out = _shared_dir(comm, tmp_path_factory, "restart")
     case = _past_peak_case()
     case.loading.end_strain = 0.045
     full = compression.run(case, test=compression.build(case, domain=SerialDomain()))
