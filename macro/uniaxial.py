@@ -267,7 +267,6 @@ def _solve_branches_strain(sigma, eps_old, s_old, p_old, dt, e_inf, e_i, rates, 
         return x
     scale = max(abs(x), abs(eps_old), abs(sigma) / E, np.finfo(float).tiny)
     h = max(abs(x - eps_old), scale * 1e-3)
-    lo = hi = x
     direction = 1.0 if fx < 0 else -1.0
     while True:                                      # widen until F changes sign
         y = x + direction * h
