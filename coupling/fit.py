@@ -751,8 +751,8 @@ def polish(experiments: list[Experiment], p: Params, lateral_range: float = 1.0)
 
     The equation error of stages a-b drives the dashpot with the *measured* stress; with n < 1 that
     misplaces creep near zero stress, where the law's own stress differs most from the micro one, so
-    the parameters it gives are a start, not the answer (on the full micro set the polish takes the
-    fit errors from 13-18 % to 3-7 %)."""
+    the parameters it gives are a start, not the answer (measured on the full micro set in
+    coupling/README.md, "Output-error polish")."""
     oe = _OutputError(experiments, lateral_range)
     active = np.nonzero(p.weights > 0)[0]
     taus = p.times[active]
