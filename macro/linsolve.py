@@ -227,7 +227,7 @@ class LinearSolver:
         (x, iterations, initial residual norm, final residual norm)."""
         M, use_cg = self._amg
         its = 0
-        r = _norm(b - A @ x) if x.any() else _norm(b)
+        r = vector_norm(b - A @ x) if x.any() else vector_norm(b)
         r0 = r
         while r > tol_abs and its < cap and np.isfinite(r):
             if use_cg:
@@ -239,7 +239,7 @@ class LinearSolver:
                     count[0] += 1
 
                 restart = min(50, cap - its)
-                x, _ = sla.gmres(A, b, x0=x, rtol=tol_abs / _norm(b), atol=0.0, restart=restart,
+                x, _ = sla.gmres(A, b, x0=x, rtol=tol_abs / vector_norm(b), atol=0.0, restart=restart,
                                  maxiter=math.ceil((cap - its) / restart), M=M, callback=cb,
                                  callback_type="pr_norm")
                 n_it = count[0]
@@ -247,11 +247,11 @@ class LinearSolver:
             # one decides, and a round without iterations (that residual already small) would not
             # progress, so it counts as one
             its += max(n_it, 1)
-            r = _norm(b - A @ x)
+            r = vector_norm(b - A @ x)
         return x, its, r0, r
 
     def _solve_iterative(self, A, b, target):
-        bnorm = _norm(b)
+        bnorm = vector_norm(b)
         if bnorm == 0.0:
             return np.zeros_like(b)
         eta = self.rtol if target is None else min(ETA_MAX, max(ETA_MIN, target / bnorm))
@@ -301,9 +301,6 @@ def vector_norm(a) -> float:
     return math.sqrt(_dot(a, a))
 
 
-_norm = vector_norm
-
-
 def _pcg(A, b, x, M, tol_abs, maxiter):
     """Preconditioned conjugate gradients from x until ‖b - A x‖ <= tol_abs (recursive residual) or
     maxiter iterations; returns (x, iterations)."""
@@ -323,7 +320,7 @@ def _pcg(A, b, x, M, tol_abs, maxiter):
         alpha = rz / pq
         x += alpha * p
         r -= alpha * q
-        if _norm(r) <= tol_abs:
+        if vector_norm(r) <= tol_abs:
             return x, k
         z = M(r)
         rz_new = _dot(r, z)
