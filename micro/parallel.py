@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 
 import numpy as np
 
@@ -132,17 +133,15 @@ class SlabDomain:
         return self.comm.allreduce(x, op=MPI.SUM)
 
     def allreduce_max(self, x):
-        import time as _time
-
         from mpi4py import MPI
 
-        t0 = _time.perf_counter()
+        t0 = time.perf_counter()
         if isinstance(x, np.ndarray):
             out = np.empty_like(x)
             self.comm.Allreduce(np.ascontiguousarray(x), out, op=MPI.MAX)
         else:
             out = self.comm.allreduce(x, op=MPI.MAX)
-        self.comm_seconds += _time.perf_counter() - t0
+        self.comm_seconds += time.perf_counter() - t0
         return out
 
     # -- decomposition ----------------------------------------------------------------------
@@ -173,9 +172,7 @@ class SlabDomain:
 
     def redistribute(self, sim, keys, hist):
         """Migrate owned particles (and their bonds and contact histories), re-balance, build ghosts."""
-        import time as _time
-
-        t0 = _time.perf_counter()
+        t0 = time.perf_counter()
         nl = sim.n_local
         p = sim.p.take(np.arange(nl))
         whist = sim.whist[:nl]
@@ -263,7 +260,7 @@ class SlabDomain:
         sim.n_local = n_own
         sim.whist = np.concatenate([whist, np.zeros((len(ghosts["gid"]),) + whist.shape[1:])])
         sim.b = _bonds_local(bf, ends, sim.p.gid)
-        self.rebuild_seconds += _time.perf_counter() - t0
+        self.rebuild_seconds += time.perf_counter() - t0
         return keys, hist
 
     def _ghost_width(self, sim, own, lengths) -> float:
@@ -304,11 +301,9 @@ class SlabDomain:
 
     def exchange_ghosts(self, p) -> None:
         """Copy position, velocity and spin of every ghost from its owner (each step)."""
-        import time as _time
-
         from mpi4py import MPI
 
-        t0 = _time.perf_counter()
+        t0 = time.perf_counter()
         plan = self._ghost_plan
         reqs = []
         bufs = {}
@@ -329,7 +324,7 @@ class SlabDomain:
             p.v[a:b] = buf[:, 3:6]
             p.w[a:b] = buf[:, 6:9]
         self.bytes_per_step = nbytes
-        self.comm_seconds += _time.perf_counter() - t0
+        self.comm_seconds += time.perf_counter() - t0
 
     def local_pairs(self, p, pairs, n_local):
         """Pairs with an owned end, oriented and ordered by global id (the serial order)."""
