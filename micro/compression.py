@@ -57,6 +57,7 @@ class CompressionTest:
     probe: LateralProbe
     curve: dict = field(default_factory=lambda: {k: [] for k in CURVE_HEADER + LATERAL_HEADER[1:] + ["wall_forces"]})
     meter: WallForceMeter = None
+    servo: StressServo | None = None  # control = "stress"
 
     def __post_init__(self):
         self.meter = WallForceMeter(self.sim)
@@ -65,13 +66,17 @@ class CompressionTest:
     def punch(self) -> int:
         return self.sim.walls.index("punch")
 
+    def strain(self, sim: Simulation) -> float:
+        """Punch displacement / specimen height."""
+        return (self.specimen.z_top - sim.walls.geom[self.punch, 2]) / self.specimen.height
+
     def sample(self, sim: Simulation) -> None:
         """One curve point: the wall forces averaged since the previous point."""
         f = self.meter.mean(sim)
         sp = self.specimen
         zp = sim.walls.geom[self.punch, 2]
         self.curve["time_s"].append(sim.time)
-        self.curve["strain"].append((sp.z_top - zp) / sp.height)
+        self.curve["strain"].append(self.strain(sim))
         self.curve["stress_Pa"].append(f[self.punch, 2] / sp.area)
         self.curve["broken_bonds"].append(sim.broken_bonds())
         self.curve["lateral_strain"].append(self.probe.lateral_strain(sim))
@@ -234,10 +239,13 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     sim = Simulation(particles, bonds, walls, contact_table(case), bp.packed(), dt, gravity=ld.gravity,
                      contact_bonded=case.bonding.contact_between_bonded, skin=ld.skin,
                      dt_proposed=proposal["proposed_time_step_s"], domain=domain)
+    def steps_to(strain):  # at punch_velocity
+        return math.ceil(strain * pk.specimen_height / (ld.punch_velocity * dt) - 1e-9)
+
     ends = []
     # the end strain fixes the step count only when the punch moves at constant speed throughout
     if ld.end_strain is not None and ld.control == "velocity" and ld.hold_strain is None:
-        ends.append(math.ceil(ld.end_strain * pk.specimen_height / (ld.punch_velocity * dt) - 1e-9))
+        ends.append(steps_to(ld.end_strain))
     if ld.end_time is not None:
         ends.append(math.ceil(ld.end_time / dt - 1e-9))
     specimen = Specimen(area, pk.specimen_height, z_base, z_top, axis_xy)
@@ -249,12 +257,10 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
         test.servo = StressServo(test, ld.target_stress, ld.ramp_time, ld.punch_velocity)
         sim.add("servo", SERVO_EVERY, test.servo)
         if ld.end_strain is not None:  # creep to a strain (or failure): stop there
-            sim.add("end_strain", SERVO_EVERY, lambda s: (z_top - s.walls.geom[test.punch, 2]) / pk.specimen_height
-                    >= ld.end_strain)
+            sim.add("end_strain", SERVO_EVERY, lambda s: test.strain(s) >= ld.end_strain)
     if ld.hold_strain is not None:
         # the step at which the punch reaches the strain: the hold puts it exactly there and stops it
-        n_hold = max(1, math.ceil(ld.hold_strain * pk.specimen_height / (ld.punch_velocity * dt) - 1e-9))
-        sim.add("hold", n_hold, StrainHold(test, ld.hold_strain))
+        sim.add("hold", max(1, steps_to(ld.hold_strain)), StrainHold(test, ld.hold_strain))
     return test
 
 
@@ -374,7 +380,7 @@ def _checkpoint(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> Non
     from .output import write_atomic
 
     meters = test.meter.state("meter", test.sim)
-    if hasattr(test, "servo"):
+    if test.servo is not None:
         meters |= test.servo.meter.state("servo", test.sim) | test.servo.state()
     data = test.sim.state_arrays()
     if data is None:  # not rank 0: it has given its part
@@ -404,7 +410,7 @@ def _restore(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
     test.sim.load_state_arrays(data)
     test.curve = {k: data[f"curve.{k}"].tolist() for k in test.curve}
     test.meter.restore(data, "meter", test.sim)
-    if hasattr(test, "servo"):
+    if test.servo is not None:
         test.servo.meter.restore(data, "servo", test.sim)
         test.servo.restore(data)
     if vtk is not None:

@@ -68,7 +68,7 @@ class StressServo:
         sp = self.test.specimen
         f_target = self.target * sp.area
         e = f_target * ramp - f
-        strain = (sp.z_top - sim.walls.geom[k, 2]) / sp.height
+        strain = self.test.strain(sim)
         if self.t_i is None and f > 0.5 * f_target and strain > 0:
             # tau = BAND H sigma / (v_max E) with the specimen's secant modulus E = sigma / strain
             self.t_i = INTEGRAL_TIMES * BAND * sp.height * strain / self.v_max
