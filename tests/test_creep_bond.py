@@ -271,6 +271,10 @@ def test_creep_relax_closed_forms():
     assert creep_relax(4.0, 100.0, 0.5) == 0.0
     assert creep_relax(2.0, 0.1, 2.0) == pytest.approx(1.0 / (0.5 + 0.1))
     assert creep_relax(3.0, 0.0, 0.1) == 3.0
+    # the small-step series branch (k dt s^(m-1) < 1e-3) against the same closed forms
+    assert creep_relax(4.0, 1e-5, 0.5) == pytest.approx((2.0 - 0.5e-5) ** 2, rel=1e-14)
+    assert creep_relax(2.0e6, 1.0e-3, 0.1) == pytest.approx((2.0e6 ** 0.9 - 0.9e-3) ** (1 / 0.9), rel=1e-14)
+    assert creep_relax(2.0, 1e-5, 2.0) == pytest.approx(1.0 / (0.5 + 1e-5), rel=1e-14)
 
 
 def test_kernel_equals_numpy_reference_on_random_bonds():
