@@ -38,7 +38,7 @@ def main(argv=None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/ex01")
     ap.add_argument("--smoke", action="store_true", help="small specimens and strains (for tests)")
-    ap.add_argument("--materials", nargs="*", default=["polyethylene", "glass", "alpha_alumina", "sand"])
+    ap.add_argument("--materials", nargs="+", default=["polyethylene", "glass", "alpha_alumina", "sand"])
     a = ap.parse_args(argv)
     out = Path(a.out)
     materials = ["polyethylene"] if a.smoke else a.materials
