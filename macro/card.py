@@ -40,8 +40,12 @@ E = E_inf + Σ E_i) and ``[branches]`` instead of ``[prony]``/``[norton]``::
     [branches]                      # branch i: spring E_i = weights[i] E with a Norton dashpot
     weights = [0.5, 0.3]            # >= 0, sum <= 1; E_inf = (1 - sum) E is the equilibrium spring
     rates = [10.0, 0.3]             # a_i (1/s) in ṗ_i = a_i |s_i|^n p_i^(-α), one per weight
-    n = 0.4                         # > 0
-    hardening = 0.4                 # α >= 0, optional (default 0, written only when not 0)
+    n = 0.4                         # > 0: one for every branch, or a list, one per weight
+    hardening = 0.4                 # α >= 0, optional (default 0, written only when not 0); also a list
+
+``n`` and ``hardening`` given as lists give each branch its own exponents (the fitted dictionary of
+``icebond coupling fit --law norton-branches``); ``to_dict`` writes a list only where the branches
+differ, so a card with one (n, α) round-trips as scalars.
 
 Any other top-level table (uncertainty, fit, validity, provenance, ...) is kept verbatim in
 ``MaterialCard.extra`` and written back out, so a card survives load/save and its provenance reaches
@@ -110,16 +114,34 @@ class NortonParams:
 @dataclass(frozen=True)
 class BranchesParams:
     """Maxwell branches of the ``norton-branches`` law: branch i is a spring E_i = weights[i]·E in
-    series with the dashpot ṗ_i = rates[i] |s_i|^n p_i^(-hardening) (s_i the branch's elastic strain)."""
+    series with the dashpot ṗ_i = rates[i] |s_i|^n_i p_i^(-α_i) (s_i the branch's elastic strain).
+    ``n`` and ``hardening`` are one number for every branch or a tuple with one per weight."""
     weights: tuple[float, ...]
     rates: tuple[float, ...]  # a_i, 1/s
-    n: float                  # exponent, > 0
-    hardening: float = 0.0    # α >= 0
+    n: float | tuple[float, ...]                # exponent(s), > 0
+    hardening: float | tuple[float, ...] = 0.0  # α >= 0
 
     @property
     def infinity(self) -> float:
         """E_inf / E = 1 - Σ weights (the equilibrium spring)."""
         return 1.0 - sum(self.weights)
+
+    @property
+    def exponents(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(n_i, α_i) of every branch, one entry per weight."""
+        m = len(self.weights)
+        return tuple(_per_branch(self.n, m)), tuple(_per_branch(self.hardening, m))
+
+
+def _per_branch(value, m: int) -> tuple[float, ...]:
+    return tuple(float(v) for v in value) if isinstance(value, (tuple, list)) else (float(value),) * m
+
+
+def _compact(values):
+    """A per-branch tuple as one number when every branch has the same value (old cards round-trip)."""
+    if not isinstance(values, (tuple, list)):
+        return float(values)
+    return float(values[0]) if values and all(v == values[0] for v in values) else [float(v) for v in values]
 
 
 @dataclass(frozen=True)
@@ -202,8 +224,8 @@ class MaterialCard:
                        optional=("hardening",))
             branches = BranchesParams(
                 _numbers(br, "branches.weights", source), _numbers(br, "branches.rates", source),
-                _number(br, "branches.n", source),
-                _number(br, "branches.hardening", source) if "hardening" in br else 0.0)
+                _number_or_numbers(br, "branches.n", source),
+                _number_or_numbers(br, "branches.hardening", source) if "hardening" in br else 0.0)
         strength = None
         if "strength" in data:
             st = _take(data["strength"], "strength", source, required=("sigma_0", "rate_0", "k"))
@@ -229,9 +251,9 @@ class MaterialCard:
                 out["norton"]["hardening"] = self.norton.hardening
         if self.branches is not None:
             b = self.branches
-            out["branches"] = {"weights": list(b.weights), "rates": list(b.rates), "n": b.n}
-            if b.hardening != 0.0:
-                out["branches"]["hardening"] = b.hardening
+            out["branches"] = {"weights": list(b.weights), "rates": list(b.rates), "n": _compact(b.n)}
+            if any(a != 0.0 for a in b.exponents[1]):
+                out["branches"]["hardening"] = _compact(b.hardening)
         if self.strength is not None:
             out["strength"] = {"sigma_0": self.strength.sigma_0, "rate_0": self.strength.rate_0,
                                "k": self.strength.k}
@@ -289,6 +311,16 @@ def _numbers(table: dict, dotted: str, source: str) -> tuple[float, ...]:
     return tuple(float(v) for v in value)
 
 
+def _number_or_numbers(table: dict, dotted: str, source: str) -> float | tuple[float, ...]:
+    value = table[dotted.split(".")[-1]]
+    if isinstance(value, (list, tuple)):
+        return _numbers(table, dotted, source)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise CardError(f"{source}: {dotted} = {value!r}: expected a number or a non-empty list of numbers "
+                        "(one per weight)")
+    return float(value)
+
+
 def _fail(card: MaterialCard, dotted: str, value, expected: str):
     raise CardError(f"{card.source}: {dotted} = {value!r}: expected {expected}")
 
@@ -341,9 +373,19 @@ def _validate(card: MaterialCard) -> None:
     if card.branches is not None:
         b = card.branches
         _check_series(card, "branches.weights", b.weights, "branches.rates", b.rates, per="rate")
-        if not math.isfinite(b.n) or b.n <= 0.0:
-            _fail(card, "branches.n", b.n, "a finite exponent n > 0")
-        _finite_positive(card, "branches.hardening", b.hardening, strict=False)
+        for key in ("n", "hardening"):
+            value = getattr(b, key)
+            if isinstance(value, tuple) and len(value) != len(b.weights):
+                raise CardError(f"{card.source}: branches.{key} has {len(value)} entries but branches.weights "
+                                f"has {len(b.weights)}: expected one number, or one per weight")
+        ns, alphas = b.exponents
+        for i, n in enumerate(ns):
+            if not math.isfinite(n) or n <= 0.0:
+                _fail(card, "branches.n" + (f"[{i}]" if isinstance(b.n, tuple) else ""), n,
+                      "a finite exponent n > 0")
+        for i, a in enumerate(alphas):
+            _finite_positive(card, "branches.hardening" + (f"[{i}]" if isinstance(b.hardening, tuple) else ""),
+                             a, strict=False)
     if card.strength is not None:
         _finite_positive(card, "strength.sigma_0", card.strength.sigma_0)
         _finite_positive(card, "strength.rate_0", card.strength.rate_0)
