@@ -19,8 +19,9 @@ independently of those laws on purpose: the FEM bar tests compare the two.
 The law ``norton-branches`` is integrated by :func:`_branches_response`: under uniaxial stress each
 branch is uniaxial with the scalar elastic strain s_i, σ = E_inf ε + Σ E_i s_i, and a step updates
 every branch from its trial s_old + Δε by the scalar backward-Euler equation |s| + Δp(|s|) = |s_trial|
-(the same H update).  Under strain control that is explicit in ε; under stress control the monotone
-equation E_inf ε + Σ E_i s_i(ε) = σ is solved for ε by Newton in a bracket with bisection.  Its
+(the same H update, with branch i's own a_i, n_i and α_i from ``BranchesParams.exponents``).  Under
+strain control that is explicit in ε; under stress control the monotone equation
+E_inf ε + Σ E_i s_i(ε) = σ is solved for ε by Newton in a bracket with bisection.  Its
 ``creep_strain`` is that of the branch ensemble, ε - Σ E_i s_i / Σ E_i (0 without branch stiffness),
 and ``lateral_strain`` = -ν ε exactly.
 """
@@ -216,11 +217,12 @@ def _branch_return(x_t: float, dta: float, n: float, p_old: float, alpha: float)
 
 
 def _branches_step(eps, eps_old, s_old, p_old, dt, rates, n, alpha):
-    """Branch elastic strains, d s_i/d ε and Δp_i after a step to axial strain eps."""
+    """Branch elastic strains, d s_i/d ε and Δp_i after a step to axial strain eps (rates, n, alpha:
+    one a_i, n_i, α_i per branch)."""
     s, ds, dp = np.empty_like(s_old), np.empty_like(s_old), np.empty_like(s_old)
-    for i, a in enumerate(rates):
+    for i, (a, n_i, alpha_i) in enumerate(zip(rates, n, alpha)):
         s_t = s_old[i] + (eps - eps_old)
-        x, dx, dp[i] = _branch_return(abs(float(s_t)), dt * a, n, p_old[i], alpha)
+        x, dx, dp[i] = _branch_return(abs(float(s_t)), dt * a, n_i, p_old[i], alpha_i)
         s[i], ds[i] = math.copysign(x, s_t), dx
     return s, ds, dp
 
@@ -230,7 +232,7 @@ def _branches_response(card, t, control, stress_control: bool, substeps: int) ->
     E = card.elastic.youngs_modulus
     e_i = E * np.asarray(b.weights, dtype=float)
     e_inf, e_sum = E - e_i.sum(), e_i.sum()
-    rates, n, alpha = np.asarray(b.rates, dtype=float), b.n, b.hardening
+    rates, (n, alpha) = np.asarray(b.rates, dtype=float), b.exponents
     s, p = np.zeros(e_i.size), np.zeros(e_i.size)
     eps_old = 0.0
     out = np.zeros((4, t.size))
@@ -294,4 +296,11 @@ def _solve_branches_strain(sigma, eps_old, s_old, p_old, dt, e_inf, e_i, rates, 
         else:
             lo = x
     raise RuntimeError(f"uniaxial_response: the strain update did not converge (stress {sigma!r}, "
-                       f"n = {n:g}, hardening = {alpha:g})")
+                       f"n = {_exponent_text(n)}, hardening = {_exponent_text(alpha)})")
+
+
+def _exponent_text(values) -> str:
+    """Per-branch exponents as the card writes them: one number when the branches agree."""
+    if len(set(values)) == 1:
+        return f"{values[0]:g}"
+    return "[" + ", ".join(f"{v:g}" for v in values) + "]"

@@ -1,8 +1,8 @@
 """The ``norton-branches`` law: a spring in parallel with strain-hardening Norton Maxwell branches.
 
-Card checks, closed forms (linear Maxwell relaxation, hardening creep at constant stress), the
-consistent tangent, the 3D point law against the 1D integrator, FEM bars, a confined point and the
-shaft model.
+Card checks (per-branch exponents included), closed forms (linear Maxwell relaxation, hardening creep at
+constant stress, branches with their own exponents relaxing side by side), the consistent tangent, the 3D
+point law against the 1D integrator, FEM bars, a confined point and the shaft model.
 """
 import json
 
@@ -69,6 +69,55 @@ def test_card_loads_and_round_trips(tmp_path):
                                                                  "poisson": NU}}).branches is None
 
 
+PER_BRANCH_TEXT = CARD_TEXT.replace("n = 0.4\nhardening = 0.4", "n = [0.3, 1.0]\nhardening = [0.5, 0.0]")
+
+
+def test_per_branch_exponents_load_and_round_trip(tmp_path):
+    """Lists stay lists through TOML, JSON and to_dict/from_dict; the law gets one (n_i, α_i) per
+    branch; lists whose entries agree are written back as the scalar card (and give the same law)."""
+    (tmp_path / "c.toml").write_text(PER_BRANCH_TEXT)
+    c = load_card(tmp_path / "c.toml")
+    assert c.branches == BranchesParams((0.5, 0.3), (10.0, 0.3), (0.3, 1.0), (0.5, 0.0))
+    assert c.branches.exponents == ((0.3, 1.0), (0.5, 0.0))
+    d = c.to_dict()["branches"]
+    assert d["n"] == [0.3, 1.0] and d["hardening"] == [0.5, 0.0]
+    assert MaterialCard.from_dict(c.to_dict()) == c
+    for name, writer in (("a.toml", c.write_toml), ("a.json", c.write_json)):
+        writer(tmp_path / name)
+        assert load_card(tmp_path / name) == c
+    law = law_from_card(c)
+    assert law.n == (0.3, 1.0) and law.hardening == (0.5, 0.0)
+    # a mixed card: scalar n, per-branch hardening (and all-zero hardening lists are not written)
+    mixed = MaterialCard.from_dict(_variant(**{"branches.hardening": [0.0, 0.7]}))
+    assert mixed.to_dict()["branches"]["n"] == 0.4 and mixed.to_dict()["branches"]["hardening"] == [0.0, 0.7]
+    assert law_from_card(mixed).n == (0.4, 0.4)
+    zero = MaterialCard.from_dict(_variant(**{"branches.hardening": [0.0, 0.0]}))
+    assert "hardening" not in zero.to_dict()["branches"]
+    # equal entries: written as one number, so the card comes back as the scalar card
+    same = MaterialCard.from_dict(_variant(**{"branches.n": [0.4, 0.4], "branches.hardening": [0.4, 0.4]}))
+    scalar = MaterialCard.from_dict(_variant())
+    assert same.to_dict() == scalar.to_dict()
+    assert same.to_dict()["branches"]["n"] == 0.4 and same.to_dict()["branches"]["hardening"] == 0.4
+    assert MaterialCard.from_dict(same.to_dict()) == scalar
+    assert law_from_card(same) == law_from_card(scalar)
+    assert hash(law_from_card(same)) == hash(law_from_card(scalar))
+
+
+def test_law_built_in_python_takes_a_number_or_one_per_branch():
+    """The frozen law normalises its exponents to one per branch (hashable either way) and refuses a
+    tuple of the wrong length."""
+    scalar = NortonBranches(E, NU, (0.5, 0.3), (10.0, 0.3), 0.4, 0.4)
+    assert scalar.n == (0.4, 0.4) and scalar.hardening == (0.4, 0.4)
+    assert scalar == NortonBranches(E, NU, (0.5, 0.3), (10.0, 0.3), [0.4, 0.4], (0.4, 0.4))
+    assert scalar == law_from_card(MaterialCard.from_dict(_variant()))
+    assert NortonBranches(E, NU, (1.0,), (2.0,), 1.0).hardening == (0.0,)
+    assert len({scalar, NortonBranches(E, NU, (0.5, 0.3), (10.0, 0.3), (0.4, 1.0), 0.4)}) == 2
+    with pytest.raises(ValueError, match="n has 3 entries for 2 branches"):
+        NortonBranches(E, NU, (0.5, 0.3), (10.0, 0.3), (0.4, 0.4, 0.4))
+    with pytest.raises(AttributeError):
+        scalar.n = (1.0, 1.0)
+
+
 def _variant(**changes):
     data = {"law": "norton-branches", "elastic": {"youngs_modulus": E, "poisson": NU},
             "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.3], "n": 0.4, "hardening": 0.4}}
@@ -100,6 +149,19 @@ def _variant(**changes):
     ({"branches.n": "0.4"}, "branches.n = '0.4': expected a number"),
     ({"branches.hardening": -0.1}, "branches.hardening = -0.1: expected a finite number >= 0"),
     ({"branches.hardening": float("nan")}, "branches.hardening = nan: expected a finite number >= 0"),
+    # per-branch exponents
+    ({"branches.n": [0.4, 0.4, 0.4]}, "branches.n has 3 entries but branches.weights has 2: "
+                                      "expected one number, or one per weight"),
+    ({"branches.hardening": [0.4]}, "branches.hardening has 1 entries but branches.weights has 2"),
+    ({"branches.hardening": [0.4, -0.1]}, "branches.hardening[1] = -0.1: expected a finite number >= 0"),
+    ({"branches.hardening": [0.4, float("nan")]}, "branches.hardening[1] = nan: expected a finite number"),
+    ({"branches.n": [0.4, 0.0]}, "branches.n[1] = 0.0: expected a finite exponent n > 0"),
+    ({"branches.n": [float("inf"), 0.4]}, "branches.n[0] = inf: expected a finite exponent n > 0"),
+    ({"branches.n": [0.4, "x"]}, "branches.n = [0.4, 'x']: expected a non-empty list of numbers"),
+    ({"branches.hardening": [0.4, True]}, "branches.hardening = [0.4, True]: expected a non-empty list"),
+    ({"branches.n": []}, "branches.n = []: expected a non-empty list of numbers"),
+    ({"branches.hardening": "0.4"}, "branches.hardening = '0.4': expected a number or a non-empty list of "
+                                    "numbers (one per weight)"),
     ({"branches.n": None}, "key branches.n is missing"),
     ({"branches.tau": 1.0}, "unknown key branches.tau = 1.0; expected weights, rates, n, hardening"),
     ({"branches": None}, "table [branches] is missing; law = 'norton-branches' needs it"),
@@ -122,6 +184,9 @@ def test_python_construction_is_validated():
                      branches=BranchesParams((0.5, 0.2), (1.0,), 1.0))
     with pytest.raises(CardError, match=r"\[branches\] is missing"):
         MaterialCard("norton-branches", ElasticParams(E, NU))
+    with pytest.raises(CardError, match=r"branches.hardening\[1\] = -0.5: expected a finite number >= 0"):
+        MaterialCard("norton-branches", ElasticParams(E, NU),
+                     branches=BranchesParams((0.5, 0.2), (1.0, 2.0), (0.4, 1.0), (0.0, -0.5)))
 
 
 # -- closed forms -----------------------------------------------------------------------------------
@@ -197,6 +262,36 @@ def test_tangent_matches_finite_differences(n, alpha, dt):
         assert np.array_equal(res.history["p"], hist["p"])
 
 
+@pytest.mark.parametrize("dt", [0.0, 0.1, 50.0])
+def test_tangent_matches_finite_differences_per_branch_exponents(dt):
+    """As above with every branch on its own (n_i, α_i): sublinear and hardening, linear Maxwell,
+    superlinear (rates for creep over the same times at strains ~1e-3).  The branch part stays >= 35 %
+    of the tangent here, so both bounds apply (measured <= 9.1e-10 of the max entry, 2.6e-9 of the
+    branch part)."""
+    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 1e4), n=[0.3, 1.0, 2.0],
+                             alpha=[0.5, 0.0, 0.2]))
+    assert law.n == (0.3, 1.0, 2.0) and law.hardening == (0.5, 0.0, 0.2)
+    rng = np.random.default_rng(3)
+    pts = (3, 2)
+    eps0 = 2e-3 * rng.standard_normal((6, *pts))
+    hist = law.update(eps0, init_history(law, pts), 0.3).history
+    assert np.all(hist["p"] > 0)
+    eps = eps0 + 1e-3 * rng.standard_normal((6, *pts))
+    res = law.update(eps, hist, dt)
+    fd = central_difference_tangent(law, eps, hist, dt, 1e-9)
+    scale = np.abs(res.tangent).max()
+    assert np.abs(res.tangent - fd).max() < 1e-6 * scale
+    c_inf = 0.1 * tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), pts)
+    branch = np.abs(res.tangent - c_inf).max()
+    if branch >= 1e-2 * scale:
+        assert np.abs(res.tangent - fd).max() < 1e-6 * branch
+    assert np.abs(res.tangent - np.swapaxes(res.tangent, 0, 1)).max() < 1e-13 * scale
+    if dt == 0:
+        c = tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), pts)
+        assert np.abs(res.tangent - c).max() < 1e-12 * scale
+        assert np.array_equal(res.history["p"], hist["p"])
+
+
 @pytest.mark.parametrize("n, alpha", [(0.4, 0.4), (1.0, 0.0), (3.0, 0.5)])
 def test_zero_strain_tangent_is_never_singular(n, alpha):
     """At exactly zero trial strain the branch uses j2_return's value: elastic predictor for n < 1
@@ -221,12 +316,15 @@ def _point_uniaxial(law, times, axial):
     return out
 
 
-@pytest.mark.parametrize("n, alpha", [(0.4, 0.4), (1.0, 0.0), (3.0, 0.5)])
-def test_3d_point_under_uniaxial_stress_equals_1d_integrator(n, alpha):
+@pytest.mark.parametrize("n, alpha, rates", [(0.4, 0.4, (0.02, 0.003)), (1.0, 0.0, (10.0, 0.3)),
+                                              (3.0, 0.5, (1e6, 3e4)),
+                                              ([0.3, 1.0], [0.5, 0.0], (10.0, 3.0)),
+                                              ([3.0, 0.4], [0.0, 0.4], (1e6, 0.003))])
+def test_3d_point_under_uniaxial_stress_equals_1d_integrator(n, alpha, rates):
     """Lateral strain -ν ε is exact (every branch stays uniaxial), so the 3D law under that strain has
     zero lateral stress (< 1e-9 of σ, round-off of C~:s) and the 1D integrator's stress (< 1e-8: both
-    Newton solves stop at ~1e-14; measured ~1e-15)."""
-    c = card(n=n, alpha=alpha, rates={0.4: (0.02, 0.003), 1.0: (10.0, 0.3), 3.0: (1e6, 3e4)}[n])
+    Newton solves stop at ~1e-14; measured <= 1.1e-14), also with per-branch exponents."""
+    c = card(n=n, alpha=alpha, rates=rates)
     law = law_from_card(c)
     t = np.linspace(0.0, 3.0, 61)
     e = 2e-3 * np.minimum(t / 0.2, 1.0) * np.where(t < 2.0, 1.0, -0.5)
@@ -238,6 +336,46 @@ def test_3d_point_under_uniaxial_stress_equals_1d_integrator(n, alpha):
     assert np.abs(sig[:, 0] - ref.stress).max() < 1e-8 * scale
     assert np.abs(np.array([p[1] for p in pts]) - ref.creep_strain).max() < 1e-8 * np.abs(e).max()
     assert ref.stress[-1] < 0 < ref.stress[30] < 0.8 * ref.stress.max()   # relaxes, then reversed
+
+
+def test_equal_per_branch_exponents_are_the_scalar_card():
+    """Lists whose entries agree integrate exactly as the scalar card (same law, same arithmetic): 3D
+    point and 1D integrator under strain and stress control, bit for bit."""
+    scalar = card()
+    lists = card(n=[0.4, 0.4], alpha=[0.4, 0.4])
+    assert isinstance(lists.branches.n, tuple) and law_from_card(lists) == law_from_card(scalar)
+    t = np.linspace(0.0, 3.0, 31)
+    e = 2e-3 * np.minimum(t / 0.2, 1.0) * np.where(t < 2.0, 1.0, -0.5)
+    points = zip(_point_uniaxial(law_from_card(lists), t, e), _point_uniaxial(law_from_card(scalar), t, e))
+    for a, b in points:
+        assert np.array_equal(a[0], b[0]) and a[1] == b[1] and a[2] == b[2]
+    for kw in ({"strain": e}, {"stress": 1e5 * np.minimum(t / 0.2, 1.0)}):
+        r1, r2 = uniaxial_response(lists, t, **kw), uniaxial_response(scalar, t, **kw)
+        for f in ("strain", "stress", "creep_strain", "lateral_strain"):
+            assert np.array_equal(getattr(r1, f), getattr(r2, f)), f
+
+
+def test_strain_control_branches_relax_each_with_its_own_exponents():
+    """Under strain control the branches share only ε, so after a strain step ε0 held: the linear branch
+    (n = 1, α = 0) follows backward Euler's s = ε0 (1 + aΔt)^(-k) exactly, and the nonlinear one is the
+    same branch alone on a card of its own (σ_alone - (1 - w) E ε0); E_inf ε0 + the two is the stress to
+    round-off (measured 6e-16 of σ0; bound 1e-12)."""
+    w, a, eps0 = (0.5, 0.3), (0.002, 2.0), 1e-3
+    c = card(weights=w, rates=a, n=[0.4, 1.0], alpha=[0.4, 0.0])
+    t = np.linspace(0.0, 2.0, 41)
+    strain = np.full_like(t, eps0)
+    res = uniaxial_response(c, t, strain=strain)
+    alone = uniaxial_response(card(weights=(w[0],), rates=(a[0],), n=0.4, alpha=0.4), t, strain=strain)
+    linear = eps0 * (1.0 + a[1] * (t[1] - t[0])) ** -np.arange(t.size)
+    expected = (1 - sum(w)) * E * eps0 + (alone.stress - (1 - w[0]) * E * eps0) + w[1] * E * linear
+    assert np.abs(res.stress - expected).max() < 1e-12 * E * eps0
+    # both branches relax within the 2 s, the nonlinear one (n < 1) in finite time
+    branch0 = (alone.stress - (1 - w[0]) * E * eps0) / (w[0] * E * eps0)
+    assert 0.1 < branch0[4] < 0.9 and branch0[-1] < 1e-3 and linear[-1] < 0.05 * eps0
+    # the 3D point agrees
+    law = law_from_card(c)
+    sig = np.array([p[0][0] for p in _point_uniaxial(law, t, strain)])
+    assert np.abs(sig - expected).max() < 1e-8 * E * eps0
 
 
 def test_confined_point_keeps_the_elastic_lateral_ratio():

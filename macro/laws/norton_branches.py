@@ -8,13 +8,16 @@ E_i = w_i E (card ``branches.weights``), E_inf = (1 - Σ w_i) E, so E is the gla
 creep flows along the branch's own elastic strain, measured in the energy norm |s| = sqrt(s:C~:s)
 (for uniaxial stress |s| = |axial strain|):
 
-    ε̇_cr,i = ṗ_i s_i/|s_i|,   ṗ_i = a_i |s_i|^n p_i^(-α)
+    ε̇_cr,i = ṗ_i s_i/|s_i|,   ṗ_i = a_i |s_i|^n_i p_i^(-α_i)
 
-(a_i = ``rates``, n, α = ``hardening``; p_i the accumulated branch creep strain in the same norm).
-Each branch therefore creeps with the elastic Poisson ratio (volumetric creep included; ν does not
+(a_i = ``rates``, n_i = ``n``, α_i = ``hardening``; p_i the accumulated branch creep strain in the same
+norm).  Each branch therefore creeps with the elastic Poisson ratio (volumetric creep included; ν does not
 relax) and under uniaxial stress every branch stays uniaxial: σ = E_inf ε + Σ E_i s_i with
-ṡ_i = ε̇ - a_i |s_i|^n p_i^(-α) sign s_i and lateral strain -ν ε.  n = 1, α = 0 is a Prony series
-with equal bulk and shear spectra, τ_i = 1/a_i.
+ṡ_i = ε̇ - a_i |s_i|^n_i p_i^(-α_i) sign s_i and lateral strain -ν ε.  n_i = 1, α_i = 0 for every
+branch is a Prony series with equal bulk and shear spectra, τ_i = 1/a_i.  The branches are coupled
+only through ε, so nothing ties their exponents together: the card's ``n`` and ``hardening`` are one
+number or one per branch, and the law holds one per branch either way (``n``, ``hardening`` tuples).
+Below, a, n and α are branch i's a_i, n_i and α_i.
 
 Step (backward Euler on H = p^(1+α)/(1+α), as the hardening Norton dashpot): the trial
 s_t = s_old + (ε_new - ε_old) keeps its direction, s_new = (x/x_t) s_t with x_t = |s_t|, and x solves
@@ -43,21 +46,40 @@ from .. import tensor
 from .base import LawUpdate, hardening_increment, j2_return
 
 
+def _per_branch(value, m: int, what: str) -> tuple[float, ...]:
+    if isinstance(value, (tuple, list, np.ndarray)):
+        out = tuple(float(v) for v in value)
+        if len(out) != m:
+            raise ValueError(f"NortonBranches: {what} has {len(out)} entries for {m} branches")
+        return out
+    return (float(value),) * m
+
+
 @dataclass(frozen=True)
 class NortonBranches:
     youngs_modulus: float
     poisson: float
     weights: tuple
     rates: tuple
-    n: float
-    hardening: float = 0.0
+    n: tuple                  # n_i; a number given here is every branch's
+    hardening: tuple = 0.0    # α_i; likewise
     name = "norton-branches"
+
+    def __post_init__(self):
+        # one entry per branch whatever was passed, so update never branches on the form and two
+        # laws that integrate alike compare (and hash) equal
+        m = len(self.weights)
+        object.__setattr__(self, "weights", tuple(float(w) for w in self.weights))
+        object.__setattr__(self, "rates", tuple(float(a) for a in self.rates))
+        object.__setattr__(self, "n", _per_branch(self.n, m, "n"))
+        object.__setattr__(self, "hardening", _per_branch(self.hardening, m, "hardening"))
 
     @classmethod
     def from_card(cls, card) -> "NortonBranches":
         b = card.branches
+        n, alpha = b.exponents
         return cls(card.elastic.youngs_modulus, card.elastic.poisson, tuple(b.weights), tuple(b.rates),
-                   b.n, b.hardening)
+                   n, alpha)
 
     # unit-modulus elasticity C~ (E = 1, the card's ν)
     @property
@@ -95,17 +117,17 @@ class NortonBranches:
         s_new = np.empty_like(history["s"])
         p_new = np.empty_like(history["p"])
         dp_mean = np.zeros(pts)
-        for i, (ei, a) in enumerate(zip(e_i, self.rates)):
+        for i, (ei, a, n, alpha) in enumerate(zip(e_i, self.rates, self.n, self.hardening)):
             s_t = history["s"][i] + de
             cs = self._unit_contract(s_t)
             x_t = np.sqrt(np.maximum(np.einsum("i...,i...->...", s_t, cs), 0.0))
             p_old = history["p"][i]
-            x, dx = j2_return(x_t, 1.0 / 3.0, dt * a, self.n, p_old, self.hardening)
+            x, dx = j2_return(x_t, 1.0 / 3.0, dt * a, n, p_old, alpha)
             safe = x_t > 0
             ratio = np.where(safe, x / np.where(safe, x_t, 1.0), dx)
             s_new[i] = ratio * s_t
             # Δp from the converged x (accurate where Δp << x_t, unlike x_t - x); 0 for dt = 0
-            dp = hardening_increment(dt * a * x ** self.n, p_old, self.hardening)[0] if dt > 0 \
+            dp = hardening_increment(dt * a * x ** n, p_old, alpha)[0] if dt > 0 \
                 else np.zeros(pts)
             p_new[i] = p_old + dp
             total = total + ei * s_new[i]
