@@ -54,7 +54,7 @@ def _errors(E_fit, E_true):
 
 def run_icebond(folder: Path, hold_t: np.ndarray, true: MaterialCard) -> dict:
     t0 = time.perf_counter()
-    res = fit_experiments(folder, holdout=[])
+    res = fit_experiments(folder, holdout=[], law="prony-norton")
     wall = time.perf_counter() - t0
     E_fit = relaxation_modulus(res.card, hold_t)
     mx, rms = _errors(E_fit, relaxation_modulus(true, hold_t))

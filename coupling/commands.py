@@ -21,9 +21,10 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--time-scale", type=float, default=1.0,
                    help="real seconds per micro second (200 for the paper's accelerated punch): the card's "
                         "times are stretched and its rates shrunk by this factor (default 1: micro time)")
-    f.add_argument("--law", choices=("prony-norton", "norton-branches"), default="prony-norton",
-                   help="law to fit: Prony series in series with a strain-hardening Norton dashpot "
-                        "(default), or a spring in parallel with strain-hardening Norton branches")
+    f.add_argument("--law", choices=("norton-branches", "prony-norton"), default="norton-branches",
+                   help="law to fit: a spring in parallel with a dictionary of Norton branches, each with "
+                        "its own exponents (default), or a Prony series in series with one strain-hardening "
+                        "Norton dashpot")
     return ap
 
 

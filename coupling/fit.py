@@ -1,11 +1,16 @@
-"""Fit the card's ``prony-norton`` law (plus strength) to stored micro virtual experiments.
+"""Fit a material card (law plus strength) to stored micro virtual experiments.
+
+The default law is ``norton-branches`` (the moduli of a dictionary of Norton branches by NNLS, ν from
+the confined tests: :mod:`coupling.fit_branches`); ``law="prony-norton"`` fits a Prony series in series
+with one strain-hardening Norton dashpot (below).  Loading, hold-out, strength, seeds, errors and the
+card's tables are shared.
 
     result = fit_experiments("runs/pe_experiments")     # reads DIR/experiments.json and the curves
     write_card(result, "card.toml")                      # card.toml + card.json (with the extra tables)
     coupling.report.plot_fit(result, "fit_report")       # PNGs, report.json, report.txt
 
 The procedure, its equations and the meaning of every reported number are in ``coupling/README.md``.
-In short (all quantities compression-positive, as in the curves):
+The prony-norton fit in short (all quantities compression-positive, as in the curves):
 
 1. **Viscoelastic + creep part, variable projection.**  The bulk relaxation spectrum is taken equal to
    the shear spectrum (same weights and times, so Poisson's ratio does not relax and the uniaxial
@@ -47,7 +52,7 @@ from scipy.optimize import least_squares, nnls
 from macro.atomic import write_text
 from macro.card import CardError, MaterialCard
 
-from .fit_branches import fit_branches, rate_grid
+from .fit_branches import ALPHA_GRID, N_GRID, fit_branches, poisson_from_confined, rate_grid
 from .law import BRANCHES, PathResponse, _integrate, relaxation_modulus, simulate, unit_responses
 
 HEADER = ("time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
@@ -61,6 +66,7 @@ PREDICTION_SUBSTEPS = 8          # backward-Euler dashpot sub-steps per sample i
 # packing would be read as creep; at 3 % of a stress curve's weight it still sets ν (when no confined
 # test does) but leaves the creep parameters to the stress curves (tests/test_coupling_fit.py, dilatancy).
 LATERAL_WEIGHT = 0.03
+EDGE_SHARE = 0.25        # a note when more of the branch modulus than this sits at an edge of the exponent grid
 N_BOUNDS = (0.05, 30.0)          # Norton exponent: the micro bonds creep with m = 0.1, the fits need n < 1
 ALPHA_BOUNDS = (0.0, 5.0)        # strain-hardening exponent α in ṗ = A q^n p^(-α)
 # The equation-error fit is exact on data the law itself made (its linear model is the integrated law)
@@ -964,11 +970,11 @@ LAWS = ("prony-norton", BRANCHES)
 
 def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=None,
                     per_decade: int = 2, refine: bool | None = None,
-                    lateral_range: float = 1.0, law: str = "prony-norton") -> FitResult:
+                    lateral_range: float = 1.0, law: str = BRANCHES) -> FitResult:
     """Fit the law to the experiments in ``folder`` (see the module docstring and coupling/README.md).
 
-    ``law``: "prony-norton" (default) or "norton-branches" (:mod:`coupling.fit_branches`; ``n_prony``,
-    ``times``, ``per_decade`` and ``refine`` are then not used).
+    ``law``: "norton-branches" (default, :mod:`coupling.fit_branches`; ``n_prony``, ``times``,
+    ``per_decade`` and ``refine`` are then not used) or "prony-norton".
 
     ``holdout``: see :func:`select_holdout` (None = one interior rate and one creep level).
     ``n_prony``: number of log-spaced relaxation times (None: ``per_decade`` per decade at round times).
@@ -1009,10 +1015,11 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
 
     branches = law == BRANCHES
     grid = rate_grid(fitted) if branches else None
+    responses: dict = {}     # the branches' unit responses, shared by the pooled and the per-seed fits
 
     def fit_set(exps):
         if branches:
-            p = fit_branches(exps, grid, lateral_range)
+            p = fit_branches(exps, grid, lateral_range, responses)
         else:
             p = fit_viscoelastic(exps, taus, norton, sigma_ref, refine, lateral_range)
         s0, k, note = fit_strength(exps, rate_0)
@@ -1044,7 +1051,7 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
         validity["branch_rates_per_s"] = [float(grid[0]), float(grid[-1])]
     prov = _provenance(data, taus, held, norton, sigma_ref, law, grid)
     if branches:
-        diag = _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params)
+        diag = _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, lateral_range)
     else:
         diag = _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_notes, seed_params,
                             lateral_range)
@@ -1156,9 +1163,10 @@ def _provenance(data: ExperimentSet, taus, held, norton, sigma_ref, law="prony-n
                      "to all seeds together",
            "tau_grid_s": taus}
     if law == BRANCHES:
-        out["method"] = ("variable projection: NNLS branch moduli on a fixed grid of branch rates, nu by "
-                         "least_squares, (n, alpha) searched on a grid; strength from unconfined peaks; "
-                         "card = fit to all seeds together")
+        out["method"] = ("NNLS branch moduli over a dictionary (grid of branch rates x grid of (n, alpha)) on "
+                         "the unconfined curves, then nu by least_squares on the confined curves and the "
+                         "lateral strain; strength from unconfined peaks; card = fit to all seeds together")
+        out["branch_exponent_grid"] = {"n": list(N_GRID), "alpha": list(ALPHA_GRID)}
         out.pop("tau_grid_s")
         out["branch_rate_grid_per_s"] = grid
     elif norton:
@@ -1178,17 +1186,20 @@ def _seed_and_bound_notes(out: dict, notes: list, pooled, seed_params, seed_note
     out["seed_status"] = {str(s): p.status for s, p in seed_params.items()}
 
 
-def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
-    """Optimiser status, (n, α) at the edge of the search grid, and ν from the unconfined lateral strain
-    alone (ε_r = ν ε exactly for this law)."""
-    from .fit_branches import ALPHA_GRID, N_GRID
+def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, lateral_range) -> dict:
+    """Optimiser status, modulus at the edge of the exponent grid, and ν from each source alone: the
+    unconfined lateral strain (ε_r = ν ε exactly for this law) and the confined curves."""
     out: dict[str, Any] = {"optimizer": pooled.status, "cost": pooled.cost}
     if strength_note:
         out["strength_note"] = strength_note
     notes = []
-    if pooled.n in (N_GRID[0], N_GRID[-1]) or pooled.alpha in (ALPHA_GRID[0], ALPHA_GRID[-1]):
-        notes.append(f"(n, α) = ({pooled.n:g}, {pooled.alpha:g}) is at the edge of the search grid "
-                     f"n in {N_GRID}, α in {ALPHA_GRID}")
+    w = pooled.weights / max(pooled.weights.sum(), 1e-300)
+    for name, vals, grid in (("n", pooled.n, N_GRID), ("α", pooled.alpha, ALPHA_GRID)):
+        for edge in (grid[0], grid[-1]):
+            share = float(w[vals == edge].sum())
+            if share > EDGE_SHARE and edge != 0.0:
+                notes.append(f"{share:.0%} of the branch modulus has {name} = {edge:g}, the edge of the "
+                             f"dictionary's grid {grid}")
     _seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
     num = den = 0.0
     for e in fitted:
@@ -1198,6 +1209,9 @@ def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params) 
             den += float(ea @ ea)
     if den > 0:
         out["poisson_from_lateral_strain"] = num / den
+    nu_c = poisson_from_confined(fitted, pooled, lateral_range)
+    if nu_c is not None:
+        out["poisson_from_confined_tests"] = nu_c
     return out
 
 

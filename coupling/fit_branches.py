@@ -1,17 +1,24 @@
 """Fit the card's ``norton-branches`` law: an equilibrium spring in parallel with Maxwell branches whose
-dashpots are strain-hardening Norton dashpots (the law the micro data need, see coupling/README.md).
+dashpots are strain-hardening Norton dashpots, each branch with its own exponents (see coupling/README.md).
 
-    σ = E∞ ε + Σ_i E_i s_i,   ṡ_i = ε̇ - a_i |s_i|^n p_i^(-α) sign(s_i),   ṗ_i = a_i |s_i|^n p_i^(-α)
+    σ = E∞ ε + Σ_i E_i s_i,   ṡ_i = ε̇ - a_i |s_i|^n_i p_i^(-α_i) sign(s_i),   ṗ_i = a_i |s_i|^n_i p_i^(-α_i)
 
 (uniaxial stress; every branch creeps along its own elastic strain with the elastic ν, so on the confined
-path a branch sees sqrt(m) ε, m = M/E, and the lateral strain of the unconfined path is -ν ε).  For
-fixed θ = (ν, n, α) and a fixed log-spaced grid of branch rates a_i, a unit branch's strain s_i[ε](t)
-depends on the strain history only, so every measured stress is linear in the moduli (E∞, E_i): they come
-from NNLS exactly as the Prony weights of :mod:`coupling.fit` do, and least_squares moves ν (variable
-projection).  The branches are driven by the measured strain, which is the control of the rate,
-relaxation and confined tests: there the equation error *is* the output error; only the creep tests
-(stress control) differ.  (n, α) are searched on a grid; least squares in them runs off towards n -> 0
-with one branch faster than the sampling and an unbounded modulus.
+path a branch sees sqrt(m) ε, m = M/E, and the lateral strain of the unconfined path is -ν ε).  A unit
+branch's strain s_i[ε](t) depends on the strain history only, so every measured stress is linear in the
+moduli: the branches form a *dictionary* — every rate of a log-spaced grid with every (n, α) of a small
+grid — and NNLS picks the moduli of all of them at once, as it picks Prony weights.  The micro packing
+needs that freedom: its rate curves follow the ice bonds (n ~ 0.1, switching from relaxed to carrying
+within a factor of a few in rate), its low-stress creep the particle skeleton (hardening), and one (n, α)
+for all branches cannot do both.
+
+Two stages, each test determining what it can: the unconfined axial stress does not depend on ν, so the
+moduli come from the unconfined tests alone; ν then comes from the confined tests (axial and lateral
+stress) and the unconfined lateral strain with those moduli fixed.  Fitting the confined curves into the
+moduli as well lets them bend the spectrum: the micro packing's confined response (axial stiffening
+~1.1x, lateral/axial stress ~0.05) is not that of any isotropic ν (coupling/README.md, "Measured").
+The branches are driven by the measured strain, the control of the rate, relaxation and confined tests:
+there this equation error *is* the output error; only the creep tests (stress control) differ.
 """
 from __future__ import annotations
 
@@ -27,17 +34,22 @@ from macro.card import MaterialCard
 from .law import BRANCHES, branch_responses
 
 VARPRO_SUBSTEPS = 2          # branch sub-steps per sample interval in the equation-error stage
+N_GRID = (0.1, 0.2, 0.4, 0.7, 1.0)   # the dictionary's exponents: n = 0.1 is the bonds' m, n = 1 with
+ALPHA_GRID = (0.0, 0.4, 1.0, 2.0)    # α = 0 a linear Maxwell (Prony) term; α hardens the skeleton's creep
+KEEP_ABOVE = 1e-3            # a branch whose response stays below this x the strain in every curve
+                             # relaxes within the first sample: its modulus is not identified
 
 
 @dataclass
 class BranchParams:
-    """One fitted norton-branches parameter set (the pooled fit or one seed's)."""
+    """One fitted norton-branches parameter set (the pooled fit or one seed's): per branch a rate, a
+    weight and exponents (n_i, α_i)."""
     youngs_modulus: float
     poisson: float
     rates: np.ndarray          # a_i, 1/s
     weights: np.ndarray        # E_i / E
-    n: float
-    alpha: float
+    n: np.ndarray              # n_i
+    alpha: np.ndarray          # α_i
     sigma_0: float | None = None
     rate_0: float | None = None
     k: float | None = None
@@ -53,20 +65,32 @@ class BranchParams:
     def card(self, extra: dict | None = None, source: str = "fit") -> MaterialCard:
         keep = self.weights > 0
         br: dict[str, Any] = {"weights": [float(v) for v in self.weights[keep]],
-                              "rates": [float(v) for v in self.rates[keep]], "n": self.n}
-        if self.alpha:
-            br["hardening"] = self.alpha
+                              "rates": [float(v) for v in self.rates[keep]],
+                              "n": _compact(self.n[keep])}
+        alpha = _compact(self.alpha[keep])
+        if np.any(self.alpha[keep] != 0):
+            br["hardening"] = alpha
         from .fit import finish_card
         return finish_card({"law": BRANCHES, "branches": br,
                             "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}},
                            self, extra, source)
 
     def flat(self) -> dict[str, float]:
-        out = {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson, "n": self.n,
-               "hardening": self.alpha, "equilibrium_fraction": float(1.0 - self.weights.sum())}
+        """The scalar summary the seeds are compared by; n and α are modulus-weighted means over the
+        branches (the dictionary's individual branches move between grid points from seed to seed)."""
+        w = self.weights / self.weights.sum() if self.weights.sum() > 0 else self.weights
+        out = {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson,
+               "n": float(w @ self.n), "hardening": float(w @ self.alpha),
+               "equilibrium_fraction": float(1.0 - self.weights.sum())}
         if self.sigma_0 is not None:
             out.update(sigma_0=self.sigma_0, k=self.k)
         return out
+
+
+def _compact(values: np.ndarray):
+    """One number when every branch has the same value (the card then reads as before)."""
+    v = [float(x) for x in values]
+    return v[0] if v and all(x == v[0] for x in v) else v
 
 
 def rate_grid(experiments, per_decade: int = 2) -> np.ndarray:
@@ -80,16 +104,21 @@ def rate_grid(experiments, per_decade: int = 2) -> np.ndarray:
     return 10.0 ** (np.arange(j0, j1 + 1) / per_decade)
 
 
+def dictionary(rates, n_grid=None, alpha_grid=None):
+    """Every (rate, n, α) of the grids (default N_GRID, ALPHA_GRID) as three flat arrays (the NNLS columns)."""
+    combos = [(a, n, al) for n in (N_GRID if n_grid is None else n_grid)
+              for al in (ALPHA_GRID if alpha_grid is None else alpha_grid) for a in rates]
+    return tuple(np.array(c, dtype=float) for c in zip(*combos))
+
+
 class _BranchVarPro:
-    """Equation-error residual as a function of ν for one (n, α), the moduli by NNLS.
+    """The rows of every fitted curve.  Unit responses to the measured strain are memoised in ``cache``
+    (by experiment name and exponents): the pooled fit and the per-seed fits use the same curves."""
 
-    The unit responses of the unconfined curves do not depend on ν: they are computed once per (n, α)
-    (:meth:`drive`) and reused by every ν the least squares tries; only the confined curves, whose
-    branches see sqrt(M/E) ε, are integrated again."""
-
-    def __init__(self, experiments, rates, lateral_range: float = 1.0):
+    def __init__(self, experiments, rates, n, alpha, lateral_range: float = 1.0, cache=None):
         from .fit import LATERAL_WEIGHT, at_rest, residual_scale
-        self.rates = rates
+        self.rates, self.n, self.alpha = rates, n, alpha
+        self.cache = {} if cache is None else cache
         self.blocks = []
         for e in experiments:
             t, eps, sa = at_rest(e, "time"), at_rest(e, "axial_strain"), at_rest(e, "axial_stress")
@@ -105,65 +134,121 @@ class _BranchVarPro:
                 w_lat = LATERAL_WEIGHT / (max(float(np.nanmax(np.abs(lat))), 1e-300) * math.sqrt(mask.sum()))
             self.blocks.append((e, t, eps, sa, 1.0 / (scale * sqn), lat, w_lat))
 
-    def drive(self, n, alpha):
-        """(branches kept, their unit responses to each curve's measured strain): a branch is kept when
-        its response reaches 1e-3 of the strain in some curve."""
-        S = [branch_responses(t, eps, self.rates, n, alpha, VARPRO_SUBSTEPS) for _, t, eps, *_ in self.blocks]
-        keep = np.zeros(self.rates.size, dtype=bool)
-        for (_, _, eps, *_), Si in zip(self.blocks, S):
-            keep |= np.max(np.abs(Si), axis=0) >= 1e-3 * max(float(np.max(np.abs(eps))), 1e-300)
-        return keep, [Si[:, keep] for Si in S]
+    def unconfined(self):
+        return [b for b in self.blocks if not b[0].confined]
 
-    def system(self, nu, n, alpha, keep, S):
+    def confined(self):
+        return [b for b in self.blocks if b[0].confined]
+
+    def responses(self, block) -> np.ndarray:
+        """Unit responses of every dictionary column to an unconfined curve's measured strain."""
+        e, t, eps = block[:3]
+        key = (e.name, self.rates.tobytes(), self.n.tobytes(), self.alpha.tobytes())
+        if key not in self.cache:
+            self.cache[key] = branch_responses(t, eps, self.rates, self.n, self.alpha, VARPRO_SUBSTEPS)
+        return self.cache[key]
+
+    def keep(self) -> np.ndarray:
+        keep = np.zeros(self.rates.size, dtype=bool)
+        for b in self.unconfined():
+            keep |= np.max(np.abs(self.responses(b)), axis=0) >= KEEP_ABOVE * max(float(np.max(np.abs(b[2]))),
+                                                                                 1e-300)
+        return keep
+
+    def confined_rows(self, nu, cols, blocks=None):
+        """(Φ, y) of the confined curves for the columns ``cols`` (axial and lateral stress rows)."""
         d = (1.0 + nu) * (1.0 - 2.0 * nu)
         m, l = (1.0 - nu) / d, nu / d
         g = math.sqrt(m)
-        rows, rhs, extra = [], [], []
-        for (e, t, eps, sa, w, lat, w_lat), Si in zip(self.blocks, S):
-            if e.confined:
-                Sc = branch_responses(t, g * eps, self.rates[keep], n, alpha, VARPRO_SUBSTEPS)
-                rows += [w * np.column_stack([m * eps, g * Sc]), w_lat * np.column_stack([l * eps, l / g * Sc])]
-                rhs += [w * sa, w_lat * lat]
-            else:
-                rows.append(w * np.column_stack([eps, Si]))
-                rhs.append(w * sa)
-                if lat is not None:
-                    extra.append(np.nan_to_num(w_lat * (nu * eps - lat)))
-        return np.vstack(rows), np.concatenate(rhs), (np.concatenate(extra) if extra else np.zeros(0))
+        rows, rhs = [], []
+        for e, t, eps, sa, w, lat, w_lat in (self.confined() if blocks is None else blocks):
+            Sc = branch_responses(t, g * eps, self.rates[cols], self.n[cols], self.alpha[cols], VARPRO_SUBSTEPS)
+            rows += [w * np.column_stack([m * eps, g * Sc]), w_lat * np.column_stack([l * eps, l / g * Sc])]
+            rhs += [w * sa, w_lat * lat]
+        return np.vstack(rows), np.concatenate(rhs)
 
-    def solve_moduli(self, nu, n, alpha, keep, S):
-        Phi, y, lat = self.system(nu, n, alpha, keep, S)
-        norm = np.linalg.norm(Phi, axis=0)
-        norm[norm == 0] = 1.0
-        x, _ = nnls(Phi / norm, y, maxiter=50 * Phi.shape[1])
-        w = x / norm
-        return w, np.concatenate([Phi @ w - y, lat])
+    def unconfined_rows(self, cols):
+        rows, rhs = [], []
+        for b in self.unconfined():
+            rows.append(b[4] * np.column_stack([b[2], self.responses(b)[:, cols]]))
+            rhs.append(b[4] * b[3])
+        return np.vstack(rows), np.concatenate(rhs)
 
-
-N_GRID = (0.2, 0.3, 0.4, 0.6)         # (n, α) searched on a grid: least squares in them runs off to
-ALPHA_GRID = (0.2, 0.4, 0.7)          # n -> 0 with one unresolvably fast branch of huge modulus
+    def lateral_residual(self, nu):
+        """Unconfined lateral strain rows: ε_r = ν ε exactly for this law, whatever the moduli."""
+        out = [np.nan_to_num(w_lat * (nu * eps - lat)) for e, t, eps, sa, w, lat, w_lat in self.unconfined()
+               if lat is not None]
+        return np.concatenate(out) if out else np.zeros(0)
 
 
-def fit_branches(experiments, rates=None, lateral_range: float = 1.0) -> BranchParams:
-    """Equation error on the rate grid for each (n, α) of the search grid and ν by least squares;
-    the best (n, α) wins.  Branches whose unit response stays below 1e-3 of the strain in every curve
-    (they relax within the first sample) are left out: their modulus is not identified."""
-    from .fit import _initial_nu, _merged_terms, nnls_moduli
+def _nnls(Phi, y):
+    norm = np.linalg.norm(Phi, axis=0)
+    norm[norm == 0] = 1.0
+    x, _ = nnls(Phi / norm, y, maxiter=50 * Phi.shape[1])
+    return x / norm
+
+
+def _fit_nu(vp, x0, w, cols, confined_only: bool = False):
+    """ν by least squares over the confined rows (and the unconfined lateral strain) with the moduli fixed."""
+    def res(v):
+        parts = []
+        if vp.confined():
+            Phi, y = vp.confined_rows(float(v[0]), cols)
+            parts.append(Phi @ w - y)
+        if not confined_only:
+            parts.append(vp.lateral_residual(float(v[0])))
+        return np.concatenate(parts)
+    sol = least_squares(res, [x0], bounds=([-0.9], [0.499]), method="trf", xtol=1e-10, ftol=1e-10)
+    return float(sol.x[0]), float(np.sum(sol.fun ** 2))
+
+
+def fit_branches(experiments, rates=None, lateral_range: float = 1.0, cache=None) -> BranchParams:
+    """NNLS over the dictionary (every grid rate with every (n, α) of N_GRID x ALPHA_GRID) on the
+    unconfined curves, then ν by least squares on the confined curves and the lateral strain.  Without
+    unconfined curves the moduli and ν are fitted together on the confined ones (variable projection).
+    Columns whose response stays below KEEP_ABOVE of the strain in every curve are left out."""
+    from .fit import _initial_nu, nnls_moduli
     rates = rate_grid(experiments) if rates is None else np.asarray(rates, dtype=float)
-    vp = _BranchVarPro(experiments, rates, lateral_range)
+    a, n, alpha = dictionary(rates)
+    vp = _BranchVarPro(experiments, a, n, alpha, lateral_range, cache)
     nu0 = _initial_nu(experiments)
-    best = None
-    for n in N_GRID:
-        for alpha in ALPHA_GRID:
-            keep, S = vp.drive(n, alpha)
-            sol = least_squares(lambda x: vp.solve_moduli(x[0], n, alpha, keep, S)[1], [nu0],
-                                bounds=([-0.9], [0.499]), method="trf", xtol=1e-10, ftol=1e-10)
-            w, res = vp.solve_moduli(float(sol.x[0]), n, alpha, keep, S)
-            cost = float(np.sum(res ** 2))
-            if best is None or cost < best[0]:
-                best = (cost, float(sol.x[0]), n, alpha, rates[keep], w)
-    cost, nu, n, alpha, r_used, w = best
-    w, e0 = nnls_moduli(w, "branch")
-    a, g = _merged_terms(r_used, w[1:] / e0)
-    return BranchParams(e0, nu, a, g, n, alpha, cost=cost,
-                        status=f"grid search over n in {N_GRID}, alpha in {ALPHA_GRID}: n = {n}, alpha = {alpha}")
+    if vp.unconfined():
+        cols = np.nonzero(vp.keep())[0]
+        Phi, y = vp.unconfined_rows(cols)
+        w = _nnls(Phi, y)
+        cost = float(np.sum((Phi @ w - y) ** 2))
+        w, e0 = nnls_moduli(w, "branch")
+        used = w[1:] > 0
+        cols, w = cols[used], np.concatenate([w[:1], w[1:][used]])
+        nu, cost_nu = _fit_nu(vp, nu0, w, cols)
+        status = (f"NNLS over {a.size} dictionary branches ({rates.size} rates x n in {N_GRID} x alpha in "
+                  f"{ALPHA_GRID}) on the unconfined curves: {cols.size} active; nu by least squares on the "
+                  "confined curves and the lateral strain")
+        cost += cost_nu
+    else:
+        cols = np.arange(a.size)
+
+        def solve(v):
+            Phi, y = vp.confined_rows(v, cols)
+            w = _nnls(Phi, y)
+            return w, Phi @ w - y
+        sol = least_squares(lambda v: solve(float(v[0]))[1], [nu0], bounds=([-0.9], [0.499]), method="trf",
+                            xtol=1e-10, ftol=1e-10)
+        nu = float(sol.x[0])
+        w, r = solve(nu)
+        cost = float(np.sum(r ** 2))
+        w, e0 = nnls_moduli(w, "branch")
+        used = w[1:] > 0
+        cols, w = cols[used], np.concatenate([w[:1], w[1:][used]])
+        status = "no unconfined curve: moduli (NNLS over the dictionary) and nu fitted together on the confined ones"
+    return BranchParams(e0, nu, a[cols], w[1:] / e0, n[cols], alpha[cols], cost=cost, status=status)
+
+
+def poisson_from_confined(experiments, p: BranchParams, lateral_range: float = 1.0) -> float | None:
+    """ν from the confined curves alone, the moduli fixed (a diagnostic: compare with the lateral strain)."""
+    a, n, alpha = p.rates, p.n, p.alpha
+    vp = _BranchVarPro(experiments, a, n, alpha, lateral_range)
+    if not vp.confined():
+        return None
+    w = np.concatenate([[p.youngs_modulus * (1.0 - p.weights.sum())], p.youngs_modulus * p.weights])
+    return _fit_nu(vp, p.poisson, w, np.arange(a.size), confined_only=True)[0]

@@ -92,19 +92,24 @@ def simulate(card, times, strain=None, stress=None, confined: bool = False,
 
 
 def branch_arrays(card):
-    """A norton-branches card as the kernel's arrays: (E_inf, E_i, a_i, n, α, ν)."""
+    """A norton-branches card as the kernel's arrays: (E_inf, E_i, a_i, n_i, α_i, ν)."""
     br, el = card.branches, card.elastic
     w = np.asarray(br.weights, dtype=float)
+    n, alpha = br.exponents
     return (el.youngs_modulus * (1.0 - w.sum()), el.youngs_modulus * w, np.asarray(br.rates, dtype=float),
-            float(br.n), float(br.hardening), float(el.poisson))
+            np.asarray(n, dtype=float), np.asarray(alpha, dtype=float), float(el.poisson))
 
 
 def branch_responses(t, x, rates, n, alpha, substeps: int = 1) -> np.ndarray:
-    """S[k, i]: elastic strain of a unit branch i (rate a_i) under the strain history x (linear between
-    samples, at rest before t[0]): ṡ = ẋ - a_i |s|^n p^(-α) sign(s), ṗ = a_i |s|^n p^(-α).  A branch's
-    stress is E_i S[:, i], so the stress of the law is linear in the moduli (the fit's NNLS)."""
+    """S[k, i]: elastic strain of a unit branch i (rate a_i, exponents n_i, α_i: scalars or one per rate)
+    under the strain history x (linear between samples, at rest before t[0]): ṡ = ẋ - a_i |s|^n_i
+    p^(-α_i) sign(s), ṗ = a_i |s|^n_i p^(-α_i).  A branch's stress is E_i S[:, i], so the stress of the
+    law is linear in the moduli (the fit's NNLS)."""
+    rates = np.ascontiguousarray(rates, dtype=float)
+    n = np.ascontiguousarray(np.broadcast_to(np.asarray(n, dtype=float), rates.shape))
+    alpha = np.ascontiguousarray(np.broadcast_to(np.asarray(alpha, dtype=float), rates.shape))
     return _branch_responses(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(x, dtype=float),
-                             np.ascontiguousarray(rates, dtype=float), float(n), float(alpha), int(substeps))
+                             rates, n, alpha, int(substeps))
 
 
 def unit_responses(t, x, taus) -> np.ndarray:
@@ -330,7 +335,7 @@ def _branch_responses(t, x, rates, n, alpha, substeps):
         de = (x[k] - x[k - 1]) / substeps
         for _ in range(substeps):
             for i in range(m):
-                s[i], dp, _ = _branch_step(s[i], de, dt, rates[i], n, alpha, p[i])
+                s[i], dp, _ = _branch_step(s[i], de, dt, rates[i], n[i], alpha[i], p[i])
                 p[i] += dp
         for i in range(m):
             out[k, i] = s[i]
@@ -341,7 +346,7 @@ def _branch_responses(t, x, rates, n, alpha, substeps):
 def _branches_at(y_old, de, dt, rates, n, alpha, p, y_new, dp, slope):
     """Every branch's step for the same (norm-scaled) strain increment de, into y_new, dp and slope."""
     for i in range(rates.size):
-        y_new[i], dp[i], slope[i] = _branch_step(y_old[i], de, dt, rates[i], n, alpha, p[i])
+        y_new[i], dp[i], slope[i] = _branch_step(y_old[i], de, dt, rates[i], n[i], alpha[i], p[i])
 
 
 @njit(cache=True)

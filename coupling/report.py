@@ -114,14 +114,21 @@ def _spectrum_figure(result: FitResult) -> Figure:
     fig = Figure(figsize=(10.0, 4.2), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     p = result.params
+    branches = getattr(p, "law", None) == "norton-branches"
     for s, sp in sorted(result.seed_params.items()):
         keep = sp.weights > 0
-        ax1.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}")
+        ax1.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}",
+                 **({"color": "0.6"} if branches else {}))
     keep = p.weights > 0
-    ax1.vlines(p.times[keep], 0, p.weights[keep], color="k", lw=2)
-    ax1.plot(p.times[keep], p.weights[keep], "ks", label="card (all seeds)")
+    if branches:   # the dictionary's branches share rates: one colour per exponent n
+        for j, n in enumerate(np.unique(p.n[keep])):
+            sel = keep & (p.n == n)
+            ax1.vlines(p.times[sel], 0, p.weights[sel], color=f"C{j}", lw=2)
+            ax1.plot(p.times[sel], p.weights[sel], "s", color=f"C{j}", label=f"card, n = {n:g}")
+    else:
+        ax1.vlines(p.times[keep], 0, p.weights[keep], color="k", lw=2)
+        ax1.plot(p.times[keep], p.weights[keep], "ks", label="card (all seeds)")
     ax1.set_xscale("log")
-    branches = getattr(p, "law", None) == "norton-branches"
     ax1.set_xlabel("branch time 1/a_i / s (at unit strain, p = 1)" if branches else "relaxation time τ_i / s")
     ax1.set_ylabel("weight g_i")
     ax1.set_title(f"spectrum: g_inf = {1 - p.weights.sum():.3f}", fontsize=10)
@@ -218,8 +225,10 @@ def summary_text(result: FitResult) -> str:
         lines.append("  prony times / s       " + " ".join(f"{t:.4g}" for t in c.prony.times))
         lines.append("  prony weights         " + " ".join(f"{g:.4g}" for g in c.prony.shear_weights))
     if getattr(c, "branches", None) is not None:
-        lines.append("  branch rates / (1/s)  " + " ".join(f"{a:.4g}" for a in c.branches.rates))
-        lines.append("  branch weights        " + " ".join(f"{g:.4g}" for g in c.branches.weights))
+        lines.append("  branches (n, alpha, rate a_i / (1/s): weight)")
+        ns, alphas = c.branches.exponents
+        for n, al, a, g in sorted(zip(ns, alphas, c.branches.rates, c.branches.weights)):
+            lines.append(f"    n = {n:<5g} alpha = {al:<5g} a = {a:<10.4g} {g:.4g}")
     lines += ["", "fit error (relative RMS; stress/peak, creep: strain/final)"]
     for name, err in sorted(result.fit_errors.items()):
         lines.append(f"  {name:<40}{100 * err:8.3f} %")

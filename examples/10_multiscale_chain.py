@@ -3,13 +3,14 @@
 1. Virtual experiments on the paper's polyethylene agglomerate (100 % saturation) with the bonded-
    particle model: constant strain rate at several rates, servo-controlled creep, relaxation after a
    strain step, a confined test, over packing seeds (`icebond coupling experiments`).
-2. Fit of the homogenised law (`icebond coupling fit`): a generalised Maxwell solid
-   G(t) = G0 (g_inf + sum g_i exp(-t/tau_i)) in series with a strain-hardening Norton dashpot
-   (uniaxial creep rate A sigma^n p^-alpha, p the accumulated creep strain; the micro bonds creep with
-   m = 0.1, so n comes out well below 1) and a rate-dependent strength sigma_f = sigma_0 (rate/rate_0)^k,
-   with parameters from the pooled seeds, their seed-to-seed scatter, and hold-out validation on a rate
-   and a creep level the fit did not see. The micro model runs 200 x faster than the experiments (paper
-   Sec. 3.2), so the card is converted to real time: tau_i -> 200 tau_i, A -> A/200, rate_0 -> rate_0/200.
+2. Fit of the homogenised law (`icebond coupling fit`): a spring in parallel with Maxwell branches whose
+   dashpots are strain-hardening power laws, ds_i/dt = de/dt - a_i |s_i|^n_i p_i^-alpha_i, picked by NNLS
+   from a dictionary of rates a_i and exponents (n_i, alpha_i): the micro bonds creep with m = 0.1 and
+   carry the fast curves (branches with n ~ 0.1), the particle skeleton carries the slow creep (hardening
+   branches). Plus a rate-dependent strength sigma_f = sigma_0 (rate/rate_0)^k, parameters from the
+   pooled seeds, their seed-to-seed scatter, and hold-out validation on a rate and a creep level the fit
+   did not see. The micro model runs 200 x faster than the experiments (paper Sec. 3.2), so the card is
+   converted to real time: branch rates a_i -> a_i/200, rate_0 -> rate_0/200.
 3. A frozen shaft wall (inner radius a, outer radius b, earth pressure p on the outer face, plane
    strain) under the card's law (`icebond macro shaft`): inner-wall convergence over the unsupported
    period and the stress profile, next to the classic thickness formulas (Lame-Clapeyron, Domke,
@@ -58,6 +59,10 @@ def main(argv=None) -> dict:
     covered = card.extra.get("validity", {}).get("time_s", [0.0, 0.0])[1]
     summary = {
         "youngs_modulus_Pa": card.elastic.youngs_modulus, "poisson": card.elastic.poisson,
+        "law": card.law,
+        "branch_rates_per_s": list(card.branches.rates) if card.branches else [],
+        "branch_weights": list(card.branches.weights) if card.branches else [],
+        "branch_exponents": [list(v) for v in card.branches.exponents] if card.branches else [],
         "prony_weights": list(card.prony.shear_weights) if card.prony else [],
         "relaxation_times_s": list(card.prony.times) if card.prony else [],
         "holdout_max_rms": result.holdout.get("max_rms"), "holdout_within_target": result.holdout.get("within_target"),

@@ -26,7 +26,7 @@ def rel(a, b):
 def clean(tmp_path_factory):
     folder = tmp_path_factory.mktemp("clean")
     write_synthetic_experiments(folder, TRUE, [0], RATES, CREEP, RELAX, points=150, confined=[0.1])
-    return folder, fit_experiments(folder)
+    return folder, fit_experiments(folder, law="prony-norton")
 
 
 def test_recovers_the_law_that_made_the_data(clean):
@@ -90,7 +90,7 @@ def test_prediction_is_macro_uniaxial_response(clean):
 
 def test_grid_containing_the_true_times_gives_the_weights(clean):
     folder, _ = clean
-    r = fit_experiments(folder, times=[1e-4, 4e-4, 2e-3, 7e-3, 0.05, 0.3, 1.0])
+    r = fit_experiments(folder, times=[1e-4, 4e-4, 2e-3, 7e-3, 0.05, 0.3, 1.0], law="prony-norton")
     assert r.tau_grid.tolist() == [1e-4, 4e-4, 2e-3, 7e-3, 0.05, 0.3, 1.0]
     # the other grid terms get (almost) nothing: the sampling's discretisation error is all they fit
     assert np.allclose(r.params.weights, [0, G[0], 0, G[1], 0, G[2], 0], atol=2e-4)
@@ -101,16 +101,16 @@ def test_grid_containing_the_true_times_gives_the_weights(clean):
 
 def test_holdout_selection(clean):
     folder, _ = clean
-    r = fit_experiments(folder, holdout=["rate:1", "relax_0.004_seed0"], n_prony=6)
+    r = fit_experiments(folder, holdout=["rate:1", "relax_0.004_seed0"], n_prony=6, law="prony-norton")
     assert r.holdout["experiments"] == ["rate_1_seed0", "relax_0.004_seed0"]
     assert r.tau_grid.size == 6
     assert r.holdout["max_rms"] < 5e-3                  # extrapolated to the fastest rate: still close
-    r = fit_experiments(folder, holdout=[])
+    r = fit_experiments(folder, holdout=[], law="prony-norton")
     assert r.holdout["experiments"] == [] and "rate_0.1_seed0" in r.fit_errors
     with pytest.raises(FitError, match="no rate experiment with strain_rate = 0.5"):
-        fit_experiments(folder, holdout=["rate:0.5"])
+        fit_experiments(folder, holdout=["rate:0.5"], law="prony-norton")
     with pytest.raises(FitError, match="holdout item 'speed:3'"):
-        fit_experiments(folder, holdout=["speed:3"])
+        fit_experiments(folder, holdout=["speed:3"], law="prony-norton")
 
 
 def test_card_round_trip_keeps_parameters_and_tables(clean, tmp_path):
@@ -142,7 +142,7 @@ def test_noise_and_seed_scatter_give_the_injected_uncertainty(tmp_path):
                                       confined=[0.1], noise=0.005,
                                       scatter={k: sc for k in ("youngs_modulus", "poisson", "A", "n",
                                                                "sigma_0", "k")})
-    r = fit_experiments(tmp_path)
+    r = fit_experiments(tmp_path, law="prony-norton")
     s_ref = r.params.sigma_ref
     truth = {s: {"youngs_modulus": c.elastic.youngs_modulus, "poisson": c.elastic.poisson, "n": c.norton.n,
                  "creep_rate_at_sigma_ref": c.norton.A * s_ref ** c.norton.n,
@@ -160,7 +160,7 @@ def test_noise_and_seed_scatter_give_the_injected_uncertainty(tmp_path):
     assert len(E_t["std_Pa"]) == len(E_t["times"]) == r.tau_grid.size
     # the spread of E(t) over the seeds is of the injected 4 % (log-normal E scatter)
     assert 0.01 < max(E_t["std_Pa"][i] / E_t["mean_Pa"][i] for i in range(r.tau_grid.size)) < 0.08
-    r = fit_experiments(tmp_path, times=[4e-4, 7e-3, 0.3])        # one grid for all seeds: weights compare
+    r = fit_experiments(tmp_path, times=[4e-4, 7e-3, 0.3], law="prony-norton")        # one grid for all seeds: weights compare
     assert np.allclose(r.uncertainty["prony"]["shear_weights_mean"], G, atol=0.02)
     assert max(r.uncertainty["prony"]["shear_weights_std"]) < 0.02
     assert r.holdout["max_rms"] < 0.05          # the pooled card on each seed's held-out curves
@@ -194,7 +194,7 @@ def test_without_creep_tests_the_law_is_prony_and_no_peak_no_strength(tmp_path):
     e = next(x for x in data.experiments if x.name == "rate_1_seed3")
     lines = e.curve_path.read_text().splitlines()
     e.curve_path.write_text("\n".join(lines[:e.fit_end - 10]) + "\n")
-    r = fit_experiments(tmp_path)
+    r = fit_experiments(tmp_path, law="prony-norton")
     assert r.card.law == "prony" and r.card.norton is None
     assert rel(r.params.poisson, 0.3) < 1e-3 and rel(r.params.youngs_modulus, 3e8) < 1e-2
     # one peak left: strength at one rate, k not determined
@@ -215,7 +215,7 @@ def test_creep_failure_is_cut_from_the_fit(tmp_path):
     data = load_experiments(tmp_path)
     e = next(x for x in data.experiments if x.name == "creep_3e6_seed0")
     assert e.fit_end == e.time.size - 10
-    r = fit_experiments(tmp_path)
+    r = fit_experiments(tmp_path, law="prony-norton")
     assert r.fit_errors["creep_3e6_seed0"] < 2e-3 and rel(r.params.n, 3.0) < 1e-2
     assert r.predictions["creep_3e6_seed0"].time[-1] == e.time[e.fit_end - 1]   # compared up to the cut
 
@@ -232,7 +232,7 @@ def test_dilatancy_before_the_peak_is_flagged_and_can_be_left_out(tmp_path):
                 row[2] = repr(float(row[2]) + 0.5 * float(row[1]) * (float(row[3]) / e.peak_stress) ** 6)
             e.curve_path.write_text("\n".join(",".join(r) for r in rows) + "\n")
     for lateral_range, tol in ((1.0, 2e-2), (0.6, 2e-3)):
-        r = fit_experiments(tmp_path, lateral_range=lateral_range)
+        r = fit_experiments(tmp_path, lateral_range=lateral_range, law="prony-norton")
         p = r.params
         rate_ref = 5e-22 * p.sigma_ref ** 3
         assert rel(p.flat()["creep_rate_at_sigma_ref"], rate_ref) < tol and rel(p.n, 3.0) < tol
@@ -241,7 +241,7 @@ def test_dilatancy_before_the_peak_is_flagged_and_can_be_left_out(tmp_path):
         assert min(lat[k] for k in lat if k.startswith("rate")) > 0.1
         assert max(lat[k] for k in lat if not k.startswith("rate")) < 0.02
     with pytest.raises(FitError, match="lateral_range = 0: expected a fraction"):
-        fit_experiments(tmp_path, lateral_range=0)
+        fit_experiments(tmp_path, lateral_range=0, law="prony-norton")
 
 
 def test_creep_too_slow_to_see_is_reported(tmp_path):
@@ -250,7 +250,7 @@ def test_creep_too_slow_to_see_is_reported(tmp_path):
     d["norton"]["A"] = 5e-28
     write_synthetic_experiments(tmp_path, MaterialCard.from_dict(d), [0], [0.01, 1.0], [1e6, 3e6], [],
                                 points=120, confined=[1.0])
-    r = fit_experiments(tmp_path)
+    r = fit_experiments(tmp_path, law="prony-norton")
     assert any("creep seen is viscoelastic" in n for n in r.diagnostics["notes"])
     assert max(r.fit_errors.values()) < 1e-3        # the rest of the law is still found
 
@@ -267,7 +267,7 @@ def test_recovers_a_strain_hardening_dashpot_with_n_below_one(tmp_path):
     n, α and the creep rate, and the hold-out is exact.  Tolerances: the creep strain of the equation-error
     model integrates A|σ|^n over the samples by the trapezoid rule (~1e-4 here)."""
     write_synthetic_experiments(tmp_path, HARD, [0], RATES, CREEP, RELAX, points=150, confined=[0.1])
-    r = fit_experiments(tmp_path)
+    r = fit_experiments(tmp_path, law="prony-norton")
     p, c = r.params, r.card
     assert c.law == "prony-norton" and c.norton.hardening == p.alpha
     assert rel(p.n, 0.4) < 2e-3 and rel(p.alpha, 0.5) < 2e-3
@@ -278,29 +278,56 @@ def test_recovers_a_strain_hardening_dashpot_with_n_below_one(tmp_path):
     assert abs(r.holdout["results"]["creep_2e6_seed0"]["time_error"]) < 1e-2
 
 
-BR = MaterialCard.from_dict({
+BR = MaterialCard.from_dict({   # two mechanisms: a fast bond-like branch and a slow hardening one
     "law": "norton-branches", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
-    "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.1], "n": 0.4, "hardening": 0.4},
+    "branches": {"weights": [0.4, 0.3], "rates": [10.0, 0.1], "n": [0.1, 0.4], "hardening": [0.0, 1.0]},
     "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
 
 
-def test_recovers_a_norton_branches_card(tmp_path):
-    """--law norton-branches on the law's own data: (n, α) on the search grid and the branch rates on
-    the rate grid are found exactly, ν exactly (ε_r = ν ε for this law), the equilibrium spring and the
-    two branch moduli within 1 % (the equation-error stage takes two backward-Euler sub-steps per
-    sample; measured 0.01-0.8 %).  Not asserted: the glassy E.  Extra branches faster than the fastest
-    true one take up the sub-step error (a few % of E at 100 1/s); they relax within the first samples,
-    so the fit and hold-out errors stay ~1e-4."""
+def test_recovers_a_norton_branches_card_with_two_mechanisms(tmp_path):
+    """--law norton-branches on the law's own data, two branches with different exponents on the
+    dictionary's grids: both found at their (rate, n, α) with their moduli within 2 % (measured 0.3 and
+    0.5 %), the equilibrium spring within 0.2 % (measured 6e-5), ν within 1e-3 (measured 3e-5: from the
+    confined curve with the moduli fixed).  The equation-error stage takes two backward-Euler sub-steps
+    per sample; the other dictionary branches slow enough to be resolved take up that first-order error
+    with < 1 % of E (measured 0.5 %); branches faster than the sampling take some modulus too but relax
+    within the first sample (glassy E not asserted).  Fit and hold-out errors ~1e-4."""
     write_synthetic_experiments(tmp_path, BR, [0], RATES, CREEP, RELAX, points=150, confined=[0.1])
     r = fit_experiments(tmp_path, law="norton-branches")
     c = r.card
     assert c.law == "norton-branches"
-    assert (c.branches.n, c.branches.hardening) == (0.4, 0.4)
     assert rel(c.elastic.poisson, 0.3) < 1e-3
     E = c.elastic.youngs_modulus
-    moduli = dict(zip(np.round(np.log10(c.branches.rates), 6), E * np.array(c.branches.weights)))
-    assert rel(E * (1 - sum(c.branches.weights)), 0.2 * 3e8) < 1e-2
-    assert rel(moduli[-1.0], 0.3 * 3e8) < 1e-2 and rel(moduli[1.0], 0.5 * 3e8) < 1e-2
-    assert max(r.fit_errors.values()) < 1e-3 and r.holdout["max_rms"] < 1e-3
+    assert rel(E * (1 - sum(c.branches.weights)), 0.3 * 3e8) < 2e-3
+    found = {(round(float(np.log10(a)), 6), n, al): E * w
+             for w, a, n, al in zip(c.branches.weights, c.branches.rates, *c.branches.exponents)}
+    assert rel(found.pop((1.0, 0.1, 0.0)), 0.4 * 3e8) < 2e-2
+    assert rel(found.pop((-1.0, 0.4, 1.0)), 0.3 * 3e8) < 2e-2
+    assert sum(v for (lg, *_), v in found.items() if lg <= 3) < 1e-2 * 3e8
+    assert max(r.fit_errors.values()) < 1e-3 and r.holdout["max_rms"] < 2e-3
     assert r.provenance["branch_rate_grid_per_s"][0] <= 0.1 and "tau_grid_s" not in r.provenance
+    assert r.provenance["branch_exponent_grid"]["n"][0] == 0.1
     assert "branch_rates_per_s" in r.validity
+    assert abs(r.diagnostics["poisson_from_confined_tests"] - 0.3) < 1e-3
+    write_card(r, tmp_path / "card.toml")
+    back = load_card(tmp_path / "card.toml")
+    assert isinstance(back.branches.n, tuple) and back.branches.exponents == c.branches.exponents
+
+
+def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tmp_path, capsys):
+    """`icebond coupling fit DIR --out card.toml [--time-scale S] [--law ...]`: the default law is
+    norton-branches; the card goes to real time (branch rates / S), the report beside it."""
+    from coupling.cli import main
+
+    write_synthetic_experiments(tmp_path / "exp", BR, [0], RATES, CREEP, RELAX, points=80, confined=[0.1])
+    assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "b.toml"),
+                 "--time-scale", "10"]) == 0
+    assert "law norton-branches" in capsys.readouterr().out
+    b = load_card(tmp_path / "b.toml")
+    assert b.law == "norton-branches" and (tmp_path / "b.json").is_file()
+    assert (tmp_path / "b_report" / "report.txt").is_file() and (tmp_path / "b_report" / "spectrum.png").is_file()
+    micro = fit_experiments(tmp_path / "exp").card.branches.rates
+    assert np.allclose(np.array(b.branches.rates) * 10, micro, rtol=1e-12)
+    assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "p.toml"),
+                 "--law", "prony-norton"]) == 0
+    assert load_card(tmp_path / "p.toml").law == "prony-norton"

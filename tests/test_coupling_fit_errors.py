@@ -106,13 +106,13 @@ def test_fit_level_refusals(tmp_path):
     rows = ROWS.copy()
     rows[:, 2] = 0.0
     with pytest.raises(FitError, match="Poisson's ratio cannot be determined"):
-        fit_experiments(write(tmp_path / "a", rows=rows))
+        fit_experiments(write(tmp_path / "a", rows=rows), law="prony-norton")
     # only creep tests: nothing strain-controlled to fit the relaxation modulus to
     creep = [{"name": "creep_1e6_seed0", "kind": "creep", "seed": 0, "stress_Pa": 3e5, "confined": False,
               "curve": "c/curve.csv"}]
     with pytest.raises(FitError, match="no rate or relaxation experiment left to fit"):
-        fit_experiments(write(tmp_path / "b", experiments=creep))
+        fit_experiments(write(tmp_path / "b", experiments=creep), law="prony-norton")
     with pytest.raises(FitError, match="n_prony = 0: expected an integer >= 1"):
-        fit_experiments(write(tmp_path / "c"), n_prony=0)
+        fit_experiments(write(tmp_path / "c"), n_prony=0, law="prony-norton")
     with pytest.raises(FitError, match="times = "):
-        fit_experiments(write(tmp_path / "d"), times=[0.1, -1.0])
+        fit_experiments(write(tmp_path / "d"), times=[0.1, -1.0], law="prony-norton")

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from macro.card import MaterialCard, uniaxial_response
-from coupling.law import relaxation_modulus, simulate, unit_responses
+from coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
 
 E, NU = 3.0e8, 0.3
 G0, K0 = E / (2 * (1 + NU)), E / (3 * (1 - 2 * NU))
@@ -193,11 +193,28 @@ def test_branches_single_branch_creep_is_exact_and_paths_keep_their_shape():
     assert r.axial_stress[-1] == pytest.approx(0.2 * E * 1e-2, rel=1e-9)
 
 
+def test_branches_with_their_own_exponents():
+    """Per-branch (n_i, α_i): under constant stress without an equilibrium spring, two branches in
+    parallel share the stress, so check the kernel's pieces instead: the unit responses with per-branch
+    exponents are the columns of the scalar calls, and a card whose lists are all equal is the scalar
+    card to the last bit."""
+    t = np.linspace(0.0, 0.5, 41)
+    x = 3e-3 * np.minimum(t / 0.05, 1.0)
+    rates, n, al = np.array([50.0, 0.5, 5.0]), np.array([0.1, 0.4, 1.0]), np.array([0.0, 1.0, 0.4])
+    S = branch_responses(t, x, rates, n, al, 2)
+    for i in range(3):
+        assert np.array_equal(S[:, i], branch_responses(t, x, rates[i:i + 1], n[i], al[i], 2)[:, 0])
+    a = simulate(branches_card(n=[0.4, 0.4], hardening=[0.4, 0.4]), t, stress=2e5 * x / x.max())
+    b = simulate(branches_card(), t, stress=2e5 * x / x.max())
+    assert np.array_equal(a.axial_strain, b.axial_strain)
+
+
 @pytest.mark.parametrize("substeps", [1, 3])
-def test_branches_unconfined_path_equals_macro_uniaxial(substeps):
+@pytest.mark.parametrize("exponents", [(0.4, 0.4), ([0.3, 1.0], [0.5, 0.0])])
+def test_branches_unconfined_path_equals_macro_uniaxial(substeps, exponents):
     """coupling.law and macro.uniaxial integrate a norton-branches card independently: same update,
-    equal to round-off (both controls)."""
-    c = branches_card()
+    equal to round-off (both controls), with one (n, α) for all branches or one per branch."""
+    c = branches_card(n=exponents[0], hardening=exponents[1])
     t, ramp = history()
     r = simulate(c, t, strain=2e-3 * ramp, substeps=substeps)
     m = uniaxial_response(c, t, strain=2e-3 * ramp, substeps=substeps)

@@ -38,9 +38,10 @@ def test_10_multiscale_chain(tmp_path):
     import tomllib
 
     card = tomllib.loads((tmp_path / "card.toml").read_text())
-    assert card["prony"]["shear_weights"] == card["prony"].get("bulk_weights", card["prony"]["shear_weights"])
-    # the micro bonds creep almost independently of stress (m = 0.1): the fitted dashpot has n < 1
-    assert card["norton"]["n"] < 1.0
+    assert card["law"] == s["law"] == "norton-branches"
+    # the micro bonds creep almost independently of stress (m = 0.1): the fitted branches have n < 1
+    assert min(np.atleast_1d(card["branches"]["n"])) < 1.0
+    assert s["branch_weights"] == card["branches"]["weights"] and 0 < sum(s["branch_weights"]) <= 1
     t, u = np.loadtxt(tmp_path / "shaft" / "convergence.csv", delimiter=",", skiprows=1, unpack=True)
     # at t = 0 the wall answers with the glassy moduli: Lame in plane strain for an external pressure p
     # on r = b gives the inner-wall convergence u(a) = 2 a (1 - nu^2) p b^2 / (E0 (b^2 - a^2))
