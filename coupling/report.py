@@ -143,8 +143,8 @@ def _spectrum_figure(result: FitResult) -> Figure:
     ax2.set_xscale("log")
     ax2.set_xlabel("time / s")
     ax2.set_ylabel("E(t) / E0")
-    ax2.set_title(f"relaxation modulus{' after a 1 % strain step (nonlinear law)' if branches else ''}, "
-                  f"E0 = {p.youngs_modulus / 1e6:.4g} MPa", fontsize=10)
+    ax2.set_title(f"relaxation modulus{' after a 1 % strain step (nonlinear law)' if branches else ''}"
+                  f"\nE0 = {p.youngs_modulus / 1e6:.4g} MPa", fontsize=10)
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7)
     return fig
