@@ -1115,7 +1115,8 @@ def _uncertainty(pooled: Params, seeds: dict[int, Params], grid: np.ndarray) -> 
     # the seeds' spectra may sit on different (refined) times: compare them through E(t) on the grid
     Et = np.array([relaxation_modulus(p.card(), grid) for p in ps])
     out["relaxation_modulus"] = {"times": grid, "mean_Pa": Et.mean(axis=0), "std_Pa": Et.std(axis=0, ddof=1)}
-    if all(p.times.shape == ps[0].times.shape and np.array_equal(p.times, ps[0].times) for p in ps):
+    if getattr(pooled, "law", None) != BRANCHES and all(
+            p.times.shape == ps[0].times.shape and np.array_equal(p.times, ps[0].times) for p in ps):
         # the same times for every seed (a fixed grid, no refinement): the weights compare one by one
         W = np.array([p.weights for p in ps])
         out["prony"] = {"times": ps[0].times, "shear_weights_mean": W.mean(axis=0),

@@ -137,13 +137,15 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
     out = {"inner_radius_m": a, "outer_radius_m": b, "thickness_m": b - a, "pressure_Pa": p,
            "duration_s": t, "allowable_convergence_m": u_allow,
            "fem_convergence_m": fem_convergence}
-    unavailable = design.estimate_unavailable(card)
-    if unavailable is None:
-        out["estimate_convergence_m"] = design.convergence_estimate(a, b, p, E, nu, A, n, t, alpha)
-        out["deformation_criterion_thickness_m"] = design.deformation_criterion_thickness(
-            a, p, E, nu, A, n, t, u_allow, alpha)
-    else:  # no closed form for this law: say so rather than evaluate a wrong one
-        out["deformation_criterion_unavailable"] = unavailable
+    if card.branches is not None and p > 0 and t > 0:
+        # no closed form for the branches: Vyalov's procedure, an equivalent power-hardening law
+        # fitted to the card's own creep curves
+        eq = design.equivalent_hardening_law(card, p, t)
+        A, n, alpha = eq["A"], eq["n"], eq["hardening"]
+        out["equivalent_creep_law"] = eq
+    out["estimate_convergence_m"] = design.convergence_estimate(a, b, p, E, nu, A, n, t, alpha)
+    out["deformation_criterion_thickness_m"] = design.deformation_criterion_thickness(
+        a, p, E, nu, A, n, t, u_allow, alpha)
     if card.strength is not None:
         rate = model.design_rate or card.strength.rate_0
         sigma = float(card.strength.strength(rate))

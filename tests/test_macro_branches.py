@@ -445,8 +445,8 @@ def test_shaft_runs_with_branches_card_and_starts_at_glassy_lame(tmp_path, capsy
     """The shaft model accepts the card; at t = 0 the step is elastic with the glassy moduli, so the
     inner convergence equals the elastic card's on the same mesh (Newton tolerance: < 1e-7) and the
     plane-strain Lamé value within the mesh error (6×6 P2 chords: measured 0.58 %, bound 1 %); it creeps
-    afterwards.  design.json reports the deformation-criterion estimate as unavailable (with the reason)
-instead of evaluating a Norton formula that does not apply, and the command prints no thickness for it."""
+    afterwards.  The deformation criterion uses the equivalent power-hardening law fitted to the card's
+    creep curves (reported with its fit error) and the command prints its thickness."""
     from macro.cli import main
     from macro.shaft import ShaftModel, run_shaft
     c = card()
@@ -458,22 +458,40 @@ instead of evaluating a Norton formula that does not apply, and the command prin
     assert res.convergence[0] == pytest.approx(ref.convergence[0], rel=1e-7)
     assert res.convergence[0] == pytest.approx(-cf.lame_displacement(1.0, 2.0, 1e6, E, NU, 1.0), rel=0.01)
     assert res.convergence[-1] > 1.5 * res.convergence[0]
-    assert "estimate_convergence_m" not in res.design
-    assert "deformation_criterion_thickness_m" not in res.design
-    assert "norton-branches" in res.design["deformation_criterion_unavailable"]
+    eq = res.design["equivalent_creep_law"]
+    assert eq["A"] > 0 and eq["n"] > 0 and eq["hardening"] >= 0 and eq["rms_relative_error"] < 0.5
+    # the equivalent law of this card (equilibrium spring: its creep saturates) is a rough fit (36 %
+    # RMS); the estimate lands 22 % above the FEM convergence (bound: a factor 1.5)
+    assert 1 / 1.5 < res.design["estimate_convergence_m"] / res.convergence[-1] < 1.5
+    # the elastic convergence alone (1.9 cm) exceeds the default allowable 1 % of a: no wall is enough
+    assert res.design["deformation_criterion_thickness_m"] is None
     # the command line: same files and headers, the strength formulas printed
     (tmp_path / "c.toml").write_text(CARD_TEXT)
     out = tmp_path / "o"
     rc = main(["shaft", "--card", str(tmp_path / "c.toml"), "--inner-radius", "1", "--outer-radius", "2",
                "--pressure", "1e6", "--duration", "100", "--out", str(out), "--radial-elements", "4"])
     text = capsys.readouterr().out
-    assert rc == 0 and "lame clapeyron thickness" in text and "deformation criterion" not in text
+    assert rc == 0 and "lame clapeyron thickness" in text and "deformation criterion thickness" in text
     assert (out / "convergence.csv").read_text().splitlines()[0] == "time_s,convergence_m"
     assert (out / "profile.csv").read_text().splitlines()[0] == \
         "r_m,sigma_r_Pa,sigma_theta_Pa,sigma_z_Pa,eq_creep_strain"
     d = json.loads((out / "design.json").read_text())["design"]
-    assert "deformation_criterion_thickness_m" not in d and "steady_convergence_rate_m_per_s" not in d
-    assert d["deformation_criterion_unavailable"] == res.design["deformation_criterion_unavailable"]
+    assert "steady_convergence_rate_m_per_s" not in d
+    assert d["equivalent_creep_law"]["stresses_Pa"][0] == pytest.approx(0.5e6)
     assert d["fem_convergence_m"] > 0
     prof = np.array([r.split(",") for r in (out / "profile.csv").read_text().splitlines()[1:]], dtype=float)
     assert np.all(prof[:, 4] > 0)                       # eq_creep_strain: the branches' mean creep
+
+
+@pytest.mark.parametrize("n, alpha", [(0.4, 0.4), (0.2, 1.0), (1.0, 0.0)])
+def test_equivalent_hardening_law_is_exact_for_one_branch_without_spring(n, alpha):
+    """One branch and E_inf = 0: under constant σ the branch strain stays σ/E and its creep is
+    ((1+α) a (σ/E)^n t)^(1/(1+α)) exactly (H form, any step), so the fitted equivalent law is
+    A = a / E^n with the branch's n and α, to round-off."""
+    from macro import design
+    c = card(weights=(1.0,), rates=(0.05,), n=n, alpha=alpha)
+    eq = design.equivalent_hardening_law(c, 1e6, 1e4)
+    assert eq["n"] == pytest.approx(n, rel=1e-9) and eq["hardening"] == pytest.approx(alpha, abs=1e-9)
+    assert eq["A"] == pytest.approx(0.05 / E ** n, rel=1e-7) and eq["rms_relative_error"] < 1e-9
+    with pytest.raises(ValueError, match="p > 0"):
+        design.equivalent_hardening_law(c, 0.0, 1e4)
