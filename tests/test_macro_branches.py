@@ -230,47 +230,11 @@ def test_constant_stress_creep_is_exact_for_any_step(n, alpha, sigma):
 BRANCH_CASES = [(n, alpha) for n in (0.3, 1.0) for alpha in (0.0, 0.5)]
 
 
-@pytest.mark.parametrize("n, alpha", BRANCH_CASES)
-@pytest.mark.parametrize("dt", [0.0, 0.1, 50.0])
-def test_tangent_matches_finite_differences(n, alpha, dt):
-    """Central differences of the stress update, general 3D strain, three branches (creep from
-    negligible to complete over Δt = 0.1 and 50 s); O(h²) ~ 1e-10 relative, tolerance 1e-6 of the
-    largest entry (measured <= 1.0e-9)."""
-    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 0.003), n=n, alpha=alpha))
-    rng = np.random.default_rng(3)
-    pts = (3, 2)
-    eps0 = 2e-3 * rng.standard_normal((6, *pts))
-    hist = law.update(eps0, init_history(law, pts), 0.3).history
-    assert np.all(hist["p"] > 0)
-    eps = eps0 + 1e-3 * rng.standard_normal((6, *pts))
-    res = law.update(eps, hist, dt)
-    h = 1e-9
-    fd = central_difference_tangent(law, eps, hist, dt, h)
-    scale = np.abs(res.tangent).max()
-    assert np.abs(res.tangent - fd).max() < 1e-6 * scale
-    # the branches' part on its own scale where it is not relaxed away (>= 1 % of the total; at n = 0.3,
-    # α = 0, Δt = 50 it is 2.7 % and the error 3.8e-8 of it; at α = 0.5, Δt = 50 it is 1e-6, below
-    # what differences resolve)
-    c_inf = 0.1 * tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), pts)
-    branch = np.abs(res.tangent - c_inf).max()
-    if branch >= 1e-2 * scale:
-        assert np.abs(res.tangent - fd).max() < 1e-6 * branch
-    assert np.abs(res.tangent - np.swapaxes(res.tangent, 0, 1)).max() < 1e-13 * scale
-    if dt == 0:
-        c = tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), pts)
-        assert np.abs(res.tangent - c).max() < 1e-12 * scale
-        assert np.array_equal(res.history["p"], hist["p"])
-
-
-@pytest.mark.parametrize("dt", [0.0, 0.1, 50.0])
-def test_tangent_matches_finite_differences_per_branch_exponents(dt):
-    """As above with every branch on its own (n_i, α_i): sublinear and hardening, linear Maxwell,
-    superlinear (rates for creep over the same times at strains ~1e-3).  The branch part stays >= 35 %
-    of the tangent here, so both bounds apply (measured <= 9.1e-10 of the max entry, 2.6e-9 of the
-    branch part)."""
-    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 1e4), n=[0.3, 1.0, 2.0],
-                             alpha=[0.5, 0.0, 0.2]))
-    assert law.n == (0.3, 1.0, 2.0) and law.hardening == (0.5, 0.0, 0.2)
+def check_tangent(law, dt):
+    """Central differences of the stress update at a general 3D strain after a creeping first step;
+    the branches' part is also checked on its own scale where it is not relaxed away (>= 1 % of the
+    total; at n = 0.3, α = 0, Δt = 50 it is 2.7 % and the error 3.8e-8 of it; at α = 0.5, Δt = 50 it is
+    1e-6, below what differences resolve)."""
     rng = np.random.default_rng(3)
     pts = (3, 2)
     eps0 = 2e-3 * rng.standard_normal((6, *pts))
@@ -290,6 +254,28 @@ def test_tangent_matches_finite_differences_per_branch_exponents(dt):
         c = tensor.isotropic_tangent(E / (3 * (1 - 2 * NU)), E / (2 * (1 + NU)), pts)
         assert np.abs(res.tangent - c).max() < 1e-12 * scale
         assert np.array_equal(res.history["p"], hist["p"])
+
+
+@pytest.mark.parametrize("n, alpha", BRANCH_CASES)
+@pytest.mark.parametrize("dt", [0.0, 0.1, 50.0])
+def test_tangent_matches_finite_differences(n, alpha, dt):
+    """Central differences of the stress update, general 3D strain, three branches (creep from
+    negligible to complete over Δt = 0.1 and 50 s); O(h²) ~ 1e-10 relative, tolerance 1e-6 of the
+    largest entry (measured <= 1.0e-9)."""
+    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 0.003), n=n, alpha=alpha))
+    check_tangent(law, dt)
+
+
+@pytest.mark.parametrize("dt", [0.0, 0.1, 50.0])
+def test_tangent_matches_finite_differences_per_branch_exponents(dt):
+    """As above with every branch on its own (n_i, α_i): sublinear and hardening, linear Maxwell,
+    superlinear (rates for creep over the same times at strains ~1e-3).  The branch part stays >= 35 %
+    of the tangent here, so both bounds apply (measured <= 9.1e-10 of the max entry, 2.6e-9 of the
+    branch part)."""
+    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 1e4), n=[0.3, 1.0, 2.0],
+                             alpha=[0.5, 0.0, 0.2]))
+    assert law.n == (0.3, 1.0, 2.0) and law.hardening == (0.5, 0.0, 0.2)
+    check_tangent(law, dt)
 
 
 @pytest.mark.parametrize("n, alpha", [(0.4, 0.4), (1.0, 0.0), (3.0, 0.5)])
