@@ -195,6 +195,15 @@ def _solve(a, d, b, n, alpha, p, h):
     yb = abs(b)
     lo = 0.0
     hi = yb / a
+    # where the dashpot alone takes all of b (Δp(y) = |b|), g = a y > 0: a second upper bound, much
+    # tighter where the dashpot dominates (fast branches), so Newton starts next to the root
+    if alpha == 0.0:
+        top = (yb / d) ** (1.0 / n)
+    else:
+        top = ((p + yb) ** (1.0 + alpha) / (1.0 + alpha) - h) / d
+        top = top ** (1.0 / n) if top > 0.0 else 0.0
+    if 0.0 < top < hi:
+        hi = top
     y = hi
     for _ in range(300):
         dp, ddp = _creep_increment(y, d, n, alpha, p, h)
