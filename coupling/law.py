@@ -196,12 +196,16 @@ def _solve(a, d, b, n, alpha, p, h):
     lo = 0.0
     hi = yb / a
     # where the dashpot alone takes all of b (Δp(y) = |b|), g = a y > 0: a second upper bound, much
-    # tighter where the dashpot dominates (fast branches), so Newton starts next to the root
+    # tighter where the dashpot dominates (fast branches), so Newton starts next to the root (as
+    # macro.laws.base.j2_return); ΔH = H(p + |b|) - H(p) formed without cancellation
+    a1 = 1.0 + alpha
     if alpha == 0.0:
-        top = (yb / d) ** (1.0 / n)
+        dh = yb
+    elif p > 0.0:
+        dh = p ** a1 / a1 * math.expm1(a1 * math.log1p(yb / p))
     else:
-        top = ((p + yb) ** (1.0 + alpha) / (1.0 + alpha) - h) / d
-        top = top ** (1.0 / n) if top > 0.0 else 0.0
+        dh = yb ** a1 / a1
+    top = (dh / d) ** (1.0 / n)
     if 0.0 < top < hi:
         hi = top
     y = hi
