@@ -331,3 +331,19 @@ def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tm
     assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "p.toml"),
                  "--law", "prony-norton"]) == 0
     assert load_card(tmp_path / "p.toml").law == "prony-norton"
+
+
+def test_branches_fit_from_confined_tests_alone(tmp_path):
+    """No unconfined curve: the moduli and ν are fitted together on the confined ones (variable
+    projection); on the law's own data ν within 1e-3 (measured 2e-13) and the curves within 1 %
+    (measured 0.3 %: the confined path alone identifies the branches less well)."""
+    import json
+
+    write_synthetic_experiments(tmp_path, BR, [0], RATES, CREEP, RELAX, points=100, confined=True)
+    index = json.loads((tmp_path / "experiments.json").read_text())
+    index["experiments"] = [e for e in index["experiments"] if e["confined"]]
+    (tmp_path / "experiments.json").write_text(json.dumps(index))
+    r = fit_experiments(tmp_path, holdout=[])
+    assert "no unconfined curve" in r.diagnostics["optimizer"]
+    assert rel(r.card.elastic.poisson, 0.3) < 1e-3
+    assert max(r.fit_errors.values()) < 1e-2
