@@ -710,16 +710,29 @@ def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bo
     return polish(experiments, p, lateral_range) if polish_output else p
 
 
+@dataclass
+class _OutputRows:
+    """One experiment's share of the output-error residual."""
+    experiment: Experiment
+    t: np.ndarray              # times, the state at rest in front where the curve starts later
+    control: np.ndarray        # the measured control history on those times
+    skip: int                  # 1 where the prepended rest state is not a sample
+    measured: np.ndarray       # axial stress (strain control) or axial strain (stress control)
+    weight: float              # 1 / the experiment's error scale
+    lateral: np.ndarray | None  # confined: lateral stress; unconfined: lateral strain (NaN: not fitted)
+    lateral_weight: float
+    per_sample: float          # 1 / sqrt(samples): the rows' norm is the RMS
+
+
 class _OutputError:
     """Residual of the integrated law against the curves: the rows of :func:`experiment_error` (so the
     sum of squares is the sum of the squared reported errors), the lateral stress of confined tests
     on the same scale, and the lateral strain of unconfined ones at LATERAL_WEIGHT."""
 
     def __init__(self, experiments: list[Experiment], lateral_range: float = 1.0):
-        self.items = []
+        self.items: list[_OutputRows] = []
         for e in experiments:
             t, ctrl = at_rest(e, "time"), at_rest(e, "axial_strain" if e.control == "strain" else "axial_stress")
-            skip = 1 if e.time[0] > 0 else 0          # the prepended state at rest is not a sample
             sa, ea = e.part("axial_stress"), e.part("axial_strain")
             ref = float(np.max(np.abs(sa))) if e.control == "strain" else abs(float(np.median(ea[-5:])))
             lat, w_lat = None, 0.0
@@ -729,25 +742,27 @@ class _OutputError:
                 mask = sa <= lateral_range * float(np.max(sa)) if e.kind == "rate" else np.ones(sa.size, bool)
                 lat = np.where(mask, e.part("lateral_strain"), np.nan)
                 w_lat = LATERAL_WEIGHT / max(float(np.nanmax(np.abs(lat))), 1e-300)
-            self.items.append((e, t, ctrl, skip, ea if e.control == "stress" else sa, 1.0 / max(ref, 1e-300),
-                               lat, w_lat, 1.0 / math.sqrt(sa.size)))
+            self.items.append(_OutputRows(e, t, ctrl, 1 if e.time[0] > 0 else 0,
+                                          ea if e.control == "stress" else sa, 1.0 / max(ref, 1e-300),
+                                          lat, w_lat, 1.0 / math.sqrt(sa.size)))
 
     def axial_rows(self):
         """(start, stop) of each experiment's axial rows in the residual (their norm is its error)."""
         k = 0
-        for e, t, ctrl, skip, meas, *_, lat, w_lat, sq in self.items:
-            yield k, k + meas.size
-            k += meas.size * (2 if lat is not None else 1)
+        for it in self.items:
+            yield k, k + it.measured.size
+            k += it.measured.size * (2 if it.lateral is not None else 1)
 
     def __call__(self, arrays) -> np.ndarray:
         out = []
-        for e, t, ctrl, skip, meas, w, lat, w_lat, sq in self.items:
-            r = _integrate(t, ctrl, e.control == "stress", e.confined, *arrays, PREDICTION_SUBSTEPS)
-            pred = r[0 if e.control == "stress" else 1, skip:]
-            out.append((pred - meas) * (w * sq))
-            if lat is not None:
-                pl = r[3, skip:] if e.confined else -r[2, skip:]
-                out.append(np.nan_to_num((pl - lat) * (w_lat * sq)))
+        for it in self.items:
+            e = it.experiment
+            r = _integrate(it.t, it.control, e.control == "stress", e.confined, *arrays, PREDICTION_SUBSTEPS)
+            pred = r[0 if e.control == "stress" else 1, it.skip:]
+            out.append((pred - it.measured) * (it.weight * it.per_sample))
+            if it.lateral is not None:
+                pl = r[3, it.skip:] if e.confined else -r[2, it.skip:]
+                out.append(np.nan_to_num((pl - it.lateral) * (it.lateral_weight * it.per_sample)))
         return np.concatenate(out)
 
 
