@@ -6,7 +6,7 @@ punch moving), stepping loop only.
 
 Prints (rank 0) seconds per step, particle-steps/s, the parallel efficiency against a 1-rank run made
 in the same job (--no-reference skips it), ghost bytes sent per step and rank, and the share of time
-in communication (ghost refresh + global decisions per step; rebuild migration separately).
+in communication (ghost refresh and every collective: global decisions and sums).
 """
 from __future__ import annotations
 
@@ -27,11 +27,11 @@ def timed(domain, steps, material):
     case.bond_material.law = "elastic"
     sim = compression.build(case, domain=domain).sim
     sim.run(100)
-    c0 = getattr(domain, "comm_seconds", 0.0)
+    c0 = domain.comm_seconds
     t0 = time.perf_counter()
     sim.run(steps)
     wall = time.perf_counter() - t0
-    comm = getattr(domain, "comm_seconds", 0.0) - c0
+    comm = domain.comm_seconds - c0
     return sim, wall, comm
 
 

@@ -53,6 +53,10 @@ class SerialDomain:
     size = 1
     is_root = True
     comm = None
+    # the counters of SlabDomain, always zero here
+    bytes_per_step = 0
+    rebuild_seconds = 0.0
+    comm_seconds = 0.0
 
     def on_root(self, fn):
         return fn()
@@ -105,7 +109,7 @@ class SlabDomain:
         self.bounds = None  # inner slab boundaries, size - 1 values
         self.bytes_per_step = 0
         self.rebuild_seconds = 0.0  # rebuilds: migration, balancing, ghost set-up
-        self.comm_seconds = 0.0      # every step: ghost refresh and the global decisions
+        self.comm_seconds = 0.0      # ghost refresh and every collective (global decisions and sums)
         self.n_rebalances = 0
         self.n_migrated = 0
 
@@ -126,11 +130,14 @@ class SlabDomain:
     def allreduce_sum(self, x):
         from mpi4py import MPI
 
+        t0 = time.perf_counter()
         if isinstance(x, np.ndarray):
             out = np.empty_like(x)
             self.comm.Allreduce(np.ascontiguousarray(x), out, op=MPI.SUM)
-            return out
-        return self.comm.allreduce(x, op=MPI.SUM)
+        else:
+            out = self.comm.allreduce(x, op=MPI.SUM)
+        self.comm_seconds += time.perf_counter() - t0
+        return out
 
     def allreduce_max(self, x):
         from mpi4py import MPI

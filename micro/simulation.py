@@ -16,6 +16,11 @@ from .state import Bonds, Particles, Walls
 # under MPI the global rebuild/blow-up check runs at most this many steps apart
 MAX_CHECK_EVERY = 50
 
+# The neighbour list holds every pair closer than the Verlet skin, so it stays complete while no particle
+# has moved more than half the skin since the build (two particles may close in from both sides). The
+# one rebuild criterion of the serial and the parallel loop: see Simulation.rebuild_displacement.
+REBUILD_SKIN_FRACTION = 0.5
+
 
 class SimulationError(RuntimeError):
     """The run cannot go on (blown up, NaN); the message names the likely cause."""
@@ -100,6 +105,11 @@ class Simulation:
         return self
 
     # -- neighbours ---------------------------------------------------------------------------
+    @property
+    def rebuild_displacement(self) -> float:
+        """Displacement since the last build past which the neighbour list may miss a pair."""
+        return REBUILD_SKIN_FRACTION * self.skin
+
     def rebuild_neighbours(self) -> None:
         p = self.p
         if self._pending_keys is not None:  # right after _start: histories are keyed by global id
@@ -133,13 +143,14 @@ class Simulation:
 
     def _advance(self, n: int) -> int:
         if not self.domain.parallel:
-            done, status, _, vmax, _ = self._kernel(n, (0.5 * self.skin) ** 2, self.vlimit**2)
+            done, status, _, vmax, _ = self._kernel(n, self.rebuild_displacement**2, self.vlimit**2)
         else:
             # one step at a time (ghosts are refreshed before each force evaluation); the rebuild and
             # blow-up decisions must be global, so every rank takes them together at a check. Checks
-            # every few steps: the list is rebuilt at a quarter skin of displacement, and the next check
-            # comes before the fastest particle can have moved another quarter (half the skin in all)
+            # every few steps: the list is rebuilt at half the rebuild displacement, and the next check
+            # comes before the fastest particle can have moved the other half
             inf = np.inf
+            early = 0.5 * self.rebuild_displacement
             done = 0
             vmax = dmax = 0.0
             while done < n:
@@ -151,11 +162,10 @@ class Simulation:
                     dmax = max(dmax, d2) if d2 == d2 else inf
                 done += k
                 vmax, dmax = self.domain.allreduce_max(np.array([vmax, dmax]))
-                quarter = 0.25 * self.skin
                 step_len = math.sqrt(vmax) * self.dt if vmax < inf else inf
-                self._check_every = int(max(1, min(MAX_CHECK_EVERY, quarter / max(2.0 * step_len, 1e-300))))
+                self._check_every = int(max(1, min(MAX_CHECK_EVERY, early / max(2.0 * step_len, 1e-300))))
                 status = (stepper.STATUS_BLOWUP if not vmax < self.vlimit**2 else
-                          stepper.STATUS_REBUILD if dmax > quarter**2 else stepper.STATUS_DONE)
+                          stepper.STATUS_REBUILD if dmax > early**2 else stepper.STATUS_DONE)
                 if status != stepper.STATUS_DONE:
                     break
                 vmax = dmax = 0.0
