@@ -14,7 +14,7 @@ number of ranks: 1 rank and K ranks give the same trajectory to the last bit.
 
 Rebuilds (decided globally at checks a few steps apart, once some particle has moved a quarter of the
 Verlet skin, so that none can have moved the half that keeps the list complete before the next check:
-``Simulation.step``) migrate particles
+``Simulation._advance``) migrate particles
 to their slab's owner with their wall history, the bonds and contact histories attached to them, and
 re-balance the slab boundaries by particle count when the imbalance exceeds IMBALANCE_LIMIT.
 """
