@@ -40,6 +40,7 @@ with a shorter time step: that would not change a preconditioner that does not w
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,17 +106,20 @@ def as_options(spec) -> LinearSolverOptions:
 class LinearSolver:
     """Solves the free-DOF tangent systems of one problem.
 
-    ``near_nullspace`` (ndofs, k) holds the rigid-body modes on *all* DOFs and ``free`` the DOFs that
+    ``near_nullspace`` (ndofs, k) holds the rigid-body modes on *all* DOFs, or is a callable returning
+    them, called at the first AMG set-up only (a direct solve never needs them); ``free`` the DOFs that
     are unknowns of the system; ``blocksize`` is the number of DOFs per node in that full numbering.
     Without them the AMG works on the free system with its default (constant) near-null space."""
 
     def __init__(self, symmetric: bool = True, rtol: float = 1e-6, max_krylov: int = 25,
-                 options=None, dim: int = 3, near_nullspace: np.ndarray | None = None,
+                 options=None, dim: int = 3,
+                 near_nullspace: np.ndarray | Callable[[], np.ndarray] | None = None,
                  free: np.ndarray | None = None, blocksize: int = 1):
         self.symmetric, self.rtol, self.max_krylov = symmetric, rtol, max_krylov
         self.options = as_options(options)
         self.dim = dim
         self.near_nullspace, self.free, self.blocksize = near_nullspace, free, blocksize
+        self._amg_space = None    # what _setup needs of free and the near-null space, see _amg_inputs
         self.method = None if self.options.method == "auto" else self.options.method
         self.lu = None
         self.factorisations = 0
@@ -125,6 +129,26 @@ class LinearSolver:
         self.solves = 0
         self._amg = None          # (preconditioner LinearOperator, use CG?)
         self._per_decade = None   # Krylov iterations per decade of residual reduction, fresh hierarchy
+
+    @property
+    def near_nullspace(self) -> np.ndarray | None:
+        if callable(self._near_nullspace):
+            self._near_nullspace = np.asarray(self._near_nullspace())
+        return self._near_nullspace
+
+    @near_nullspace.setter
+    def near_nullspace(self, value):
+        self._near_nullspace = value
+        self._amg_space = None
+
+    @property
+    def free(self) -> np.ndarray | None:
+        return self._free
+
+    @free.setter
+    def free(self, value):
+        self._free = value
+        self._amg_space = None
 
     def reset(self):
         self.lu = None
@@ -186,24 +210,19 @@ class LinearSolver:
             if asym > 1e-10 * abs(A).max():
                 use_cg = False
         n = A.shape[0]
-        B = self.near_nullspace
-        if B is not None and self.free is not None and B.shape[0] != n:
-            # put the constrained DOFs back as decoupled rows (diagonal of the size of the tangent's)
-            # so that the blocks of the full numbering are whole nodes; the near-null space is zero
-            # there, so the coarse spaces do not contain them and the smoother solves them exactly
+        constrained, B = self._amg_inputs(n)
+        if constrained is not None:
+            # the constrained DOFs' decoupled rows: see _amg_inputs for why
             N = B.shape[0]
             free = self.free
             coo = A.tocoo()
-            constrained = np.setdiff1d(np.arange(N), free)
             d = float(np.abs(A.diagonal()).mean()) or 1.0
             Af = sp.csr_matrix((np.concatenate([coo.data, np.full(constrained.size, d)]),
                                 (np.concatenate([free[coo.row], constrained]),
                                  np.concatenate([free[coo.col], constrained]))), shape=(N, N))
-            Bf = B.copy()
-            Bf[constrained] = 0.0
             bs = self.blocksize if N % self.blocksize == 0 else 1
             mat = Af.tobsr(blocksize=(bs, bs)) if bs > 1 else Af
-            ml = pyamg.smoothed_aggregation_solver(mat, B=Bf, symmetry="symmetric" if use_cg else
+            ml = pyamg.smoothed_aggregation_solver(mat, B=B, symmetry="symmetric" if use_cg else
                                                    "nonsymmetric", smooth="energy")
             cycle = _v_cycle(ml)
             work = np.zeros(N)
@@ -213,7 +232,7 @@ class LinearSolver:
                 work[free] = v
                 return cycle(work)[free]
         else:
-            ml = pyamg.smoothed_aggregation_solver(A.tocsr(), B=None if B is None else B[:n],
+            ml = pyamg.smoothed_aggregation_solver(A.tocsr(), B=B,
                                                    symmetry="symmetric" if use_cg else "nonsymmetric",
                                                    smooth="energy")
             apply = _v_cycle(ml)
@@ -221,6 +240,39 @@ class LinearSolver:
         self.amg_levels = len(ml.levels)
         self.amg_complexity = ml.operator_complexity()
         self.amg_setups += 1
+
+    def _amg_inputs(self, n: int):
+        """(constrained DOFs, near-null space on the full numbering with their rows zero) for a hierarchy
+        on the full numbering, or (None, near-null space rows of the n unknowns, or None) for one on the
+        system itself.  Computed at the first set-up and kept: they depend on ``free`` and the near-null
+        space alone, not on the tangent."""
+        if self._amg_space is None:
+            B, free = self.near_nullspace, self.free
+            if B is None:
+                space = (None, None)
+            elif free is not None:
+                if len(free) != n:
+                    raise ValueError(f"a system of {n} unknowns, but {len(free)} free DOFs")
+                if len(free) != B.shape[0]:
+                    # the constrained DOFs are put back as decoupled rows (see _setup) so that the
+                    # blocks of the full numbering are whole nodes; the near-null space is zero there,
+                    # so the coarse spaces do not contain them and the smoother solves them exactly
+                    constrained = np.setdiff1d(np.arange(B.shape[0]), free)
+                    Bf = np.array(B, dtype=float)
+                    Bf[constrained] = 0.0
+                    space = (constrained, Bf)
+                else:
+                    # every DOF is free, but the system's row i is still DOF free[i]: the modes must be
+                    # sampled at those DOFs in that order (B[:n] would be right only for free = 0..n-1)
+                    space = (None, B[free])
+            elif B.shape[0] == n:
+                space = (None, B)
+            else:
+                # without free, nothing says which n of the near-null space's rows are the unknowns
+                raise ValueError(f"a near-null space on {B.shape[0]} DOFs for a system of {n} unknowns "
+                                 "needs the free DOFs")
+            self._amg_space = space
+        return self._amg_space
 
     def _krylov(self, A, b, x, tol_abs, cap):
         """Krylov iterations from x until the true residual is <= tol_abs or cap iterations; returns

@@ -99,9 +99,10 @@ class Problem:
         # FORCE_FLOOR of it, so a body that relaxes to zero stress (Norton n < 1 does, in finite time)
         # under held displacements and no load still converges instead of chasing round-off
         self.force_scale = 0.0
-        # the wall's friction makes the tangent non-symmetric; the laws' tangents are symmetric
+        # the wall's friction makes the tangent non-symmetric; the laws' tangents are symmetric.  The
+        # rigid-body modes are passed uncomputed: only an AMG set-up needs them, a direct solve never
         self.solver = LinearSolver(symmetric=not self.walls, options=linear_solver, dim=disc.dim,
-                                   near_nullspace=disc.rigid_body_modes(), free=self.free,
+                                   near_nullspace=disc.rigid_body_modes, free=self.free,
                                    blocksize=disc.node_blocksize())
 
     def initial_state(self) -> State:

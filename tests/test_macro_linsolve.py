@@ -6,12 +6,13 @@ by the Newton tolerance times the conditioning, not by the linear solver.
 """
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from macro import meshes
 from macro.card import MaterialCard
 from macro.discretisation import Discretisation
 from macro.laws import law_from_card
-from macro.linsolve import LinearSolverOptions
+from macro.linsolve import LinearSolver, LinearSolverOptions
 from macro.loads import Dirichlet, LoadSet, Pressure
 from macro.model import ModelError, parse_model
 from macro.silo import SiloModel, build as build_silo
@@ -128,3 +129,126 @@ def test_auto_choice_and_model_file_option():
     with pytest.raises(ModelError, match=r"custom.linear_solver.*method 'amg': expected one of auto, "
                                          "direct, iterative"):
         parse_model(base)
+
+
+def counted_modes(monkeypatch):
+    """Counts the calls of Discretisation.rigid_body_modes (the AMG's near-null space)."""
+    calls = []
+    original = Discretisation.rigid_body_modes
+
+    def counting(self):
+        calls.append(1)
+        return original(self)
+
+    monkeypatch.setattr(Discretisation, "rigid_body_modes", counting)
+    return calls
+
+
+@pytest.mark.parametrize("method", [None, "direct"])
+def test_direct_path_never_builds_the_near_null_space(monkeypatch, method):
+    """"auto" below the threshold and "direct": the rigid-body modes are never computed."""
+    calls = counted_modes(monkeypatch)
+    prob = quarter_ring(method, "prony-norton", n=2)
+    history(prob, steps=2)
+    assert prob.solver.method == "direct" and prob.solver.solves > 0
+    assert calls == []
+
+
+def test_iterative_path_builds_the_near_null_space_once(monkeypatch):
+    calls = counted_modes(monkeypatch)
+    prob = quarter_ring("iterative", "fast-norton", n=2)
+    assert calls == []
+    history(prob, steps=3)
+    assert prob.solver.amg_setups >= 2 and len(calls) == 1
+
+
+def tangent_system(law="prony-norton", n=2):
+    """A creep-step tangent of the 3D wall and its right-hand side (free DOFs), with the problem."""
+    prob = quarter_ring("direct", law, n=n)
+    state = Simulation(prob, Controls(0.0)).run()
+    f_ext = prob.loads.external_force(3600.0)
+    _, upd, walls, r, _ = prob.evaluate(state.u * 1.01, state, 3600.0, f_ext)
+    return prob, prob.matrix(upd, walls), r[prob.free]
+
+
+def iterative_solver(prob, **kw):
+    kw = {"options": "iterative", "dim": 3, "near_nullspace": prob.disc.rigid_body_modes,
+          "free": prob.free, "blocksize": prob.disc.node_blocksize(), **kw}
+    return LinearSolver(**kw)
+
+
+def test_repeated_amg_setups_reuse_the_constrained_set():
+    """The constrained DOFs and the restricted near-null space are computed at the first set-up only
+    (the same arrays at every later one, the modes built once); a rebuilt hierarchy gives bit for bit
+    the answer of a fresh solver."""
+    prob, K, b = tangent_system()
+    calls = []
+    solver = iterative_solver(prob, near_nullspace=lambda: calls.append(1) or prob.disc.rigid_body_modes())
+    target = 1e-8 * np.linalg.norm(b)
+    x0 = solver.solve(K, b, target=target)
+    constrained, B = solver._amg_space
+    assert np.array_equal(constrained, prob.system.constrained)
+    for _ in range(2):
+        solver.reset()    # drops the hierarchy: the next solve sets it up again
+        x = solver.solve(K, b, target=target)
+        assert solver._amg_space[0] is constrained and solver._amg_space[1] is B
+        assert np.array_equal(x, x0)
+    assert solver.amg_setups == 3 and calls == [1]
+    assert np.array_equal(iterative_solver(prob).solve(K, b, target=target), x0)
+
+
+def captured_amg_input(monkeypatch):
+    """The matrix and near-null space the AMG hierarchy is built from."""
+    import pyamg
+    seen = {}
+    original = pyamg.smoothed_aggregation_solver
+
+    def capture(A, B=None, **kw):
+        seen["A"], seen["B"] = A, B
+        return original(A, B=B, **kw)
+
+    monkeypatch.setattr(pyamg, "smoothed_aggregation_solver", capture)
+    return seen
+
+
+def test_near_null_space_rows_follow_the_free_dofs(monkeypatch):
+    """With constrained DOFs the hierarchy is built in the full numbering: the near-null space is the
+    rigid-body modes at the free DOFs and zero at the constrained ones, which are decoupled unit-scaled
+    rows of the matrix.  With every DOF free but listed in another order, the near-null space rows are
+    those of free (the system's row i is DOF free[i]), and the solution is the permuted one."""
+    prob, K, b = tangent_system("elastic")
+    modes = prob.disc.rigid_body_modes()
+    seen = captured_amg_input(monkeypatch)
+    iterative_solver(prob).solve(K, b, target=1e-10 * np.linalg.norm(b))
+    free, con = prob.free, prob.system.constrained
+    assert seen["B"].shape == modes.shape
+    assert np.array_equal(seen["B"][free], modes[free]) and not seen["B"][con].any()
+    full = seen["A"].tocsr()     # node blocks (BSR) store zeros: compare values, not structure
+    assert np.array_equal(full[free][:, free].toarray(), K.toarray())
+    assert not full[con][:, free].count_nonzero() and not full[free][:, con].count_nonzero()
+    off = full[con][:, con].toarray()
+    d = np.abs(K.diagonal()).mean()
+    assert np.array_equal(off, np.diag(np.full(con.size, d)))
+
+    # every DOF free, in a permuted order: the free system of the DOFs `order` (a tangent without
+    # constraints would be singular, so the constrained DOFs get a stiff diagonal)
+    N = prob.disc.ndofs
+    full_K = (full + sp.diags(np.isin(np.arange(full.shape[0]), con) * 1e3 * np.abs(K.diagonal()).max())).tocsr()
+    full_b = np.zeros(N)
+    full_b[free] = b
+    order = np.random.default_rng(0).permutation(N)
+    ref = iterative_solver(prob, free=np.arange(N)).solve(full_K, full_b, target=1e-10 * np.linalg.norm(b))
+    perm = iterative_solver(prob, free=order)
+    x = perm.solve(full_K[order][:, order].tocsr(), full_b[order], target=1e-10 * np.linalg.norm(b))
+    assert np.array_equal(seen["B"], modes[order])
+    assert np.abs(x - ref[order]).max() < 1e-7 * np.abs(ref).max()
+
+
+def test_near_null_space_without_free_dofs_must_match_the_system():
+    prob, K, b = tangent_system("elastic")
+    with pytest.raises(ValueError, match=r"near-null space on \d+ DOFs for a system of \d+ unknowns "
+                                         "needs the free DOFs"):
+        iterative_solver(prob, free=None).solve(K, b)
+    modes = prob.disc.rigid_body_modes()[prob.free]
+    x = LinearSolver(options="iterative", near_nullspace=modes).solve(K, b, target=1e-10 * np.linalg.norm(b))
+    assert np.abs(K @ x - b).max() < 1e-8 * np.abs(b).max()
