@@ -9,6 +9,8 @@ from __future__ import annotations
 import importlib
 import sys
 
+ABORT_GRACE_S = 0.5   # seconds between a rank's error report and MPI_Abort
+
 LEVELS = {
     "micro": ("micro.cli", "bonded-particle DEM: cases, runs, batches"),
     "macro": ("macro.cli", "scikit-fem models driven by a material card"),
@@ -35,11 +37,15 @@ def main(argv: list[str] | None = None) -> int:
         comm = world()
         if comm is None:
             raise
+        import time
         import traceback
 
-        traceback.print_exc()
+        # the one line first: mpiexec may drop what a rank wrote last once the abort kills it
         print(f"icebond: rank {comm.Get_rank()} of {comm.Get_size()} failed: {type(exc).__name__}: {exc}; "
               "aborting all ranks", file=sys.stderr, flush=True)
+        traceback.print_exc()
+        sys.stderr.flush()
+        time.sleep(ABORT_GRACE_S)   # let mpiexec forward this rank's output before the abort
         comm.Abort(1)
         return 1
 
