@@ -204,6 +204,12 @@ def test_branches_with_their_own_exponents():
     S = branch_responses(t, x, rates, n, al, 2)
     for i in range(3):
         assert np.array_equal(S[:, i], branch_responses(t, x, rates[i:i + 1], n[i], al[i], 2)[:, 0])
+        # the NumPy reference: a one-branch card without spring under the same strain, σ / E = s; on the
+        # strain's scale (the fast n = 0.1 branch sits at (ẋ/a)^10 ~ 6e-30, below the reference's
+        # Newton tolerance of 1e-14 of the trial strain)
+        one = branches_card((1.0,), (rates[i],), n[i], al[i])
+        ref = uniaxial_response(one, t, strain=x, substeps=2).stress / E
+        assert np.abs(S[:, i] - ref).max() < 1e-12 * x.max()
     a = simulate(branches_card(n=[0.4, 0.4], hardening=[0.4, 0.4]), t, stress=2e5 * x / x.max())
     b = simulate(branches_card(), t, stress=2e5 * x / x.max())
     assert np.array_equal(a.axial_strain, b.axial_strain)
