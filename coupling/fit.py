@@ -1216,7 +1216,6 @@ def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, 
             if share > EDGE_SHARE and edge != 0.0:
                 notes.append(f"{share:.0%} of the branch modulus has {name} = {edge:g}, the edge of the "
                              f"dictionary's grid {grid}")
-    _seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
     num = den = 0.0
     for e in fitted:
         if not e.confined and np.any(e.lateral_strain != 0):
@@ -1225,6 +1224,11 @@ def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, 
             den += float(ea @ ea)
     if den > 0:
         out["poisson_from_lateral_strain"] = num / den
+        if num / den >= 0.5:
+            notes.append(f"the unconfined lateral strain alone gives Poisson's ratio {num / den:.3g} >= 0.5: the "
+                         "packing dilates (its particles rearrange), which the law (lateral strain = nu x axial "
+                         "strain) does not model; nu comes from the confined tests")
+    _seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
     nu_c = poisson_from_confined(fitted, pooled, lateral_range)
     if nu_c is not None:
         out["poisson_from_confined_tests"] = nu_c

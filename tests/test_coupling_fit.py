@@ -347,3 +347,22 @@ def test_branches_fit_from_confined_tests_alone(tmp_path):
     assert "no unconfined curve" in r.diagnostics["optimizer"]
     assert rel(r.card.elastic.poisson, 0.3) < 1e-3
     assert max(r.fit_errors.values()) < 1e-2
+
+
+def test_branches_fit_flags_a_dilating_packing_and_takes_nu_from_the_confined_test(tmp_path):
+    """The micro packing's lateral strain exceeds half its axial strain (it dilates): every unconfined
+    lateral strain doubled (apparent ν = 0.6) is flagged in the notes, while ν still comes out of the
+    confined curve (within 1e-2: the lateral rows count at 3 %) and the moduli, fitted on the axial
+    stress, are untouched (curves within 3e-3, measured 1.3e-3 with 100 samples a curve)."""
+    write_synthetic_experiments(tmp_path, BR, [0], RATES, CREEP, RELAX, points=100, confined=[0.1])
+    for e in load_experiments(tmp_path).experiments:
+        if not e.confined:
+            rows = [line.split(",") for line in e.curve_path.read_text().splitlines()]
+            for row in rows[1:]:
+                row[2] = repr(2.0 * float(row[2]))
+            e.curve_path.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    r = fit_experiments(tmp_path)
+    assert r.diagnostics["poisson_from_lateral_strain"] == pytest.approx(0.6, rel=1e-6)
+    assert any("dilates" in note for note in r.diagnostics["notes"])
+    assert abs(r.card.elastic.poisson - 0.3) < 1e-2
+    assert max(r.fit_errors.values()) < 3e-3
