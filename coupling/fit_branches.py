@@ -202,12 +202,21 @@ def _fit_nu(vp, x0, w, cols, confined_only: bool = False):
     return float(sol.x[0]), float(np.sum(sol.fun ** 2))
 
 
+def _active(w, cols):
+    """(E∞ and the non-zero branch moduli, their sum E0, their dictionary columns) of an NNLS solution
+    [E∞, E_cols...], round-off moduli dropped."""
+    from .fit import nnls_moduli
+    w, e0 = nnls_moduli(w, "branch")
+    used = w[1:] > 0
+    return np.concatenate([w[:1], w[1:][used]]), e0, cols[used]
+
+
 def fit_branches(experiments, rates=None, lateral_range: float = 1.0, cache=None) -> BranchParams:
     """NNLS over the dictionary (every grid rate with every (n, α) of N_GRID x ALPHA_GRID) on the
     unconfined curves, then ν by least squares on the confined curves and the lateral strain.  Without
     unconfined curves the moduli and ν are fitted together on the confined ones (variable projection).
     Columns whose response stays below KEEP_ABOVE of the strain in every curve are left out."""
-    from .fit import _initial_nu, nnls_moduli
+    from .fit import _initial_nu
     rates = rate_grid(experiments) if rates is None else np.asarray(rates, dtype=float)
     a, n, alpha = dictionary(rates)
     vp = _BranchVarPro(experiments, a, n, alpha, lateral_range, cache)
@@ -217,9 +226,7 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0, cache=None
         Phi, y = vp.unconfined_rows(cols)
         w = _nnls(Phi, y)
         cost = float(np.sum((Phi @ w - y) ** 2))
-        w, e0 = nnls_moduli(w, "branch")
-        used = w[1:] > 0
-        cols, w = cols[used], np.concatenate([w[:1], w[1:][used]])
+        w, e0, cols = _active(w, cols)
         nu, cost_nu = _fit_nu(vp, nu0, w, cols)
         status = (f"NNLS over {a.size} dictionary branches ({rates.size} rates x n in {N_GRID} x alpha in "
                   f"{ALPHA_GRID}) on the unconfined curves: {cols.size} active; nu by least squares on the "
@@ -237,9 +244,7 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0, cache=None
         nu = float(sol.x[0])
         w, r = solve(nu)
         cost = float(np.sum(r ** 2))
-        w, e0 = nnls_moduli(w, "branch")
-        used = w[1:] > 0
-        cols, w = cols[used], np.concatenate([w[:1], w[1:][used]])
+        w, e0, cols = _active(w, cols)
         status = "no unconfined curve: moduli (NNLS over the dictionary) and nu fitted together on the confined ones"
     return BranchParams(e0, nu, a[cols], w[1:] / e0, n[cols], alpha[cols], cost=cost, status=status)
 
