@@ -60,7 +60,7 @@ def law_arrays(card):
     bw = np.asarray(pr.bulk_weights if pr is not None and pr.bulk_weights is not None else (), dtype=float)
     bt = np.asarray(pr.bulk_times if pr is not None and pr.bulk_times is not None else (), dtype=float)
     no = card.norton
-    A, n, alpha = (no.A, no.n, getattr(no, "hardening", 0.0)) if no is not None else (0.0, 1.0, 0.0)
+    A, n, alpha = (no.A, no.n, no.hardening) if no is not None else (0.0, 1.0, 0.0)
     return (2.0 * el.shear_modulus, gw, gt, el.bulk_modulus, bw, bt, float(A), float(n), float(alpha))
 
 

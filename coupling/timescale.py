@@ -5,7 +5,8 @@ parameters to that accelerated time, so a law fitted to micro curves lives in ac
 second of micro time stands for S seconds of real time (S = 200 for the paper's cases), every time
 constant of the card is stretched by S and every rate shrinks by S:
 
-    tau_i -> S tau_i,     A -> A / S  (creep rate A sigma^n),     rate_0 -> rate_0 / S,
+    tau_i -> S tau_i,     A -> A / S  (creep rate A sigma^n),     a_i -> a_i / S  (branch rates),
+    rate_0 -> rate_0 / S,
 
 while the moduli, weights, n, sigma_0 and k are unchanged (a pure change of the time unit). The card
 records the factor in [provenance] time_scale so the change is never applied twice silently.
@@ -33,7 +34,7 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
                         bulk_times=None if prony.bulk_times is None else tuple(t * factor for t in prony.bulk_times))
     norton = card.norton if card.norton is None else replace(card.norton, A=card.norton.A / factor)
     strength = card.strength if card.strength is None else replace(card.strength, rate_0=card.strength.rate_0 / factor)
-    branches = getattr(card, "branches", None)
+    branches = card.branches
     if branches is not None:   # ṗ_i = a_i |s_i|^n p_i^(-α): a rate, like Norton's A
         branches = replace(branches, rates=tuple(a / factor for a in branches.rates))
     prov["time_scale"] = float(factor)
@@ -44,8 +45,8 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
     for key in ("time_s", "relaxation_times_s"):
         if key in validity:
             validity[key] = [v * factor for v in validity[key]]
-    if "strain_rate_per_s" in validity:
-        validity["strain_rate_per_s"] = [v / factor for v in validity["strain_rate_per_s"]]
+    for key in [k for k in validity if k.endswith("_per_s")]:   # strain rates, branch rates
+        validity[key] = [v / factor for v in validity[key]]
     if validity:
         extra["validity"] = validity
     extra = _rescale_tables(extra, factor)
@@ -83,4 +84,6 @@ def _rescale_tables(extra: dict, S: float) -> dict:
     prov = out.get("provenance", {})
     if "tau_grid_s" in prov:
         prov["tau_grid_s"] = times(prov["tau_grid_s"])
+    if "branch_rate_grid_per_s" in prov:
+        prov["branch_rate_grid_per_s"] = [a / S for a in prov["branch_rate_grid_per_s"]]
     return out

@@ -1,4 +1,6 @@
 """Micro (accelerated) time to real time: the card's response is the same curve on a stretched axis."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -35,8 +37,15 @@ def test_scaled_branches_card_gives_the_same_response():
     c = MaterialCard.from_dict({"law": "norton-branches", "elastic": {"youngs_modulus": 8e7, "poisson": 0.15},
                                 "branches": {"weights": [0.5, 0.3], "rates": [50.0, 0.5], "n": 0.4,
                                              "hardening": 0.4}})
-    r = to_real_time(c, S)
+    extra = {"validity": {"time_s": [1e-4, 0.05], "strain_rate_per_s": [0.1, 8.0],
+                          "branch_rates_per_s": [0.01, 1e5]},
+             "provenance": {"branch_rate_grid_per_s": [0.01, 0.1, 1.0]}}
+    r = to_real_time(replace(c, extra=extra), S)
     assert r.branches.rates == (50.0 / S, 0.5 / S)
+    v = r.extra["validity"]
+    assert v["time_s"] == pytest.approx([0.02, 10.0]) and v["strain_rate_per_s"] == pytest.approx([5e-4, 0.04])
+    assert v["branch_rates_per_s"] == pytest.approx([5e-5, 500.0])
+    assert r.extra["provenance"]["branch_rate_grid_per_s"] == pytest.approx([5e-5, 5e-4, 5e-3])
     t = np.linspace(0, 0.05, 400)
     eps = np.minimum(t / 0.01, 1.0) * 5e-3
     a = uniaxial_response(c, t, strain=eps).stress
@@ -52,8 +61,6 @@ def test_fit_tables_follow_the_time_scale():
                              "relaxation_modulus": {"times": [1e-3, 1e-2], "mean_Pa": [1.0, 2.0]}},
              "holdout": {"results": {"c": {"time_micro_s": 0.01, "rms_error": 0.05}}},
              "provenance": {"tau_grid_s": [1e-4, 1e-3]}}
-    from dataclasses import replace
-
     r = to_real_time(replace(c, extra=extra), S)
     u = r.extra["uncertainty"]
     assert u["mean"]["A"] == pytest.approx(1e-19 / S) and u["std"]["A"] == pytest.approx(1e-20 / S)
