@@ -407,9 +407,16 @@ class Params:
     cost: float = 0.0
     status: str = ""
 
+    @property
+    def law(self) -> str:
+        """The card law these parameters make (a Prony series where a term is left, a dashpot with A)."""
+        return {(True, True): "prony-norton", (True, False): "prony", (False, True): "norton",
+                (False, False): "elastic"}[(bool(np.any(self.weights > 0)), self.A is not None)]
+
     def card(self, extra: dict | None = None, source: str = "fit") -> MaterialCard:
         keep = self.weights > 0
-        data: dict[str, Any] = {"elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}}
+        data: dict[str, Any] = {"law": self.law,
+                                "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}}
         if keep.any():
             w, tau = [float(v) for v in self.weights[keep]], [float(v) for v in self.times[keep]]
             # bulk spectrum = shear spectrum: Poisson's ratio does not relax (see module docstring)
@@ -418,8 +425,6 @@ class Params:
             data["norton"] = {"A": self.A, "n": self.n}
             if self.alpha:
                 data["norton"]["hardening"] = self.alpha
-        data["law"] = {(True, True): "prony-norton", (True, False): "prony", (False, True): "norton",
-                       (False, False): "elastic"}[("prony" in data, "norton" in data)]
         return finish_card(data, self, extra, source)
 
     def flat(self) -> dict[str, float]:
@@ -478,11 +483,8 @@ class _VarPro:
         if e.confined:
             w_lat = 1.0 / (scale * sqn)
         elif np.any(er != 0.0):
-            if e.kind == "rate" and self.lateral_range < 1.0:
-                # near the peak a bonded packing may dilate (micro-cracks), which the law does not
-                # describe: optionally fit the lateral strain of rate tests in the elastic range only
-                mask = sa <= self.lateral_range * float(np.max(sa))
-            w_lat = LATERAL_WEIGHT / (max(float(np.max(np.abs(er[mask]))), 1e-300) * math.sqrt(mask.sum()))
+            mask, w_lat = lateral_strain_rows(e, sa, er, self.lateral_range)
+            w_lat /= math.sqrt(mask.sum())
         return _Block(e, t, eps, sa - sl, sa, sl, er, self.responses(t, eps, self.taus),
                       1.0 / (scale * sqn), w_lat, mask)
 
@@ -547,6 +549,15 @@ class _VarPro:
         return self.solve_moduli(theta, taus)[1]
 
 
+def lateral_strain_rows(e: Experiment, sa, er, lateral_range: float):
+    """(fitted samples, weight) of an unconfined test's lateral strain er: near the peak a bonded
+    packing may dilate (micro-cracks), which the laws do not describe, so rate tests fit it only while
+    the stress sa is below ``lateral_range`` x its peak; the weight is LATERAL_WEIGHT / the largest
+    fitted |er| (per row; the callers divide by their own sqrt of the row count)."""
+    mask = sa <= lateral_range * float(np.max(sa)) if e.kind == "rate" else np.ones(sa.size, dtype=bool)
+    return mask, LATERAL_WEIGHT / max(float(np.max(np.abs(er[mask]))), 1e-300)
+
+
 def _power_integral(t, x, n):
     """∫ |x|^n dt over each sample interval, x linear in between (exact; the trapezoid rule is not near
     x = 0 when n < 1, where |x|^n has an infinite slope, and the first interval of every test starts
@@ -573,12 +584,19 @@ def residual_scale(e: Experiment, eps, sa) -> float:
     return max(float(np.max(np.abs(sa))), 1e-300)
 
 
+def from_rest(t, *columns):
+    """(samples added, t, columns...) with the state at rest (t = 0, every value 0) in front when the
+    times start later: the micro runs start from rest at t = 0 and write their first sample one
+    interval in, which read alone would be a jump from rest (the glassy response) instead of the ramp
+    it was.  The added sample (0 or 1) is not a measurement: predictions drop it again."""
+    if t[0] > 0:
+        return (1, np.concatenate([[0.0], t]), *(np.concatenate([[0.0], c]) for c in columns))
+    return (0, t, *columns)
+
+
 def at_rest(e: Experiment, name: str) -> np.ndarray:
-    """The fitted part of a column, with the state at rest (t = 0, all values 0) in front when the curve
-    starts later: the micro runs start from rest at t = 0 and write their first sample one interval
-    in, which read alone would be a jump from rest (the glassy response) instead of the ramp it was."""
-    x = e.part(name)
-    return np.concatenate([[0.0], x]) if e.time[0] > 0 else x
+    """The fitted part of a column, with the state at rest in front (:func:`from_rest`)."""
+    return from_rest(e.part("time"), e.part(name))[2]
 
 
 def _initial_nu(experiments: list[Experiment]) -> float:
@@ -732,17 +750,18 @@ class _OutputError:
     def __init__(self, experiments: list[Experiment], lateral_range: float = 1.0):
         self.items: list[_OutputRows] = []
         for e in experiments:
-            t, ctrl = at_rest(e, "time"), at_rest(e, "axial_strain" if e.control == "strain" else "axial_stress")
+            skip, t, ctrl = from_rest(e.part("time"), e.part("axial_strain" if e.control == "strain"
+                                                             else "axial_stress"))
             sa, ea = e.part("axial_stress"), e.part("axial_strain")
             ref = float(np.max(np.abs(sa))) if e.control == "strain" else abs(float(np.median(ea[-5:])))
             lat, w_lat = None, 0.0
             if e.confined:
                 lat, w_lat = e.part("lateral_stress"), 1.0 / float(np.max(np.abs(sa)))
             elif np.any(e.lateral_strain != 0):
-                mask = sa <= lateral_range * float(np.max(sa)) if e.kind == "rate" else np.ones(sa.size, bool)
-                lat = np.where(mask, e.part("lateral_strain"), np.nan)
-                w_lat = LATERAL_WEIGHT / max(float(np.nanmax(np.abs(lat))), 1e-300)
-            self.items.append(_OutputRows(e, t, ctrl, 1 if e.time[0] > 0 else 0,
+                er = e.part("lateral_strain")
+                mask, w_lat = lateral_strain_rows(e, sa, er, lateral_range)
+                lat = np.where(mask, er, np.nan)
+            self.items.append(_OutputRows(e, t, ctrl, skip,
                                           ea if e.control == "stress" else sa, 1.0 / max(ref, 1e-300),
                                           lat, w_lat, 1.0 / math.sqrt(sa.size)))
 
@@ -882,13 +901,10 @@ def fit_strength(experiments: list[Experiment], rate_0: float):
 def predict(card: MaterialCard, e: Experiment, end: int | None = None,
             substeps: int = PREDICTION_SUBSTEPS) -> PathResponse:
     """The card's response to the experiment's measured control history (first ``end`` samples),
-    integrated from rest at t = 0 when the curve starts later (see :func:`at_rest`)."""
+    integrated from rest at t = 0 when the curve starts later (see :func:`from_rest`)."""
     end = e.fit_end if end is None else end
     name = "axial_strain" if e.control == "strain" else "axial_stress"
-    t, ctrl = e.time[:end], getattr(e, name)[:end]
-    skip = 1 if e.time[0] > 0 else 0
-    if skip:
-        t, ctrl = np.concatenate([[0.0], t]), np.concatenate([[0.0], ctrl])
+    skip, t, ctrl = from_rest(e.time[:end], getattr(e, name)[:end])
     r = simulate(card, t, confined=e.confined, substeps=substeps,
                  **{"strain" if e.control == "strain" else "stress": ctrl})
     return PathResponse(*(getattr(r, f)[skip:] for f in PathResponse.__dataclass_fields__))
@@ -927,11 +943,8 @@ def creep_time_check(card: MaterialCard, e: Experiment, fraction: float = CREEP_
     dur = float(t[-1] - t[k0])
     s_tail = float(np.mean(sig[int(0.9 * sig.size):]))
     extra = t[-1] + np.geomspace(max(dur, 1e-300) * 1e-2, 100.0 * max(dur, 1e-300), 200)
-    tt = np.concatenate([[0.0], t, extra] if t[0] > 0 else [t, extra])
-    ss = np.concatenate([[0.0], sig, np.full(extra.size, s_tail)] if t[0] > 0 else
-                        [sig, np.full(extra.size, s_tail)])
+    skip, tt, ss = from_rest(np.concatenate([t, extra]), np.concatenate([sig, np.full(extra.size, s_tail)]))
     r = simulate(card, tt, stress=ss, confined=e.confined, substeps=PREDICTION_SUBSTEPS)
-    skip = 1 if t[0] > 0 else 0
     t_law = _first_crossing(tt[skip + k0:], r.axial_strain[skip + k0:], target)
     if t_micro is not None:
         out["time_micro_s"] = t_micro - float(t[k0])
@@ -1130,7 +1143,7 @@ def _uncertainty(pooled: Params, seeds: dict[int, Params], grid: np.ndarray) -> 
     # the seeds' spectra may sit on different (refined) times: compare them through E(t) on the grid
     Et = np.array([relaxation_modulus(p.card(), grid) for p in ps])
     out["relaxation_modulus"] = {"times": grid, "mean_Pa": Et.mean(axis=0), "std_Pa": Et.std(axis=0, ddof=1)}
-    if getattr(pooled, "law", None) != BRANCHES and all(
+    if pooled.law != BRANCHES and all(
             p.times.shape == ps[0].times.shape and np.array_equal(p.times, ps[0].times) for p in ps):
         # the same times for every seed (a fixed grid, no refinement): the weights compare one by one
         W = np.array([p.weights for p in ps])

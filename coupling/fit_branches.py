@@ -116,7 +116,7 @@ class _BranchVarPro:
     (by experiment name and exponents): the pooled fit and the per-seed fits use the same curves."""
 
     def __init__(self, experiments, rates, n, alpha, lateral_range: float = 1.0, cache=None):
-        from .fit import LATERAL_WEIGHT, at_rest, residual_scale
+        from .fit import at_rest, lateral_strain_rows, residual_scale
         self.rates, self.n, self.alpha = rates, n, alpha
         self.cache = {} if cache is None else cache
         self.blocks = []
@@ -129,9 +129,9 @@ class _BranchVarPro:
                 lat, w_lat = at_rest(e, "lateral_stress"), 1.0 / (scale * sqn)
             elif np.any(e.lateral_strain != 0):
                 er = at_rest(e, "lateral_strain")
-                mask = sa <= lateral_range * float(np.max(sa)) if e.kind == "rate" else np.ones(sa.size, bool)
+                mask, w_lat = lateral_strain_rows(e, sa, er, lateral_range)
                 lat = np.where(mask, er, np.nan)
-                w_lat = LATERAL_WEIGHT / (max(float(np.nanmax(np.abs(lat))), 1e-300) * math.sqrt(mask.sum()))
+                w_lat /= math.sqrt(mask.sum())
             self.blocks.append((e, t, eps, sa, 1.0 / (scale * sqn), lat, w_lat))
 
     def unconfined(self):

@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 from macro.atomic import atomic_path, write_text
 
 from .fit import FitResult, group_label, level_name, write_json
-from .law import relaxation_modulus
+from .law import BRANCHES, relaxation_modulus
 
 _PARAM_LABELS = {"youngs_modulus": "E", "poisson": "ν", "creep_rate_at_sigma_ref": "ε̇(σ_ref)",
                  "n": "n", "hardening": "α", "sigma_0": "σ_0", "k": "k"}
@@ -114,7 +114,7 @@ def _spectrum_figure(result: FitResult) -> Figure:
     fig = Figure(figsize=(10.0, 4.2), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     p = result.params
-    branches = getattr(p, "law", None) == "norton-branches"
+    branches = p.law == BRANCHES
     for s, sp in sorted(result.seed_params.items()):
         keep = sp.weights > 0
         ax1.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}",
@@ -224,7 +224,7 @@ def summary_text(result: FitResult) -> str:
     if c.prony is not None:
         lines.append("  prony times / s       " + " ".join(f"{t:.4g}" for t in c.prony.times))
         lines.append("  prony weights         " + " ".join(f"{g:.4g}" for g in c.prony.shear_weights))
-    if getattr(c, "branches", None) is not None:
+    if c.branches is not None:
         lines.append("  branches (n, alpha, rate a_i / (1/s): weight)")
         ns, alphas = c.branches.exponents
         for n, al, a, g in sorted(zip(ns, alphas, c.branches.rates, c.branches.weights)):
