@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares, nnls
 
-from macro.card import MaterialCard
+from macro.card import MaterialCard, compact_per_branch
 
 from .law import BRANCHES, branch_responses
 
@@ -66,8 +66,8 @@ class BranchParams:
         keep = self.weights > 0
         br: dict[str, Any] = {"weights": [float(v) for v in self.weights[keep]],
                               "rates": [float(v) for v in self.rates[keep]],
-                              "n": _compact(self.n[keep])}
-        alpha = _compact(self.alpha[keep])
+                              "n": compact_per_branch(self.n[keep])}
+        alpha = compact_per_branch(self.alpha[keep])
         if np.any(self.alpha[keep] != 0):
             br["hardening"] = alpha
         from .fit import finish_card
@@ -85,12 +85,6 @@ class BranchParams:
         if self.sigma_0 is not None:
             out.update(sigma_0=self.sigma_0, k=self.k)
         return out
-
-
-def _compact(values: np.ndarray):
-    """One number when every branch has the same value (the card then reads as before)."""
-    v = [float(x) for x in values]
-    return v[0] if v and all(x == v[0] for x in v) else v
 
 
 def rate_grid(experiments, per_decade: int = 2) -> np.ndarray:

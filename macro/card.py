@@ -61,6 +61,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .atomic import write_text
 
 LAWS = ("elastic", "prony", "norton", "prony-norton", "norton-branches")
@@ -130,18 +132,25 @@ class BranchesParams:
     def exponents(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """(n_i, α_i) of every branch, one entry per weight."""
         m = len(self.weights)
-        return tuple(_per_branch(self.n, m)), tuple(_per_branch(self.hardening, m))
+        return per_branch(self.n, m, "branches.n"), per_branch(self.hardening, m, "branches.hardening")
 
 
-def _per_branch(value, m: int) -> tuple[float, ...]:
-    return tuple(float(v) for v in value) if isinstance(value, (tuple, list)) else (float(value),) * m
+def per_branch(value, m: int, what: str = "value") -> tuple[float, ...]:
+    """One float per branch: a number is every branch's, a sequence must have one entry per branch."""
+    if isinstance(value, (tuple, list, np.ndarray)):
+        out = tuple(float(v) for v in value)
+        if len(out) != m:
+            raise ValueError(f"{what} has {len(out)} entries for {m} branches")
+        return out
+    return (float(value),) * m
 
 
-def _compact(values):
-    """A per-branch tuple as one number when every branch has the same value (old cards round-trip)."""
-    if not isinstance(values, (tuple, list)):
+def compact_per_branch(values):
+    """A per-branch sequence as one number when every branch has the same value (old cards round-trip)."""
+    if not isinstance(values, (tuple, list, np.ndarray)):
         return float(values)
-    return float(values[0]) if values and all(v == values[0] for v in values) else [float(v) for v in values]
+    v = [float(x) for x in values]
+    return v[0] if v and all(x == v[0] for x in v) else v
 
 
 @dataclass(frozen=True)
@@ -251,9 +260,9 @@ class MaterialCard:
                 out["norton"]["hardening"] = self.norton.hardening
         if self.branches is not None:
             b = self.branches
-            out["branches"] = {"weights": list(b.weights), "rates": list(b.rates), "n": _compact(b.n)}
+            out["branches"] = {"weights": list(b.weights), "rates": list(b.rates), "n": compact_per_branch(b.n)}
             if any(a != 0.0 for a in b.exponents[1]):
-                out["branches"]["hardening"] = _compact(b.hardening)
+                out["branches"]["hardening"] = compact_per_branch(b.hardening)
         if self.strength is not None:
             out["strength"] = {"sigma_0": self.strength.sigma_0, "rate_0": self.strength.rate_0,
                                "k": self.strength.k}

@@ -43,16 +43,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tensor
+from ..card import per_branch
 from .base import LawUpdate, hardening_increment, j2_return
-
-
-def _per_branch(value, m: int, what: str) -> tuple[float, ...]:
-    if isinstance(value, (tuple, list, np.ndarray)):
-        out = tuple(float(v) for v in value)
-        if len(out) != m:
-            raise ValueError(f"NortonBranches: {what} has {len(out)} entries for {m} branches")
-        return out
-    return (float(value),) * m
 
 
 @dataclass(frozen=True)
@@ -71,8 +63,8 @@ class NortonBranches:
         m = len(self.weights)
         object.__setattr__(self, "weights", tuple(float(w) for w in self.weights))
         object.__setattr__(self, "rates", tuple(float(a) for a in self.rates))
-        object.__setattr__(self, "n", _per_branch(self.n, m, "n"))
-        object.__setattr__(self, "hardening", _per_branch(self.hardening, m, "hardening"))
+        object.__setattr__(self, "n", per_branch(self.n, m, "NortonBranches: n"))
+        object.__setattr__(self, "hardening", per_branch(self.hardening, m, "NortonBranches: hardening"))
 
     @classmethod
     def from_card(cls, card) -> "NortonBranches":
@@ -94,16 +86,6 @@ class NortonBranches:
         m = len(self.weights)
         return {"eps": (6,), "s": (m, 6), "p": (m,), "eps_cr": (6,), "p_cr": ()}
 
-    def _unit_contract(self, t: np.ndarray) -> np.ndarray:
-        """C~ : t for tensors (6, ...): 2G~ t + λ~ tr t 1."""
-        g2, lam = 2.0 * self.unit_shear, self.unit_bulk - 2.0 * self.unit_shear / 3.0
-        out = g2 * t
-        tr = lam * tensor.trace(t)
-        out[0] += tr
-        out[1] += tr
-        out[2] += tr
-        return out
-
     def update(self, eps: np.ndarray, history: dict, dt: float) -> LawUpdate:
         pts = eps.shape[1:]
         E = self.youngs_modulus
@@ -119,7 +101,7 @@ class NortonBranches:
         dp_mean = np.zeros(pts)
         for i, (ei, a, n, alpha) in enumerate(zip(e_i, self.rates, self.n, self.hardening)):
             s_t = history["s"][i] + de
-            cs = self._unit_contract(s_t)
+            cs = tensor.contract(c_unit, s_t)
             x_t = np.sqrt(np.maximum(np.einsum("i...,i...->...", s_t, cs), 0.0))
             p_old = history["p"][i]
             x, dx = j2_return(x_t, 1.0 / 3.0, dt * a, n, p_old, alpha)
@@ -136,7 +118,7 @@ class NortonBranches:
                                       + (dx - ratio) * np.einsum("i...,j...->ij...", cn, cn))
             if e_sum > 0:
                 dp_mean = dp_mean + (ei / e_sum) * dp
-        stress = self._unit_contract(total)
+        stress = tensor.contract(c_unit, total)
         if e_sum > 0:
             eps_cr = eps - np.einsum("i,i...->...", e_i, s_new) / e_sum
             p_cr = np.einsum("i,i...->...", e_i, p_new) / e_sum
