@@ -167,20 +167,21 @@ def _unit_responses(t, x, taus):
 
 @njit(cache=True)
 def _creep_increment(y, d, n, alpha, p, h):
-    """Δp and dΔp/dy of one step at stress magnitude y (backward Euler on H = p^(1+α)/(1+α)).
+    """Δp, dΔp/dy and ΔH of one step at stress magnitude y (backward Euler on H = p^(1+α)/(1+α)).
 
-    H_new = H + d y^n, p_new = ((1+α) H_new)^(1/(1+α)); written as p (1 + d y^n / H)^(1/(1+α)) - p so
-    that a small increment on a large p keeps its digits.  α = 0: Δp = d y^n exactly (plain Norton)."""
+    H_new = H + ΔH, ΔH = d y^n, p_new = ((1+α) H_new)^(1/(1+α)); written as p (1 + ΔH / H)^(1/(1+α)) - p
+    so that a small increment on a large p keeps its digits.  α = 0: Δp = d y^n exactly (plain Norton).
+    The callers carry H next to p (H += ΔH) rather than recompute it from p with a power every step."""
     if y <= 0.0 or d == 0.0:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0
     r = d * y ** n
     if alpha == 0.0:
-        return r, n * r / y
+        return r, n * r / y, r
     if h > 0.0:
         dp = p * math.expm1(math.log1p(r / h) / (1.0 + alpha))
     else:
         dp = ((1.0 + alpha) * r) ** (1.0 / (1.0 + alpha))
-    return dp, n * r / y * (p + dp) ** (-alpha)
+    return dp, n * r / y * (p + dp) ** (-alpha), r
 
 
 @njit(cache=True)
@@ -210,7 +211,7 @@ def _solve(a, d, b, n, alpha, p, h):
         hi = top
     y = hi
     for _ in range(300):
-        dp, ddp = _creep_increment(y, d, n, alpha, p, h)
+        dp, ddp, _ = _creep_increment(y, d, n, alpha, p, h)
         g = a * y + dp - yb
         if g > 0.0:
             hi = y
@@ -229,9 +230,8 @@ def _solve(a, d, b, n, alpha, p, h):
 @njit(cache=True)
 def _advance_dashpot(q, d, n, alpha, c, p, h):
     """Commit the step's creep at the stress difference q: axial creep strain c, p and H."""
-    dp = _creep_increment(abs(q), d, n, alpha, p, h)[0]
-    p += dp
-    return (c + dp if q > 0 else c - dp), p, p ** (1.0 + alpha) / (1.0 + alpha)
+    dp, _, dh = _creep_increment(abs(q), d, n, alpha, p, h)
+    return (c + dp if q > 0 else c - dp), p + dp, h + dh
 
 
 @njit(cache=True)
@@ -322,16 +322,15 @@ def _integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, 
 
 # -- norton-branches ----------------------------------------------------------------------------------
 @njit(cache=True)
-def _branch_step(s, de, dt, a, n, alpha, p):
-    """One backward-Euler step of a unit branch: trial s + de, creep along it (H form).  Returns the new
-    s, Δp and ds/d(trial) = 1/(1 + dΔp/dx) (1 where it does not creep)."""
+def _branch_step(s, de, dt, a, n, alpha, p, h):
+    """One backward-Euler step of a unit branch (creep p, hardening variable h): trial s + de, creep
+    along it (H form).  Returns the new s, Δp, ds/d(trial) = 1/(1 + dΔp/dx) (1 where it does not
+    creep) and ΔH."""
     st = s + de
-    xt = abs(st)
     d = dt * a
-    h = p ** (1.0 + alpha) / (1.0 + alpha)
-    x = _solve(1.0, d, xt, n, alpha, p, h)
-    dp, ddp = _creep_increment(x, d, n, alpha, p, h)
-    return (x if st >= 0.0 else -x), dp, 1.0 / (1.0 + ddp)
+    x = _solve(1.0, d, abs(st), n, alpha, p, h)
+    dp, ddp, dh = _creep_increment(x, d, n, alpha, p, h)
+    return (x if st >= 0.0 else -x), dp, 1.0 / (1.0 + ddp), dh
 
 
 @njit(cache=True)
@@ -340,6 +339,7 @@ def _branch_responses(t, x, rates, n, alpha, substeps):
     out = np.zeros((t.size, m))
     s = np.zeros(m)
     p = np.zeros(m)
+    h = np.zeros(m)
     for i in range(m):
         s[i] = x[0]                    # jump from rest: elastic
         out[0, i] = s[i]
@@ -348,18 +348,20 @@ def _branch_responses(t, x, rates, n, alpha, substeps):
         de = (x[k] - x[k - 1]) / substeps
         for _ in range(substeps):
             for i in range(m):
-                s[i], dp, _ = _branch_step(s[i], de, dt, rates[i], n[i], alpha[i], p[i])
+                s[i], dp, _, dh = _branch_step(s[i], de, dt, rates[i], n[i], alpha[i], p[i], h[i])
                 p[i] += dp
+                h[i] += dh
         for i in range(m):
             out[k, i] = s[i]
     return out
 
 
 @njit(cache=True)
-def _branches_at(y_old, de, dt, rates, n, alpha, p, y_new, dp, slope):
-    """Every branch's step for the same (norm-scaled) strain increment de, into y_new, dp and slope."""
+def _branches_at(y_old, de, dt, rates, n, alpha, p, h, y_new, dp, slope, dh):
+    """Every branch's step for the same (norm-scaled) strain increment de, into y_new, dp, slope, dh."""
     for i in range(rates.size):
-        y_new[i], dp[i], slope[i] = _branch_step(y_old[i], de, dt, rates[i], n[i], alpha[i], p[i])
+        y_new[i], dp[i], slope[i], dh[i] = _branch_step(y_old[i], de, dt, rates[i], n[i], alpha[i], p[i],
+                                                        h[i])
 
 
 @njit(cache=True)
@@ -377,9 +379,11 @@ def _integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, al
     m = rates.size
     y = np.zeros(m)
     p = np.zeros(m)
+    h = np.zeros(m)
     yn = np.empty(m)
     dpn = np.empty(m)
     slope = np.empty(m)
+    dhn = np.empty(m)
     esum = E.sum()
     eps = 0.0
     t_prev = t[0]
@@ -390,13 +394,15 @@ def _integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, al
             val = c_prev + (ctrl[k] - c_prev) * j / substeps
             if not stress_control:
                 eps_new = val
+                _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, h, yn, dpn, slope, dhn)
             else:
-                # σ_a(ε) = ka E_inf ε + (ka/g) Σ E_i y_i(ε) is increasing in ε: Newton in a bracket
+                # σ_a(ε) = ka E_inf ε + (ka/g) Σ E_i y_i(ε) is increasing in ε: Newton in a bracket;
+                # the branches are committed at the last point evaluated (within 1e-15 of the root)
                 lo = -1.0
                 hi = 1.0
                 eps_new = eps
                 for _ in range(200):
-                    _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn, slope)
+                    _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, h, yn, dpn, slope, dhn)
                     f = ka * einf * eps_new - val
                     df = ka * einf
                     for i in range(m):
@@ -406,18 +412,16 @@ def _integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, al
                         hi = eps_new
                     else:
                         lo = eps_new
-                    step = f / df
-                    new = eps_new - step
+                    new = eps_new - f / df
                     if not lo < new < hi:
                         new = 0.5 * (lo + hi)
                     if abs(new - eps_new) <= 1e-15 * max(abs(new), 1e-300) or hi - lo <= 1e-16:
-                        eps_new = new
                         break
                     eps_new = new
-            _branches_at(y, g * (eps_new - eps), dt, rates, n, alpha, p, yn, dpn, slope)
             for i in range(m):
                 y[i] = yn[i]
                 p[i] += dpn[i]
+                h[i] += dhn[i]
             eps = eps_new
         t_prev = t[k]
         c_prev = ctrl[k]
