@@ -58,6 +58,7 @@ class WallMaterial:
 
 
 BREAKAGE_CRITERIA = ("normal", "shear", "strain")
+CREEP_STRESS_UNITS = {"Pa": 1.0, "MPa": 1.0e6}
 
 
 @dataclass
@@ -75,6 +76,9 @@ class BondMaterial:
     fracture_strain_compressive: float = math.inf
     breakage: list = field(default_factory=lambda: list(BREAKAGE_CRITERIA))
     law: str = "creep"
+    # the stress unit A is read with: the paper prints A as "(-)"; its code (MUSEN) evaluates A sigma^m
+    # with sigma in Pa. "MPa" reads the same A for sigma in MPa, i.e. A_Pa = A 10^(-6 m)
+    creep_stress_unit: str = "Pa"
 
     def check(self, t):
         t.positive("youngs_modulus")
@@ -89,6 +93,7 @@ class BondMaterial:
         t.positive("fracture_strain")
         t.positive("fracture_strain_compressive")
         t.choice("law", ["creep", "elastic"])
+        t.choice("creep_stress_unit", list(CREEP_STRESS_UNITS))
         for c in self.breakage:
             if c not in BREAKAGE_CRITERIA:
                 t.fail("breakage", self.breakage, f"a list drawn from {list(BREAKAGE_CRITERIA)}")
@@ -158,6 +163,8 @@ class Loading:
     target_stress: float | None = None  # Pa, compression positive (control = "stress")
     ramp_time: float = 0.0      # s to ramp the target stress from zero (control = "stress")
     hold_strain: float | None = None    # velocity control: stop the punch here and hold (relaxation)
+    time_step_control: str = "fixed"    # "adaptive": dt from the stiffness present (micro/timestep.py)
+    stop_after_peak: float | None = None  # stop once past the peak when the stress falls below this x peak
 
     def check(self, t):
         t.positive("punch_velocity")
@@ -178,8 +185,14 @@ class Loading:
             t.between("hold_strain", 0.0, 1.0, open_lo=True, open_hi=True)
             if self.end_time is None:
                 t.fail("end_time", None, "the end of the hold for hold_strain (relaxation)")
+        t.choice("time_step_control", ["fixed", "adaptive"])
         if self.time_step is not None:
             t.positive("time_step")
+            if self.time_step_control == "adaptive":
+                t.fail("time_step", self.time_step, "no time_step with time_step_control = 'adaptive' "
+                       "(the step follows the stiffness present)")
+        if self.stop_after_peak is not None:
+            t.between("stop_after_peak", 0.0, 1.0, open_lo=True, open_hi=True)
         if self.end_strain is None and self.end_time is None:
             t.fail("end_strain", None, "end_strain and/or end_time")
         if self.end_strain is not None:

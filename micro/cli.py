@@ -70,8 +70,9 @@ def _run(args) -> int:
     s = res.summary
     if res.test.sim.domain.rank != 0:
         return 0
-    keys = ["n_particles", "n_bonds", "n_broken_bonds", "youngs_modulus_Pa", "breakage_stress_Pa",
-            "breakage_strain", "steps", "dt_s", "wall_seconds"]
+    keys = ["n_particles", "n_bonds", "n_broken_bonds", "youngs_modulus_Pa", "peak_stress_Pa", "peak_strain",
+            "failed", "breakage_stress_Pa", "breakage_strain", "behaviour", "n_fragments", "steps", "dt_s",
+            "wall_seconds"]
     print(json.dumps({k: s[k] for k in keys}))
     return 0
 

@@ -18,19 +18,23 @@ from pathlib import Path
 import numpy as np
 
 from .bonding import generate_bonds
-from .case import Case, CaseError
+from .case import CREEP_STRESS_UNITS, Case, CaseError
 from .laws.creep_bond import CreepBondParams
 from .laws.hertz_mindlin import ContactMaterial, pair_table
 from .output import VTKSeries, write_csv, write_json
 from .packing import Box, Cylinder, generate_packing
+from .behaviour import classify
+from .fragments import fragment_ids, fragment_stats
 from .drivers import SERVO_EVERY, LateralProbe, StrainHold, StressServo, WallForceMeter
+from .interrupt import deferred_interrupts
 from .parallel import make_domain
 from .simulation import Simulation
 from .state import Bonds, Particles, Walls
-from .timestep import check_time_step, propose_time_step
+from .timestep import AdaptiveTimeStep, check_time_step, propose_time_step
 
 CURVE_HEADER = ["time_s", "strain", "stress_Pa", "broken_bonds"]
 LATERAL_HEADER = ["time_s", "lateral_strain", "lateral_stress_Pa"]
+TIMESTEP_HEADER = ["time_s", "dt_s", "limited_by"]
 YOUNGS_WINDOW = (0.1, 0.5)
 
 
@@ -51,13 +55,15 @@ class CompressionTest:
     sim: Simulation
     specimen: Specimen
     time_step: dict
-    n_end: int
+    n_end: int      # steps to the end at the initial time step
+    t_end: float    # simulated time to the end
     n_particles: int
     n_bonds: int
     probe: LateralProbe
     curve: dict = field(default_factory=lambda: {k: [] for k in CURVE_HEADER + LATERAL_HEADER[1:] + ["wall_forces"]})
     meter: WallForceMeter = None
     servo: StressServo | None = None  # control = "stress"
+    stopped_after_peak: bool = False
 
     def __post_init__(self):
         self.meter = WallForceMeter(self.sim)
@@ -167,12 +173,19 @@ def make_bonds(case: Case, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np
         raise CaseError(f"[bonding]: {exc}") from None
 
 
+def creep_A_pa(bm) -> float:
+    """The creep coefficient for sigma in Pa: A sigma_Pa^m = A (sigma_Pa / u)^m for the case's unit u."""
+    if bm.creep_stress_unit == "Pa":
+        return bm.creep_A
+    return bm.creep_A * CREEP_STRESS_UNITS[bm.creep_stress_unit] ** (-bm.creep_m)
+
+
 def bond_params(case: Case) -> CreepBondParams:
     bm = case.bond_material
     on = set(bm.breakage)
     return CreepBondParams(
         youngs_modulus=bm.youngs_modulus, poisson=bm.poisson,
-        creep_A=0.0 if bm.law == "elastic" else bm.creep_A, creep_m=bm.creep_m,
+        creep_A=0.0 if bm.law == "elastic" else creep_A_pa(bm), creep_m=bm.creep_m,
         yield_strength=bm.yield_strength, yield_compression_ratio=bm.yield_compression_ratio,
         normal_strength=bm.normal_strength if "normal" in on else math.inf,
         shear_strength=bm.shear_strength if "shear" in on else math.inf,
@@ -228,6 +241,10 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     bp = bond_params(case)
     proposal = propose_time_step(particles, bonds, pm.density, pm.youngs_modulus, pm.poisson,
                                  bp.youngs_modulus, bp.poisson)
+    adaptive = None
+    if ld.time_step_control == "adaptive":
+        adaptive = AdaptiveTimeStep(proposal["proposed_time_step_s"], bp.youngs_modulus, bp.shear_modulus,
+                                    contact_table(case))
     if ld.time_step is None:
         dt = proposal["proposed_time_step_s"]
     else:
@@ -238,20 +255,26 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
         dt = ld.time_step
     sim = Simulation(particles, bonds, walls, contact_table(case), bp.packed(), dt, gravity=ld.gravity,
                      contact_bonded=case.bonding.contact_between_bonded, skin=ld.skin,
-                     dt_proposed=proposal["proposed_time_step_s"], domain=domain)
-    def steps_to(strain):  # at punch_velocity
-        return math.ceil(strain * pk.specimen_height / (ld.punch_velocity * dt) - 1e-9)
+                     dt_proposed=proposal["proposed_time_step_s"], domain=domain, adaptive=adaptive)
 
-    ends = []
-    # the end strain fixes the step count only when the punch moves at constant speed throughout
+    def time_to(strain):  # at punch_velocity
+        return strain * pk.specimen_height / ld.punch_velocity
+
+    def steps_to(strain):
+        return math.ceil(time_to(strain) / dt - 1e-9)
+
+    ends, t_ends = [], []
+    # the end strain fixes the duration only when the punch moves at constant speed throughout
     if ld.end_strain is not None and ld.control == "velocity" and ld.hold_strain is None:
         ends.append(steps_to(ld.end_strain))
+        t_ends.append(time_to(ld.end_strain))
     if ld.end_time is not None:
         ends.append(math.ceil(ld.end_time / dt - 1e-9))
+        t_ends.append(ld.end_time)
     specimen = Specimen(area, pk.specimen_height, z_base, z_top, axis_xy)
     test = CompressionTest(case=case, sim=sim, specimen=specimen, time_step=proposal | {"time_step_s": dt},
-                           n_end=max(1, min(ends)), n_particles=len(r), n_bonds=len(bond_pairs),
-                           probe=LateralProbe(x, specimen))
+                           n_end=max(1, min(ends)), t_end=min(t_ends), n_particles=len(r),
+                           n_bonds=len(bond_pairs), probe=LateralProbe(x, specimen))
     if ld.control == "stress":
         sim.walls.vel[test.punch] = 0.0
         test.servo = StressServo(test, ld.target_stress, ld.ramp_time, ld.punch_velocity)
@@ -260,7 +283,10 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
             sim.add("end_strain", SERVO_EVERY, lambda s: test.strain(s) >= ld.end_strain)
     if ld.hold_strain is not None:
         # the step at which the punch reaches the strain: the hold puts it exactly there and stops it
-        sim.add("hold", max(1, steps_to(ld.hold_strain)), StrainHold(test, ld.hold_strain))
+        if adaptive is None:
+            sim.add("hold", max(1, steps_to(ld.hold_strain)), StrainHold(test, ld.hold_strain))
+        else:
+            sim.add_timed("hold", time_to(ld.hold_strain), StrainHold(test, ld.hold_strain))
     return test
 
 
@@ -288,23 +314,62 @@ class CompressionResult:
     test: CompressionTest
 
 
-def summarize(test: CompressionTest, wall_seconds: float, completed: bool) -> dict:
+def time_step_history(test: CompressionTest) -> list[tuple[float, float, str]]:
+    """(time, dt, limited_by) at every change of the step (one row for a fixed step)."""
+    sim = test.sim
+    if sim.adaptive is None:
+        return [(0.0, sim.dt, test.time_step["limited_by"])]
+    return list(sim.adaptive.history)
+
+
+def curve_judgement(c: dict, youngs: float) -> dict:
+    """Peak, failure and behaviour class of a curve (micro/behaviour.py); NaN-free curves only."""
+    if len(c["stress_Pa"]) < 3 or not np.max(c["stress_Pa"]) > 0:
+        return {"behaviour": None, "failed": False}
+    try:
+        return classify(c["strain"], c["stress_Pa"], c["lateral_strain"],
+                        youngs_modulus=youngs if youngs > 0 else None)
+    except ValueError as exc:  # e.g. no elastic part to fit on a very short run
+        return {"behaviour": None, "failed": False, "rule": f"not classified: {exc}"}
+
+
+def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragments: dict | None = None) -> dict:
     c = test.curve_arrays()
     sim = test.sim
     stress, strain = c["stress_Pa"], c["strain"]
+    youngs = youngs_modulus(strain, stress)
+    judged = curve_judgement(c, youngs)
     ip = int(np.argmax(stress)) if len(stress) else 0
+    peak = float(stress[ip]) if len(stress) else math.nan
+    failed = bool(judged.get("failed"))
+    dts = [d for _, d, _ in time_step_history(test)]
     return {
         "case": test.case.name,
         "completed": completed,
+        "stopped_after_peak": test.stopped_after_peak,
         "n_particles": test.n_particles,
         "n_bonds": test.n_bonds,
         "n_broken_bonds": int(c["broken_bonds"][-1]) if len(stress) else 0,
-        "youngs_modulus_Pa": youngs_modulus(strain, stress),
+        "youngs_modulus_Pa": youngs,
         "youngs_modulus_window": list(YOUNGS_WINDOW),
-        "breakage_stress_Pa": float(stress[ip]) if len(stress) else math.nan,
-        "breakage_strain": float(strain[ip]) if len(stress) else math.nan,
+        "peak_stress_Pa": peak,
+        "peak_strain": float(strain[ip]) if len(stress) else math.nan,
+        # the peak is the breakage stress only if the specimen failed (a post-peak drop)
+        "failed": failed,
+        "breakage_stress_Pa": peak if failed else None,
+        "breakage_strain": float(strain[ip]) if failed else None,
+        "behaviour": judged.get("behaviour"),
+        "dilatant": judged.get("dilatant"),
+        "behaviour_rule": judged.get("rule"),
+        "post_peak_drop": judged.get("post_peak_drop"),
+        "yield_knee": judged.get("yield_knee"),
+        **(fragments or {}),
+        "creep_stress_unit": test.case.bond_material.creep_stress_unit,
+        "time_step_control": test.case.loading.time_step_control,
         "steps": int(sim.step),
-        "dt_s": sim.dt,
+        "dt_s": sim.time / sim.step if sim.adaptive is not None and sim.step else sim.dt,
+        "dt_min_s": min(dts),
+        "dt_max_s": max(dts),
         "simulated_time_s": sim.time,
         "wall_seconds": wall_seconds,
         "time_step": test.time_step,
@@ -330,47 +395,92 @@ def run(case: Case, out: str | Path | None = None, progress: bool | None = None,
 
     With out, a checkpoint is kept in out/checkpoint.npz ([output] checkpoints over the run, and on
     Ctrl-C or any error); restart=True goes on from it exactly where it stopped. The outputs reached
-    so far are always written (summary "completed": false) before an exception goes on.
+    so far are always written (summary "completed": false) before an exception goes on. Ctrl-C and
+    SIGTERM take effect only between whole steps (see micro/interrupt.py), so the interrupted run
+    restarts to the same files bit for bit.
     """
+    with deferred_interrupts():
+        return _run(case, out, progress, test, restart)
+
+
+def _run(case, out, progress, test, restart) -> CompressionResult:
     t0 = time.perf_counter()
     test = test or build(case)
     sim = test.sim
     root = sim.domain.is_root
     out = Path(out) if out is not None else None
-    nc = max(1, test.n_end // case.output.curve_points)
     vtk = VTKSeries(out) if out is not None and case.output.vtk_frames > 0 and root else None
     writes_vtk = out is not None and case.output.vtk_frames > 0
     if restart and out is not None and (out / CHECKPOINT).is_file():
         _restore(test, vtk, out / CHECKPOINT)
-    sim.add("curve", nc, test.sample)
+
+    def every(name, count, action):
+        """`count` times over the run: in steps with a fixed time step, in time with an adaptive one."""
+        if sim.adaptive is None:
+            sim.add(name, max(1, test.n_end // count), action)
+        else:
+            sim.add_timed(name, test.t_end / count, action)
+
+    every("curve", case.output.curve_points, _sampler(test, case.loading.stop_after_peak))
     if writes_vtk:
         write_frame = _frame_writer(vtk)
         if sim.step == 0:
             write_frame(sim)
-        sim.add("vtk", max(1, test.n_end // case.output.vtk_frames), write_frame)
+        every("vtk", case.output.vtk_frames, write_frame)
     if out is not None and case.output.checkpoints > 0:
-        sim.add("checkpoint", max(1, test.n_end // case.output.checkpoints),
-                lambda s: _checkpoint(test, vtk, out / CHECKPOINT))
+        every("checkpoint", case.output.checkpoints, lambda s: _checkpoint(test, vtk, out / CHECKPOINT))
     completed = False
     show = (case.output.progress if progress is None else progress) and root
     try:
-        sim.run(max(0, test.n_end - sim.step), progress=show)
+        if sim.adaptive is None:
+            sim.run(max(0, test.n_end - sim.step), progress=show)
+        else:
+            sim.run(end_time=test.t_end, progress=show)
         completed = True
     finally:
         # after a failure under MPI the other ranks may be anywhere: no collective can be trusted, so
-        # only the periodic checkpoints are kept (the job is aborted by the caller)
-        if completed or not sim.domain.parallel:
+        # only the periodic checkpoints are kept (the job is aborted by the caller); a signal stops
+        # every rank at the same step, so then the whole state can still be gathered
+        if completed or not sim.domain.parallel or sim.interrupted_cleanly:
             if out is not None and not completed and case.output.checkpoints > 0:
                 _checkpoint(test, vtk, out / CHECKPOINT)
-            if sim.step % nc != 0 or not test.curve["time_s"]:
+            if not test.curve["time_s"] or test.curve["time_s"][-1] != sim.time:
                 test.sample(sim)
-            summary = summarize(test, time.perf_counter() - t0, completed)
+            frags = _fragments(sim)
+            summary = summarize(test, time.perf_counter() - t0, completed, frags)
             summary["decomposition"] = sim.domain.stats()
             if out is not None and root:
                 write_outputs(out, test, summary)
                 if completed and (out / CHECKPOINT).exists():
                     (out / CHECKPOINT).unlink()
     return CompressionResult(curve=test.curve_arrays(), summary=summary, test=test)
+
+
+def _fragments(sim: Simulation) -> dict:
+    """n_fragments, largest_fragment_fraction, loose_particles, fragment_sizes of the intact-bond
+    network now (collective; every rank gets them)."""
+    n_total = int(sim.domain.allreduce_sum(int(sim.n_local)))
+    bonds = sim.domain.gather_bonds(sim, {"broken": sim.b.broken})
+    return sim.domain.on_root(lambda: fragment_stats(fragment_ids(n_total, bonds["pairs"], bonds["broken"])))
+
+
+def _sampler(test: CompressionTest, stop_after_peak: float | None):
+    """The curve sample; with stop_after_peak it stops the run once the stress has fallen below that
+    fraction of the peak so far. Only after a bond has broken: the elastic waves of the first samples
+    must not count as a failure, and a specimen fails by breaking bonds."""
+
+    def sample(sim) -> bool:
+        test.sample(sim)
+        if stop_after_peak is None:
+            return False
+        s = test.curve["stress_Pa"]
+        peak = max(s)
+        if peak > 0 and s[-1] < stop_after_peak * peak and test.curve["broken_bonds"][-1] > 0:
+            test.stopped_after_peak = True
+            return True
+        return False
+
+    return sample
 
 
 def _checkpoint(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
@@ -425,6 +535,8 @@ def write_outputs(out: Path, test: CompressionTest, summary: dict) -> None:
     wf = c["wall_forces"].reshape(len(c["time_s"]), -1)
     header = ["time_s"] + [f"{n}_f{a}_N" for n in names for a in "xyz"]
     write_csv(out / "walls.csv", header, [c["time_s"]] + [wf[:, k] for k in range(wf.shape[1])])
+    hist = time_step_history(test)
+    write_csv(out / "timestep.csv", TIMESTEP_HEADER, [[h[k] for h in hist] for k in range(3)])
     write_json(out / "summary.json", _nan_to_none(summary))
 
 
@@ -439,7 +551,8 @@ def _frame_writer(vtk: VTKSeries | None):
             return
         n = len(parts["r"])
         intact = np.bincount(bonds["pairs"][~bonds["broken"]].ravel(), minlength=n)
-        vtk.write(sim.time, parts["x"], parts["r"], parts["v"], parts["f"], intact, bonds["pairs"],
+        vtk.write(sim.time, parts["x"], parts["r"], parts["v"], parts["f"], intact,
+                  fragment_ids(n, bonds["pairs"], bonds["broken"]), bonds["pairs"],
                   {"normal_stress_Pa": bonds["sigma_n"], "creep_strain": bonds["eps_cr"],
                    "broken": bonds["broken"].astype(np.uint8)})
 

@@ -20,11 +20,18 @@ def write_atomic(path, data: str | bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data.encode() if isinstance(data, str) else data)
+        os.chmod(tmp, umask_mode())  # mkstemp makes 0600; the file gets the mode open() would give
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def umask_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def write_csv(path, header: list[str], columns: list) -> None:
@@ -62,6 +69,7 @@ def _save_polydata(mesh, path: Path) -> None:
     os.close(fd)
     try:
         mesh.save(tmp, binary=True)
+        os.chmod(tmp, umask_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -77,7 +85,7 @@ class VTKSeries:
         (self.folder / "vtk").mkdir(parents=True, exist_ok=True)
         self.frames: list[tuple[float, str, str]] = []
 
-    def write(self, time: float, x, r, v, f, n_bonds, bond_pairs, bond_fields: dict) -> None:
+    def write(self, time: float, x, r, v, f, n_bonds, fragment, bond_pairs, bond_fields: dict) -> None:
         import pyvista as pv
 
         k = len(self.frames)
@@ -88,6 +96,8 @@ class VTKSeries:
         cloud.point_data["velocity"] = np.asarray(v, dtype=float)
         cloud.point_data["force"] = np.asarray(f, dtype=float)
         cloud.point_data["intact_bonds"] = np.asarray(n_bonds, dtype=np.int32)
+        # connected piece of the intact-bond network, largest first; -1: a particle with no bond left
+        cloud.point_data["fragment"] = np.asarray(fragment, dtype=np.int32)
         _save_polydata(cloud, self.folder / pfile)
         pairs = np.asarray(bond_pairs, dtype=np.int64).reshape(-1, 2)
         lines = np.column_stack([np.full(len(pairs), 2), pairs]).ravel()

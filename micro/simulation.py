@@ -2,15 +2,18 @@
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from . import stepper
+from .interrupt import deferred_interrupts, pending, raise_if_pending
 from .neighbours import find_pairs
 from .parallel import SerialDomain
 from .state import Bonds, Particles, Walls
+from .timestep import ADAPT_EVERY
 
 
 # under MPI the global rebuild/blow-up check runs at most this many steps apart
@@ -28,11 +31,25 @@ class SimulationError(RuntimeError):
 
 @dataclass
 class Operation:
-    """action(sim) runs every `every` steps (after the step); returning True stops the run."""
+    """action(sim) runs every `every` steps, or (with `interval`) at the first step at which the time
+    has reached each multiple of interval; after the step. Returning True stops the run."""
 
     name: str
-    every: int
+    every: int | None
     action: Callable[["Simulation"], bool | None]
+    interval: float | None = None
+    fired: int = 0  # timed: multiples of interval reached so far
+
+    @property
+    def next_time(self) -> float:
+        return (self.fired + 1) * self.interval
+
+
+# a timed operation fires when the time is within this fraction of a step of its moment (round-off
+# of the accumulated time must not cost a whole extra step)
+TIME_TOLERANCE = 1e-6
+# the numba loop runs at most about this long between two returns to Python (Ctrl-C, progress)
+CALL_SECONDS = 0.25
 
 
 def pair_keys(gid: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -64,8 +81,12 @@ def remap_rows(old_keys: np.ndarray, new_keys: np.ndarray) -> tuple[np.ndarray, 
 class Simulation:
     def __init__(self, particles: Particles, bonds: Bonds, walls: Walls, contact_table: np.ndarray,
                  bond_params: np.ndarray, dt: float, gravity=(0.0, 0.0, 0.0), contact_bonded: bool = True,
-                 skin: float | None = None, dt_proposed: float | None = None, domain=None):
-        """particles, bonds, walls: the whole system (on every rank under MPI: the domain keeps its part)."""
+                 skin: float | None = None, dt_proposed: float | None = None, domain=None,
+                 adaptive=None):
+        """particles, bonds, walls: the whole system (on every rank under MPI: the domain keeps its part).
+
+        adaptive: a timestep.AdaptiveTimeStep to re-evaluate dt from the stiffness present (None: dt fixed).
+        """
         self.domain = domain if domain is not None else SerialDomain()
         self.p = particles
         self.b = bonds
@@ -78,16 +99,31 @@ class Simulation:
         self.contact_bonded = bool(contact_bonded)
         self.skin = float(skin) if skin is not None else 0.2 * float(np.mean(particles.r))
         self.step = 0
+        # time = t_seg + (step - step_seg) dt: with a fixed step exactly step * dt, and the same
+        # however the run was chunked or restarted
+        self.t_seg = 0.0
+        self.step_seg = 0
+        self.adaptive = adaptive
         self.operations: list[Operation] = []
+        self._steps_per_call = 16
+        self._interrupt_agreed = False
+        self.interrupted_cleanly = False  # the last run stopped on a signal at a consistent step
         self.whist = np.zeros((particles.n, len(walls.names), 3))
         self.pairs = np.zeros((0, 2), dtype=np.int64)
         self.uhist = np.zeros((0, 3))
         self.n_rebuilds = 0
         self.vmax = 0.0
         self._check_every = 1
-        # a particle moving 5 % of the smallest radius in one step is no longer resolved
-        self.vlimit = 0.05 * float(np.min(particles.r)) / self.dt
+        self._next_adapt = 0
         self._start(self.pairs, self.uhist)
+        self.r_min = float(np.min(particles.r))
+        if adaptive is not None:
+            self._adapt()
+
+    @property
+    def vlimit(self) -> float:
+        # a particle moving 5 % of the smallest radius in one step is no longer resolved
+        return 0.05 * self.r_min / self.dt
 
     def _start(self, pairs_gid: np.ndarray, uhist: np.ndarray) -> None:
         """Hand the whole system to the domain; pairs_gid/uhist: contact histories by global id."""
@@ -103,6 +139,29 @@ class Simulation:
             raise ValueError(f"operation {name!r}: every = {every}: expected a positive number of steps")
         self.operations.append(Operation(name, int(every), action))
         return self
+
+    def add_timed(self, name: str, interval: float, action) -> "Simulation":
+        """action(sim) at the first step reaching each multiple of interval seconds (a restarted run
+        picks up the count where its checkpoint left it)."""
+        if not interval > 0:
+            raise ValueError(f"operation {name!r}: interval = {interval}: expected a positive time")
+        fired = self._restored_fired.get(name, 0) if hasattr(self, "_restored_fired") else 0
+        self.operations.append(Operation(name, None, action, float(interval), int(fired)))
+        return self
+
+    def _steps_to(self, t: float) -> int:
+        """Steps until the time reaches t (at least 1)."""
+        return max(1, math.ceil((t - self.time) / self.dt - TIME_TOLERANCE))
+
+    def _due(self, op: Operation) -> bool:
+        if op.interval is None:
+            return self.step % op.every == 0
+        return self.time >= op.next_time - TIME_TOLERANCE * self.dt
+
+    def _steps_to_next(self, op: Operation) -> int:
+        if op.interval is None:
+            return op.every - self.step % op.every
+        return self._steps_to(op.next_time)
 
     # -- neighbours ---------------------------------------------------------------------------
     @property
@@ -161,12 +220,14 @@ class Simulation:
                     vmax = max(vmax, v2) if v2 == v2 else inf
                     dmax = max(dmax, d2) if d2 == d2 else inf
                 done += k
-                vmax, dmax = self.domain.allreduce_max(np.array([vmax, dmax]))
+                # a signal on any rank stops every rank at this same step
+                vmax, dmax, stop = self.domain.allreduce_max(np.array([vmax, dmax, float(pending())]))
+                self._interrupt_agreed = stop > 0
                 step_len = math.sqrt(vmax) * self.dt if vmax < inf else inf
                 self._check_every = int(max(1, min(MAX_CHECK_EVERY, early / max(2.0 * step_len, 1e-300))))
                 status = (stepper.STATUS_BLOWUP if not vmax < self.vlimit**2 else
                           stepper.STATUS_REBUILD if dmax > early**2 else stepper.STATUS_DONE)
-                if status != stepper.STATUS_DONE:
+                if status != stepper.STATUS_DONE or self._interrupt_agreed:
                     break
                 vmax = dmax = 0.0
         self.step += done
@@ -179,8 +240,36 @@ class Simulation:
 
     @property
     def time(self) -> float:
-        # from the step count, not accumulated: identical however the run was chunked or restarted
-        return self.step * self.dt
+        return self.t_seg + (self.step - self.step_seg) * self.dt
+
+    def set_dt(self, dt: float) -> None:
+        """Go on with another time step from the present step (the time so far is kept)."""
+        self.t_seg = self.time
+        self.step_seg = self.step
+        self.dt = float(dt)
+
+    def _adapt(self) -> None:
+        """Re-evaluate the adaptive step (every rank together; see timestep.AdaptiveTimeStep)."""
+        ad = self.adaptive
+        if self.domain.parallel:
+            self.domain.exchange_ghosts(self.p)  # the ghosts' overlaps as of now
+        nl = self.n_local
+        v_max = math.sqrt(self.domain.allreduce_max(np.array([float(np.max(np.sum(self.p.v[:nl] ** 2, axis=1),
+                                                                            initial=0.0))]))[0])
+        dt_est, limit = ad.estimate(self, v_max)
+        if self.domain.parallel:
+            # the smallest estimate and its limit travel together: encode the limit in the rung order
+            from .timestep import LIMITS
+
+            best = -self.domain.allreduce_max(np.array([-dt_est]))[0]
+            code = self.domain.allreduce_max(np.array([float(LIMITS.index(limit)) if dt_est == best else -1.0]))[0]
+            dt_est, limit = best, LIMITS[int(code)]
+        rung = ad.choose(dt_est)
+        if rung != ad.rung:
+            ad.rung = rung
+            self.set_dt(ad.dt_of(rung))
+            ad.history.append((self.time, self.dt, limit))
+        self._next_adapt = self.step + ADAPT_EVERY
 
     def broken_bonds(self) -> int:
         """Number of broken bonds in the whole system (all ranks)."""
@@ -200,36 +289,93 @@ class Simulation:
                     "overlaps, or a wall moving into the particles too fast")
         raise SimulationError(f"simulation blew up at step {self.step} (t = {self.time:.6g} s): {what}{hint}")
 
-    def run(self, n_steps: int | None = None, progress: bool = False) -> "Simulation":
-        """Run n_steps (or until an operation returns True)."""
-        if n_steps is None and not self.operations:
-            raise ValueError("run: give n_steps or an operation that stops the run")
+    def run(self, n_steps: int | None = None, progress: bool = False, end_time: float | None = None) -> "Simulation":
+        """Run n_steps more steps, or until the time reaches end_time, or until an operation returns True.
+
+        SIGINT/SIGTERM raise `interrupt.Interrupted` only between whole steps with the operations of
+        the last step done, so a checkpoint taken then restarts exactly (under MPI every rank stops
+        at the same step).
+        """
+        if n_steps is None and end_time is None and not self.operations:
+            raise ValueError("run: give n_steps, end_time or an operation that stops the run")
+        end = None if n_steps is None else self.step + int(n_steps)
         bar = None
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=n_steps, unit="step", dynamic_ncols=True, mininterval=0.5)
-        end = None if n_steps is None else self.step + int(n_steps)
+            if end_time is not None:  # progress in per cent of the simulated time
+                bar = tqdm(total=100.0, unit="%", dynamic_ncols=True, mininterval=0.5,
+                           bar_format="{l_bar}{bar}| {n:.1f}/100 % [{elapsed}<{remaining}]")
+            else:
+                bar = tqdm(total=n_steps, unit="step", dynamic_ncols=True, mininterval=0.5)
+        shown = 0.0
+
+        def left() -> int | None:
+            ks = [self._steps_to_next(op) for op in self.operations]
+            if end is not None:
+                ks.append(end - self.step)
+            if end_time is not None:
+                ks.append(self._steps_to(end_time))
+            if self.adaptive is not None:
+                ks.append(max(1, self._next_adapt - self.step))
+            return min(ks)
+
+        def finished() -> bool:
+            return ((end is not None and self.step >= end)
+                    or (end_time is not None and self.time >= end_time - TIME_TOLERANCE * self.dt))
+
         try:
-            while end is None or self.step < end:
-                chunk = min((op.every - self.step % op.every for op in self.operations), default=end - self.step)
-                if end is not None:
-                    chunk = min(chunk, end - self.step)
-                while chunk > 0:
-                    done = self._advance(chunk)
-                    chunk -= done
-                    if bar is not None:
-                        bar.update(done)
-                stop = False
-                for op in self.operations:
-                    if self.step % op.every == 0 and op.action(self):
-                        stop = True
-                if stop:
-                    break
+            with deferred_interrupts():
+                while not finished():
+                    if self.adaptive is not None and self.step >= self._next_adapt:
+                        self._adapt()
+                    chunk = left()
+                    while chunk > 0:
+                        t0 = time.perf_counter()
+                        done = self._advance(min(chunk, self._steps_per_call))
+                        self._tune_call_length(done, time.perf_counter() - t0)
+                        chunk -= done
+                        if bar is not None:
+                            inc = (100.0 * self.time / end_time - shown) if end_time is not None else done
+                            bar.update(inc)
+                            shown += inc
+                        if chunk > 0:  # between steps that no operation awaits: a consistent point
+                            self._interrupt_point()
+                    stop = False
+                    for op in self.operations:
+                        if self._due(op):
+                            if op.interval is not None:
+                                op.fired += 1
+                            if op.action(self):
+                                stop = True
+                    if stop:
+                        break
+                    self._interrupt_point()
         finally:
             if bar is not None:
                 bar.close()
         return self
+
+    def _interrupt_point(self) -> None:
+        if self.domain.parallel:
+            if self._interrupt_agreed:
+                self._interrupt_agreed = False
+                self.interrupted_cleanly = True
+                raise_if_pending()
+                from .interrupt import Interrupted
+
+                raise Interrupted("signal on another rank")
+        else:
+            if pending():
+                self.interrupted_cleanly = True
+            raise_if_pending()
+
+    def _tune_call_length(self, done: int, seconds: float) -> None:
+        """Steps per numba call so that one call lasts about CALL_SECONDS (results do not depend on it)."""
+        if done >= self._steps_per_call and seconds < 0.5 * CALL_SECONDS:
+            self._steps_per_call = min(1 << 20, 2 * self._steps_per_call)
+        elif seconds > 2.0 * CALL_SECONDS and self._steps_per_call > 1:
+            self._steps_per_call = max(1, self._steps_per_call // 2)
 
     # -- checkpoints --------------------------------------------------------------------------
     P_FIELDS = ["x", "v", "w", "r", "mass", "inertia", "mat"]
@@ -253,10 +399,15 @@ class Simulation:
         keys = np.concatenate([h[0] for h in hist])
         uh = np.concatenate([h[1] for h in hist])
         keys, first = np.unique(keys, return_index=True)
-        out = {"step": np.int64(self.step), "time": np.float64(self.time),
+        out = {"step": np.int64(self.step), "time": np.float64(self.time), "dt": np.float64(self.dt),
+               "t_seg": np.float64(self.t_seg), "step_seg": np.int64(self.step_seg),
+               "next_adapt": np.int64(self._next_adapt),
                "pairs_gid": np.stack([keys >> 31, keys & ((np.int64(1) << 31) - 1)], axis=1),
                "uhist": uh[first], "walls.geom": self.walls.geom, "walls.vel": self.walls.vel,
                "walls.force_sum": force_sum}
+        out |= {f"op.{op.name}.fired": np.int64(op.fired) for op in self.operations if op.interval is not None}
+        if self.adaptive is not None:
+            out |= self.adaptive.state()
         out |= {f"p.{k}": v for k, v in parts.items()}
         out |= {f"b.{k}": v for k, v in bonds.items()}
         return out
@@ -267,6 +418,17 @@ class Simulation:
         if n != len(self.p.gid) and not self.domain.parallel:
             raise ValueError(f"checkpoint: {n} particles, this system {len(self.p.gid)}")
         self.step = int(data["step"])
+        if "dt" in data:  # the step and the time bookkeeping as they were (adaptive runs change dt)
+            self.dt = float(data["dt"])
+            self.t_seg = float(data["t_seg"])
+            self.step_seg = int(data["step_seg"])
+            self._next_adapt = int(data["next_adapt"])
+        self._restored_fired = {k[3:-6]: int(data[k]) for k in data if k.startswith("op.") and k.endswith(".fired")}
+        for op in self.operations:
+            if op.interval is not None:
+                op.fired = self._restored_fired.get(op.name, 0)
+        if self.adaptive is not None:
+            self.adaptive.restore(data)
         self.p = Particles(**{k: np.ascontiguousarray(data[f"p.{k}"]) for k in self.P_FIELDS},
                            gid=np.ascontiguousarray(data["p.gid"]))
         self.whist = np.ascontiguousarray(data["p.whist_flat"]).reshape(n, len(self.walls.names), 3)

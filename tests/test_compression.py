@@ -69,7 +69,9 @@ def test_cli_run_writes_curve_summary_and_paraview_series(tmp_path):
     for k in ("n_particles", "n_bonds", "n_broken_bonds", "youngs_modulus_Pa", "breakage_stress_Pa",
               "breakage_strain", "steps", "dt_s", "wall_seconds"):
         assert k in s
-    assert s["breakage_stress_Pa"] == pytest.approx(data[:, 2].max())
+    assert s["peak_stress_Pa"] == pytest.approx(data[:, 2].max())
+    # 0.4 % strain, still rising, no bond broken: it has not failed, so there is no breakage stress
+    assert s["failed"] is False and s["breakage_stress_Pa"] is None and s["breakage_strain"] is None
     assert s["youngs_modulus_Pa"] > 1e6
     import pyvista as pv
 
