@@ -194,7 +194,7 @@ class Simulation:
         p, b, wl = self.p, self.b, self.walls
         return stepper.run_steps(
             n, self.dt, self.gravity, half_skin2, vlimit2,
-            p.x, p.v, p.w, p.f, p.t, p.r, p.mass, p.inertia, p.mat, self.n_local, self.x_ref,
+            p.x, p.v, p.w, p.f, p.t, p.roll, p.r, p.mass, p.inertia, p.mat, self.n_local, self.x_ref,
             b.pairs, b.L0, b.area, b.inertia, b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb,
             b.n_prev, b.broken, self.bond_params,
             self.pairs, self.pair_bond, self.uhist, self.table, self.contact_bonded,
@@ -326,6 +326,10 @@ class Simulation:
 
         try:
             with deferred_interrupts():
+                # a timed operation whose moment has come but that did not run (an exception in an
+                # earlier operation of that step ended the run before it) runs now, as it would have
+                if self._fire([op for op in self.operations if op.interval is not None]):
+                    return self
                 while not finished():
                     if self.adaptive is not None and self.step >= self._next_adapt:
                         self._adapt()
@@ -341,20 +345,24 @@ class Simulation:
                             shown += inc
                         if chunk > 0:  # between steps that no operation awaits: a consistent point
                             self._interrupt_point()
-                    stop = False
-                    for op in self.operations:
-                        if self._due(op):
-                            if op.interval is not None:
-                                op.fired += 1
-                            if op.action(self):
-                                stop = True
-                    if stop:
+                    if self._fire(self.operations):
                         break
                     self._interrupt_point()
         finally:
             if bar is not None:
                 bar.close()
         return self
+
+    def _fire(self, ops) -> bool:
+        """Run the operations that are due now; True if one of them stops the run."""
+        stop = False
+        for op in ops:
+            if self._due(op):
+                if op.interval is not None:
+                    op.fired += 1
+                if op.action(self):
+                    stop = True
+        return stop
 
     def _interrupt_point(self) -> None:
         if self.domain.parallel:

@@ -28,6 +28,7 @@ class Particles:
     gid: np.ndarray
     f: np.ndarray = None
     t: np.ndarray = None
+    roll: np.ndarray = None  # rolling-friction torque capacity of this step (laws/hertz_mindlin.py)
 
     def __post_init__(self):
         n = len(self.r)
@@ -35,6 +36,8 @@ class Particles:
             self.f = np.zeros((n, 3))
         if self.t is None:
             self.t = np.zeros((n, 3))
+        if self.roll is None:
+            self.roll = np.zeros(n)
 
     @classmethod
     def spheres(cls, x, r, density, mat=None):

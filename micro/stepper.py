@@ -18,8 +18,10 @@ STATUS_DONE, STATUS_REBUILD, STATUS_BLOWUP = 0, 1, 2
 
 
 @kernel
-def leapfrog(x, v, w, f, t, mass, inertia, gravity, dt, n_local, x_ref):
-    """Symplectic Euler (leapfrog): v += a dt, x += v dt; spheres, so w += T / I dt.
+def leapfrog(x, v, w, f, t, roll, mass, inertia, gravity, dt, n_local, x_ref):
+    """Symplectic Euler (leapfrog): v += a dt, x += v dt; spheres, so w += T / I dt, then the rolling
+    friction: the spin loses roll dt / I along its direction, and stops if that is more than it has
+    (roll = the particle's rolling-friction torque capacity, see laws/hertz_mindlin.py).
 
     Returns (max squared displacement since x_ref, max squared speed); NaN counts as inf.
     """
@@ -32,6 +34,13 @@ def leapfrog(x, v, w, f, t, mass, inertia, gravity, dt, n_local, x_ref):
             v[i, c] += f[i, c] * im + gravity[c] * dt
             x[i, c] += v[i, c] * dt
             w[i, c] += t[i, c] * ii
+        if roll[i] > 0.0:
+            wm = math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
+            stop = roll[i] * ii
+            s = 0.0 if wm <= stop else 1.0 - stop / wm
+            w[i, 0] *= s
+            w[i, 1] *= s
+            w[i, 2] *= s
         d = (x[i, 0] - x_ref[i, 0]) ** 2 + (x[i, 1] - x_ref[i, 1]) ** 2 + (x[i, 2] - x_ref[i, 2]) ** 2
         s = v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
         # NaN never compares greater, so keep it explicitly
@@ -43,20 +52,21 @@ def leapfrog(x, v, w, f, t, mass, inertia, gravity, dt, n_local, x_ref):
 
 
 @kernel
-def compute_forces(x, v, w, f, t, r, mass, inertia, mat, n_local,
+def compute_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local,
                    bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt, mb, n_prev, broken,
                    bond_params,
                    pairs, pair_bond, uhist, table, contact_bonded,
                    wall_kind, wall_geom, wall_vel, wall_mat, whist, wall_force, dt):
-    """All forces of one step into f, t (zeroed here) and wall_force. Returns bonds broken now."""
+    """All forces of one step into f, t, roll (zeroed here) and wall_force. Returns bonds broken now."""
     f[:] = 0.0
     t[:] = 0.0
+    roll[:] = 0.0
     wall_force[:] = 0.0
     nb = creep_bond_forces(x, v, w, f, t, bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt,
                            mb, n_prev, broken, bond_params, dt)
-    pair_contact_forces(x, v, w, f, t, r, mass, inertia, mat, pairs, pair_bond, broken, uhist, table,
+    pair_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, broken, uhist, table,
                         contact_bonded, dt)
-    wall_contact_forces(x, v, w, f, t, r, mass, inertia, mat, n_local, wall_kind, wall_geom, wall_vel,
+    wall_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wall_kind, wall_geom, wall_vel,
                         wall_mat, whist, wall_force, table, dt)
     return nb
 
@@ -74,7 +84,7 @@ def move_walls(wall_kind, wall_geom, wall_vel, dt):
 
 @kernel
 def run_steps(n_steps, dt, gravity, half_skin2, vlimit2,
-              x, v, w, f, t, r, mass, inertia, mat, n_local, x_ref,
+              x, v, w, f, t, roll, r, mass, inertia, mat, n_local, x_ref,
               bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt, mb, n_prev, broken,
               bond_params,
               pairs, pair_bond, uhist, table, contact_bonded,
@@ -85,13 +95,13 @@ def run_steps(n_steps, dt, gravity, half_skin2, vlimit2,
     vmax = 0.0
     dmax = 0.0
     for s in range(n_steps):
-        n_broke += compute_forces(x, v, w, f, t, r, mass, inertia, mat, n_local,
+        n_broke += compute_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local,
                                   bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt, mb,
                                   n_prev, broken, bond_params,
                                   pairs, pair_bond, uhist, table, contact_bonded,
                                   wall_kind, wall_geom, wall_vel, wall_mat, whist, wall_force, dt)
         wall_force_sum += wall_force
-        dmax, vmax = leapfrog(x, v, w, f, t, mass, inertia, gravity, dt, n_local, x_ref)
+        dmax, vmax = leapfrog(x, v, w, f, t, roll, mass, inertia, gravity, dt, n_local, x_ref)
         move_walls(wall_kind, wall_geom, wall_vel, dt)
         if not vmax < vlimit2:
             return s + 1, STATUS_BLOWUP, n_broke, vmax, dmax
@@ -100,12 +110,17 @@ def run_steps(n_steps, dt, gravity, half_skin2, vlimit2,
     return n_steps, STATUS_DONE, n_broke, vmax, dmax
 
 
-def leapfrog_reference(x, v, w, f, t, mass, inertia, gravity, dt, n_local, x_ref):
+def leapfrog_reference(x, v, w, f, t, roll, mass, inertia, gravity, dt, n_local, x_ref):
     """NumPy twin of :func:`leapfrog`."""
     s = slice(0, n_local)
     v[s] += f[s] / mass[s, None] * dt + np.asarray(gravity) * dt
     x[s] += v[s] * dt
     w[s] += t[s] / inertia[s, None] * dt
+    wm = np.linalg.norm(w[s], axis=1)
+    stop = roll[s] * dt / inertia[s]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(wm <= stop, 0.0, 1.0 - stop / wm)
+    w[s] *= np.where(roll[s] > 0, scale, 1.0)[:, None]
     d = np.sum((x[s] - x_ref[s]) ** 2, axis=1)
     sp = np.sum(v[s] ** 2, axis=1)
     return (float(np.max(d)) if n_local else 0.0), (float(np.max(sp)) if n_local else 0.0)

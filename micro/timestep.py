@@ -80,7 +80,10 @@ def check_time_step(dt: float, proposal: dict) -> None:
 #   rotation     sqrt(2 I_i / sum_k kr_ik), kr = bond bending/shear as above, S_t r_i^2 (contacts)
 # and takes ADAPTIVE_SAFETY of the smallest. The safety covers what the bound leaves out: the contact
 # damping (restitution 0.1 gives a damping ratio ~0.54, which lowers the leapfrog limit to ~0.6 of the
-# undamped one) and the Hertz stiffening between two evaluations. A contact that has not formed yet is
+# undamped one) and the Hertz stiffening between two evaluations; the Gershgorin sum itself
+# overestimates the highest frequency of a particle with many contacts. Measured against the fixed
+# step (benchmarks/bench_adaptive_step.py): 0.5 gives the fixed-step curve to 0.1 % of the peak up to
+# the peak (glass, high rate, 100 %) and to 0.5 % (sand scaled 0.3, low rate, 100 %). A contact that has not formed yet is
 # covered by an impact term: a particle meeting another at twice the fastest speed of the system
 # reaches the Hertz impact overlap dn = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5), whose stiffness is added
 # to every particle's sum.
@@ -88,7 +91,7 @@ def check_time_step(dt: float, proposal: dict) -> None:
 # proposal): the same rung on any number of ranks even where the sums differ in their last bit (1 and
 # K ranks stay bit-identical), and only rung changes make a new step. It grows by at most
 # MAX_RUNGS_UP rungs per evaluation and falls at once.
-ADAPTIVE_SAFETY = 0.3
+ADAPTIVE_SAFETY = 0.5
 ADAPT_EVERY = 20       # steps between evaluations (a multiple of the servo's period, see drivers)
 LADDER_STEPS = 16
 MAX_RUNGS_UP = 2
@@ -181,8 +184,9 @@ def impact_stiffness(mass, r, estar_max, v_max):
 
 def stiffness_time_step(mass, inertia, r, kb_t, kb_r, kc_t, kc_r, k_imp) -> tuple[float, str]:
     """ADAPTIVE_SAFETY x the smallest Gershgorin leapfrog limit over the rows, and what limits it."""
-    t_t = np.sqrt(2.0 * mass / (kb_t + kc_t + k_imp))
-    t_r = np.sqrt(2.0 * inertia / (kb_r + kc_r + k_imp * r * r))
+    with np.errstate(divide="ignore"):  # a row with no spring at all has no limit (inf)
+        t_t = np.sqrt(2.0 * mass / (kb_t + kc_t + k_imp))
+        t_r = np.sqrt(2.0 * inertia / (kb_r + kc_r + k_imp * r * r))
     i_t, i_r = int(np.argmin(t_t)), int(np.argmin(t_r))
     i, rot = (i_t, False) if t_t[i_t] <= t_r[i_r] else (i_r, True)
     parts = (kb_r[i], kc_r[i], k_imp[i] * r[i] ** 2) if rot else (kb_t[i], kc_t[i], k_imp[i])

@@ -26,7 +26,8 @@ def contact(p, table, uhist=None, dt=1e-8, kernel=pair_contact_forces):
     uhist = np.zeros((1, 3)) if uhist is None else uhist
     p.f[:] = 0
     p.t[:] = 0
-    kernel(p.x, p.v, p.w, p.f, p.t, p.r, p.mass, p.inertia, p.mat, pairs, np.array([-1]),
+    p.roll[:] = 0
+    kernel(p.x, p.v, p.w, p.f, p.t, p.roll, p.r, p.mass, p.inertia, p.mat, pairs, np.array([-1]),
            np.zeros(0, dtype=np.bool_), uhist, table, True, dt)
     return uhist
 
@@ -93,16 +94,59 @@ def test_mindlin_tangential_stiffness_before_sliding():
     assert -p.f[1, 1] == pytest.approx(st * 100 * 1e-4 * dt, rel=1e-9)
 
 
-def test_rolling_friction_is_a_constant_torque():
+def test_rolling_friction_capacity_is_mu_r_fn_r():
     p, tab = two(1e-6, mat=ContactMaterial(7.0e10, 0.22, 0.0, 0.05, 0.5))  # no sliding: torque is rolling only
     p.w[0, 2] = 5.0
     contact(p, tab, dt=1e-8)
     fn = p.f[1, 0]
-    assert p.t[0, 2] == pytest.approx(-0.05 * fn * R, rel=1e-9)
-    # and never larger than what stops the spin within one step
-    p.w[0, 2] = 1e-9
-    contact(p, tab, dt=1e-8)
-    assert abs(p.t[0, 2]) <= p.inertia[0] * 1e-9 / 1e-8 * (1 + 1e-12)
+    np.testing.assert_allclose(p.roll, 0.05 * fn * R, rtol=1e-12)
+    assert np.all(p.t == 0.0)  # the kernel only collects the capacity; the integrator applies it
+
+
+def _spinning_on_a_wall(dt, w0, torque):
+    """A sphere resting on a plane under a fixed normal load, spun about x at w0 with an applied torque:
+    the spin under rolling friction alone (the contact point is held, so no sliding force acts)."""
+    from micro.stepper import leapfrog
+
+    p, tab = two(1.0)  # the second particle is not used
+    x = np.array([[0.0, 0.0, R - 1e-6]])
+    q = Particles.spheres(x, np.array([R]), RHO)
+    q.w[0, 0] = w0
+    walls = Walls.build([{"name": "base", "kind": "plane", "point": (0, 0, 0), "normal": (0, 0, 1), "mat": 1}])
+    table = pair_table([ContactMaterial(7.0e10, 0.22, 0.0, 0.1, 0.5)], [STEEL])
+    h = np.zeros((1, 1, 3))
+    ws = []
+    for _ in range(int(round(1e-3 / dt))):
+        q.f[:] = 0
+        q.t[:] = 0
+        q.roll[:] = 0
+        wall_contact_forces(q.x, q.v, q.w, q.f, q.t, q.roll, q.r, q.mass, q.inertia, q.mat, 1, walls.kind, walls.geom,
+                            walls.vel, walls.mat, h, np.zeros((1, 4)), table, dt)
+        q.f[:] = 0
+        q.t[:] = 0  # only the rolling friction and the applied torque act
+        q.t[0, 0] = torque
+        leapfrog(q.x, q.v, q.w, q.f, q.t, q.roll, q.mass, q.inertia, np.zeros(3), dt, 1, q.x.copy())
+        ws.append(q.w[0, 0])
+    return np.array(ws), float(q.roll[0]), float(q.inertia[0])
+
+
+@pytest.mark.parametrize("dt", [1e-6, 1e-7])
+def test_rolling_friction_sticks_below_and_decelerates_above_its_capacity(dt):
+    # below the capacity M_r a resting sphere does not roll at all, whatever dt (the old per-contact
+    # cap let it creep-roll at a rate proportional to dt)
+    _, m_r, inertia = _spinning_on_a_wall(dt, 0.0, 0.0)
+    w, _, _ = _spinning_on_a_wall(dt, 0.0, 0.9 * m_r)
+    assert np.all(w == 0.0)
+    # spinning with no applied torque: constant deceleration M_r / I to rest at t = I w0 / M_r, then rest
+    w0 = 2.0
+    w, _, _ = _spinning_on_a_wall(dt, w0, 0.0)
+    t = dt * np.arange(1, len(w) + 1)
+    t_stop = inertia * w0 / m_r
+    assert 2 * t_stop < t[-1]
+    np.testing.assert_allclose(w, np.maximum(w0 - m_r / inertia * t, 0.0), atol=m_r / inertia * dt * (1 + 1e-9))
+    # above the capacity it accelerates at (T - M_r) / I
+    w, _, _ = _spinning_on_a_wall(dt, 0.0, 1.5 * m_r)
+    np.testing.assert_allclose(w, 0.5 * m_r / inertia * t, rtol=1e-9)
 
 
 def test_rigid_rotation_of_a_contacting_pair_gives_no_tangential_force():
@@ -156,9 +200,10 @@ def test_pair_kernel_equals_numpy_reference():
         u = u0.copy()
         q.f[:] = 0
         q.t[:] = 0
-        kern(q.x, q.v, q.w, q.f, q.t, q.r, q.mass, q.inertia, q.mat, pairs, pair_bond, bonds_broken, u, table,
-             False, 1e-7)
-        outs.append((q.f, q.t, u))
+        q.roll[:] = 0
+        kern(q.x, q.v, q.w, q.f, q.t, q.roll, q.r, q.mass, q.inertia, q.mat, pairs, pair_bond, bonds_broken, u,
+             table, False, 1e-7)
+        outs.append((q.f, q.t, q.roll, u))
     assert np.abs(outs[0][0]).max() > 0
     for a, b in zip(*outs):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())
@@ -181,9 +226,10 @@ def test_wall_kernel_equals_numpy_reference():
         wf = np.zeros((3, 4))
         q.f[:] = 0
         q.t[:] = 0
-        kern(q.x, q.v, q.w, q.f, q.t, q.r, q.mass, q.inertia, q.mat, q.n, walls.kind, walls.geom, walls.vel,
+        q.roll[:] = 0
+        kern(q.x, q.v, q.w, q.f, q.t, q.roll, q.r, q.mass, q.inertia, q.mat, q.n, walls.kind, walls.geom, walls.vel,
              walls.mat, h, wf, table, 1e-7)
-        outs.append((q.f, q.t, h, wf))
-    assert np.abs(outs[0][3][:, 3]).min() > 0  # every wall touched something
+        outs.append((q.f, q.t, q.roll, h, wf))
+    assert np.abs(outs[0][4][:, 3]).min() > 0  # every wall touched something
     for a, b in zip(*outs):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(b).max())

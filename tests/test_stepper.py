@@ -17,10 +17,14 @@ def test_leapfrog_equals_numpy_reference():
     mass, inertia = rng.uniform(1, 2, n), rng.uniform(1, 2, n)
     g = np.array([0.0, 0.0, -9.81])
     x_ref = state[0] + rng.normal(0, 0.1, (n, 3))
+    # rolling capacities: none, some that only slow the spin, some that stop it within the step
+    roll = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(0, 3e3, n))
     a = [s.copy() for s in state]
     b = [s.copy() for s in state]
-    ra = leapfrog(*a, mass, inertia, g, 1e-3, 40, x_ref)
-    rb = leapfrog_reference(*b, mass, inertia, g, 1e-3, 40, x_ref)
+    ra = leapfrog(*a, roll, mass, inertia, g, 1e-3, 40, x_ref)
+    rb = leapfrog_reference(*b, roll, mass, inertia, g, 1e-3, 40, x_ref)
+    stopped = np.all(a[2][:40] == 0.0, axis=1)
+    assert 0 < stopped.sum() < 30  # both branches taken
     for u, v in zip(a, b):
         np.testing.assert_allclose(u, v, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(ra, rb, rtol=1e-13)
@@ -31,7 +35,7 @@ def test_leapfrog_reports_nan_as_infinite_speed():
     x = np.zeros((2, 3))
     v = np.zeros((2, 3))
     v[1, 0] = np.nan
-    _, vmax = leapfrog(x, v, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), np.ones(2), np.ones(2),
+    _, vmax = leapfrog(x, v, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2), np.ones(2), np.ones(2),
                        np.zeros(3), 1e-3, 2, np.zeros((2, 3)))
     assert vmax == math.inf
 

@@ -14,8 +14,14 @@ the very end of a contact, the measured restitution coefficient equals e exactly
 0.25 for e = 0.1). The tangential history is projected into the current tangent plane each step with
 its length kept (the usual rotation of the Mindlin spring).
 
-Rolling friction is a constant torque; a torque larger than what stops the particle's spin within
-one step would reverse it and make it chatter, so it is limited to I |w| / dt.
+Rolling friction is a constant torque of magnitude mu_r |F_n| r against the particle's spin. The
+kernels only add up each particle's capacity M_r = sum over its contacts of mu_r |F_n| r (array
+`roll`); the integrator applies it (stepper.leapfrog) against the spin the other torques of the step
+would give, and stops the spin exactly when M_r can: a particle whose other torques stay below M_r
+does not roll at all, for any time step. An earlier per-contact cap (at most I |w| / dt, to stop
+chatter) let such a particle creep-roll at a rate proportional to dt, which made the curves of stiff
+agglomerates depend on the step to first order (glass, high rate: peak stress +13 % for dt/2, +20 % in
+the limit); with M_r applied in the integrator they agree to 0.1 %.
 """
 from __future__ import annotations
 
@@ -129,34 +135,15 @@ def _hertz_mindlin(nx, ny, nz, dn, rstar, mstar, vrx, vry, vrz, ux, uy, uz, esta
 
 
 @kernel
-def spin_magnitudes(w):
-    out = np.empty(w.shape[0])
-    for i in range(w.shape[0]):
-        out[i] = math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
-    return out
-
-
-@kernel
-def _rolling(t, i, w, wm, inertia_i, ri, fn_abs, mur, dt):
-    if wm == 0.0 or mur == 0.0:
-        return
-    mag = min(mur * fn_abs * ri, inertia_i * wm / dt)
-    t[i, 0] -= mag * w[i, 0] / wm
-    t[i, 1] -= mag * w[i, 1] / wm
-    t[i, 2] -= mag * w[i, 2] / wm
-
-
-@kernel
-def pair_contact_forces(x, v, w, f, t, r, mass, inertia, mat, pairs, pair_bond, bond_broken, uhist,
+def pair_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, bond_broken, uhist,
                         table, contact_bonded, dt):
     """Hertz-Mindlin forces of every overlapping pair of the Verlet list (pairs i < j).
 
     pair_bond[p] is the bond joining the pair (or -1); unless contact_bonded, intact bonded pairs feel
-    no contact force. uhist (P,3) is the tangential history, reset when the contact opens. Returns
-    the number of touching pairs.
+    no contact force. uhist (P,3) is the tangential history, reset when the contact opens. Adds each
+    contact's rolling-friction capacity mu_r |F_n| r to roll. Returns the number of touching pairs.
     """
     n_touch = 0
-    wmag = spin_magnitudes(w)
     for p in range(pairs.shape[0]):
         i = pairs[p, 0]
         j = pairs[p, 1]
@@ -208,8 +195,8 @@ def pair_contact_forces(x, v, w, f, t, r, mass, inertia, mat, pairs, pair_bond, 
         t[j, 1] -= aj * ty
         t[j, 2] -= aj * tz
         mur = table[a, c, C_MUR]
-        _rolling(t, i, w, wmag[i], inertia[i], r[i], fn, mur, dt)
-        _rolling(t, j, w, wmag[j], inertia[j], r[j], fn, mur, dt)
+        roll[i] += mur * fn * r[i]
+        roll[j] += mur * fn * r[j]
     return n_touch
 
 
@@ -218,7 +205,7 @@ WALL_PLANE, WALL_CYLINDER = 0, 1
 
 
 @kernel
-def wall_contact_forces(x, v, w, f, t, r, mass, inertia, mat, n_local, wall_kind, wall_geom, wall_vel,
+def wall_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wall_kind, wall_geom, wall_vel,
                         wall_mat, whist, wall_force, table, dt):
     """Hertz-Mindlin forces between the first n_local particles and every wall; adds to wall_force.
 
@@ -273,8 +260,7 @@ def wall_contact_forces(x, v, w, f, t, r, mass, inertia, mat, n_local, wall_kind
             t[i, 0] -= ai * (ny * fz - nz * fy)
             t[i, 1] -= ai * (nz * fx - nx * fz)
             t[i, 2] -= ai * (nx * fy - ny * fx)
-            _rolling(t, i, w, math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2), inertia[i], r[i], fn,
-                     table[a, wm, C_MUR], dt)
+            roll[i] += table[a, wm, C_MUR] * fn * r[i]
 
 
 # --- NumPy twins (tests) ------------------------------------------------------------------------
@@ -301,15 +287,8 @@ def _hm_reference(n, dn, rstar, mstar, vr, u, estar, gstar, beta, mu, dt):
     return fn[:, None] * n + ft, np.abs(fn), u
 
 
-def _rolling_reference(t, idx, w, inertia, r, fn, mur, dt):
-    for q, i in enumerate(idx):
-        wm = np.linalg.norm(w[i])
-        if wm > 0 and mur[q] > 0:
-            t[i] -= min(mur[q] * fn[q] * r[i], inertia[i] * wm / dt) * w[i] / wm
-
-
-def pair_contact_forces_reference(x, v, w, f, t, r, mass, inertia, mat, pairs, pair_bond, bond_broken, uhist,
-                                  table, contact_bonded, dt):
+def pair_contact_forces_reference(x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, bond_broken,
+                                  uhist, table, contact_bonded, dt):
     """NumPy twin of :func:`pair_contact_forces`."""
     i, j = pairs[:, 0], pairs[:, 1]
     b = x[j] - x[i]
@@ -333,13 +312,13 @@ def pair_contact_forces_reference(x, v, w, f, t, r, mass, inertia, mat, pairs, p
         f[i[q]] -= F[q]
         t[i[q]] -= ai[q] * nxF[q]
         t[j[q]] -= aj[q] * nxF[q]
-        _rolling_reference(t, [i[q]], w, inertia, r, fn[q:q + 1], tab[q:q + 1, C_MUR], dt)
-        _rolling_reference(t, [j[q]], w, inertia, r, fn[q:q + 1], tab[q:q + 1, C_MUR], dt)
+    np.add.at(roll, i, tab[:, C_MUR] * fn * r[i])
+    np.add.at(roll, j, tab[:, C_MUR] * fn * r[j])
     return len(k)
 
 
-def wall_contact_forces_reference(x, v, w, f, t, r, mass, inertia, mat, n_local, wall_kind, wall_geom, wall_vel,
-                                  wall_mat, whist, wall_force, table, dt):
+def wall_contact_forces_reference(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wall_kind, wall_geom,
+                                  wall_vel, wall_mat, whist, wall_force, table, dt):
     """NumPy twin of :func:`wall_contact_forces`."""
     idx = np.arange(n_local)
     for k in range(len(wall_kind)):
@@ -369,5 +348,4 @@ def wall_contact_forces_reference(x, v, w, f, t, r, mass, inertia, mat, n_local,
         wall_force[k, :3] -= F.sum(axis=0)
         wall_force[k, 3] += np.einsum("ij,ij->", F, n)
         t[i] -= ai[:, None] * np.cross(n, F)
-        for q, ii in enumerate(i):
-            _rolling_reference(t, [ii], w, inertia, r, fn[q:q + 1], tab[q:q + 1, C_MUR], dt)
+        roll[i] += tab[:, C_MUR] * fn * r[i]
