@@ -145,8 +145,8 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
     basis = [summaries[rate_name(1.0, s)] for s in plan.seeds if rate_name(1.0, s) in summaries] or slow
     if not slow or not basis:
         raise RuntimeError(f"phase 1 failed for every seed ({rep1['failed']}): no strength to set creep levels")
-    peak_slow = float(np.mean([s["breakage_stress_Pa"] for s in slow]))
-    peak_strain = float(np.mean([s["breakage_strain"] for s in basis]))
+    peak_slow = float(np.mean([s["peak_stress_Pa"] for s in slow]))
+    peak_strain = float(np.mean([s["peak_strain"] for s in basis]))
     modulus = float(np.nanmean([s["youngs_modulus_Pa"] or math.nan for s in basis]))
     # phase 2: creep, relaxation, confined
     cases, meta = [], {}

@@ -55,8 +55,8 @@ def main(argv=None) -> list[dict]:
             s = res.summary
             rows.append({"case": case.name, "particles": s["n_particles"], "bonds": s["n_bonds"],
                          "youngs_modulus_MPa": s["youngs_modulus_Pa"] / 1e6,
-                         "breakage_stress_MPa": s["breakage_stress_Pa"] / 1e6,
-                         "breakage_strain": s["breakage_strain"], "broken_bonds": s["n_broken_bonds"],
+                         "peak_stress_MPa": s["peak_stress_Pa"] / 1e6, "peak_strain": s["peak_strain"],
+                         "failed": s["failed"], "behaviour": s["behaviour"], "broken_bonds": s["n_broken_bonds"],
                          "wall_seconds": s["wall_seconds"]})
             ax.plot(res.curve["strain"] * 100, res.curve["stress_Pa"] / 1e6, label=case.name)
             print(json.dumps(rows[-1]))

@@ -20,7 +20,7 @@ def test_01_uniaxial_compression(tmp_path):
     high, low = rows
     # the high rate is stiffer than the low rate: at 0.25 1/s the bonds creep away their load
     assert high["youngs_modulus_MPa"] > 1.5 * low["youngs_modulus_MPa"]
-    assert high["broken_bonds"] > 0 and 1.0 < high["breakage_stress_MPa"] < 10.0
+    assert high["broken_bonds"] > 0 and 1.0 < high["peak_stress_MPa"] < 10.0
     assert (tmp_path / "curves.png").stat().st_size > 1000
     assert (tmp_path / "table.csv").read_text().startswith("case,particles,bonds")
 
