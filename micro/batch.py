@@ -27,6 +27,12 @@ are free, longest estimated case first, so long and short cases balance. Each ca
 DIR/.NAME.partial and is renamed to DIR/NAME when it completed, so a folder DIR/NAME is always a
 finished case; a restarted batch skips those and goes on with the others (from their checkpoints).
 A case that fails is reported (DIR/NAME.error.txt and the batch report) and the others still run.
+
+A case name may have '/'-separated segments (each one letters, digits, '_', '-', '.', not starting with
+'.'): "creep_MPa/glass_low_75/seed0" runs in DIR/creep_MPa/glass_low_75/.seed0.partial and ends in
+DIR/creep_MPa/glass_low_75/seed0. A name may not be a folder of another one ("a" and "a/b"): the
+finished "a" would replace the folder holding "a/b". `run_items` runs a list of BatchItems made in
+Python (e.g. micro/campaign.py) on the same machinery.
 """
 from __future__ import annotations
 
@@ -40,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .case import Case, CaseError, load_case, read_toml
-from .output import write_json
+from .output import write_atomic, write_json
 from .presets import MATERIALS, RATES, SATURATIONS, paper_case
 
 SWEEP_KEYS = {"material": str, "rate": str, "saturation": int, "seed": int, "scale": float}
@@ -71,10 +77,43 @@ def _fail(path, msg):
     raise CaseError(f"{path}: {msg}")
 
 
-def _safe_name(name: str, path) -> str:
-    if not re.fullmatch(r"[A-Za-z0-9_.\-]+", name) or name.startswith("."):
-        _fail(path, f"case name {name!r}: expected letters, digits, '_', '-', '.' (not starting with '.')")
+_SEGMENT = re.compile(r"[A-Za-z0-9_.\-]+")
+
+
+def _safe_name(name, path) -> str:
+    if not isinstance(name, str):
+        _fail(path, f"case name {name!r}: expected a string of letters, digits, '_', '-', '.'")
+    segments = name.split("/")
+    if len(segments) == 1:
+        if not _SEGMENT.fullmatch(name) or name.startswith("."):
+            _fail(path, f"case name {name!r}: expected letters, digits, '_', '-', '.' (not starting with '.')")
+        return name
+    for seg in segments:
+        if not _SEGMENT.fullmatch(seg) or seg.startswith("."):
+            _fail(path, f"case name {name!r}: segment {seg!r}: expected '/'-separated segments of letters, "
+                        "digits, '_', '-', '.' (each non-empty, not starting with '.')")
     return name
+
+
+def check_names(names: list[str], path) -> None:
+    """Every name safe, unique, and none a folder of another (see the module docstring)."""
+    for n in names:
+        _safe_name(n, path)
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        _fail(path, f"case names must be unique, repeated: {sorted(dup)}")
+    folders = {"/".join(n.split("/")[:k]) for n in names for k in range(1, n.count("/") + 1)}
+    nested = sorted(n for n in names if n in folders)
+    if nested:
+        inner = sorted(m for m in names if any(m.startswith(n + "/") for n in nested))
+        _fail(path, f"case names {nested} are also folders of the cases {inner}: expected a name that is "
+                    "not the first segments of another")
+
+
+def partial_folder(out: Path, name: str) -> Path:
+    """Where case `name` runs until it completes: DIR/<parent>/.<last>.partial."""
+    final = Path(out) / name
+    return final.parent / f".{final.name}.partial"
 
 
 def _apply_overrides(case: Case, overrides: dict, path) -> Case:
@@ -136,10 +175,7 @@ def load_batch(path) -> tuple[list[BatchItem], dict]:
         items = [BatchItem(it.name, _apply_overrides(it.case, overrides, path)) for it in items]
         for it in items:
             it.case.name = it.name
-    names = [it.name for it in items]
-    dup = {n for n in names if names.count(n) > 1}
-    if dup:
-        _fail(path, f"case names must be unique, repeated: {sorted(dup)}")
+    check_names([it.name for it in items], path)
     if not items:
         _fail(path, "no cases: expected [[cases]] entries and/or a [sweep]")
     return items, opts
@@ -194,17 +230,29 @@ class _Counter:
 
 def run_batch(batch_file, out, comm=None, progress=print) -> dict:
     """Run every case of a batch into out/NAME; returns the report (also written to out/batch.json)."""
+    items, opts = load_batch(batch_file)
+    return run_items(items, out, ranks_per_case=opts["ranks_per_case"], comm=comm, progress=progress,
+                     source=batch_file)
+
+
+def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, progress=print,
+              source="batch") -> dict:
+    """Run BatchItems made in Python like the cases of a batch file (`source` names them in errors)."""
     from .compression import run as run_case
     from .parallel import SlabDomain, SerialDomain, world
 
     comm = comm if comm is not None else world()
-    items, opts = load_batch(batch_file)
+    if not items:
+        _fail(source, "no cases to run")
+    check_names([it.name for it in items], source)
+    if not isinstance(ranks_per_case, int) or isinstance(ranks_per_case, bool) or ranks_per_case < 1:
+        _fail(source, f"[batch] ranks_per_case = {ranks_per_case!r}: expected a positive integer")
     out = Path(out)
     rank = comm.Get_rank() if comm is not None else 0
     size = comm.Get_size() if comm is not None else 1
-    rpc = min(opts["ranks_per_case"], size)
+    rpc = min(ranks_per_case, size)
     if size % rpc:
-        raise CaseError(f"{batch_file}: [batch] ranks_per_case = {rpc} does not divide the {size} ranks")
+        raise CaseError(f"{source}: [batch] ranks_per_case = {rpc} does not divide the {size} ranks")
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
     group = comm.Split(rank // rpc, rank) if comm is not None else None
@@ -214,6 +262,9 @@ def run_batch(batch_file, out, comm=None, progress=print) -> dict:
     counter = _Counter(comm)
     t0 = time.perf_counter()
     results = {}
+    if skipped and rank == 0:
+        progress(f"[batch] {skipped} of {len(items)} cases finished in an earlier run: skipped"
+                 + ("" if todo else " (nothing left to run)"))
     while True:
         idx = counter.fetch_add(0) if leader else None
         if group is not None and group.Get_size() > 1:
@@ -221,9 +272,11 @@ def run_batch(batch_file, out, comm=None, progress=print) -> dict:
         if idx >= len(todo):
             break
         it = todo[idx]
-        partial = out / f".{it.name}.partial"
+        partial = partial_folder(out, it.name)
         started = time.perf_counter()
         try:
+            if leader:
+                partial.parent.mkdir(parents=True, exist_ok=True)
             case = it.case
             case.output.progress = False
             domain = SerialDomain() if group is None or group.Get_size() == 1 else SlabDomain(group)
@@ -242,7 +295,7 @@ def run_batch(batch_file, out, comm=None, progress=print) -> dict:
         except (CaseError, ArithmeticError, RuntimeError, ValueError, OSError) as exc:
             if leader:
                 msg = f"{type(exc).__name__}: {exc}\n\n{traceback.format_exc()}"
-                (out / f"{it.name}.error.txt").write_text(msg)
+                write_atomic(out / f"{it.name}.error.txt", msg)
             results[it.name] = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                                 "seconds": time.perf_counter() - started}
         if leader:

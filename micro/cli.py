@@ -1,8 +1,10 @@
-"""`icebond micro ...`: run a case, print a paper case."""
+"""`icebond micro ...`: run a case, a batch, the paper's campaign; print a paper case."""
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import shlex
 import sys
 
 
@@ -17,6 +19,7 @@ def _parser() -> argparse.ArgumentParser:
     bt = sub.add_parser("batch", help="run a list or sweep of cases (task farm under mpiexec)")
     bt.add_argument("batch", help="batch TOML file")
     bt.add_argument("--out", required=True, help="output folder: one sub-folder per case")
+    _paper_parser(sub)
     c = sub.add_parser("case", help="print a complete case TOML for a configuration of the paper")
     from .presets import MATERIALS, RATES
 
@@ -29,7 +32,71 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+PAPER_EPILOG = """examples:
+  icebond micro paper --out runs/paper --quick          # sand shrunk, the rest full size
+  mpiexec -n 2 icebond micro paper --out runs/paper     # the full campaign over 2 ranks
+  icebond micro paper --out runs/pe --materials polyethylene --rates high --creep-stress-unit Pa
+  icebond micro paper --out runs/paper --quick          # again: skips finished cases, resumes the rest
+
+Writes DIR/<material>_<rate>_<saturation>/ (run files; seed0/, seed1/, ... with --seeds N > 1),
+DIR/table.csv, DIR/campaign.json, DIR/report.md and DIR/figures/; the MPa reading of the creep law
+in DIR/creep_MPa/ (same layout). Exit 1 if a case failed (DIR/NAME.error.txt), 2 for a bad option.
+"""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1 or str(v) != text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer >= 1")
+    return v
+
+
+def _open_unit_fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not 0.0 < v < 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a strain in (0, 1), e.g. 0.06")
+    return v
+
+
+def _paper_parser(sub) -> None:
+    from .campaign import QUICK_SAND_SCALE
+    from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS
+
+    p = sub.add_parser(
+        "paper", help="run the paper's uniaxial campaign (task farm under mpiexec), write table and report",
+        description="Uniaxial compression campaign of Chan et al. (2022): material x rate x saturation "
+                    "(16 configurations by default), adaptive time step, each run stopped once the stress "
+                    "fell below half its peak; then table.csv, campaign.json and report.md. Restartable: "
+                    "the same command again skips finished cases and resumes the others.",
+        epilog=PAPER_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", required=True, metavar="DIR", help="campaign folder (made if missing)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"shrink the sand specimen by {QUICK_SAND_SCALE:g} (a few hundred particles instead "
+                        "of ~11,200; porosity corrected for the wall layer); the others stay full size")
+    p.add_argument("--seeds", type=_positive_int, default=1, metavar="N",
+                   help="packing seeds 0..N-1 per configuration; the table gives means and X_std columns "
+                        "(default: 1)")
+    p.add_argument("--materials", nargs="+", choices=MATERIALS, default=list(MATERIALS), metavar="M",
+                   help=f"materials to run, of {', '.join(MATERIALS)} (default: all)")
+    p.add_argument("--rates", nargs="+", choices=RATES, default=list(RATES), metavar="R",
+                   help=f"punch speeds, of {', '.join(RATES)} (default: both)")
+    p.add_argument("--saturations", nargs="+", type=int, choices=SATURATIONS, default=list(SATURATIONS),
+                   metavar="S", help=f"saturations in %%, of {', '.join(map(str, SATURATIONS))} (default: both)")
+    p.add_argument("--creep-stress-unit", choices=("Pa", "MPa", "both"), default="both",
+                   help="unit of sigma in the creep law A sigma^m: Pa (the reference code's), MPa "
+                        "(into DIR/creep_MPa/) or both in one farm (default: both)")
+    p.add_argument("--end-strain", type=_open_unit_fraction, default=DEFAULT_END_STRAIN, metavar="X",
+                   help=f"strain at which a run ends if it has not failed before (default: {DEFAULT_END_STRAIN:g})")
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
     from .case import CaseError
     from .simulation import SimulationError
@@ -39,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
             return _case(args)
         if args.command == "batch":
             return _batch(args)
+        if args.command == "paper":
+            return _paper(args, argv)
         return _run(args)
     except (CaseError, SimulationError) as exc:
         print(f"icebond micro {args.command}: error: {exc}", file=sys.stderr)
@@ -88,3 +157,26 @@ def _batch(args) -> int:
         print(f"icebond micro batch: {len(report['failed'])} case(s) failed: {', '.join(report['failed'])} "
               f"(see {args.out}/NAME.error.txt)", file=sys.stderr)
     return 1 if report["failed"] else 0
+
+
+def _paper(args, argv) -> int:
+    from .campaign import run_campaign
+    from .case import CaseError
+    from .parallel import world
+
+    comm = world()
+    root = comm is None or comm.Get_rank() == 0
+    units = ("Pa", "MPa") if args.creep_stress_unit == "both" else (args.creep_stress_unit,)
+    try:
+        result = run_campaign(args.out, quick=args.quick, seeds=args.seeds, materials=args.materials,
+                              rates=args.rates, saturations=args.saturations, creep_stress_units=units,
+                              end_strain=args.end_strain, progress=lambda line: print(line, flush=True),
+                              command="icebond micro " + shlex.join(argv))
+    except CaseError as exc:  # raised alike on every rank (decided on rank 0): one line, not one per rank
+        if root:
+            print(f"icebond micro paper: error: {exc}", file=sys.stderr)
+        return 2
+    if result["failed"] and root:
+        print(f"icebond micro paper: {len(result['failed'])} case(s) failed: {', '.join(result['failed'])} "
+              f"(see {args.out}/NAME.error.txt)", file=sys.stderr)
+    return 1 if result["failed"] else 0

@@ -182,7 +182,7 @@ def test_task_farm_with_two_ranks_per_case_matches_the_serial_run(comm, tmp_path
 
         s = json.loads((base / "out" / "pe" / "summary.json").read_text())
         assert s["ranks"] == 2
-        assert s["breakage_stress_Pa"] == pytest.approx(serial.summary["breakage_stress_Pa"], rel=1e-9)
+        assert s["peak_stress_Pa"] == pytest.approx(serial.summary["peak_stress_Pa"], rel=1e-9)
         assert (base / "out" / "pe" / "particles.pvd").is_file()
 
 

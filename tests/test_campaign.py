@@ -1,0 +1,362 @@
+"""`icebond micro paper` (micro/campaign.py): layout, table, restart, seeds, both creep readings, report,
+nested batch names and the CLI. Small subsets: polyethylene at the high rate, mostly at scale 0.7
+(73 particles, ~1-3 s a run once the kernels are cached)."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from micro import campaign, cli
+from micro.batch import BatchItem, check_names, load_batch, partial_folder, run_items
+from micro.case import CaseError
+from micro.presets import paper_case
+
+HEADER = ("material,rate,saturation,n_particles,n_bonds,youngs_modulus_Pa,breakage_stress_Pa,breakage_strain,"
+          "broken_bond_fraction,n_fragments,largest_fragment_fraction,behaviour,steps,wall_seconds").split(",")
+NUMERIC = [h for h in HEADER if h not in ("material", "rate", "saturation", "behaviour")]
+CLASSES = {"brittle", "brittle_after_yield", "ductile_hardening", "softening_dilatant"}
+SMALL = dict(materials=["polyethylene"], rates=["high"], scale=0.7)
+
+
+def read_table(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], [dict(zip(rows[0], r)) for r in rows[1:]]
+
+
+def summary(folder):
+    return json.loads((folder / "summary.json").read_text())
+
+
+def num(cell):
+    return math.nan if cell == "" else float(cell)
+
+
+@pytest.fixture(scope="module")
+def pa(tmp_path_factory):
+    """The two saturations, sigma in Pa, to 3 % strain: the 75 % specimen fails, the 100 % one not yet."""
+    out = tmp_path_factory.mktemp("paper")
+    lines = []
+    result = campaign.run_campaign(out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.03,
+                                   progress=lines.append, **SMALL)
+    return out, result, lines
+
+
+def test_layout_table_and_report(pa):
+    out, result, lines = pa
+    assert result["failed"] == [] and result["batch"]["done"] == 2
+    for name in ("polyethylene_high_100", "polyethylene_high_75"):
+        run = out / name
+        for f in ("curve.csv", "summary.json", "lateral.csv", "timestep.csv", "particles.pvd"):
+            assert (run / f).is_file(), f
+        assert list((run / "vtk").glob("particles_*.vtp"))
+        s = summary(run)
+        assert s["time_step_control"] == "adaptive" and s["creep_stress_unit"] == "Pa" and s["completed"]
+    assert not list(out.glob(".*.partial")) and not (out / "creep_MPa").exists()
+    header, rows = read_table(out / "table.csv")
+    assert header == HEADER
+    assert [(r["material"], r["rate"], r["saturation"]) for r in rows] == \
+        [("polyethylene", "high", "100"), ("polyethylene", "high", "75")]
+    by_sat = {r["saturation"]: r for r in rows}
+    for sat, r in by_sat.items():
+        s = summary(out / f"polyethylene_high_{sat}")
+        for k in ("n_particles", "n_bonds", "n_fragments", "steps"):
+            assert int(r[k]) == s[k], k
+        assert float(r["youngs_modulus_Pa"]) == s["youngs_modulus_Pa"]
+        assert float(r["broken_bond_fraction"]) == pytest.approx(s["n_broken_bonds"] / s["n_bonds"])
+        assert 0.0 <= float(r["broken_bond_fraction"]) <= 1.0
+        assert r["behaviour"] in CLASSES
+        if s["failed"]:
+            assert float(r["breakage_stress_Pa"]) == s["breakage_stress_Pa"] > 0 and s["stopped_after_peak"]
+        else:
+            assert r["breakage_stress_Pa"] == "" and r["breakage_strain"] == ""
+    # Table 5 against Table 3: about half the bonds at 75 %
+    assert 0.35 < int(by_sat["75"]["n_bonds"]) / int(by_sat["100"]["n_bonds"]) < 0.65
+    assert by_sat["75"]["breakage_stress_Pa"] != ""  # it failed: stopped after the peak
+    meta = json.loads((out / "campaign.json").read_text())
+    assert list(meta)[:7] == ["quick", "seeds", "creep_stress_unit", "command", "sand_scale", "end_strain",
+                              "wall_seconds"]
+    assert meta["creep_stress_unit"] == "Pa" and meta["seeds"] == 1 and meta["end_strain"] == 0.03
+    assert meta["command"].startswith("icebond micro paper --out ") and "--end-strain 0.03" in meta["command"]
+    assert meta["cases"]["polyethylene_high_75"] == summary(out / "polyethylene_high_75")
+    assert meta["runs"] == ["polyethylene_high_100", "polyethylene_high_75"]
+    assert (out / "report.md").is_file() and result["report"] == str(out / "report.md")
+    assert lines[-1] == f"report: {out / 'report.md'}"
+    assert any(line.startswith("[batch] 2 done") for line in lines)
+
+
+def test_restart_skips_every_case_and_gives_the_same_table(pa):
+    out, _, _ = pa
+    before = (out / "table.csv").read_bytes()
+    lines = []
+    result = campaign.run_campaign(out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.03,
+                                   progress=lines.append, report=False, **SMALL)
+    assert result["batch"]["skipped_as_finished"] == 2 and result["failed"] == []
+    assert any("2 of 2 cases finished in an earlier run: skipped" in line for line in lines)
+    assert not any(" done in " in line for line in lines)
+    assert (out / "table.csv").read_bytes() == before
+
+
+def test_finished_runs_of_another_campaign_stop_it_before_it_runs(pa, capsys):
+    out, _, _ = pa
+    with pytest.raises(CaseError, match="another campaign.*polyethylene_high_100.*case_sha256"):
+        campaign.run_campaign(out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.02,
+                              report=False, **SMALL)
+    with pytest.raises(CaseError, match="one-seed run where seed folders are expected"):
+        campaign.run_campaign(out, seeds=2, saturations=[100], creep_stress_units=("Pa",), end_strain=0.03,
+                              report=False, **SMALL)
+    # the CLI: exit 2 with one line (full size is another case than these scale-0.7 runs)
+    assert cli.main(["paper", "--out", str(out), "--materials", "polyethylene", "--rates", "high",
+                     "--creep-stress-unit", "Pa", "--end-strain", "0.03"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("icebond micro paper: error: ") and "--out" in err[0]
+
+
+def test_table_row_of_several_seeds():
+    base = dict(n_particles=10, n_bonds=40, n_fragments=1, largest_fragment_fraction=1.0, steps=100,
+                wall_seconds=1.0, youngs_modulus_Pa=1e7)
+    s = [dict(base, n_broken_bonds=0, failed=False, breakage_stress_Pa=None, breakage_strain=None,
+              behaviour="ductile_hardening"),
+         dict(base, n_broken_bonds=20, failed=True, breakage_stress_Pa=3e6, breakage_strain=0.02,
+              behaviour="brittle", youngs_modulus_Pa=3e7, n_bonds=50),
+         dict(base, n_broken_bonds=10, failed=False, breakage_stress_Pa=None, breakage_strain=None,
+              behaviour="brittle", youngs_modulus_Pa=None)]
+    row = dict(zip(campaign.table_header(3), campaign.table_row("glass", "low", 75, s)))
+    assert row["breakage_stress_Pa"] == 3e6 and row["breakage_stress_Pa_std"] == ""  # the one seed that failed
+    assert row["youngs_modulus_Pa"] == pytest.approx(2e7) and row["youngs_modulus_Pa_std"] == pytest.approx(
+        np.std([1e7, 3e7], ddof=1))
+    assert row["broken_bond_fraction"] == pytest.approx(np.mean([0, 0.4, 0.25]))
+    assert row["n_bonds_std"] == pytest.approx(np.std([40, 50, 40], ddof=1))
+    assert row["behaviour"] == "brittle"
+    none_failed = dict(zip(campaign.table_header(2), campaign.table_row("glass", "low", 75, [s[0], s[2]])))
+    assert none_failed["breakage_stress_Pa"] == "" and none_failed["breakage_strain_std"] == ""
+    assert none_failed["behaviour"] == "ductile_hardening"  # a tie: the earliest seed's class
+
+
+def test_two_seeds_give_means_and_std_columns(tmp_path):
+    result = campaign.run_campaign(tmp_path, seeds=2, saturations=[75], creep_stress_units=("Pa",),
+                                   end_strain=0.01, progress=lambda s: None, report=False, **SMALL)
+    assert result["failed"] == []
+    cfg = tmp_path / "polyethylene_high_75"
+    assert sorted(p.name for p in cfg.iterdir()) == ["seed0", "seed1"]
+    s0, s1 = summary(cfg / "seed0"), summary(cfg / "seed1")
+    assert s0["case_sha256"] != s1["case_sha256"]  # two packings
+    header, rows = read_table(tmp_path / "table.csv")
+    assert header == HEADER + [f"{h}_std" for h in NUMERIC] and len(rows) == 1
+    r = rows[0]
+    for k in ("n_particles", "n_bonds", "youngs_modulus_Pa", "steps", "wall_seconds", "largest_fragment_fraction"):
+        assert float(r[k]) == pytest.approx(np.mean([s0[k], s1[k]]), rel=1e-12), k
+        assert num(r[f"{k}_std"]) == pytest.approx(np.std([s0[k], s1[k]], ddof=1), rel=1e-12, abs=1e-12), k
+    fr = [s["n_broken_bonds"] / s["n_bonds"] for s in (s0, s1)]
+    assert float(r["broken_bond_fraction"]) == pytest.approx(np.mean(fr))
+    assert r["behaviour"] in {s0["behaviour"], s1["behaviour"]}
+    meta = json.loads((tmp_path / "campaign.json").read_text())
+    assert meta["seeds"] == 2 and meta["cases"]["polyethylene_high_75"] == s0
+    assert meta["runs"] == ["polyethylene_high_75/seed0", "polyethylene_high_75/seed1"]
+
+
+def test_both_creep_readings_in_one_farm(tmp_path):
+    lines = []
+    result = campaign.run_campaign(tmp_path, saturations=[75], end_strain=0.01, progress=lines.append, **SMALL)
+    assert result["batch"]["cases"] == 2 and result["failed"] == []
+    for folder, unit in ((tmp_path, "Pa"), (tmp_path / "creep_MPa", "MPa")):
+        header, rows = read_table(folder / "table.csv")
+        assert header == HEADER and len(rows) == 1
+        assert summary(folder / "polyethylene_high_75")["creep_stress_unit"] == unit
+        assert json.loads((folder / "campaign.json").read_text())["creep_stress_unit"] == unit
+    assert not list((tmp_path / "creep_MPa").glob(".*.partial"))
+    report = (tmp_path / "report.md").read_text()
+    assert "Creep law read with sigma in Pa against sigma in MPa" in report and "was not run" not in report
+
+
+def test_the_mpa_reading_alone_then_the_pa_reading_in_the_same_folder(tmp_path):
+    kw = dict(saturations=[75], end_strain=0.01, progress=lambda s: None, **SMALL)
+    result = campaign.run_campaign(tmp_path, creep_stress_units=("MPa",), **kw)
+    assert (tmp_path / "creep_MPa" / "table.csv").is_file() and (tmp_path / "creep_MPa" / "campaign.json").is_file()
+    assert not (tmp_path / "table.csv").exists() and not (tmp_path / "campaign.json").exists()
+    assert not (tmp_path / "polyethylene_high_75").exists()
+    assert result["report"] == str(tmp_path / "creep_MPa" / "report.md")  # no Pa reading to report on
+    result = campaign.run_campaign(tmp_path, creep_stress_units="Pa", **kw)
+    assert result["batch"]["cases"] == 1 and result["report"] == str(tmp_path / "report.md")
+    assert "was not run" not in (tmp_path / "report.md").read_text()  # both readings compared
+
+
+def test_a_failing_case_is_reported_and_left_out_of_the_table(tmp_path, monkeypatch, capsys):
+    real = campaign.campaign_case
+
+    def small_and_broken(material, rate, saturation, **kw):
+        case = real(material, rate, saturation, **dict(kw, scale=0.7))
+        if saturation == 100:  # a valid case that fails when built: 1 ms is far beyond the stable step
+            case.loading.time_step_control = "fixed"
+            case.loading.time_step = 1e-3
+        return case
+
+    monkeypatch.setattr(campaign, "campaign_case", small_and_broken)
+    code = cli.main(["paper", "--out", str(tmp_path), "--materials", "polyethylene", "--rates", "high",
+                     "--creep-stress-unit", "Pa", "--end-strain", "0.005"])
+    assert code == 1
+    io = capsys.readouterr()
+    assert "1 case(s) failed: polyethylene_high_100" in io.err
+    assert "polyethylene_high_75: done" in io.out and "polyethylene_high_100: failed" in io.out
+    assert "time_step = 0.001 s" in (tmp_path / "polyethylene_high_100.error.txt").read_text()
+    _, rows = read_table(tmp_path / "table.csv")
+    assert [r["saturation"] for r in rows] == ["75"]
+    assert json.loads((tmp_path / "campaign.json").read_text())["missing"] == ["polyethylene_high_100"]
+    assert "not run: polyethylene_high_100" in (tmp_path / "report.md").read_text()
+
+
+def test_cli_runs_a_quick_campaign(tmp_path, capsys):
+    argv = ["paper", "--out", str(tmp_path), "--quick", "--materials", "polyethylene", "--rates", "high",
+            "--saturations", "75", "--creep-stress-unit", "Pa", "--end-strain", "0.003"]
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[-1] == f"report: {tmp_path / 'report.md'}" and (tmp_path / "report.md").is_file()
+    _, rows = read_table(tmp_path / "table.csv")
+    assert len(rows) == 1 and int(rows[0]["n_particles"]) > 200  # full size with --quick (sand alone shrinks)
+    meta = json.loads((tmp_path / "campaign.json").read_text())
+    assert meta["quick"] is True and meta["sand_scale"] == campaign.QUICK_SAND_SCALE
+    assert meta["command"] == "icebond micro " + " ".join(argv)
+
+
+def test_quick_prints_the_sand_porosity_correction_once(tmp_path, monkeypatch):
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr(campaign, "run_items", stop)
+    lines = []
+    with pytest.raises(Stop):  # stopped where the farm would start
+        campaign.run_campaign(tmp_path, quick=True, materials=["sand"], progress=lines.append)
+    notes = [line for line in lines if "sand scaled" in line]
+    assert len(notes) == 1
+    assert notes[0].startswith(f"[paper] sand scaled {campaign.QUICK_SAND_SCALE:g}: porosity 0.42 -> 0.4")
+    assert lines[0].startswith("[paper] 8 runs: 4 configurations")  # 2 rates x 2 saturations x Pa, MPa
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--materials", "steel"], ["--materials", "steel", "polyethylene"]),
+    (["--rates", "medium"], ["--rates", "medium", "high"]),
+    (["--saturations", "50"], ["--saturations", "50", "100"]),
+    (["--seeds", "0"], ["--seeds", "'0'", "integer >= 1"]),
+    (["--seeds", "two"], ["--seeds", "'two'", "integer >= 1"]),
+    (["--end-strain", "1.5"], ["--end-strain", "'1.5'", "(0, 1)"]),
+    (["--end-strain", "0"], ["--end-strain", "'0'", "(0, 1)"]),
+    (["--creep-stress-unit", "kPa"], ["--creep-stress-unit", "kPa", "both"]),
+])
+def test_cli_bad_values_exit_2_naming_option_value_and_expectation(tmp_path, capsys, argv, words):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["paper", "--out", str(tmp_path)] + argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("icebond micro paper: error: argument ")
+    assert all(w in err[-1] for w in words), err[-1]
+    assert not any(tmp_path.iterdir())
+
+
+def test_python_bad_values():
+    for kw, msg in ((dict(materials=["steel"]), "materials"), (dict(seeds=0), "seeds"),
+                    (dict(end_strain=1.0), "end_strain"), (dict(creep_stress_units=("kPa",)), "creep_stress_units"),
+                    (dict(saturations=[50]), "saturations")):
+        with pytest.raises(CaseError, match=msg):
+            campaign.run_campaign("unused", **kw)
+
+
+def test_help_has_every_option_and_an_example(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["paper", "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    for opt in ("--out", "--quick", "--seeds", "--materials", "--rates", "--saturations", "--creep-stress-unit",
+                "--end-strain"):
+        assert opt in text
+    assert "icebond micro paper --out runs/paper --quick" in text and "mpiexec -n 2 icebond micro paper" in text
+
+
+# --- nested batch names (micro/batch.py) ------------------------------------------------------------------
+
+def test_batch_name_rules():
+    check_names(["a", "b/c", "creep_MPa/glass_low_75/seed0", "x.y-z/w_1"], "t")
+    for bad, msg in (("bad name", "expected letters, digits, '_', '-', '.' (not starting with '.')"),
+                     (".hidden", "expected letters, digits, '_', '-', '.' (not starting with '.')"),
+                     ("a/.b", "segment '.b'"), ("a//b", "segment ''"), ("/a", "segment ''"), ("a/", "segment ''"),
+                     ("a/b c", "segment 'b c'"), ("../a", "segment '..'")):
+        with pytest.raises(CaseError, match="t: case name") as exc:
+            check_names([bad], "t")
+        assert msg in str(exc.value), bad
+    with pytest.raises(CaseError, match=r"unique, repeated: \['a/b'\]"):
+        check_names(["a/b", "a/b"], "t")
+    with pytest.raises(CaseError, match=r"\['a'\] are also folders of the cases \['a/b/c'\]"):
+        check_names(["a", "a/b/c"], "t")
+    assert partial_folder("D", "a/b/c").as_posix() == "D/a/b/.c.partial"
+    assert partial_folder("D", "c").as_posix() == "D/.c.partial"
+
+
+def test_batch_file_accepts_nested_names_and_keeps_its_errors(tmp_path):
+    f = tmp_path / "b.toml"
+    f.write_text('[[cases]]\nname = "grp/pe"\npaper = { material = "polyethylene", scale = 0.7 }\n')
+    items, _ = load_batch(f)
+    assert [it.name for it in items] == ["grp/pe"] and items[0].case.name == "grp/pe"
+    f.write_text('[[cases]]\nname = "bad name"\npaper = { material = "polyethylene" }\n')
+    with pytest.raises(CaseError, match=r"b.toml: case name 'bad name': expected letters, digits, '_', '-', '.' "
+                                        r"\(not starting with '.'\)$"):
+        load_batch(f)
+    f.write_text('[[cases]]\nname = "x"\npaper = { material = "polyethylene" }\n'
+                 '[[cases]]\nname = "x"\npaper = { material = "glass" }\n')
+    with pytest.raises(CaseError, match=r"case names must be unique, repeated: \['x'\]"):
+        load_batch(f)
+
+
+def test_failing_case_in_a_nested_name(tmp_path):
+    bad = paper_case("polyethylene", scale=0.7)
+    bad.loading.time_step = 1e-3  # refused when built
+    good = paper_case("polyethylene", scale=0.7, end_strain=0.002)
+    good.output.vtk_frames = 0
+    items = [BatchItem("grp/bad", bad), BatchItem("grp/sub/good", good)]
+    report = run_items(items, tmp_path, progress=lambda s: None)
+    assert report["failed"] == ["grp/bad"] and report["done"] == 1
+    assert "time_step = 0.001 s" in (tmp_path / "grp" / "bad.error.txt").read_text()
+    assert (tmp_path / "grp" / "sub" / "good" / "summary.json").is_file()
+    assert not (tmp_path / "grp" / "sub" / ".good.partial").exists()
+    assert json.loads((tmp_path / "batch.json").read_text())["failed"] == ["grp/bad"]
+    lines = []
+    report = run_items(items, tmp_path, progress=lines.append)  # restarted: skips good, retries bad
+    assert report["skipped_as_finished"] == 1 and report["failed"] == ["grp/bad"]
+    assert lines[0] == "[batch] 1 of 2 cases finished in an earlier run: skipped"
+
+
+@pytest.mark.mpi
+def test_campaign_on_two_ranks(tmp_path_factory):
+    """Run by the MPI pass (mpiexec -n 2 ... -m mpi): one farm over both ranks, files written once, the
+    same result and the same errors on every rank."""
+    from pathlib import Path
+
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    if comm.Get_size() != 2:
+        pytest.skip("needs mpiexec -n 2 (the MPI pass: -m mpi)")
+    rank = comm.Get_rank()
+    out = Path(comm.bcast(str(tmp_path_factory.mktemp("paper_mpi")) if rank == 0 else None, root=0))
+    lines = []
+    kw = dict(saturations=[100, 75], creep_stress_units=("Pa",), progress=lines.append, report=False, comm=comm,
+              **SMALL)
+    result = campaign.run_campaign(out, end_strain=0.01, **kw)
+    assert result["failed"] == [] and result["batch"]["ranks"] == 2 and result["batch"]["done"] == 2
+    assert len(set(comm.allgather(json.dumps(result, sort_keys=True)))) == 1
+    if rank == 0:
+        _, rows = read_table(out / "table.csv")
+        assert [r["saturation"] for r in rows] == ["100", "75"]
+        meta = json.loads((out / "campaign.json").read_text())
+        assert meta["command"].startswith("mpiexec -n 2 icebond micro paper")
+        assert lines[0].startswith("[paper] 2 runs")
+    else:
+        assert lines == []
+    comm.Barrier()
+    with pytest.raises(CaseError, match="another campaign"):
+        campaign.run_campaign(out, end_strain=0.02, **kw)
