@@ -66,7 +66,8 @@ class BatchItem:
         vol = math.pi / 4 * pk.specimen_diameter**2 * pk.specimen_height
         n = (1 - pk.porosity) * vol / (math.pi / 6 * pk.particle_diameter**3)
         g = pm.youngs_modulus / (2 * (1 + pm.poisson))
-        t_r = math.pi * 0.5 * pk.particle_diameter * math.sqrt(pm.density / g) / (0.1631 * pm.poisson + 0.8766)
+        rho = pm.density * ld.density_scaling
+        t_r = math.pi * 0.5 * pk.particle_diameter * math.sqrt(rho / g) / (0.1631 * pm.poisson + 0.8766)
         dt = ld.time_step or 0.2 * t_r
         t_end = min(t for t in (ld.end_time, (ld.end_strain or math.inf) * pk.specimen_height / ld.punch_velocity)
                     if t is not None)

@@ -19,6 +19,11 @@ speeds (high, low) and two water saturations (100 %, 75 %): 16 configurations, e
   reference code) and/or in MPa (DESIGN.md: the paper never says; with m ~ 0.1 the reading decides
   whether the bonds creep away at the low rate). ``both`` runs every case twice in the same farm.
 * output kept modest: 10 VTK frames, 400 curve points.
+* ``loading.density_scaling`` only when asked (``density_scaling=F``, default 1: the paper's masses):
+  F at the low rate and F/64 at the high rate, the same inertial number at both. The tests are
+  quasi-static (inertial number ~1e-5), so heavier particles, which allow a sqrt(F) larger step,
+  leave the curve unchanged: measured on sand scaled 0.25 to 3 % strain, F = 100 at the low rate
+  moved the curve by 0.09 % of its peak (I = 6.4e-5) and F = 10 at the high rate by 0.2 % (I = 1.4e-4).
 
 ``quick`` keeps the three spherical materials at full size (~230 particles) and shrinks the sand
 specimen by QUICK_SAND_SCALE (its ~11,200 grains would dominate the whole campaign).
@@ -74,6 +79,7 @@ STOP_AFTER_PEAK = 0.5
 VTK_FRAMES = 10
 CURVE_POINTS = 400
 CREEP_UNITS = ("Pa", "MPa")
+RATE_RATIO = 8.0  # high / low punch speed (32 / 4 mm/s)
 UNIT_FOLDER = {"Pa": "", "MPa": "creep_MPa"}
 TABLE_HEADER = ["material", "rate", "saturation", "n_particles", "n_bonds", "youngs_modulus_Pa",
                 "breakage_stress_Pa", "breakage_strain", "broken_bond_fraction", "n_fragments",
@@ -91,10 +97,17 @@ def run_name(material, rate, saturation, seed: int, seeds: int, unit: str) -> st
     return "/".join(p for p in parts if p)
 
 
+def rate_density_scaling(density_scaling: float, rate: str) -> float:
+    """The campaign's density scaling at a rate: the given factor at the low rate, and at the high rate
+    the factor that gives the same inertial number (I ~ rate sqrt(density): 8x the speed, so / 64)."""
+    return density_scaling if rate == "low" else max(1.0, density_scaling / RATE_RATIO**2)
+
+
 def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scale: float = 1.0,
-                  unit: str = "Pa", end_strain: float = DEFAULT_END_STRAIN) -> Case:
+                  unit: str = "Pa", end_strain: float = DEFAULT_END_STRAIN, density_scaling: float = 1.0) -> Case:
     """One run of the campaign: the paper case with the campaign's overrides (module docstring)."""
     case = paper_case(material, rate, saturation, scale=scale, seed=seed, end_strain=end_strain)
+    case.loading.density_scaling = rate_density_scaling(density_scaling, rate)
     case.loading.time_step_control = "adaptive"
     case.loading.stop_after_peak = STOP_AFTER_PEAK
     case.bond_material.creep_stress_unit = unit
@@ -105,7 +118,7 @@ def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scal
 
 
 def campaign_items(materials, rates, saturations, seeds: int, units, scales: dict,
-                   end_strain: float) -> list[BatchItem]:
+                   end_strain: float, density_scaling: float = 1.0) -> list[BatchItem]:
     items = []
     for unit in units:
         for m in materials:
@@ -113,7 +126,8 @@ def campaign_items(materials, rates, saturations, seeds: int, units, scales: dic
                 for s in saturations:
                     for k in range(seeds):
                         name = run_name(m, r, s, k, seeds, unit)
-                        case = campaign_case(m, r, s, seed=k, scale=scales[m], unit=unit, end_strain=end_strain)
+                        case = campaign_case(m, r, s, seed=k, scale=scales[m], unit=unit, end_strain=end_strain,
+                                             density_scaling=density_scaling)
                         case.name = name
                         items.append(BatchItem(name, case))
     return items
@@ -201,7 +215,7 @@ def _units(creep_stress_units) -> list[str]:
     return _choose("creep_stress_units", creep_stress_units, CREEP_UNITS)
 
 
-def _command(out, quick, seeds, materials, rates, saturations, units, end_strain) -> str:
+def _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling=1.0) -> str:
     """The CLI command equivalent to a call from Python."""
     cmd = ["icebond", "micro", "paper", "--out", str(out)] + (["--quick"] if quick else [])
     if seeds != 1:
@@ -214,6 +228,8 @@ def _command(out, quick, seeds, materials, rates, saturations, units, end_strain
         cmd += ["--creep-stress-unit", units[0]]
     if end_strain != DEFAULT_END_STRAIN:
         cmd += ["--end-strain", f"{end_strain:g}"]
+    if density_scaling != 1.0:
+        cmd += ["--density-scaling", f"{density_scaling:g}"]
     return shlex.join(cmd)
 
 
@@ -281,7 +297,7 @@ def _write_reading(out: Path, unit: str, configs, seeds: int, meta: dict, progre
 def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, rates=RATES,
                  saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
                  progress=print, *, scale: float | None = None, report: bool = True, comm=None,
-                 command: str | None = None) -> dict:
+                 command: str | None = None, density_scaling: float = 1.0) -> dict:
     """Run the campaign into `out` (module docstring) and write its tables, campaign.json and report.
 
     creep_stress_units: ("Pa", "MPa") (or "both"), ("Pa",) or ("MPa",). scale: specimen scale of
@@ -308,15 +324,18 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     if scale is not None and not (isinstance(scale, (int, float)) and 0.0 < scale <= 1.0):
         raise CaseError(f"scale = {scale!r}: expected None or a number in (0, 1]")
     end_strain = float(end_strain)
+    if isinstance(density_scaling, bool) or not isinstance(density_scaling, (int, float)) or not (
+            1.0 <= density_scaling < math.inf):
+        raise CaseError(f"density_scaling = {density_scaling!r}: expected a finite factor >= 1")
     scales = {m: float(scale) if scale is not None else (QUICK_SAND_SCALE if quick and m == "sand" else 1.0)
               for m in MATERIALS}
     out = Path(out)
     if command is None:
-        command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain)
+        command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling)
     if comm is not None and comm.Get_size() > 1 and not command.startswith("mpiexec"):
         command = f"mpiexec -n {comm.Get_size()} {command}"
 
-    items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain)
+    items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling))
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
     say(f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
         f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}")
@@ -332,6 +351,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     def finish():
         meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
                 "sand_scale": scales["sand"], "end_strain": end_strain,
+                "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "wall_seconds": time.perf_counter() - t0,
                 "specimen_scale": {m: scales[m] for m in materials},
                 "runs": [it.name for it in items]}

@@ -165,6 +165,7 @@ class Loading:
     hold_strain: float | None = None    # velocity control: stop the punch here and hold (relaxation)
     time_step_control: str = "fixed"    # "adaptive": dt from the stiffness present (micro/timestep.py)
     stop_after_peak: float | None = None  # stop once past the peak when the stress falls below this x peak
+    density_scaling: float = 1.0  # particle masses and inertias x this (quasi-static runs only; see README)
 
     def check(self, t):
         t.positive("punch_velocity")
@@ -191,6 +192,8 @@ class Loading:
             if self.time_step_control == "adaptive":
                 t.fail("time_step", self.time_step, "no time_step with time_step_control = 'adaptive' "
                        "(the step follows the stiffness present)")
+        if not (self.density_scaling >= 1.0 and math.isfinite(self.density_scaling)):
+            t.fail("density_scaling", self.density_scaling, "a finite factor >= 1 (1: the real density)")
         if self.stop_after_peak is not None:
             t.between("stop_after_peak", 0.0, 1.0, open_lo=True, open_hi=True)
         if self.end_strain is None and self.end_time is None:

@@ -91,6 +91,10 @@ def _paper_parser(sub) -> None:
     p.add_argument("--creep-stress-unit", choices=("Pa", "MPa", "both"), default="both",
                    help="unit of sigma in the creep law A sigma^m: Pa (the reference code's), MPa "
                         "(into DIR/creep_MPa/) or both in one farm (default: both)")
+    p.add_argument("--density-scaling", type=float, default=1.0, metavar="F",
+                   help="particle masses x F at the low rate, x F/64 at the high rate (the same inertial "
+                        "number): larger steps for quasi-static runs; default 1 (off). Checked: F = 100 "
+                        "changes the sand low-rate curve by 0.1 %% of its peak (summary: inertial_number)")
     p.add_argument("--end-strain", type=_open_unit_fraction, default=DEFAULT_END_STRAIN, metavar="X",
                    help=f"strain at which a run ends if it has not failed before (default: {DEFAULT_END_STRAIN:g})")
 
@@ -170,7 +174,8 @@ def _paper(args, argv) -> int:
     try:
         result = run_campaign(args.out, quick=args.quick, seeds=args.seeds, materials=args.materials,
                               rates=args.rates, saturations=args.saturations, creep_stress_units=units,
-                              end_strain=args.end_strain, progress=lambda line: print(line, flush=True),
+                              end_strain=args.end_strain, density_scaling=args.density_scaling,
+                              progress=lambda line: print(line, flush=True),
                               command="icebond micro " + shlex.join(argv))
     except CaseError as exc:  # raised alike on every rank (decided on rank 0): one line, not one per rank
         if root:

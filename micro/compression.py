@@ -64,6 +64,7 @@ class CompressionTest:
     meter: WallForceMeter = None
     servo: StressServo | None = None  # control = "stress"
     stopped_after_peak: bool = False
+    mean_diameter: float = 0.0  # of the particles of the whole system
 
     def __post_init__(self):
         self.meter = WallForceMeter(self.sim)
@@ -219,7 +220,10 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
 
     x, r, bond_pairs, bond_diameters = domain.on_root(make)
     pm = case.particle_material
-    particles = Particles.spheres(x, r, pm.density)
+    # density scaling: heavier particles allow a larger step (all limits scale with sqrt(mass)) and
+    # leave a quasi-static test unchanged while its inertial number stays small (summary: inertial_number)
+    density = pm.density * case.loading.density_scaling
+    particles = Particles.spheres(x, r, density)
     bonds = Bonds.create(particles.x, bond_pairs, bond_diameters)
     pk = case.packing
     area = (math.pi * 0.25 * pk.specimen_diameter**2 if pk.shape == "cylinder" else pk.specimen_diameter**2)
@@ -239,7 +243,7 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
                       "center": axis_xy})
     walls = Walls.build(specs)
     bp = bond_params(case)
-    proposal = propose_time_step(particles, bonds, pm.density, pm.youngs_modulus, pm.poisson,
+    proposal = propose_time_step(particles, bonds, density, pm.youngs_modulus, pm.poisson,
                                  bp.youngs_modulus, bp.poisson)
     adaptive = None
     if ld.time_step_control == "adaptive":
@@ -274,7 +278,8 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     specimen = Specimen(area, pk.specimen_height, z_base, z_top, axis_xy)
     test = CompressionTest(case=case, sim=sim, specimen=specimen, time_step=proposal | {"time_step_s": dt},
                            n_end=max(1, min(ends)), t_end=min(t_ends), n_particles=len(r),
-                           n_bonds=len(bond_pairs), probe=LateralProbe(x, specimen))
+                           n_bonds=len(bond_pairs), probe=LateralProbe(x, specimen),
+                           mean_diameter=2.0 * float(np.mean(r)))
     if ld.control == "stress":
         sim.walls.vel[test.punch] = 0.0
         test.servo = StressServo(test, ld.target_stress, ld.ramp_time, ld.punch_velocity)
@@ -312,6 +317,17 @@ class CompressionResult:
     curve: dict
     summary: dict
     test: CompressionTest
+
+
+def inertial_number(test: CompressionTest, stress: float) -> float:
+    """I = strain rate x mean particle diameter x sqrt(density / stress) at the punch speed and the
+    given stress (the peak): below ~1e-3 a granular test is quasi-static (GDR MiDi 2004), so inertia,
+    and with it a density scaling, does not change it."""
+    c = test.case
+    rate = c.loading.punch_velocity / test.specimen.height
+    d = test.mean_diameter
+    rho = c.particle_material.density * c.loading.density_scaling
+    return rate * d * math.sqrt(rho / stress) if stress > 0 else math.nan
 
 
 def time_step_history(test: CompressionTest) -> list[tuple[float, float, str]]:
@@ -365,6 +381,8 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
         "yield_knee": judged.get("yield_knee"),
         **(fragments or {}),
         "creep_stress_unit": test.case.bond_material.creep_stress_unit,
+        "density_scaling": test.case.loading.density_scaling,
+        "inertial_number": inertial_number(test, peak),
         "time_step_control": test.case.loading.time_step_control,
         "steps": int(sim.step),
         "dt_s": sim.time / sim.step if sim.adaptive is not None and sim.step else sim.dt,

@@ -163,3 +163,32 @@ def test_creep_stress_unit_sets_the_rate_at_one_megapascal(unit, rate):
                           b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb, b.n_prev, b.broken, params.packed(), dt)
     assert b.sigma_n[0] == pytest.approx(sigma, rel=1e-3)
     assert b.eps_cr[0] / (n * dt) == pytest.approx(rate, rel=1e-3)
+
+
+def test_density_scaling_leaves_a_quasi_static_curve_unchanged():
+    # inertial number ~1e-4: heavier particles (steps sqrt(10) longer) give the same curve; measured
+    # 0.2 % of the peak here (bench: sand low rate, x100: 0.09 %)
+    runs = {}
+    for f in (1.0, 10.0):
+        c = small("adaptive", end_strain=0.03, density_scaling=f)
+        runs[f] = compression.run(c)
+    a, b = runs[1.0], runs[10.0]
+    g = np.interp(a.curve["strain"], b.curve["strain"], b.curve["stress_Pa"])
+    peak = a.curve["stress_Pa"].max()
+    assert np.max(np.abs(g - a.curve["stress_Pa"])) < 0.01 * peak
+    assert b.summary["steps"] < 0.5 * a.summary["steps"]
+    assert b.summary["density_scaling"] == 10.0 and b.summary["inertial_number"] < 1e-3
+    # I ~ sqrt(density / stress) at the same peak stress
+    assert b.summary["inertial_number"] / a.summary["inertial_number"] == pytest.approx(math.sqrt(10), rel=0.01)
+
+
+def test_campaign_density_scaling_keeps_the_inertial_number_across_rates():
+    from micro.campaign import campaign_case
+
+    low = campaign_case("sand", "low", 100, scale=0.3, density_scaling=100.0)
+    high = campaign_case("sand", "high", 100, scale=0.3, density_scaling=100.0)
+    # I ~ punch speed x sqrt(density): 8x the speed at 1/64 the density scaling
+    ratio = (high.loading.punch_velocity / low.loading.punch_velocity
+             * math.sqrt(high.loading.density_scaling / low.loading.density_scaling))
+    assert low.loading.density_scaling == 100.0 and ratio == pytest.approx(1.0)
+    assert campaign_case("sand", "high", 100, scale=0.3, density_scaling=10.0).loading.density_scaling == 1.0
