@@ -25,29 +25,62 @@ def _usage() -> str:
     return "\n".join(lines)
 
 
+INTERRUPT_GRACE_S = 20.0  # how long an interrupted rank waits for the others before aborting the job
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run a command; under mpiexec an exception on any rank aborts the whole job (never a hang)."""
     try:
-        return _dispatch(argv)
+        rc = _dispatch(argv)
     except (SystemExit, KeyboardInterrupt):
         raise
     except BaseException as exc:
-        from micro.parallel import world
-
-        comm = world()
-        if comm is None:
-            raise
-        import time
-        import traceback
-
-        # the one line first: mpiexec may drop what a rank wrote last once the abort kills it
-        print(f"icebond: rank {comm.Get_rank()} of {comm.Get_size()} failed: {type(exc).__name__}: {exc}; "
-              "aborting all ranks", file=sys.stderr, flush=True)
-        traceback.print_exc()
-        sys.stderr.flush()
-        time.sleep(ABORT_GRACE_S)   # let mpiexec forward this rank's output before the abort
-        comm.Abort(1)
+        _abort(exc)
         return 1
+    if rc == 130:
+        _leave_together_or_abort(rc)
+    return rc
+
+
+def _leave_together_or_abort(rc: int) -> None:
+    """An interrupted rank (Ctrl-C, SIGTERM: exit 130) under mpiexec: the others stop on the same signal
+    and meet here, unless one is blocked in a call that waits for this rank (a task farm's shared
+    counter, a gather) - then, after INTERRUPT_GRACE_S, the job is aborted with the same code. Every
+    finished case and every checkpoint written so far stays; a restart goes on from them."""
+    from micro.parallel import world
+
+    comm = world()
+    if comm is None or comm.Get_size() == 1:
+        return
+    import time
+
+    req = comm.Ibarrier()
+    t_end = time.monotonic() + INTERRUPT_GRACE_S
+    while not req.Test():  # Test makes MPI progress, so a peer's one-sided request still completes
+        if time.monotonic() > t_end:
+            print(f"icebond: rank {comm.Get_rank()} interrupted, the other ranks did not stop within "
+                  f"{INTERRUPT_GRACE_S:g} s: aborting all ranks", file=sys.stderr, flush=True)
+            comm.Abort(rc)
+        time.sleep(0.01)
+
+
+def _abort(exc: BaseException) -> None:
+    """Under mpiexec: report this rank's failure in one line and abort every rank (alone: re-raise)."""
+    from micro.parallel import world
+
+    comm = world()
+    if comm is None:
+        raise exc
+    import time
+    import traceback
+
+    # the one line first: mpiexec may drop what a rank wrote last once the abort kills it
+    print(f"icebond: rank {comm.Get_rank()} of {comm.Get_size()} failed: {type(exc).__name__}: {exc}; "
+          "aborting all ranks", file=sys.stderr, flush=True)
+    traceback.print_exception(exc)
+    sys.stderr.flush()
+    time.sleep(ABORT_GRACE_S)   # let mpiexec forward this rank's output before the abort
+    comm.Abort(1)
 
 
 def _dispatch(argv: list[str] | None) -> int:

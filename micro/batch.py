@@ -284,6 +284,11 @@ def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, p
             from .compression import build
 
             test = build(case, domain=domain)
+            if comm is not None:
+                # MPICH serves the shared counter's one-sided requests only while the rank that holds
+                # it (rank 0) is inside MPI: without this poke a rank asking for its next case waited
+                # until rank 0 had finished its own (minutes), and the farm ran its cases one by one
+                test.sim.between_calls = comm.Iprobe
             res = run_case(case, out=partial, test=test, restart=True)
             if leader:
                 if (out / it.name).exists():

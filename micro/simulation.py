@@ -49,7 +49,7 @@ class Operation:
 # of the accumulated time must not cost a whole extra step)
 TIME_TOLERANCE = 1e-6
 # the numba loop runs at most about this long between two returns to Python (Ctrl-C, progress)
-CALL_SECONDS = 0.25
+CALL_SECONDS = 0.1
 
 
 def pair_keys(gid: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -107,6 +107,7 @@ class Simulation:
         self.operations: list[Operation] = []
         self._steps_per_call = 16
         self._interrupt_agreed = False
+        self.between_calls = None  # called after each numba call (about every CALL_SECONDS of wall time)
         self.interrupted_cleanly = False  # the last run stopped on a signal at a consistent step
         self.whist = np.zeros((particles.n, len(walls.names), 3))
         self.pairs = np.zeros((0, 2), dtype=np.int64)
@@ -338,6 +339,8 @@ class Simulation:
                         t0 = time.perf_counter()
                         done = self._advance(min(chunk, self._steps_per_call))
                         self._tune_call_length(done, time.perf_counter() - t0)
+                        if self.between_calls is not None:
+                            self.between_calls()
                         chunk -= done
                         if bar is not None:
                             inc = (100.0 * self.time / end_time - shown) if end_time is not None else done

@@ -41,3 +41,33 @@ def test_an_error_on_one_rank_aborts_the_whole_job(tmp_path):
                        timeout=120)
     assert r.returncode != 0
     assert "rank 0 of 2 failed" in r.stderr and "aborting all ranks" in r.stderr
+
+
+def test_ctrl_c_on_a_two_rank_task_farm_ends_the_job_and_the_restart_finishes(tmp_path):
+    # Ctrl-C reaches mpiexec, which passes it to both ranks; each stops its case at a consistent step
+    # (checkpoint) or is between cases. A rank left waiting on the farm's shared counter or gather
+    # must not keep the job alive: the interrupted ranks abort it after the grace period.
+    import json
+    import signal
+    import time
+
+    batch = tmp_path / "batch.toml"
+    batch.write_text('[sweep]\nmaterial = "sand"\nrate = "high"\nsaturation = [100, 75]\nseed = [0, 1, 2]\n'
+                     'scale = 0.25\n[overrides]\n"loading.end_strain" = 0.004\n"output.vtk_frames" = 2\n')
+    out = tmp_path / "out"
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "coupling.cli", "micro", "batch", str(batch), "--out", str(out)]
+    p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob(".*.partial/vtk/particles_00000.vtp")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=90)  # never a hang
+    assert p.returncode != 0, err
+    assert "interrupted" in err
+    done_before = {d.name for d in out.iterdir() if d.is_dir() and not d.name.startswith(".")}
+    assert len(done_before) < 6  # it was stopped before the end
+    r = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((out / "batch.json").read_text())
+    assert report["done"] == 6 and not report["failed"]

@@ -202,3 +202,36 @@ def test_checkpoint_of_a_serial_run_restarts_on_two_ranks(comm, tmp_path_factory
     np.testing.assert_allclose(res.curve["stress_Pa"], full.curve["stress_Pa"], rtol=1e-6,
                                atol=1e-6 * full.curve["stress_Pa"].max())
     np.testing.assert_array_equal(res.curve["broken_bonds"], full.curve["broken_bonds"])
+
+
+def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):
+    # the shared counter lives on rank 0; MPICH serves its one-sided requests only while rank 0 is inside
+    # MPI. The farm pokes MPI between the numba calls of a run (Simulation.between_calls): rank 1 gets
+    # its next case index within a few calls, not when rank 0's case is over.
+    import time
+
+    from micro.batch import _Counter
+
+    counter = _Counter(comm)
+    comm.Barrier()
+    if comm.Get_rank() == 0:
+        test = compression.build(_past_peak_case(), domain=SerialDomain())
+        test.sim.between_calls = comm.Iprobe
+        t0 = time.perf_counter()
+        test.sim.run(end_time=test.t_end)  # about 1.5 s of stepping
+        ran = time.perf_counter() - t0
+        waited = None
+    else:
+        t0 = time.perf_counter()
+        counter.fetch_add(0)
+        waited = time.perf_counter() - t0
+        ran = None
+    ran, waited = comm.allreduce(ran or 0.0, op=max_op()), comm.allreduce(waited or 0.0, op=max_op())
+    counter.free()
+    assert ran > 1.0 and waited < 0.25 * ran, (ran, waited)
+
+
+def max_op():
+    from mpi4py import MPI
+
+    return MPI.MAX
