@@ -475,7 +475,7 @@ def fig_bars(c: Campaign, q: str, path: Path) -> Path:
     fig = _figure(8, 4)
     ax = fig.subplots()
     groups = [(100, "high", "#1f4e99"), (100, "low", "#7fa7e0"), (75, "high", "#b35900"), (75, "low", "#f0b070")]
-    w, labelled = 0.2, set()
+    w = 0.2
     for j, (s, r, colour) in enumerate(groups):
         for i, m in enumerate(MATERIALS):
             k = c.get(m, r, s)
@@ -485,20 +485,23 @@ def fig_bars(c: Campaign, q: str, path: Path) -> Path:
             err = k.std(q)
             x = i + (j - 1.5) * w
             nf = q == "strength" and not k.failed
-            label = f"{s} % {RATE_LABEL[r]}"
             ax.bar(x, v / 1e6, w, color=colour, hatch="//" if nf else None, edgecolor="k", lw=0.5,
-                   yerr=err / 1e6 if math.isfinite(err) else None, capsize=2,
-                   label=None if label in labelled else label)
-            labelled.add(label)
+                   yerr=err / 1e6 if math.isfinite(err) else None, capsize=2)
             if nf:
                 top = v + (err if math.isfinite(err) else 0.0)
                 ax.text(x, top / 1e6, "n.f.", ha="center", va="bottom", fontsize=7)
+    # the legend names the groups by colour alone; hatching marks a specimen that did not fail
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=colour, edgecolor="k", lw=0.5, label=f"{s} % {RATE_LABEL[r]}")
+               for s, r, colour in groups]
     if q == "strength":
-        ax.axhline(_paper()["load_cell"]["max_stress_10mm_Pa"] / 1e6, color="k", ls="--", lw=0.8,
-                   label="load cell (10 mm)")
+        handles.append(Patch(facecolor="white", edgecolor="k", hatch="//", lw=0.5, label="did not fail (peak)"))
+        handles.append(ax.axhline(_paper()["load_cell"]["max_stress_10mm_Pa"] / 1e6, color="k", ls="--", lw=0.8,
+                                  label="load cell (10 mm)"))
     ax.set_xticks(range(len(MATERIALS)), [m.replace("_", "-") for m in MATERIALS])
     ax.set_ylabel("Young's modulus (MPa)" if q == "E" else "breakage stress (MPa)   (n.f.: peak, did not fail)")
-    ax.legend(fontsize=8)
+    ax.legend(handles=handles, fontsize=8)
     return _save_fig(fig, path)
 
 
@@ -511,8 +514,12 @@ def fig_timestep(c: Campaign, path: Path) -> Path | None:
             f = k.folders[0] / "timestep.csv" if k and k.folders else None
             if f is not None and f.exists():
                 d = _read_csv(f)
-                ax.semilogy(np.array(d["time_s"], float), np.array(d["dt_s"], float),
-                            label=f"sand {s} % {RATE_LABEL[r]}")
+                # each row holds from its time on: a step plot, drawn to the end of the run
+                t, dt = np.array(d["time_s"], float), np.array(d["dt_s"], float)
+                t_end = k.summaries[0].get("simulated_time_s") if k.summaries else None
+                if t_end is not None and t_end > t[-1]:
+                    t, dt = np.append(t, t_end), np.append(dt, dt[-1])
+                ax.semilogy(t, dt, drawstyle="steps-post", label=f"sand {s} % {RATE_LABEL[r]}")
     if not ax.lines:
         return None
     ax.set(xlabel="time (s)", ylabel="time step (s)", title="time-step history, sand")
@@ -631,7 +638,8 @@ def _readings_section(cmp: dict) -> list[str]:
         return lines + [f"The MPa reading was not run (no `{MPA_FOLDER}/` folder); only the Pa reading is shown.", ""]
     rows = [[r["case"]] + [_case_cell(r[u], k) for k in ("E", "peak", "behaviour") for u in ("Pa", "MPa")]
             for r in cmp["cases"]]
-    lines += _md_table(["case", "E (Pa)", "E (MPa)", "peak (Pa)", "peak (MPa)", "class (Pa)", "class (MPa)"], rows)
+    lines += _md_table(["case", "E, σ in Pa", "E, σ in MPa", "peak, σ in Pa", "peak, σ in MPa", "class, σ in Pa",
+                        "class, σ in MPa"], rows)
     groups = {}
     for s in cmp["statements"]:
         key = {(True, True): "both", (True, False): "only the Pa reading", (False, True): "only the MPa reading",

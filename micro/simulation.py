@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 
 from . import stepper
-from .interrupt import deferred_interrupts, pending, raise_if_pending
+from .interrupt import Interrupted, deferred_interrupts, pending, raise_if_pending
 from .neighbours import find_pairs
 from .parallel import SerialDomain
 from .state import Bonds, Particles, Walls
@@ -108,6 +108,7 @@ class Simulation:
         self._steps_per_call = 16
         self._interrupt_agreed = False
         self.between_calls = None  # called after each numba call (about every CALL_SECONDS of wall time)
+        self._restored_fired: dict[str, int] = {}  # timed operations' counts from a checkpoint
         self.interrupted_cleanly = False  # the last run stopped on a signal at a consistent step
         self.whist = np.zeros((particles.n, len(walls.names), 3))
         self.pairs = np.zeros((0, 2), dtype=np.int64)
@@ -146,8 +147,7 @@ class Simulation:
         picks up the count where its checkpoint left it)."""
         if not interval > 0:
             raise ValueError(f"operation {name!r}: interval = {interval}: expected a positive time")
-        fired = self._restored_fired.get(name, 0) if hasattr(self, "_restored_fired") else 0
-        self.operations.append(Operation(name, None, action, float(interval), int(fired)))
+        self.operations.append(Operation(name, None, action, float(interval), self._restored_fired.get(name, 0)))
         return self
 
     def _steps_to(self, t: float) -> int:
@@ -373,8 +373,6 @@ class Simulation:
                 self._interrupt_agreed = False
                 self.interrupted_cleanly = True
                 raise_if_pending()
-                from .interrupt import Interrupted
-
                 raise Interrupted("signal on another rank")
         else:
             if pending():
