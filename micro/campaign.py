@@ -351,8 +351,8 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     def finish():
         meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
                 "sand_scale": scales["sand"], "end_strain": end_strain,
-                "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "wall_seconds": time.perf_counter() - t0,
+                "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "specimen_scale": {m: scales[m] for m in materials},
                 "runs": [it.name for it in items]}
         readings = {}
