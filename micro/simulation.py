@@ -50,6 +50,7 @@ class Operation:
 TIME_TOLERANCE = 1e-6
 # the numba loop runs at most about this long between two returns to Python (Ctrl-C, progress)
 CALL_SECONDS = 0.1
+PARALLEL_CALL_STEPS = 4 * MAX_CHECK_EVERY  # under MPI: steps per _advance call, the same on every rank
 
 
 def pair_keys(gid: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -105,7 +106,7 @@ class Simulation:
         self.step_seg = 0
         self.adaptive = adaptive
         self.operations: list[Operation] = []
-        self._steps_per_call = 16
+        self._steps_per_call = 16 if not self.domain.parallel else PARALLEL_CALL_STEPS
         self._interrupt_agreed = False
         self.between_calls = None  # called after each numba call (about every CALL_SECONDS of wall time)
         self._restored_fired: dict[str, int] = {}  # timed operations' counts from a checkpoint
@@ -338,7 +339,11 @@ class Simulation:
                     while chunk > 0:
                         t0 = time.perf_counter()
                         done = self._advance(min(chunk, self._steps_per_call))
-                        self._tune_call_length(done, time.perf_counter() - t0)
+                        if not self.domain.parallel:
+                            # under MPI every rank must take the same steps per call (they meet in
+                            # collectives inside): wall-time tuning, which differs by rank, would
+                            # desynchronise them; there the checks bound a call anyway
+                            self._tune_call_length(done, time.perf_counter() - t0)
                         if self.between_calls is not None:
                             self.between_calls()
                         chunk -= done

@@ -235,3 +235,36 @@ def max_op():
     from mpi4py import MPI
 
     return MPI.MAX
+
+
+def _watchdog(comm, seconds):
+    """Abort the whole job if the block has not finished in time: a deadlock fails instead of hanging."""
+    import threading
+
+    t = threading.Timer(seconds, lambda: (print(f"watchdog: no progress in {seconds} s, aborting", flush=True),
+                                          comm.Abort(3)))
+    t.daemon = True
+    t.start()
+    return t
+
+
+def test_adaptive_two_ranks_take_the_serial_steps(comm):
+    # the adaptive step is a rung of one ladder agreed over the ranks, and under MPI the steps per numba
+    # call do not depend on a rank's wall time (the ranks meet in collectives inside a call; a run that
+    # tuned them by wall time deadlocked): 1 and 2 ranks take the same steps, bit for bit
+    def case():
+        c = _past_peak_case()
+        c.loading.time_step_control = "adaptive"
+        c.loading.end_strain = 0.01
+        c.output.curve_points = 20  # long chunks between samples
+        return c
+
+    serial = compression.run(case(), test=compression.build(case(), domain=SerialDomain()))
+    dog = _watchdog(comm, 120)
+    par_test = compression.build(case(), domain=SlabDomain(comm))
+    par = compression.run(par_test.case, test=par_test)
+    dog.cancel()
+    for k in ("time_s", "strain", "stress_Pa", "broken_bonds"):
+        np.testing.assert_array_equal(par.curve[k], serial.curve[k])
+    assert par_test.sim.adaptive.history == serial.test.sim.adaptive.history
+    assert len(serial.test.sim.adaptive.history) > 3
