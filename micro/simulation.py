@@ -348,7 +348,7 @@ class Simulation:
                             self.between_calls()
                         chunk -= done
                         if bar is not None:
-                            inc = (100.0 * self.time / end_time - shown) if end_time is not None else done
+                            inc = (min(100.0, 100.0 * self.time / end_time) - shown) if end_time is not None else done
                             bar.update(inc)
                             shown += inc
                         if chunk > 0:  # between steps that no operation awaits: a consistent point
