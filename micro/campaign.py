@@ -118,7 +118,7 @@ def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scal
 
 
 def campaign_items(materials, rates, saturations, seeds: int, units, scales: dict,
-                   end_strain: float, density_scaling: float = 1.0) -> list[BatchItem]:
+                   end_strain: float, density_scaling: float = 1.0, density_scaled=MATERIALS) -> list[BatchItem]:
     items = []
     for unit in units:
         for m in materials:
@@ -127,7 +127,7 @@ def campaign_items(materials, rates, saturations, seeds: int, units, scales: dic
                     for k in range(seeds):
                         name = run_name(m, r, s, k, seeds, unit)
                         case = campaign_case(m, r, s, seed=k, scale=scales[m], unit=unit, end_strain=end_strain,
-                                             density_scaling=density_scaling)
+                                             density_scaling=density_scaling if m in density_scaled else 1.0)
                         case.name = name
                         items.append(BatchItem(name, case))
     return items
@@ -215,7 +215,8 @@ def _units(creep_stress_units) -> list[str]:
     return _choose("creep_stress_units", creep_stress_units, CREEP_UNITS)
 
 
-def _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling=1.0) -> str:
+def _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling=1.0,
+             density_scaled=MATERIALS) -> str:
     """The CLI command equivalent to a call from Python."""
     cmd = ["icebond", "micro", "paper", "--out", str(out)] + (["--quick"] if quick else [])
     if seeds != 1:
@@ -230,6 +231,8 @@ def _command(out, quick, seeds, materials, rates, saturations, units, end_strain
         cmd += ["--end-strain", f"{end_strain:g}"]
     if density_scaling != 1.0:
         cmd += ["--density-scaling", f"{density_scaling:g}"]
+        if tuple(density_scaled) != tuple(MATERIALS):
+            cmd += ["--density-scaled"] + list(density_scaled)
     return shlex.join(cmd)
 
 
@@ -297,7 +300,7 @@ def _write_reading(out: Path, unit: str, configs, seeds: int, meta: dict, progre
 def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, rates=RATES,
                  saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
                  progress=print, *, scale: float | None = None, report: bool = True, comm=None,
-                 command: str | None = None, density_scaling: float = 1.0) -> dict:
+                 command: str | None = None, density_scaling: float = 1.0, density_scaled=MATERIALS) -> dict:
     """Run the campaign into `out` (module docstring) and write its tables, campaign.json and report.
 
     creep_stress_units: ("Pa", "MPa") (or "both"), ("Pa",) or ("MPa",). scale: specimen scale of
@@ -327,15 +330,18 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     if isinstance(density_scaling, bool) or not isinstance(density_scaling, (int, float)) or not (
             1.0 <= density_scaling < math.inf):
         raise CaseError(f"density_scaling = {density_scaling!r}: expected a finite factor >= 1")
+    density_scaled = _choose("density_scaled", density_scaled, MATERIALS)
     scales = {m: float(scale) if scale is not None else (QUICK_SAND_SCALE if quick and m == "sand" else 1.0)
               for m in MATERIALS}
     out = Path(out)
     if command is None:
-        command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling)
+        command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling,
+                           density_scaled)
     if comm is not None and comm.Get_size() > 1 and not command.startswith("mpiexec"):
         command = f"mpiexec -n {comm.Get_size()} {command}"
 
-    items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling))
+    items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling),
+                           density_scaled)
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
     say(f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
         f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}")
@@ -353,6 +359,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
                 "sand_scale": scales["sand"], "end_strain": end_strain,
                 "wall_seconds": time.perf_counter() - t0,
                 "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
+                "density_scaled_materials": [m for m in materials if m in density_scaled],
                 "specimen_scale": {m: scales[m] for m in materials},
                 "runs": [it.name for it in items]}
         readings = {}

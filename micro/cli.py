@@ -95,6 +95,9 @@ def _paper_parser(sub) -> None:
                    help="particle masses x F at the low rate, x F/64 at the high rate (the same inertial "
                         "number): larger steps for quasi-static runs; default 1 (off). Checked: F = 100 "
                         "changes the sand low-rate curve by 0.1 %% of its peak (summary: inertial_number)")
+    p.add_argument("--density-scaled", nargs="+", choices=MATERIALS, default=list(MATERIALS), metavar="M",
+                   help="the materials --density-scaling applies to; the others keep their masses "
+                        "(default: all). docs/paper/README.md shows where the scaling passes the 2 %% check")
     p.add_argument("--end-strain", type=_open_unit_fraction, default=DEFAULT_END_STRAIN, metavar="X",
                    help=f"strain at which a run ends if it has not failed before (default: {DEFAULT_END_STRAIN:g})")
 
@@ -175,7 +178,7 @@ def _paper(args, argv) -> int:
         result = run_campaign(args.out, quick=args.quick, seeds=args.seeds, materials=args.materials,
                               rates=args.rates, saturations=args.saturations, creep_stress_units=units,
                               end_strain=args.end_strain, density_scaling=args.density_scaling,
-                              progress=lambda line: print(line, flush=True),
+                              density_scaled=args.density_scaled, progress=lambda line: print(line, flush=True),
                               command="icebond micro " + shlex.join(argv))
     except CaseError as exc:  # raised alike on every rank (decided on rank 0): one line, not one per rank
         if root:

@@ -669,6 +669,18 @@ def _quick_notes(c: Campaign) -> list[str]:
             "are judged on this small specimen.", ""]
 
 
+def _scaling_line(meta: dict) -> str:
+    """Which runs had their masses scaled, from campaign.json (summary.json has each run's inertial number)."""
+    f = meta.get("density_scaling") or {}
+    if not f or all(_float(v) == 1.0 for v in f.values()):
+        return "none (the paper's masses)"
+    who = meta.get("density_scaled_materials")
+    rates = ", ".join(f"x{_float(v):g} at the {r} rate" for r, v in f.items())
+    if not who or set(who) >= set(MATERIALS):
+        return f"{rates}, every material"
+    return f"{rates}, for {', '.join(who)} only; the others keep the paper's masses"
+
+
 def write_report(campaign_dir) -> Path:
     """Write DIR/report.md and DIR/figures/*.png; returns the report's path."""
     folder = Path(campaign_dir)
@@ -683,7 +695,8 @@ def write_report(campaign_dir) -> Path:
     lines = ["# icebond against Chan et al. (2022): uniaxial compression campaign", "",
              f"- command: `{meta.get('command', '?')}`",
              f"- wall time: {_float(meta.get('wall_seconds')):.0f} s; seeds: {meta.get('seeds', 1)}; "
-             f"creep stress unit: {meta.get('creep_stress_unit', 'Pa')}; quick: {bool(meta.get('quick'))}", "",
+             f"creep stress unit: {meta.get('creep_stress_unit', 'Pa')}; quick: {bool(meta.get('quick'))}",
+             f"- density scaling: {_scaling_line(meta)}", "",
              "## Results (table.csv)", ""]
     lines += _md_table(*_table_rows(c)) if c.rows else ["No table.csv."]
     lines += ["", "## The paper's statements", "",

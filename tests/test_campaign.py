@@ -259,10 +259,23 @@ def test_cli_bad_values_exit_2_naming_option_value_and_expectation(tmp_path, cap
     assert not any(tmp_path.iterdir())
 
 
+def test_density_scaling_for_the_named_materials_only(tmp_path):
+    result = campaign.run_campaign(tmp_path, materials=["polyethylene", "glass"], rates=["low"], saturations=[75],
+                                   creep_stress_units=("Pa",), end_strain=0.002, scale=0.7, progress=lambda s: None,
+                                   density_scaling=100.0, density_scaled=["glass"])
+    assert result["failed"] == []
+    assert summary(tmp_path / "glass_low_75")["density_scaling"] == 100.0
+    assert summary(tmp_path / "polyethylene_low_75")["density_scaling"] == 1.0
+    meta = json.loads((tmp_path / "campaign.json").read_text())
+    assert meta["density_scaled_materials"] == ["glass"]
+    assert "--density-scaling 100 --density-scaled glass" in meta["command"]
+    assert "x1.5625 at the high rate, x100 at the low rate, for glass only" in (tmp_path / "report.md").read_text()
+
+
 def test_python_bad_values():
     for kw, msg in ((dict(materials=["steel"]), "materials"), (dict(seeds=0), "seeds"),
                     (dict(end_strain=1.0), "end_strain"), (dict(creep_stress_units=("kPa",)), "creep_stress_units"),
-                    (dict(saturations=[50]), "saturations")):
+                    (dict(saturations=[50]), "saturations"), (dict(density_scaled=["ice"]), "density_scaled")):
         with pytest.raises(CaseError, match=msg):
             campaign.run_campaign("unused", **kw)
 
@@ -273,7 +286,7 @@ def test_help_has_every_option_and_an_example(capsys):
     assert exc.value.code == 0
     text = capsys.readouterr().out
     for opt in ("--out", "--quick", "--seeds", "--materials", "--rates", "--saturations", "--creep-stress-unit",
-                "--end-strain"):
+                "--end-strain", "--density-scaling", "--density-scaled"):
         assert opt in text
     assert "icebond micro paper --out runs/paper --quick" in text and "mpiexec -n 2 icebond micro paper" in text
 
