@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from micro import compression
-from micro.presets import MATERIALS, RATES, paper_case
+from icebond.micro import compression
+from icebond.micro.presets import MATERIALS, RATES, paper_case
 
 
 def main() -> None:

@@ -23,11 +23,11 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from coupling.fit import fit_experiments  # noqa: E402
-from coupling.fit_branches import VARPRO_SUBSTEPS, dictionary  # noqa: E402
-from coupling.law import branch_responses  # noqa: E402
-from coupling.synthetic import write_synthetic_experiments  # noqa: E402
-from macro.card import MaterialCard  # noqa: E402
+from icebond.coupling.fit import fit_experiments  # noqa: E402
+from icebond.coupling.fit_branches import VARPRO_SUBSTEPS, dictionary  # noqa: E402
+from icebond.coupling.law import branch_responses  # noqa: E402
+from icebond.coupling.synthetic import write_synthetic_experiments  # noqa: E402
+from icebond.macro.card import MaterialCard  # noqa: E402
 
 CARD = MaterialCard.from_dict({
     "law": "norton-branches", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},

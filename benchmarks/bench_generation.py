@@ -19,9 +19,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from micro.bonding import generate_bonds  # noqa: E402
-from micro.neighbours import find_pairs  # noqa: E402
-from micro.packing import Cylinder, _generate, generate_packing  # noqa: E402
+from icebond.micro.bonding import generate_bonds  # noqa: E402
+from icebond.micro.neighbours import find_pairs  # noqa: E402
+from icebond.micro.packing import Cylinder, _generate, generate_packing  # noqa: E402
 
 SPECIMEN = Cylinder(10e-3, 16e-3)
 TOL = 1e-7

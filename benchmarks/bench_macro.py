@@ -20,12 +20,12 @@ import time
 
 import numpy as np
 
-from macro import meshes
-from macro.card import MaterialCard
-from macro.discretisation import Discretisation
-from macro.laws import law_from_card
-from macro.loads import Dirichlet, LoadSet, Pressure
-from macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro import meshes
+from icebond.macro.card import MaterialCard
+from icebond.macro.discretisation import Discretisation
+from icebond.macro.laws import law_from_card
+from icebond.macro.loads import Dirichlet, LoadSet, Pressure
+from icebond.macro.solver import Controls, Output, Problem, Simulation
 
 CARD = MaterialCard.from_dict({
     "law": "prony-norton", "elastic": {"youngs_modulus": 8.0e8, "poisson": 0.3},

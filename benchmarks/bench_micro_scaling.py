@@ -16,9 +16,9 @@ import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
-from micro import compression  # noqa: E402
-from micro.parallel import SerialDomain, make_domain  # noqa: E402
-from micro.presets import paper_case  # noqa: E402
+from icebond.micro import compression  # noqa: E402
+from icebond.micro.parallel import SerialDomain, make_domain  # noqa: E402
+from icebond.micro.presets import paper_case  # noqa: E402
 
 
 def timed(domain, steps, material):
@@ -47,13 +47,13 @@ def main():
         # the 1-rank reference on rank 0 while the others wait, so it runs on an idle machine
         if domain.is_root:
             _, ref, _ = timed(SerialDomain(), a.steps, a.material)
-        domain.comm.Barrier()
+        domain.ranks.barrier()
     sim, wall, comm = timed(domain, a.steps, a.material)
     if domain.parallel:
         wall = domain.allreduce_max(wall)
         comm = domain.allreduce_max(comm)
         nbytes = domain.allreduce_max(domain.bytes_per_step)
-        local = domain.comm.gather(sim.n_local, root=0)
+        local = domain.gather(sim.n_local)
     else:
         nbytes, local = 0, [sim.n_local]
     if domain.is_root:

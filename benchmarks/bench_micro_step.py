@@ -15,8 +15,8 @@ import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
-from micro import compression  # noqa: E402
-from micro.presets import paper_case  # noqa: E402
+from icebond.micro import compression  # noqa: E402
+from icebond.micro.presets import paper_case  # noqa: E402
 
 
 def bench(material: str, steps: int) -> dict:

@@ -32,10 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from macro.card import MaterialCard
-from coupling.fit import fit_experiments, load_experiments
-from coupling.law import relaxation_modulus
-from coupling.synthetic import write_synthetic_experiments
+from icebond.macro.card import MaterialCard
+from icebond.coupling.fit import fit_experiments, load_experiments
+from icebond.coupling.law import relaxation_modulus
+from icebond.coupling.synthetic import write_synthetic_experiments
 
 G = [0.10, 0.15, 0.10, 0.15, 0.10]
 TAU = [2.5e-4, 3e-3, 4e-2, 0.12, 0.5]

@@ -9,12 +9,10 @@ from __future__ import annotations
 import importlib
 import sys
 
-ABORT_GRACE_S = 0.5   # seconds between a rank's error report and MPI_Abort
-
 LEVELS = {
-    "micro": ("micro.cli", "bonded-particle DEM: cases, runs, batches"),
-    "macro": ("macro.cli", "scikit-fem models driven by a material card"),
-    "coupling": ("coupling.commands", "virtual experiments and fits -> material card"),
+    "micro": ("icebond.micro.cli", "bonded-particle DEM: cases, runs, batches"),
+    "macro": ("icebond.macro.cli", "scikit-fem models driven by a material card"),
+    "coupling": ("icebond.coupling.commands", "virtual experiments and fits -> material card"),
 }
 
 
@@ -47,40 +45,28 @@ def _leave_together_or_abort(rc: int) -> None:
     and meet here, unless one is blocked in a call that waits for this rank (a task farm's shared
     counter, a gather) - then, after INTERRUPT_GRACE_S, the job is aborted with the same code. Every
     finished case and every checkpoint written so far stays; a restart goes on from them."""
-    from micro.parallel import world
+    from icebond.micro.mpi import world
 
-    comm = world()
-    if comm is None or comm.Get_size() == 1:
-        return
-    import time
-
-    req = comm.Ibarrier()
-    t_end = time.monotonic() + INTERRUPT_GRACE_S
-    while not req.Test():  # Test makes MPI progress, so a peer's one-sided request still completes
-        if time.monotonic() > t_end:
-            print(f"icebond: rank {comm.Get_rank()} interrupted, the other ranks did not stop within "
-                  f"{INTERRUPT_GRACE_S:g} s: aborting all ranks", file=sys.stderr, flush=True)
-            comm.Abort(rc)
-        time.sleep(0.01)
+    job = world()
+    if not job.leave_together(INTERRUPT_GRACE_S):
+        job.abort(rc, f"icebond: rank {job.rank} interrupted, the other ranks did not stop within "
+                      f"{INTERRUPT_GRACE_S:g} s: aborting all ranks")
 
 
 def _abort(exc: BaseException) -> None:
     """Under mpiexec: report this rank's failure in one line and abort every rank (alone: re-raise)."""
-    from micro.parallel import world
+    from icebond.micro.mpi import world
 
-    comm = world()
-    if comm is None:
+    job = world()
+    if not job.parallel:
         raise exc
-    import time
     import traceback
 
     # the one line first: mpiexec may drop what a rank wrote last once the abort kills it
-    print(f"icebond: rank {comm.Get_rank()} of {comm.Get_size()} failed: {type(exc).__name__}: {exc}; "
-          "aborting all ranks", file=sys.stderr, flush=True)
+    print(f"icebond: rank {job.rank} of {job.size} failed: {type(exc).__name__}: {exc}; aborting all ranks",
+          file=sys.stderr, flush=True)
     traceback.print_exception(exc)
-    sys.stderr.flush()
-    time.sleep(ABORT_GRACE_S)   # let mpiexec forward this rank's output before the abort
-    comm.Abort(1)
+    job.abort(1, f"icebond: rank {job.rank}: aborting all ranks")
 
 
 def _dispatch(argv: list[str] | None) -> int:

@@ -30,7 +30,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from micro.case import CaseError
+    from icebond.micro.case import CaseError
 
     try:
         if args.command == "experiments":
@@ -45,13 +45,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _experiments(args) -> int:
-    from micro.parallel import world
+    from icebond.micro.mpi import world
 
     from .experiments import run_experiments
 
-    comm = world()
-    root = comm is None or comm.Get_rank() == 0
-    path = run_experiments(args.case, args.out, quick=args.quick, seeds=args.seeds, comm=comm,
+    job = world()
+    root = job.is_root
+    path = run_experiments(args.case, args.out, quick=args.quick, seeds=args.seeds, comm=job,
                            progress=(lambda s: print(s, flush=True)) if root else (lambda s: None))
     if root:
         print(f"experiments written to {path}")

@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from micro.batch import run_batch
-from micro.case import Case, case_to_toml, load_case
-from micro.output import write_csv, write_json
-from micro.presets import paper_case
+from icebond.micro.batch import run_batch
+from icebond.micro.case import Case, case_to_toml, load_case
+from icebond.micro.output import write_csv, write_json
+from icebond.micro.presets import paper_case
 
 EXPERIMENT_HEADER = ["time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
                      "broken_bonds"]
@@ -70,7 +70,7 @@ def _base_case(case_path, plan: Plan) -> Case:
         return paper_case("polyethylene", "high", 100, scale=plan.scale, end_strain=plan.end_strain)
     case = load_case(case_path)
     if plan.scale != 1.0 and case.packing.file is None and case.packing.shape == "cylinder":
-        from micro.presets import scaled_porosity
+        from icebond.micro.presets import scaled_porosity
 
         pk = case.packing
         pk.porosity = scaled_porosity(pk.porosity, pk.particle_diameter, pk.specimen_diameter,
@@ -87,7 +87,7 @@ def _variant(base: Case, name: str, seed: int, **loading) -> Case:
         d["packing"]["seed"] = seed
     d["loading"].update(loading)
     d["output"].update(vtk_frames=0, progress=False, curve_points=500)
-    from micro.case import case_from_dict
+    from icebond.micro.case import case_from_dict
 
     return case_from_dict(d, source=name, base_dir=base.base_dir)
 
@@ -105,19 +105,12 @@ def _write_batch(folder: Path, name: str, cases: list[Case]) -> Path:
     return path
 
 
-def _on_root(comm, fn):
-    if comm is None:
-        return fn()
-    value = fn() if comm.Get_rank() == 0 else None
-    return comm.bcast(value, root=0)
-
-
 def run_experiments(case_path, out, quick: bool = False, seeds: int | None = None, comm=None,
                     progress=print) -> Path:
     """Run the whole set into `out`; returns out/experiments.json."""
-    from micro.parallel import world
+    from icebond.micro.mpi import ranks
 
-    comm = comm if comm is not None else world()
+    job = ranks(comm)
     plan = Plan.quick() if quick else Plan()
     if seeds is not None:
         plan.seeds = list(range(int(seeds)))
@@ -135,9 +128,9 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
     rate_cases = [_variant(base, rate_name(f, s), s, punch_velocity=v0 * f, end_strain=base.loading.end_strain,
                            end_time=None, control="velocity", hold_strain=None, lateral_wall=False)
                   for s in plan.seeds for f in plan.rate_factors]
-    batch1 = _on_root(comm, lambda: str(_write_batch(out, "phase1_rates", rate_cases)))
+    batch1 = job.on_root(lambda: str(_write_batch(out, "phase1_rates", rate_cases)))
     progress(f"[experiments] phase 1: {len(rate_cases)} constant-rate tests")
-    rep1 = run_batch(batch1, out / "runs", comm=comm, progress=progress)
+    rep1 = run_batch(batch1, out / "runs", comm=job, progress=progress)
     summaries = {c.name: json.loads((out / "runs" / c.name / "summary.json").read_text())
                  for c in rate_cases if (out / "runs" / c.name / "summary.json").is_file()}
     slow = [summaries[rate_name(min(plan.rate_factors), s)] for s in plan.seeds
@@ -170,9 +163,9 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
         cases.append(_variant(base, name, s, punch_velocity=v0, end_strain=peak_strain, end_time=None,
                               control="velocity", hold_strain=None, lateral_wall=True))
         meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
-    batch2 = _on_root(comm, lambda: str(_write_batch(out, "phase2_creep_relax_confined", cases)))
+    batch2 = job.on_root(lambda: str(_write_batch(out, "phase2_creep_relax_confined", cases)))
     progress(f"[experiments] phase 2: {len(cases)} creep, relaxation and confined tests")
-    rep2 = run_batch(batch2, out / "runs", comm=comm, progress=progress)
+    rep2 = run_batch(batch2, out / "runs", comm=job, progress=progress)
 
     def finish():
         experiments = []
@@ -192,7 +185,7 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
         write_json(out / "experiments.json", data)
         return str(out / "experiments.json")
 
-    return Path(_on_root(comm, finish))
+    return Path(job.on_root(finish))
 
 
 def _experiment_csv(run: Path) -> None:

@@ -49,8 +49,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares, nnls
 
-from macro.atomic import write_text
-from macro.card import CardError, MaterialCard
+from icebond.macro.atomic import write_text
+from icebond.macro.card import CardError, MaterialCard
 
 from .fit_branches import ALPHA_GRID, N_GRID, fit_branches, poisson_from_confined, rate_grid
 from .law import BRANCHES, PathResponse, _integrate, relaxation_modulus, simulate, unit_responses

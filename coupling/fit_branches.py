@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares, nnls
 
-from macro.card import MaterialCard, compact_per_branch
+from icebond.macro.card import MaterialCard, compact_per_branch
 
 from .law import BRANCHES, branch_responses
 

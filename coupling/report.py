@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from macro.atomic import atomic_path, write_text
+from icebond.macro.atomic import atomic_path, write_text
 
 from .fit import FitResult, group_label, level_name, write_json
 from .law import BRANCHES, relaxation_modulus

@@ -35,8 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
-from macro.atomic import write_text
-from macro.card import MaterialCard
+from icebond.macro.atomic import write_text
+from icebond.macro.card import MaterialCard
 
 from .fit import HEADER, level_name
 from .law import PathResponse

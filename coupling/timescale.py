@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from macro.card import MaterialCard
+from icebond.macro.card import MaterialCard
 
 
 def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:

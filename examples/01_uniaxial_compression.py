@@ -30,8 +30,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from micro import paper_case, run  # noqa: E402
-from micro.output import write_csv  # noqa: E402
+from icebond.micro import paper_case, run  # noqa: E402
+from icebond.micro.output import write_csv  # noqa: E402
 
 
 def main(argv=None) -> list[dict]:

@@ -24,8 +24,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from micro.laws.creep_bond import CreepBondParams, creep_bond_forces  # noqa: E402
-from micro.state import Bonds  # noqa: E402
+from icebond.micro.laws.creep_bond import CreepBondParams, creep_bond_forces  # noqa: E402
+from icebond.micro.state import Bonds  # noqa: E402
 
 
 def relaxation(E=3.5e8, nu=0.31, A=0.1, m=0.1, eps0=2e-3, steps=2000, L0=1e-3, d=0.5e-3):

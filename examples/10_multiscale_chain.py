@@ -27,9 +27,9 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from coupling.experiments import run_experiments
-from coupling.fit import fit_experiments, write_card
-from coupling.timescale import to_real_time
+from icebond.coupling.experiments import run_experiments
+from icebond.coupling.fit import fit_experiments, write_card
+from icebond.coupling.timescale import to_real_time
 
 TIME_SCALE = 200.0  # real seconds per micro second: the paper's punch speed-up
 
@@ -50,7 +50,7 @@ def main(argv=None) -> dict:
     card = to_real_time(result.card, TIME_SCALE)
     write_card(replace(result, card=card), out / "card.toml")
 
-    from macro import ShaftModel, run_shaft
+    from icebond.macro import ShaftModel, run_shaft
 
     model = ShaftModel(inner_radius=a.inner_radius, outer_radius=a.outer_radius, pressure=a.pressure,
                        duration=a.duration, radial_elements=6 if a.smoke else 16,

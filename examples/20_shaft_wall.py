@@ -29,10 +29,10 @@ import json
 import sys
 from pathlib import Path
 
-from macro import closed_forms as cf
-from macro.atomic import write_text
-from macro.card import MaterialCard
-from macro.shaft import ShaftModel, run_shaft
+from icebond.macro import closed_forms as cf
+from icebond.macro.atomic import write_text
+from icebond.macro.card import MaterialCard
+from icebond.macro.shaft import ShaftModel, run_shaft
 
 CARD = {
     "law": "prony-norton",

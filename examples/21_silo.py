@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from macro import closed_forms as cf
-from macro.atomic import write_text
-from macro.card import MaterialCard
-from macro.silo import SiloModel, run_silo
+from icebond.macro import closed_forms as cf
+from icebond.macro.atomic import write_text
+from icebond.macro.card import MaterialCard
+from icebond.macro.silo import SiloModel, run_silo
 
 CARD = {
     "law": "prony-norton",

@@ -2,8 +2,8 @@
 
 The Python API mirrors the CLI::
 
-    from micro import load_case, build, run
-    case = load_case("case.toml")          # or micro.case.Case(...) in Python
+    from icebond.micro import load_case, build, run
+    case = load_case("case.toml")          # or icebond.micro.case.Case(...) in Python
     result = run(case)                     # no files written unless out= is given
     result.curve["stress_Pa"], result.summary["youngs_modulus_Pa"]
 """

@@ -197,38 +197,6 @@ def _paper(spec, path, where) -> Case:
 
 # --- running --------------------------------------------------------------------------------------
 
-class _Counter:
-    """Next-case counter shared by all ranks (MPI one-sided atomic fetch-and-add; plain int alone)."""
-
-    def __init__(self, comm):
-        self.comm = comm
-        self.local = [0, 0]
-        if comm is not None:
-            from mpi4py import MPI
-            import numpy as np
-
-            self._np = np
-            self._MPI = MPI
-            self.buf = np.zeros(2, dtype="i8") if comm.Get_rank() == 0 else None
-            self.win = MPI.Win.Create(self.buf if self.buf is not None else None, disp_unit=8, comm=comm)
-
-    def fetch_add(self, slot: int, add: int = 1) -> int:
-        """Atomically add to counter `slot` (0: cases taken, 1: cases finished); returns the old value."""
-        if self.comm is None:
-            self.local[slot] += add
-            return self.local[slot] - add
-        np, MPI = self._np, self._MPI
-        old = np.zeros(1, dtype="i8")
-        self.win.Lock(0, MPI.LOCK_SHARED)
-        self.win.Fetch_and_op(np.full(1, add, dtype="i8"), old, 0, target_disp=slot, op=MPI.SUM)
-        self.win.Unlock(0)
-        return int(old[0])
-
-    def free(self):
-        if self.comm is not None:
-            self.win.Free()
-
-
 def run_batch(batch_file, out, comm=None, progress=print) -> dict:
     """Run every case of a batch into out/NAME; returns the report (also written to out/batch.json)."""
     items, opts = load_batch(batch_file)
@@ -239,37 +207,35 @@ def run_batch(batch_file, out, comm=None, progress=print) -> dict:
 def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, progress=print,
               source="batch") -> dict:
     """Run BatchItems made in Python like the cases of a batch file (`source` names them in errors)."""
-    from .compression import run as run_case
-    from .parallel import SlabDomain, SerialDomain, world
+    from .compression import build, run as run_case
+    from .mpi import ranks
+    from .parallel import make_domain
 
-    comm = comm if comm is not None else world()
+    job = ranks(comm)
     if not items:
         _fail(source, "no cases to run")
     check_names([it.name for it in items], source)
     if not isinstance(ranks_per_case, int) or isinstance(ranks_per_case, bool) or ranks_per_case < 1:
         _fail(source, f"[batch] ranks_per_case = {ranks_per_case!r}: expected a positive integer")
     out = Path(out)
-    rank = comm.Get_rank() if comm is not None else 0
-    size = comm.Get_size() if comm is not None else 1
+    rank, size = job.rank, job.size
     rpc = min(ranks_per_case, size)
     if size % rpc:
         raise CaseError(f"{source}: [batch] ranks_per_case = {rpc} does not divide the {size} ranks")
     if rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-    group = comm.Split(rank // rpc, rank) if comm is not None else None
-    leader = group is None or group.Get_rank() == 0
+    group = job.split(rank // rpc)  # the ranks that run one case together
+    leader = group.is_root
     todo = [it for it in sorted(items, key=lambda it: -it.estimated_cost()) if not (out / it.name).is_dir()]
     skipped = len(items) - len(todo)
-    counter = _Counter(comm)
+    counter = job.counter(2)  # slot 0: cases taken, slot 1: cases finished
     t0 = time.perf_counter()
     results = {}
     if skipped and rank == 0:
         progress(f"[batch] {skipped} of {len(items)} cases finished in an earlier run: skipped"
                  + ("" if todo else " (nothing left to run)"))
     while True:
-        idx = counter.fetch_add(0) if leader else None
-        if group is not None and group.Get_size() > 1:
-            idx = group.bcast(idx, root=0)
+        idx = group.bcast(counter.fetch_add(0) if leader else None)
         if idx >= len(todo):
             break
         it = todo[idx]
@@ -280,15 +246,12 @@ def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, p
                 partial.parent.mkdir(parents=True, exist_ok=True)
             case = it.case
             case.output.progress = False
-            domain = SerialDomain() if group is None or group.Get_size() == 1 else SlabDomain(group)
-            from .compression import build
-
-            test = build(case, domain=domain)
-            if comm is not None:
+            test = build(case, domain=make_domain(group))
+            if job.parallel:
                 # MPICH serves the shared counter's one-sided requests only while the rank that holds
                 # it (rank 0) is inside MPI: without this poke a rank asking for its next case waited
                 # until rank 0 had finished its own (minutes), and the farm ran its cases one by one
-                test.sim.between_calls = comm.Iprobe
+                test.sim.between_calls = job.poke
             res = run_case(case, out=partial, test=test, restart=True)
             if leader:
                 if (out / it.name).exists():
@@ -313,7 +276,7 @@ def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, p
                          f"in {results[it.name]['seconds']:.1f} s")
     counter.free()
     # gather every leader's results on rank 0 and write the report
-    gathered = comm.gather(results if leader else {}, root=0) if comm is not None else [results]
+    gathered = job.gather(results if leader else {})
     report = None
     if rank == 0:
         merged = {}
@@ -327,8 +290,6 @@ def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, p
                   "skipped_as_finished": skipped, "ranks": size, "ranks_per_case": rpc,
                   "wall_seconds": time.perf_counter() - t0, "results": merged}
         write_json(out / "batch.json", report)
-    if comm is not None:
-        report = comm.bcast(report, root=0)
-        if group is not None:
-            group.Free()
+    report = job.bcast(report)
+    group.free()
     return report

@@ -181,22 +181,6 @@ def table_row(material: str, rate: str, saturation: int, summaries: list[dict]) 
 
 # --- helpers --------------------------------------------------------------------------------------------
 
-def _on_root(comm, fn):
-    """fn() on rank 0, its result (or its exception) on every rank."""
-    if comm is None or comm.Get_size() == 1:
-        return fn()
-    result = err = None
-    if comm.Get_rank() == 0:
-        try:
-            result = fn()
-        except Exception as exc:  # every rank raises it, none waits for the others
-            err = exc
-    result, err = comm.bcast((result, err), root=0)
-    if err is not None:
-        raise err
-    return result
-
-
 def _choose(name: str, values, allowed, convert=lambda v: v) -> list:
     if isinstance(values, (str, int)):
         values = [values]
@@ -309,12 +293,11 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     it and gets the same dict: the farm's report ("batch"), "failed" run names, per reading the
     table path, rows and missing configurations ("readings"), "report" (path or None), "wall_seconds".
     """
-    from .parallel import world
+    from .mpi import ranks
 
     t0 = time.perf_counter()
-    comm = comm if comm is not None else world()
-    rank = comm.Get_rank() if comm is not None else 0
-    say = progress if rank == 0 else (lambda line: None)
+    job = ranks(comm)
+    say = progress if job.is_root else (lambda line: None)
     materials = _choose("materials", materials, MATERIALS)
     rates = _choose("rates", rates, RATES)
     saturations = _choose("saturations", saturations, SATURATIONS, int)
@@ -337,8 +320,8 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     if command is None:
         command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling,
                            density_scaled)
-    if comm is not None and comm.Get_size() > 1 and not command.startswith("mpiexec"):
-        command = f"mpiexec -n {comm.Get_size()} {command}"
+    if job.parallel and not command.startswith("mpiexec"):
+        command = f"mpiexec -n {job.size} {command}"
 
     items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling),
                            density_scaled)
@@ -349,10 +332,10 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
         p0 = paper_data()["materials"]["sand"]["porosity"]
         p1 = paper_case("sand", scale=scales["sand"]).packing.porosity  # the same for every rate, saturation
         say(f"[paper] sand scaled {scales['sand']:g}: porosity {p0:g} -> {p1:.3f} (wall layer, "
-            "micro.presets.scaled_porosity)")
-    _on_root(comm, lambda: _check_existing(out, items, seeds))
+            "icebond.micro.presets.scaled_porosity)")
+    job.on_root(lambda: _check_existing(out, items, seeds))
 
-    batch = run_items(items, out, comm=comm, progress=say, source=f"{out} (icebond micro paper)")
+    batch = run_items(items, out, comm=job, progress=say, source=f"{out} (icebond micro paper)")
 
     def finish():
         meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
@@ -377,4 +360,4 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
         return {"out": str(out), "batch": batch, "failed": batch["failed"], "readings": readings,
                 "report": path, "wall_seconds": time.perf_counter() - t0}
 
-    return _on_root(comm, finish)
+    return job.on_root(finish)

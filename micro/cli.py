@@ -155,12 +155,10 @@ def _run(args) -> int:
 
 def _batch(args) -> int:
     from .batch import run_batch
-
-    from .parallel import world
+    from .mpi import world
 
     report = run_batch(args.batch, args.out, progress=lambda line: print(line, flush=True))
-    comm = world()
-    if report["failed"] and (comm is None or comm.Get_rank() == 0):
+    if report["failed"] and world().is_root:
         print(f"icebond micro batch: {len(report['failed'])} case(s) failed: {', '.join(report['failed'])} "
               f"(see {args.out}/NAME.error.txt)", file=sys.stderr)
     return 1 if report["failed"] else 0
@@ -169,10 +167,9 @@ def _batch(args) -> int:
 def _paper(args, argv) -> int:
     from .campaign import run_campaign
     from .case import CaseError
-    from .parallel import world
+    from .mpi import world
 
-    comm = world()
-    root = comm is None or comm.Get_rank() == 0
+    root = world().is_root
     units = ("Pa", "MPa") if args.creep_stress_unit == "both" else (args.creep_stress_unit,)
     try:
         result = run_campaign(args.out, quick=args.quick, seeds=args.seeds, materials=args.materials,

@@ -1,4 +1,4 @@
-"""MPI in one place: the domain a `Simulation` runs on (one process, or slabs over many ranks).
+"""The domain a `Simulation` runs on: one process, or slabs over many ranks (MPI through micro/mpi.py).
 
 Slab decomposition along z, the loading axis. Why slabs: the specimen is a column (H/D = 1.6) loaded
 along z, so slabs cut it into pieces of equal particle count with the smallest number of neighbours per
@@ -20,31 +20,19 @@ re-balance the slab boundaries by particle count when the imbalance exceeds IMBA
 """
 from __future__ import annotations
 
-import os
-import sys
 import time
 
 import numpy as np
 
+from .mpi import ranks
 from .state import Bonds, Particles
 
 IMBALANCE_LIMIT = 1.10
 
 
-def world():
-    """COMM_WORLD when this process runs under MPI with several ranks, else None."""
-    launched = any(os.environ.get(k, "1") not in ("", "1") for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"))
-    if not launched and "mpi4py.MPI" not in sys.modules:
-        return None
-    from mpi4py import MPI
-
-    comm = MPI.COMM_WORLD
-    return comm if comm.Get_size() > 1 else None
-
-
 def make_domain(comm=None):
-    comm = comm if comm is not None else world()
-    return SerialDomain() if comm is None or comm.Get_size() == 1 else SlabDomain(comm)
+    r = ranks(comm)
+    return SlabDomain(r) if r.parallel else SerialDomain()
 
 
 class SerialDomain:
@@ -54,7 +42,6 @@ class SerialDomain:
     rank = 0
     size = 1
     is_root = True
-    comm = None
     # the counters of SlabDomain, always zero here
     bytes_per_step = 0
     rebuild_seconds = 0.0
@@ -103,10 +90,12 @@ class SlabDomain:
     parallel = True
 
     def __init__(self, comm, axis: int = 2):
-        self.comm = comm
-        self.rank = comm.Get_rank()
-        self.size = comm.Get_size()
-        self.is_root = self.rank == 0
+        self.ranks = ranks(comm)
+        if not self.ranks.parallel:
+            raise ValueError("SlabDomain: expected several ranks; one process runs on a SerialDomain")
+        self.rank = self.ranks.rank
+        self.size = self.ranks.size
+        self.is_root = self.ranks.is_root
         self.axis = axis
         self.bounds = None  # inner slab boundaries, size - 1 values
         self.bytes_per_step = 0
@@ -118,44 +107,23 @@ class SlabDomain:
     # -- collectives ------------------------------------------------------------------------
     def on_root(self, fn):
         """Run fn on rank 0 and give every rank its result (or raise its exception everywhere)."""
-        result = err = None
-        if self.is_root:
-            try:
-                result = fn()
-            except Exception as exc:  # sent to every rank so that all of them stop alike
-                err = exc
-        result, err = self.comm.bcast((result, err), root=0)
-        if err is not None:
-            raise err
-        return result
+        return self.ranks.on_root(fn)
 
     def allreduce_sum(self, x):
-        from mpi4py import MPI
-
         t0 = time.perf_counter()
-        if isinstance(x, np.ndarray):
-            out = np.empty_like(x)
-            self.comm.Allreduce(np.ascontiguousarray(x), out, op=MPI.SUM)
-        else:
-            out = self.comm.allreduce(x, op=MPI.SUM)
+        out = self.ranks.allreduce_sum(x)
         self.comm_seconds += time.perf_counter() - t0
         return out
 
     def allreduce_max(self, x):
-        from mpi4py import MPI
-
         t0 = time.perf_counter()
-        if isinstance(x, np.ndarray):
-            out = np.empty_like(x)
-            self.comm.Allreduce(np.ascontiguousarray(x), out, op=MPI.MAX)
-        else:
-            out = self.comm.allreduce(x, op=MPI.MAX)
+        out = self.ranks.allreduce_max(x)
         self.comm_seconds += time.perf_counter() - t0
         return out
 
     # -- decomposition ----------------------------------------------------------------------
     def _balanced_bounds(self, z_owned: np.ndarray) -> np.ndarray:
-        z = np.sort(np.concatenate(self.comm.allgather(z_owned)))
+        z = np.sort(np.concatenate(self.ranks.allgather(z_owned)))
         n = len(z)
         if n == 0:
             return np.zeros(self.size - 1)
@@ -193,7 +161,7 @@ class SlabDomain:
             lengths = np.linalg.norm(sim.p.x[b.pairs[:, 1]] - sim.p.x[b.pairs[:, 0]], axis=1)
         lengths = lengths[~b.broken]
         z = p.x[:, self.axis]
-        counts = np.array(self.comm.allgather(nl))
+        counts = np.array(self.ranks.allgather(nl))
         if counts.max() > IMBALANCE_LIMIT * max(counts.mean(), 1.0):
             self.bounds = self._balanced_bounds(z)
             self.n_rebalances += 1
@@ -226,7 +194,7 @@ class SlabDomain:
                 "b": _bond_fields(b, np.nonzero(bsel)[0]), "ends": ends[bsel],
                 "keys": keys[psel], "hist": hist[psel],
             })
-        incoming = self.comm.alltoall(outgoing)
+        incoming = self.ranks.alltoall(outgoing)
         stay = dest == self.rank
         self.n_migrated += int((~stay).sum())
         parts = [{k: getattr(p, k)[stay] for k in ("x", "v", "w", "r", "mass", "inertia", "mat", "gid")}]
@@ -291,7 +259,7 @@ class SlabDomain:
             idx = np.nonzero((z >= lo[q]) & (z < hi[q]))[0]
             send[q] = idx
             outgoing.append({k: v[idx] for k, v in own.items()})
-        incoming = self.comm.alltoall(outgoing)
+        incoming = self.ranks.alltoall(outgoing)
         recv = {}
         chunks = []
         row = len(own["gid"])
@@ -310,29 +278,17 @@ class SlabDomain:
 
     def exchange_ghosts(self, p) -> None:
         """Copy position, velocity and spin of every ghost from its owner (each step)."""
-        from mpi4py import MPI
-
         t0 = time.perf_counter()
         plan = self._ghost_plan
-        reqs = []
-        bufs = {}
+        recvs = {q: np.empty((b - a, 9)) for q, (a, b) in plan["recv"].items()}
+        sends = {q: np.concatenate([p.x[idx], p.v[idx], p.w[idx]], axis=1) for q, idx in plan["send"].items()}
+        self.ranks.exchange(sends, recvs, tag=7)
         for q, (a, b) in plan["recv"].items():
-            bufs[q] = np.empty((b - a, 9))
-            reqs.append(self.comm.Irecv(bufs[q], source=q, tag=7))
-        sends = []  # the send buffers must live until Waitall
-        nbytes = 0
-        for q, idx in plan["send"].items():
-            buf = np.concatenate([p.x[idx], p.v[idx], p.w[idx]], axis=1)
-            sends.append(buf)
-            nbytes += buf.nbytes
-            reqs.append(self.comm.Isend(buf, dest=q, tag=7))
-        MPI.Request.Waitall(reqs)
-        for q, (a, b) in plan["recv"].items():
-            buf = bufs[q]
+            buf = recvs[q]
             p.x[a:b] = buf[:, 0:3]
             p.v[a:b] = buf[:, 3:6]
             p.w[a:b] = buf[:, 6:9]
-        self.bytes_per_step = nbytes
+        self.bytes_per_step = sum(buf.nbytes for buf in sends.values())
         self.comm_seconds += time.perf_counter() - t0
 
     def local_pairs(self, p, pairs, n_local):
@@ -348,14 +304,14 @@ class SlabDomain:
 
     # -- output -----------------------------------------------------------------------------
     def gather(self, obj) -> list | None:
-        return self.comm.gather(obj, root=0)
+        return self.ranks.gather(obj)
 
     def gather_rows(self, sim, arrays: dict) -> dict | None:
         """Per-particle arrays (rows of sim.p) of the owned particles of all ranks, on rank 0, in
         global id order (None elsewhere); "gid" is added."""
         nl = sim.n_local
         mine = {n: a[:nl] for n, a in arrays.items()} | {"gid": sim.p.gid[:nl]}
-        got = self.comm.gather(mine, root=0)
+        got = self.ranks.gather(mine)
         if not self.is_root:
             return None
         allf = {n: np.concatenate([g[n] for g in got]) for n in mine}
@@ -369,7 +325,7 @@ class SlabDomain:
         b = sim.b
         mine = {n: a[first_owned] for n, a in arrays.items()}
         mine |= {"gid": b.gid[first_owned], "pairs": b.ends[first_owned]}
-        got = self.comm.gather(mine, root=0)
+        got = self.ranks.gather(mine)
         if not self.is_root:
             return None
         allb = {n: np.concatenate([g[n] for g in got]) for n in mine}

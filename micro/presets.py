@@ -37,7 +37,7 @@ def scaled_porosity(porosity: float, d: float, diameter: float, height: float, s
 
 
 def paper_data() -> dict:
-    return tomllib.loads(resources.files("micro").joinpath("data/paper.toml").read_text())
+    return tomllib.loads(resources.files(__package__).joinpath("data/paper.toml").read_text())
 
 
 def paper_case(material: str = "polyethylene", rate: str = "high", saturation: int = 100,

@@ -9,14 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from micro import compression
-from micro.compression import bond_params
-from micro.laws.creep_bond import creep_bond_forces
-from micro.laws.hertz_mindlin import ContactMaterial, pair_contact_forces, pair_table
-from micro.neighbours import find_pairs
-from micro.presets import paper_case
-from micro.state import Bonds, Particles, Walls
-from micro.timestep import (ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums,
+from icebond.micro import compression
+from icebond.micro.compression import bond_params
+from icebond.micro.laws.creep_bond import creep_bond_forces
+from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_contact_forces, pair_table
+from icebond.micro.neighbours import find_pairs
+from icebond.micro.presets import paper_case
+from icebond.micro.state import Bonds, Particles, Walls
+from icebond.micro.timestep import (ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums,
                             contact_stiffness_sums_reference, stiffness_time_step)
 
 GLASS = ContactMaterial(7.23e10, 0.22, 0.4, 0.05, 0.1)
@@ -123,7 +123,7 @@ def test_restart_under_adaptive_stepping_is_bit_identical(tmp_path):
 
 
 def test_adaptive_refuses_a_fixed_time_step():
-    from micro.case import CaseError
+    from icebond.micro.case import CaseError
 
     with pytest.raises(CaseError, match=r"\[loading\] time_step = 1e-08: expected no time_step with "
                                         r"time_step_control = 'adaptive'"):
@@ -183,7 +183,7 @@ def test_density_scaling_leaves_a_quasi_static_curve_unchanged():
 
 
 def test_campaign_density_scaling_keeps_the_inertial_number_across_rates():
-    from micro.campaign import campaign_case
+    from icebond.micro.campaign import campaign_case
 
     low = campaign_case("sand", "low", 100, scale=0.3, density_scaling=100.0)
     high = campaign_case("sand", "high", 100, scale=0.3, density_scaling=100.0)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from micro.behaviour import (BEHAVIOURS, FAILURE_DROP, KNEE_RATIO, PLATEAU_DROP, SHARP_SPAN,
+from icebond.micro.behaviour import (BEHAVIOURS, FAILURE_DROP, KNEE_RATIO, PLATEAU_DROP, SHARP_SPAN,
                              classify)
 
 E = 1e8

@@ -16,8 +16,8 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from micro.bonding import generate_bonds
-from micro.packing import Cylinder, generate_packing
+from icebond.micro.bonding import generate_bonds
+from icebond.micro.packing import Cylinder, generate_packing
 
 SPECIMEN = Cylinder(diameter=10e-3, height=16e-3)
 TOL = 1e-7

@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from micro import campaign, cli
-from micro.batch import BatchItem, check_names, load_batch, partial_folder, run_items
-from micro.case import CaseError
-from micro.presets import paper_case
+from icebond.micro import campaign, cli
+from icebond.micro.batch import BatchItem, check_names, load_batch, partial_folder, run_items
+from icebond.micro.case import CaseError
+from icebond.micro.presets import paper_case
 
 HEADER = ("material,rate,saturation,n_particles,n_bonds,youngs_modulus_Pa,breakage_stress_Pa,breakage_strain,"
           "broken_bond_fraction,n_fragments,largest_fragment_fraction,behaviour,steps,wall_seconds").split(",")

@@ -3,8 +3,8 @@ import tomllib
 
 import pytest
 
-from micro.case import CaseError, case_from_dict, case_to_toml, load_case
-from micro.presets import paper_case
+from icebond.micro.case import CaseError, case_from_dict, case_to_toml, load_case
+from icebond.micro.presets import paper_case
 
 
 def base_dict():

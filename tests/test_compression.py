@@ -7,14 +7,14 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from micro import compression
-from micro.case import CaseError, case_to_toml
-from micro.cli import main as micro_main
-from micro.laws.creep_bond import CreepBondParams
-from micro.laws.hertz_mindlin import ContactMaterial, pair_table
-from micro.presets import paper_case
-from micro.simulation import Simulation, SimulationError
-from micro.state import Bonds, Particles, Walls
+from icebond.micro import compression
+from icebond.micro.case import CaseError, case_to_toml
+from icebond.micro.cli import main as micro_main
+from icebond.micro.laws.creep_bond import CreepBondParams
+from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table
+from icebond.micro.presets import paper_case
+from icebond.micro.simulation import Simulation, SimulationError
+from icebond.micro.state import Bonds, Particles, Walls
 
 
 def small_case(**loading):
@@ -122,7 +122,7 @@ def test_external_packing_and_bond_files(tmp_path):
     case.base_dir = str(tmp_path)
     text = case_to_toml(case)
     (tmp_path / "case.toml").write_text(text)
-    from micro.case import load_case
+    from icebond.micro.case import load_case
 
     loaded = load_case(tmp_path / "case.toml")
     test = compression.build(loaded)

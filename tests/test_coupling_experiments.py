@@ -3,7 +3,7 @@ import json
 
 import numpy as np
 
-from coupling.experiments import EXPERIMENT_HEADER, run_experiments
+from icebond.coupling.experiments import EXPERIMENT_HEADER, run_experiments
 
 
 def test_quick_experiment_set(tmp_path):

@@ -4,11 +4,11 @@ import json
 import numpy as np
 import pytest
 
-from macro.card import MaterialCard, load_card, uniaxial_response
-from coupling.fit import FitError, fit_experiments, load_experiments, predict, write_card
-from coupling.law import relaxation_modulus
-from coupling.report import plot_fit
-from coupling.synthetic import write_synthetic_experiments
+from icebond.macro.card import MaterialCard, load_card, uniaxial_response
+from icebond.coupling.fit import FitError, fit_experiments, load_experiments, predict, write_card
+from icebond.coupling.law import relaxation_modulus
+from icebond.coupling.report import plot_fit
+from icebond.coupling.synthetic import write_synthetic_experiments
 
 G, TAU = [0.25, 0.15, 0.2], [4e-4, 7e-3, 0.3]          # true times between the default grid's points
 TRUE = MaterialCard.from_dict({
@@ -317,7 +317,7 @@ def test_recovers_a_norton_branches_card_with_two_mechanisms(tmp_path):
 def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tmp_path, capsys):
     """`icebond coupling fit DIR --out card.toml [--time-scale S] [--law ...]`: the default law is
     norton-branches; the card goes to real time (branch rates / S), the report beside it."""
-    from coupling.cli import main
+    from icebond.coupling.cli import main
 
     write_synthetic_experiments(tmp_path / "exp", BR, [0], RATES, CREEP, RELAX, points=80, confined=[0.1])
     assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "b.toml"),

@@ -5,7 +5,7 @@ import shutil
 import numpy as np
 import pytest
 
-from coupling.fit import HEADER, FitError, fit_experiments, load_experiments
+from icebond.coupling.fit import HEADER, FitError, fit_experiments, load_experiments
 
 T = np.linspace(0.0, 0.1, 20)
 ROWS = np.column_stack([T, 0.01 * T, 0.003 * T, 3e6 * T, 0 * T, 0 * T])

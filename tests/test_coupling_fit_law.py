@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from macro.card import MaterialCard, uniaxial_response
-from coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
+from icebond.macro.card import MaterialCard, uniaxial_response
+from icebond.coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
 
 E, NU = 3.0e8, 0.3
 G0, K0 = E / (2 * (1 + NU)), E / (3 * (1 - 2 * NU))
@@ -140,7 +140,7 @@ def test_the_fits_linear_model_is_the_integrated_law():
     """The fit writes every measured stress as Σ_j E_j R_τj[x] with x = ε - c (unconfined) or
     m ε - 2u c / l ε + u c (confined, axial / lateral).  Given the creep strain c, that is the integrated
     law exactly (macro's 1D integrator unconfined, coupling.law confined), one step per sample."""
-    from coupling.fit import elastic_ratios
+    from icebond.coupling.fit import elastic_ratios
 
     g, tau = np.array([0.3, 0.2]), np.array([0.02, 0.4])
     c = MaterialCard.from_dict({"law": "prony-norton", "elastic": {"youngs_modulus": E, "poisson": NU},

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from macro.card import MaterialCard
+from icebond.macro.card import MaterialCard
 
 pytest.importorskip("pyvisco")
 

@@ -4,8 +4,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coupling.timescale import to_real_time
-from macro.card import MaterialCard, uniaxial_response
+from icebond.coupling.timescale import to_real_time
+from icebond.macro.card import MaterialCard, uniaxial_response
 
 
 def card():

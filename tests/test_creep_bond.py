@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from micro.laws.creep_bond import (CreepBondParams, bond_energy, creep_bond_forces,
+from icebond.micro.laws.creep_bond import (CreepBondParams, bond_energy, creep_bond_forces,
                                    creep_bond_forces_reference, creep_relax)
-from micro.state import Bonds
+from icebond.micro.state import Bonds
 
 E, NU = 3.5e8, 0.31
 G = E / (2 * (1 + NU))

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from micro import compression
-from micro.drivers import LateralProbe
-from micro.presets import paper_case
+from icebond.micro import compression
+from icebond.micro.drivers import LateralProbe
+from icebond.micro.presets import paper_case
 
 
 def small(**loading):

@@ -1,11 +1,11 @@
 """Conservation: an undamped elastic bonded cluster keeps its energy and momentum over 1e5 steps."""
 import numpy as np
 
-from micro.laws.creep_bond import CreepBondParams, bond_energy
-from micro.laws.hertz_mindlin import ContactMaterial, pair_table
-from micro.simulation import Simulation
-from micro.state import Bonds, Particles, Walls
-from micro.timestep import propose_time_step
+from icebond.micro.laws.creep_bond import CreepBondParams, bond_energy
+from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table
+from icebond.micro.simulation import Simulation
+from icebond.micro.state import Bonds, Particles, Walls
+from icebond.micro.timestep import propose_time_step
 
 
 def test_elastic_bonded_cluster_conserves_energy_and_momentum():

@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from micro.fragments import fragment_ids, fragment_stats
+from icebond.micro.fragments import fragment_ids, fragment_stats
 
 
 def union_find_components(n, pairs, broken):

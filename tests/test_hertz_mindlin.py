@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from micro.laws.creep_bond import CreepBondParams
-from micro.laws.hertz_mindlin import (ContactMaterial, pair_contact_forces, pair_contact_forces_reference,
+from icebond.micro.laws.creep_bond import CreepBondParams
+from icebond.micro.laws.hertz_mindlin import (ContactMaterial, pair_contact_forces, pair_contact_forces_reference,
                                       pair_table, wall_contact_forces, wall_contact_forces_reference)
-from micro.simulation import Simulation
-from micro.state import Bonds, Particles, Walls
+from icebond.micro.simulation import Simulation
+from icebond.micro.state import Bonds, Particles, Walls
 
 R = 1.0e-3
 RHO = 2500.0
@@ -106,7 +106,7 @@ def test_rolling_friction_capacity_is_mu_r_fn_r():
 def _spinning_on_a_wall(dt, w0, torque):
     """A sphere resting on a plane under a fixed normal load, spun about x at w0 with an applied torque:
     the spin under rolling friction alone (the contact point is held, so no sliding force acts)."""
-    from micro.stepper import leapfrog
+    from icebond.micro.stepper import leapfrog
 
     p, tab = two(1.0)  # the second particle is not used
     x = np.array([[0.0, 0.0, R - 1e-6]])
@@ -180,7 +180,7 @@ def _random_system(rng, n=60):
     p = Particles.spheres(x, r, RHO, mat=rng.integers(0, 2, n))
     p.v[:] = rng.normal(0, 0.1, (n, 3))
     p.w[:] = rng.normal(0, 50.0, (n, 3))
-    from micro.neighbours import find_pairs
+    from icebond.micro.neighbours import find_pairs
 
     pairs = find_pairs(p.x, p.r, 0.0)
     return p, pairs

@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from micro.interrupt import SIGNALS, Interrupted, deferred_interrupts, pending, raise_if_pending
+from icebond.micro.interrupt import SIGNALS, Interrupted, deferred_interrupts, pending, raise_if_pending
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# `icebond = "coupling.cli:main"` in pyproject.toml; coupling/cli.py ends in sys.exit(main())
-CLI = [sys.executable, "-m", "coupling.cli", "micro", "run"]
+# `icebond = "icebond.coupling.cli:main"` in pyproject.toml; coupling/cli.py ends in sys.exit(main())
+CLI = [sys.executable, "-m", "icebond.coupling.cli", "micro", "run"]
 
 # micro/cli.py: KeyboardInterrupt (interrupt.Interrupted is one, for SIGINT and SIGTERM alike) -> 130
 EXIT_INTERRUPTED = 130
@@ -155,8 +155,8 @@ def _summary(out: Path) -> dict:
 
 
 def _write_case(path: Path, control: str) -> Path:
-    from micro.case import case_to_toml
-    from micro.presets import paper_case
+    from icebond.micro.case import case_to_toml
+    from icebond.micro.presets import paper_case
 
     case = paper_case("sand", "high", scale=0.25, end_strain=END_STRAIN)
     case.loading.time_step_control = control
@@ -200,7 +200,7 @@ def references(tmp_path_factory):
 
 def _reference(control: str, base: Path) -> Reference:
     """The uninterrupted run, and how long its stepping took (first frame to exit)."""
-    from micro.case import CaseError
+    from icebond.micro.case import CaseError
 
     try:
         case = _write_case(base / "case.toml", control)

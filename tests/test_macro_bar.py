@@ -7,12 +7,12 @@ discretisation, with the tolerance stated per case.
 import numpy as np
 import pytest
 
-from macro import meshes
-from macro.card import MaterialCard, uniaxial_response
-from macro.discretisation import Discretisation
-from macro.laws import law_from_card
-from macro.loads import Amplitude, Dirichlet, LoadSet, Pressure
-from macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro import meshes
+from icebond.macro.card import MaterialCard, uniaxial_response
+from icebond.macro.discretisation import Discretisation
+from icebond.macro.laws import law_from_card
+from icebond.macro.loads import Amplitude, Dirichlet, LoadSet, Pressure
+from icebond.macro.solver import Controls, Output, Problem, Simulation
 
 E, NU, L = 3.0e8, 0.3, 1.0
 EL = {"youngs_modulus": E, "poisson": NU}
@@ -137,8 +137,8 @@ def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
     leaves the unloaded elements with bulk stiffness only.  The law returns the elastic predictor there,
     so the step converges and the bar follows the 1D integrator (1e-7, the Newton tolerance); with the
     consistent limit instead the factorisation is exactly singular (checked below)."""
-    from macro.laws import base
-    from macro.solver import ConvergenceError
+    from icebond.macro.laws import base
+    from icebond.macro.solver import ConvergenceError
     card = MaterialCard.from_dict(CARDS["norton-hardening"])
     t, sig = _long_bar_strain_step(card)
     ref = uniaxial_response(card, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress

@@ -9,14 +9,14 @@ import json
 import numpy as np
 import pytest
 
-from macro import closed_forms as cf
-from macro import meshes, tensor
-from macro.card import BranchesParams, CardError, ElasticParams, MaterialCard, load_card, uniaxial_response
-from macro.discretisation import Discretisation
-from macro.laws import REGISTRY, init_history, law_from_card
-from macro.laws.norton_branches import NortonBranches
-from macro.loads import Amplitude, Dirichlet, LoadSet
-from macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro import closed_forms as cf
+from icebond.macro import meshes, tensor
+from icebond.macro.card import BranchesParams, CardError, ElasticParams, MaterialCard, load_card, uniaxial_response
+from icebond.macro.discretisation import Discretisation
+from icebond.macro.laws import REGISTRY, init_history, law_from_card
+from icebond.macro.laws.norton_branches import NortonBranches
+from icebond.macro.loads import Amplitude, Dirichlet, LoadSet
+from icebond.macro.solver import Controls, Output, Problem, Simulation
 from fd_tangent import central_difference_tangent
 from test_macro_bar import bar   # uniaxial FEM bar: t, axial strain, stress, lateral strain, spread
 
@@ -433,8 +433,8 @@ def test_shaft_runs_with_branches_card_and_starts_at_glassy_lame(tmp_path, capsy
     plane-strain Lamé value within the mesh error (6×6 P2 chords: measured 0.58 %, bound 1 %); it creeps
     afterwards.  The deformation criterion uses the equivalent power-hardening law fitted to the card's
     creep curves (reported with its fit error) and the command prints its thickness."""
-    from macro.cli import main
-    from macro.shaft import ShaftModel, run_shaft
+    from icebond.macro.cli import main
+    from icebond.macro.shaft import ShaftModel, run_shaft
     c = card()
     model = ShaftModel(1.0, 2.0, 1e6, 100.0, radial_elements=6, angular_elements=6)
     res = run_shaft(c, model)
@@ -474,7 +474,7 @@ def test_equivalent_hardening_law_is_exact_for_one_branch_without_spring(n, alph
     """One branch and E_inf = 0: under constant σ the branch strain stays σ/E and its creep is
     ((1+α) a (σ/E)^n t)^(1/(1+α)) exactly (H form, any step), so the fitted equivalent law is
     A = a / E^n with the branch's n and α, to round-off."""
-    from macro import design
+    from icebond.macro import design
     c = card(weights=(1.0,), rates=(0.05,), n=n, alpha=alpha)
     eq = design.equivalent_hardening_law(c, 1e6, 1e4)
     assert eq["n"] == pytest.approx(n, rel=1e-9) and eq["hardening"] == pytest.approx(alpha, abs=1e-9)

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from macro.card import CardError, MaterialCard, load_card
+from icebond.macro.card import CardError, MaterialCard, load_card
 
 CARD = """law = "prony-norton"
 [elastic]
@@ -46,7 +46,7 @@ def test_load_round_trip_toml_and_json(tmp_path):
 
 
 def test_python_construction_matches_dict():
-    from macro.card import ElasticParams, NortonParams
+    from icebond.macro.card import ElasticParams, NortonParams
     card = MaterialCard("norton", ElasticParams(1e8, 0.25), norton=NortonParams(2e-18, 2.0))
     assert MaterialCard.from_dict(card.to_dict()) == card
 
@@ -54,7 +54,7 @@ def test_python_construction_matches_dict():
 def test_hardening_and_exponent_below_one_round_trip(tmp_path):
     """n < 1 with strain hardening (what the micro fits need) loads, survives TOML and JSON, and
     reaches the laws."""
-    from macro.laws import law_from_card
+    from icebond.macro.laws import law_from_card
     text = CARD.replace("n = 3.0", "n = 0.4\nhardening = 0.5")
     (tmp_path / "h.toml").write_text(text)
     card = load_card(tmp_path / "h.toml")

@@ -5,8 +5,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from macro import closed_forms as cf
-from macro.cli import main
+from icebond.macro import closed_forms as cf
+from icebond.macro.cli import main
 
 CARD = """law = "norton"
 [elastic]
@@ -102,7 +102,7 @@ def test_bad_card_one_line(tmp_path, capsys):
 
 def test_run_custom_model_from_gmsh_file(tmp_path, card):
     """A custom axisymmetric model whose mesh comes from a Gmsh file through meshio."""
-    from macro import meshes
+    from icebond.macro import meshes
     meshes.rectangle(1.0, 2.0, 0.0, 0.25, 6, 1).save(str(tmp_path / "ring.msh"))
     (tmp_path / "model.toml").write_text("""model = "custom"
 [custom]

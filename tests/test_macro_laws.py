@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from macro import tensor
-from macro.card import MaterialCard, uniaxial_response
-from macro.laws import init_history, law_from_card
-from macro.laws.base import j2_return
+from icebond.macro import tensor
+from icebond.macro.card import MaterialCard, uniaxial_response
+from icebond.macro.laws import init_history, law_from_card
+from icebond.macro.laws.base import j2_return
 from fd_tangent import central_difference_tangent
 
 BASE = {"elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3}}

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from macro import meshes
-from macro.card import MaterialCard
-from macro.discretisation import Discretisation
-from macro.laws import law_from_card
-from macro.linsolve import LinearSolver, LinearSolverOptions
-from macro.loads import Dirichlet, LoadSet, Pressure
-from macro.model import ModelError, parse_model
-from macro.silo import SiloModel, build as build_silo
-from macro.solver import ConvergenceError, Controls, Output, Problem, Simulation
+from icebond.macro import meshes
+from icebond.macro.card import MaterialCard
+from icebond.macro.discretisation import Discretisation
+from icebond.macro.laws import law_from_card
+from icebond.macro.linsolve import LinearSolver, LinearSolverOptions
+from icebond.macro.loads import Dirichlet, LoadSet, Pressure
+from icebond.macro.model import ModelError, parse_model
+from icebond.macro.silo import SiloModel, build as build_silo
+from icebond.macro.solver import ConvergenceError, Controls, Output, Problem, Simulation
 
 EL = {"youngs_modulus": 8.0e8, "poisson": 0.3}
 PR = {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0]}

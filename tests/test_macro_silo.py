@@ -1,9 +1,9 @@
 """Silo with a Coulomb wall: wall tangent by finite differences, Janssen trend at t = 0, creep."""
 import numpy as np
 
-from macro import closed_forms as cf
-from macro.card import MaterialCard
-from macro.silo import SiloModel, build, run_silo
+from icebond.macro import closed_forms as cf
+from icebond.macro.card import MaterialCard
+from icebond.macro.silo import SiloModel, build, run_silo
 
 EL = {"youngs_modulus": 5.0e7, "poisson": 0.3}
 ELASTIC = MaterialCard.from_dict({"law": "elastic", "elastic": EL})

@@ -1,12 +1,12 @@
 """Step control: Newton failure cuts the step with a message, and gives up with a clear error."""
 import pytest
 
-from macro import meshes
-from macro.card import MaterialCard
-from macro.discretisation import Discretisation
-from macro.laws import law_from_card
-from macro.loads import Dirichlet, LoadSet, Pressure
-from macro.solver import ConvergenceError, Controls, Problem, Simulation
+from icebond.macro import meshes
+from icebond.macro.card import MaterialCard
+from icebond.macro.discretisation import Discretisation
+from icebond.macro.laws import law_from_card
+from icebond.macro.loads import Dirichlet, LoadSet, Pressure
+from icebond.macro.solver import ConvergenceError, Controls, Problem, Simulation
 
 def card(A):
     return MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": 3e8, "poisson": 0.3},
@@ -31,7 +31,7 @@ def test_newton_failure_is_retried_then_reported():
 def test_adaptive_steps_follow_the_creep_increment():
     sim = Simulation(tube(1e-36), Controls(1000.0, dt_initial=1e-3, creep_increment=1e-3))
     incs = []
-    sim.outputs.append(__import__("macro.solver", fromlist=["Output"]).Output(
+    sim.outputs.append(__import__("icebond.macro.solver", fromlist=["Output"]).Output(
         lambda _, s: incs.append((s.dt, float(s.creep_increment.max())))))
     state = sim.run()
     assert state.t == pytest.approx(1000.0)

@@ -2,15 +2,15 @@
 import numpy as np
 import pytest
 
-from macro import closed_forms as cf
-from macro import meshes
-from macro.card import MaterialCard
-from macro.discretisation import Discretisation
-from macro.laws import law_from_card
-from macro.loads import Dirichlet, LoadSet, Pressure
-from macro.output import element_average
-from macro.shaft import ShaftModel, run_shaft
-from macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro import closed_forms as cf
+from icebond.macro import meshes
+from icebond.macro.card import MaterialCard
+from icebond.macro.discretisation import Discretisation
+from icebond.macro.laws import law_from_card
+from icebond.macro.loads import Dirichlet, LoadSet, Pressure
+from icebond.macro.output import element_average
+from icebond.macro.shaft import ShaftModel, run_shaft
+from icebond.macro.solver import Controls, Output, Problem, Simulation
 
 E, NU, P, A_IN, B_OUT = 3.0e8, 0.3, 1.0e6, 1.0, 2.0
 ELASTIC = MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E, "poisson": NU}})
@@ -85,7 +85,7 @@ def steady_tube(nr):
     inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
     hist = []
     sim = Simulation(prob, Controls(40 * T_R, dt_initial=1e-3 * T_R, creep_increment=2e-3),
-                     [__import__("macro.solver", fromlist=["Output"]).Output(
+                     [__import__("icebond.macro.solver", fromlist=["Output"]).Output(
                          lambda _, s: hist.append((s.t, -s.u[inner].mean())))])
     st = sim.run()
     (t0, u0), (t1, u1) = hist[-2], hist[-1]
@@ -153,7 +153,7 @@ def test_hardening_tube_approaches_the_stationary_solution():
 def test_stationary_creep_closed_form_and_design_with_hardening():
     """α = 0 is the steady rate times t; the hardening convergence grows as t^(1/(1+α)); the
     deformation criterion's thickness meets u_allow with the hardening law."""
-    from macro import design
+    from icebond.macro import design
     rate = cf.norton_tube_convergence_rate(A_IN, B_OUT, P, A_CREEP, N)
     assert cf.norton_tube_creep_convergence(A_IN, B_OUT, P, A_CREEP, N, 7.0) == rate * 7.0
     u1, u2 = (cf.norton_tube_creep_convergence(A_IN, B_OUT, P, 2e-10, 0.4, t, 0.5) for t in (1e3, 8e3))

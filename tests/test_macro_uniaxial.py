@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from macro.card import MaterialCard, uniaxial_response
+from icebond.macro.card import MaterialCard, uniaxial_response
 
 E, NU = 3.0e8, 0.3
 G0, K = E / (2 * (1 + NU)), E / (3 * (1 - 2 * NU))

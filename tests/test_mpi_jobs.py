@@ -4,8 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from micro.case import case_to_toml
-from micro.presets import paper_case
+from icebond.micro.case import case_to_toml
+from icebond.micro.presets import paper_case
 
 MPIEXEC = str(Path(sys.executable).parent / "mpiexec")
 ENV = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA_", "MPI"))}
@@ -23,7 +23,7 @@ def _case(tmp_path):
 
 def test_two_rank_cli_run_writes_one_set_of_outputs(tmp_path):
     out = tmp_path / "out"
-    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "coupling.cli", "micro", "run",
+    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "run",
                         str(_case(tmp_path)), "--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("n_particles") == 1  # the summary line is printed once
@@ -36,7 +36,7 @@ def test_an_error_on_one_rank_aborts_the_whole_job(tmp_path):
     # into the time loop's collectives; without the abort this job would hang
     blocker = tmp_path / "not_a_folder"
     blocker.write_text("")
-    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "coupling.cli", "micro", "run",
+    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "run",
                         str(_case(tmp_path)), "--out", str(blocker)], env=ENV, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode != 0
@@ -55,7 +55,7 @@ def test_ctrl_c_on_a_two_rank_task_farm_ends_the_job_and_the_restart_finishes(tm
     batch.write_text('[sweep]\nmaterial = "sand"\nrate = "high"\nsaturation = [100, 75]\nseed = [0, 1, 2]\n'
                      'scale = 0.25\n[overrides]\n"loading.end_strain" = 0.004\n"output.vtk_frames" = 2\n')
     out = tmp_path / "out"
-    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "coupling.cli", "micro", "batch", str(batch), "--out", str(out)]
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "batch", str(batch), "--out", str(out)]
     p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not list(out.glob(".*.partial/vtk/particles_00000.vtp")) and time.monotonic() < deadline:

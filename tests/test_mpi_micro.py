@@ -2,14 +2,14 @@
 import numpy as np
 import pytest
 
-from micro import compression
-from micro.batch import run_batch
-from micro.laws.creep_bond import CreepBondParams
-from micro.laws.hertz_mindlin import ContactMaterial, pair_table
-from micro.parallel import SerialDomain, SlabDomain
-from micro.presets import paper_case
-from micro.simulation import Simulation
-from micro.state import Bonds, Particles, Walls
+from icebond.micro import compression
+from icebond.micro.batch import run_batch
+from icebond.micro.laws.creep_bond import CreepBondParams
+from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table
+from icebond.micro.parallel import SerialDomain, SlabDomain
+from icebond.micro.presets import paper_case
+from icebond.micro.simulation import Simulation
+from icebond.micro.state import Bonds, Particles, Walls
 
 pytestmark = pytest.mark.mpi
 
@@ -145,7 +145,7 @@ def test_task_farm_reports_a_failing_case_and_finishes_the_others(comm, tmp_path
     base = _shared_dir(comm, tmp_path_factory, "farm")
     if comm.Get_rank() == 0:
         # a valid case that fails when it runs: no random packing reaches a porosity of 0.2
-        from micro.case import case_to_toml
+        from icebond.micro.case import case_to_toml
 
         bad = paper_case("polyethylene", scale=0.7)
         bad.packing.porosity = 0.2
@@ -210,13 +210,14 @@ def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):
     # its next case index within a few calls, not when rank 0's case is over.
     import time
 
-    from micro.batch import _Counter
+    from icebond.micro.mpi import ranks
 
-    counter = _Counter(comm)
+    job = ranks(comm)
+    counter = job.counter(2)
     comm.Barrier()
     if comm.Get_rank() == 0:
         test = compression.build(_past_peak_case(), domain=SerialDomain())
-        test.sim.between_calls = comm.Iprobe
+        test.sim.between_calls = job.poke
         t0 = time.perf_counter()
         test.sim.run(end_time=test.t_end)  # about 1.5 s of stepping
         ran = time.perf_counter() - t0

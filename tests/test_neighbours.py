@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from micro.neighbours import find_pairs, find_pairs_reference
+from icebond.micro.neighbours import find_pairs, find_pairs_reference
 
 
 def _check_format(p, n):

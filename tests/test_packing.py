@@ -5,8 +5,8 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from micro.neighbours import find_pairs
-from micro.packing import Box, Cylinder, Sphere, _FIRE, _relax_step, fire_state, generate_packing, relax_step_reference
+from icebond.micro.neighbours import find_pairs
+from icebond.micro.packing import Box, Cylinder, Sphere, _FIRE, _relax_step, fire_state, generate_packing, relax_step_reference
 
 SPECIMEN = Cylinder(diameter=10e-3, height=16e-3)  # paper Sec. 3.2
 TOL = 1e-7

@@ -10,8 +10,8 @@ import shutil
 import numpy as np
 import pytest
 
-from micro.paper_report import compare_readings, evaluate, load_campaign, write_report
-from micro.presets import paper_data
+from icebond.micro.paper_report import compare_readings, evaluate, load_campaign, write_report
+from icebond.micro.presets import paper_data
 
 MATERIALS = ("polyethylene", "glass", "alpha_alumina", "sand")
 # E and strength (MPa) per saturation, rate, material: built to agree with every statement of the paper

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from micro.laws.creep_bond import _cos_sin
-from micro.state import Bonds, Particles
-from micro.stepper import leapfrog, leapfrog_reference
-from micro.timestep import bond_critical_time, propose_time_step, rayleigh_time
+from icebond.micro.laws.creep_bond import _cos_sin
+from icebond.micro.state import Bonds, Particles
+from icebond.micro.stepper import leapfrog, leapfrog_reference
+from icebond.micro.timestep import bond_critical_time, propose_time_step, rayleigh_time
 
 
 def test_leapfrog_equals_numpy_reference():
