@@ -259,7 +259,8 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
         dt = ld.time_step
     sim = Simulation(particles, bonds, walls, contact_table(case), bp.packed(), dt, gravity=ld.gravity,
                      contact_bonded=case.bonding.contact_between_bonded, skin=ld.skin,
-                     dt_proposed=proposal["proposed_time_step_s"], domain=domain, adaptive=adaptive)
+                     dt_proposed=proposal["proposed_time_step_s"], domain=domain, adaptive=adaptive,
+                     bond_law=case.bond_material.law, contact_law=case.particle_material.law)
 
     def time_to(strain):  # at punch_velocity
         return strain * pk.specimen_height / ld.punch_velocity

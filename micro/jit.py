@@ -1,4 +1,5 @@
-"""The one numba configuration every DEM kernel is compiled with.
+"""The one numba configuration every DEM kernel is compiled with; every jitted function of micro goes
+through `kernel` (or, for a law's kernel behind a generic name, `LAW_OPTIONS`: laws/interface.py).
 
 error_model="numpy": a float division by zero gives inf/nan instead of raising, which removes a branch
 from every division in the hot loops (the loop checks for NaN/inf itself and stops with a message).
@@ -7,4 +8,5 @@ to the last bit and NaN checks stay valid.
 """
 from numba import njit
 
-kernel = njit(cache=True, error_model="numpy")
+LAW_OPTIONS = {"error_model": "numpy"}
+kernel = njit(cache=True, **LAW_OPTIONS)

@@ -34,7 +34,7 @@ particles of similar size; a few very large particles make ``h`` large and the s
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from .jit import kernel
 
 __all__ = ["find_pairs", "find_pairs_reference"]
 
@@ -86,7 +86,7 @@ def find_pairs_reference(x, r, margin) -> np.ndarray:
     return np.concatenate(out).astype(np.int64, copy=False)
 
 
-@njit(cache=True)
+@kernel
 def _cell_key(ix, iy, iz, nx, ny, nz, dense, mask):
     """Bucket of a cell; -1 for a cell outside a dense grid (it holds no particle)."""
     if dense:
@@ -98,7 +98,7 @@ def _cell_key(ix, iy, iz, nx, ny, nz, dense, mask):
     return h & mask
 
 
-@njit(cache=True)
+@kernel
 def _scan(q0, p, pa, pb, order, start, xs, ys, zs, rs, sx, sy, sz, margin, nx, ny, nz, dense, mask):
     """Pairs of the particles q0, q0+1, ... (bucket order) into pa/pb from index p.
 
@@ -174,7 +174,7 @@ def _scan(q0, p, pa, pb, order, start, xs, ys, zs, rs, sx, sy, sz, margin, nx, n
     return n, p
 
 
-@njit(cache=True)
+@kernel
 def _find_pairs_kernel(x, r, margin):
     n = x.shape[0]
     if n < 2:

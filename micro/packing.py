@@ -51,7 +51,7 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from .jit import kernel
 
 from .neighbours import find_pairs
 
@@ -192,7 +192,7 @@ class Sphere:
 # Relaxation kernels
 # --------------------------------------------------------------------------------------------
 
-@njit(cache=True)
+@kernel
 def _wall_push(kind, gp, x0, x1, x2, ri, out):
     """Inward displacement that removes the wall protrusion of one sphere; returns the protrusion."""
     out[0] = 0.0
@@ -262,7 +262,7 @@ def fire_state():
     return np.array([_FIRE_DT0, _FIRE_ALPHA0, 0.0])
 
 
-@njit(cache=True)
+@kernel
 def _overlap_forces(x, r, pairs, kind, gp, f):
     """Overlap "forces" (stiffness 1: force = overlap along the normal) at the current positions.
 
@@ -311,7 +311,7 @@ def _overlap_forces(x, r, pairs, kind, gp, f):
     return max_ov, max_w, math.sqrt(max_f2)
 
 
-@njit(cache=True)
+@kernel
 def _fire_move(x, v, f, r, state, prm):
     """FIRE update of velocities and positions from forces ``f`` (in place; updates ``state``)."""
     n = x.shape[0]
@@ -367,7 +367,7 @@ def _fire_move(x, v, f, r, state, prm):
     state[2] = npos
 
 
-@njit(cache=True)
+@kernel
 def _relax_step(x, v, r, pairs, kind, gp, state, prm, tol, f):
     """One relaxation iteration in place: forces at the current positions, then a FIRE move.
 
@@ -457,7 +457,7 @@ def _wall_push_reference(volume, x, r):
 _CONVERGED, _JAMMED, _EXHAUSTED, _REBUILD = 0, 1, 2, 3
 
 
-@njit(cache=True)
+@kernel
 def _relax_chunk(x, v, f, r, pairs, xb, kind, gp, state, prm, skin, tol, jam_ratio, max_iterations):
     """Relaxation iterations (in place) on one Verlet list. Returns (status, iterations, max_ov, max_w).
 

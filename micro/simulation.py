@@ -8,7 +8,8 @@ from typing import Callable
 
 import numpy as np
 
-from . import stepper
+from . import laws, stepper
+from .laws.interface import ParticleArrays
 from .interrupt import Interrupted, deferred_interrupts, pending, raise_if_pending
 from .neighbours import find_pairs
 from .parallel import SerialDomain
@@ -83,11 +84,14 @@ class Simulation:
     def __init__(self, particles: Particles, bonds: Bonds, walls: Walls, contact_table: np.ndarray,
                  bond_params: np.ndarray, dt: float, gravity=(0.0, 0.0, 0.0), contact_bonded: bool = True,
                  skin: float | None = None, dt_proposed: float | None = None, domain=None,
-                 adaptive=None):
+                 adaptive=None, bond_law: str = "creep", contact_law: str = "hertz_mindlin"):
         """particles, bonds, walls: the whole system (on every rank under MPI: the domain keeps its part).
 
         adaptive: a timestep.AdaptiveTimeStep to re-evaluate dt from the stiffness present (None: dt fixed).
+        bond_law, contact_law: names in the registry of micro/laws (they choose the kernels).
         """
+        self.bond_law = laws.bond_law(bond_law)
+        self.contact_law = laws.contact_law(contact_law)
         self.domain = domain if domain is not None else SerialDomain()
         self.p = particles
         self.b = bonds
@@ -192,15 +196,15 @@ class Simulation:
         self.n_rebuilds += 1
 
     # -- the loop -----------------------------------------------------------------------------
+    def bundles(self) -> tuple:
+        """The arrays of this step as the laws' bundles (particles, bonds, pairs, walls): views of the
+        state, rebuilt at each call because neighbour rebuilds and restarts replace arrays."""
+        return (ParticleArrays.of(self.p), self.bond_law.arrays.of(self), self.contact_law.pairs.of(self),
+                self.contact_law.walls.of(self))
+
     def _kernel(self, n, half_skin2, vlimit2):
-        p, b, wl = self.p, self.b, self.walls
-        return stepper.run_steps(
-            n, self.dt, self.gravity, half_skin2, vlimit2,
-            p.x, p.v, p.w, p.f, p.t, p.roll, p.r, p.mass, p.inertia, p.mat, self.n_local, self.x_ref,
-            b.pairs, b.L0, b.area, b.inertia, b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb,
-            b.n_prev, b.broken, self.bond_params,
-            self.pairs, self.pair_bond, self.uhist, self.table, self.contact_bonded,
-            wl.kind, wl.geom, wl.vel, wl.mat, self.whist, wl.force, wl.force_sum)
+        return stepper.run_steps(n, self.dt, self.gravity, half_skin2, vlimit2, self.n_local, self.x_ref,
+                                 *self.bundles(), self.walls.force_sum)
 
     def _advance(self, n: int) -> int:
         if not self.domain.parallel:

@@ -1,5 +1,8 @@
 """The explicit time loop: forces (bonds, contacts, walls), leapfrog integration, wall motion.
 
+The loop knows no law: it calls the generic bond_forces, pair_forces and wall_forces on the laws'
+bundles, and numba compiles in the kernel each bundle's law registered (micro/laws/interface.py).
+
 Several steps run inside one numba call so the Python layer only wakes up for output, drivers and
 Verlet-list rebuilds. The loop returns early when the list must be rebuilt (some particle moved more
 than half the skin since the last build) or when the state blew up.
@@ -11,8 +14,8 @@ import math
 import numpy as np
 from .jit import kernel
 
-from .laws.creep_bond import creep_bond_forces
-from .laws.hertz_mindlin import WALL_PLANE, pair_contact_forces, wall_contact_forces
+from .laws.hertz_mindlin import WALL_PLANE
+from .laws.interface import bond_forces, pair_forces, wall_forces
 
 STATUS_DONE, STATUS_REBUILD, STATUS_BLOWUP = 0, 1, 2
 
@@ -52,22 +55,17 @@ def leapfrog(x, v, w, f, t, roll, mass, inertia, gravity, dt, n_local, x_ref):
 
 
 @kernel
-def compute_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local,
-                   bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt, mb, n_prev, broken,
-                   bond_params,
-                   pairs, pair_bond, uhist, table, contact_bonded,
-                   wall_kind, wall_geom, wall_vel, wall_mat, whist, wall_force, dt):
-    """All forces of one step into f, t, roll (zeroed here) and wall_force. Returns bonds broken now."""
-    f[:] = 0.0
-    t[:] = 0.0
-    roll[:] = 0.0
-    wall_force[:] = 0.0
-    nb = creep_bond_forces(x, v, w, f, t, bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt,
-                           mb, n_prev, broken, bond_params, dt)
-    pair_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, broken, uhist, table,
-                        contact_bonded, dt)
-    wall_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wall_kind, wall_geom, wall_vel,
-                        wall_mat, whist, wall_force, table, dt)
+def compute_forces(P, B, C, W, n_local, dt):
+    """All forces of one step into P.f, P.t, P.roll (zeroed here) and the wall forces W.force, from
+    the bundles of the bond law (B), and of the contact law for pairs (C) and walls (W) (laws/interface.py).
+    Returns the bonds broken now."""
+    P.f[:] = 0.0
+    P.t[:] = 0.0
+    P.roll[:] = 0.0
+    W.force[:] = 0.0
+    nb = bond_forces(P, B, n_local, dt)
+    pair_forces(P, C, n_local, dt)
+    wall_forces(P, W, n_local, dt)
     return nb
 
 
@@ -83,26 +81,17 @@ def move_walls(wall_kind, wall_geom, wall_vel, dt):
 
 
 @kernel
-def run_steps(n_steps, dt, gravity, half_skin2, vlimit2,
-              x, v, w, f, t, roll, r, mass, inertia, mat, n_local, x_ref,
-              bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt, mb, n_prev, broken,
-              bond_params,
-              pairs, pair_bond, uhist, table, contact_bonded,
-              wall_kind, wall_geom, wall_vel, wall_mat, whist, wall_force, wall_force_sum):
-    """Advance up to n_steps. Returns (steps done, status, bonds broken, max squared speed, max squared
-    displacement since the last neighbour build)."""
+def run_steps(n_steps, dt, gravity, half_skin2, vlimit2, n_local, x_ref, P, B, C, W, wall_force_sum):
+    """Advance up to n_steps (bundles as in compute_forces). Returns (steps done, status, bonds broken,
+    max squared speed, max squared displacement since the last neighbour build)."""
     n_broke = 0
     vmax = 0.0
     dmax = 0.0
     for s in range(n_steps):
-        n_broke += compute_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local,
-                                  bonds, L0, area, binertia, bradius, eps_cr, sigma_n, ut, mt, mb,
-                                  n_prev, broken, bond_params,
-                                  pairs, pair_bond, uhist, table, contact_bonded,
-                                  wall_kind, wall_geom, wall_vel, wall_mat, whist, wall_force, dt)
-        wall_force_sum += wall_force
-        dmax, vmax = leapfrog(x, v, w, f, t, roll, mass, inertia, gravity, dt, n_local, x_ref)
-        move_walls(wall_kind, wall_geom, wall_vel, dt)
+        n_broke += compute_forces(P, B, C, W, n_local, dt)
+        wall_force_sum += W.force
+        dmax, vmax = leapfrog(P.x, P.v, P.w, P.f, P.t, P.roll, P.mass, P.inertia, gravity, dt, n_local, x_ref)
+        move_walls(W.kind, W.geom, W.vel, dt)
         if not vmax < vlimit2:
             return s + 1, STATUS_BLOWUP, n_broke, vmax, dmax
         if dmax > half_skin2:

@@ -1,5 +1,6 @@
-"""Uniaxial compression end to end: force-free start, CLI outputs, external files, time-step guard,
-blow-up detection, interrupted runs."""
+"""Uniaxial compression end to end: force-free start, CLI outputs (and the API's curve bit for bit), the
+modulus against the bond network's affine estimate, external files, time-step guard, blow-up detection,
+interrupted runs."""
 import json
 import math
 import xml.etree.ElementTree as ET
@@ -72,7 +73,6 @@ def test_cli_run_writes_curve_summary_and_paraview_series(tmp_path):
     assert s["peak_stress_Pa"] == pytest.approx(data[:, 2].max())
     # 0.4 % strain, still rising, no bond broken: it has not failed, so there is no breakage stress
     assert s["failed"] is False and s["breakage_stress_Pa"] is None and s["breakage_strain"] is None
-    assert s["youngs_modulus_Pa"] > 1e6
     import pyvista as pv
 
     for name, field in (("particles", "intact_bonds"), ("bonds", "normal_stress_Pa")):
@@ -95,14 +95,51 @@ def test_cli_run_writes_curve_summary_and_paraview_series(tmp_path):
     assert bonds.n_cells == s["n_bonds"] and {"creep_strain", "broken"} <= set(bonds.array_names)
 
 
+def test_modulus_of_the_bond_network_is_its_affine_estimate_and_contacts_stiffen_sand():
+    """Young's modulus of the curve against the affine (Voigt) estimate of the bond network computed
+    from the packing alone (tests/affine_modulus.py).  Without contact forces between bonded particles
+    the bonds alone carry the load (no other pair touches at 0.4 % strain): the affine estimate is
+    their upper bound up to the end layers ((H/(H-2r))^2 = 1.31 at most here), non-affine relaxation
+    and the little bond creep at 8 1/s lower it; measured E / E_aff = 0.978, 0.944, 0.984 for seeds
+    0, 1, 2.  The band 0.85-1.05 catches any factor error in the bond springs, the stress or the strain.
+    With contacts (the default) the quartz grains, 200x stiffer than the ice, carry most of it:
+    measured 2.7-2.8 E_aff (seeds 0-2)."""
+    from affine_modulus import affine_youngs_modulus
+
+    case = small_case()
+    case.output.vtk_frames = 0
+    case.bonding.contact_between_bonded = False
+    test = compression.build(case)
+    e_aff = affine_youngs_modulus(test)
+    off = compression.run(case, test=test).summary
+    assert off["n_broken_bonds"] == 0
+    assert 0.85 < off["youngs_modulus_Pa"] / e_aff < 1.05, off["youngs_modulus_Pa"] / e_aff
+    case.bonding.contact_between_bonded = True
+    on = compression.run(case).summary
+    assert on["youngs_modulus_Pa"] > 2.0 * e_aff
+
+
 def test_python_api_gives_the_cli_curve(tmp_path):
+    """`icebond micro run case.toml --out DIR` (the installed command's entry point) and
+    compression.run(case) give the same curve bit for bit: the case survives the TOML round trip exactly
+    and curve.csv prints repr(float), which parses back to the same double (micro/output.py)."""
+    from icebond.coupling.cli import main as icebond_main
+
     case = small_case()
     res = compression.run(case)
+    cfile = tmp_path / "case.toml"
+    cfile.write_text(case_to_toml(small_case()))
     out = tmp_path / "o"
-    compression.run(small_case(), out=out)
-    _, data = _read_curve(out / "curve.csv")
-    np.testing.assert_array_equal(res.curve["stress_Pa"], data[:, 2])
-    assert res.summary["n_bonds"] > 0
+    assert icebond_main(["micro", "run", str(cfile), "--out", str(out), "--no-progress"]) == 0
+    header, data = _read_curve(out / "curve.csv")
+    assert header.split(",") == ["time_s", "strain", "stress_Pa", "broken_bonds"]
+    assert data.shape == (len(res.curve["time_s"]), 4) and data.shape[0] > 40
+    for col, key in enumerate(header.split(",")):
+        np.testing.assert_array_equal(data[:, col], res.curve[key], err_msg=key)
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("n_particles", "n_bonds", "steps", "dt_s", "youngs_modulus_Pa", "peak_stress_Pa"):
+        assert s[key] == res.summary[key], key
+    assert res.summary["n_bonds"] > 0 and res.curve["stress_Pa"].max() > 0
 
 
 def test_external_packing_and_bond_files(tmp_path):

@@ -1,4 +1,5 @@
-"""coupling.fit on synthetic experiments written by the law itself: recovery, hold-out, seeds, card, report."""
+"""coupling.fit on synthetic experiments written by the law itself: recovery, hold-out, seeds, card, report.
+(Recovery from data no integrator of the code wrote: tests/test_coupling_fit_closed_form.py.)"""
 import json
 
 import numpy as np
@@ -90,13 +91,19 @@ def test_prediction_is_macro_uniaxial_response(clean):
 
 def test_grid_containing_the_true_times_gives_the_weights(clean):
     folder, _ = clean
-    r = fit_experiments(folder, times=[1e-4, 4e-4, 2e-3, 7e-3, 0.05, 0.3, 1.0], law="prony-norton")
-    assert r.tau_grid.tolist() == [1e-4, 4e-4, 2e-3, 7e-3, 0.05, 0.3, 1.0]
+    grid = [1e-4, 4e-4, 2e-3, 7e-3, 0.05, 0.3, 1.0]
+    r = fit_experiments(folder, times=grid, law="prony-norton")
     # the other grid terms get (almost) nothing: the sampling's discretisation error is all they fit
     assert np.allclose(r.params.weights, [0, G[0], 0, G[1], 0, G[2], 0], atol=2e-4)
     assert r.params.weights[-1] == 0       # terms NNLS set to zero are left off the card
     assert list(r.card.prony.times) == [t for t, w in zip(r.tau_grid, r.params.weights) if w > 0]
+    # an explicit grid is not refined: the card's times are grid points, the true ones among them
+    assert set(TAU) <= set(r.card.prony.times) <= set(grid)
     assert rel(r.params.A, 5e-22) < 1e-2 and rel(r.params.n, 3.0) < 1e-3
+    # the grid is a set of times, not a sequence: given in any order it gives the same fit, bit for bit
+    shuffled = fit_experiments(folder, times=[0.05, 1e-4, 1.0, 7e-3, 4e-4, 0.3, 2e-3], law="prony-norton")
+    np.testing.assert_array_equal(shuffled.params.weights, r.params.weights)
+    assert shuffled.card.prony == r.card.prony and shuffled.params.A == r.params.A
 
 
 def test_holdout_selection(clean):

@@ -57,19 +57,51 @@ def test_relaxation_at_fixed_strain_follows_maxwell_norton(A, m):
     assert worst < 1e-6
 
 
-def test_explicit_creep_would_chatter_but_ours_does_not():
-    # dt * m * E * A * sigma^(m-1) >> 1 near zero stress: the paper's explicit Eq. 6 flips sign here
+@pytest.mark.parametrize("m,A", [(0.1, 0.1), (0.5, 1e-6), (0.9, 1e-8)])
+def test_coarse_steps_follow_the_closed_form_where_explicit_creep_would_chatter(m, A):
+    """Frozen strain and frozen shear displacement, 7.5 steps per relaxation time.  d s/dt = -K A s^m
+    (K = E for sigma, G for tau = |u_t| G / L0) reaches s = 0 at t* = s0^(1-m) / ((1-m) K A); the
+    explicit Eq. 6 takes off x = dt K A s^(m-1) of s per step and flips its sign once x > 1 - for every
+    m < 1 in the step that contains t*, for m = 0.9 already in the first (x = 1/(7.5 (1-m)) = 1.33).
+    After every step the kernel's normal stress, shear stress and shear force equal the exact solution
+    at that time, s(t)^(1-m) = s0^(1-m) - (1-m) K A t, and stay at exactly zero once it is reached.
+    Tolerance 1e-12 of s0: round-off only (measured <= 2.3e-14); any time-stepping error at 7.5 steps
+    per t* would be of the order of s itself."""
+    eps0, u0 = 2e-3, 1e-6                      # sigma0 = 0.7 MPa, tau0 = 0.13 MPa
+    params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
+    x, b = pair(L0 * (1 + eps0))
+    b.ut[0] = [0.0, u0, 0.0]
+    s0, tau0 = E * eps0, G * u0 / L0
+    dt = s0 ** (1 - m) / ((1 - m) * E * A) / 7.5
+    area = math.pi * D**2 / 4
+
+    def exact(s_0, K, t):
+        q = s_0 ** (1 - m) - (1 - m) * K * A * t
+        return q ** (1 / (1 - m)) if q > 0 else 0.0
+
+    zero_sigma = zero_tau = 0
+    for k in range(1, 13):
+        f, _, _ = step(x, b, params, dt)
+        tau = np.linalg.norm(b.ut[0]) * G / L0
+        assert abs(b.sigma_n[0] - exact(s0, E, k * dt)) < 1e-12 * s0, k
+        assert abs(tau - exact(tau0, G, k * dt)) < 1e-12 * tau0, k
+        assert abs(-f[1, 1] - exact(tau0, G, k * dt) * area) < 1e-12 * tau0 * area, k
+        assert b.sigma_n[0] >= 0.0 and b.ut[0, 1] >= 0.0 and b.ut[0, 0] == b.ut[0, 2] == 0.0
+        zero_sigma += b.sigma_n[0] == 0.0
+        zero_tau += tau == 0.0
+    assert zero_sigma == 5                     # from step 8 on (t* = 7.5 dt)
+    assert zero_tau == (8 if m == 0.1 else 4 if m == 0.5 else 0)   # shear's own t*: 4.4, 8.6, 16.7 dt
+
+
+def test_a_bond_near_zero_stress_relaxes_fully_in_one_step():
+    # sigma0 = 0.35 Pa: the closed form reaches zero after t* = sigma0^0.9 / (0.9 E A) = 1.2e-8 s,
+    # a thousandth of the step; the whole elastic strain has crept, exactly, and nothing chatters
     params = CreepBondParams(E, NU, creep_A=0.1, creep_m=0.1)
     x, b = pair(L0 * (1 + 1e-9))
-    dt = 1e-5
-    sig = []
+    eps = (x[1, 0] - L0) / L0
     for _ in range(50):
-        step(x, b, params, dt)
-        sig.append(b.sigma_n[0])
-    assert all(s >= 0 for s in sig) and sig[-1] == 0.0
-    s0 = E * 1e-9
-    explicit = s0 - dt * E * 0.1 * s0**0.1
-    assert explicit < -10 * s0  # what Eq. 6 alone would have done in one step
+        step(x, b, params, 1e-5)
+        assert b.sigma_n[0] == 0.0 and b.eps_cr[0] == pytest.approx(eps, rel=1e-12)
 
 
 def test_constant_stress_creep_strain_is_A_sigma_m_t():
@@ -85,8 +117,11 @@ def test_constant_stress_creep_strain_is_A_sigma_m_t():
         x[1, 0] = L0 * (1 + sigma / E + rate * k * dt)
         step(x, b, params, dt)
     t = n * dt
-    assert b.eps_cr[0] == pytest.approx(rate * t, rel=0.01)
-    assert b.sigma_n[0] == pytest.approx(sigma, rel=0.01)
+    # within a step the strain is frozen: the stored end-of-step stress sits below the continuous one by
+    # at most the one-step increment E rate dt (119 Pa here; measured 41 Pa), the creep strain off by at
+    # most rate dt = 3.4e-7 (measured 1.2e-7, i.e. 1.7e-5 of rate t = 0.0068)
+    assert abs(b.sigma_n[0] - sigma) <= E * rate * dt
+    assert abs(b.eps_cr[0] - rate * t) <= rate * dt
 
 
 def test_yield_cap_tension_and_compression():

@@ -20,7 +20,21 @@ def test_01_uniaxial_compression(tmp_path):
     high, low = rows
     # the high rate is stiffer than the low rate: at 0.25 1/s the bonds creep away their load
     assert high["youngs_modulus_MPa"] > 1.5 * low["youngs_modulus_MPa"]
-    assert high["broken_bonds"] > 0 and 1.0 < high["peak_stress_MPa"] < 10.0
+    assert high["broken_bonds"] > 0 and high["behaviour"] == "brittle"
+    # the high-rate modulus against the affine (Voigt) estimate of the same packing's bond network
+    # (tests/affine_modulus.py; the example's packing is the preset's, seed 0): an upper bound for the
+    # bonds alone up to the end layers ((H/(H-2r))^2 = 1.51 at most for this 9.6 mm specimen of 1.8 mm
+    # grains), lowered by non-affine relaxation and bond creep, raised by the Hertz contacts between
+    # bonded grains (polyethylene, 2.3x stiffer than the ice).  Measured E/E_aff = 0.938, 0.986, 1.078
+    # and, brittle = linear to the peak, peak/(E_aff * peak strain) = 0.963, 0.866, 1.072 (seeds 0-2).
+    from affine_modulus import affine_youngs_modulus
+    from icebond.micro import compression, paper_case
+
+    built = compression.build(paper_case("polyethylene", "high", 100, scale=0.6))
+    assert (built.n_particles, built.n_bonds) == (high["particles"], high["bonds"])
+    e_aff = affine_youngs_modulus(built) / 1e6
+    assert 0.85 < high["youngs_modulus_MPa"] / e_aff < 1.2
+    assert 0.75 < high["peak_stress_MPa"] / (e_aff * high["peak_strain"]) < 1.2
     assert (tmp_path / "curves.png").stat().st_size > 1000
     assert (tmp_path / "table.csv").read_text().startswith("case,particles,bonds")
 

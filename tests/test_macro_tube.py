@@ -49,20 +49,32 @@ def test_lame_mesh_convergence_order(order, expected):
 
 
 def test_lame_stresses_plane_strain_quarter_annulus():
-    """Plane strain on the curved quarter annulus (16 x 16 P2): element-average stresses within 0.5 %
-    of p (straight-sided chords are the main error) and the inner-wall convergence within 1 %."""
-    res = run_shaft(ELASTIC, ShaftModel(A_IN, B_OUT, P, 0.0, radial_elements=16, grading=1.0))
-    r = res.profile["r_m"]
-    sr, st = cf.lame_external(A_IN, B_OUT, P, r)
-    assert np.abs(res.profile["sigma_r_Pa"] - sr).max() < 0.02 * P
-    assert np.abs(res.profile["sigma_theta_Pa"] - st).max() < 0.02 * P
-    assert np.abs(res.profile["sigma_z_Pa"] - NU * (sr + st)).max() < 0.02 * P
+    """Plane strain on the curved quarter annulus (n x n P2, uniform): the stresses along the 45 degree
+    radius and the inner-wall convergence against Lamé.  The error is second order, the straight-sided
+    chords' geometry error (measured max |sigma - Lamé| / p = 1.88 %, 0.506 %, 0.121 % for n = 8, 16,
+    32: ratios 3.7 and 4.2; convergence -0.356 %, -0.089 %, -0.022 %).  Asserted: on 16 x 16 the
+    stresses within 0.6 % of p, sigma_z = nu (sigma_r + sigma_theta) within 1e-4 p (measured 3.5e-5) and
+    the convergence within 0.1 %, and both errors falling at least 3.5x per halving of h."""
     u_exact = -cf.lame_displacement(A_IN, B_OUT, P, E, NU, A_IN)
-    assert res.convergence[0] == pytest.approx(u_exact, rel=0.01)
+    errs, conv = [], []
+    for n in (8, 16, 32):
+        res = run_shaft(ELASTIC, ShaftModel(A_IN, B_OUT, P, 0.0, radial_elements=n, angular_elements=n,
+                                            grading=1.0))
+        r = res.profile["r_m"]
+        sr, st = cf.lame_external(A_IN, B_OUT, P, r)
+        errs.append(max(np.abs(res.profile["sigma_r_Pa"] - sr).max(),
+                        np.abs(res.profile["sigma_theta_Pa"] - st).max()) / P)
+        conv.append(abs(res.convergence[0] / u_exact - 1))
+        if n == 16:
+            assert errs[-1] < 0.006 and conv[-1] < 1e-3
+            assert np.abs(res.profile["sigma_z_Pa"] - NU * (sr + st)).max() < 1e-4 * P
+    assert errs[0] / errs[1] > 3.5 and errs[1] / errs[2] > 3.5, errs
+    assert conv[0] / conv[1] > 3.5 and conv[1] / conv[2] > 3.5, conv
 
 
 def test_lame_3d_tetrahedra():
-    """3D P2 tetrahedra on a quarter ring slice: hoop stress within 2 % of p."""
+    """3D P2 tetrahedra on a quarter ring slice (6 x 12 x 1): element-average hoop stress within 1 % of p
+    (measured 0.72 %; 2.18 % on 3 x 6 x 1, so the error falls 3x per halving of h)."""
     disc, prob = ring(2, 6, formulation="3d")
     st = Simulation(prob, Controls(0.0)).run()
     x = disc.x
@@ -71,7 +83,7 @@ def test_lame_3d_tetrahedra():
     sig = st.stress
     s_theta = s * s * sig[0] + c * c * sig[1] - 2 * c * s * sig[5] / np.sqrt(2)
     exact = cf.lame_external(A_IN, B_OUT, P, r)[1]
-    assert np.abs(element_average(disc, s_theta) - element_average(disc, exact)).max() < 0.02 * P
+    assert np.abs(element_average(disc, s_theta) - element_average(disc, exact)).max() < 0.01 * P
 
 
 N, A_CREEP = 3.0, 1.0e-26
@@ -94,8 +106,9 @@ def steady_tube(nr):
 
 def test_norton_tube_reaches_odqvist_steady_state_and_converges_with_mesh():
     """After 40 redistribution times the element-average stresses match the steady Norton field and the
-    inner wall moves at the closed-form rate: within 2 % on 8 P2 elements through the wall, and the
-    errors fall with refinement (16 elements: < 0.5 %)."""
+    inner wall moves at the closed-form rate.  Measured on 8 P2 elements through the wall: stresses
+    0.26 % of p, rate 0.048 %; on 16: 0.043 % and 0.0036 %.  Asserted: 8 elements within 0.4 % and
+    0.1 %, 16 elements within 0.06 % and 0.01 %, and both errors falling with refinement."""
     errors = []
     for nr in (8, 16):
         disc, st, rate = steady_tube(nr)
@@ -104,8 +117,8 @@ def test_norton_tube_reaches_odqvist_steady_state_and_converges_with_mesh():
                 for k, ex in ((0, sr), (2, sth), (1, sz)))
         rate_err = abs(rate / cf.norton_tube_convergence_rate(A_IN, B_OUT, P, A_CREEP, N) - 1)
         errors.append((e, rate_err))
-    assert errors[0][0] < 0.02 and errors[0][1] < 0.02
-    assert errors[1][0] < 0.005 and errors[1][1] < 0.005
+    assert errors[0][0] < 0.004 and errors[0][1] < 1e-3
+    assert errors[1][0] < 6e-4 and errors[1][1] < 1e-4
     assert errors[1][0] < errors[0][0] and errors[1][1] < errors[0][1]
 
 

@@ -69,10 +69,25 @@ def test_two_ranks_give_the_serial_curve_and_broken_bonds_past_the_peak(comm):
     ip = int(np.argmax(s["stress_Pa"]))
     assert 0 < ip < len(s["stress_Pa"]) - 5 and s["stress_Pa"][-1] < 0.5 * s["stress_Pa"][ip]  # past the peak
     assert s["broken_bonds"][ip] > 0
-    np.testing.assert_allclose(p["stress_Pa"][: ip + 1], s["stress_Pa"][: ip + 1], rtol=1e-6,
-                               atol=1e-6 * s["stress_Pa"][ip])
-    np.testing.assert_array_equal(p["broken_bonds"][: ip + 1], s["broken_bonds"][: ip + 1])
-    assert p_sets[ip] == s_sets[ip] and len(s_sets[ip]) == s["broken_bonds"][ip]
+    # micro/parallel.py: "1 rank and K ranks give the same trajectory to the last bit": every sample of
+    # the whole curve, before and after the peak, and the same broken bonds (by global id) at every one
+    for k in ("time_s", "strain", "stress_Pa", "broken_bonds"):
+        assert len(p[k]) == len(s[k]), k
+        diff = np.nonzero(p[k] != s[k])[0]
+        assert diff.size == 0, (f"{k}: first differing row {diff[0]} of {len(s[k])} (peak at {ip}): "
+                                f"1 rank {s[k][diff[0]]!r}, 2 ranks {p[k][diff[0]]!r}")
+    assert len(p_sets) == len(s_sets) > 10
+    differ = [i for i, (a, b) in enumerate(zip(s_sets, p_sets)) if a != b]
+    assert not differ, (f"broken-bond sets first differ at record {differ[0]}: only serial "
+                        f"{sorted(s_sets[differ[0]] - p_sets[differ[0]])}, only 2 ranks "
+                        f"{sorted(p_sets[differ[0]] - s_sets[differ[0]])}")
+    assert len(s_sets[ip]) == s["broken_bonds"][ip] and len(s_sets[-1]) > len(s_sets[ip])
+    # the lateral strain (lateral.csv) is a sum over each rank's particles reduced over the ranks, in
+    # another order than the serial sum: equal to round-off, not bit for bit (measured: 608 of 1022 rows
+    # differ, by at most 6e-16 (1 + |strain|)); bound: ~N eps for N ~ 20 probed particles, with margin
+    lat_s, lat_p = s["lateral_strain"], p["lateral_strain"]
+    assert np.all(np.abs(lat_p - lat_s) <= 1e-13 * (1 + np.abs(lat_s)))
+    np.testing.assert_array_equal(p["lateral_stress_Pa"], s["lateral_stress_Pa"])
     # the decomposition really did something: both ranks owned particles, boundaries moved
     stats = par.summary["decomposition"]
     assert stats["ranks"] == 2 and stats["ghost_bytes_per_step"] > 0
@@ -113,8 +128,8 @@ def test_ghosts_and_migration_with_particles_crossing_the_boundary(comm):
     stats = psim.domain.stats()
     assert stats["migrated_particles"] > 5 and psim.n_rebuilds > 3
     np.testing.assert_array_equal(p["gid"], s["gid"])
-    for k in ("x", "v", "w"):
-        np.testing.assert_allclose(p[k], s[k], rtol=0, atol=1e-12 * np.abs(s[k]).max())
+    for k in ("x", "v", "w"):      # the same trajectory to the last bit (micro/parallel.py)
+        np.testing.assert_array_equal(p[k], s[k], err_msg=k)
     assert s["x"][:, 2].min() < 4e-3  # it has fallen onto the base
 
 
@@ -182,7 +197,8 @@ def test_task_farm_with_two_ranks_per_case_matches_the_serial_run(comm, tmp_path
 
         s = json.loads((base / "out" / "pe" / "summary.json").read_text())
         assert s["ranks"] == 2
-        assert s["peak_stress_Pa"] == pytest.approx(serial.summary["peak_stress_Pa"], rel=1e-9)
+        assert s["peak_stress_Pa"] == serial.summary["peak_stress_Pa"]      # bit for bit, through JSON
+        assert s["youngs_modulus_Pa"] == serial.summary["youngs_modulus_Pa"]
         assert (base / "out" / "pe" / "particles.pvd").is_file()
 
 
@@ -197,11 +213,32 @@ def test_checkpoint_of_a_serial_run_restarts_on_two_ranks(comm, tmp_path_factory
         with pytest.raises(KeyboardInterrupt):
             compression.run(case, out=out, test=test)
     comm.Barrier()
-    res = compression.run(case, out=out, test=compression.build(case, domain=SlabDomain(comm)), restart=True)
+    full_state = {k: getattr(full.test.sim.p, k)[np.argsort(full.test.sim.p.gid)] for k in ("x", "v", "w")}
+    test = compression.build(case, domain=SlabDomain(comm))
+    res = compression.run(case, out=out, test=test, restart=True)
     assert res.summary["completed"] and res.summary["steps"] == full.summary["steps"]
-    np.testing.assert_allclose(res.curve["stress_Pa"], full.curve["stress_Pa"], rtol=1e-6,
-                               atol=1e-6 * full.curve["stress_Pa"].max())
-    np.testing.assert_array_equal(res.curve["broken_bonds"], full.curve["broken_bonds"])
+    # the trajectory goes on bit for bit (micro/simulation.py: "a checkpoint ... restarts exactly")
+    got = test.sim.domain.gather_rows(test.sim, {"x": test.sim.p.x, "v": test.sim.p.v, "w": test.sim.p.w})
+    got = test.sim.domain.on_root(lambda: got)
+    for k in ("x", "v", "w"):
+        np.testing.assert_array_equal(got[k][np.argsort(got["gid"])], full_state[k], err_msg=k)
+    for k in ("time_s", "strain", "broken_bonds"):
+        np.testing.assert_array_equal(res.curve[k], full.curve[k], err_msg=k)
+    # Known defect: the punch stress after the restart differs in the last bits.  A curve sample is the
+    # mean of the wall-force running sum since the previous sample; the checkpoint keeps that sum (summed
+    # over ranks) on rank 0 and the other ranks restart theirs from zero, so the 2-rank run adds the new
+    # forces to other partial sums than the serial run does (micro/simulation.py load_state_arrays,
+    # walls.force_sum; micro/drivers.py WallForceMeter.restore).  Measured: from the first sample after
+    # the checkpoint (row 571 of 1025) 362 rows differ, by at most 1.8e-12 relative.  Anything beyond the
+    # round-off of that running sum (~ steps x eps = 36000 x 1.1e-16 = 4e-12; asserted 1e-11) fails here;
+    # the bit-for-bit claim is marked as an expected failure until fixed.
+    sp, sf = res.curve["stress_Pa"], full.curve["stress_Pa"]
+    assert np.all(np.abs(sp - sf) <= 1e-11 * np.abs(sf))
+    if not np.array_equal(sp, sf):
+        first = int(np.nonzero(sp != sf)[0][0])
+        pytest.xfail(f"stress_Pa after a serial checkpoint restarted on 2 ranks: first differing row {first} "
+                     f"({float(sf[first])!r} serial, {float(sp[first])!r} restarted): wall-force running sum split "
+                     "over ranks")
 
 
 def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):

@@ -27,9 +27,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from ..jit import kernel
+from .interface import bond_forces, implements
 from .scatter import add_pair_force
 
 # Indices into the packed parameter vector the kernel takes (numba treats module ints as constants).
@@ -270,6 +272,39 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         t[i, 1] += cy - my
         t[i, 2] += cz - mz
     return n_broke
+
+
+class CreepBondArrays(NamedTuple):
+    """The law's bundle: every bond's geometry and history (micro/state.py Bonds) and the packed
+    parameters (CreepBondParams.packed)."""
+
+    pairs: np.ndarray
+    L0: np.ndarray
+    area: np.ndarray
+    inertia: np.ndarray
+    radius: np.ndarray
+    eps_cr: np.ndarray
+    sigma_n: np.ndarray
+    ut: np.ndarray
+    mt: np.ndarray
+    mb: np.ndarray
+    n_prev: np.ndarray
+    broken: np.ndarray
+    params: np.ndarray
+
+    @classmethod
+    def of(cls, sim) -> "CreepBondArrays":
+        """The bundle of a Simulation's bonds (views, no copies)."""
+        b = sim.b
+        return cls(b.pairs, b.L0, b.area, b.inertia, b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb, b.n_prev,
+                   b.broken, sim.bond_params)
+
+
+@implements(bond_forces, CreepBondArrays)
+@kernel
+def creep_bond_step(P, B, n_local, dt):
+    return creep_bond_forces(P.x, P.v, P.w, P.f, P.t, B.pairs, B.L0, B.area, B.inertia, B.radius, B.eps_cr,
+                             B.sigma_n, B.ut, B.mt, B.mb, B.n_prev, B.broken, B.params, dt)
 
 
 def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr, sigma_n, ut,

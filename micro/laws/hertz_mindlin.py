@@ -27,9 +27,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from ..jit import kernel
+from .interface import implements, pair_forces, wall_forces
 from .scatter import add_pair_force
 
 SQ56 = 2.0 * math.sqrt(5.0 / 6.0)
@@ -261,6 +263,55 @@ def wall_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wal
             t[i, 1] -= ai * (nz * fx - nx * fz)
             t[i, 2] -= ai * (nx * fy - ny * fx)
             roll[i] += table[a, wm, C_MUR] * fn * r[i]
+
+
+class HertzMindlinPairs(NamedTuple):
+    """The law's bundle for particle pairs: the neighbour list, each pair's bond (or -1) and the bonds'
+    broken flags, the tangential history, the material-pair table, whether bonded pairs touch too."""
+
+    pairs: np.ndarray
+    pair_bond: np.ndarray
+    bond_broken: np.ndarray
+    uhist: np.ndarray
+    table: np.ndarray
+    contact_bonded: bool
+
+    @classmethod
+    def of(cls, sim) -> "HertzMindlinPairs":
+        """The bundle of a Simulation's neighbour list (views, no copies)."""
+        return cls(sim.pairs, sim.pair_bond, sim.b.broken, sim.uhist, sim.table, sim.contact_bonded)
+
+
+class HertzMindlinWalls(NamedTuple):
+    """The law's bundle for walls: their geometry, motion and material, each particle's tangential
+    history against each wall, the force on each wall (micro/state.py Walls) and the table."""
+
+    kind: np.ndarray
+    geom: np.ndarray
+    vel: np.ndarray
+    mat: np.ndarray
+    whist: np.ndarray
+    force: np.ndarray
+    table: np.ndarray
+
+    @classmethod
+    def of(cls, sim) -> "HertzMindlinWalls":
+        wl = sim.walls
+        return cls(wl.kind, wl.geom, wl.vel, wl.mat, sim.whist, wl.force, sim.table)
+
+
+@implements(pair_forces, HertzMindlinPairs)
+@kernel
+def hertz_mindlin_pair_step(P, C, n_local, dt):
+    return pair_contact_forces(P.x, P.v, P.w, P.f, P.t, P.roll, P.r, P.mass, P.inertia, P.mat, C.pairs,
+                               C.pair_bond, C.bond_broken, C.uhist, C.table, C.contact_bonded, dt)
+
+
+@implements(wall_forces, HertzMindlinWalls)
+@kernel
+def hertz_mindlin_wall_step(P, W, n_local, dt):
+    return wall_contact_forces(P.x, P.v, P.w, P.f, P.t, P.roll, P.r, P.mass, P.inertia, P.mat, n_local,
+                               W.kind, W.geom, W.vel, W.mat, W.whist, W.force, W.table, dt)
 
 
 # --- NumPy twins (tests) ------------------------------------------------------------------------
