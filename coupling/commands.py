@@ -9,13 +9,22 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="icebond coupling",
                                  description="micro virtual experiments -> homogenised law -> material card")
     sub = ap.add_subparsers(dest="command", required=True)
-    e = sub.add_parser("experiments", help="run the virtual experiments (task farm under mpiexec)")
+    e = sub.add_parser("experiments", help="run the virtual experiments (task farm under mpiexec)",
+                       description="Virtual experiments on the micro model: uniaxial tests at several strain "
+                                   "rates, creep, relaxation and a confined test, over several packing seeds; "
+                                   "restartable.",
+                       epilog="examples:\n  mpiexec -n 2 icebond coupling experiments --quick --out runs/exp\n"
+                              "  icebond coupling fit runs/exp --out card.toml --time-scale 200\n",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("case", nargs="?", help="micro case TOML (default: the paper's polyethylene, 100 %%)")
-    e.add_argument("--out", required=True, help="output folder")
+    e.add_argument("--out", required=True, help="output folder (made if missing; finished runs are kept)")
     e.add_argument("--quick", action="store_true", help="reduced set: fewer rates and seeds, short holds, "
                                                          "smaller specimen (a few minutes)")
     e.add_argument("--seeds", type=int, default=None, help="number of packing seeds (default 5, quick 2)")
-    f = sub.add_parser("fit", help="fit the homogenised law to an experiments folder and write the card")
+    f = sub.add_parser("fit", help="fit the homogenised law to an experiments folder and write the card",
+                       epilog="examples:\n  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
+                              "  icebond coupling fit runs/exp --out card_prony.toml --law prony-norton\n",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     f.add_argument("folder", help="folder written by 'icebond coupling experiments'")
     f.add_argument("--out", required=True, help="card file (TOML; a .json twin is written beside it)")
     f.add_argument("--time-scale", type=float, default=1.0,

@@ -18,24 +18,53 @@ def _log(msg: str):
     print(f"icebond macro: {msg}", file=sys.stderr)
 
 
+RUN_EPILOG = """examples:
+  icebond macro run shaft.toml --card card.toml --out runs/shaft
+  with shaft.toml:
+    model = "shaft"
+    [shaft]
+    inner_radius = 3.5
+    outer_radius = 6.5
+    pressure = 1.8e6
+    duration = 259200.0
+"""
+
+SHAFT_EPILOG = """examples:
+  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \\
+      --duration 3600 --out runs/shaft
+  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \\
+      --duration 3600 --axisymmetric-height 1 --out runs/ring      # axisymmetric ring instead
+"""
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="icebond macro", description="scikit-fem models driven by a material card")
     sub = ap.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a model file (shaft, silo or custom)")
+    run = sub.add_parser("run", help="run a model file (shaft, silo or custom)",
+                         description="Run a model file ([shaft], [silo] or [custom] tables: macro/README.md) "
+                                     "with a material card; writes summary.json, the time series and .pvd "
+                                     "files for ParaView into --out.",
+                         epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     run.add_argument("model", type=Path, help="model TOML")
     run.add_argument("--card", type=Path, required=True, help="material card (TOML or JSON)")
     run.add_argument("--out", type=Path, required=True, help="output directory")
-    sh = sub.add_parser("shaft", help="frozen shaft wall under external earth pressure (plane strain)")
-    sh.add_argument("--card", type=Path, required=True)
+    sh = sub.add_parser("shaft", help="frozen shaft wall under external earth pressure (plane strain)",
+                        description="Frozen wall around an unsupported shaft excavation under earth pressure: "
+                                    "creep of the wall over the unsupported period, checked against the "
+                                    "classic design formulas (Lame-Clapeyron, Domke, the deformation criterion).",
+                        epilog=SHAFT_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sh.add_argument("--card", type=Path, required=True, help="material card (TOML or JSON) of the frozen ground")
     sh.add_argument("--inner-radius", type=float, required=True, help="excavation radius a (m)")
     sh.add_argument("--outer-radius", type=float, required=True, help="outer radius of the frozen wall b (m)")
     sh.add_argument("--pressure", type=float, required=True, help="earth pressure on the outer face (Pa)")
     sh.add_argument("--duration", type=float, required=True, help="unsupported period (s)")
-    sh.add_argument("--out", type=Path, required=True)
+    sh.add_argument("--out", type=Path, required=True, help="output directory (made if missing)")
     sh.add_argument("--axisymmetric-height", type=float, default=None,
                     help="model an axisymmetric ring of this height (u_z = 0 top and bottom) instead")
     sh.add_argument("--order", type=int, choices=(1, 2), default=2, help="element order (default 2)")
-    sh.add_argument("--radial-elements", type=int, default=16)
+    sh.add_argument("--radial-elements", type=int, default=16,
+                    help="elements across the wall thickness (default 16; the Lame error is second order "
+                         "in it: 0.5 %% at 16 with order 2)")
     sh.add_argument("--allowable-convergence", type=float, default=None,
                     help="for the deformation criterion (m; default 1 %% of the inner radius)")
     sh.add_argument("--design-rate", type=float, default=None,

@@ -11,26 +11,68 @@ import sys
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="icebond micro", description="Bonded-particle DEM micro-solver")
     sub = ap.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run one case (uniaxial compression)")
+    r = sub.add_parser("run", help="run one case (uniaxial compression)",
+                       description="Run one uniaxial compression case; writes curve.csv, lateral.csv, "
+                                   "timestep.csv, walls.csv, summary.json and particles.pvd/bonds.pvd (VTK "
+                                   "for ParaView) into --out. Under mpiexec the specimen is cut into slabs.",
+                       epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("case", nargs="?", help="case TOML file (default: the built-in default case)")
-    r.add_argument("--out", required=True, help="output folder")
+    r.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--restart", action="store_true", help="go on from DIR/checkpoint.npz if it is there")
-    bt = sub.add_parser("batch", help="run a list or sweep of cases (task farm under mpiexec)")
+    bt = sub.add_parser("batch", help="run a list or sweep of cases (task farm under mpiexec)",
+                        description="Run the cases of a batch file ([[cases]] and/or a [sweep] of paper "
+                                    "configurations); restartable: finished cases are skipped.",
+                        epilog=BATCH_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     bt.add_argument("batch", help="batch TOML file")
-    bt.add_argument("--out", required=True, help="output folder: one sub-folder per case")
+    bt.add_argument("--out", required=True, metavar="DIR", help="output folder: one sub-folder per case")
     _paper_parser(sub)
-    c = sub.add_parser("case", help="print a complete case TOML for a configuration of the paper")
-    from .presets import MATERIALS, RATES
+    c = sub.add_parser("case", help="print a complete case TOML for a configuration of the paper",
+                       description="Print the case file of one configuration of Chan et al. (2022) "
+                                   "(Tables 3-5), to edit and run with 'icebond micro run'.",
+                       epilog=CASE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES
 
-    c.add_argument("--material", choices=MATERIALS, default="polyethylene")
-    c.add_argument("--rate", choices=RATES, default="high")
-    c.add_argument("--saturation", type=int, choices=(100, 75), default=100)
-    c.add_argument("--scale", type=float, default=1.0, help="shrink the specimen by this factor (0, 1]")
-    c.add_argument("--seed", type=int, default=0)
-    c.add_argument("--end-strain", type=float, default=None)
+    c.add_argument("--material", choices=MATERIALS, default="polyethylene",
+                   help="particle material (paper Table 3; default: polyethylene)")
+    c.add_argument("--rate", choices=RATES, default="high",
+                   help="punch speed: high (paper's fast test) or low (8x slower) (default: high)")
+    c.add_argument("--saturation", type=int, choices=(100, 75), default=100,
+                   help="water saturation in %%: sets bond diameter and strengths (Tables 4-5; default: 100)")
+    c.add_argument("--scale", type=float, default=1.0,
+                   help="shrink the specimen (not the particles) by this factor in (0, 1]; the porosity is "
+                        "corrected for the wall layer and the change printed (default: 1, the paper's size)")
+    c.add_argument("--seed", type=int, default=0, help="packing seed: another random agglomerate (default: 0)")
+    c.add_argument("--end-strain", type=float, default=None, metavar="X",
+                   help=f"strain at which the run ends (default: {DEFAULT_END_STRAIN:g})")
     return ap
 
+
+RUN_EPILOG = """examples:
+  icebond micro case --material glass --rate low > glass_low.toml
+  icebond micro run glass_low.toml --out runs/glass_low
+  mpiexec -n 2 icebond micro run glass_low.toml --out runs/glass_low   # slabs over 2 ranks, same result
+  icebond micro run glass_low.toml --out runs/glass_low --restart      # after Ctrl-C: goes on exactly
+
+Prints one JSON line with the main summary values. Exit 2 for a bad case file or option.
+"""
+
+BATCH_EPILOG = """examples:
+  mpiexec -n 2 icebond micro batch sweep.toml --out runs/sweep
+  with sweep.toml:
+    [sweep]
+    material = "glass"
+    rate = ["high", "low"]
+    saturation = [100, 75]
+    seed = [0, 1]
+
+Exit 1 if a case failed (DIR/NAME.error.txt; the others go on), 2 for a bad batch file.
+"""
+
+CASE_EPILOG = """examples:
+  icebond micro case --material sand --rate low --saturation 75 > sand_low_75.toml
+  icebond micro case --material sand --scale 0.3 > sand_small.toml     # prints the porosity change
+"""
 
 PAPER_EPILOG = """examples:
   icebond micro paper --out runs/paper --quick          # sand shrunk, the rest full size
@@ -109,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     from .simulation import SimulationError
 
     try:
+        if getattr(args, "out", None) is not None:
+            _check_out(args.out)
         if args.command == "case":
             return _case(args)
         if args.command == "batch":
@@ -117,11 +161,32 @@ def main(argv: list[str] | None = None) -> int:
             return _paper(args, argv)
         return _run(args)
     except (CaseError, SimulationError) as exc:
-        print(f"icebond micro {args.command}: error: {exc}", file=sys.stderr)
+        from .mpi import world
+
+        if world().is_root:  # every rank raises it alike: one line, not one per rank
+            print(f"icebond micro {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        from .mpi import world
+
+        if world().parallel:  # one rank alone: the job-wide abort (icebond.coupling.cli) ends every rank
+            raise
+        print(f"icebond micro {args.command}: error: cannot write the results: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("icebond micro: interrupted; results so far are written", file=sys.stderr)
         return 130
+
+
+def _check_out(out: str) -> None:
+    """--out names a folder, made if missing; an existing file there is refused before anything runs
+    (every rank sees the same file system, so under mpiexec every rank refuses alike)."""
+    from pathlib import Path
+
+    from .case import CaseError
+
+    if Path(out).exists() and not Path(out).is_dir():
+        raise CaseError(f"--out {out}: expected a folder (made if missing), got an existing file")
 
 
 def _case(args) -> int:
@@ -131,7 +196,14 @@ def _case(args) -> int:
     case = paper_case(args.material, args.rate, args.saturation, scale=args.scale, seed=args.seed,
                       end_strain=DEFAULT_END_STRAIN if args.end_strain is None else args.end_strain)
     sys.stdout.write(f"# icebond micro case --material {args.material} --rate {args.rate} "
-                     f"--saturation {args.saturation} --scale {args.scale:g}\n")
+                     f"--saturation {args.saturation} --scale {args.scale:g} --seed {args.seed}\n")
+    if args.scale != 1.0:
+        p0 = paper_case(args.material, args.rate, args.saturation).packing.porosity
+        note = (f"--scale {args.scale:g} changes the porosity {p0:g} -> {case.packing.porosity:.4g}: a smaller "
+                "specimen has relatively more loosely packed wall layer, so the same bulk packing is more porous "
+                "(icebond.micro.presets.scaled_porosity)")
+        sys.stdout.write(f"# {note}\n")
+        print(f"icebond micro case: note: {note}", file=sys.stderr)
     sys.stdout.write(case_to_toml(case))
     return 0
 

@@ -307,14 +307,11 @@ class Simulation:
         end = None if n_steps is None else self.step + int(n_steps)
         bar = None
         if progress:
-            from tqdm import tqdm
+            from .progress import Progress
 
-            if end_time is not None:  # progress in per cent of the simulated time
-                bar = tqdm(total=100.0, unit="%", dynamic_ncols=True, mininterval=0.5,
-                           bar_format="{l_bar}{bar}| {n:.1f}/100 % [{elapsed}<{remaining}]")
-            else:
-                bar = tqdm(total=n_steps, unit="step", dynamic_ncols=True, mininterval=0.5)
-        shown = 0.0
+            # per cent of the simulated time, or steps
+            bar = Progress(100.0, "%") if end_time is not None else Progress(n_steps, "step")
+        step0 = self.step
 
         def left() -> int | None:
             ks = [self._steps_to_next(op) for op in self.operations]
@@ -352,9 +349,7 @@ class Simulation:
                             self.between_calls()
                         chunk -= done
                         if bar is not None:
-                            inc = (min(100.0, 100.0 * self.time / end_time) - shown) if end_time is not None else done
-                            bar.update(inc)
-                            shown += inc
+                            bar.update(100.0 * self.time / end_time if end_time is not None else self.step - step0)
                         if chunk > 0:  # between steps that no operation awaits: a consistent point
                             self._interrupt_point()
                     if self._fire(self.operations):

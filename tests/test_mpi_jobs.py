@@ -32,15 +32,27 @@ def test_two_rank_cli_run_writes_one_set_of_outputs(tmp_path):
 
 
 def test_an_error_on_one_rank_aborts_the_whole_job(tmp_path):
-    # only rank 0 writes outputs: an --out that is a file fails there alone while rank 1 has gone on
-    # into the time loop's collectives; without the abort this job would hang
-    blocker = tmp_path / "not_a_folder"
-    blocker.write_text("")
+    # only rank 0 writes outputs: a file where its vtk/ folder goes fails there alone while rank 1 has
+    # gone on into the time loop's collectives; without the abort this job would hang
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "vtk").write_text("")
     r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "run",
-                        str(_case(tmp_path)), "--out", str(blocker)], env=ENV, capture_output=True, text=True,
+                        str(_case(tmp_path)), "--out", str(out)], env=ENV, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode != 0
     assert "rank 0 of 2 failed" in r.stderr and "aborting all ranks" in r.stderr
+
+
+def test_an_existing_file_as_out_is_refused_on_every_rank_in_one_line(tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("keep me")
+    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "run",
+                        str(_case(tmp_path)), "--out", str(blocker)], env=ENV, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.count(f"--out {blocker}: expected a folder (made if missing), got an existing file") == 1
+    assert blocker.read_text() == "keep me"
 
 
 def test_ctrl_c_on_a_two_rank_task_farm_ends_the_job_and_the_restart_finishes(tmp_path):
