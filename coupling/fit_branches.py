@@ -31,6 +31,9 @@ from scipy.optimize import least_squares, nnls
 
 from icebond.macro.card import MaterialCard, compact_per_branch
 
+from .data import Experiment, at_rest, resolution
+from .fit_common import (LawFit, finish_card, initial_nu, lateral_strain_rows, nnls_moduli, residual_scale,
+                         seed_and_bound_notes)
 from .law import BRANCHES, branch_responses
 
 VARPRO_SUBSTEPS = 2          # branch sub-steps per sample interval in the equation-error stage
@@ -38,6 +41,7 @@ N_GRID = (0.1, 0.2, 0.4, 0.7, 1.0)   # the dictionary's exponents: n = 0.1 is th
 ALPHA_GRID = (0.0, 0.4, 1.0, 2.0)    # α = 0 a linear Maxwell (Prony) term; α hardens the skeleton's creep
 KEEP_ABOVE = 1e-3            # a branch whose response stays below this x the strain in every curve
                              # relaxes within the first sample: its modulus is not identified
+EDGE_SHARE = 0.25        # a note when more of the branch modulus than this sits at an edge of the exponent grid
 
 
 @dataclass
@@ -70,7 +74,6 @@ class BranchParams:
         alpha = compact_per_branch(self.alpha[keep])
         if np.any(self.alpha[keep] != 0):
             br["hardening"] = alpha
-        from .fit import finish_card
         return finish_card({"law": BRANCHES, "branches": br,
                             "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}},
                            self, extra, source)
@@ -91,9 +94,8 @@ def rate_grid(experiments, per_decade: int = 2) -> np.ndarray:
     """Branch rates from 0.01 / (longest fitted duration) to 100 / (shortest early sample interval),
     ``per_decade`` per decade at round values: with n < 1 and hardening a branch acts over a wide band
     of rates around a_i, so the grid reaches two decades beyond the data on either side."""
-    from .fit import _resolution
     lo = 1e-2 / max(float(e.time[e.fit_end - 1]) for e in experiments)
-    hi = 1e2 / min(_resolution(e) for e in experiments)
+    hi = 1e2 / min(resolution(e) for e in experiments)
     j0, j1 = math.floor(per_decade * math.log10(lo)), math.ceil(per_decade * math.log10(hi))
     return 10.0 ** (np.arange(j0, j1 + 1) / per_decade)
 
@@ -110,7 +112,6 @@ class _BranchVarPro:
     (by experiment name and exponents): the pooled fit and the per-seed fits use the same curves."""
 
     def __init__(self, experiments, rates, n, alpha, lateral_range: float = 1.0, cache=None):
-        from .fit import at_rest, lateral_strain_rows, residual_scale
         self.rates, self.n, self.alpha = rates, n, alpha
         self.cache = {} if cache is None else cache
         self.blocks = []
@@ -199,7 +200,6 @@ def _fit_nu(vp, x0, w, cols, confined_only: bool = False):
 def _active(w, cols):
     """(E∞ and the non-zero branch moduli, their sum E0, their dictionary columns) of an NNLS solution
     [E∞, E_cols...], round-off moduli dropped."""
-    from .fit import nnls_moduli
     w, e0 = nnls_moduli(w, "branch")
     used = w[1:] > 0
     return np.concatenate([w[:1], w[1:][used]]), e0, cols[used]
@@ -210,11 +210,10 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0, cache=None
     unconfined curves, then ν by least squares on the confined curves and the lateral strain.  Without
     unconfined curves the moduli and ν are fitted together on the confined ones (variable projection).
     Columns whose response stays below KEEP_ABOVE of the strain in every curve are left out."""
-    from .fit import _initial_nu
     rates = rate_grid(experiments) if rates is None else np.asarray(rates, dtype=float)
     a, n, alpha = dictionary(rates)
     vp = _BranchVarPro(experiments, a, n, alpha, lateral_range, cache)
-    nu0 = _initial_nu(experiments)
+    nu0 = initial_nu(experiments)
     if vp.unconfined():
         cols = np.nonzero(vp.keep())[0]
         Phi, y = vp.unconfined_rows(cols)
@@ -251,3 +250,67 @@ def poisson_from_confined(experiments, p: BranchParams, lateral_range: float = 1
         return None
     w = np.concatenate([[p.youngs_modulus * (1.0 - p.weights.sum())], p.youngs_modulus * p.weights])
     return _fit_nu(vp, p.poisson, w, np.arange(a.size), confined_only=True)[0]
+
+
+def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, lateral_range) -> dict:
+    """Optimiser status, modulus at the edge of the exponent grid, and ν from each source alone: the
+    unconfined lateral strain (ε_r = ν ε exactly for this law) and the confined curves."""
+    out: dict[str, Any] = {"optimizer": pooled.status, "cost": pooled.cost}
+    if strength_note:
+        out["strength_note"] = strength_note
+    notes = []
+    w = pooled.weights / max(pooled.weights.sum(), 1e-300)
+    for name, vals, grid in (("n", pooled.n, N_GRID), ("α", pooled.alpha, ALPHA_GRID)):
+        for edge in (grid[0], grid[-1]):
+            share = float(w[vals == edge].sum())
+            if share > EDGE_SHARE and edge != 0.0:
+                notes.append(f"{share:.0%} of the branch modulus has {name} = {edge:g}, the edge of the "
+                             f"dictionary's grid {grid}")
+    num = den = 0.0
+    for e in fitted:
+        if not e.confined and np.any(e.lateral_strain != 0):
+            ea, er = e.part("axial_strain"), e.part("lateral_strain")
+            num += float(ea @ er)
+            den += float(ea @ ea)
+    if den > 0:
+        out["poisson_from_lateral_strain"] = num / den
+        if num / den >= 0.5:
+            notes.append(f"the unconfined lateral strain alone gives Poisson's ratio {num / den:.3g} >= 0.5: the "
+                         "packing dilates (its particles rearrange), which the law (lateral strain = nu x axial "
+                         "strain) does not model; nu comes from the confined tests")
+    seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
+    nu_c = poisson_from_confined(fitted, pooled, lateral_range)
+    if nu_c is not None:
+        out["poisson_from_confined_tests"] = nu_c
+    return out
+
+
+class BranchesFit(LawFit):
+    """The ``norton-branches`` law behind :class:`coupling.fit_common.LawFit`: the dictionary on the rate
+    grid of the fitted experiments; the unit responses are computed once for the pooled fit and the
+    per-seed fits (they use the same curves)."""
+    law = BRANCHES
+
+    def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True,
+                 lateral_range: float = 1.0):
+        super().__init__(fitted, taus, refine=refine, lateral_range=lateral_range)
+        self.grid = rate_grid(fitted)
+        self.responses: dict = {}
+
+    def fit(self, experiments: list[Experiment]) -> BranchParams:
+        return fit_branches(experiments, self.grid, self.lateral_range, self.responses)
+
+    def validity(self, out: dict) -> dict:
+        out.pop("relaxation_times_s")
+        out["branch_rates_per_s"] = [float(self.grid[0]), float(self.grid[-1])]
+        return out
+
+    def provenance(self) -> dict:
+        return {"method": "NNLS branch moduli over a dictionary (grid of branch rates x grid of (n, alpha)) on "
+                          "the unconfined curves, then nu by least_squares on the confined curves and the "
+                          "lateral strain; strength from unconfined peaks; card = fit to all seeds together",
+                "branch_exponent_grid": {"n": list(N_GRID), "alpha": list(ALPHA_GRID)},
+                "branch_rate_grid_per_s": self.grid}
+
+    def diagnostics(self, pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
+        return _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, self.lateral_range)

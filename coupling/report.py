@@ -25,7 +25,8 @@ from matplotlib.figure import Figure
 
 from icebond.macro.atomic import atomic_path, write_text
 
-from .fit import FitResult, group_label, level_name, write_json
+from .data import group_label, level_name
+from .fit import FitResult, write_json
 from .law import BRANCHES, relaxation_modulus
 
 _PARAM_LABELS = {"youngs_modulus": "E", "poisson": "ν", "creep_rate_at_sigma_ref": "ε̇(σ_ref)",

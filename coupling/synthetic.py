@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from icebond.macro.atomic import write_text
+from icebond.macro.atomic import write_json, write_text
 from icebond.macro.card import MaterialCard
 
-from .fit import HEADER, level_name
+from .data import HEADER, level_name
 from .law import PathResponse
 from .law import simulate as _simulate
 
@@ -142,10 +142,10 @@ def write_synthetic_experiments(folder, card: MaterialCard, seeds, rates, creep_
     card_text = json.dumps(card.to_dict(), sort_keys=True)
     index = {"case": case, "case_sha256": hashlib.sha256(card_text.encode()).hexdigest(),
              "icebond_version": _version(), "seeds": seeds, "experiments": experiments}
-    path = write_text(folder / "experiments.json", json.dumps(index, indent=2) + "\n")
+    path = write_json(folder / "experiments.json", index)
     truth = {"note": "the true card of each seed (synthetic data)",
              "cards": {str(s): c.to_dict() for s, c in cards.items()}}
-    write_text(folder / "synthetic_truth.json", json.dumps(truth, indent=2) + "\n")
+    write_json(folder / "synthetic_truth.json", truth)
     return SyntheticSet(folder, path, cards)
 
 

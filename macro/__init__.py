@@ -2,15 +2,26 @@
 
 The card API (``macro.card``) imports no FE code, so coupling can write cards cheaply; the FE names
 below are imported on first use.
+
+Layout: ``card`` (the card's data model, TOML/JSON I/O and validation), ``uniaxial`` (the one 1D
+integrator of a card along the uniaxial-stress and uniaxial-strain paths, also used by coupling; numba
+kernels over arrays in ``uniaxial_kernels``), ``atomic`` (the one atomic-write helper of macro and
+coupling), ``laws`` (the 3D point laws), ``discretisation``/``loads``/``wall``/``solver``/``linsolve``
+(the FE problem), ``output`` (VTK, CSV, plots), ``shaft``/``silo``/``model``/``design`` (applications),
+``closed_forms``, ``meshes``, ``tensor``, ``cli``.  macro imports numpy, scipy, scikit-fem, numba (the 1D
+kernels) and the card it is given, never ``icebond.micro`` nor ``icebond.coupling``.  Inside macro,
+``uniaxial`` imports no other macro module (it knows cards by their attributes), ``card`` only
+``atomic`` (and ``uniaxial`` on first use of the two names it still hands out to old callers); neither
+imports FE code.
 """
 from __future__ import annotations
 
 import importlib
 
-from .card import (CardError, ElasticParams, MaterialCard, NortonParams, PronyParams, StrengthParams,
-                   UniaxialResponse, load_card, uniaxial_response)
+from .card import CardError, ElasticParams, MaterialCard, NortonParams, PronyParams, StrengthParams, load_card
 
 _LAZY = {
+    "UniaxialResponse": "uniaxial", "uniaxial_response": "uniaxial",
     "Discretisation": "discretisation", "FORMULATIONS": "discretisation",
     "LoadSet": "loads", "Dirichlet": "loads", "Pressure": "loads", "Gravity": "loads", "Amplitude": "loads",
     "CoulombWall": "wall", "WallInterface": "wall",
@@ -34,4 +45,4 @@ def __getattr__(name):
 
 
 __all__ = ["CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams", "StrengthParams",
-           "UniaxialResponse", "load_card", "uniaxial_response", *_LAZY]
+           "load_card", *_LAZY]

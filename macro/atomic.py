@@ -1,6 +1,13 @@
-"""Atomic file output: every result file appears complete or not at all (temp file, then os.replace)."""
+"""Atomic file output: every result file appears complete or not at all (temp file, then os.replace).
+
+The one atomic-write helper of macro and coupling: macro's writers (``macro.output``, the card, the
+shaft/silo/model summaries) and coupling's (the fit's card and report, the synthetic experiments) all
+write through :func:`atomic_path`, :func:`write_text` or :func:`write_json`.  micro keeps its own
+(``micro/output.py``: ``write_atomic``), because micro imports neither macro nor coupling.
+"""
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from contextlib import contextmanager
@@ -27,6 +34,13 @@ def atomic_path(path, suffix: str | None = None):
 
 
 def write_text(path, text: str) -> Path:
+    """``text`` (UTF-8) to ``path``, atomically; returns the path."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
+
+
+def write_json(path, data, **dumps) -> Path:
+    """``data`` as JSON indented by 2 with a final newline (``dumps``: more ``json.dumps`` options, e.g.
+    ``default=str``), atomically; returns the path."""
+    return write_text(path, json.dumps(data, indent=2, **dumps) + "\n")

@@ -63,7 +63,7 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import write_text
+from . import atomic
 
 LAWS = ("elastic", "prony", "norton", "prony-norton", "norton-branches")
 _USES = {"elastic": set(), "prony": {"prony"}, "norton": {"norton"}, "prony-norton": {"prony", "norton"},
@@ -272,10 +272,10 @@ class MaterialCard:
     def write_toml(self, path) -> Path:
         import tomli_w
 
-        return write_text(Path(path), tomli_w.dumps(self.to_dict()))
+        return atomic.write_text(Path(path), tomli_w.dumps(self.to_dict()))
 
     def write_json(self, path) -> Path:
-        return write_text(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+        return atomic.write_json(Path(path), self.to_dict())
 
 
 def load_card(path) -> MaterialCard:
@@ -405,7 +405,16 @@ def _validate(card: MaterialCard) -> None:
                             "name is not one of the law's tables")
 
 
-from .uniaxial import UniaxialResponse, uniaxial_response  # noqa: E402  (re-export for coupling)
+def __getattr__(name):
+    # The 1D integrator lives in macro.uniaxial (which knows cards only by their attributes and imports
+    # nothing of this module); its two names stay importable from here for the callers that import them
+    # with the card, loaded on first use so that the card API does not load numba.
+    if name in ("UniaxialResponse", "uniaxial_response"):
+        from . import uniaxial
+
+        return getattr(uniaxial, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["BranchesParams", "CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams",
            "StrengthParams", "UniaxialResponse", "load_card", "uniaxial_response", "LAWS"]

@@ -1,40 +1,54 @@
-"""The card's law under uniaxial stress, integrated in 1D (for fitting in coupling and for checking the FEM).
+"""The one 1D integrator of a material card: the law along the two axial paths of a specimen.
 
-Under uniaxial stress σ every card law reduces to two scalar channels plus a dashpot:
+Used by macro (``uniaxial_response``: the FEM bar tests, ``macro.design``) and by coupling
+(``coupling.law.simulate``, the fit's predictions and its synthetic experiments); it knows cards only by
+their attributes and imports no other macro module.  The numba kernels are in
+:mod:`macro.uniaxial_kernels`; their slow NumPy twin (the unconfined path) is
+``tests/uniaxial_reference.py``.
 
-* shear channel: the axial deviatoric stress s11 = 2σ/3 relaxes with G(t) = G0 (g∞ + Σ g_i e^(-t/τ_i))
-  acting on the axial deviatoric viscoelastic strain e11;
-* bulk channel: the mean stress σ/3 acts on the volume strain θ with K(t) (elastic unless the card
-  has bulk weights);
-* Norton dashpot (norton, prony-norton): axial creep rate A |σ|^n p^(-α) sign σ with p = ∫|ė_cr| dt,
-  which is what the J2 rate ṗ = A q^n p^(-α), ε̇_cr = 3/2 ṗ s/q gives for uniaxial stress.
+Two paths, each strain- or stress-controlled in the axial direction (the control value linear
+between samples, the material at rest before the first one: a non-zero first value is a jump answered
+with the glassy moduli):
 
-The axial strain is ε = e11 + e_cr + θ/3.  Each channel is updated with the exact recursion for strain
-that is linear within a step (so Prony relaxation under piecewise-linear strain is exact to round-off)
-and the dashpot with backward Euler on H = p^(1+α)/(1+α): H_new = H_old + Δt A |σ_new|^n,
-p_new = ((1+α) H_new)^(1/(1+α)) (exact at constant stress for any step; α = 0: Δp = Δt A |σ|^n),
-exactly as the 3D laws do at the quadrature points (:func:`macro.laws.base.j2_return`).  Written here
-independently of those laws on purpose: the FEM bar tests compare the two.
+* **unconfined** (uniaxial stress): lateral stress 0, the lateral strain is free;
+* **confined** (uniaxial strain): lateral strain 0, the wall carries a lateral stress.
 
-The law ``norton-branches`` is integrated by :func:`_branches_response`: under uniaxial stress each
-branch is uniaxial with the scalar elastic strain s_i, σ = E_inf ε + Σ E_i s_i, and a step updates
-every branch from its trial s_old + Δε by the scalar backward-Euler equation |s| + Δp(|s|) = |s_trial|
-(the same H update, with branch i's own a_i, n_i and α_i from ``BranchesParams.exponents``).  Under
-strain control that is explicit in ε; under stress control the monotone equation
-E_inf ε + Σ E_i s_i(ε) = σ is solved for ε by Newton in a bracket with bisection.  Its
-``creep_strain`` is that of the branch ensemble, ε - Σ E_i s_i / Σ E_i (0 without branch stiffness),
-and ``lateral_strain`` = -ν ε exactly.
+With axial/lateral stress σ_a, σ_l and strain ε_a, ε_r, the mean stress p = (σ_a + 2σ_l)/3, the stress
+difference q = σ_a - σ_l, the volume strain θ = ε_a + 2ε_r and the axial strain deviator e = ε_a - θ/3,
+the laws elastic / prony / norton / prony-norton read
+
+    p = K(t) * dθ                       bulk channel (elastic unless the card has bulk weights)
+    2q/3 = 2G(t) * d(e - c)             shear channel, G(t) = G0 (g∞ + Σ g_i e^(-t/τ_i))
+    ċ = A |q|^n p^(-α) sign(q)          axial Norton creep strain (J2 flow: radial creep -c/2),
+                                        p = ∫|ċ| dt, α = the card's norton.hardening (0: plain Norton)
+
+(``*`` = Stieltjes convolution; under uniaxial stress q = σ and the J2 rate ṗ = A q^n p^(-α),
+ε̇_cr = 3/2 ṗ s/q gives exactly this axial creep).  Each channel is updated with the exact recursion for
+strain linear within a step (Prony relaxation under piecewise-linear strain is exact to round-off), the
+dashpot with backward Euler on the hardening variable H = p^(1+α)/(1+α): H_new = H_old + Δt A |q_new|^n
+(exact at constant stress for any step; α = 0: Δp = Δt A |q|^n), as the 3D laws do at the quadrature
+points (:func:`macro.laws.base.j2_return`) — written independently of those laws on purpose: the FEM
+bar tests compare the two.  One monotone scalar equation per step, solved by Newton in its bracket
+with bisection whenever a step leaves it (n < 1: not convex, infinite slope at 0).
+
+``norton-branches``: σ = E_inf ε + Σ E_i s_i, every branch creeping along its own elastic strain with
+the elastic ν, so on either path it is a scalar branch |s| + Δp(|s|) = |s_trial| (branch i's own a_i,
+n_i, α_i from ``BranchesParams.exponents``; the same H update); confined, branch i sees sqrt(m) ε with
+m = M/E.  Under stress control the monotone equation σ(ε) = σ is solved for ε by Newton in a bracket
+with bisection.  Its creep strain is that of the branch ensemble, ε - Σ E_i s_i / Σ E_i (0 without
+branch stiffness), and the unconfined lateral strain is -ν ε exactly.
+
+Sign convention: the law's own, tension positive (``uniaxial_response``); every law of the card is odd
+in the load, so ``coupling.law.simulate`` integrates a compression history as it is and only flips the
+lateral strain to "expansion positive".
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .card import MaterialCard
+from . import uniaxial_kernels as kernels
 
 
 @dataclass(frozen=True)
@@ -46,261 +60,64 @@ class UniaxialResponse:
     lateral_strain: np.ndarray
 
 
-class _Channel:
-    """One relaxing modulus M(t) = M0 (m∞ + Σ m_i e^(-t/τ_i)) acting on one strain measure."""
-
-    def __init__(self, modulus: float, weights, times):
-        self.m0 = modulus
-        self.w = np.asarray(weights if weights is not None else (), dtype=float)
-        self.tau = np.asarray(times if times is not None else (), dtype=float)
-        self.winf = 1.0 - self.w.sum()
-        self.h = np.zeros_like(self.w)
-        self.strain = 0.0
-
-    def coefficients(self, dt: float):
-        x = dt / self.tau
-        beta = np.exp(-x)
-        gamma = np.where(x > 0, -np.expm1(-x) / np.where(x > 0, x, 1.0), 1.0)
-        return beta, gamma
-
-    def split(self, dt: float):
-        """Stress = stiffness * new_strain + offset for this step."""
-        beta, gamma = self.coefficients(dt)
-        stiffness = self.m0 * (self.winf + np.sum(self.w * gamma))
-        offset = self.m0 * np.sum(beta * self.h - self.w * gamma * self.strain)
-        return stiffness, offset
-
-    def commit(self, dt: float, new_strain: float):
-        beta, gamma = self.coefficients(dt)
-        self.h = beta * self.h + self.w * gamma * (new_strain - self.strain)
-        self.strain = new_strain
+def law_arrays(card):
+    """A card (elastic, prony, norton, prony-norton) as the arrays :func:`kernels.integrate` takes:
+    (2G0, shear weights, shear times, K0, bulk weights, bulk times, A, n, α)."""
+    el, pr = card.elastic, card.prony
+    gw = np.asarray(pr.shear_weights if pr else (), dtype=float)
+    gt = np.asarray(pr.times if pr else (), dtype=float)
+    bw = np.asarray(pr.bulk_weights if pr is not None and pr.bulk_weights is not None else (), dtype=float)
+    bt = np.asarray(pr.bulk_times if pr is not None and pr.bulk_times is not None else (), dtype=float)
+    no = card.norton
+    A, n, alpha = (no.A, no.n, no.hardening) if no is not None else (0.0, 1.0, 0.0)
+    return (2.0 * el.shear_modulus, gw, gt, el.bulk_modulus, bw, bt, float(A), float(n), float(alpha))
 
 
-def uniaxial_response(card: "MaterialCard", times, strain=None, stress=None,
-                      substeps: int = 1) -> UniaxialResponse:
-    """Integrate the card's law for a uniaxial strain *or* stress history.
+def branch_arrays(card):
+    """A norton-branches card as the arrays :func:`kernels.integrate_branches` takes: (E_inf, E_i, a_i,
+    n_i, α_i, ν)."""
+    br, el = card.branches, card.elastic
+    w = np.asarray(br.weights, dtype=float)
+    n, alpha = br.exponents
+    return (el.youngs_modulus * (1.0 - w.sum()), el.youngs_modulus * w, np.asarray(br.rates, dtype=float),
+            np.asarray(n, dtype=float), np.asarray(alpha, dtype=float), float(el.poisson))
 
-    ``times`` are increasing sample times; ``strain`` (or ``stress``) gives the axial value at each and
-    is linear in between.  The material is at rest and unstrained before ``times[0]``: a non-zero first
-    value is applied as a jump (glassy response).  ``substeps`` splits each interval into equal
-    backward-Euler steps (the Norton dashpot is first-order accurate in the step; Prony is exact for
-    strain-controlled loading and second-order for stress control).
-    """
-    t = np.asarray(times, dtype=float)
-    if t.ndim != 1 or t.size == 0 or np.any(np.diff(t) < 0) or not np.all(np.isfinite(t)):
-        raise ValueError("uniaxial_response: times must be a non-empty, non-decreasing 1D array")
+
+def control_history(caller: str, times, strain, stress, substeps):
+    """(times, control, substeps) checked and as the kernels take them; ValueError naming ``caller``."""
+    t = np.ascontiguousarray(times, dtype=float)
+    if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ValueError(f"{caller}: times must be a finite, non-empty, non-decreasing 1D array")
     if (strain is None) == (stress is None):
-        raise ValueError("uniaxial_response: give exactly one of strain= or stress=")
-    control = np.asarray(strain if strain is not None else stress, dtype=float)
-    if control.shape != t.shape or not np.all(np.isfinite(control)):
-        raise ValueError(f"uniaxial_response: the {'strain' if strain is not None else 'stress'} "
-                         f"history must be finite and have the shape of times {t.shape}")
+        raise ValueError(f"{caller}: give exactly one of strain= or stress=")
+    ctrl = np.ascontiguousarray(strain if strain is not None else stress, dtype=float)
+    if ctrl.shape != t.shape or not np.all(np.isfinite(ctrl)):
+        raise ValueError(f"{caller}: the {'strain' if strain is not None else 'stress'} history must be "
+                         f"finite and have the shape of times {t.shape}")
     if int(substeps) < 1:
-        raise ValueError("uniaxial_response: substeps must be >= 1")
-    substeps = int(substeps)
+        raise ValueError(f"{caller}: substeps must be >= 1")
+    return t, ctrl, int(substeps)
+
+
+def integrate_path(card, t, ctrl, stress_control: bool, confined: bool, substeps: int) -> np.ndarray:
+    """The card's law on one path for checked arrays (:func:`control_history`): rows axial strain, axial
+    stress, radial strain, lateral stress, axial creep strain at the samples (tension positive)."""
     if card.law == "norton-branches":
-        return _branches_response(card, t, control, stress is not None, substeps)
-
-    el = card.elastic
-    pr = card.prony
-    shear = _Channel(2.0 * el.shear_modulus, pr.shear_weights if pr else None, pr.times if pr else None)
-    bulk = _Channel(el.bulk_modulus, pr.bulk_weights if pr else None, pr.bulk_times if pr else None)
-    nt = card.norton
-    A, n, alpha = (nt.A, nt.n, nt.hardening) if nt is not None else (0.0, 1.0, 0.0)
-    e_cr = p = 0.0
-
-    out = np.zeros((4, t.size))  # strain, stress, creep, lateral
-    t_prev, c_prev = t[0], 0.0
-    for k in range(t.size):
-        for j in range(1, substeps + 1):
-            frac = j / substeps
-            dt = (t[k] - t_prev) / substeps
-            c = c_prev + frac * (control[k] - c_prev)
-            ks, os_ = shear.split(dt)   # s11 = ks * e11 + os_  (ks = 2 G_alg)
-            kb, ob = bulk.split(dt)     # p = kb * θ + ob
-            if stress is not None:
-                sig = c
-            else:
-                sig = _solve_stress(c, ks, os_, kb, ob, e_cr, dt * A, n, p, alpha)
-            e11 = (2.0 * sig / 3.0 - os_) / ks
-            theta = (sig / 3.0 - ob) / kb
-            dp = _hardening_increment(dt * A * abs(sig) ** n, p, alpha)[0]
-            e_cr, p = e_cr + math.copysign(dp, sig), p + dp
-            shear.commit(dt, e11)
-            bulk.commit(dt, theta)
-        c_prev, t_prev = control[k], t[k]
-        eps = e11 + e_cr + theta / 3.0
-        out[:, k] = (eps, sig, e_cr, theta / 3.0 - (e11 + e_cr) / 2.0)
-    return UniaxialResponse(t.copy(), out[0], out[1], out[2], out[3])
+        return kernels.integrate_branches(t, ctrl, stress_control, bool(confined), *branch_arrays(card),
+                                          substeps)
+    return kernels.integrate(t, ctrl, stress_control, bool(confined), *law_arrays(card), substeps)
 
 
-def _hardening_increment(dH: float, p_old: float, alpha: float):
-    """Δp and p_new^(-α) for H = p^(1+α)/(1+α) advanced by ΔH (the scalar twin of
-    macro.laws.base.hardening_increment: the same formula, cancellation-free when ΔH << H_old)."""
-    if alpha == 0.0:
-        return dH, 1.0
-    a1 = 1.0 + alpha
-    h_old = p_old ** a1 / a1
-    if h_old > 0.0 and dH < h_old:
-        dp = p_old * math.expm1(math.log1p(dH / h_old) / a1)
-    else:
-        dp = (a1 * (h_old + dH)) ** (1.0 / a1) - p_old
-    p_new = p_old + dp
-    return dp, (p_new ** -alpha if p_new > 0.0 else math.inf)
+def uniaxial_response(card, times, strain=None, stress=None, substeps: int = 1) -> UniaxialResponse:
+    """Integrate the card's law for a uniaxial strain *or* stress history (the unconfined path).
 
-
-def _solve_stress(eps, ks, os_, kb, ob, e_cr, dtA, n, p_old, alpha):
-    """Solve ε = (2σ/3 - os)/ks + (σ/3 - ob)/(3 kb) + e_cr + sign(σ) Δp(|σ|) for σ, where
-    Δp(|σ|) = ((1+α)(H_old + Δt A |σ|^n))^(1/(1+α)) - p_old is the backward-Euler dashpot increment.
-
-    The right side is strictly increasing in σ and the dashpot term has the sign of σ, so the root lies
-    between 0 and the creep-free solution; Newton inside that shrinking bracket (bisection when a step
-    leaves it, which happens for n < 1 where the dashpot term is concave and infinitely steep at σ = 0)
-    converges from the creep-free start.
+    ``times`` are non-decreasing sample times; ``strain`` (or ``stress``) gives the axial value at each
+    and is linear in between.  The material is at rest and unstrained before ``times[0]``: a non-zero
+    first value is applied as a jump (glassy response).  ``substeps`` splits each interval into equal
+    backward-Euler steps (the Norton dashpot is first-order accurate in the step; Prony is exact for
+    strain-controlled loading and second-order for stress control).  Under stress control ``stress``
+    is the given history itself.
     """
-    a = 2.0 / (3.0 * ks) + 1.0 / (9.0 * kb)
-    b = -os_ / ks - ob / (3.0 * kb) + e_cr - eps
-    sig = -b / a
-    if dtA == 0.0 or sig == 0.0:
-        return sig
-    lo, hi = min(0.0, sig), max(0.0, sig)
-    tol = 1e-14 * abs(sig)
-    for _ in range(200):
-        dp, soft = _hardening_increment(dtA * abs(sig) ** n, p_old, alpha)
-        f = a * sig + b + math.copysign(dp, sig)
-        if f > 0:
-            hi = sig
-        else:
-            lo = sig
-        new = sig - f / (a + dtA * n * abs(sig) ** (n - 1.0) * soft)
-        if abs(new - sig) <= tol:
-            return new
-        if not lo < new < hi:
-            new = 0.5 * (lo + hi)
-        if hi - lo <= tol:
-            return new
-        sig = new
-    raise RuntimeError(f"uniaxial_response: the stress update did not converge (strain {eps!r}, "
-                       f"A dt = {dtA:.3g}, n = {n:g}, hardening = {alpha:g})")
-
-
-# -- norton-branches ---------------------------------------------------------------------------------
-def _branch_return(x_t: float, dta: float, n: float, p_old: float, alpha: float):
-    """Solve x + Δp(x) = x_t for x in [0, x_t] (Δp: backward Euler on H = p^(1+α)/(1+α) with
-    ΔH = Δt a x^n); returns x, dx/dx_t = 1/(1 + Δt a n x^(n-1) p_new^(-α)) and Δp.  Newton from the
-    upper bound x_t, bisection whenever a step leaves the shrinking bracket (n < 1: concave, infinitely
-    steep at 0).  At Δt a = 0, or x_t = 0 (below the smallest normal number: a relative tolerance would
-    underflow), the step is elastic (dx = 1)."""
-    if dta == 0.0 or x_t < np.finfo(float).tiny:
-        return x_t, 1.0, 0.0
-    lo, hi, x = 0.0, x_t, x_t
-    tol = 1e-15 * x_t
-    for _ in range(300):
-        dp, soft = _hardening_increment(dta * x ** n, p_old, alpha)
-        g = x + dp - x_t
-        if g > 0:
-            hi = x
-        else:
-            lo = x
-        new = x - g / (1.0 + dta * n * x ** (n - 1.0) * soft)
-        if not lo < new < hi:                        # x stays > 0: the root is, since g(0) = -x_t
-            new = 0.5 * (lo + hi)
-        if abs(new - x) <= tol or hi - lo <= tol:
-            x = new
-            break
-        x = new
-    else:
-        raise RuntimeError(f"uniaxial_response: branch return did not converge (a dt = {dta:.3g}, "
-                           f"n = {n:g}, hardening = {alpha:g})")
-    dp, soft = _hardening_increment(dta * x ** n, p_old, alpha)
-    return x, 1.0 / (1.0 + dta * n * x ** (n - 1.0) * soft) if x > 0 else 0.0, dp
-
-
-def _branches_step(eps, eps_old, s_old, p_old, dt, rates, n, alpha):
-    """Branch elastic strains, d s_i/d ε and Δp_i after a step to axial strain eps (rates, n, alpha:
-    one a_i, n_i, α_i per branch)."""
-    s, ds, dp = np.empty_like(s_old), np.empty_like(s_old), np.empty_like(s_old)
-    for i, (a, n_i, alpha_i) in enumerate(zip(rates, n, alpha)):
-        s_t = s_old[i] + (eps - eps_old)
-        x, dx, dp[i] = _branch_return(abs(float(s_t)), dt * a, n_i, p_old[i], alpha_i)
-        s[i], ds[i] = math.copysign(x, s_t), dx
-    return s, ds, dp
-
-
-def _branches_response(card, t, control, stress_control: bool, substeps: int) -> UniaxialResponse:
-    b = card.branches
-    E = card.elastic.youngs_modulus
-    e_i = E * np.asarray(b.weights, dtype=float)
-    e_inf, e_sum = E - e_i.sum(), e_i.sum()
-    rates, (n, alpha) = np.asarray(b.rates, dtype=float), b.exponents
-    s, p = np.zeros(e_i.size), np.zeros(e_i.size)
-    eps_old = 0.0
-    out = np.zeros((4, t.size))
-    t_prev, c_prev = t[0], 0.0
-    for k in range(t.size):
-        for j in range(1, substeps + 1):
-            dt = (t[k] - t_prev) / substeps
-            c = c_prev + j / substeps * (control[k] - c_prev)
-            if stress_control:
-                eps = _solve_branches_strain(c, eps_old, s, p, dt, e_inf, e_i, rates, n, alpha)
-            else:
-                eps = c
-            s, _, dp = _branches_step(eps, eps_old, s, p, dt, rates, n, alpha)
-            p, eps_old = p + dp, eps
-        c_prev, t_prev = control[k], t[k]
-        sig = e_inf * eps_old + float(e_i @ s)
-        creep = eps_old - float(e_i @ s) / e_sum if e_sum > 0 else 0.0
-        out[:, k] = (eps_old, c if stress_control else sig, creep, -card.elastic.poisson * eps_old)
-    return UniaxialResponse(t.copy(), out[0], out[1], out[2], out[3])
-
-
-def _solve_branches_strain(sigma, eps_old, s_old, p_old, dt, e_inf, e_i, rates, n, alpha):
-    """ε with F(ε) = E_inf ε + Σ E_i s_i(ε) - σ = 0.  F is continuous and strictly increasing
-    (d s_i/dε = dx_i in (0, 1]) and unbounded, so the root is unique: Newton from the elastic (glassy)
-    solution, first widening a bracket by doubling steps, then kept inside it by bisection."""
-    def f(eps):
-        s, ds, _ = _branches_step(eps, eps_old, s_old, p_old, dt, rates, n, alpha)
-        return e_inf * eps + float(e_i @ s) - sigma, e_inf + float(e_i @ ds)
-
-    E = e_inf + e_i.sum()
-    x = eps_old + (sigma - e_inf * eps_old - float(e_i @ s_old)) / E      # no creep in the step
-    fx, dfx = f(x)
-    if fx == 0.0:
-        return x
-    scale = max(abs(x), abs(eps_old), abs(sigma) / E, np.finfo(float).tiny)
-    h = max(abs(x - eps_old), scale * 1e-3)
-    direction = 1.0 if fx < 0 else -1.0
-    while True:                                      # widen until F changes sign
-        y = x + direction * h
-        fy, dfy = f(y)
-        if (fy > 0) == (direction > 0):
-            break
-        x, fx, dfx = y, fy, dfy                      # the bracket's near end moves along
-        h *= 2.0
-        if h > 1e30 * scale:
-            raise RuntimeError(f"uniaxial_response: no strain found for stress {sigma!r}")
-    lo, hi = (x, y) if direction > 0 else (y, x)
-    tol = 1e-15 * scale
-    for _ in range(300):
-        new = x - fx / dfx if dfx > 0 else math.nan
-        if not lo < new < hi:
-            new = 0.5 * (lo + hi)
-        if abs(new - x) <= tol or hi - lo <= tol:
-            return new
-        x = new
-        fx, dfx = f(x)
-        if fx == 0.0:
-            return x
-        if fx > 0:
-            hi = x
-        else:
-            lo = x
-    raise RuntimeError(f"uniaxial_response: the strain update did not converge (stress {sigma!r}, "
-                       f"n = {_exponent_text(n)}, hardening = {_exponent_text(alpha)})")
-
-
-def _exponent_text(values) -> str:
-    """Per-branch exponents as the card writes them: one number when the branches agree."""
-    if len(set(values)) == 1:
-        return f"{values[0]:g}"
-    return "[" + ", ".join(f"{v:g}" for v in values) + "]"
+    t, ctrl, substeps = control_history("uniaxial_response", times, strain, stress, substeps)
+    out = integrate_path(card, t, ctrl, stress is not None, False, substeps)
+    return UniaxialResponse(t.copy(), out[0], ctrl.copy() if stress is not None else out[1], out[4], out[2])

@@ -23,7 +23,7 @@ from .laws.creep_bond import CreepBondParams
 from .laws.hertz_mindlin import ContactMaterial, pair_table
 from .output import VTKSeries, write_csv, write_json
 from .packing import Box, Cylinder, generate_packing
-from .behaviour import classify
+from .behaviour import FAILURE_DROP, classify
 from .fragments import fragment_ids, fragment_stats
 from .drivers import SERVO_EVERY, LateralProbe, StrainHold, StressServo, WallForceMeter
 from .interrupt import deferred_interrupts
@@ -94,8 +94,16 @@ class CompressionTest:
         self.curve["lateral_stress_Pa"].append(lateral)
         self.curve["wall_forces"].append(f[:, :3].ravel().tolist())
 
-    def curve_arrays(self) -> dict:
-        return {k: np.asarray(v, dtype=float if k != "broken_bonds" else np.int64) for k, v in self.curve.items()}
+    def curve_arrays(self, raw: bool = False) -> dict:
+        """The samples as arrays. Once the specimen has come apart (the first sample after the peak
+        below (1 - FAILURE_DROP) x peak, the summary's `failed`) its lateral strain is undefined: the
+        fragments fly off and the "strain" of the middle particles' radial positions means nothing, so
+        it is NaN from there on (raw=True: as measured, for checkpoints)."""
+        c = {k: np.asarray(v, dtype=float if k != "broken_bonds" else np.int64) for k, v in self.curve.items()}
+        k = None if raw else came_apart_index(c["stress_Pa"])
+        if k is not None:
+            c["lateral_strain"][k:] = math.nan
+        return c
 
 
 def read_table_csv(path: Path, columns: list[str], what: str) -> np.ndarray:
@@ -339,6 +347,16 @@ def time_step_history(test: CompressionTest) -> list[tuple[float, float, str]]:
     return list(sim.adaptive.history)
 
 
+def came_apart_index(stress) -> int | None:
+    """Index of the first sample after the peak with stress below (1 - FAILURE_DROP) x peak, or None."""
+    stress = np.asarray(stress, dtype=float)
+    if len(stress) == 0 or not np.max(stress) > 0:
+        return None
+    ip = int(np.argmax(stress))
+    below = np.flatnonzero(stress[ip:] < (1.0 - FAILURE_DROP) * stress[ip])
+    return ip + int(below[0]) if len(below) else None
+
+
 def curve_judgement(c: dict, youngs: float) -> dict:
     """Peak, failure and behaviour class of a curve (micro/behaviour.py); NaN-free curves only."""
     if len(c["stress_Pa"]) < 3 or not np.max(c["stress_Pa"]) > 0:
@@ -515,7 +533,7 @@ def _checkpoint(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> Non
     if data is None:  # not rank 0: it has given its part
         return
     data |= meters
-    for k, v in test.curve_arrays().items():
+    for k, v in test.curve_arrays(raw=True).items():
         data[f"curve.{k}"] = v
     data["case_sha256"] = np.array(test.case.digest())
     data["vtk_frames"] = np.array(json.dumps(vtk.frames if vtk is not None else []))

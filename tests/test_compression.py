@@ -234,3 +234,24 @@ def test_restart_from_checkpoint_reproduces_the_uninterrupted_run(tmp_path):
         compression.run(other, out=tmp_path, test=test)
     with pytest.raises(CaseError, match="checkpoint of another case"):
         compression.run(small_case(end_strain=0.004), out=tmp_path, restart=True)
+
+
+def test_lateral_strain_is_undefined_once_the_specimen_has_come_apart(tmp_path):
+    """After failure the fragments fly off (the issue saw 342 % "lateral strain"): lateral.csv carries
+    NaN from the first sample after the peak below 80 % of it on, measured values before."""
+    from icebond.micro.compression import run
+
+    c = paper_case("polyethylene", "high", 100, scale=0.7)  # 73 particles, breaks at ~4 % strain
+    c.loading.end_strain = 0.06
+    c.output.progress = False
+    c.output.vtk_frames = 0
+    res = run(c, out=tmp_path)
+    assert res.summary["failed"]
+    stress = np.asarray(res.curve["stress_Pa"])
+    lat_raw = np.asarray(res.test.curve["lateral_strain"])  # as measured
+    ip = int(np.argmax(stress))
+    k = ip + int(np.flatnonzero(stress[ip:] < 0.8 * stress[ip])[0])
+    rows = np.genfromtxt(tmp_path / "lateral.csv", delimiter=",", names=True)
+    assert np.isnan(rows["lateral_strain"][k:]).all() and np.isfinite(rows["lateral_strain"][:k]).all()
+    assert np.array_equal(rows["lateral_strain"][:k], lat_raw[:k])
+    assert np.isfinite(lat_raw[k:]).all()  # measured all along; only the reported value is withdrawn

@@ -10,6 +10,7 @@ from icebond.coupling.fit import FitError, fit_experiments, load_experiments, pr
 from icebond.coupling.law import relaxation_modulus
 from icebond.coupling.report import plot_fit
 from icebond.coupling.synthetic import write_synthetic_experiments
+from uniaxial_reference import reference_response  # tests/uniaxial_reference.py
 
 G, TAU = [0.25, 0.15, 0.2], [4e-4, 7e-3, 0.3]          # true times between the default grid's points
 TRUE = MaterialCard.from_dict({
@@ -73,8 +74,8 @@ def test_fit_and_holdout_errors_are_tiny_on_the_law_itself(clean):
 
 
 def test_prediction_is_macro_uniaxial_response(clean):
-    """The prediction of every unconfined experiment is macro's 1D integration of the same card under the
-    same history (same update, same sub-steps): agreement to round-off."""
+    """The prediction of every unconfined experiment is the 1D integration of the same card under the
+    same history by the tests' plain-Python reference (same update, same sub-steps): round-off."""
     _, r = clean
     for e in r.experiments:
         if e.confined:
@@ -82,10 +83,10 @@ def test_prediction_is_macro_uniaxial_response(clean):
         k = e.fit_end
         mine = predict(r.card, e, substeps=2)
         if e.control == "strain":
-            ref = uniaxial_response(r.card, e.time[:k], strain=e.axial_strain[:k], substeps=2)
+            ref = reference_response(r.card, e.time[:k], strain=e.axial_strain[:k], substeps=2)
             assert np.abs(mine.axial_stress - ref.stress).max() < 1e-11 * np.abs(ref.stress).max()
         else:
-            ref = uniaxial_response(r.card, e.time[:k], stress=e.axial_stress[:k], substeps=2)
+            ref = reference_response(r.card, e.time[:k], stress=e.axial_stress[:k], substeps=2)
             assert np.abs(mine.axial_strain - ref.strain).max() < 1e-11 * np.abs(ref.strain).max()
 
 

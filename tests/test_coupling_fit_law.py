@@ -4,6 +4,7 @@ import pytest
 
 from icebond.macro.card import MaterialCard, uniaxial_response
 from icebond.coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
+from uniaxial_reference import reference_response  # the plain-Python integrator (tests/uniaxial_reference.py)
 
 E, NU = 3.0e8, 0.3
 G0, K0 = E / (2 * (1 + NU)), E / (3 * (1 - 2 * NU))
@@ -33,13 +34,13 @@ HARDENING = {"A": 1e-7, "n": 0.4, "hardening": 0.5}     # n < 1 with strain hard
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_unconfined_path_equals_macro_uniaxial(substeps, norton, tol):
     """Same update (exact Prony recursion, backward Euler on the dashpot's hardening variable), written
-    twice: equal to round-off, for strain and stress control, with a bulk spectrum different from the
+    twice (the package's numba kernel, the tests' plain-Python reference): equal to round-off, for strain and stress control, with a bulk spectrum different from the
     shear one.  (With hardening the two codes form Δp = p[(1 + ΔH/H)^(1/(1+α)) - 1] with different
     branches, a few ulps apart per step: 1e-10.)"""
     c = card(norton=norton)
     t, ramp = history()
     r = simulate(c, t, strain=2e-3 * ramp, substeps=substeps)
-    m = uniaxial_response(c, t, strain=2e-3 * ramp, substeps=substeps)
+    m = reference_response(c, t, strain=2e-3 * ramp, substeps=substeps)
     assert np.abs(r.axial_stress - m.stress).max() < tol * np.abs(m.stress).max()
     # compression-positive axial values, lateral strain positive for expansion
     assert np.abs(r.lateral_strain + m.lateral_strain).max() < tol * np.abs(m.lateral_strain).max()
@@ -47,7 +48,7 @@ def test_unconfined_path_equals_macro_uniaxial(substeps, norton, tol):
     assert np.abs(r.creep_strain - m.creep_strain).max() < tol * np.abs(m.creep_strain).max()
     assert m.creep_strain[-1] > 0.05 * 2e-3       # the dashpot matters in this history
     r = simulate(c, t, stress=6e5 * ramp, substeps=substeps)
-    m = uniaxial_response(c, t, stress=6e5 * ramp, substeps=substeps)
+    m = reference_response(c, t, stress=6e5 * ramp, substeps=substeps)
     assert np.abs(r.axial_strain - m.strain).max() < tol * np.abs(m.strain).max()
     assert np.all(r.lateral_stress == 0)
 
@@ -218,13 +219,14 @@ def test_branches_with_their_own_exponents():
 @pytest.mark.parametrize("substeps", [1, 3])
 @pytest.mark.parametrize("exponents", [(0.4, 0.4), ([0.3, 1.0], [0.5, 0.0])])
 def test_branches_unconfined_path_equals_macro_uniaxial(substeps, exponents):
-    """coupling.law and macro.uniaxial integrate a norton-branches card independently: same update,
+    """coupling.law (the package's kernel) and the tests' plain-Python reference integrate a
+    norton-branches card independently: same update,
     equal to round-off (both controls), with one (n, α) for all branches or one per branch."""
     c = branches_card(n=exponents[0], hardening=exponents[1])
     t, ramp = history()
     r = simulate(c, t, strain=2e-3 * ramp, substeps=substeps)
-    m = uniaxial_response(c, t, strain=2e-3 * ramp, substeps=substeps)
+    m = reference_response(c, t, strain=2e-3 * ramp, substeps=substeps)
     assert np.abs(r.axial_stress - m.stress).max() < 1e-10 * np.abs(m.stress).max()
     r = simulate(c, t, stress=3e5 * ramp, substeps=substeps)
-    m = uniaxial_response(c, t, stress=3e5 * ramp, substeps=substeps)
+    m = reference_response(c, t, stress=3e5 * ramp, substeps=substeps)
     assert np.abs(r.axial_strain - m.strain).max() < 1e-10 * np.abs(m.strain).max()

@@ -1,0 +1,268 @@
+"""The experiment data of a fit: the folder written by the runner, read and checked.
+
+    data = load_experiments("runs/pe_experiments")   # DIR/experiments.json and every curve it names
+    data.experiments[0].part("axial_stress")          # the fitted part (before the peak / the failure)
+
+``Experiment`` holds one curve (compression positive) with its metadata and the part that is fitted;
+``ExperimentSet`` the whole folder with what the card's provenance records.  Every problem stops with
+one ``FitError`` line naming the file, the key or line, the value and what was expected.  The format is
+in ``coupling/README.md`` ("Input: the experiments folder").  Nothing here fits: the fitting modules
+(:mod:`coupling.fit_common`, :mod:`coupling.fit_prony_norton`, :mod:`coupling.fit_branches`) and the
+validation (:mod:`coupling.validation`) take these objects.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+HEADER = ("time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
+          "broken_bonds")
+
+LEVEL_KEY = {"rate": "strain_rate", "creep": "stress_Pa", "relaxation": "strain"}
+
+
+class FitError(ValueError):
+    """Bad experiment data or a fit that cannot be made (message: one line naming file, key, value)."""
+
+
+@dataclass
+class Experiment:
+    """One virtual experiment: its metadata and its curve (compression positive)."""
+    name: str
+    kind: str                 # rate | creep | relaxation
+    seed: int
+    confined: bool
+    level: float              # strain_rate (1/s), stress_Pa or strain
+    ramp_time_s: float | None
+    curve_path: Path
+    time: np.ndarray
+    axial_strain: np.ndarray
+    lateral_strain: np.ndarray
+    axial_stress: np.ndarray
+    lateral_stress: np.ndarray
+    broken_bonds: np.ndarray
+    fit_end: int = 0          # samples [0, fit_end) are fitted/compared (before the peak for rate tests)
+    has_peak: bool = False    # a rate test that went past its peak (the peak is a strength)
+    holdout: bool = False
+
+    @property
+    def control(self) -> str:
+        return "stress" if self.kind == "creep" else "strain"
+
+    @property
+    def group(self) -> tuple:
+        """Experiments repeated over seeds share a group: (kind, confined, level)."""
+        return (self.kind, self.confined, self.level)
+
+    @property
+    def label(self) -> str:
+        return group_label(self.group)
+
+    def part(self, name: str) -> np.ndarray:
+        return getattr(self, name)[:self.fit_end]
+
+    @property
+    def peak_stress(self) -> float:
+        return float(np.max(self.axial_stress[:self.fit_end]))
+
+
+def level_name(x: float) -> str:
+    """0.01 -> '0.01', 2e6 -> '2e6', 1e-5 -> '1e-5' (how the runner names levels)."""
+    s = f"{x:g}"
+    if "e" in s:
+        mant, ex = s.split("e")
+        s = f"{mant}e{int(ex)}"
+    return s
+
+
+def group_label(group) -> str:
+    kind, confined, level = group
+    return f"{'confined ' if confined else ''}{kind} {LEVEL_KEY[kind]}={level:g}"
+
+
+@dataclass
+class ExperimentSet:
+    folder: Path
+    case: str
+    case_sha256: str
+    icebond_version: str
+    seeds: list[int]
+    experiments: list[Experiment]
+    sha256: str               # of experiments.json
+
+
+def load_experiments(folder) -> ExperimentSet:
+    """Read and check ``folder/experiments.json`` and every curve it names (FitError on the first problem)."""
+    folder = Path(folder)
+    index = folder / "experiments.json"
+    if not folder.is_dir():
+        raise FitError(f"{folder}: experiments folder not found (expected a folder with experiments.json)")
+    if not index.is_file():
+        raise FitError(f"{index}: file not found (expected the experiment index written by the runner)")
+    raw = index.read_bytes()
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FitError(f"{index}: not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise FitError(f"{index}: expected a JSON object with keys case, case_sha256, icebond_version, "
+                       f"seeds, experiments; got {type(data).__name__}")
+    for key in ("case", "case_sha256", "icebond_version"):
+        if key not in data:
+            raise FitError(f"{index}: key '{key}' is missing (expected a string)")
+        if not isinstance(data[key], str):
+            raise FitError(f"{index}: {key} = {data[key]!r}: expected a string")
+    seeds = data.get("seeds")
+    if not isinstance(seeds, list) or not seeds or any(not is_int(s) for s in seeds):
+        raise FitError(f"{index}: seeds = {seeds!r}: expected a non-empty list of integers")
+    if len(set(seeds)) != len(seeds):
+        raise FitError(f"{index}: seeds = {seeds!r}: expected distinct seeds")
+    exps = data.get("experiments")
+    if not isinstance(exps, list) or not exps:
+        raise FitError(f"{index}: experiments = {exps!r}: expected a non-empty list of experiments")
+    out, names = [], set()
+    for i, e in enumerate(exps):
+        out.append(_experiment(index, i, e, seeds, names))
+    return ExperimentSet(folder, data["case"], data["case_sha256"], data["icebond_version"],
+                         [int(s) for s in seeds], out, hashlib.sha256(raw).hexdigest())
+
+
+def is_int(v) -> bool:
+    """An int that is not a bool (JSON true/false are not integers here)."""
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def is_number(v) -> bool:
+    """A finite int or float that is not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _experiment(index: Path, i: int, e, seeds, names) -> Experiment:
+    where = f"{index}: experiments[{i}]"
+    if not isinstance(e, dict):
+        raise FitError(f"{where} = {e!r}: expected an object")
+    for key in ("name", "kind", "seed", "confined", "curve"):
+        if key not in e:
+            raise FitError(f"{where}: key '{key}' is missing")
+    name = e["name"]
+    if not isinstance(name, str) or not name:
+        raise FitError(f"{where}.name = {name!r}: expected a non-empty string")
+    where = f"{index}: experiment {name!r}"
+    if name in names:
+        raise FitError(f"{where}: name used twice: expected unique experiment names")
+    names.add(name)
+    kind = e["kind"]
+    if kind not in LEVEL_KEY:
+        raise FitError(f"{where}: kind = {kind!r}: expected one of {', '.join(LEVEL_KEY)}")
+    if not is_int(e["seed"]) or e["seed"] not in seeds:
+        raise FitError(f"{where}: seed = {e['seed']!r}: expected one of the listed seeds {seeds}")
+    if not isinstance(e["confined"], bool):
+        raise FitError(f"{where}: confined = {e['confined']!r}: expected true or false")
+    key = LEVEL_KEY[kind]
+    if key not in e:
+        raise FitError(f"{where}: key '{key}' is missing (a {kind} experiment needs it)")
+    level = e[key]
+    if not is_number(level) or level <= 0:
+        raise FitError(f"{where}: {key} = {level!r}: expected a finite number > 0 (compression positive)")
+    ramp = None
+    if kind == "relaxation":
+        if "ramp_time_s" not in e:
+            raise FitError(f"{where}: key 'ramp_time_s' is missing (a relaxation experiment needs it)")
+        ramp = e["ramp_time_s"]
+        if not is_number(ramp) or ramp < 0:
+            raise FitError(f"{where}: ramp_time_s = {ramp!r}: expected a finite number >= 0")
+        ramp = float(ramp)
+    if not isinstance(e["curve"], str) or not e["curve"]:
+        raise FitError(f"{where}: curve = {e['curve']!r}: expected a path relative to the folder")
+    path = index.parent / e["curve"]
+    cols = read_curve(path)
+    exp = Experiment(name, kind, int(e["seed"]), e["confined"], float(level), ramp, path, *cols)
+    _mark_fitted_part(exp)
+    return exp
+
+
+def read_curve(path: Path):
+    """The six columns of a curve.csv (header checked, every value finite, time increasing)."""
+    if not path.is_file():
+        raise FitError(f"{path}: curve file not found")
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise FitError(f"{path}: empty file; expected the header {','.join(HEADER)}")
+    header = tuple(c.strip() for c in rows[0])
+    if header != HEADER:
+        raise FitError(f"{path}: header = {','.join(header)!r}: expected {','.join(HEADER)!r}")
+    values = np.empty((len(rows) - 1, len(HEADER)))
+    for r, row in enumerate(rows[1:], start=2):
+        if len(row) != len(HEADER):
+            raise FitError(f"{path}: line {r} has {len(row)} values: expected {len(HEADER)}")
+        for c, text in enumerate(row):
+            try:
+                v = float(text)
+            except ValueError:
+                raise FitError(f"{path}: line {r}, {HEADER[c]} = {text!r}: expected a number") from None
+            if not math.isfinite(v):
+                raise FitError(f"{path}: line {r}, {HEADER[c]} = {text!r}: expected a finite number")
+            values[r - 2, c] = v
+    if values.shape[0] < 3:
+        raise FitError(f"{path}: {values.shape[0]} data lines: expected at least 3")
+    t = values[:, 0]
+    bad = np.nonzero(np.diff(t) <= 0)[0]
+    if bad.size:
+        k = int(bad[0]) + 1
+        raise FitError(f"{path}: line {k + 2}, time_s = {float(t[k])!r} after {float(t[k - 1])!r}: expected "
+                       "increasing times")
+    if values[:, 3].max() <= 0 or values[:, 1].max() <= 0:
+        raise FitError(f"{path}: axial_stress_Pa and axial_strain are never positive: expected compression "
+                       "positive (a compression test gives positive numbers)")
+    return tuple(values[:, c].copy() for c in range(len(HEADER)))
+
+
+def _mark_fitted_part(e: Experiment) -> None:
+    n = e.time.size
+    if e.kind == "rate":
+        ip = int(np.argmax(e.axial_stress))
+        # past the peak = the stress fell clearly (10 %) after its maximum: a failure, not noise
+        e.has_peak = ip < n - 1 and float(e.axial_stress[ip + 1:].min()) < 0.9 * e.axial_stress[ip]
+        e.fit_end = ip + 1
+    elif e.kind == "creep":
+        # a servo that can no longer hold the load (specimen failed): stop at the first sample after
+        # the hold was reached where the stress is below 80 % of it; the law has no tertiary creep
+        held = np.nonzero(e.axial_stress >= 0.9 * e.level)[0]
+        e.fit_end = n
+        if held.size:
+            lost = np.nonzero(e.axial_stress[held[0]:] < 0.8 * e.level)[0]
+            if lost.size:
+                e.fit_end = int(held[0] + lost[0])
+    else:
+        e.fit_end = n
+    if e.fit_end < 3:
+        raise FitError(f"{e.curve_path}: only {e.fit_end} samples before the peak/failure: expected at "
+                       "least 3 to fit")
+
+
+def resolution(e: Experiment) -> float:
+    """The early sample interval of a curve: the median of its first ten intervals (fitted part)."""
+    return float(np.median(np.diff(e.time[:min(e.fit_end, 11)])))
+
+
+def from_rest(t, *columns):
+    """(samples added, t, columns...) with the state at rest (t = 0, every value 0) in front when the
+    times start later: the micro runs start from rest at t = 0 and write their first sample one
+    interval in, which read alone would be a jump from rest (the glassy response) instead of the ramp
+    it was.  The added sample (0 or 1) is not a measurement: predictions drop it again."""
+    if t[0] > 0:
+        return (1, np.concatenate([[0.0], t]), *(np.concatenate([[0.0], c]) for c in columns))
+    return (0, t, *columns)
+
+
+def at_rest(e: Experiment, name: str) -> np.ndarray:
+    """The fitted part of a column, with the state at rest in front (:func:`from_rest`)."""
+    return from_rest(e.part("time"), e.part(name))[2]
+
