@@ -6,6 +6,18 @@ The Python API mirrors the CLI::
     case = load_case("case.toml")          # or icebond.micro.case.Case(...) in Python
     result = run(case)                     # no files written unless out= is given
     result.curve["stress_Pa"], result.summary["youngs_modulus_Pa"]
+
+Layout: ``state`` (struct-of-arrays particles, bonds, walls); ``laws`` (one file per law: parameters,
+the NamedTuple bundle of its arrays and its numba kernel, registered by name in ``laws/__init__`` and
+for its bundle in ``laws/interface``); ``neighbours`` (Verlet list), ``stepper`` (the numba loop over
+the laws' bundles), ``timestep`` (fixed and adaptive step), ``simulation`` (the Simulation with its
+ordered operations), ``drivers`` (wall meter, servo, hold, lateral probe); ``packing``, ``bonding``,
+``fragments``, ``behaviour``; ``case`` (TOML <-> dataclasses), ``presets`` and ``data/`` (the paper's
+tables), ``compression`` (the uniaxial test), ``batch`` (task farm), ``campaign`` and ``paper_report``
+(the paper's campaign); ``output``, ``progress``, ``interrupt``; ``mpi`` (the one module that imports
+mpi4py) and ``parallel`` (the slab domain on it); ``jit`` (the numba options every kernel uses);
+``cli``.  micro imports neither ``icebond.macro`` nor ``icebond.coupling``; its kernels import no I/O,
+no MPI and no case parsing.
 """
 from __future__ import annotations
 

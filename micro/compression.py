@@ -590,7 +590,6 @@ def _frame_writer(vtk: VTKSeries | None):
         intact = np.bincount(bonds["pairs"][~bonds["broken"]].ravel(), minlength=n)
         vtk.write(sim.time, parts["x"], parts["r"], parts["v"], parts["f"], intact,
                   fragment_ids(n, bonds["pairs"], bonds["broken"]), bonds["pairs"],
-                  {"normal_stress_Pa": bonds["sigma_n"], "creep_strain": bonds["eps_cr"],
-                   "broken": bonds["broken"].astype(np.uint8)})
+                  {"normal_stress_Pa": bonds["sigma_n"], "creep_strain": bonds["eps_cr"]}, bonds["broken"])
 
     return write

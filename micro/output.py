@@ -78,14 +78,23 @@ def _save_polydata(mesh, path: Path) -> None:
 
 
 class VTKSeries:
-    """Writes particles.pvd and bonds.pvd over per-frame .vtp files in one folder."""
+    """Writes particles.pvd, bonds.pvd (the intact bonds) and broken_bonds.pvd over per-frame .vtp files.
+
+    A broken bond carries nothing and its particles may have flown far apart, so bonds.pvd holds only
+    the intact network (it opens readable without a filter); the broken ones, as lines with their bond
+    id and no stress, are in broken_bonds.pvd."""
 
     def __init__(self, folder):
         self.folder = Path(folder)
         (self.folder / "vtk").mkdir(parents=True, exist_ok=True)
         self.frames: list[tuple[float, str, str]] = []
 
-    def write(self, time: float, x, r, v, f, n_bonds, fragment, bond_pairs, bond_fields: dict) -> None:
+    @staticmethod
+    def broken_file(bfile: str) -> str:
+        return bfile.replace("vtk/bonds_", "vtk/broken_bonds_")
+
+    def write(self, time: float, x, r, v, f, n_bonds, fragment, bond_pairs, bond_fields: dict, broken) -> None:
+        """bond_pairs (particle rows), bond_fields (per bond) and broken (per bond) of every bond."""
         import pyvista as pv
 
         k = len(self.frames)
@@ -100,11 +109,18 @@ class VTKSeries:
         cloud.point_data["fragment"] = np.asarray(fragment, dtype=np.int32)
         _save_polydata(cloud, self.folder / pfile)
         pairs = np.asarray(bond_pairs, dtype=np.int64).reshape(-1, 2)
-        lines = np.column_stack([np.full(len(pairs), 2), pairs]).ravel()
-        net = pv.PolyData(np.asarray(x, dtype=float), lines=lines if len(pairs) else None)
-        for name, arr in bond_fields.items():
-            net.cell_data[name] = np.asarray(arr)
-        _save_polydata(net, self.folder / bfile)
+        broken = np.asarray(broken, dtype=bool)
+        for keep, name, fields in ((~broken, bfile, bond_fields), (broken, self.broken_file(bfile), {})):
+            sel = np.flatnonzero(keep)
+            lines = np.column_stack([np.full(len(sel), 2), pairs[sel]]).ravel()
+            net = pv.PolyData(np.asarray(x, dtype=float), lines=lines.astype(np.int64))  # no cells if none
+            net.cell_data["bond_id"] = sel.astype(np.int64)
+            for field, arr in fields.items():
+                net.cell_data[field] = np.asarray(arr)[sel]
+            _save_polydata(net, self.folder / name)
         self.frames.append((float(time), pfile, bfile))
         write_pvd(self.folder / "particles.pvd", [(t, p) for t, p, _ in self.frames])
         write_pvd(self.folder / "bonds.pvd", [(t, b) for t, _, b in self.frames])
+        # frames restored from a checkpoint of an older version may have no broken-bond file
+        write_pvd(self.folder / "broken_bonds.pvd", [(t, self.broken_file(b)) for t, _, b in self.frames
+                                                     if (self.folder / self.broken_file(b)).exists()])

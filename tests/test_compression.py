@@ -92,7 +92,8 @@ def test_cli_run_writes_curve_summary_and_paraview_series(tmp_path):
     np.testing.assert_allclose(walls["punch_fz_N"] / (math.pi * case.packing.specimen_diameter**2 / 4), data[:, 2],
                                rtol=1e-12)
     bonds = pv.read(out / sets[-1].get("file"))
-    assert bonds.n_cells == s["n_bonds"] and {"creep_strain", "broken"} <= set(bonds.array_names)
+    assert s["n_broken_bonds"] == 0 and bonds.n_cells == s["n_bonds"]
+    assert {"creep_strain", "bond_id"} <= set(bonds.array_names)
 
 
 def test_modulus_of_the_bond_network_is_its_affine_estimate_and_contacts_stiffen_sand():
@@ -244,7 +245,7 @@ def test_lateral_strain_is_undefined_once_the_specimen_has_come_apart(tmp_path):
     c = paper_case("polyethylene", "high", 100, scale=0.7)  # 73 particles, breaks at ~4 % strain
     c.loading.end_strain = 0.06
     c.output.progress = False
-    c.output.vtk_frames = 0
+    c.output.vtk_frames = 2
     res = run(c, out=tmp_path)
     assert res.summary["failed"]
     stress = np.asarray(res.curve["stress_Pa"])
@@ -255,3 +256,14 @@ def test_lateral_strain_is_undefined_once_the_specimen_has_come_apart(tmp_path):
     assert np.isnan(rows["lateral_strain"][k:]).all() and np.isfinite(rows["lateral_strain"][:k]).all()
     assert np.array_equal(rows["lateral_strain"][:k], lat_raw[:k])
     assert np.isfinite(lat_raw[k:]).all()  # measured all along; only the reported value is withdrawn
+    # the VTK bonds of the last frame: the intact network in bonds.pvd, the broken bonds apart, stress-free
+    import pyvista as pv
+
+    last = {name: pv.read(tmp_path / ET.parse(tmp_path / f"{name}.pvd").getroot().findall("./Collection/DataSet")[-1]
+                          .get("file")) for name in ("bonds", "broken_bonds")}
+    n_broken = res.summary["n_broken_bonds"]
+    assert n_broken > 0 and last["broken_bonds"].n_cells == n_broken
+    assert last["bonds"].n_cells == res.summary["n_bonds"] - n_broken
+    assert "normal_stress_Pa" in last["bonds"].array_names and "normal_stress_Pa" not in last["broken_bonds"].array_names
+    ids = np.concatenate([last["bonds"]["bond_id"], last["broken_bonds"]["bond_id"]])
+    assert np.array_equal(np.sort(ids), np.arange(res.summary["n_bonds"]))

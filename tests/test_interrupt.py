@@ -230,8 +230,8 @@ def _assert_same_vtk(ref: Path, out: Path) -> None:
 
     names = _frames(ref)
     assert names == _frames(out), "the restarted run wrote other VTK frames than the reference"
-    assert len(names) == 2 * (FRAMES + 1), names
-    for pvd in ("particles.pvd", "bonds.pvd"):
+    assert len(names) == 3 * (FRAMES + 1), names  # particles, bonds, broken bonds
+    for pvd in ("particles.pvd", "bonds.pvd", "broken_bonds.pvd"):
         assert (out / pvd).read_bytes() == (ref / pvd).read_bytes(), f"{pvd} differs"
     for name in names:
         a, b = pv.read(ref / "vtk" / name), pv.read(out / "vtk" / name)

@@ -27,7 +27,8 @@ def test_two_rank_cli_run_writes_one_set_of_outputs(tmp_path):
                         str(_case(tmp_path)), "--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("n_particles") == 1  # the summary line is printed once
-    assert sorted(p.name for p in out.iterdir()) == ["bonds.pvd", "curve.csv", "lateral.csv", "particles.pvd", "summary.json",
+    assert sorted(p.name for p in out.iterdir()) == ["bonds.pvd", "broken_bonds.pvd", "curve.csv", "lateral.csv", "particles.pvd",
+                                                         "summary.json",
                                                          "timestep.csv", "vtk", "walls.csv"]
 
 

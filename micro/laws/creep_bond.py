@@ -274,30 +274,20 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
     return n_broke
 
 
-class CreepBondArrays(NamedTuple):
-    """The law's bundle: every bond's geometry and history (micro/state.py Bonds) and the packed
-    parameters (CreepBondParams.packed)."""
+# the Bonds arrays (micro/state.py) the kernel reads and updates, in its argument order
+BOND_ARRAYS = ("pairs", "L0", "area", "inertia", "radius", "eps_cr", "sigma_n", "ut", "mt", "mb", "n_prev", "broken")
 
-    pairs: np.ndarray
-    L0: np.ndarray
-    area: np.ndarray
-    inertia: np.ndarray
-    radius: np.ndarray
-    eps_cr: np.ndarray
-    sigma_n: np.ndarray
-    ut: np.ndarray
-    mt: np.ndarray
-    mb: np.ndarray
-    n_prev: np.ndarray
-    broken: np.ndarray
-    params: np.ndarray
+
+class CreepBondArrays(NamedTuple("CreepBondFields", [(n, np.ndarray) for n in BOND_ARRAYS + ("params",)])):
+    """The law's bundle: every bond's geometry and history (micro/state.py Bonds, BOND_ARRAYS) and the
+    packed parameters (CreepBondParams.packed) as `params`."""
+
+    __slots__ = ()
 
     @classmethod
     def of(cls, sim) -> "CreepBondArrays":
         """The bundle of a Simulation's bonds (views, no copies)."""
-        b = sim.b
-        return cls(b.pairs, b.L0, b.area, b.inertia, b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb, b.n_prev,
-                   b.broken, sim.bond_params)
+        return cls(*(getattr(sim.b, n) for n in BOND_ARRAYS), sim.bond_params)
 
 
 @implements(bond_forces, CreepBondArrays)
