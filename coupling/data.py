@@ -188,7 +188,10 @@ def _experiment(index: Path, i: int, e, seeds, names) -> Experiment:
 
 
 def read_curve(path: Path):
-    """The six columns of a curve.csv (header checked, every value finite, time increasing)."""
+    """The six columns of a curve.csv (header checked, every value finite, time increasing).
+
+    lateral_strain may be NaN: the micro runs write NaN once the specimen has come apart (the lateral
+    strain of fragments means nothing); the fitted part must have it (checked in _mark_fitted_part)."""
     if not path.is_file():
         raise FitError(f"{path}: curve file not found")
     with open(path, newline="", encoding="utf-8") as fh:
@@ -207,7 +210,7 @@ def read_curve(path: Path):
                 v = float(text)
             except ValueError:
                 raise FitError(f"{path}: line {r}, {HEADER[c]} = {text!r}: expected a number") from None
-            if not math.isfinite(v):
+            if not math.isfinite(v) and not (HEADER[c] == "lateral_strain" and v != v):
                 raise FitError(f"{path}: line {r}, {HEADER[c]} = {text!r}: expected a finite number")
             values[r - 2, c] = v
     if values.shape[0] < 3:
@@ -245,6 +248,10 @@ def _mark_fitted_part(e: Experiment) -> None:
     if e.fit_end < 3:
         raise FitError(f"{e.curve_path}: only {e.fit_end} samples before the peak/failure: expected at "
                        "least 3 to fit")
+    undefined = np.flatnonzero(~np.isfinite(e.lateral_strain[:e.fit_end]))
+    if undefined.size:
+        raise FitError(f"{e.curve_path}: line {int(undefined[0]) + 2}, lateral_strain = nan within the part "
+                       f"to fit (the first {e.fit_end} samples): expected a number there")
 
 
 def resolution(e: Experiment) -> float:

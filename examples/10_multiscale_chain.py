@@ -14,8 +14,10 @@
 3. A frozen shaft wall (inner radius a, outer radius b, earth pressure p on the outer face, plane
    strain) under the card's law (`icebond macro shaft`): inner-wall convergence over the unsupported
    period and the stress profile, next to the classic thickness formulas (Lame-Clapeyron, Domke,
-   Vyalov). The card's [validity] table says which times and stresses the micro experiments covered;
-   a design beyond that range is an extrapolation of the fitted law, which the summary states.
+   Vyalov). The card's [validity] table says which times and stresses the micro experiments covered:
+   by default the shaft runs for the longest fitted time; a longer --duration (or a pressure whose
+   Lame stress is beyond the fitted stresses) is refused unless --allow-extrapolation, and then the
+   summary and the shaft's validity.json say what was extrapolated (macro/validity.py).
 
     python examples/10_multiscale_chain.py --out runs/chain            # full experiment set (long)
     python examples/10_multiscale_chain.py --out runs/chain --smoke    # quick set, about a minute
@@ -41,7 +43,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--inner-radius", type=float, default=3.0)
     ap.add_argument("--outer-radius", type=float, default=5.0)
     ap.add_argument("--pressure", type=float, default=0.5e6, help="earth pressure on the frozen wall (Pa)")
-    ap.add_argument("--duration", type=float, default=600.0, help="unsupported period (s)")
+    ap.add_argument("--duration", type=float, default=None,
+                    help="unsupported period (s; default: the card's time_s range, the longest fitted time)")
+    ap.add_argument("--allow-extrapolation", action="store_true",
+                    help="run the shaft even outside the card's [validity] (the summary says what)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     quiet = (lambda s: None) if a.smoke else print
@@ -52,11 +57,12 @@ def main(argv=None) -> dict:
 
     from icebond.macro import ShaftModel, run_shaft
 
+    covered = card.extra["validity"]["time_s"][1]
+    duration = covered if a.duration is None else a.duration
     model = ShaftModel(inner_radius=a.inner_radius, outer_radius=a.outer_radius, pressure=a.pressure,
-                       duration=a.duration, radial_elements=6 if a.smoke else 16,
+                       duration=duration, radial_elements=6 if a.smoke else 16,
                        angular_elements=4 if a.smoke else 16, vtk_frames=3 if a.smoke else 8)
-    shaft = run_shaft(card, model, out=out / "shaft")
-    covered = card.extra.get("validity", {}).get("time_s", [0.0, 0.0])[1]
+    shaft = run_shaft(card, model, out=out / "shaft", allow_extrapolation=a.allow_extrapolation)
     summary = {
         "youngs_modulus_Pa": card.elastic.youngs_modulus, "poisson": card.elastic.poisson,
         "law": card.law,
@@ -68,7 +74,7 @@ def main(argv=None) -> dict:
         "holdout_max_rms": result.holdout.get("max_rms"), "holdout_within_target": result.holdout.get("within_target"),
         "final_convergence_m": float(shaft.convergence[-1]), "shaft_steps": shaft.steps,
         "design": shaft.design, "experiments_cover_s": covered,
-        "extrapolated": bool(a.duration > covered),
+        "extrapolated": bool(shaft.validity["warnings"]), "validity_warnings": shaft.validity["warnings"],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     print(json.dumps({k: v for k, v in summary.items() if k != "design"}, default=float))

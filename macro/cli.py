@@ -48,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("model", type=Path, help="model TOML")
     run.add_argument("--card", type=Path, required=True, help="material card (TOML or JSON)")
     run.add_argument("--out", type=Path, required=True, help="output directory")
+    run.add_argument("--allow-extrapolation", action="store_true",
+                     help="run even when the request lies outside the card's [validity] (the results then "
+                          "carry the warning: validity.json, the summary, the VTK field data)")
     sh = sub.add_parser("shaft", help="frozen shaft wall under external earth pressure (plane strain)",
                         description="Frozen wall around an unsupported shaft excavation under earth pressure: "
                                     "creep of the wall over the unsupported period, checked against the "
@@ -67,6 +70,9 @@ def _parser() -> argparse.ArgumentParser:
                          "in it: 0.5 %% at 16 with order 2)")
     sh.add_argument("--allowable-convergence", type=float, default=None,
                     help="for the deformation criterion (m; default 1 %% of the inner radius)")
+    sh.add_argument("--allow-extrapolation", action="store_true",
+                    help="run even when the duration or the Lame stress lies outside the card's [validity] "
+                         "(the results then carry the warning)")
     sh.add_argument("--design-rate", type=float, default=None,
                     help="strain rate for the card's strength in the design formulas (1/s; default rate_0)")
     return ap
@@ -85,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             kind, model = load_model(args.model)
             args.out.mkdir(parents=True, exist_ok=True)
             write_summary(args.out, kind, model, card)
-            result = run_model(kind, model, card, args.out, log=_log)
+            result = run_model(kind, model, card, args.out, log=_log, allow_extrapolation=args.allow_extrapolation)
         else:
             model = ShaftModel(args.inner_radius, args.outer_radius, args.pressure, args.duration,
                                axisymmetric_height=args.axisymmetric_height, order=args.order,
@@ -93,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
                                allowable_convergence=args.allowable_convergence,
                                design_rate=args.design_rate)
             kind = "shaft"
-            result = run_shaft(card, model, args.out, log=_log)
+            result = run_shaft(card, model, args.out, log=_log, allow_extrapolation=args.allow_extrapolation)
     except (CardError, ModelError, ValueError) as exc:
         _log(f"error: {exc}")
         return 2

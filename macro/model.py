@@ -52,6 +52,7 @@ from .output import VTKSeries, plot_curves, write_csv
 from .shaft import ShaftModel, run_shaft
 from .silo import SiloModel, run_silo
 from .solver import Controls, Output, Problem, Simulation
+from .validity import ValidityMonitor, guard
 from .wall import CoulombWall, WallInterface
 
 KINDS = ("shaft", "silo", "custom")
@@ -245,12 +246,13 @@ def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
                        int(t.get("frames", 8)), linear)
 
 
-def run_custom(card, model: CustomModel, out=None, log=None):
+def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation: bool = False):
     disc = Discretisation(model.mesh, model.formulation, model.order)
     loads = LoadSet(disc, model.dirichlet, model.loads)
     walls = [WallInterface(disc, w, card.elastic.youngs_modulus) for w in model.walls]
     problem = Problem(disc, law_from_card(card), loads, walls, strength=card.strength,
                       linear_solver=model.linear_solver)
+    validity = guard(card, model.controls.duration, None, allow_extrapolation, log)  # after the input checks
     rows = []
 
     def record(prob, st):
@@ -261,11 +263,12 @@ def run_custom(card, model: CustomModel, out=None, log=None):
     c = model.controls
     frames = tuple(np.geomspace(c.duration * 1e-3, c.duration, model.frames - 1)) \
         if c.duration > 0 and model.frames > 1 else ()
-    outputs = [Output(record)]
+    outputs = [Output(record), Output(ValidityMonitor(validity, log))]
     if out is not None:
-        outputs.append(Output(VTKSeries(out, meta=card.to_dict()), every=0, times=frames))
+        outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
     state = Simulation(problem, c, outputs, log=log).run()
     if out is not None:
+        write_text(Path(out) / "validity.json", json.dumps(validity.as_dict(), indent=2) + "\n")
         header = ["time_s", "max_displacement_m", "max_von_mises_Pa", "max_eq_creep_strain", "newton_iterations"]
         write_csv(Path(out) / "history.csv", header, rows)
         r = np.array(rows)
@@ -274,14 +277,14 @@ def run_custom(card, model: CustomModel, out=None, log=None):
     return problem, state
 
 
-def run_model(kind, model, card, out=None, log=None):
+def run_model(kind, model, card, out=None, log=None, allow_extrapolation: bool = False):
     """Run a parsed model (as returned by :func:`load_model`); returns the result object."""
     try:
         if kind == "shaft":
-            return run_shaft(card, model, out, log)
+            return run_shaft(card, model, out, log, allow_extrapolation)
         if kind == "silo":
-            return run_silo(card, model, out, log)
-        return run_custom(card, model, out, log)
+            return run_silo(card, model, out, log, allow_extrapolation)
+        return run_custom(card, model, out, log, allow_extrapolation)
     except (LoadError, DiscretisationError) as exc:
         raise ModelError(str(exc)) from None
 

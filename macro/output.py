@@ -77,11 +77,14 @@ def _tensor9(t):
 class VTKSeries:
     """Writes ``name_NNNN.vtu`` per call and keeps ``name.pvd`` (the ParaView collection) current."""
 
-    def __init__(self, directory, name: str = "fields", meta: dict | None = None):
+    def __init__(self, directory, name: str = "fields", meta: dict | None = None, validity=None):
+        """meta: the card (field data "card" of every file); validity: a macro.validity.ValidityReport,
+        whose state at each frame goes into field data "validity" (warnings so far)."""
         self.dir = Path(directory)
         self.name = name
         self.entries: list[tuple[float, str]] = []
         self.meta = meta or {}
+        self.validity = validity
         self.projector = None
 
     def __call__(self, problem, state):
@@ -110,6 +113,8 @@ class VTKSeries:
         grid.field_data["time"] = np.array([state.t])
         if self.meta:
             grid.field_data["card"] = np.array([json.dumps(self.meta)])
+        if self.validity is not None:
+            grid.field_data["validity"] = np.array([json.dumps(self.validity.as_dict())])
         fname = f"{self.name}_{len(self.entries):04d}.vtu"
         with atomic_path(self.dir / fname) as tmp:
             grid.save(str(tmp))

@@ -27,6 +27,7 @@ from .laws import law_from_card
 from .loads import Dirichlet, LoadSet, Pressure
 from .output import Projector, VTKSeries, plot_curves, write_csv
 from .solver import Controls, Output, Problem, Simulation
+from .validity import ValidityMonitor, guard
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,7 @@ class ShaftResult:
     design: dict
     steps: int
     out: Path | None
+    validity: dict | None = None    # macro/validity.py ValidityReport.as_dict()
 
 
 def build(card, model: ShaftModel):
@@ -163,19 +165,30 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
     return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in out.items()}
 
 
-def run_shaft(card, model: ShaftModel, out=None, log=None) -> ShaftResult:
-    problem, inner = build(card, model)
+def lame_inner_von_mises(card, model: ShaftModel) -> float:
+    """von Mises stress of the elastic (glassy) Lame field at the inner wall, where it is largest:
+    sigma_r = 0, sigma_theta = -2 p b^2 / (b^2 - a^2), plane strain sigma_z = nu sigma_theta."""
+    a, b, p, nu = model.inner_radius, model.outer_radius, model.pressure, card.elastic.poisson
+    st = 2.0 * p * b * b / (b * b - a * a)
+    return st * math.sqrt(1.0 - nu + nu * nu)
+
+
+def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: bool = False) -> ShaftResult:
+    """Run the shaft wall; outside the card's [validity] it stops before starting unless
+    allow_extrapolation (macro/validity.py)."""
+    problem, inner = build(card, model)   # bad inputs first, then the validity
+    validity = guard(card, model.duration, lame_inner_von_mises(card, model), allow_extrapolation, log)
     conv = inner_wall_convergence(problem, inner)
     series = []
 
     def record(_, state):
         series.append((state.t, conv(state.u)))
 
-    outputs = [Output(record)]
+    outputs = [Output(record), Output(ValidityMonitor(validity, log))]
     if out is not None:
         frames = tuple(np.geomspace(model.duration * 1e-3, model.duration, model.vtk_frames - 1)) \
             if model.duration > 0 and model.vtk_frames > 1 else ()
-        outputs.append(Output(VTKSeries(out, meta=card.to_dict()), every=0, times=frames))
+        outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
     controls = Controls(model.duration, dt_initial=model.dt_initial, creep_increment=model.creep_increment)
     state = Simulation(problem, controls, outputs, log=log).run()
     t, c = map(np.array, zip(*series))
@@ -186,11 +199,14 @@ def run_shaft(card, model: ShaftModel, out=None, log=None) -> ShaftResult:
         write_csv(out / "convergence.csv", ["time_s", "convergence_m"], zip(t, c))
         keys = ["r_m", "sigma_r_Pa", "sigma_theta_Pa", "sigma_z_Pa", "eq_creep_strain"]
         write_csv(out / "profile.csv", keys, zip(*(profile[k] for k in keys)))
+        write_text(out / "validity.json", json.dumps(validity.as_dict(), indent=2) + "\n")
         write_text(out / "design.json", json.dumps({"model": asdict(model), "design": check,
-                                                    "card": card.to_dict()}, indent=2) + "\n")
+                                                    "validity": validity.as_dict(), "card": card.to_dict()},
+                                                   indent=2) + "\n")
         plot_curves(out / "convergence.png", [(t / 86400, c * 1e3, "FEM", "-")], "time (days)",
                     "inner-wall convergence (mm)", "Frozen shaft wall: convergence")
         plot_curves(out / "profile.png", [(profile["r_m"], profile[k] / 1e6, k.split("_")[1], "-")
                                          for k in ("sigma_r_Pa", "sigma_theta_Pa", "sigma_z_Pa")],
                     "r (m)", "stress (MPa)", f"Stresses at t = {model.duration:.3g} s")
-    return ShaftResult(t, c, profile, check, state.step, Path(out) if out is not None else None)
+    return ShaftResult(t, c, profile, check, state.step, Path(out) if out is not None else None,
+                       validity.as_dict())

@@ -26,6 +26,7 @@ from .laws import law_from_card
 from .loads import Dirichlet, Gravity, LoadSet
 from .output import VTKSeries, plot_curves, write_csv
 from .solver import Controls, Output, Problem, Simulation
+from .validity import ValidityMonitor, guard
 from .wall import CoulombWall, WallInterface
 
 
@@ -66,6 +67,7 @@ class SiloResult:
     wall_shear: dict
     lateral_ratio: float            # mean σ_rr/σ_zz near the wall at t = 0 (upper half)
     steps: int
+    validity: dict | None = None    # macro/validity.py ValidityReport.as_dict()
 
 
 def build(card, model: SiloModel, linear_solver=None):
@@ -97,8 +99,11 @@ def lateral_ratio(problem, state, model) -> float:
     return float(np.mean(state.stress[0][sel] / state.stress[1][sel]))
 
 
-def run_silo(card, model: SiloModel, out=None, log=None) -> SiloResult:
-    problem = build(card, model)
+def run_silo(card, model: SiloModel, out=None, log=None, allow_extrapolation: bool = False) -> SiloResult:
+    """Run the silo; outside the card's [validity] (duration) it stops before starting unless
+    allow_extrapolation; stresses and strains beyond the range during the run are reported."""
+    problem = build(card, model)   # bad inputs first, then the validity
+    validity = guard(card, model.duration, None, allow_extrapolation, log)
     dofs = problem.disc.basis.get_dofs(problem.disc.mesh.boundaries["top"]).all("u^2")
     top_axis = dofs[np.argmin(problem.disc.basis.doflocs[0, dofs])]
     series, snaps = [], {}
@@ -113,9 +118,9 @@ def run_silo(card, model: SiloModel, out=None, log=None) -> SiloResult:
         if state.step == 0:
             snaps["K"] = lateral_ratio(prob, state, model)
 
-    outputs = [Output(record, every=1, times=times)]
+    outputs = [Output(record, every=1, times=times), Output(ValidityMonitor(validity, log))]
     if out is not None and model.vtk:
-        outputs.append(Output(VTKSeries(out, meta=card.to_dict()), every=0, times=times))
+        outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=times))
     controls = Controls(model.duration, dt_initial=model.dt_initial, creep_increment=model.creep_increment)
     state = Simulation(problem, controls, outputs, log=log).run()
     K = snaps.pop("K")
@@ -123,7 +128,7 @@ def run_silo(card, model: SiloModel, out=None, log=None) -> SiloResult:
     depth = next(iter(snaps.values()))[0]
     pressure = {k: v[1] for k, v in snaps.items()}
     shear = {k: v[2] for k, v in snaps.items()}
-    res = SiloResult(t, settle, depth, pressure, shear, K, state.step)
+    res = SiloResult(t, settle, depth, pressure, shear, K, state.step, validity.as_dict())
     if out is not None:
         _write(out, card, model, res)
     return res
@@ -139,8 +144,9 @@ def _write(out, card, model, res: SiloResult):
     write_csv(out / "wall_pressure.csv", header,
               zip(res.wall_depth, *(res.wall_pressure[t] for t in times), jan))
     write_csv(out / "settlement.csv", ["time_s", "settlement_m"], zip(res.time, res.settlement))
+    write_text(out / "validity.json", json.dumps(res.validity, indent=2) + "\n")
     write_text(out / "silo.json", json.dumps({"model": asdict(model), "lateral_ratio_t0": res.lateral_ratio,
-                                              "card": card.to_dict()}, indent=2) + "\n")
+                                              "validity": res.validity, "card": card.to_dict()}, indent=2) + "\n")
     curves = [(res.wall_pressure[t] / 1e3, res.wall_depth, f"FEM t = {t / 86400:.3g} d", "-") for t in times]
     curves.append((jan / 1e3, res.wall_depth, f"Janssen (K = {res.lateral_ratio:.3f})", "k--"))
     plot_curves(out / "wall_pressure.png", curves, "wall pressure (kPa)", "depth (m)", "Silo wall pressure")

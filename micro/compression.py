@@ -98,9 +98,12 @@ class CompressionTest:
         """The samples as arrays. Once the specimen has come apart (the first sample after the peak
         below (1 - FAILURE_DROP) x peak, the summary's `failed`) its lateral strain is undefined: the
         fragments fly off and the "strain" of the middle particles' radial positions means nothing, so
-        it is NaN from there on (raw=True: as measured, for checkpoints)."""
+        it is NaN from there on (raw=True: as measured, for checkpoints). Only for the constant-speed
+        test: under a stress servo or a strain hold the stress falls for other reasons (relaxation)."""
         c = {k: np.asarray(v, dtype=float if k != "broken_bonds" else np.int64) for k, v in self.curve.items()}
-        k = None if raw else came_apart_index(c["stress_Pa"])
+        ld = self.case.loading
+        constant_speed = ld.control == "velocity" and ld.hold_strain is None
+        k = None if raw or not constant_speed else came_apart_index(c["stress_Pa"])
         if k is not None:
             c["lateral_strain"][k:] = math.nan
         return c

@@ -116,3 +116,15 @@ def test_fit_level_refusals(tmp_path):
         fit_experiments(write(tmp_path / "c"), n_prony=0, law="prony-norton")
     with pytest.raises(FitError, match="times = "):
         fit_experiments(write(tmp_path / "d"), times=[0.1, -1.0], law="prony-norton")
+
+
+def test_lateral_strain_may_be_undefined_after_failure_but_not_where_it_is_fitted(tmp_path):
+    # micro writes lateral_strain = nan once the specimen has come apart (after the peak)
+    rows = ROWS.copy()
+    rows[12:, 3] = 1e5            # the stress drops after sample 11: the peak is there
+    rows[13:, 2] = np.nan         # the fragments' "lateral strain" is withdrawn after the drop
+    (e,) = load_experiments(write(tmp_path / "ok", rows=rows)).experiments
+    assert e.fit_end == 12 and np.isfinite(e.lateral_strain[:e.fit_end]).all()
+    rows[5, 2] = np.nan           # but within the fitted part it is needed
+    fails(write(tmp_path / "bad", rows=rows), "curve.csv", "line 7, lateral_strain = nan within the part to fit",
+          "first 12 samples")

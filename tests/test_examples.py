@@ -46,7 +46,8 @@ def test_02_bond_creep(tmp_path):
 
 
 def test_10_multiscale_chain(tmp_path):
-    s = load("10_multiscale_chain").main(["--out", str(tmp_path), "--smoke", "--duration", "60"])
+    s = load("10_multiscale_chain").main(["--out", str(tmp_path), "--smoke", "--duration", "60",
+                                          "--allow-extrapolation"])
     assert s["holdout_within_target"] and s["holdout_max_rms"] < 0.1
     assert (tmp_path / "card.toml").is_file() and (tmp_path / "shaft" / "convergence.csv").is_file()
     import tomllib
@@ -66,4 +67,6 @@ def test_10_multiscale_chain(tmp_path):
     # dashpot carries most of the convergence
     assert np.all(np.diff(u) > 0) and u[-1] > 2 * u[0]
     assert s["final_convergence_m"] == pytest.approx(u[-1], rel=1e-9)
-    assert s["extrapolated"]  # a minute is beyond the micro experiments' time range: the summary says so
+    # a minute is beyond the micro experiments' time range: allowed here, and the summary says so
+    assert s["extrapolated"] and any("duration 60 s exceeds the card's time_s range" in w
+                                     for w in s["validity_warnings"])
