@@ -1,0 +1,193 @@
+"""The malformed-input corpus: every bad file a user can hand icebond (case, batch, material card, macro
+model) and bad command-line values stop the command with exit 2 and one line on stderr that names the
+file or option, the key and what was expected; no traceback, and no output folder left half-written.
+(The pipeline's config files have their own corpus in tests/test_pipeline.py.)
+
+Each entry runs the real command-line entry (`icebond ...` in-process) on a file written here.
+"""
+from __future__ import annotations
+
+import pytest
+
+from icebond.coupling.cli import main as icebond
+
+GOOD_CASE = """name = "tiny"
+[particle_material]
+youngs_modulus = 8.0e8
+poisson = 0.36
+density = 960.0
+sliding_friction = 0.45
+rolling_friction = 0.05
+restitution = 0.1
+[wall_material]
+youngs_modulus = 2.1e11
+poisson = 0.3
+sliding_friction = 0.45
+rolling_friction = 0.05
+restitution = 0.1
+[bond_material]
+youngs_modulus = 3.5e8
+poisson = 0.31
+diameter = 0.001
+creep_A = 0.1
+creep_m = 0.1
+normal_strength = 3.5e6
+shear_strength = 3.5e6
+[packing]
+specimen_diameter = 0.008
+specimen_height = 0.01
+particle_diameter = 0.0018
+porosity = 0.5
+[bonding]
+lgen_max = 0.0007
+[loading]
+punch_velocity = 0.032
+end_strain = 0.001
+[output]
+vtk_frames = 0
+"""
+
+
+def case_with(old: str, new: str) -> str:
+    assert old in GOOD_CASE, old
+    return GOOD_CASE.replace(old, new)
+
+
+# (id, text of the case file, fragments the one error line must contain)
+CASES = [
+    ("not_toml", "name = \"x\"\n[packing\n", ["not valid TOML"]),
+    ("unknown_table", GOOD_CASE + "[colour]\nred = 1\n", ["colour"]),
+    ("unknown_key", case_with("porosity = 0.5", "porosity = 0.5\nporosoty = 0.4"), ["porosoty"]),
+    ("string_for_number", case_with("density = 960.0", 'density = "heavy"'), ["density", "heavy"]),
+    ("negative_density", case_with("density = 960.0", "density = -960.0"), ["density", "-960"]),
+    ("poisson_too_large", case_with("poisson = 0.36", "poisson = 0.7"), ["poisson", "0.7"]),
+    ("restitution_zero", case_with("restitution = 0.1\n[wall", "restitution = 0.0\n[wall"), ["restitution"]),
+    ("nan_modulus", case_with("youngs_modulus = 3.5e8", "youngs_modulus = nan"), ["youngs_modulus", "nan"]),
+    ("porosity_one", case_with("porosity = 0.5", "porosity = 1.0"), ["porosity", "1.0"]),
+    ("zero_diameter", case_with("particle_diameter = 0.0018", "particle_diameter = 0.0"),
+     ["particle_diameter"]),
+    ("bad_shape", case_with("porosity = 0.5", 'porosity = 0.5\nshape = "sphere"'), ["shape", "sphere"]),
+    ("bad_bond_law", case_with("creep_m = 0.1", 'creep_m = 0.1\nlaw = "glue"'), ["law", "glue"]),
+    ("elastic_with_creep", case_with("creep_m = 0.1", 'creep_m = 0.1\nlaw = "elastic"'), ["creep_A"]),
+    ("bad_creep_unit", case_with("creep_m = 0.1", 'creep_m = 0.1\ncreep_stress_unit = "kPa"'),
+     ["creep_stress_unit", "kPa"]),
+    ("bad_breakage", case_with("creep_m = 0.1", 'creep_m = 0.1\nbreakage = ["melting"]'), ["breakage", "melting"]),
+    ("negative_speed", case_with("punch_velocity = 0.032", "punch_velocity = -0.032"), ["punch_velocity"]),
+    ("end_strain_above_one", case_with("end_strain = 0.001", "end_strain = 1.5"), ["end_strain", "1.5"]),
+    ("bad_control", case_with("end_strain = 0.001", 'end_strain = 0.001\ncontrol = "force"'), ["control", "force"]),
+    ("bad_time_step_control", case_with("end_strain = 0.001", 'end_strain = 0.001\ntime_step_control = "auto"'),
+     ["time_step_control", "auto"]),
+    ("density_scaling_below_one", case_with("end_strain = 0.001", "end_strain = 0.001\ndensity_scaling = 0.5"),
+     ["density_scaling", "0.5"]),
+    ("time_step_too_large", case_with("end_strain = 0.001", "end_strain = 0.001\ntime_step = 1.0"),
+     ["time_step", "proposed stable step"]),
+    ("gravity_not_a_vector", case_with("end_strain = 0.001", "end_strain = 0.001\ngravity = 9.81"), ["gravity"]),
+    ("negative_frames", case_with("vtk_frames = 0", "vtk_frames = -3"), ["vtk_frames", "-3"]),
+    ("missing_packing_file", case_with("porosity = 0.5", 'porosity = 0.5\nfile = "nope.csv"'), ["nope.csv"]),
+    ("missing_table", GOOD_CASE.replace("[bonding]\nlgen_max = 0.0007\n", "").replace(
+        "[bond_material]", "[bond_material]").replace("[loading]", "[loading]").split("[output]")[0].replace(
+        "[packing]", "[packing_]"), ["packing"]),
+]
+
+
+@pytest.mark.parametrize("name, text, fragments", CASES, ids=[c[0] for c in CASES])
+def test_bad_case_file(tmp_path, capsys, name, text, fragments):
+    f = tmp_path / "case.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    rc = icebond(["micro", "run", str(f), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2, err
+    assert len(err) == 1 and err[0].startswith("icebond micro run: error:") and "Traceback" not in err[0], err
+    for frag in fragments:
+        assert frag in err[0], err[0]
+    assert not out.exists() or not any(out.iterdir())  # nothing half-written
+
+
+BATCHES = [
+    ("batch_not_toml", "[[cases]\n", ["not valid TOML"]),
+    ("batch_empty", "", ["no cases"]),
+    ("batch_unknown_table", "[sweeps]\nmaterial = 'glass'\n", ["sweeps"]),
+    ("batch_bad_material", "[sweep]\nmaterial = 'steel'\n", ["material", "steel"]),
+    ("batch_bad_rate", "[sweep]\nmaterial = 'glass'\nrate = 'fast'\n", ["rate", "fast"]),
+    ("batch_missing_case_file", "[[cases]]\nname = 'a'\nfile = 'missing.toml'\n", ["missing.toml"]),
+    ("batch_duplicate_names", "[[cases]]\nname = 'a'\nfile = 'c.toml'\n[[cases]]\nname = 'a'\nfile = 'c.toml'\n",
+     ["a"]),
+    ("batch_bad_name", "[[cases]]\nname = '../up'\nfile = 'c.toml'\n", ["../up"]),
+    ("batch_ranks_per_case", "[batch]\nranks_per_case = 0\n[sweep]\nmaterial = 'glass'\n", ["ranks_per_case"]),
+]
+
+
+@pytest.mark.parametrize("name, text, fragments", BATCHES, ids=[b[0] for b in BATCHES])
+def test_bad_batch_file(tmp_path, capsys, name, text, fragments):
+    (tmp_path / "c.toml").write_text(GOOD_CASE)
+    f = tmp_path / "batch.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    rc = icebond(["micro", "batch", str(f), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2, err
+    assert len(err) == 1 and err[0].startswith("icebond micro batch: error:"), err
+    for frag in fragments:
+        assert frag in err[0], err[0]
+    assert not out.exists() or not [p for p in out.rglob("*") if p.is_file()]
+
+
+GOOD_CARD = """law = "norton"
+[elastic]
+youngs_modulus = 3.0e8
+poisson = 0.3
+[norton]
+A = 1.0e-26
+n = 3.0
+"""
+CARDS = [
+    ("card_not_toml", "law = \n", ["card.toml"]),
+    ("card_bad_law", GOOD_CARD.replace('law = "norton"', 'law = "plastic"'), ["law", "plastic"]),
+    ("card_negative_modulus", GOOD_CARD.replace("youngs_modulus = 3.0e8", "youngs_modulus = -3.0e8"),
+     ["youngs_modulus"]),
+    ("card_poisson", GOOD_CARD.replace("poisson = 0.3", "poisson = 0.5"), ["poisson"]),
+    ("card_missing_norton", GOOD_CARD.split("[norton]")[0], ["norton"]),
+    ("card_unknown_key", GOOD_CARD.replace("n = 3.0", "n = 3.0\nm = 2.0"), ["m"]),
+]
+
+
+@pytest.mark.parametrize("name, text, fragments", CARDS, ids=[c[0] for c in CARDS])
+def test_bad_card(tmp_path, capsys, name, text, fragments):
+    card = tmp_path / "card.toml"
+    card.write_text(text)
+    out = tmp_path / "out"
+    rc = icebond(["macro", "shaft", "--card", str(card), "--inner-radius", "1", "--outer-radius", "2",
+                  "--pressure", "1e6", "--duration", "10", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "error" in err[0], err
+    for frag in fragments:
+        assert frag in err[0], err[0]
+    assert not out.exists()
+
+
+OPTIONS = [
+    ("out_is_a_file", ["micro", "run", "--out", "{file}"], ["--out", "existing file"]),
+    ("shaft_outer_inside_inner", ["macro", "shaft", "--card", "{card}", "--inner-radius", "2", "--outer-radius", "1",
+                                  "--pressure", "1e6", "--duration", "10", "--out", "{tmp}/s"], ["outer_radius"]),
+    ("shaft_negative_duration", ["macro", "shaft", "--card", "{card}", "--inner-radius", "1", "--outer-radius", "2",
+                                 "--pressure", "1e6", "--duration", "-10", "--out", "{tmp}/s"], ["duration"]),
+    ("unknown_level", ["mezzo", "run"], ["unknown level", "mezzo"]),
+]
+
+
+@pytest.mark.parametrize("name, argv, fragments", OPTIONS, ids=[o[0] for o in OPTIONS])
+def test_bad_command_line(tmp_path, capsys, name, argv, fragments):
+    (tmp_path / "file").write_text("keep")
+    (tmp_path / "card.toml").write_text(GOOD_CARD)
+    argv = [a.format(file=tmp_path / "file", card=tmp_path / "card.toml", tmp=tmp_path) for a in argv]
+    rc = icebond(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "Traceback" not in err[0], err
+    for frag in fragments:
+        assert frag in err[0], err[0]
+    assert (tmp_path / "file").read_text() == "keep"
+
+
+def test_the_corpus_is_large_enough():
+    assert len(CASES) + len(BATCHES) + len(CARDS) + len(OPTIONS) >= 40
