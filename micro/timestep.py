@@ -2,10 +2,17 @@
 
 * Rayleigh time t_R = pi r sqrt(rho/G) / (0.1631 nu + 0.8766): the time a Rayleigh wave needs to
   cross a particle; Hertz contacts are resolved with dt = 0.2 t_R (common DEM practice).
-* Bonds are linear springs: by Gershgorin the highest angular frequency of particle i is below
-  sqrt(2 sum_k k_ik / m_i), so leapfrog is stable for dt < sqrt(2 m_i / sum_k k_ik) (translation,
-  normal and shear springs) and sqrt(2 I_i / sum_k (k_rot + k_t (L/2)^2)) (rotation). We take 0.3 of
-  the smallest of those.
+* Bonds are linear springs. The highest angular frequency of the bonded system is bounded by block
+  Gershgorin on the mass-normalised stiffness M^-1/2 K M^-1/2 with 3x3 blocks (translation and
+  rotation of each particle; the spectral norm of each block): per bond (k_n = E A/L, k_s = G A/L,
+  the shear force acts at the bond centre, so it couples translation and rotation with c = k_s L/2,
+  k_rr = k_s L^2/4, bending k_b = E I/L, torsion k_tor = 2 G I/L), the rows of particle i gather
+      translation  kx (1/m_i + 1/sqrt(m_i m_j)) + c (1/sqrt(m_i I_i) + 1/sqrt(m_i I_j)),  kx = max(k_n, k_s)
+      rotation     max(k_rr + k_b, k_tor)/I_i + max(|k_rr - k_b|, k_tor)/sqrt(I_i I_j)
+                   + c (1/sqrt(I_i m_i) + 1/sqrt(I_i m_j))
+  and omega_max^2 <= the largest row; leapfrog is stable for dt < 2/omega_max (the bond critical
+  time). We take 0.3 of it. (Leaving out the coupling c, as an earlier version did, overstated the
+  limit: 6.4 % above the exact one for two equal spheres, tests/test_stepper.py.)
 
 The proposal is the smaller of the two; a user time step more than SAFETY_FACTOR above it is refused.
 """
@@ -28,24 +35,39 @@ def rayleigh_time(radius, density, youngs_modulus, poisson) -> float:
     return float(np.min(math.pi * np.asarray(radius) * math.sqrt(density / g) / (0.1631 * poisson + 0.8766)))
 
 
+def bond_frequency_rows(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus,
+                        bond_shear_modulus) -> tuple[np.ndarray, np.ndarray]:
+    """Per particle row: the translation and rotation rows of the block-Gershgorin bound on omega^2
+    from its intact bonds (module docstring); zero for a particle without bonds."""
+    n = len(mass)
+    live = ~broken
+    i, j = pairs[live, 0], pairs[live, 1]
+    E, G = bond_youngs_modulus, bond_shear_modulus
+    L, A, Ib = L0[live], area[live], inertia_b[live]
+    kn, ks = E * A / L, G * A / L
+    kx = np.maximum(kn, ks)
+    c = 0.5 * ks * L
+    krr, kb, ktor = 0.25 * ks * L * L, E * Ib / L, 2.0 * G * Ib / L
+    self_r, cross_r = np.maximum(krr + kb, ktor), np.maximum(np.abs(krr - kb), ktor)
+    m, I = np.asarray(mass, dtype=float), np.asarray(inertia, dtype=float)
+    rows_t = np.zeros(n)
+    rows_r = np.zeros(n)
+    for a, b in ((i, j), (j, i)):  # each bond adds to both of its particles' rows
+        np.add.at(rows_t, a, kx * (1.0 / m[a] + 1.0 / np.sqrt(m[a] * m[b]))
+                  + c * (1.0 / np.sqrt(m[a] * I[a]) + 1.0 / np.sqrt(m[a] * I[b])))
+        np.add.at(rows_r, a, self_r / I[a] + cross_r / np.sqrt(I[a] * I[b])
+                  + c * (1.0 / np.sqrt(I[a] * m[a]) + 1.0 / np.sqrt(I[a] * m[b])))
+    return rows_t, rows_r
+
+
 def bond_critical_time(particles, bonds, bond_youngs_modulus, bond_poisson) -> float:
-    """Smallest leapfrog stability limit over particles from their bond springs (inf without bonds)."""
-    live = ~bonds.broken
-    if not live.any():
+    """2 / omega_max of the bonds alone (a lower bound of the leapfrog limit; inf without bonds)."""
+    if not (~bonds.broken).any():
         return math.inf
-    pairs = bonds.pairs[live]
-    E = bond_youngs_modulus
-    G = E / (2.0 * (1.0 + bond_poisson))
-    L0, A, I = bonds.L0[live], bonds.area[live], bonds.inertia[live]
-    k_trans = np.maximum(E, G) * A / L0
-    k_rot = np.maximum(E * I, 2.0 * G * I) / L0 + G * A / L0 * (0.5 * L0) ** 2
-    n = particles.n
-    sum_t = np.bincount(pairs.ravel(), weights=np.repeat(k_trans, 2), minlength=n)
-    sum_r = np.bincount(pairs.ravel(), weights=np.repeat(k_rot, 2), minlength=n)
-    has = sum_t > 0
-    t_t = np.sqrt(2.0 * particles.mass[has] / sum_t[has])
-    t_r = np.sqrt(2.0 * particles.inertia[has] / sum_r[has])
-    return float(min(t_t.min(), t_r.min()))
+    G = bond_youngs_modulus / (2.0 * (1.0 + bond_poisson))
+    rt, rr = bond_frequency_rows(particles.mass, particles.inertia, bonds.pairs, bonds.L0, bonds.area,
+                                 bonds.inertia, bonds.broken, bond_youngs_modulus, G)
+    return float(2.0 / math.sqrt(max(rt.max(), rr.max())))
 
 
 def propose_time_step(particles, bonds, density, youngs_modulus, poisson, bond_youngs_modulus,
@@ -76,8 +98,9 @@ def check_time_step(dt: float, proposal: dict) -> None:
 # stiffness is S_n = 2 E* sqrt(R* dn), small at the small overlaps of an agglomerate. The adaptive step
 # re-evaluates, every ADAPT_EVERY steps, the same Gershgorin bound as the bonds' leapfrog limit above
 # over all springs a particle has now:
-#   translation  sqrt(2 m_i / sum_k k_ik),  k = E A / L0 (bonds), S_n (contacts, >= S_t)
-#   rotation     sqrt(2 I_i / sum_k kr_ik), kr = bond bending/shear as above, S_t r_i^2 (contacts)
+#   translation  sqrt(2 m_i / sum_k k_ik),  k: the bonds' block-Gershgorin row (above) as m_i row / 2,
+#                                            S_n (contacts, >= S_t)
+#   rotation     sqrt(2 I_i / sum_k kr_ik), kr: the bonds' row as I_i row / 2, S_t r_i^2 (contacts)
 # and takes ADAPTIVE_SAFETY of the smallest. The safety covers what the bound leaves out: the contact
 # damping (restitution 0.1 gives a damping ratio ~0.54, which lowers the leapfrog limit to ~0.6 of the
 # undamped one) and the Hertz stiffening between two evaluations; the Gershgorin sum itself
@@ -163,16 +186,14 @@ def contact_stiffness_sums_reference(x, r, mat, n_local, pairs, pair_bond, bond_
         k_rot[on] += 8 * tab[:, C_GSTAR] * srd * r[on] ** 2
 
 
-def bond_stiffness_sums(n, pairs, L0, area, inertia, broken, bond_youngs_modulus, bond_shear_modulus):
-    """Per particle row: the summed translational and rotational stiffness of its intact bonds."""
-    live = ~broken
-    E, G = bond_youngs_modulus, bond_shear_modulus
-    L0, A, I = L0[live], area[live], inertia[live]
-    k_t = max(E, G) * A / L0
-    k_r = max(E, 2.0 * G) * I / L0 + G * A / L0 * (0.5 * L0) ** 2
-    ends = pairs[live].ravel()
-    return (np.bincount(ends, weights=np.repeat(k_t, 2), minlength=n)[:n],
-            np.bincount(ends, weights=np.repeat(k_r, 2), minlength=n)[:n])
+def bond_stiffness_sums(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus,
+                        bond_shear_modulus):
+    """Per particle row: the bonds' translational and rotational stiffness as the adaptive step's sums
+    take it, k = m_i row_t / 2 and I_i row_r / 2 (so sqrt(2 m_i / k) is 2 / sqrt(row): the bonds' block-
+    Gershgorin bound of bond_frequency_rows, coupling of shear and rotation included)."""
+    rt, rr = bond_frequency_rows(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus,
+                                 bond_shear_modulus)
+    return 0.5 * np.asarray(mass) * rt, 0.5 * np.asarray(inertia) * rr
 
 
 def impact_stiffness(mass, r, estar_max, v_max):
@@ -220,7 +241,8 @@ class AdaptiveTimeStep:
         kc_r = np.zeros(p.n)
         contact_stiffness_sums(p.x, p.r, p.mat, n, sim.pairs, sim.pair_bond, b.broken, sim.table,
                                sim.contact_bonded, wl.kind, wl.geom, wl.mat, kc_t, kc_r)
-        kb_t, kb_r = bond_stiffness_sums(p.n, b.pairs, b.L0, b.area, b.inertia, b.broken, self.E, self.G)
+        kb_t, kb_r = bond_stiffness_sums(p.mass, p.inertia, b.pairs, b.L0, b.area, b.inertia, b.broken,
+                                         self.E, self.G)
         k_imp = impact_stiffness(p.mass[:n], p.r[:n], self.estar_max, v_max)
         return stiffness_time_step(p.mass[:n], p.inertia[:n], p.r[:n], kb_t[:n], kb_r[:n], kc_t[:n],
                                    kc_r[:n], k_imp)

@@ -86,7 +86,10 @@ def test_two_ranks_give_the_serial_curve_and_broken_bonds_past_the_peak(comm):
     # another order than the serial sum: equal to round-off, not bit for bit (measured: 608 of 1022 rows
     # differ, by at most 6e-16 (1 + |strain|)); bound: ~N eps for N ~ 20 probed particles, with margin
     lat_s, lat_p = s["lateral_strain"], p["lateral_strain"]
-    assert np.all(np.abs(lat_p - lat_s) <= 1e-13 * (1 + np.abs(lat_s)))
+    # NaN once the specimen has come apart (micro/compression.py), at the same sample on both
+    assert np.array_equal(np.isnan(lat_s), np.isnan(lat_p)) and np.isnan(lat_s[-1])
+    ok = ~np.isnan(lat_s)
+    assert np.all(np.abs(lat_p[ok] - lat_s[ok]) <= 1e-13 * (1 + np.abs(lat_s[ok])))
     np.testing.assert_array_equal(p["lateral_stress_Pa"], s["lateral_stress_Pa"])
     # the decomposition really did something: both ranks owned particles, boundaries moved
     stats = par.summary["decomposition"]

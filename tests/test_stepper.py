@@ -130,11 +130,6 @@ def test_the_reference_leapfrog_limit_is_where_the_integrator_goes_unstable():
     assert _blows_up(*_two_bonded_spheres(), 1.01 * t_exact)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "defect: micro/timestep.py bond_critical_time is not a bound: its Gershgorin sums leave out the "
-    "translation-rotation coupling of the bond's shear spring (the shear force acts at the bond centre, "
-    "K[y_j, theta_z] = k_t L/2), so for two equal spheres (r = 0.25 mm, d_b = 0.3 mm) it is 6.4 % above the "
-    "exact leapfrog limit 2/omega_max and the run blows up at 0.995 x bond_critical_time"))
 def test_bond_critical_time_is_below_the_exact_leapfrog_limit_of_two_bonded_spheres():
     """micro/timestep.py: 'leapfrog is stable for dt < sqrt(2 m_i / sum_k k_ik) ...' (a Gershgorin bound).
     For one bond between two equal spheres the exact limit is 2 / omega_max of the 12-DOF system; the
@@ -154,3 +149,13 @@ def test_proposed_step_is_the_smaller_fraction_of_the_two_limits():
     fractions = {"rayleigh": 0.2 * prop["rayleigh_time_s"], "bonds": 0.3 * prop["bond_critical_time_s"]}
     assert prop["proposed_time_step_s"] == min(fractions.values())
     assert prop["limited_by"] == min(fractions, key=fractions.get)
+
+
+def test_bond_critical_time_is_close_to_the_exact_limit_and_the_run_is_stable_just_below_it():
+    """The block-Gershgorin bound is conservative but not by much for two spheres (within 25 % of the
+    exact 2 / omega_max), and the integrator stays bounded at 0.99 of it."""
+    p, b = _two_bonded_spheres()
+    t_exact = _exact_leapfrog_limit(p, b)
+    t_code = bond_critical_time(p, b, EB, NUB)
+    assert 0.75 * t_exact < t_code <= t_exact
+    assert not _blows_up(*_two_bonded_spheres(), 0.99 * t_code)
