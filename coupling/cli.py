@@ -13,11 +13,12 @@ LEVELS = {
     "micro": ("icebond.micro.cli", "bonded-particle DEM: cases, runs, batches"),
     "macro": ("icebond.macro.cli", "scikit-fem models driven by a material card"),
     "coupling": ("icebond.coupling.commands", "virtual experiments and fits -> material card"),
+    "pipeline": ("icebond.coupling.pipeline", "the whole chain: micro -> experiments -> fit -> shaft -> report"),
 }
 
 
 def _usage() -> str:
-    lines = ["usage: icebond {micro,macro,coupling} ...", "", "levels:"]
+    lines = ["usage: icebond {micro,macro,coupling,pipeline} ...", "", "levels:"]
     lines += [f"  {name:<9} {help_}" for name, (_, help_) in LEVELS.items()]
     lines += ["", "Run 'icebond LEVEL --help' for the commands of a level."]
     return "\n".join(lines)

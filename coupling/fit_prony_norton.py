@@ -417,8 +417,10 @@ def polish(experiments: list[Experiment], p: Params, lateral_range: float = 1.0)
     norton = p.A is not None
     x0 = [max(math.log10(max(e_inf, 1e-300)), floor), *np.maximum(np.log10(e_arms), floor),
           *np.log10(taus), p.poisson]
-    lo = [floor] * (1 + m) + [math.log10(taus.min()) - 2.0] * m + [-0.9]
-    hi = [math.log10(p.youngs_modulus) + 3.0] * (1 + m) + [math.log10(taus.max()) + 2.0] * m + [0.499]
+    # no Prony arm left active (the variable projection switched them all off): no time to bound
+    t_lo, t_hi = (math.log10(taus.min()) - 2.0, math.log10(taus.max()) + 2.0) if m else (0.0, 0.0)
+    lo = [floor] * (1 + m) + [t_lo] * m + [-0.9]
+    hi = [math.log10(p.youngs_modulus) + 3.0] * (1 + m) + [t_hi] * m + [0.499]
     if norton:
         x0 += [math.log10(p.A * p.sigma_ref ** p.n), p.n, p.alpha]
         lo += [-15.0, N_BOUNDS[0], ALPHA_BOUNDS[0]]

@@ -56,6 +56,9 @@ class ShaftModel:
                             "outer_radius": f"a radius > inner_radius = {self.inner_radius!r} m",
                             "pressure": "a pressure >= 0 in Pa", "duration": "a time >= 0 in s"}[name]
                 raise ValueError(f"shaft {name} = {getattr(self, name)!r}: expected {expected}")
+        if self.axisymmetric_height is None and (self.angular_elements < 2 or self.angular_elements % 2):
+            # the stress profile is probed along 45 degrees, which must be a line of element edges
+            raise ValueError(f"shaft angular_elements = {self.angular_elements!r}: expected an even number >= 2")
         if self.axisymmetric_height is not None and not self.axisymmetric_height > 0:
             raise ValueError(f"shaft axisymmetric_height = {self.axisymmetric_height!r}: expected a "
                              "height > 0 in m")
