@@ -91,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
             kind, model = load_model(args.model)
             args.out.mkdir(parents=True, exist_ok=True)
             write_summary(args.out, kind, model, card)
-            result = run_model(kind, model, card, args.out, log=_log, allow_extrapolation=args.allow_extrapolation)
+            result = run_model(kind, model, card, args.out, log=_log, allow_extrapolation=args.allow_extrapolation,
+                               progress=True)
         else:
             model = ShaftModel(args.inner_radius, args.outer_radius, args.pressure, args.duration,
                                axisymmetric_height=args.axisymmetric_height, order=args.order,
@@ -99,7 +100,8 @@ def main(argv: list[str] | None = None) -> int:
                                allowable_convergence=args.allowable_convergence,
                                design_rate=args.design_rate)
             kind = "shaft"
-            result = run_shaft(card, model, args.out, log=_log, allow_extrapolation=args.allow_extrapolation)
+            result = run_shaft(card, model, args.out, log=_log, allow_extrapolation=args.allow_extrapolation,
+                               progress=True)
     except (CardError, ModelError, ValueError) as exc:
         _log(f"error: {exc}")
         return 2

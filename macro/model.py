@@ -246,7 +246,8 @@ def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
                        int(t.get("frames", 8)), linear)
 
 
-def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation: bool = False):
+def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation: bool = False,
+               progress: bool = False):
     disc = Discretisation(model.mesh, model.formulation, model.order)
     loads = LoadSet(disc, model.dirichlet, model.loads)
     walls = [WallInterface(disc, w, card.elastic.youngs_modulus) for w in model.walls]
@@ -266,7 +267,7 @@ def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation
     outputs = [Output(record), Output(ValidityMonitor(validity, log))]
     if out is not None:
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
-    state = Simulation(problem, c, outputs, log=log).run()
+    state = Simulation(problem, c, outputs, log=log, progress=progress).run()
     if out is not None:
         write_text(Path(out) / "validity.json", json.dumps(validity.as_dict(), indent=2) + "\n")
         header = ["time_s", "max_displacement_m", "max_von_mises_Pa", "max_eq_creep_strain", "newton_iterations"]
@@ -277,14 +278,14 @@ def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation
     return problem, state
 
 
-def run_model(kind, model, card, out=None, log=None, allow_extrapolation: bool = False):
+def run_model(kind, model, card, out=None, log=None, allow_extrapolation: bool = False, progress: bool = False):
     """Run a parsed model (as returned by :func:`load_model`); returns the result object."""
     try:
         if kind == "shaft":
-            return run_shaft(card, model, out, log, allow_extrapolation)
+            return run_shaft(card, model, out, log, allow_extrapolation, progress)
         if kind == "silo":
-            return run_silo(card, model, out, log, allow_extrapolation)
-        return run_custom(card, model, out, log, allow_extrapolation)
+            return run_silo(card, model, out, log, allow_extrapolation, progress)
+        return run_custom(card, model, out, log, allow_extrapolation, progress)
     except (LoadError, DiscretisationError) as exc:
         raise ModelError(str(exc)) from None
 

@@ -176,7 +176,8 @@ def lame_inner_von_mises(card, model: ShaftModel) -> float:
     return st * math.sqrt(1.0 - nu + nu * nu)
 
 
-def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: bool = False) -> ShaftResult:
+def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: bool = False,
+              progress: bool = False) -> ShaftResult:
     """Run the shaft wall; outside the card's [validity] it stops before starting unless
     allow_extrapolation (macro/validity.py)."""
     problem, inner = build(card, model)   # bad inputs first, then the validity
@@ -193,7 +194,7 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
             if model.duration > 0 and model.vtk_frames > 1 else ()
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
     controls = Controls(model.duration, dt_initial=model.dt_initial, creep_increment=model.creep_increment)
-    state = Simulation(problem, controls, outputs, log=log).run()
+    state = Simulation(problem, controls, outputs, log=log, progress=progress).run()
     t, c = map(np.array, zip(*series))
     profile = radial_profile(problem, state, model)
     check = design_check(card, model, float(c[-1]))

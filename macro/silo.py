@@ -99,7 +99,8 @@ def lateral_ratio(problem, state, model) -> float:
     return float(np.mean(state.stress[0][sel] / state.stress[1][sel]))
 
 
-def run_silo(card, model: SiloModel, out=None, log=None, allow_extrapolation: bool = False) -> SiloResult:
+def run_silo(card, model: SiloModel, out=None, log=None, allow_extrapolation: bool = False,
+             progress: bool = False) -> SiloResult:
     """Run the silo; outside the card's [validity] (duration) it stops before starting unless
     allow_extrapolation; stresses and strains beyond the range during the run are reported."""
     problem = build(card, model)   # bad inputs first, then the validity
@@ -122,7 +123,7 @@ def run_silo(card, model: SiloModel, out=None, log=None, allow_extrapolation: bo
     if out is not None and model.vtk:
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=times))
     controls = Controls(model.duration, dt_initial=model.dt_initial, creep_increment=model.creep_increment)
-    state = Simulation(problem, controls, outputs, log=log).run()
+    state = Simulation(problem, controls, outputs, log=log, progress=progress).run()
     K = snaps.pop("K")
     t, settle = map(np.array, zip(*series))
     depth = next(iter(snaps.values()))[0]

@@ -204,9 +204,13 @@ class Output:
 class Simulation:
     """Runs the time stepping of a problem and calls its outputs (in order) when triggered."""
 
-    def __init__(self, problem: Problem, controls: Controls, outputs=(), log: Callable | None = None):
+    def __init__(self, problem: Problem, controls: Controls, outputs=(), log: Callable | None = None,
+                 progress: bool = False):
+        """progress: a bar in per cent of the duration with an ETA on a terminal (tqdm; none when
+        stderr is not one). The steps grow as the creep slows down, so the ETA errs long."""
         self.problem, self.controls, self.outputs = problem, controls, list(outputs)
         self.log = log or (lambda msg: None)
+        self.progress = progress
         self.steps_rejected = 0
         self.newton_failures = 0
 
@@ -216,6 +220,19 @@ class Simulation:
         return np.unique([p for p in pts if 0 < p < c.duration] + [c.duration])
 
     def run(self) -> State:
+        bar = None
+        if self.progress and self.controls.duration > 0:
+            from tqdm import tqdm
+
+            bar = tqdm(total=100.0, unit="%", dynamic_ncols=True, mininterval=0.5, disable=None,
+                       bar_format="{l_bar}{bar}| {n:.1f}/100 % of the duration [{elapsed}<{remaining}]")
+        try:
+            return self._run(bar)
+        finally:
+            if bar is not None:
+                bar.close()
+
+    def _run(self, bar) -> State:
         p, c = self.problem, self.controls
         dt0, dt_min, dt_max = c.resolved()
         state = p.initial_state()
@@ -269,6 +286,8 @@ class Simulation:
                 dt = min(dt_max, (proposal if proposal < step_dt else dt) if truncated else proposal)
             final = state.t >= c.duration * (1 - 1e-12)
             self._emit(state, final=final)
+            if bar is not None:
+                bar.update(min(100.0, 100.0 * state.t / c.duration) - bar.n)
         return state
 
     def _loads_change(self, t0, t1) -> bool:

@@ -104,3 +104,20 @@ def test_python_api_refuses_alike():
                                 "norton": {"A": 1e-26, "n": 3.0}, "validity": {"time_s": [0.01, 10.0]}})
     with pytest.raises(ValidityError, match="duration 100 s exceeds the card's time_s range"):
         run_shaft(c, ShaftModel(1.0, 2.0, 1e6, 100.0, radial_elements=4, angular_elements=4))
+
+
+def test_a_macro_run_shows_its_progress_on_a_terminal_and_stays_quiet_in_a_log(monkeypatch):
+    import io
+    import sys
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    card = MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": 3e8, "poisson": 0.3},
+                                   "norton": {"A": 1e-26, "n": 3.0}})
+    model = ShaftModel(1.0, 2.0, 1e6, 1000.0, radial_elements=4, angular_elements=4)
+    for stream, shown in ((Terminal(), True), (io.StringIO(), False)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        run_shaft(card, model, progress=True)
+        assert ("100.0/100 % of the duration" in stream.getvalue()) is shown
