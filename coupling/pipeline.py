@@ -327,13 +327,13 @@ def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
     """The shaft's pressure and duration (given, or derived from the card's [validity]) and why."""
     import math
 
+    from icebond.macro.shaft import ShaftModel, lame_inner_von_mises
     from icebond.macro.validity import request_problems
 
     ma = cfg.tables["macro"]
     a, b = ma["inner_radius"], ma["outer_radius"]
     val = card.extra.get("validity") or {}
-    nu = card.elastic.poisson
-    lame_factor = 2.0 * b * b / (b * b - a * a) * math.sqrt(1.0 - nu + nu * nu)   # von Mises / p
+    lame_factor = lame_inner_von_mises(card, ShaftModel(a, b, 1.0, 0.0))   # von Mises / p
     if ma["pressure"] is None:
         try:
             s_max = float(val["stress_Pa"][1])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import pytest
 
+from cards import NORTON_CARD  # tests/cards.py
 from icebond.coupling.cli import main as icebond
 
 GOOD_CASE = """name = "tiny"
@@ -133,14 +134,7 @@ def test_bad_batch_file(tmp_path, capsys, name, text, fragments):
     assert not out.exists() or not [p for p in out.rglob("*") if p.is_file()]
 
 
-GOOD_CARD = """law = "norton"
-[elastic]
-youngs_modulus = 3.0e8
-poisson = 0.3
-[norton]
-A = 1.0e-26
-n = 3.0
-"""
+GOOD_CARD = NORTON_CARD
 CARDS = [
     ("card_not_toml", "law = \n", ["card.toml"]),
     ("card_bad_law", GOOD_CARD.replace('law = "norton"', 'law = "plastic"'), ["law", "plastic"]),

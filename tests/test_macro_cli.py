@@ -8,14 +8,9 @@ import pytest
 from icebond.macro import closed_forms as cf
 from icebond.macro.cli import main
 
-CARD = """law = "norton"
-[elastic]
-youngs_modulus = 3.0e8
-poisson = 0.3
-[norton]
-A = 1.0e-26
-n = 3.0
-[strength]
+from cards import NORTON_CARD  # tests/cards.py
+
+CARD = NORTON_CARD + """[strength]
 sigma_0 = 5.0e6
 rate_0 = 1.0e-3
 k = 0.1

@@ -9,19 +9,13 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
+from cards import NORTON_CARD  # tests/cards.py
 from icebond.macro.card import MaterialCard
 from icebond.macro.cli import main
 from icebond.macro.shaft import ShaftModel, lame_inner_von_mises, run_shaft
 from icebond.macro.validity import ValidityError
 
-CARD = """law = "norton"
-[elastic]
-youngs_modulus = 3.0e8
-poisson = 0.3
-[norton]
-A = 1.0e-26
-n = 3.0
-[validity]
+CARD = NORTON_CARD + """[validity]
 time_s = [0.01, 3600.0]
 stress_Pa = [0.0, 4.0e6]
 strain = [0.0, 0.02]
