@@ -323,6 +323,15 @@ def run_fit(cfg: Config, out: Path, folder: Path, log) -> None:
         f"{card.extra['validity']['time_s'][1]:.4g} s and {card.extra['validity']['stress_Pa'][1]:.4g} Pa")
 
 
+def _validity_upper(cfg: Config, val: dict, key: str, option: str, expected: str) -> float:
+    """The upper end of the card's [validity] range `key`, the default of [macro] `option`."""
+    try:
+        return float(val[key][1])
+    except (KeyError, TypeError, IndexError, ValueError):
+        raise PipelineError(f"{cfg.source}: [macro] {option}: the card has no [validity] {key} range to derive a "
+                            f"default from: expected {expected}") from None
+
+
 def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
     """The shaft's pressure and duration (given, or derived from the card's [validity]) and why."""
     import math
@@ -335,11 +344,7 @@ def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
     val = card.extra.get("validity") or {}
     lame_factor = lame_inner_von_mises(card, ShaftModel(a, b, 1.0, 0.0))   # von Mises / p
     if ma["pressure"] is None:
-        try:
-            s_max = float(val["stress_Pa"][1])
-        except (KeyError, TypeError, IndexError, ValueError):
-            raise PipelineError(f"{cfg.source}: [macro] pressure: the card has no [validity] stress_Pa range "
-                                "to derive a default from: expected a pressure in Pa") from None
+        s_max = _validity_upper(cfg, val, "stress_Pa", "pressure", "a pressure in Pa")
         p_max = s_max / lame_factor
         mag = 10.0 ** (math.floor(math.log10(0.5 * p_max)) - 1) if p_max > 0 else 1.0
         p = math.floor(0.5 * p_max / mag) * mag   # two significant digits, rounded down
@@ -350,11 +355,7 @@ def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
     else:
         p, p_note = ma["pressure"], "[macro] pressure"
     if ma["duration"] is None:
-        try:
-            duration = float(val["time_s"][1])
-        except (KeyError, TypeError, IndexError, ValueError):
-            raise PipelineError(f"{cfg.source}: [macro] duration: the card has no [validity] time_s range to "
-                                "derive a default from: expected a duration in s") from None
+        duration = _validity_upper(cfg, val, "time_s", "duration", "a duration in s")
         d_note = "default: the card's longest fitted time (validity time_s, real time)"
     else:
         duration, d_note = ma["duration"], "[macro] duration"
