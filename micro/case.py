@@ -79,6 +79,12 @@ class BondMaterial:
     # the stress unit A is read with: the paper prints A as "(-)"; its code (MUSEN) evaluates A sigma^m
     # with sigma in Pa. "MPa" reads the same A for sigma in MPa, i.e. A_Pa = A 10^(-6 m)
     creep_stress_unit: str = "Pa"
+    # temperature (micro/laws/ice_temperature.py): creep_A and the strengths hold at reference_temperature;
+    # activation_energy is one Q (J/mol) or [Q_cold, Q_warm] switching at activation_switch_temperature
+    reference_temperature: float = 263.15
+    activation_energy: float | list = field(default_factory=lambda: [6.0e4, 1.15e5])
+    activation_switch_temperature: float = 263.15
+    strength_temperature_coefficient: float = 0.0  # 1/K; strengths x (1 + c (T_ref - T)); 0: off
 
     def check(self, t):
         t.positive("youngs_modulus")
@@ -99,6 +105,15 @@ class BondMaterial:
                 t.fail("breakage", self.breakage, f"a list drawn from {list(BREAKAGE_CRITERIA)}")
         if self.law == "elastic" and self.creep_A != 0.0:
             t.fail("creep_A", self.creep_A, "0 for law = 'elastic' (or law = 'creep')")
+        t.positive("reference_temperature")
+        t.positive("activation_switch_temperature")
+        q = self.activation_energy
+        pair = isinstance(q, list) and len(q) == 2 and all(_is_number(v) for v in q)
+        if not ((_is_number(q) and q >= 0) or (pair and min(q) >= 0)):
+            t.fail("activation_energy", q, "an activation energy >= 0 in J/mol, or a pair [Q_cold, Q_warm] "
+                   "(below / above activation_switch_temperature)")
+        if not math.isfinite(self.strength_temperature_coefficient):
+            t.fail("strength_temperature_coefficient", self.strength_temperature_coefficient, "a finite number in 1/K")
 
 
 @dataclass
@@ -166,6 +181,7 @@ class Loading:
     time_step_control: str = "fixed"    # "adaptive": dt from the stiffness present (micro/timestep.py)
     stop_after_peak: float | None = None  # stop once past the peak when the stress falls below this x peak
     density_scaling: float = 1.0  # particle masses and inertias x this (quasi-static runs only; see README)
+    temperature: float | None = None  # K, constant for the run; None: the bond's reference_temperature
 
     def check(self, t):
         t.positive("punch_velocity")
@@ -206,6 +222,9 @@ class Loading:
             t.fail("gravity", self.gravity, "a list of 3 numbers (m/s^2)")
         if self.skin is not None:
             t.positive("skin")
+        if self.temperature is not None:
+            if not (self.temperature > 0 and math.isfinite(self.temperature)):
+                t.fail("temperature", self.temperature, "an absolute temperature > 0 in K (263.15 K is -10 C)")
 
 
 @dataclass
@@ -244,7 +263,19 @@ class Case:
             value = getattr(self, f.name)
             if hasattr(value, "check"):
                 value.check(_Table(source, f.name, value, self))
+        bm, temperature = self.bond_material, self.temperature
+        if 1.0 + bm.strength_temperature_coefficient * (bm.reference_temperature - temperature) <= 0.0:
+            _Table(source, "bond_material", bm, self).fail(
+                "strength_temperature_coefficient", bm.strength_temperature_coefficient,
+                f"a coefficient that keeps the strengths positive at [loading] temperature = {temperature} K "
+                f"(1 + c (T_ref - T) > 0)")
         return self
+
+    @property
+    def temperature(self) -> float:
+        """The run's temperature (K): [loading] temperature, else the bond's reference temperature."""
+        t = self.loading.temperature
+        return self.bond_material.reference_temperature if t is None else t
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -252,11 +283,28 @@ class Case:
         return d
 
     def digest(self) -> str:
-        """sha256 of the case's content (provenance)."""
+        """sha256 of the case's content (provenance; checkpoints and finished batch runs are matched by it).
+
+        Keys added by a later version are left out while they hold their default: they change nothing
+        (temperature at the reference is bit for bit the run without it), so a case, its checkpoints and
+        its finished runs keep the digest they had."""
         import json
 
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True, default=str).encode()).hexdigest()
+        d = self.to_dict()
+        for (table, key), default in DIGEST_NEUTRAL_DEFAULTS.items():
+            if d[table].get(key) == default:
+                del d[table][key]
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
 
+
+# (table, key) -> default of the keys added after case digests were first recorded (see Case.digest)
+DIGEST_NEUTRAL_DEFAULTS = {
+    ("bond_material", "reference_temperature"): 263.15,
+    ("bond_material", "activation_energy"): [6.0e4, 1.15e5],
+    ("bond_material", "activation_switch_temperature"): 263.15,
+    ("bond_material", "strength_temperature_coefficient"): 0.0,
+    ("loading", "temperature"): None,
+}
 
 TABLES = {
     "particle_material": ParticleMaterial,
@@ -309,6 +357,10 @@ class _Table:
         v = self._num(key)
         if not self.case.resolve(v).is_file():
             self.fail(key, v, f"an existing file (looked for {self.case.resolve(v)})")
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _type_ok(value, hint) -> tuple[bool, object]:

@@ -19,6 +19,7 @@ import numpy as np
 
 from .bonding import generate_bonds
 from .case import CREEP_STRESS_UNITS, Case, CaseError
+from .laws import ice_temperature
 from .laws.creep_bond import CreepBondParams
 from .laws.hertz_mindlin import ContactMaterial, pair_table
 from .output import VTKSeries, write_csv, write_json
@@ -192,15 +193,26 @@ def creep_A_pa(bm) -> float:
     return bm.creep_A * CREEP_STRESS_UNITS[bm.creep_stress_unit] ** (-bm.creep_m)
 
 
+def temperature_factors(case: Case) -> tuple[float, float]:
+    """(creep, strength) factors of the bond at the case's temperature (both exactly 1 at the reference)."""
+    bm = case.bond_material
+    creep = ice_temperature.creep_factor(case.temperature, bm.reference_temperature, bm.activation_energy,
+                                         bm.activation_switch_temperature)
+    strength = ice_temperature.strength_factor(case.temperature, bm.reference_temperature,
+                                               bm.strength_temperature_coefficient)
+    return creep, strength
+
+
 def bond_params(case: Case) -> CreepBondParams:
     bm = case.bond_material
     on = set(bm.breakage)
+    creep, strength = temperature_factors(case)
     return CreepBondParams(
         youngs_modulus=bm.youngs_modulus, poisson=bm.poisson,
-        creep_A=0.0 if bm.law == "elastic" else creep_A_pa(bm), creep_m=bm.creep_m,
-        yield_strength=bm.yield_strength, yield_compression_ratio=bm.yield_compression_ratio,
-        normal_strength=bm.normal_strength if "normal" in on else math.inf,
-        shear_strength=bm.shear_strength if "shear" in on else math.inf,
+        creep_A=0.0 if bm.law == "elastic" else creep_A_pa(bm) * creep, creep_m=bm.creep_m,
+        yield_strength=bm.yield_strength * strength, yield_compression_ratio=bm.yield_compression_ratio,
+        normal_strength=bm.normal_strength * strength if "normal" in on else math.inf,
+        shear_strength=bm.shear_strength * strength if "shear" in on else math.inf,
         fracture_strain=bm.fracture_strain if "strain" in on else math.inf,
         fracture_strain_compressive=bm.fracture_strain_compressive if "strain" in on else math.inf)
 
@@ -403,6 +415,9 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
         "yield_knee": judged.get("yield_knee"),
         **(fragments or {}),
         "creep_stress_unit": test.case.bond_material.creep_stress_unit,
+        "temperature_K": test.case.temperature,
+        "creep_temperature_factor": temperature_factors(test.case)[0],
+        "strength_temperature_factor": temperature_factors(test.case)[1],
         "density_scaling": test.case.loading.density_scaling,
         "inertial_number": inertial_number(test, peak),
         "time_step_control": test.case.loading.time_step_control,
