@@ -47,6 +47,23 @@ E = E_inf + Σ E_i) and ``[branches]`` instead of ``[prony]``/``[norton]``::
 ``icebond coupling fit --law norton-branches``); ``to_dict`` writes a list only where the branches
 differ, so a card with one (n, α) round-trips as scalars.
 
+The optional table ``[temperature]`` (:mod:`macro.temperature`) makes the card temperature-dependent::
+
+    [temperature]
+    reference = 263.15              # K: the rate parameters above hold at this temperature
+    law = "arrhenius"               # shift factor a_T = exp(-Q/R (1/T - 1/T_ref)), R = 8.314462618 J/(mol K)
+    activation_energy = 7.8e4       # Q, J/mol (law = "arrhenius")
+    range = [248.15, 273.15]        # K: the temperatures the fit covered (validity; optional)
+    # law = "table": temperatures = [248.15, 263.15, 273.15] (K > 0, strictly increasing),
+    #   shift = [0.19, 1.0, 6.9] (> 0); ln a_T linear in 1/T between the points, end segments extended,
+    #   read relative to the reference: a_T = s(T)/s(reference)
+
+The law is thermorheologically simple: at temperature T it runs in reduced time dξ = a_T(T) dt, i.e.
+every rate of the card is multiplied by a_T — Prony 1/τ_i, Norton A, branch rates a_i — while the
+elastic moduli, weights and exponents stay; the strength reads σ_f = σ_0 (rate/(a_T rate_0))^k.  A card
+without [temperature] is temperature-independent as before, and a run that is given a temperature with
+such a card is refused (naming the card) rather than silently run at the card's unknown temperature.
+
 Any other top-level table (uncertainty, fit, validity, provenance, ...) is kept verbatim in
 ``MaterialCard.extra`` and written back out, so a card survives load/save and its provenance reaches
 the macro outputs.  Validation stops at the first problem with one line that names the key, the value
@@ -64,12 +81,14 @@ from typing import Any
 import numpy as np
 
 from . import atomic
+from . import temperature as _temperature
+from .temperature import TemperatureParams
 
 LAWS = ("elastic", "prony", "norton", "prony-norton", "norton-branches")
 _USES = {"elastic": set(), "prony": {"prony"}, "norton": {"norton"}, "prony-norton": {"prony", "norton"},
          "norton-branches": {"branches"}}
 _OPTIONAL_TABLES = ("prony", "norton", "branches")    # present exactly when the law uses them
-_LAW_TABLES = ("elastic", *_OPTIONAL_TABLES, "strength")
+_LAW_TABLES = ("elastic", *_OPTIONAL_TABLES, "strength", "temperature")
 
 
 class CardError(ValueError):
@@ -176,6 +195,7 @@ class MaterialCard:
     extra: dict[str, Any] = field(default_factory=dict)
     source: str = field(default="card", compare=False)
     branches: BranchesParams | None = None
+    temperature: TemperatureParams | None = None
 
     def __post_init__(self):
         _validate(self)
@@ -241,8 +261,9 @@ class MaterialCard:
             strength = StrengthParams(_number(st, "strength.sigma_0", source),
                                       _number(st, "strength.rate_0", source),
                                       _number(st, "strength.k", source))
+        temperature = _parse_temperature(data["temperature"], source) if "temperature" in data else None
         extra = {k: v for k, v in data.items() if k != "law" and k not in _LAW_TABLES}
-        return cls(law, elastic, prony, norton, strength, extra, source, branches)
+        return cls(law, elastic, prony, norton, strength, extra, source, branches, temperature)
 
     def to_dict(self) -> dict:
         out: dict[str, Any] = {"law": self.law,
@@ -266,6 +287,8 @@ class MaterialCard:
         if self.strength is not None:
             out["strength"] = {"sigma_0": self.strength.sigma_0, "rate_0": self.strength.rate_0,
                                "k": self.strength.k}
+        if self.temperature is not None:
+            out["temperature"] = _temperature.to_table(self.temperature)
         out.update(self.extra)
         return out
 
@@ -328,6 +351,24 @@ def _number_or_numbers(table: dict, dotted: str, source: str) -> float | tuple[f
         raise CardError(f"{source}: {dotted} = {value!r}: expected a number or a non-empty list of numbers "
                         "(one per weight)")
     return float(value)
+
+
+def _parse_temperature(table: dict, source: str) -> TemperatureParams:
+    te = _take(table, "temperature", source, required=("reference", "law"),
+               optional=("activation_energy", "temperatures", "shift", "range"))
+    if not isinstance(te["law"], str):
+        raise CardError(f"{source}: temperature.law = {te['law']!r}: expected one of "
+                        f"{', '.join(_temperature.LAWS)}")
+    needs = {"arrhenius": ("activation_energy",), "table": ("temperatures", "shift")}.get(te["law"], ())
+    for key in needs:
+        if key not in te:
+            raise CardError(f"{source}: key temperature.{key} is missing; law = {te['law']!r} needs it")
+    rng = _numbers(te, "temperature.range", source) if "range" in te else None
+    return TemperatureParams(
+        _number(te, "temperature.reference", source), te["law"],
+        _number(te, "temperature.activation_energy", source) if "activation_energy" in te else None,
+        _numbers(te, "temperature.temperatures", source) if "temperatures" in te else None,
+        _numbers(te, "temperature.shift", source) if "shift" in te else None, rng)
 
 
 def _fail(card: MaterialCard, dotted: str, value, expected: str):
@@ -399,6 +440,10 @@ def _validate(card: MaterialCard) -> None:
         _finite_positive(card, "strength.sigma_0", card.strength.sigma_0)
         _finite_positive(card, "strength.rate_0", card.strength.rate_0)
         _finite_positive(card, "strength.k", card.strength.k, strict=False)
+    if card.temperature is not None:
+        bad = _temperature.problems(card.temperature)
+        if bad is not None:
+            _fail(card, *bad)
     for key, value in card.extra.items():
         if key == "law" or key in _LAW_TABLES or not isinstance(value, dict):
             raise CardError(f"{card.source}: extra entry {key!r} = {value!r}: expected a table whose "
@@ -417,4 +462,4 @@ def __getattr__(name):
 
 
 __all__ = ["BranchesParams", "CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams",
-           "StrengthParams", "UniaxialResponse", "load_card", "uniaxial_response", "LAWS"]
+           "StrengthParams", "TemperatureParams", "UniaxialResponse", "load_card", "uniaxial_response", "LAWS"]

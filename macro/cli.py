@@ -2,7 +2,7 @@
 
     icebond macro run MODEL.toml --card CARD --out DIR
     icebond macro shaft --card CARD --inner-radius A --outer-radius B --pressure P --duration T --out DIR
-                        [--axisymmetric-height H]
+                        [--axisymmetric-height H] [--temperature K | --temperature-inner K --temperature-outer K]
 
 Errors in the inputs are reported as one line (exit status 2); a solver that cannot converge exits
 with status 3.
@@ -34,6 +34,9 @@ SHAFT_EPILOG = """examples:
       --duration 3600 --out runs/shaft
   icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \\
       --duration 3600 --axisymmetric-height 1 --out runs/ring      # axisymmetric ring instead
+  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \
+      --duration 3600 --temperature-inner 248.15 --temperature-outer 273.15 --out runs/warm
+      # -25 C at the freeze pipes, 0 C at the edge (the card needs a [temperature] table)
 """
 
 
@@ -75,7 +78,28 @@ def _parser() -> argparse.ArgumentParser:
                          "(the results then carry the warning)")
     sh.add_argument("--design-rate", type=float, default=None,
                     help="strain rate for the card's strength in the design formulas (1/s; default rate_0)")
+    sh.add_argument("--temperature", type=float, default=None,
+                    help="uniform wall temperature (K; the card needs [temperature]; not with the two below)")
+    sh.add_argument("--temperature-inner", type=float, default=None,
+                    help="temperature of the inner face (K), with --temperature-outer: steady radial "
+                         "conduction through the wall (the card needs [temperature])")
+    sh.add_argument("--temperature-outer", type=float, default=None,
+                    help="temperature of the outer face (K), with --temperature-inner")
     return ap
+
+
+def _shaft_temperatures(args) -> dict:
+    """The temperature options as ShaftModel fields; one-line errors name the options."""
+    inner, outer = args.temperature_inner, args.temperature_outer
+    if (inner is None) != (outer is None):
+        given, missing = (("--temperature-inner", "--temperature-outer") if inner is not None
+                          else ("--temperature-outer", "--temperature-inner"))
+        raise ValueError(f"{given} = {inner if inner is not None else outer!r}: expected {missing} as well "
+                         "(the conduction profile through the wall needs both faces)")
+    if args.temperature is not None and inner is not None:
+        raise ValueError(f"--temperature = {args.temperature!r}: expected either a uniform --temperature or "
+                         "--temperature-inner with --temperature-outer, not both")
+    return {"temperature": args.temperature, "temperature_inner": inner, "temperature_outer": outer}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
                                axisymmetric_height=args.axisymmetric_height, order=args.order,
                                radial_elements=args.radial_elements,
                                allowable_convergence=args.allowable_convergence,
-                               design_rate=args.design_rate)
+                               design_rate=args.design_rate, **_shaft_temperatures(args))
             kind = "shaft"
             result = run_shaft(card, model, args.out, log=_log, allow_extrapolation=args.allow_extrapolation,
                                progress=True)

@@ -110,6 +110,10 @@ class VTKSeries:
             else:
                 grid.cell_data[key] = cell
                 grid.point_data[key] = node
+        temp = getattr(problem, "temperature", None)
+        if temp is not None and temp.at is not None:
+            # the field itself at the vertices: a projection of its point values would overshoot at the faces
+            grid.point_data["temperature"] = temp.at(mesh.p)
         grid.field_data["time"] = np.array([state.t])
         if self.meta:
             grid.field_data["card"] = np.array([json.dumps(self.meta)])

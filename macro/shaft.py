@@ -10,6 +10,14 @@ Outputs in the directory ``out``: ``convergence.csv`` (time_s, convergence_m: in
 displacement of the inner wall), ``profile.csv`` (r_m, sigma_r_Pa, sigma_theta_Pa, sigma_z_Pa,
 eq_creep_strain along a radius at the final time, compression negative), ``fields.pvd`` + ``.vtu``,
 ``convergence.png``, ``profile.png`` and ``design.json`` (classic thickness formulas next to the FEM).
+
+Temperature (the card needs [temperature]): ``temperature`` K uniform, or ``temperature_inner`` and
+``temperature_outer`` on the two faces with steady radial conduction through the wall in between
+(T = T_a + (T_b - T_a) ln(r/a)/ln(b/a), solved on the model's mesh by :mod:`macro.thermal`).  Then
+``temperature.csv`` (r_m, temperature_K along the profile's radius) is written too, the VTK files carry
+``temperature``, and ``design.json`` a ``temperature`` entry.  The design formulas assume a uniform
+wall: they are evaluated with the card at the largest shift factor in the wall (its warmest part,
+which creeps fastest and is weakest for Q > 0), the conservative reading.
 """
 from __future__ import annotations
 
@@ -20,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import closed_forms, design, meshes
+from . import closed_forms, design, meshes, temperature, thermal
 from .atomic import write_text
 from .discretisation import Discretisation
 from .laws import law_from_card
@@ -46,6 +54,9 @@ class ShaftModel:
     allowable_convergence: float | None = None   # m; default 1 % of the inner radius
     design_rate: float | None = None             # 1/s for the strength; default: card rate_0
     vtk_frames: int = 8
+    temperature: float | None = None             # K, uniform
+    temperature_inner: float | None = None       # K at r = a, with temperature_outer: conduction
+    temperature_outer: float | None = None       # K at r = b
 
     def __post_init__(self):
         checks = [("inner_radius", self.inner_radius > 0), ("outer_radius", self.outer_radius > self.inner_radius),
@@ -64,6 +75,25 @@ class ShaftModel:
                              "height > 0 in m")
         if self.order not in (1, 2):
             raise ValueError(f"shaft order = {self.order!r}: expected 1 or 2")
+        faces = (self.temperature_inner, self.temperature_outer)
+        if (faces[0] is None) != (faces[1] is None):
+            given = "temperature_inner" if faces[0] is not None else "temperature_outer"
+            other = "temperature_outer" if faces[0] is not None else "temperature_inner"
+            raise ValueError(f"shaft {given} = {faces[0] if faces[0] is not None else faces[1]!r}: expected "
+                             f"{other} as well (the conduction profile needs both faces)")
+        if self.temperature is not None and faces[0] is not None:
+            raise ValueError(f"shaft temperature = {self.temperature!r}: expected either a uniform "
+                             "temperature or temperature_inner/temperature_outer, not both")
+        for name in ("temperature", "temperature_inner", "temperature_outer"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise ValueError(f"shaft {name} = {v!r}: expected an absolute temperature > 0 in K")
+
+    @property
+    def temperature_span(self) -> tuple[float, float] | None:
+        """Lowest and highest temperature of the wall (K), None without a temperature."""
+        given = [v for v in (self.temperature, self.temperature_inner, self.temperature_outer) if v is not None]
+        return (min(given), max(given)) if given else None
 
 
 @dataclass
@@ -75,6 +105,7 @@ class ShaftResult:
     steps: int
     out: Path | None
     validity: dict | None = None    # macro/validity.py ValidityReport.as_dict()
+    temperature: dict | None = None  # r_m, temperature_K along the profile radius (with a temperature)
 
 
 def build(card, model: ShaftModel):
@@ -93,8 +124,23 @@ def build(card, model: ShaftModel):
         bcs = [Dirichlet("bottom", ("z",)), Dirichlet("top", ("z",))]
         inner, outer = "left", "right"
     loads = LoadSet(disc, bcs, [Pressure(outer, model.pressure)])
-    problem = Problem(disc, law_from_card(card), loads, strength=card.strength)
+    field = None
+    if model.temperature is not None:
+        field = model.temperature
+    elif model.temperature_inner is not None:
+        field = thermal.SteadyConduction({inner: model.temperature_inner, outer: model.temperature_outer})
+    temp = thermal.point_temperature(card, disc, field)
+    problem = Problem(disc, law_from_card(card), loads, strength=card.strength, temperature=temp)
     return problem, inner
+
+
+def temperature_profile(problem, model: ShaftModel, r) -> np.ndarray:
+    """The temperature (K) at radii r along the profile's radius (the field itself, not a projection)."""
+    if problem.disc.formulation == "axisymmetric":
+        pts = np.vstack([r, np.full_like(r, 0.5 * model.axisymmetric_height)])
+    else:
+        pts = np.vstack([r * np.cos(np.pi / 4), r * np.sin(np.pi / 4)])
+    return problem.temperature.at(pts)
 
 
 def inner_wall_convergence(problem, inner: str):
@@ -181,7 +227,9 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
     """Run the shaft wall; outside the card's [validity] it stops before starting unless
     allow_extrapolation (macro/validity.py)."""
     problem, inner = build(card, model)   # bad inputs first, then the validity
-    validity = guard(card, model.duration, lame_inner_von_mises(card, model), allow_extrapolation, log)
+    temp = problem.temperature
+    validity = guard(card, model.duration, lame_inner_von_mises(card, model), allow_extrapolation, log,
+                     temperature_K=model.temperature_span)
     conv = inner_wall_convergence(problem, inner)
     series = []
 
@@ -197,14 +245,36 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
     state = Simulation(problem, controls, outputs, log=log, progress=progress).run()
     t, c = map(np.array, zip(*series))
     profile = radial_profile(problem, state, model)
-    check = design_check(card, model, float(c[-1]))
+    tprofile = None
+    if temp is None:
+        check = design_check(card, model, float(c[-1]))
+    else:
+        tprofile = {"r_m": profile["r_m"], "temperature_K": temperature_profile(problem, model, profile["r_m"])}
+        # the faces are the extremes of the conduction field; quadrature points lie just inside them
+        a_max = float(max(np.max(temp.shift), *np.atleast_1d(card.temperature.shift_factor(model.temperature_span))))
+        check = design_check(temperature.shifted(card, a_max), model, float(c[-1]))
+        lo, hi = model.temperature_span
+        check["temperature"] = {
+            "field": "uniform" if model.temperature is not None else "steady radial conduction",
+            "inner_K": float(tprofile["temperature_K"][0]), "outer_K": float(tprofile["temperature_K"][-1]),
+            "min_K": lo, "max_K": hi, "reference_K": card.temperature.reference, "law": card.temperature.law,
+            "shift_factor_min": float(min(np.min(temp.shift), *np.atleast_1d(
+                card.temperature.shift_factor(model.temperature_span)))), "shift_factor_max": a_max,
+            "design_formulas_shift_factor": a_max,
+            "note": "the design formulas assume a uniform wall: evaluated with every rate of the card x the "
+                    "largest shift factor in the wall (its warmest part)"}
+    model_dict = {k: v for k, v in asdict(model).items()
+                  if not (k.startswith("temperature") and v is None)}   # as before without a temperature
     if out is not None:
         out = Path(out)
         write_csv(out / "convergence.csv", ["time_s", "convergence_m"], zip(t, c))
         keys = ["r_m", "sigma_r_Pa", "sigma_theta_Pa", "sigma_z_Pa", "eq_creep_strain"]
         write_csv(out / "profile.csv", keys, zip(*(profile[k] for k in keys)))
         write_text(out / "validity.json", json.dumps(validity.as_dict(), indent=2) + "\n")
-        write_text(out / "design.json", json.dumps({"model": asdict(model), "design": check,
+        if tprofile is not None:
+            write_csv(out / "temperature.csv", ["r_m", "temperature_K"],
+                      zip(tprofile["r_m"], tprofile["temperature_K"]))
+        write_text(out / "design.json", json.dumps({"model": model_dict, "design": check,
                                                     "validity": validity.as_dict(), "card": card.to_dict()},
                                                    indent=2) + "\n")
         plot_curves(out / "convergence.png", [(t / 86400, c * 1e3, "FEM", "-")], "time (days)",
@@ -213,4 +283,4 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
                                          for k in ("sigma_r_Pa", "sigma_theta_Pa", "sigma_z_Pa")],
                     "r (m)", "stress (MPa)", f"Stresses at t = {model.duration:.3g} s")
     return ShaftResult(t, c, profile, check, state.step, Path(out) if out is not None else None,
-                       validity.as_dict())
+                       validity.as_dict(), tprofile)

@@ -86,10 +86,13 @@ class Problem:
     """A discretised body with a law, loads and optional walls; owns the linear solver.
 
     ``linear_solver``: "auto" (default: direct for small systems, AMG-preconditioned Krylov above a
-    number of free DOFs), "direct", "iterative", or a :class:`macro.linsolve.LinearSolverOptions`."""
+    number of free DOFs), "direct", "iterative", or a :class:`macro.linsolve.LinearSolverOptions`.
+    ``temperature``: a :class:`macro.thermal.PointTemperature` (from :func:`macro.thermal.point_temperature`);
+    the law then runs in reduced time, each point's step a_T Δt, and the strength reads the reduced rate."""
 
-    def __init__(self, disc, law, loads, walls=(), strength=None, linear_solver=None):
+    def __init__(self, disc, law, loads, walls=(), strength=None, linear_solver=None, temperature=None):
         self.disc, self.law, self.loads = disc, law, loads
+        self.temperature = temperature
         self.walls = list(walls)
         self.strength = strength
         self.system = FreeSystem(disc, loads.constrained)
@@ -114,7 +117,7 @@ class Problem:
     # -- one evaluation of the residual at a trial displacement ----------------------------------
     def evaluate(self, u, state: State, dt: float, f_ext: np.ndarray):
         eps = self.disc.strain(u)
-        upd = self.law.update(eps, state.history, dt)
+        upd = self.law.update(eps, state.history, self.reduced_step(dt))
         f = self.disc.internal_force(upd.stress)
         ref = vector_norm(f)
         walls = []
@@ -126,6 +129,13 @@ class Problem:
         r = f_ext - f
         ref = max(ref, vector_norm(f_ext), FORCE_FLOOR * self.force_scale)
         return eps, upd, walls, r, ref
+
+    def reduced_step(self, dt: float):
+        """The law's time step: dt itself without a temperature (the arithmetic of old), else a_T dt
+        (a number for a uniform temperature, one per quadrature point for a field)."""
+        if self.temperature is None or dt == 0.0:
+            return dt
+        return dt * self.temperature.shift
 
     def matrix(self, upd, walls):
         extra = [(m, w.element_matrices(D)) for m, w, (_, D, _) in zip(self.wall_maps, self.walls, walls)]
@@ -188,8 +198,12 @@ class Problem:
             rate = np.where(np.isfinite(state.strain_rate), state.strain_rate, self.strength.rate_0)
             # the strength law is a power of the rate; a point at rest would have zero strength, so
             # rates are floored at 1e-6 rate_0 (documented in macro/README.md)
+            if self.temperature is not None:
+                rate = rate / self.temperature.shift   # σ_f = σ_0 (rate/(a_T rate_0))^k
             rate = np.maximum(rate, 1e-6 * self.strength.rate_0)
             out["utilisation"] = out["von_mises"] / self.strength.strength(rate)
+        if self.temperature is not None:
+            out["temperature"] = np.broadcast_to(self.temperature.kelvin, pts).astype(float)
         return out
 
 

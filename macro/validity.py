@@ -11,6 +11,8 @@ fitted there says nothing reliable far outside: a 3 m shaft "converged" by 25 m 
   first stress (the shaft: the elastic Lame field at the inner wall) its von Mises stress against
   ``stress_Pa[1]``. Outside -> :class:`ValidityError` naming the quantity, the request and the range,
   unless the run is asked to extrapolate; then the reasons are kept as warnings.
+* Temperatures (`guard`, with ``temperature_K`` = (lowest, highest) of the run's field): against the
+  card's ``[temperature] range``; a card with [temperature] but no range gets a warning (unknown range).
 * During the run (`ValidityMonitor`, an Output): the largest von Mises stress and equivalent strain
   (sqrt(2/3 e:e), the uniaxial strain for an incompressible solid) of any quadrature point against
   ``stress_Pa[1]`` and ``strain[1]``; the first time each leaves the range becomes a warning.
@@ -68,17 +70,36 @@ def request_problems(ranges: dict | None, duration: float, stress_Pa: float | No
     return out
 
 
+def temperature_problems(card, temperature_K) -> list[str]:
+    """The run's temperatures (lowest, highest) against the card's [temperature] range."""
+    if temperature_K is None or card.temperature is None or card.temperature.range is None:
+        return []
+    lo, hi = card.temperature.range
+    t_min, t_max = temperature_K
+    out = []
+    if t_min < lo * (1 - 1e-9):
+        out.append(f"temperature {t_min:.5g} K is below the card's temperature range ({lo:.5g} to {hi:.5g} K)")
+    if t_max > hi * (1 + 1e-9):
+        out.append(f"temperature {t_max:.5g} K is above the card's temperature range ({lo:.5g} to {hi:.5g} K)")
+    return out
+
+
 def guard(card, duration: float, stress_Pa: float | None = None, allow_extrapolation: bool = False,
-          log=None) -> ValidityReport:
-    """Check a run before it starts; raises ValidityError outside the card's range unless allowed."""
+          log=None, temperature_K: tuple[float, float] | None = None) -> ValidityReport:
+    """Check a run before it starts; raises ValidityError outside the card's range unless allowed.
+    temperature_K: the lowest and highest temperature of the run (None: no temperature field)."""
     ranges = card.extra.get("validity")
     report = ValidityReport(ranges if isinstance(ranges, dict) else None, bool(allow_extrapolation))
     if report.ranges is None:
         report.warnings.append("the card has no [validity] table: the range its law was fitted on is unknown")
-    problems = request_problems(report.ranges, duration, stress_Pa)
+    if temperature_K is not None and card.temperature is not None and card.temperature.range is None:
+        report.warnings.append("the card's [temperature] has no range: the temperatures its law was fitted "
+                               "at are unknown")
+    problems = request_problems(report.ranges, duration, stress_Pa) + temperature_problems(card, temperature_K)
     if problems and not allow_extrapolation:
-        raise ValidityError(f"{card.source}: outside the card's validity: {'; '.join(problems)}. Shorten the "
-                            "run or fit the card on longer experiments, or allow extrapolation "
+        raise ValidityError(f"{card.source}: outside the card's validity: {'; '.join(problems)}. "
+                            "Keep the run inside the card's ranges (shorter, or at the fitted stresses and "
+                            "temperatures) or fit the card on a wider set, or allow extrapolation "
                             "(--allow-extrapolation; the results then carry the warning)")
     report.warnings += [f"extrapolated: {p}" for p in problems]
     for w in report.warnings:

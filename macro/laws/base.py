@@ -7,7 +7,9 @@ A law is a frozen dataclass of its parameters with
   scalar, ``(6,)`` for a tensor, ``(m, 6)`` for m tensors);
 * ``update(eps, history, dt) -> LawUpdate``: the stress and the consistent (algorithmic) tangent for the
   total strain ``eps`` at the end of a step of length ``dt`` (``dt = 0`` is an instantaneous step), and
-  the history at the end of the step.  Inputs are never modified, so a Newton iteration can be
+  the history at the end of the step.  ``dt`` is a number or, under a temperature field, one reduced
+  time step a_T(T) Δt per point (an array of the point shape); a number takes the same arithmetic as
+  before temperatures existed.  Inputs are never modified, so a Newton iteration can be
   repeated and a rejected step discarded.
 
 All arrays follow :mod:`macro.tensor`: components first, then the point axes ``(nelems, nqp)``.
@@ -94,30 +96,36 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
     """
     q_trial = np.asarray(q_trial, dtype=float)
     p_old = np.broadcast_to(np.asarray(p_old, dtype=float), q_trial.shape)
+    # Δt A and G may be fields (one reduced time step per point, the algorithmic modulus of a Prony
+    # solid over it); numbers stay numbers, so that path keeps its arithmetic bit for bit
+    field = [np.broadcast_to(np.asarray(v, dtype=float), q_trial.shape) if np.ndim(v) else v
+             for v in (dtA, shear)]
+    dtA, shear = field
     c3 = 3.0 * shear
     q, dq = q_trial.copy(), np.ones_like(q_trial)
-    if dtA <= 0.0:
+    if np.all(dtA <= 0.0):
         return q, dq
     # below the smallest normal number (subnormal q_trial) the point counts as unloaded: a relative
     # tolerance would underflow there
     rest = q_trial < np.finfo(float).tiny
     active = ~rest & np.isfinite(q_trial)
     qt, po = q_trial[active], p_old[active]
+    dtA_a, c3_a = _at(dtA, active), _at(c3, active)
     if qt.size:
         # ΔH = H(p_old + q_trial/3G) - H(p_old) makes 3G Δp = q_trial (formed without cancellation)
-        d, a1 = qt / c3, 1.0 + alpha
+        d, a1 = qt / c3_a, 1.0 + alpha
         if alpha == 0.0:
             dh_c = d
         else:
             with np.errstate(divide="ignore", invalid="ignore"):
                 dh_c = np.where(po > 0, po ** a1 / a1 * np.expm1(a1 * np.log1p(d / po)), d ** a1 / a1)
-        q_c = (dh_c / dtA) ** (1.0 / n)
+        q_c = (dh_c / dtA_a) ** (1.0 / n)
         x = np.where(q_c > 0, np.minimum(qt, q_c), qt)     # q_c underflows for tiny q_trial, n < 1
         lo, hi = np.zeros_like(qt), qt.copy()
         tol = 1e-14 * qt
         for _ in range(200):
-            dp, slope = _creep_term(x, po, c3, dtA, n, alpha)
-            g = x + c3 * dp - qt
+            dp, slope = _creep_term(x, po, c3_a, dtA_a, n, alpha)
+            g = x + c3_a * dp - qt
             above = g > 0
             hi = np.where(above, x, hi)
             lo = np.where(above, lo, x)
@@ -133,20 +141,26 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
                 break
         else:
             raise RuntimeError(
-                f"Norton return mapping (A dt = {dtA:.3g}, n = {n:g}, hardening = {alpha:g}) did not "
+                f"Norton return mapping (A dt = {np.max(dtA):.3g}, n = {n:g}, hardening = {alpha:g}) did not "
                 f"converge in 200 iterations at {np.count_nonzero(~converged)} points")
         q[active] = x
-        dq[active] = 1.0 / (1.0 + _creep_term(x, po, c3, dtA, n, alpha)[1])
+        dq[active] = 1.0 / (1.0 + _creep_term(x, po, c3_a, dtA_a, n, alpha)[1])
     # q_trial = 0: Δp ~ C q^e near q = 0, so g'(0) = 1 + 3G C [e = 1] (+inf for e < 1, 1 for e > 1)
     if np.any(rest):
         po, a1 = p_old[rest], 1.0 + alpha
         virgin = (po == 0) & (alpha > 0)
         e = np.where(virgin, n / a1, n)
         with np.errstate(divide="ignore"):
-            C = np.where(virgin, (a1 * dtA) ** (1.0 / a1), dtA * po ** -alpha)
-        slope = np.where(e > 1, 0.0, np.where(e < 1, np.inf, c3 * C))
+            dtA_r = _at(dtA, rest)
+            C = np.where(virgin, (a1 * dtA_r) ** (1.0 / a1), dtA_r * po ** -alpha)
+        slope = np.where(e > 1, 0.0, np.where(e < 1, np.inf, _at(c3, rest) * C))
         dq[rest] = np.where(np.isinf(slope), 1.0, 1.0 / (1.0 + slope))
     return q, dq
+
+
+def _at(v, mask):
+    """v at the masked points when it is a field, else v itself."""
+    return v[mask] if np.ndim(v) else v
 
 
 def j2_stress_and_tangent(bulk, shear, eps, s_trial, pressure_offset, dtA, n, p_old, alpha):

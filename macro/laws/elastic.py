@@ -22,7 +22,7 @@ class Elastic:
     def history_fields(self) -> dict:
         return {}
 
-    def update(self, eps: np.ndarray, history: dict, dt: float) -> LawUpdate:
+    def update(self, eps: np.ndarray, history: dict, dt) -> LawUpdate:
         pts = eps.shape[1:]
         c = tensor.isotropic_tangent(self.bulk_modulus, self.shear_modulus)
         stress = np.einsum("ij,j...->i...", c, eps)

@@ -38,7 +38,7 @@ class Norton:
     def history_fields(self) -> dict:
         return {"eps_cr": (6,), "p_cr": ()}
 
-    def update(self, eps: np.ndarray, history: dict, dt: float) -> LawUpdate:
+    def update(self, eps: np.ndarray, history: dict, dt) -> LawUpdate:
         G, K = self.shear_modulus, self.bulk_modulus
         s_trial = 2.0 * G * (tensor.deviator(eps) - history["eps_cr"])
         stress, tangent, dp, deps_cr = j2_stress_and_tangent(

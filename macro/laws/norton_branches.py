@@ -86,7 +86,7 @@ class NortonBranches:
         m = len(self.weights)
         return {"eps": (6,), "s": (m, 6), "p": (m,), "eps_cr": (6,), "p_cr": ()}
 
-    def update(self, eps: np.ndarray, history: dict, dt: float) -> LawUpdate:
+    def update(self, eps: np.ndarray, history: dict, dt) -> LawUpdate:
         pts = eps.shape[1:]
         E = self.youngs_modulus
         e_i = E * np.asarray(self.weights, dtype=float)
@@ -109,7 +109,7 @@ class NortonBranches:
             ratio = np.where(safe, x / np.where(safe, x_t, 1.0), dx)
             s_new[i] = ratio * s_t
             # Δp from the converged x (accurate where Δp << x_t, unlike x_t - x); 0 for dt = 0
-            dp = hardening_increment(dt * a * x ** n, p_old, alpha)[0] if dt > 0 \
+            dp = hardening_increment(dt * a * x ** n, p_old, alpha)[0] if np.any(np.asarray(dt) > 0) \
                 else np.zeros(pts)
             p_new[i] = p_old + dp
             total = total + ei * s_new[i]

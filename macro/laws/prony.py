@@ -23,12 +23,31 @@ from .. import tensor
 from .base import LawUpdate
 
 
-def relaxation_coefficients(times: np.ndarray, dt: float):
-    """β_i = e^(-Δt/τ_i) and γ_i = (1 - β_i) τ_i/Δt for one step."""
-    x = dt / np.asarray(times, dtype=float)
+def relaxation_coefficients(times: np.ndarray, dt):
+    """β_i = e^(-Δt/τ_i) and γ_i = (1 - β_i) τ_i/Δt for one step: shape (m,) for a number Δt, (m, *pts)
+    for a field of (reduced) time steps (one per point, from a temperature field)."""
+    times = np.asarray(times, dtype=float)
+    if np.ndim(dt) == 0:
+        x = dt / times
+        beta = np.exp(-x)
+        gamma = -np.expm1(-x) / x if dt > 0 else np.ones_like(x)
+        return beta, gamma
+    x = np.asarray(dt, dtype=float)[None] / times.reshape(-1, *(1,) * np.ndim(dt))
     beta = np.exp(-x)
-    gamma = -np.expm1(-x) / x if dt > 0 else np.ones_like(x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gamma = np.where(x > 0, -np.expm1(-x) / x, 1.0)
     return beta, gamma
+
+
+def _weighted(weights, gamma, dt):
+    """w_i γ_i with w broadcast over the point axes of a field Δt."""
+    w = np.asarray(weights)
+    return w.reshape(-1, *(1,) * np.ndim(dt)) * gamma
+
+
+def _per_component(c, strain, dt):
+    """Coefficients (m,) or (m, *pts) shaped to multiply internal variables (m, *strain.shape)."""
+    return c.reshape(c.shape[0], *(1,) * (strain.ndim - np.ndim(dt)), *np.shape(dt))
 
 
 @dataclass(frozen=True)
@@ -42,26 +61,27 @@ class RelaxingModulus:
     def infinity(self) -> float:
         return 1.0 - float(np.sum(self.weights))
 
-    def step(self, dt: float, h: np.ndarray, strain_old: np.ndarray):
+    def step(self, dt, h: np.ndarray, strain_old: np.ndarray):
         """Algorithmic modulus M_alg and stress offset f such that stress = M_alg strain_new + f
-        (per unit of 'modulus' weighting, strain is either a deviator (6, ...) or a volume strain)."""
+        (per unit of 'modulus' weighting, strain is either a deviator (6, ...) or a volume strain).
+        dt: a number, or one (reduced) time step per point; M_alg is then a field too."""
         if not self.weights:
             return self.modulus, 0.0
         beta, gamma = relaxation_coefficients(self.times, dt)
-        w = np.asarray(self.weights)
-        m_alg = self.modulus * (self.infinity + float(np.sum(w * gamma)))
-        shape = (-1,) + (1,) * strain_old.ndim
-        offset = self.modulus * np.sum(beta.reshape(shape) * h - (w * gamma).reshape(shape) * strain_old,
-                                       axis=0)
+        wg = _weighted(self.weights, gamma, dt)
+        total = np.sum(wg, axis=0)
+        m_alg = self.modulus * (self.infinity + (float(total) if np.ndim(dt) == 0 else total))
+        offset = self.modulus * np.sum(_per_component(beta, strain_old, dt) * h
+                                       - _per_component(wg, strain_old, dt) * strain_old, axis=0)
         return m_alg, offset
 
-    def advance(self, dt: float, h: np.ndarray, strain_old: np.ndarray, strain_new: np.ndarray):
+    def advance(self, dt, h: np.ndarray, strain_old: np.ndarray, strain_new: np.ndarray):
         if not self.weights:
             return h
         beta, gamma = relaxation_coefficients(self.times, dt)
-        shape = (-1,) + (1,) * strain_old.ndim
-        w = np.asarray(self.weights)
-        return beta.reshape(shape) * h + (w * gamma).reshape(shape) * (strain_new - strain_old)
+        wg = _weighted(self.weights, gamma, dt)
+        return (_per_component(beta, strain_old, dt) * h
+                + _per_component(wg, strain_old, dt) * (strain_new - strain_old))
 
 
 def shear_and_bulk(card):
@@ -87,7 +107,7 @@ class Prony:
     def history_fields(self) -> dict:
         return {"eps": (6,), "h": (len(self.shear.weights), 6), "hb": (len(self.bulk.weights),)}
 
-    def update(self, eps: np.ndarray, history: dict, dt: float) -> LawUpdate:
+    def update(self, eps: np.ndarray, history: dict, dt) -> LawUpdate:
         pts = eps.shape[1:]
         e_new, e_old = tensor.deviator(eps), tensor.deviator(history["eps"])
         th_new, th_old = tensor.trace(eps), tensor.trace(history["eps"])

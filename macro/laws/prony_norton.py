@@ -41,7 +41,7 @@ class PronyNorton:
         return {"eps": (6,), "eps_cr": (6,), "p_cr": (),
                 "h": (len(self.shear.weights), 6), "hb": (len(self.bulk.weights),)}
 
-    def update(self, eps: np.ndarray, history: dict, dt: float) -> LawUpdate:
+    def update(self, eps: np.ndarray, history: dict, dt) -> LawUpdate:
         e_ve_old = tensor.deviator(history["eps"]) - history["eps_cr"]
         th_new, th_old = tensor.trace(eps), tensor.trace(history["eps"])
         g_alg, s_off = self.shear.step(dt, history["h"], e_ve_old)
