@@ -55,3 +55,49 @@ def test_silo_example(tmp_path):
     assert s["settlement_end_m"] > 1.1 * s["settlement_t0_m"]
     for name in ("wall_pressure.csv", "settlement.csv", "wall_pressure.png", "fields.pvd"):
         assert (tmp_path / name).exists()
+
+
+def test_frozen_wall_temperature_example(tmp_path):
+    """Example 22 at smoke size (6 x 6 P2, one day).  Checked against what does not need the example:
+    the glassy response does not depend on temperature (t = 0 equal bit for bit); at -10 °C, the card's
+    reference, a_T = 1 exactly, so the uniform run is example 20's card without [temperature] bit for
+    bit; the graded wall's stationary inner-wall rate is 0.69 of the uniform one (1-D quadrature,
+    tests/radial_creep_reference.py), so it converges less (measured 29.96 against 32.68 mm) and its
+    end rate is the smaller (ratio 0.648; both walls still above their stationary rates after one day:
+    the Prony arm of tau = 1 day, measured 1.70x and 1.60x); the stationary inner hoop stress of the graded
+    wall, -5.449 MPa, lies beyond Lamé's -5.07 MPa, and the FEM moves there (measured -5.462 MPa, the
+    6 x 6 chords put it ~1 % high, see the shaft example) while the uniform wall relaxes toward -3.55 MPa."""
+    import json
+
+    import numpy as np
+
+    from icebond.macro import closed_forms as cf
+    from radial_creep_reference import log_profile, stationary_tube
+
+    s = _run("22_frozen_wall_temperature", tmp_path)
+    ex = _example("22_frozen_wall_temperature")
+    assert s["shift_factors"]["-25C"] == pytest.approx(0.19059, rel=1e-4)   # e^-1.65762, by hand
+    assert s["convergence_t0_graded_m"] == s["convergence_t0_uniform_m"]
+    plain = MaterialCard.from_dict({k: v for k, v in ex.CARD.items() if k != "temperature"})
+    model = ShaftModel(ex.A_IN, ex.B_OUT, s["pressure_Pa"], 86400.0, radial_elements=6, angular_elements=6,
+                       allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
+    ref = run_shaft(plain, model, tmp_path / "plain")   # with out: the same VTK frames, so the same steps
+    assert ref.steps == s["steps_uniform"] and ref.convergence[-1] == s["convergence_end_uniform_m"]
+    a, b, p = ex.A_IN, ex.B_OUT, s["pressure_Pa"]
+    A, n = ex.CARD["norton"]["A"], ex.CARD["norton"]["n"]
+    T = log_profile(a, b, ex.T_INNER, ex.T_OUTER)
+    rate_graded, stresses = stationary_tube(a, b, p, n, lambda r: A * ex.cuffey_paterson(T(r)))
+    rate_uniform = cf.norton_tube_convergence_rate(a, b, p, A, n)
+    assert rate_graded / rate_uniform == pytest.approx(0.69, abs=0.005)
+    assert s["convergence_end_graded_m"] < s["convergence_end_uniform_m"]
+    assert s["rate_end_graded_m_per_s"] < s["rate_end_uniform_m_per_s"]
+    assert s["rate_end_uniform_m_per_s"] > rate_uniform and s["rate_end_graded_m_per_s"] > rate_graded
+    hoop_stationary = float(stresses(a)[1][0])
+    lame = cf.lame_external(a, b, p, a)[1]
+    assert hoop_stationary < lame < s["hoop_inner_end_uniform_Pa"] < cf.norton_tube_stresses(a, b, p, n, a)[1]
+    assert s["hoop_inner_end_graded_Pa"] == pytest.approx(hoop_stationary, rel=0.016)
+    assert (s["temperature_inner_graded_K"], s["temperature_outer_graded_K"]) == pytest.approx((248.15, 273.15))
+    d = json.loads((tmp_path / "graded" / "design.json").read_text())
+    assert d["design"]["temperature"]["design_formulas_shift_factor"] == pytest.approx(6.84994, rel=1e-5)
+    for name in ("convergence_temperature.png", "graded/temperature.csv", "graded/fields.pvd", "card.toml"):
+        assert (tmp_path / name).stat().st_size > 0
