@@ -37,7 +37,7 @@ thus overestimate the convergence and underestimate the inner-face stress.  (The
 design.json assume a uniform wall; with a profile they are evaluated at the warmest shift factor, the
 conservative reading, and say so.)
 
-Run:  python examples/22_frozen_wall_temperature.py --out out/wall_t          (full size, minutes)
+Run:  python examples/22_frozen_wall_temperature.py --out out/wall_t          (full size, 8 s here)
       python examples/22_frozen_wall_temperature.py --out out/wall_t --smoke  (seconds)
 """
 from __future__ import annotations

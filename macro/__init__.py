@@ -7,7 +7,8 @@ Layout: ``card`` (the card's data model, TOML/JSON I/O and validation), ``uniaxi
 integrator of a card along the uniaxial-stress and uniaxial-strain paths, also used by coupling; numba
 kernels over arrays in ``uniaxial_kernels``), ``atomic`` (the one atomic-write helper of macro and
 coupling), ``laws`` (the 3D point laws), ``discretisation``/``loads``/``wall``/``solver``/``linsolve``
-(the FE problem), ``output`` (VTK, CSV, plots), ``shaft``/``silo``/``model``/``design`` (applications),
+(the FE problem), ``temperature`` (the card's shift factor a_T, no FE code) and ``thermal`` (temperature
+fields on the mesh, steady conduction), ``output`` (VTK, CSV, plots), ``shaft``/``silo``/``model``/``design`` (applications),
 ``closed_forms``, ``meshes``, ``tensor``, ``cli``.  macro imports numpy, scipy, scikit-fem, numba (the 1D
 kernels) and the card it is given, never ``icebond.micro`` nor ``icebond.coupling``.  Inside macro,
 ``uniaxial`` imports no other macro module (it knows cards by their attributes), ``card`` only
@@ -18,7 +19,8 @@ from __future__ import annotations
 
 import importlib
 
-from .card import CardError, ElasticParams, MaterialCard, NortonParams, PronyParams, StrengthParams, load_card
+from .card import (CardError, ElasticParams, MaterialCard, NortonParams, PronyParams, StrengthParams,
+                   TemperatureParams, load_card)
 
 _LAZY = {
     "UniaxialResponse": "uniaxial", "uniaxial_response": "uniaxial",
@@ -31,7 +33,7 @@ _LAZY = {
     "law_from_card": "laws", "REGISTRY": "laws",
     "ShaftModel": "shaft", "run_shaft": "shaft", "SiloModel": "silo", "run_silo": "silo",
     "load_model": "model", "run_model": "model", "ModelError": "model",
-    "meshes": None, "closed_forms": None, "design": None, "tensor": None,
+    "meshes": None, "closed_forms": None, "design": None, "tensor": None, "thermal": None,
 }
 
 
@@ -45,4 +47,4 @@ def __getattr__(name):
 
 
 __all__ = ["CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams", "StrengthParams",
-           "load_card", *_LAZY]
+           "TemperatureParams", "load_card", *_LAZY]
