@@ -23,6 +23,8 @@
     pressure = [ { boundary = "right", value = 2.0e6, gradient = [0.0, -1.6e4] } ]
     gravity = { density = 1800.0, acceleration = [0.0, -9.81] }
     wall = [ { boundary = "right", friction = 0.4 } ]
+    temperature = 263.15            # optional, K (card with [temperature]): uniform, or steady conduction
+                                    #   between boundaries: { left = 248.15, right = 273.15 }
     [custom.time]                   # optional: the fields of macro.solver.Controls
     creep_increment = 2e-4
     [custom.linear_solver]          # optional: the fields of macro.linsolve.LinearSolverOptions
@@ -42,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import meshes
+from . import meshes, thermal
 from .atomic import write_text
 from .discretisation import Discretisation, DiscretisationError
 from .laws import law_from_card
@@ -152,6 +154,7 @@ class CustomModel:
     controls: Controls
     frames: int = 8
     linear_solver: LinearSolverOptions = dataclasses.field(default_factory=LinearSolverOptions)
+    temperature: object = None        # K, or thermal.SteadyConduction
 
 
 def _amplitude(spec, where, src):
@@ -183,7 +186,7 @@ def _keys(item, where, src, allowed, required):
 
 def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
     allowed = ("formulation", "order", "duration", "mesh", "dirichlet", "pressure", "gravity", "wall",
-               "time", "frames", "linear_solver")
+               "time", "frames", "linear_solver", "temperature")
     _keys(t, "custom", src, allowed, ("formulation", "duration", "mesh"))
     if not _is_number(t["duration"]) or t["duration"] < 0:
         raise ModelError(f"{src}: custom.duration = {t['duration']!r}: expected a time >= 0 in s")
@@ -243,7 +246,26 @@ def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
     controls = _fill(Controls, time, "custom.time", src)
     linear = _fill(LinearSolverOptions, t.get("linear_solver", {}), "custom.linear_solver", src)
     return CustomModel(t["formulation"], int(t.get("order", 2)), mesh, dirichlet, loads, walls, controls,
-                       int(t.get("frames", 8)), linear)
+                       int(t.get("frames", 8)), linear, _temperature(t.get("temperature"), src))
+
+
+def _temperature(spec, src):
+    """custom.temperature: a number (K, uniform) or a table boundary -> K (steady conduction)."""
+    if spec is None:
+        return None
+    expected = ("an absolute temperature > 0 in K, or a table of boundary temperatures such as "
+                "{ left = 248.15, right = 273.15 } (steady conduction)")
+    if _is_number(spec):
+        if not (math.isfinite(spec) and spec > 0):
+            raise ModelError(f"{src}: custom.temperature = {spec!r}: expected {expected}")
+        return float(spec)
+    if not isinstance(spec, dict) or not spec:
+        raise ModelError(f"{src}: custom.temperature = {spec!r}: expected {expected}")
+    for name, value in spec.items():
+        if not _is_number(value) or not (math.isfinite(value) and value > 0):
+            raise ModelError(f"{src}: custom.temperature.{name} = {value!r}: expected an absolute temperature "
+                             "> 0 in K")
+    return thermal.SteadyConduction({k: float(v) for k, v in spec.items()})
 
 
 def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation: bool = False,
@@ -251,9 +273,16 @@ def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation
     disc = Discretisation(model.mesh, model.formulation, model.order)
     loads = LoadSet(disc, model.dirichlet, model.loads)
     walls = [WallInterface(disc, w, card.elastic.youngs_modulus) for w in model.walls]
+    temp = thermal.point_temperature(card, disc, model.temperature)
     problem = Problem(disc, law_from_card(card), loads, walls, strength=card.strength,
-                      linear_solver=model.linear_solver)
-    validity = guard(card, model.controls.duration, None, allow_extrapolation, log)  # after the input checks
+                      linear_solver=model.linear_solver, temperature=temp)
+    span = None
+    if isinstance(model.temperature, thermal.SteadyConduction):   # extremes on the boundaries
+        span = (min(model.temperature.boundaries.values()), max(model.temperature.boundaries.values()))
+    elif model.temperature is not None:
+        span = (model.temperature, model.temperature)
+    validity = guard(card, model.controls.duration, None, allow_extrapolation, log,
+                     temperature_K=span)  # after the input checks
     rows = []
 
     def record(prob, st):

@@ -449,3 +449,47 @@ def test_shaft_outside_the_temperature_range_runs_when_allowed_and_says_so(tmp_p
     v = json.loads((out / "validity.json").read_text())
     assert not v["within_validity"]
     assert any("temperature 275 K is above the card's temperature range" in w for w in v["warnings"])
+
+
+# -- model files -------------------------------------------------------------------------------------
+CUSTOM = """model = "custom"
+[custom]
+formulation = "axisymmetric"
+order = 2
+duration = 2.0e4
+mesh = {{ generator = "rectangle", x = [1.0, 2.0], y = [0.0, 0.25], n = [6, 1] }}
+dirichlet = [ {{ boundary = "bottom", components = ["z"] }}, {{ boundary = "top", components = ["z"] }} ]
+pressure = [ {{ boundary = "right", value = 1.0e6 }} ]
+{temperature}
+"""
+
+
+def _custom(tmp_path, card_path, temperature, name):
+    from icebond.macro.model import load_model, run_model
+    (tmp_path / f"{name}.toml").write_text(CUSTOM.format(temperature=temperature))
+    kind, model = load_model(tmp_path / f"{name}.toml")
+    return run_model(kind, model, load_card(card_path))[1]
+
+
+def test_custom_model_temperature_uniform_and_conduction(tmp_path, tcard):
+    """custom.temperature: at the reference the run is the one without a temperature bit for bit; the
+    conduction table gives the ring the log profile and creeps between the uniform end temperatures."""
+    plain = _custom(tmp_path, tcard, "", "plain")
+    ref = _custom(tmp_path, tcard, "temperature = 263.15", "ref")
+    assert np.array_equal(ref.u, plain.u)
+    grad = _custom(tmp_path, tcard, "temperature = { left = 248.15, right = 273.15 }", "grad")
+    ends = [_custom(tmp_path, tcard, f"temperature = {T}", f"u{T}").u.min() for T in (248.15, 273.15)]
+    assert ends[1] < grad.u.min() < ends[0]         # u_r < 0: inward; warmer creeps more
+
+
+@pytest.mark.parametrize("temperature, fragment", [
+    ("temperature = -4.0", "custom.temperature = -4.0: expected an absolute temperature > 0 in K, or a table"),
+    ("temperature = \"cold\"", "custom.temperature = 'cold': expected an absolute temperature"),
+    ("temperature = { left = 0.0 }", "custom.temperature.left = 0.0: expected an absolute temperature > 0"),
+    ("temperature = { inner = 250.0 }", "temperature boundary 'inner': expected one of the mesh's boundaries"),
+])
+def test_custom_model_temperature_errors_one_line(tmp_path, tcard, capsys, temperature, fragment):
+    (tmp_path / "m.toml").write_text(CUSTOM.format(temperature=temperature))
+    rc = main(["run", str(tmp_path / "m.toml"), "--card", str(tcard), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert rc == 2 and fragment in err, err
