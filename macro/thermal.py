@@ -57,11 +57,12 @@ def solve_conduction(disc, spec: SteadyConduction) -> np.ndarray:
     K = skfem.asm(conduction, basis)
     T = np.zeros(basis.N)
     fixed = []
+    named = disc.mesh.boundaries or {}
     for name, value in spec.boundaries.items():
-        if name not in disc.mesh.boundaries:
-            known = ", ".join(sorted(disc.mesh.boundaries)) or "none"
+        if name not in named:
+            known = ", ".join(sorted(named)) or "none"
             raise ValueError(f"temperature boundary {name!r}: expected one of the mesh's boundaries ({known})")
-        dofs = basis.get_dofs(disc.mesh.boundaries[name]).all()
+        dofs = basis.get_dofs(named[name]).all()
         T[dofs] = value
         fixed.append(dofs)
     T = skfem.solve(*skfem.condense(K, np.zeros(basis.N), x=T, D=np.unique(np.concatenate(fixed))))

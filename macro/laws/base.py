@@ -98,9 +98,8 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
     p_old = np.broadcast_to(np.asarray(p_old, dtype=float), q_trial.shape)
     # Δt A and G may be fields (one reduced time step per point, the algorithmic modulus of a Prony
     # solid over it); numbers stay numbers, so that path keeps its arithmetic bit for bit
-    field = [np.broadcast_to(np.asarray(v, dtype=float), q_trial.shape) if np.ndim(v) else v
-             for v in (dtA, shear)]
-    dtA, shear = field
+    dtA, shear = (np.broadcast_to(np.asarray(v, dtype=float), q_trial.shape) if np.ndim(v) else v
+                  for v in (dtA, shear))
     c3 = 3.0 * shear
     q, dq = q_trial.copy(), np.ones_like(q_trial)
     if np.all(dtA <= 0.0):
