@@ -14,14 +14,22 @@ def _parser() -> argparse.ArgumentParser:
                                    "rates, creep, relaxation and a confined test, over several packing seeds; "
                                    "restartable.",
                        epilog="examples:\n  mpiexec -n 2 icebond coupling experiments --quick --out runs/exp\n"
-                              "  icebond coupling fit runs/exp --out card.toml --time-scale 200\n",
+                              "  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
+                              "  icebond coupling experiments --quick --out runs/expT --temperatures 248.15 263.15 "
+                              "273.15\n",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("case", nargs="?", help="micro case TOML (default: the paper's polyethylene, 100 %%)")
     e.add_argument("--out", required=True, help="output folder (made if missing; finished runs are kept)")
     e.add_argument("--quick", action="store_true", help="reduced set: fewer rates and seeds, short holds, "
                                                          "smaller specimen (a few minutes)")
     e.add_argument("--seeds", type=int, default=None, help="number of packing seeds (default 5, quick 2)")
+    e.add_argument("--temperatures", type=float, nargs="+", default=None, metavar="K",
+                   help="run the set at each of these temperatures (K, at least 2, distinct; the fit needs 3) "
+                        "into OUT/T<K>K/ and OUT/temperatures.json, as one task farm")
     f = sub.add_parser("fit", help="fit the homogenised law to an experiments folder and write the card",
+                       description="Fit the card to an experiments folder; a folder with temperatures.json "
+                                   "(experiments --temperatures) gives a temperature-dependent card "
+                                   "(time-temperature superposition, coupling/README.md 'Temperature').",
                        epilog="examples:\n  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
                               "  icebond coupling fit runs/exp --out card_prony.toml --law prony-norton\n",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -58,10 +66,15 @@ def _experiments(args) -> int:
 
     from .experiments import run_experiments
 
+    if args.temperatures is not None:   # checked here so that the message names the option
+        from .temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures
+
+        check_temperatures(args.temperatures, "--temperatures", MIN_EXPERIMENT_TEMPERATURES)
     job = world()
     root = job.is_root
     path = run_experiments(args.case, args.out, quick=args.quick, seeds=args.seeds, comm=job,
-                           progress=(lambda s: print(s, flush=True)) if root else (lambda s: None))
+                           progress=(lambda s: print(s, flush=True)) if root else (lambda s: None),
+                           temperatures=args.temperatures)
     if root:
         print(f"experiments written to {path}")
     return 0
@@ -73,8 +86,11 @@ def _fit(args) -> int:
 
     from .fit import fit_experiments, write_card
     from .report import plot_fit
+    from .temperature_set import is_temperature_set
     from .timescale import to_real_time
 
+    if is_temperature_set(args.folder):
+        return _fit_temperatures(args)
     result = fit_experiments(args.folder, law=args.law)
     out = Path(args.out)
     # the card may go to real time; the plots compare the law with the micro curves in micro time
@@ -85,4 +101,30 @@ def _fit(args) -> int:
     print(f"law {result.card.law}: card written to {out} (and {out.with_suffix('.json')}); {len(pngs)} plots "
           f"in {report}; "
           f"hold-out RMS {hold.get('max_rms', float('nan')):.3f} (target {hold.get('target_rms', 0.1)})")
+    return 0
+
+
+def _fit_temperatures(args) -> int:
+    """A folder with temperatures.json: the temperature-dependent card (coupling/fit_temperature.py)."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from .fit import write_card
+    from .fit_temperature import fit_temperatures
+    from .report_temperature import plot_temperature_fit
+    from .timescale import to_real_time
+
+    result = fit_temperatures(args.folder, law=args.law)
+    out = Path(args.out)
+    # the shift factors are dimensionless: only the base card's times and rates go to real time
+    write_card(replace(result, card=to_real_time(result.card, args.time_scale)), out)
+    report = out.parent / f"{out.stem}_report"
+    pngs = plot_temperature_fit(result, report)
+    law, hold, base = result.law, result.holdout, result.base.holdout
+    q = f", Q = {law.activation_energy:.4g} J/mol" if law.law == "arrhenius" else ""
+    print(f"law {result.card.law}, temperature law {law.law}{q} at {', '.join(f'{T:g}' for T in law.temperatures)} K "
+          f"(reference {result.reference:g} K): card written to {out} (and {out.with_suffix('.json')}); "
+          f"{len(pngs)} plots in {report}; hold-out RMS {base.get('max_rms', float('nan')):.3f} at the "
+          f"reference, {hold['max_rms']:.3f} at {hold['temperature_K']:g} K from the other temperatures "
+          f"(target {hold['target_rms']}{'' if hold['within_target'] else ': ABOVE'})")
     return 0

@@ -17,6 +17,11 @@ Phase 1 runs the rate tests (their peaks set the creep levels and the relaxation
 rest. Each phase is one batch (`micro.batch.run_batch`), so `mpiexec -n K icebond coupling
 experiments ...` farms the runs over the ranks. The result is DIR/experiments.json and one
 experiment.csv per run in the format coupling.fit reads.
+
+With ``temperatures`` the same set runs at each temperature ([loading] temperature of the case) as one
+task farm (phase 1: the rate tests of every temperature; phase 2: the rest of every temperature, each
+temperature's levels from its own phase 1), into DIR/T<K>K/ (each an ordinary experiments folder) and
+DIR/temperatures.json (the layout: :mod:`coupling.temperature_set`).
 """
 from __future__ import annotations
 
@@ -46,6 +51,8 @@ class Plan:
     relax_fraction: float = 0.5     # relaxation strain / peak strain at the base rate
     scale: float = 1.0              # specimen scale of the base case (paper cases only)
     end_strain: float = 0.06
+    relaxation: bool = True         # the relaxation test of each seed
+    confined: bool = True           # the confined base-rate test of each seed
 
     @classmethod
     def quick(cls) -> "Plan":
@@ -92,57 +99,148 @@ def _variant(base: Case, name: str, seed: int, **loading) -> Case:
     return case_from_dict(d, source=name, base_dir=base.base_dir)
 
 
-def _write_batch(folder: Path, name: str, cases: list[Case]) -> Path:
-    """Case files plus a batch file listing them (only rank 0 calls this)."""
-    cdir = folder / "cases"
-    cdir.mkdir(parents=True, exist_ok=True)
+def _write_batch(out: Path, name: str, entries: list[tuple[str, str, Case]]) -> Path:
+    """Case files plus a batch file listing them (only rank 0 calls this). ``entries``: (name of the
+    run in the batch, case file relative to ``out``, case)."""
     lines = []
-    for c in cases:
-        (cdir / f"{c.name}.toml").write_text(case_to_toml(c))
-        lines += ["[[cases]]", f'name = "{c.name}"', f'file = "cases/{c.name}.toml"', ""]
-    path = folder / f"{name}.toml"
+    for run_name, rel, c in entries:
+        path = out / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(case_to_toml(c))
+        lines += ["[[cases]]", f'name = "{run_name}"', f'file = "{rel}"', ""]
+    path = out / f"{name}.toml"
     path.write_text("\n".join(lines))
     return path
 
 
+@dataclass
+class _Set:
+    """The experiments at one temperature: their folder (experiments.json, cases/, runs/), the base
+    case, and where their runs sit in the batch (``prefix`` + name, relative to the batch's folder)."""
+    folder: Path
+    base: Case
+    rel: str                    # the folder relative to the batch file's folder ("" or "T248.15K/")
+    prefix: str                 # batch names: "" (runs in out/runs) or "T248.15K/runs/" (runs in out)
+    temperature: float | None = None
+    rate_cases: list = field(default_factory=list)
+    cases: list = field(default_factory=list)
+    meta: dict = field(default_factory=dict)
+    levels: dict = field(default_factory=dict)
+
+    def entries(self, cases):
+        return [(self.prefix + c.name, f"{self.rel}cases/{c.name}.toml", c) for c in cases]
+
+    def where(self) -> str:
+        return "" if self.temperature is None else f" at {self.temperature:g} K"
+
+
+def _at_temperature(base: Case, temperature: float) -> Case:
+    from icebond.micro.case import case_from_dict
+
+    d = base.to_dict()
+    d["loading"]["temperature"] = float(temperature)
+    return case_from_dict(d, source=f"{base.name} at {temperature:g} K", base_dir=base.base_dir)
+
+
 def run_experiments(case_path, out, quick: bool = False, seeds: int | None = None, comm=None,
-                    progress=print) -> Path:
-    """Run the whole set into `out`; returns out/experiments.json."""
+                    progress=print, *, temperatures=None, plan: Plan | None = None) -> Path:
+    """Run the whole set into `out`; returns out/experiments.json.
+
+    ``temperatures`` (K, at least two, distinct, > 0): the set at each temperature ([loading]
+    temperature of the case), as one task farm: phase 1 holds the rate tests of every temperature,
+    phase 2 the rest of every temperature, each temperature's creep levels and relaxation strain from
+    its own rate tests. Then out/T<K>K/ is an ordinary experiments folder for each, and the return
+    value is out/temperatures.json (:mod:`coupling.temperature_set`).
+    ``plan``: the experiment plan (default: ``Plan.quick()`` with ``quick``, else ``Plan()``).
+    """
+    from dataclasses import replace
+
     from icebond.micro.mpi import ranks
 
+    from .temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures, folder_name
+
     job = ranks(comm)
-    plan = Plan.quick() if quick else Plan()
+    plan = plan if plan is not None else (Plan.quick() if quick else Plan())
     if seeds is not None:
-        plan.seeds = list(range(int(seeds)))
+        plan = replace(plan, seeds=list(range(int(seeds))))
     out = Path(out)
+    temps = None if temperatures is None else check_temperatures(
+        list(temperatures), "temperatures", MIN_EXPERIMENT_TEMPERATURES)
     base = _base_case(case_path, plan)
+    base.loading.end_strain = base.loading.end_strain or plan.end_strain
+    if temps is None:
+        sets, runs_root = [_Set(out, base, "", "")], out / "runs"
+    else:
+        sets = [_Set(out / folder_name(T), _at_temperature(base, T), f"{folder_name(T)}/",
+                     f"{folder_name(T)}/runs/", T) for T in temps]
+        runs_root = out
     H = base.packing.specimen_height
     v0 = base.loading.punch_velocity
     r0 = v0 / H
-    base.loading.end_strain = base.loading.end_strain or plan.end_strain
 
     def rate_name(f, seed):
         return f"rate_{_tag(f * r0)}_seed{seed}"
 
-    # phase 1: rate tests
-    rate_cases = [_variant(base, rate_name(f, s), s, punch_velocity=v0 * f, end_strain=base.loading.end_strain,
-                           end_time=None, control="velocity", hold_strain=None, lateral_wall=False)
-                  for s in plan.seeds for f in plan.rate_factors]
-    batch1 = job.on_root(lambda: str(_write_batch(out, "phase1_rates", rate_cases)))
-    progress(f"[experiments] phase 1: {len(rate_cases)} constant-rate tests")
-    rep1 = run_batch(batch1, out / "runs", comm=job, progress=progress)
-    summaries = {c.name: json.loads((out / "runs" / c.name / "summary.json").read_text())
-                 for c in rate_cases if (out / "runs" / c.name / "summary.json").is_file()}
+    # phase 1: the rate tests of every temperature
+    for st in sets:
+        st.rate_cases = [_variant(st.base, rate_name(f, s), s, punch_velocity=v0 * f,
+                                  end_strain=base.loading.end_strain, end_time=None, control="velocity",
+                                  hold_strain=None, lateral_wall=False)
+                         for s in plan.seeds for f in plan.rate_factors]
+    entries1 = [e for st in sets for e in st.entries(st.rate_cases)]
+    batch1 = job.on_root(lambda: str(_write_batch(out, "phase1_rates", entries1)))
+    at = "" if temps is None else f" at {len(temps)} temperatures"
+    progress(f"[experiments] phase 1: {len(entries1)} constant-rate tests{at}")
+    rep1 = run_batch(batch1, runs_root, comm=job, progress=progress)
+    # phase 2: creep, relaxation, confined; each temperature's levels from its own rate tests
+    for st in sets:
+        _phase2_cases(st, plan, rate_name, v0, r0, rep1)
+    entries2 = [e for st in sets for e in st.entries(st.cases)]
+    rep2 = {"failed": []}
+    if entries2:
+        batch2 = job.on_root(lambda: str(_write_batch(out, "phase2_creep_relax_confined", entries2)))
+        progress(f"[experiments] phase 2: {len(entries2)} creep, relaxation and confined tests{at}")
+        rep2 = run_batch(batch2, runs_root, comm=job, progress=progress)
+    failed = rep1["failed"] + rep2["failed"]
+
+    def finish():
+        paths = [_finish_set(st, plan, quick, H, r0, failed) for st in sets]
+        if temps is None:
+            return str(paths[0])
+        from icebond.micro.compression import temperature_factors
+
+        from .temperature_set import write_index
+
+        bm = base.bond_material
+        bond = {"reference_temperature_K": bm.reference_temperature,
+                "activation_energy_J_per_mol": bm.activation_energy,
+                "activation_switch_temperature_K": bm.activation_switch_temperature,
+                "strength_temperature_coefficient_per_K": bm.strength_temperature_coefficient}
+        return str(write_index(out, temps, bm.reference_temperature, case=base.name, bond=bond,
+                               creep_factors=[temperature_factors(st.base)[0] for st in sets],
+                               extra={"case_sha256": base.digest(), "icebond_version": _version(),
+                                      "seeds": plan.seeds, "quick": quick}))
+
+    return Path(job.on_root(finish))
+
+
+def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: dict) -> None:
+    """The creep, relaxation and confined cases of one temperature, from its own rate tests."""
+    base = st.base
+    runs = st.folder / "runs"
+    summaries = {c.name: json.loads((runs / c.name / "summary.json").read_text())
+                 for c in st.rate_cases if (runs / c.name / "summary.json").is_file()}
     slow = [summaries[rate_name(min(plan.rate_factors), s)] for s in plan.seeds
             if rate_name(min(plan.rate_factors), s) in summaries]
     basis = [summaries[rate_name(1.0, s)] for s in plan.seeds if rate_name(1.0, s) in summaries] or slow
     if not slow or not basis:
-        raise RuntimeError(f"phase 1 failed for every seed ({rep1['failed']}): no strength to set creep levels")
+        raise RuntimeError(f"phase 1 failed for every seed{st.where()} ({rep1['failed']}): no strength to set "
+                           "creep levels")
     peak_slow = float(np.mean([s["peak_stress_Pa"] for s in slow]))
     peak_strain = float(np.mean([s["peak_strain"] for s in basis]))
     modulus = float(np.nanmean([s["youngs_modulus_Pa"] or math.nan for s in basis]))
-    # phase 2: creep, relaxation, confined
-    cases, meta = [], {}
+    st.levels = {"peak_stress_slowest_Pa": peak_slow, "peak_strain_base": peak_strain}
+    cases, meta = st.cases, st.meta
     for s in plan.seeds:
         for frac in plan.creep_fractions:
             sig = frac * peak_slow
@@ -153,39 +251,42 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
                                   end_time=ramp + plan.hold_time, end_strain=min(0.5, 3 * peak_strain),
                                   punch_velocity=v0, hold_strain=None, lateral_wall=False))
             meta[name] = {"kind": "creep", "stress_Pa": sig, "ramp_time_s": ramp}
-        eps = plan.relax_fraction * peak_strain
-        name = f"relax_{_tag(eps)}_seed{s}"
-        ramp = eps / (4.0 * r0)
-        cases.append(_variant(base, name, s, punch_velocity=4.0 * v0, hold_strain=eps, end_time=ramp + plan.hold_time,
-                              end_strain=None, control="velocity", lateral_wall=False))
-        meta[name] = {"kind": "relaxation", "strain": eps, "ramp_time_s": ramp}
-        name = f"confined_rate_{_tag(r0)}_seed{s}"
-        cases.append(_variant(base, name, s, punch_velocity=v0, end_strain=peak_strain, end_time=None,
-                              control="velocity", hold_strain=None, lateral_wall=True))
-        meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
-    batch2 = job.on_root(lambda: str(_write_batch(out, "phase2_creep_relax_confined", cases)))
-    progress(f"[experiments] phase 2: {len(cases)} creep, relaxation and confined tests")
-    rep2 = run_batch(batch2, out / "runs", comm=job, progress=progress)
+        if plan.relaxation:
+            eps = plan.relax_fraction * peak_strain
+            name = f"relax_{_tag(eps)}_seed{s}"
+            ramp = eps / (4.0 * r0)
+            cases.append(_variant(base, name, s, punch_velocity=4.0 * v0, hold_strain=eps,
+                                  end_time=ramp + plan.hold_time, end_strain=None, control="velocity",
+                                  lateral_wall=False))
+            meta[name] = {"kind": "relaxation", "strain": eps, "ramp_time_s": ramp}
+        if plan.confined:
+            name = f"confined_rate_{_tag(r0)}_seed{s}"
+            cases.append(_variant(base, name, s, punch_velocity=v0, end_strain=peak_strain, end_time=None,
+                                  control="velocity", hold_strain=None, lateral_wall=True))
+            meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
 
-    def finish():
-        experiments = []
-        for c in rate_cases + cases:
-            run = out / "runs" / c.name
-            if not (run / "summary.json").is_file():
-                continue
-            entry = {"name": c.name, "seed": c.packing.seed, "confined": False,
-                     "curve": f"runs/{c.name}/experiment.csv"}
-            entry |= meta.get(c.name, {"kind": "rate", "strain_rate": c.loading.punch_velocity / H})
-            experiments.append(entry)
-            _experiment_csv(run)
-        data = {"case": base.name, "case_sha256": base.digest(), "icebond_version": _version(),
-                "seeds": plan.seeds, "quick": quick,
-                "base_strain_rate": r0, "peak_stress_slowest_Pa": peak_slow, "peak_strain_base": peak_strain,
-                "failed": sorted(rep1["failed"] + rep2["failed"]), "experiments": experiments}
-        write_json(out / "experiments.json", data)
-        return str(out / "experiments.json")
 
-    return Path(job.on_root(finish))
+def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: list) -> Path:
+    """One temperature's experiments.json and experiment.csv files (only rank 0 calls this)."""
+    experiments = []
+    for c in st.rate_cases + st.cases:
+        run = st.folder / "runs" / c.name
+        if not (run / "summary.json").is_file():
+            continue
+        entry = {"name": c.name, "seed": c.packing.seed, "confined": False,
+                 "curve": f"runs/{c.name}/experiment.csv"}
+        entry |= st.meta.get(c.name, {"kind": "rate", "strain_rate": c.loading.punch_velocity / H})
+        experiments.append(entry)
+        _experiment_csv(run)
+    mine = sorted(f.removeprefix(st.prefix) for f in failed if f.startswith(st.prefix))
+    data = {"case": st.base.name, "case_sha256": st.base.digest(), "icebond_version": _version(),
+            "seeds": plan.seeds, "quick": quick, "base_strain_rate": r0,
+            "peak_stress_slowest_Pa": st.levels["peak_stress_slowest_Pa"],
+            "peak_strain_base": st.levels["peak_strain_base"], "failed": mine, "experiments": experiments}
+    if st.temperature is not None:
+        data["temperature_K"] = st.temperature
+    write_json(st.folder / "experiments.json", data)
+    return st.folder / "experiments.json"
 
 
 def _experiment_csv(run: Path) -> None:

@@ -33,8 +33,10 @@ _PARAM_LABELS = {"youngs_modulus": "E", "poisson": "ν", "creep_rate_at_sigma_re
                  "n": "n", "hardening": "α", "sigma_0": "σ_0", "k": "k"}
 
 
-def plot_fit(result: FitResult, folder) -> list[Path]:
-    """Write the figures, report.json and report.txt; return their paths."""
+def plot_fit(result: FitResult, folder, *, report_extra: dict | None = None, text_extra: str = "") -> list[Path]:
+    """Write the figures, report.json and report.txt; return their paths. ``report_extra`` (entries
+    added to report.json) and ``text_extra`` (lines appended to report.txt): a fit built on this one,
+    e.g. the temperature fit (:mod:`coupling.report_temperature`)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     out = []
@@ -48,8 +50,8 @@ def plot_fit(result: FitResult, folder) -> list[Path]:
         out.append(_save(_seeds_figure(result), folder / "seeds.png"))
     if result.card.strength is not None:
         out.append(_save(_strength_figure(result), folder / "strength.png"))
-    out.append(write_json(folder / "report.json", report_dict(result)))
-    out.append(write_text(folder / "report.txt", summary_text(result)))
+    out.append(write_json(folder / "report.json", report_dict(result) | dict(report_extra or {})))
+    out.append(write_text(folder / "report.txt", summary_text(result) + text_extra))
     return [Path(p) for p in out]
 
 

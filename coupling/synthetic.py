@@ -149,6 +149,34 @@ def write_synthetic_experiments(folder, card: MaterialCard, seeds, rates, creep_
     return SyntheticSet(folder, path, cards)
 
 
+def write_synthetic_temperature_set(folder, card, temperatures, shift, reference: float, *,
+                                    creep_factors=None, **kw) -> dict[float, SyntheticSet]:
+    """Synthetic experiments at several temperatures in the runner's layout
+    (:mod:`coupling.temperature_set`: DIR/T<K>K/ and DIR/temperatures.json).
+
+    At temperature T the experiments are those of ``card`` with every rate multiplied by ``shift(T)``
+    (a thermorheologically simple material; ``shift``: a callable of T or one factor per temperature),
+    written by :func:`write_synthetic_experiments` with ``kw``. ``card`` may be a dict {T: card} to give
+    a temperature its own card (data that break superposition). ``reference``: the case's reference
+    temperature that temperatures.json records; ``creep_factors``: the bond factors it records (None:
+    none, as a set without micro runs)."""
+    from .temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures, folder_name, write_index
+    from .timescale import shift_rates
+
+    folder = Path(folder)
+    temps = check_temperatures(list(temperatures), "temperatures", MIN_EXPERIMENT_TEMPERATURES)
+    factors = [float(shift(T)) for T in temps] if callable(shift) else [float(a) for a in shift]
+    if len(factors) != len(temps):
+        raise ValueError(f"shift = {shift!r}: expected one factor per temperature ({len(temps)})")
+    out = {}
+    for T, a in zip(temps, factors):
+        c = card[T] if isinstance(card, dict) else card
+        out[T] = write_synthetic_experiments(folder / folder_name(T), shift_rates(c, a), **kw)
+    write_index(folder, temps, reference, case=kw.get("case", "synthetic"), creep_factors=creep_factors,
+                extra={"synthetic_shift": factors})
+    return out
+
+
 def simulate(card, t, substeps: int = 16, **kw) -> PathResponse:
     """The law on a sample grid, Richardson-extrapolated over the dashpot sub-steps: backward Euler is
     first order, so 2 y(2s) - y(s) is second order and the samples stand for the continuous law."""

@@ -10,9 +10,14 @@ constant of the card is stretched by S and every rate shrinks by S:
 
 while the moduli, weights, n, sigma_0 and k are unchanged (a pure change of the time unit). The card
 records the factor in [provenance] time_scale so the change is never applied twice silently.
+
+A card's [temperature] table (shift factors: dimensionless) is kept as it is. :func:`shift_rates`
+multiplies every rate by a shift factor a (the card at another temperature, in reduced time ξ = a t):
+the same scaling with S = 1/a, without the bookkeeping of a change of unit.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from icebond.macro.card import MaterialCard
@@ -28,15 +33,7 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
         raise ValueError(f"card: [provenance] time_scale = {done}: the card is already in real time")
     if factor == 1.0:
         return card
-    prony = card.prony
-    if prony is not None:
-        prony = replace(prony, times=tuple(t * factor for t in prony.times),
-                        bulk_times=None if prony.bulk_times is None else tuple(t * factor for t in prony.bulk_times))
-    norton = card.norton if card.norton is None else replace(card.norton, A=card.norton.A / factor)
-    strength = card.strength if card.strength is None else replace(card.strength, rate_0=card.strength.rate_0 / factor)
-    branches = card.branches
-    if branches is not None:   # ṗ_i = a_i |s_i|^n p_i^(-α): a rate, like Norton's A
-        branches = replace(branches, rates=tuple(a / factor for a in branches.rates))
+    prony, norton, branches, strength = _stretched(card, factor)
     prov["time_scale"] = float(factor)
     prov["time_scale_note"] = ("relaxation times x S, Norton A / S, branch rates / S, strength rate_0 / S: "
                                "micro (accelerated) time converted to real time")
@@ -53,10 +50,35 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
     return replace(card, prony=prony, norton=norton, branches=branches, strength=strength, extra=extra)
 
 
+def shift_rates(card: MaterialCard, a: float) -> MaterialCard:
+    """The same law with every rate multiplied by ``a`` (> 0): the card in reduced time ξ = a t, i.e. at
+    a temperature whose shift factor is ``a`` (thermorheological simplicity). Unlike :func:`to_real_time`
+    this changes no table but the law's (the rates' unit stays; the card is not "in another time")."""
+    if not (a > 0 and math.isfinite(a)):
+        raise ValueError(f"shift factor {a!r}: expected a finite factor > 0")
+    if a == 1.0:
+        return card
+    prony, norton, branches, strength = _stretched(card, 1.0 / a)
+    return replace(card, prony=prony, norton=norton, branches=branches, strength=strength)
+
+
+def _stretched(card: MaterialCard, S: float):
+    """(prony, norton, branches, strength) of the card with its times x S and its rates / S."""
+    prony = card.prony
+    if prony is not None:
+        prony = replace(prony, times=tuple(t * S for t in prony.times),
+                        bulk_times=None if prony.bulk_times is None else tuple(t * S for t in prony.bulk_times))
+    norton = card.norton if card.norton is None else replace(card.norton, A=card.norton.A / S)
+    strength = card.strength if card.strength is None else replace(card.strength, rate_0=card.strength.rate_0 / S)
+    branches = card.branches
+    if branches is not None:   # ṗ_i = a_i |s_i|^n p_i^(-α): a rate, like Norton's A
+        branches = replace(branches, rates=tuple(r / S for r in branches.rates))
+    return prony, norton, branches, strength
+
+
 def _rescale_tables(extra: dict, S: float) -> dict:
     """The fit's own tables in real time too: every time (keys ending in "_s", E(t) times, the tau grid)
     x S, creep parameters and rates / S."""
-    import math
 
     def times(v):
         return [x * S for x in v] if isinstance(v, list) else v * S
