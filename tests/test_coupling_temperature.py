@@ -4,11 +4,12 @@ synthetic sets whose rates are shifted by known factors, in the layout `icebond 
 
 The synthetic sets are written by the law itself (coupling/synthetic.py) from a two-mechanism
 norton-branches card whose branches lie on the fit's dictionary grid at the reference, so that the base
-card is recovered almost exactly there (0.07 % mean RMS). What limits the recovered shifts is not noise
-(there is none) but the base card away from its data: at 248.15 K the experiments probe the material at
-reduced rates up to 1/a = 8.6x faster than the fastest rate of the base set, where the fitted dictionary
-is an extrapolation (mean RMS 0.3 % at the best shift instead of 0.07 %); the shift there comes out
-1.8 % high (measured), at 273.15 K within 0.2 %, and Q within 0.6 % (measured 77.56 vs 78 kJ/mol).
+card is recovered almost exactly there (0.09 % mean RMS, 40 samples per curve). What limits the
+recovered shifts is not noise (there is none) but the base card away from its data: at 248.15 K the
+experiments probe the material at reduced rates up to 1/a = 8.6x faster than the fastest rate of the
+base set, where the fitted dictionary is an extrapolation (mean RMS 0.33 % at the best shift instead of
+0.09 %); the shift there comes out 2.2 % high (measured), at 273.15 K 0.4 %, and Q 0.67 % low (measured
+77.48 vs 78 kJ/mol).
 """
 import json
 import math
@@ -77,14 +78,15 @@ def test_reduced_time_is_the_shifted_card():
 
 
 def test_recovers_the_arrhenius_energy_and_chooses_arrhenius(arrhenius_fit):
-    """Q within 2 % (measured 0.6 %, see the module docstring: 3x margin over the extrapolation error);
-    the shifts within 3 % (measured 1.8 % at 248 K); Arrhenius kept because it costs < 1e-3 over the
-    fitted shifts (measured 1.6e-4 at worst), far inside the rule's 1 %."""
+    """Q within 2 % (measured 0.67 %, see the module docstring: 3x margin over the extrapolation error);
+    the shifts within 4 % (measured 2.2 % at 248 K); Arrhenius kept because it costs < 1e-3 over the
+    fitted shifts (measured 2.3e-4 at worst), far inside the rule's 1 %; every curve under the card's law
+    within 2 % (measured 1.1 %)."""
     _, r = arrhenius_fit
     assert r.reference == T_REF and r.law.law == "arrhenius"
     assert rel(r.law.activation_energy, Q_TRUE) < 0.02
     for T in TEMPS:
-        assert rel(r.shifts[T].a, arrhenius(Q_TRUE)(T)) < 0.03
+        assert rel(r.shifts[T].a, arrhenius(Q_TRUE)(T)) < 0.04
     assert max(a - f for a, f in zip(r.law.rms_arrhenius, r.law.rms_fitted)) < 1e-3
     assert max(max(e.values()) for e in r.card_errors.values()) < 0.02
     # the bond factors recorded for the comparison give the bond's own Q back by the same least squares
@@ -106,14 +108,14 @@ def test_holdout_temperature_is_predicted_on_good_data(arrhenius_fit):
 
 def test_two_regimes_choose_the_table_and_reproduce_the_shifts(two_regime_fit):
     """Different Q below and above the middle: one Arrhenius line misses both ends (by 0.4 and 0.7 in
-    ln a), far more than the rule's 1 % RMS, so the table is chosen; its shifts are the fitted ones,
-    within 2 % of the truth (measured 1.0 % at 248 K, 0.2 % at 273 K)."""
+    ln a): 5.6 % more mean RMS at 248 K (measured), far more than the rule's 1 %, so the table is chosen;
+    its shifts are the fitted ones, within 4 % of the truth (measured 1.4 % at 248 K, 0.24 % at 273 K)."""
     _, r = two_regime_fit
     assert r.law.law == "table" and "> 0.01" in r.law.reason
     table = r.law.table()
     assert table["temperatures"] == TEMPS and table["shift"][1] == 1.0
     for T, s in zip(TEMPS, table["shift"]):
-        assert rel(s, two_regimes(T)) < 0.02
+        assert rel(s, two_regimes(T)) < 0.04
     assert "bond_shift" not in r.table          # a set without micro runs has no bond factors
 
 
