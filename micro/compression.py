@@ -66,6 +66,17 @@ class CompressionTest:
     servo: StressServo | None = None  # control = "stress"
     stopped_after_peak: bool = False
     mean_diameter: float = 0.0  # of the particles of the whole system
+    # wall time of the run's earlier segments (restarts from checkpoints) and when this segment began;
+    # None: a checkpoint written before wall time was recorded, so the total is unknown
+    wall_before: float | None = 0.0
+    segment_started: float = 0.0
+    restarts: int = 0
+
+    def wall_seconds(self) -> float | None:
+        """Wall time of the whole run so far, over every restart (None if an old checkpoint lacked it)."""
+        if self.wall_before is None:
+            return None
+        return self.wall_before + time.perf_counter() - self.segment_started
 
     def __post_init__(self):
         self.meter = WallForceMeter(self.sim)
@@ -461,6 +472,7 @@ def run(case: Case, out: str | Path | None = None, progress: bool | None = None,
 def _run(case, out, progress, test, restart) -> CompressionResult:
     t0 = time.perf_counter()
     test = test or build(case)
+    test.segment_started = t0
     sim = test.sim
     root = sim.domain.is_root
     out = Path(out) if out is not None else None
@@ -502,7 +514,9 @@ def _run(case, out, progress, test, restart) -> CompressionResult:
             if not test.curve["time_s"] or test.curve["time_s"][-1] != sim.time:
                 test.sample(sim)
             frags = _fragments(sim)
-            summary = summarize(test, time.perf_counter() - t0, completed, frags)
+            summary = summarize(test, test.wall_seconds(), completed, frags)
+            summary["wall_seconds_this_segment"] = time.perf_counter() - t0
+            summary["restarts"] = test.restarts
             summary["decomposition"] = sim.domain.stats()
             if out is not None and root:
                 write_outputs(out, test, summary)
@@ -554,6 +568,9 @@ def _checkpoint(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> Non
     for k, v in test.curve_arrays(raw=True).items():
         data[f"curve.{k}"] = v
     data["case_sha256"] = np.array(test.case.digest())
+    wall = test.wall_seconds()
+    data["wall_seconds"] = np.array(math.nan if wall is None else wall)
+    data["restarts"] = np.array(test.restarts)
     data["vtk_frames"] = np.array(json.dumps(vtk.frames if vtk is not None else []))
     buf = io.BytesIO()
     np.savez(buf, **data)
@@ -574,6 +591,9 @@ def _restore(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
     data = test.sim.domain.on_root(load)
     test.sim.load_state_arrays(data)
     test.curve = {k: data[f"curve.{k}"].tolist() for k in test.curve}
+    wall = float(data["wall_seconds"]) if "wall_seconds" in data else math.nan
+    test.wall_before = wall if math.isfinite(wall) else None
+    test.restarts = int(data["restarts"]) + 1 if "restarts" in data else 1
     test.meter.restore(data, "meter", test.sim)
     if test.servo is not None:
         test.servo.meter.restore(data, "servo", test.sim)

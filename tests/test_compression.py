@@ -3,6 +3,7 @@ modulus against the bond network's affine estimate, external files, time-step gu
 interrupted runs."""
 import json
 import math
+import time
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -218,12 +219,16 @@ def test_restart_from_checkpoint_reproduces_the_uninterrupted_run(tmp_path):
     full = compression.run(small_case(end_strain=0.004))
     case = small_case(end_strain=0.004)
     test = compression.build(case)
+    test.sim.add("slow", 650, lambda sim: time.sleep(0.6) if sim.step == 650 else None)
     test.sim.add("ctrl-c", 700, lambda sim: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt):
         compression.run(case, out=tmp_path, test=test)
     assert (tmp_path / "checkpoint.npz").is_file()
     res = compression.run(small_case(end_strain=0.004), out=tmp_path, restart=True)
     assert res.summary["completed"] and res.summary["steps"] == full.summary["steps"]
+    # the wall time counts the interrupted segment too (it slept 0.6 s), not only the last process
+    assert res.summary["restarts"] == 1
+    assert res.summary["wall_seconds"] >= res.summary["wall_seconds_this_segment"] + 0.6
     for k in ("time_s", "strain", "stress_Pa", "broken_bonds"):
         np.testing.assert_array_equal(res.curve[k], full.curve[k])
     assert not (tmp_path / "checkpoint.npz").exists()  # a finished run leaves no checkpoint

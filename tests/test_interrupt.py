@@ -40,8 +40,9 @@ FRAMES = 10  # VTK frames over the run: frame 0 at step 0, frame k at k/FRAMES o
 # summary.json keys that may differ between an uninterrupted and an interrupted+restarted run:
 # wall_seconds (wall-clock time of the last process) and neighbour_rebuilds (the neighbour-list
 # builds of the last process: a restart builds the list afresh from the checkpoint, and the count is
-# not carried over). decomposition is {} in a serial run, so it is compared like everything else.
-SUMMARY_RUN_SPECIFIC = {"wall_seconds", "neighbour_rebuilds"}
+# not carried over), wall_seconds_this_segment and restarts (the interrupted run has one restart).
+# decomposition is {} in a serial run, so it is compared like everything else.
+SUMMARY_RUN_SPECIFIC = {"wall_seconds", "neighbour_rebuilds", "wall_seconds_this_segment", "restarts"}
 
 CSV_FILES = ["curve.csv", "lateral.csv", "walls.csv", "timestep.csv"]
 HANG_S = 120.0  # a run (or the wind-down after a signal) that takes longer than this hangs
