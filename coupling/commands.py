@@ -120,11 +120,12 @@ def _fit_temperatures(args) -> int:
     write_card(replace(result, card=to_real_time(result.card, args.time_scale)), out)
     report = out.parent / f"{out.stem}_report"
     pngs = plot_temperature_fit(result, report)
-    law, hold, base = result.law, result.holdout, result.base.holdout
+    law, hold, t = result.law, result.holdout, result.table
     q = f", Q = {law.activation_energy:.4g} J/mol" if law.law == "arrhenius" else ""
+    shifts = ", ".join(f"{a:.3g}" for a in t["shift_fitted"])
     print(f"law {result.card.law}, temperature law {law.law}{q} at {', '.join(f'{T:g}' for T in law.temperatures)} K "
-          f"(reference {result.reference:g} K): card written to {out} (and {out.with_suffix('.json')}); "
-          f"{len(pngs)} plots in {report}; hold-out RMS {base.get('max_rms', float('nan')):.3f} at the "
-          f"reference, {hold['max_rms']:.3f} at {hold['temperature_K']:g} K from the other temperatures "
-          f"(target {hold['target_rms']}{'' if hold['within_target'] else ': ABOVE'})")
+          f"(reference {result.reference:g} K; master curve: shifts {shifts}, {t['iterations']} sweeps"
+          f"{'' if t['converged'] else ' NOT converged'}): card written to {out} (and {out.with_suffix('.json')}); "
+          f"{len(pngs)} plots in {report}; hold-out RMS {hold['max_rms']:.3f} at {hold['temperature_K']:g} K "
+          f"from the other temperatures (target {hold['target_rms']}{'' if hold['within_target'] else ': ABOVE'})")
     return 0

@@ -16,7 +16,7 @@ import csv
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +70,17 @@ class Experiment:
     @property
     def peak_stress(self) -> float:
         return float(np.max(self.axial_stress[:self.fit_end]))
+
+
+def in_reduced_time(e: Experiment, a: float, name: str) -> Experiment:
+    """The experiment as one at the reference temperature, for a material whose rates at its own
+    temperature are ``a`` x the reference's (time–temperature superposition): the same curve in reduced
+    time ξ = a t, i.e. its times and ramp time x a and a rate test's strain rate / a; stresses, strains,
+    the fitted part and the seed unchanged. ``name``: unique among the experiments it is pooled with."""
+    if not (a > 0 and math.isfinite(a)):
+        raise FitError(f"{e.name}: shift factor {a!r}: expected a finite factor > 0")
+    return replace(e, name=name, time=e.time * a, level=e.level / a if e.kind == "rate" else e.level,
+                   ramp_time_s=None if e.ramp_time_s is None else e.ramp_time_s * a)
 
 
 def level_name(x: float) -> str:

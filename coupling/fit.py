@@ -90,32 +90,21 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
     fraction of the peak (1 = the whole pre-peak part; lower it when the packing dilates before failure,
     see the lateral-strain errors in the diagnostics).
     """
-    if not (is_number(lateral_range) and 0.0 < lateral_range <= 1.0):
-        raise FitError(f"lateral_range = {lateral_range!r}: expected a fraction of the peak in (0, 1]")
-    if law not in LAWS:
-        raise FitError(f"law = {law!r}: expected one of {', '.join(LAWS)}")
-    if refine is None:
-        refine = times is None
-    data = load_experiments(folder)
+    return fit_experiment_set(load_experiments(folder), holdout, n_prony, times=times, per_decade=per_decade,
+                              refine=refine, lateral_range=lateral_range, law=law)
+
+
+def fit_experiment_set(data: ExperimentSet, holdout=None, n_prony: int | None = None, *, times=None,
+                       per_decade: int = 2, refine: bool | None = None, lateral_range: float = 1.0,
+                       law: str = BRANCHES) -> FitResult:
+    """:func:`fit_experiments` on experiments already loaded (e.g. the pooled reduced-time experiments
+    of a temperature set, :mod:`coupling.fit_temperature`)."""
     held, notes = select_holdout(data.experiments, holdout)
     fitted = [e for e in data.experiments if not e.holdout]
-    if not any(e.control == "strain" for e in fitted):
-        raise FitError(f"{data.folder}: no rate or relaxation experiment left to fit (after the hold-out "
-                       f"{held}): the relaxation modulus needs a strain-controlled test")
-    if not any(e.confined for e in fitted) and not any(
-            not e.confined and np.any(e.lateral_strain != 0) for e in fitted):
-        raise FitError(f"{data.folder}: lateral_strain is 0 in every unconfined test and there is no "
-                       "confined test: Poisson's ratio cannot be determined")
-    if times is not None:
-        taus = np.asarray(times, dtype=float)
-        if taus.ndim != 1 or taus.size == 0 or not np.all(np.isfinite(taus)) or np.any(taus <= 0):
-            raise FitError(f"times = {times!r}: expected a non-empty list of relaxation times > 0")
-        taus = np.sort(taus)
-    else:
-        taus = tau_grid(fitted, n_prony, per_decade)
+    law_fit, taus = _law_fit(fitted, data.folder, n_prony, times, per_decade, refine, lateral_range, law,
+                             f" (after the hold-out {held})")
     rates = [e.level for e in fitted if e.kind == "rate" and not e.confined]
     rate_0 = 10.0 ** round(math.log10(float(np.exp(np.mean(np.log(rates)))))) if rates else 1.0
-    law_fit = LAW_FITS[law](fitted, taus, refine=refine, lateral_range=lateral_range)
 
     def fit_set(exps):
         p = law_fit.fit(exps)
@@ -158,6 +147,45 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
                      predictions, taus, diag, data.folder)
 
 
+def fit_law(experiments: list[Experiment], n_prony: int | None = None, *, times=None, per_decade: int = 2,
+            refine: bool | None = None, lateral_range: float = 1.0, law: str = BRANCHES,
+            where: str = "experiments", cache: dict | None = None) -> Params | BranchParams:
+    """The law's parameter set alone (no strength, seeds, hold-out or error tables; ``.card()``, ``.cost``)
+    fitted to all ``experiments`` together, as the card's pooled fit does: for loops that refit it many
+    times (the temperature fit's shift search). Options as :func:`fit_experiments`; ``cache``: a dict
+    kept by the caller between calls for the law's per-curve work (norton-branches: the unit responses,
+    by curve name and times)."""
+    law_fit, _ = _law_fit(experiments, Path(where), n_prony, times, per_decade, refine, lateral_range, law, "")
+    if cache is not None and isinstance(law_fit, BranchesFit):
+        law_fit.responses = cache
+    return law_fit.fit(experiments)
+
+
+def _law_fit(fitted, folder: Path, n_prony, times, per_decade, refine, lateral_range, law, after: str):
+    """The options and the fitted experiments checked, and the law's fit built on them (with its τ grid)."""
+    if not (is_number(lateral_range) and 0.0 < lateral_range <= 1.0):
+        raise FitError(f"lateral_range = {lateral_range!r}: expected a fraction of the peak in (0, 1]")
+    if law not in LAWS:
+        raise FitError(f"law = {law!r}: expected one of {', '.join(LAWS)}")
+    if refine is None:
+        refine = times is None
+    if not any(e.control == "strain" for e in fitted):
+        raise FitError(f"{folder}: no rate or relaxation experiment left to fit{after}: the relaxation "
+                       "modulus needs a strain-controlled test")
+    if not any(e.confined for e in fitted) and not any(
+            not e.confined and np.any(e.lateral_strain != 0) for e in fitted):
+        raise FitError(f"{folder}: lateral_strain is 0 in every unconfined test and there is no "
+                       "confined test: Poisson's ratio cannot be determined")
+    if times is not None:
+        taus = np.asarray(times, dtype=float)
+        if taus.ndim != 1 or taus.size == 0 or not np.all(np.isfinite(taus)) or np.any(taus <= 0):
+            raise FitError(f"times = {times!r}: expected a non-empty list of relaxation times > 0")
+        taus = np.sort(taus)
+    else:
+        taus = tau_grid(fitted, n_prony, per_decade)
+    return LAW_FITS[law](fitted, taus, refine=refine, lateral_range=lateral_range), taus
+
+
 def write_card(result: FitResult, path) -> list[Path]:
     """Write the card as TOML at ``path`` and as JSON at ``path.with_suffix('.json')`` (atomically)."""
     path = Path(path)
@@ -173,7 +201,7 @@ def write_json(path, data) -> Path:
 
 
 __all__ = ["FitError", "FitResult", "Experiment", "ExperimentSet", "Params", "BranchParams", "LawFit",
-           "LAW_FITS", "LAWS", "fit_experiments", "write_card", "write_json", "load_experiments", "read_curve",
+           "LAW_FITS", "LAWS", "fit_experiment_set", "fit_experiments", "fit_law", "write_card", "write_json", "load_experiments", "read_curve",
            "select_holdout", "tau_grid", "predict", "experiment_error", "lateral_error", "creep_time_check",
            "fit_strength", "elastic_ratios", "group_label", "level_name", "HEADER", "LEVEL_KEY",
            "HOLDOUT_TARGET", "CREEP_TIME_FRACTION", "PREDICTION_SUBSTEPS", "LATERAL_WEIGHT"]

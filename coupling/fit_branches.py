@@ -109,7 +109,7 @@ def dictionary(rates, n_grid=None, alpha_grid=None):
 
 class _BranchVarPro:
     """The rows of every fitted curve.  Unit responses to the measured strain are memoised in ``cache``
-    (by experiment name and exponents): the pooled fit and the per-seed fits use the same curves."""
+    (by experiment name, times and dictionary): the pooled fit and the per-seed fits use the same curves."""
 
     def __init__(self, experiments, rates, n, alpha, lateral_range: float = 1.0, cache=None):
         self.rates, self.n, self.alpha = rates, n, alpha
@@ -138,7 +138,9 @@ class _BranchVarPro:
     def responses(self, block) -> np.ndarray:
         """Unit responses of every dictionary column to an unconfined curve's measured strain."""
         e, t, eps = block[:3]
-        key = (e.name, self.rates.tobytes(), self.n.tobytes(), self.alpha.tobytes())
+        # the times too: a curve pooled in reduced time (coupling.fit_temperature) keeps its name as its
+        # shift factor changes
+        key = (e.name, t.tobytes(), self.rates.tobytes(), self.n.tobytes(), self.alpha.tobytes())
         if key not in self.cache:
             self.cache[key] = branch_responses(t, eps, self.rates, self.n, self.alpha, VARPRO_SUBSTEPS)
         return self.cache[key]

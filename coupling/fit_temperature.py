@@ -6,22 +6,32 @@ multiplied by one shift factor a_T, i.e. the law runs in reduced time ξ = a_T t
     write_card(result, "card.toml")              # the card with [temperature] and [temperature_fit]
     coupling.report_temperature.plot_temperature_fit(result, "card_report")
 
-1. **Base card**: today's fit (:func:`coupling.fit.fit_experiments`) on the set at the temperature T_b
-   nearest the case's bond reference temperature; T_b is the card's [temperature] reference.
-2. **Shift factors**: for every other temperature T_i, ln a_i minimises the mean over its experiments
-   of the relative RMS error (:func:`coupling.validation.experiment_error`) of the base card with every
-   rate multiplied by a_i (:func:`coupling.timescale.shift_rates`): a grid of ln a, then bounded Brent.
+The master-curve fit (the reference T_b is the temperature nearest the case's bond reference; a = 1 there):
+
+1. **Initial shifts** from the data alone (:func:`initial_shifts`): the constant-rate curves of
+   neighbouring temperatures overlapped in ln(stress at a fixed strain) vs ln(strain rate), the shift
+   being the horizontal offset of lines of a common slope; where the rate tests cannot give it, the 1-D
+   shift fits against a card fitted at T_b alone.
+2. **Joint fit** (:func:`master_curve`): ONE card (:func:`coupling.fit.fit_law`) on the pooled
+   experiments of all temperatures in reduced time (:func:`coupling.data.in_reduced_time`: times x a_i,
+   strain rates / a_i), so that it covers the union of the temperatures' reduced-rate windows; the
+   shifts minimise that card's own fit cost, the card refitted at every trial shift (sweeps of 1-D
+   bounded Brent over each ln a_i, the others fixed) until every shift changes by less than 1 %
+   (:data:`SHIFT_CONVERGED`), at most :data:`MAX_ITERATIONS` sweeps.  The card is then the full fit
+   (:func:`coupling.fit.fit_experiment_set`, seeds and tables) on the pooled data at the final shifts,
+   with no rate/creep hold-out inside it: the held-out temperature (step 4) is this card's test.
 3. **Temperature law**: ``arrhenius`` (ln a = -Q/R (1/T - 1/T_b), Q by least squares on the ln a_i)
    unless its worst per-temperature mean RMS exceeds that of the fitted shifts themselves by more than
    :data:`ARRHENIUS_TOLERANCE`; then ``table`` (the shifts, ln a linear in 1/T between them).
-4. **Hold-out**: the middle temperature is predicted by a second card built the same way from the other
-   temperatures only (Arrhenius through them when two remain).
+4. **Hold-out**: the middle temperature is predicted by a card from steps 1–3 on the other temperatures
+   only (Arrhenius through them when two remain).
 
-Equations, the rule's threshold and the physics behind the comparison with the bond's own creep factor:
-``coupling/README.md`` ("Temperature").
+The micro bond's own creep factor (recorded from the runs) is reported beside the fitted shifts, never
+used by the fit.  Equations, thresholds and the physics: ``coupling/README.md`` ("Temperature").
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -32,11 +42,11 @@ from scipy.optimize import minimize_scalar
 
 from icebond.macro.card import MaterialCard
 
-from .data import Experiment, FitError, load_experiments
-from .fit import FitResult, fit_experiments
+from .data import Experiment, ExperimentSet, FitError, in_reduced_time, load_experiments
+from .fit import FitResult, fit_experiment_set, fit_law
 from .fit_common import PREDICTION_SUBSTEPS, plain
 from .law import BRANCHES, PathResponse
-from .temperature_set import TemperatureSet, load_temperature_set
+from .temperature_set import TemperatureSet, folder_name, load_temperature_set
 from .timescale import shift_rates
 from .validation import HOLDOUT_TARGET, experiment_error, predict
 
@@ -49,11 +59,29 @@ SHIFT_GRID_STEP = math.log(10.0) / 2     # the coarse search: half a decade in a
 SHIFT_SEARCH_DECADES = 3.0               # either side of the start, widened while the best is at an edge
 SHIFT_MAX_DECADES = 6.0                  # ... up to this: ice's shifts over tens of K are below 1e3
 SHIFT_XTOL = 1e-3                        # in ln a: 0.1 % in a
+# the alternation stops when no shift moved by more than 1 % (0.01 in ln a): a tenth of the shifts'
+# agreement with the bond's factor that the micro model shows (0.4 %) would need ~10x the Brent work,
+# and 1 % in a moves a curve by 1 % in time, far less than the hold-out's 10 % target
+SHIFT_CONVERGED = 0.01
+MAX_ITERATIONS = 4                       # sweeps; measured: 2-3 on the synthetic and the micro sets (README)
+# the first sweep's bracket: ± 40 % in a around the start (the rate-curve start is within 10-30 % on the
+# synthetic and micro sets); moved on while the best lies at its edge
+START_BRACKET = 0.35
+# after the first sweep each shift moves little (the others' change only its neighbourhood): a bracket of
+# 10 % in a either side of the last value
+REFINE_BRACKET = 0.1
+PROFILE_XTOL = 3e-3                      # in ln a: 0.3 % in a, a third of SHIFT_CONVERGED
+# the rate-curve start: stress levels at these fractions of the largest strain every rate test reaches
+# before its peak, each line's offset weighted by its slope squared (a horizontal offset's precision)
+START_STRAIN_FRACTIONS = (0.25, 0.5, 0.75, 1.0)
+# below this d ln(stress)/d ln(rate) a percent of stress scatter moves ln a by more than 0.2: the rate
+# curves are too flat (e.g. peaks at a strength plateau) to give a start
+START_MIN_SLOPE = 0.05
 
 
 @dataclass
 class ShiftFit:
-    """The shift factor of one temperature relative to the base card's, and the errors it leaves."""
+    """The shift factor of one temperature relative to the reference, and the errors it leaves."""
     temperature: float
     ln_a: float
     errors: dict[str, float]          # experiment -> relative RMS with this shift
@@ -206,14 +234,158 @@ def fit_shifts(card: MaterialCard, data: dict[float, list[Experiment]], referenc
     return shifts
 
 
+# -- the master curve ----------------------------------------------------------------------------------
+def pooled_set(sets: dict[float, ExperimentSet], ln_a: dict[float, float], reference: float,
+               folder: Path) -> ExperimentSet:
+    """Every temperature's experiments in reduced time at the reference (names + '_T<K>K'), as one set.
+    Case and its digest are the reference temperature's; the set's digest is that of the folders'
+    experiments.json digests in temperature order."""
+    temps = sorted(sets)
+    exps = [in_reduced_time(e, math.exp(ln_a[T]), f"{e.name}_{folder_name(T)}")
+            for T in temps for e in sets[T].experiments]
+    ref = sets[reference]
+    digest = hashlib.sha256("".join(sets[T].sha256 for T in temps).encode()).hexdigest()
+    seeds = sorted(set().union(*(sets[T].seeds for T in temps)))
+    return ExperimentSet(folder, ref.case, ref.case_sha256, ref.icebond_version, seeds, exps, digest)
+
+
+def _rate_points(e: Experiment, strain: float) -> float:
+    """ln of the stress of a rate test at ``strain`` (within its fitted part)."""
+    eps = np.maximum.accumulate(e.part("axial_strain"))   # np.interp needs non-decreasing abscissae
+    return math.log(float(np.interp(strain, eps, e.part("axial_stress"))))
+
+
+def rate_curve_offset(cold: list[Experiment], warm: list[Experiment]) -> float | None:
+    """ln a_warm - ln a_cold from two temperatures' unconfined constant-rate tests, no card needed.
+
+    Under superposition the stress at a strain ε of a test at rate ε̇ and shift a is the reference's at
+    ε̇ / a: ln σ(ε) vs ln ε̇ of the two temperatures are one curve, offset horizontally by ln a_warm -
+    ln a_cold.  At each strain of START_STRAIN_FRACTIONS x the largest one every test reaches before its
+    peak, lines of one common slope s (separate intercepts c) give the offset (c_cold - c_warm) / s; the
+    offsets are averaged with weights s² (a horizontal offset's precision).  None when the tests cannot
+    give it: fewer than two distinct rates, or every slope below START_MIN_SLOPE."""
+    tests = [[e for e in g if e.kind == "rate" and not e.confined] for g in (cold, warm)]
+    if not all(tests) or len({math.log(e.level) for g in tests for e in g}) < 2:
+        return None
+    top = min(float(np.max(e.part("axial_strain"))) for g in tests for e in g)
+    num = den = 0.0
+    for f in START_STRAIN_FRACTIONS:
+        xs = [np.log([e.level for e in g]) for g in tests]
+        ys = [np.array([_rate_points(e, f * top) for e in g]) for g in tests]
+        sxx = sum(float(np.sum((x - x.mean()) ** 2)) for x in xs)
+        if sxx <= 0:
+            return None
+        slope = sum(float(np.sum((x - x.mean()) * (y - y.mean()))) for x, y in zip(xs, ys)) / sxx
+        if slope < START_MIN_SLOPE:
+            continue
+        c = [float(y.mean() - slope * x.mean()) for x, y in zip(xs, ys)]
+        num += slope * (c[0] - c[1])          # s² x the offset (c_cold - c_warm) / s
+        den += slope ** 2
+    return num / den if den > 0 else None
+
+
+def initial_shifts(data: dict[float, list[Experiment]], reference: float, law: str,
+                   fit_kw: dict) -> tuple[dict[float, float], str]:
+    """The data-driven start of the alternation: (ln a per temperature, how it was found).
+
+    The rate curves of neighbouring temperatures (:func:`rate_curve_offset`), chained from the
+    reference; where a pair of neighbours cannot give it, the 1-D shift fits (:func:`fit_shifts`) against
+    a card fitted at the reference alone."""
+    temps = sorted(data)
+    steps = [rate_curve_offset(data[a], data[b]) for a, b in zip(temps, temps[1:])]
+    if all(d is not None for d in steps):
+        cum = np.concatenate([[0.0], np.cumsum(steps)])
+        ref = float(cum[temps.index(reference)])
+        return ({T: float(v) - ref for T, v in zip(temps, cum)},
+                "rate curves: ln(stress at fixed strains) vs ln(strain rate) of neighbouring temperatures "
+                "overlapped (common-slope lines)")
+    card = fit_law(data[reference], law=law, where=f"{reference:g} K", **fit_kw).card()
+    shifts = fit_shifts(card, data, reference)
+    return ({T: s.ln_a for T, s in shifts.items()},
+            "1-D shift fits against a card fitted at the reference alone (the rate curves of a pair of "
+            "neighbouring temperatures give no offset)")
+
+
+@dataclass
+class MasterCurve:
+    """The joint fit's outcome: the law fitted on the pooled reduced-time data, and the shifts."""
+    card: MaterialCard                 # the law at the final shifts (no strength or tables)
+    ln_a: dict[float, float]           # the final shifts (0 at the reference)
+    reference: float
+    iterations: int                    # sweeps over the shifts
+    converged: bool
+    initial: dict[float, float]        # ln a of the start
+    initial_method: str
+    history: list[dict[float, float]]  # ln a after every sweep
+    evaluations: dict[float, int]      # pooled card fits spent on each temperature's shift
+
+
+def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, fit_kw: dict,
+                 folder: Path) -> MasterCurve:
+    """The shifts and the one card fitted jointly on the pooled reduced-time data (module docstring).
+
+    Sweeps over the temperatures (nearest the reference first): each ln a_i by bounded Brent on the
+    pooled card's own fit cost with the card refitted at every trial (the other shifts fixed), within
+    ± START_BRACKET of its start on the first sweep (moved on while the best lies at an edge, up to
+    SHIFT_MAX_DECADES), ± REFINE_BRACKET later; until no shift changes by more than SHIFT_CONVERGED,
+    at most MAX_ITERATIONS sweeps.  Refitting the card at each trial is what makes it joint: a card
+    fitted once at given shifts absorbs their error (the curves of each temperature pull the card
+    onto themselves where they are alone), so 1-D shift fits against it barely move (README)."""
+    data = {T: s.experiments for T, s in sets.items()}
+    ln_a, method = initial_shifts(data, reference, law, fit_kw)
+    start, history = dict(ln_a), []
+    evaluations = {T: 0 for T in sets}
+    cache: dict = {}      # unit responses: the temperatures not being moved keep theirs
+    others = sorted((T for T in sets if T != reference), key=lambda T: (abs(T - reference), T))
+
+    def cost(T: float, x: float) -> float:
+        evaluations[T] += 1
+        pooled = pooled_set(sets, {**ln_a, T: x}, reference, folder)
+        out = fit_law(pooled.experiments, law=law, where=str(folder), cache=cache, **fit_kw).cost
+        tag = folder_name(T)
+        for k in [k for k in cache if k[0].endswith(tag)]:   # this temperature's curves move on
+            del cache[k]
+        return out
+
+    converged, it = False, 0
+    while it < MAX_ITERATIONS and not converged:
+        it += 1
+        before = dict(ln_a)
+        for T in others:
+            half = START_BRACKET if it == 1 else REFINE_BRACKET
+            centre = ln_a[T]
+            while True:
+                res = minimize_scalar(lambda x: cost(T, x), bounds=(centre - half, centre + half),
+                                      method="bounded", options={"xatol": PROFILE_XTOL})
+                x = float(res.x)
+                at_edge = abs(abs(x - centre) - half) < 2 * PROFILE_XTOL
+                if not at_edge or abs(x - start[T]) >= SHIFT_MAX_DECADES * math.log(10.0):
+                    break
+                centre = x          # the cost still falls beyond the bracket: move it on
+            ln_a[T] = x
+        history.append(dict(ln_a))
+        # one shift alone has no other coordinate to move it again: one sweep is its minimum
+        converged = len(others) == 1 or max(abs(ln_a[T] - before[T]) for T in others) < SHIFT_CONVERGED
+    card = fit_law(pooled_set(sets, ln_a, reference, folder).experiments, law=law, where=str(folder),
+                   cache=cache, **fit_kw).card()
+    return MasterCurve(card, dict(ln_a), reference, it, converged, start, method, history, evaluations)
+
+
+def reduced_rate_span(pooled: ExperimentSet) -> list[float]:
+    """[slowest, fastest] reduced strain rate (1/s at the reference) of the pooled constant-rate tests."""
+    rates = [e.level for e in pooled.experiments if e.kind == "rate"]
+    return [float(min(rates)), float(max(rates))] if rates else []
+
+
 @dataclass
 class TemperatureFitResult:
     """The temperature-dependent card and everything its report needs."""
-    card: MaterialCard                        # the base card with [temperature] and [temperature_fit]
-    base: FitResult                           # today's fit at the reference temperature
+    card: MaterialCard                        # the master-curve card with [temperature] and [temperature_fit]
+    base: FitResult                           # the full fit on the pooled reduced-time data at the reference
     temperature_set: TemperatureSet
     law: TemperatureLaw
-    shifts: dict[float, ShiftFit]
+    shifts: dict[float, ShiftFit]             # the final shifts, errors against the card (evaluations: card fits)
+    master: MasterCurve
     card_errors: dict[float, dict[str, float]]   # per temperature: experiment -> RMS under the card's law
     holdout: dict
     holdout_experiments: list[Experiment]
@@ -227,58 +399,66 @@ class TemperatureFitResult:
 
 
 def fit_temperatures(folder, law: str = BRANCHES, **fit_kw) -> TemperatureFitResult:
-    """Fit the temperature-dependent card to DIR (see the module docstring); ``law`` and ``fit_kw``
-    go to :func:`coupling.fit.fit_experiments` for every base card."""
+    """Fit the temperature-dependent card to DIR (see the module docstring); ``law`` and ``fit_kw`` (the
+    options of :func:`coupling.fit.fit_experiments` but ``holdout``) go to every card fit."""
+    if "holdout" in fit_kw:
+        raise FitError(f"holdout = {fit_kw['holdout']!r}: the temperature fit holds out the middle temperature "
+                       "and no experiment within its pooled fit (expected no holdout option)")
     ts = load_temperature_set(folder)
     temps = ts.temperatures
-    data = {T: load_experiments(f).experiments for T, f in zip(temps, ts.folders)}
-    ib = ts.nearest(ts.reference)
-    Tb = temps[ib]
-    base = fit_experiments(ts.folders[ib], law=law, **fit_kw)
-    shifts = fit_shifts(base.card, data, Tb)
+    sets = {T: load_experiments(f) for T, f in zip(temps, ts.folders)}
+    data = {T: s.experiments for T, s in sets.items()}
+    Tb = temps[ts.nearest(ts.reference)]
+    master = master_curve(sets, Tb, law, fit_kw, ts.folder)
+    pooled = pooled_set(sets, master.ln_a, Tb, ts.folder)
+    base = fit_experiment_set(pooled, [], law=law, **fit_kw)
+    shifts = {T: ShiftFit(T, x, shift_errors(base.card, data[T], x), master.evaluations[T])
+              for T, x in master.ln_a.items()}
     tlaw = choose_law(base.card, data, shifts, Tb)
     card_errors = {T: (shifts[T].errors if tlaw.law == "table" or T == Tb else
                        shift_errors(base.card, data[T], float(tlaw.ln_a(T)))) for T in temps}
-    hold, h_exps, h_pred = _holdout(ts, data, base, shifts, law, fit_kw)
+    hold, h_exps, h_pred = _holdout(ts, sets, shifts, law, fit_kw)
     factors = _bond_creep_factors(ts)
-    table = _fit_table(ts, tlaw, shifts, card_errors, factors, hold)
+    table = _fit_table(ts, tlaw, shifts, master, reduced_rate_span(pooled), card_errors, factors, hold)
     d = base.card.to_dict()
+    d["holdout"] = {"experiments": [], "target_rms": HOLDOUT_TARGET,
+                    "notes": ["no experiment held out within the pooled master-curve fit: its test is the "
+                              "held-out temperature, [temperature_fit.holdout]"]}
     d["temperature"] = tlaw.table()
     d["temperature_fit"] = plain(table)
     card = MaterialCard.from_dict(d, source="fit")
-    return TemperatureFitResult(card, base, ts, tlaw, shifts, card_errors, hold, h_exps, h_pred, factors, table)
+    return TemperatureFitResult(card, base, ts, tlaw, shifts, master, card_errors, hold, h_exps, h_pred, factors,
+                                table)
 
 
-def _holdout(ts: TemperatureSet, data, base: FitResult, shifts, law: str, fit_kw):
-    """The middle temperature predicted by a card built from the others alone."""
+def _holdout(ts: TemperatureSet, sets, shifts, law: str, fit_kw):
+    """The middle temperature predicted by a master-curve card built from the others alone."""
     temps = ts.temperatures
     im = len(temps) // 2
     Tm = temps[im]
     others = [i for i in range(len(temps)) if i != im]
-    ih = ts.nearest(ts.reference, among=others)
-    Th = temps[ih]
-    rest = {temps[i]: data[temps[i]] for i in others}
-    if Th == temps[ts.nearest(ts.reference)]:
-        # the main base temperature is not the held-out one: its card and shifts used nothing of Tm
-        h_base, h_shifts = base, {T: shifts[T] for T in rest}
-    else:
-        h_base = fit_experiments(ts.folders[ih], law=law, **fit_kw)
-        h_shifts = fit_shifts(h_base.card, rest, Th)
-    h_law = choose_law(h_base.card, rest, h_shifts, Th)
+    Th = temps[ts.nearest(ts.reference, among=others)]
+    rest = {temps[i]: sets[temps[i]] for i in others}
+    h = master_curve(rest, Th, law, fit_kw, ts.folder)
+    h_shifts = {T: ShiftFit(T, x, shift_errors(h.card, rest[T].experiments, x), h.evaluations[T])
+                for T, x in h.ln_a.items()}
+    h_law = choose_law(h.card, {T: s.experiments for T, s in rest.items()}, h_shifts, Th)
     ln_a = float(h_law.ln_a(Tm))
-    card = shift_rates(h_base.card, math.exp(ln_a))
-    preds = {e.name: predict(card, e) for e in data[Tm]}
-    errors = {e.name: experiment_error(e, preds[e.name]) for e in data[Tm]}
+    card = shift_rates(h.card, math.exp(ln_a))
+    exps = sets[Tm].experiments
+    preds = {e.name: predict(card, e) for e in exps}
+    errors = {e.name: experiment_error(e, preds[e.name]) for e in exps}
     worst = max(errors.values())
     # the main fit's own shift of Tm, on the hold-out card's reference, for comparison
     fitted = shifts[Tm].ln_a - shifts[Th].ln_a
     out = {"temperature_K": Tm, "fitted_from_K": [temps[i] for i in others], "base_temperature_K": Th,
+           "iterations": h.iterations, "converged": h.converged,
            "law": h_law.law, "activation_energy_J_per_mol": h_law.activation_energy,
            "law_reason": h_law.reason, "shift_predicted": math.exp(ln_a),
            "shift_fitted_same_reference": math.exp(fitted),
            "target_rms": HOLDOUT_TARGET, "max_rms": worst, "mean_rms": float(np.mean(list(errors.values()))),
            "within_target": bool(worst <= HOLDOUT_TARGET), "experiments": errors}
-    return out, data[Tm], preds
+    return out, exps, preds
 
 
 def _bond_creep_factors(ts: TemperatureSet) -> list:
@@ -301,15 +481,22 @@ def _bond_creep_factors(ts: TemperatureSet) -> list:
     return out
 
 
-def _fit_table(ts, tlaw: TemperatureLaw, shifts, card_errors, factors, hold) -> dict:
+def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, card_errors, factors, hold) -> dict:
     temps = tlaw.temperatures
     Tb = tlaw.reference
-    out = {"method": "time-temperature superposition: base card fitted at the temperature nearest the case's "
-                     "bond reference; each other temperature's shift factor a (every rate x a) by a 1-D fit "
-                     "of ln a; Arrhenius by least squares on ln a, or the table of the shifts",
+    out = {"method": "master-curve",
+           "method_description": "time-temperature superposition: one card fitted on the pooled experiments of "
+                                 "all temperatures in reduced time (times x a, strain rates / a), alternating "
+                                 "with 1-D fits of each temperature's ln a against that card, from shifts "
+                                 "estimated from the data; Arrhenius by least squares on ln a, or the table "
+                                 "of the shifts",
            "metric": "mean over a temperature's experiments of the relative RMS error (stress / peak, creep "
                      "strain / final strain; coupling.validation.experiment_error)",
            "temperatures_K": temps, "base_temperature_K": Tb, "case_reference_temperature_K": ts.reference,
+           "iterations": master.iterations, "converged": master.converged, "max_iterations": MAX_ITERATIONS,
+           "shift_tolerance_ln": SHIFT_CONVERGED,
+           "shift_initial": [math.exp(master.initial[T]) for T in temps], "shift_initial_method": master.initial_method,
+           "shift_history": [[math.exp(h[T]) for T in temps] for h in master.history],
            "shift_fitted": [shifts[T].a for T in temps],
            "rms_mean_fitted_shift": [shifts[T].mean_rms for T in temps],
            "rms_mean_card": [float(np.mean(list(card_errors[T].values()))) for T in temps],
@@ -317,11 +504,17 @@ def _fit_table(ts, tlaw: TemperatureLaw, shifts, card_errors, factors, hold) -> 
            "law": tlaw.law, "law_reason": tlaw.reason, "arrhenius_tolerance": ARRHENIUS_TOLERANCE,
            "activation_energy_apparent_J_per_mol": tlaw.activation_energy,
            "shift_arrhenius": [float(math.exp(arrhenius_ln_a(T, tlaw.activation_energy, Tb))) for T in temps]}
+    if span:
+        out["reduced_strain_rate_per_s"] = span
+        out["reduced_rate_decades"] = math.log10(span[1] / span[0])
+    if not master.converged:
+        out.setdefault("notes", []).append(
+            f"the shifts still changed by more than {SHIFT_CONVERGED} in ln a after {MAX_ITERATIONS} iterations")
     if tlaw.rms_arrhenius:
         out["rms_mean_arrhenius"] = tlaw.rms_arrhenius
     notes = [f"{T:g} K: {shifts[T].note}" for T in temps if shifts[T].note]
     if notes:
-        out["notes"] = notes
+        out.setdefault("notes", []).extend(notes)
     if all(f is not None for f in factors):
         fb = factors[temps.index(Tb)]
         bond_shift = [f / fb for f in factors]
@@ -337,6 +530,7 @@ def _fit_table(ts, tlaw: TemperatureLaw, shifts, card_errors, factors, hold) -> 
     return out
 
 
-__all__ = ["ARRHENIUS_TOLERANCE", "R_GAS", "ShiftFit", "TemperatureFitResult", "TemperatureLaw",
-           "arrhenius_energy", "arrhenius_ln_a", "choose_law", "fit_shift", "fit_shifts", "fit_temperatures",
-           "shift_errors", "table_ln_a"]
+__all__ = ["ARRHENIUS_TOLERANCE", "MAX_ITERATIONS", "R_GAS", "SHIFT_CONVERGED", "MasterCurve", "ShiftFit",
+           "TemperatureFitResult", "TemperatureLaw", "arrhenius_energy", "arrhenius_ln_a", "choose_law",
+           "fit_shift", "fit_shifts", "fit_temperatures", "initial_shifts", "master_curve", "pooled_set",
+           "rate_curve_offset", "reduced_rate_span", "shift_errors", "table_ln_a"]

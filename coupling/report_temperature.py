@@ -1,7 +1,7 @@
 """Pictures and a summary of a temperature fit (:mod:`coupling.fit_temperature`).
 
 ``plot_temperature_fit(result, folder)`` writes everything :func:`coupling.report.plot_fit` writes for
-the base card (the fit at the reference temperature), with report.json and report.txt extended by the
+the master-curve card (its pooled fit, the curves in reduced time at the reference), with report.json and report.txt extended by the
 temperature entries, and:
 
 * ``temperature_shift.png``: ln a_T against 1000/T: the fitted shift factors, the card's law (Arrhenius
@@ -62,8 +62,13 @@ def temperature_report(result: TemperatureFitResult) -> dict:
 def temperature_text(result: TemperatureFitResult) -> str:
     t, law = result.table, result.law
     bond = t.get("bond_shift")
+    span = t.get("reduced_strain_rate_per_s")
     lines = ["", f"temperature: time-temperature superposition, card reference {result.reference:g} K "
                  f"(the case's bond reference {t['case_reference_temperature_K']:g} K)",
+             f"master curve: one card on all temperatures in reduced time, {t['iterations']} sweeps over the "
+             f"shifts ({'converged' if t['converged'] else 'NOT converged'})"
+             + (f", reduced strain rates {span[0]:.3g}-{span[1]:.3g} 1/s" if span else "")
+             + "; start: " + t["shift_initial_method"],
              "  T / K     shift fitted  shift card   bond factor  mean RMS fitted  mean RMS card  max RMS card"]
     for i, T in enumerate(law.temperatures):
         a_card = math.exp(float(law.ln_a(T)))

@@ -13,7 +13,8 @@ records the factor in [provenance] time_scale so the change is never applied twi
 
 A card's [temperature] table (shift factors: dimensionless) is kept as it is. :func:`shift_rates`
 multiplies every rate by a shift factor a (the card at another temperature, in reduced time ξ = a t):
-the same scaling with S = 1/a, without the bookkeeping of a change of unit.
+the same scaling with a = 1/S, without the bookkeeping of a change of unit. Both use the one
+implementation of the scaling, :func:`icebond.macro.temperature.scale_rates`.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import math
 from dataclasses import replace
 
 from icebond.macro.card import MaterialCard
+from icebond.macro.temperature import scale_rates
 
 
 def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
@@ -33,7 +35,7 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
         raise ValueError(f"card: [provenance] time_scale = {done}: the card is already in real time")
     if factor == 1.0:
         return card
-    prony, norton, branches, strength = _stretched(card, factor)
+    scaled = scale_rates(card, 1.0 / factor)
     prov["time_scale"] = float(factor)
     prov["time_scale_note"] = ("relaxation times x S, Norton A / S, branch rates / S, strength rate_0 / S: "
                                "micro (accelerated) time converted to real time")
@@ -47,7 +49,7 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
     if validity:
         extra["validity"] = validity
     extra = _rescale_tables(extra, factor)
-    return replace(card, prony=prony, norton=norton, branches=branches, strength=strength, extra=extra)
+    return replace(scaled, extra=extra)
 
 
 def shift_rates(card: MaterialCard, a: float) -> MaterialCard:
@@ -58,22 +60,7 @@ def shift_rates(card: MaterialCard, a: float) -> MaterialCard:
         raise ValueError(f"shift factor {a!r}: expected a finite factor > 0")
     if a == 1.0:
         return card
-    prony, norton, branches, strength = _stretched(card, 1.0 / a)
-    return replace(card, prony=prony, norton=norton, branches=branches, strength=strength)
-
-
-def _stretched(card: MaterialCard, S: float):
-    """(prony, norton, branches, strength) of the card with its times x S and its rates / S."""
-    prony = card.prony
-    if prony is not None:
-        prony = replace(prony, times=tuple(t * S for t in prony.times),
-                        bulk_times=None if prony.bulk_times is None else tuple(t * S for t in prony.bulk_times))
-    norton = card.norton if card.norton is None else replace(card.norton, A=card.norton.A / S)
-    strength = card.strength if card.strength is None else replace(card.strength, rate_0=card.strength.rate_0 / S)
-    branches = card.branches
-    if branches is not None:   # ṗ_i = a_i |s_i|^n p_i^(-α): a rate, like Norton's A
-        branches = replace(branches, rates=tuple(r / S for r in branches.rates))
-    return prony, norton, branches, strength
+    return scale_rates(card, a)
 
 
 def _rescale_tables(extra: dict, S: float) -> dict:

@@ -21,7 +21,7 @@ This module imports no FE code: the card validates with :func:`problems`, the FE
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -113,12 +113,10 @@ def to_table(t: TemperatureParams) -> dict:
     return out
 
 
-def shifted(card, a: float):
-    """The card at one shift factor a, without [temperature]: every rate × a (relaxation times / a,
-    Norton A, branch rates and strength rate_0 × a).  For the formulas that know only a uniform law
-    (the shaft's design check); the FE runs shift the time step instead."""
-    from dataclasses import replace
-
+def scale_rates(card, a: float):
+    """The card with every rate × a (relaxation times / a, Norton A, branch rates and strength rate_0
+    × a), everything else kept: the law in reduced time ξ = a t.  The one implementation of this scaling
+    (coupling's shift factors and its micro-to-real time conversion use it too)."""
     prony = card.prony
     if prony is not None:
         prony = replace(prony, times=tuple(t / a for t in prony.times),
@@ -127,7 +125,13 @@ def shifted(card, a: float):
     branches = None if card.branches is None else replace(card.branches,
                                                           rates=tuple(r * a for r in card.branches.rates))
     strength = None if card.strength is None else replace(card.strength, rate_0=card.strength.rate_0 * a)
-    return replace(card, prony=prony, norton=norton, branches=branches, strength=strength, temperature=None)
+    return replace(card, prony=prony, norton=norton, branches=branches, strength=strength)
 
 
-__all__ = ["LAWS", "R_GAS", "TemperatureParams", "problems", "shifted", "to_table"]
+def shifted(card, a: float):
+    """The card at one shift factor a, without [temperature] (:func:`scale_rates`).  For the formulas
+    that know only a uniform law (the shaft's design check); the FE runs shift the time step instead."""
+    return replace(scale_rates(card, a), temperature=None)
+
+
+__all__ = ["LAWS", "R_GAS", "TemperatureParams", "problems", "scale_rates", "shifted", "to_table"]

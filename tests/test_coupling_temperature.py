@@ -3,13 +3,13 @@ synthetic sets whose rates are shifted by known factors, in the layout `icebond 
 --temperatures` writes; and one tiny real run of that command.
 
 The synthetic sets are written by the law itself (coupling/synthetic.py) from a two-mechanism
-norton-branches card whose branches lie on the fit's dictionary grid at the reference, so that the base
-card is recovered almost exactly there (0.09 % mean RMS, 40 samples per curve). What limits the
-recovered shifts is not noise (there is none) but the base card away from its data: at 248.15 K the
-experiments probe the material at reduced rates up to 1/a = 8.6x faster than the fastest rate of the
-base set, where the fitted dictionary is an extrapolation (mean RMS 0.33 % at the best shift instead of
-0.09 %); the shift there comes out 2.2 % high (measured), at 273.15 K 0.4 %, and Q 0.67 % low (measured
-77.48 vs 78 kJ/mol).
+norton-branches card whose branches lie on the fit's dictionary grid at the reference (40 samples per
+curve, no noise). The fit is the master curve: one card on all temperatures' curves in reduced time, the
+shifts minimising its fit cost. What limits the recovered shifts is not noise (there is none) but the
+fitted card's small bias on 40-sample curves (mean RMS 0.08 % at the true shifts): the shifts come out
+within 0.5-0.7 % (measured) and Q 0.29 % low (77.78 vs 78 kJ/mol). The 1-D shift fit of a card from the
+reference alone, which this fit replaced, was 2.2 % off here and misses by 31 % where the reference's
+rates do not show a mechanism that another temperature's do (the narrow-span test below).
 """
 import json
 import math
@@ -78,15 +78,15 @@ def test_reduced_time_is_the_shifted_card():
 
 
 def test_recovers_the_arrhenius_energy_and_chooses_arrhenius(arrhenius_fit):
-    """Q within 2 % (measured 0.67 %, see the module docstring: 3x margin over the extrapolation error);
-    the shifts within 4 % (measured 2.2 % at 248 K); Arrhenius kept because it costs < 1e-3 over the
-    fitted shifts (measured 2.3e-4 at worst), far inside the rule's 1 %; every curve under the card's law
-    within 2 % (measured 1.1 %)."""
+    """Q within 1 % (measured 0.29 %: 3x margin); the shifts within 2 % (measured 0.61 % at 273 K); the
+    fit converged (measured 2 sweeps); Arrhenius kept because it costs < 1e-3 over the fitted shifts
+    (measured 0: the line's shifts are as good as the joint fit's), far inside the rule's 1 %; every curve
+    under the card's law within 2 % (measured 0.24 %)."""
     _, r = arrhenius_fit
-    assert r.reference == T_REF and r.law.law == "arrhenius"
-    assert rel(r.law.activation_energy, Q_TRUE) < 0.02
+    assert r.reference == T_REF and r.law.law == "arrhenius" and r.table["converged"]
+    assert rel(r.law.activation_energy, Q_TRUE) < 0.01
     for T in TEMPS:
-        assert rel(r.shifts[T].a, arrhenius(Q_TRUE)(T)) < 0.04
+        assert rel(r.shifts[T].a, arrhenius(Q_TRUE)(T)) < 0.02
     assert max(a - f for a, f in zip(r.law.rms_arrhenius, r.law.rms_fitted)) < 1e-3
     assert max(max(e.values()) for e in r.card_errors.values()) < 0.02
     # the bond factors recorded for the comparison give the bond's own Q back by the same least squares
@@ -94,29 +94,58 @@ def test_recovers_the_arrhenius_energy_and_chooses_arrhenius(arrhenius_fit):
 
 
 def test_holdout_temperature_is_predicted_on_good_data(arrhenius_fit):
-    """The middle temperature (here the reference) predicted by a card from 248 and 273 K alone: its base
-    is fitted at 273 K, where the branch rates (36.9 and 0.37 1/s) lie between the dictionary's grid
-    points, and shifted by the Arrhenius line through the two: within the 10 % target with a margin
-    (measured 1.9 % at worst, the relaxation curve)."""
+    """The middle temperature (here the reference) predicted by a card from 248 and 273 K alone: the
+    master curve of the two at 273 K (where the branch rates, 36.9 and 0.37 1/s, lie between the
+    dictionary's grid points), shifted by the Arrhenius line through them: within the 10 % target with a
+    margin (measured 0.88 % at worst, the relaxation curve; asserted < 3 %)."""
     _, r = arrhenius_fit
     h = r.holdout
     assert h["temperature_K"] == 263.15 and h["fitted_from_K"] == [248.15, 273.15]
     assert h["base_temperature_K"] == 273.15 and h["law"] == "arrhenius"
-    assert h["within_target"] and h["max_rms"] < 0.05
+    assert h["within_target"] and h["max_rms"] < 0.03
     assert set(h["experiments"]) == {e.name for e in r.holdout_experiments}
 
 
 def test_two_regimes_choose_the_table_and_reproduce_the_shifts(two_regime_fit):
     """Different Q below and above the middle: one Arrhenius line misses both ends (by 0.4 and 0.7 in
-    ln a): 5.6 % more mean RMS at 248 K (measured), far more than the rule's 1 %, so the table is chosen;
-    its shifts are the fitted ones, within 4 % of the truth (measured 1.4 % at 248 K, 0.24 % at 273 K)."""
+    ln a): 5.7 % more mean RMS (measured), far more than the rule's 1 %, so the table is chosen; its
+    shifts are the fitted ones, within 2 % of the truth (measured 0.63 % at 248 K, 0.67 % at 273 K)."""
     _, r = two_regime_fit
     assert r.law.law == "table" and "> 0.01" in r.law.reason
     table = r.law.table()
     assert table["temperatures"] == TEMPS and table["shift"][1] == 1.0
     for T, s in zip(TEMPS, table["shift"]):
-        assert rel(s, two_regimes(T)) < 0.04
+        assert rel(s, two_regimes(T)) < 0.02
     assert "bond_shift" not in r.table          # a set without micro runs has no bond factors
+
+
+def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
+    """The failure mode of the micro quick set, on synthetic data: 3 rates over one decade (0.03-0.3 1/s),
+    rate tests only, the bond's own shifts 0.19 and 6.85 (Cuffey & Paterson's two regimes), and a bond-like
+    branch (n = 0.1, rate 1 1/s) that switches near 0.6 1/s: above the reference's rates, inside 248 K's
+    reduced window (0.16-1.6 1/s). A card fitted at the reference alone cannot know that branch, so the
+    1-D shift fit of 248 K against it compensates with a wrong a (measured 31 % low; asserted > 15 %).
+    The master curve's card sees the branch in 248 K's curves and recovers both shifts within 2 %
+    (measured 0.6 % and 0.8 %: noise-free, what is left is the 40-sample curves' and the dictionary's
+    equation-error bias, 0.5 % on the Arrhenius set too), and the middle temperature is predicted within
+    the 10 % target (measured 6.0 %)."""
+    from icebond.coupling.fit_temperature import fit_shifts
+
+    card = MaterialCard.from_dict(TRUE.to_dict() | {"branches": {
+        "weights": [0.4, 0.3], "rates": [1.0, 0.01], "n": [0.1, 0.4], "hardening": [0.0, 1.0]}})
+    write_synthetic_temperature_set(tmp_path, card, TEMPS, two_regimes, T_REF,
+                                    **dict(SET, rates=[0.03, 0.1, 0.3], creep_stresses=[], relax_strains=[]))
+    data = {T: load_experiments(tmp_path / folder_name(T)).experiments for T in TEMPS}
+    old = fit_shifts(fit_experiments(tmp_path / folder_name(T_REF), holdout=[]).card, data, T_REF)
+    assert rel(old[248.15].a, two_regimes(248.15)) > 0.15
+    r = fit_temperatures(tmp_path)
+    assert r.table["method"] == "master-curve" and r.table["converged"]
+    for T in TEMPS:
+        assert rel(r.shifts[T].a, two_regimes(T)) < 0.02
+    lo, hi = r.table["reduced_strain_rate_per_s"]       # the union of the three windows: 0.0044-1.6 1/s
+    assert math.isclose(lo, 0.03 / two_regimes(273.15), rel_tol=0.03)
+    assert math.isclose(hi, 0.3 / two_regimes(248.15), rel_tol=0.03)
+    assert r.holdout["within_target"]
 
 
 def test_card_round_trip_and_the_macro_level_reads_the_same_shifts(arrhenius_fit, two_regime_fit, tmp_path):
@@ -147,7 +176,7 @@ def test_card_round_trip_and_the_macro_level_reads_the_same_shifts(arrhenius_fit
 def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsys):
     """The middle temperature's material is 1.5x stiffer (no shift factor maps it onto the others): the
     card built from 248 and 273 K predicts it 19-37 % off (measured), above the 10 % target, and the
-    command says so (reported, not enforced, as the rate hold-out). --time-scale leaves [temperature]."""
+    command says so (the rate-curve start and the joint fit wander to absurd shifts there: no shift fits) (reported, not enforced, as the rate hold-out). --time-scale leaves [temperature]."""
     from icebond.coupling.cli import main
 
     stiff = MaterialCard.from_dict(TRUE.to_dict() | {"elastic": {"youngs_modulus": 4.5e8, "poisson": 0.3}})
