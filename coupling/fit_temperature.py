@@ -11,12 +11,13 @@ The master-curve fit (the reference T_b is the temperature nearest the case's bo
 1. **Initial shifts** from the data alone (:func:`initial_shifts`): the constant-rate curves of
    neighbouring temperatures overlapped in ln(stress at a fixed strain) vs ln(strain rate), the shift
    being the horizontal offset of lines of a common slope; where the rate tests cannot give it, the 1-D
-   shift fits against a card fitted at T_b alone.
+   shift fits against a card fitted at T_b alone; either within :data:`START_MAX_DECADES` of a = 1.
 2. **Joint fit** (:func:`master_curve`): ONE card (:func:`coupling.fit.fit_law`) on the pooled
    experiments of all temperatures in reduced time (:func:`coupling.data.in_reduced_time`: times x a_i,
    strain rates / a_i), so that it covers the union of the temperatures' reduced-rate windows; the
-   shifts minimise that card's own fit cost, the card refitted at every trial shift (sweeps of 1-D
-   bounded Brent over each ln a_i, the others fixed) until every shift changes by less than 1 %
+   shifts minimise that card's own fit cost, the card refitted at every trial shift (sweeps of 1-D bounded Brent
+   over each ln a_i, the others fixed, at most :data:`SHIFT_MOVE_DECADES` from the start; a shift
+   left at that limit gets a note) until every shift changes by less than 1 %
    (:data:`SHIFT_CONVERGED`), at most :data:`MAX_ITERATIONS` sweeps.  The card is then the full fit
    (:func:`coupling.fit.fit_experiment_set`, seeds and tables) on the pooled data at the final shifts,
    with no rate/creep hold-out inside it: the held-out temperature (step 4) is this card's test.
@@ -65,8 +66,17 @@ SHIFT_XTOL = 1e-3                        # in ln a: 0.1 % in a
 SHIFT_CONVERGED = 0.01
 MAX_ITERATIONS = 4                       # sweeps; measured: 2-3 on the synthetic and the micro sets (README)
 # the first sweep's bracket: ± 40 % in a around the start (the rate-curve start is within 10-30 % on the
-# synthetic and micro sets); moved on while the best lies at its edge
+# synthetic and micro sets); re-centred and doubled while the best lies at its edge
 START_BRACKET = 0.35
+# how far the joint fit may take a shift from its start: a data-driven start 10-30 % off needs far less;
+# a best shift still falling beyond a decade means no shift makes the curves coincide (the note), and a
+# fixed-step walk out to the old 6 decades cost ~40 Brent searches of pooled card fits (measured 57 s on
+# the stiff-middle test set)
+SHIFT_MOVE_DECADES = 1.0
+# a start is only taken from the rate curves within this of a = 1: ice's shifts over tens of K are below
+# 1e3, and an offset beyond is the common-slope lines extrapolated far outside the rate tests (measured
+# a = 1e-3 and 2.7e5 on a set whose middle temperature is stiffer: no shift fits there)
+START_MAX_DECADES = 3.0
 # after the first sweep each shift moves little (the others' change only its neighbourhood): a bracket of
 # 10 % in a either side of the last value
 REFINE_BRACKET = 0.1
@@ -104,6 +114,7 @@ def shift_errors(card: MaterialCard, experiments: list[Experiment], ln_a: float,
     return {e.name: experiment_error(e, predict(c, e, substeps=substeps)) for e in experiments}
 
 
+
 def fit_shift(card: MaterialCard, experiments: list[Experiment], temperature: float,
               start: float = 0.0) -> ShiftFit:
     """ln a minimising the mean relative RMS of ``experiments`` against the shifted ``card``.
@@ -124,7 +135,7 @@ def fit_shift(card: MaterialCard, experiments: list[Experiment], temperature: fl
     lo, hi = -half, half
     while True:
         best = min(range(lo, hi + 1), key=lambda k: cost(start + k * SHIFT_GRID_STEP, 1))
-        if lo < best < hi or max(-lo, hi) >= 2 * half:
+        if lo < best < hi or max(-lo, hi) * SHIFT_GRID_STEP >= SHIFT_MAX_DECADES * math.log(10.0) - 1e-9:
             break
         if best == lo:
             lo -= half
@@ -293,17 +304,21 @@ def initial_shifts(data: dict[float, list[Experiment]], reference: float, law: s
     a card fitted at the reference alone."""
     temps = sorted(data)
     steps = [rate_curve_offset(data[a], data[b]) for a, b in zip(temps, temps[1:])]
+    bound = START_MAX_DECADES * math.log(10.0)
     if all(d is not None for d in steps):
         cum = np.concatenate([[0.0], np.cumsum(steps)])
-        ref = float(cum[temps.index(reference)])
-        return ({T: float(v) - ref for T, v in zip(temps, cum)},
-                "rate curves: ln(stress at fixed strains) vs ln(strain rate) of neighbouring temperatures "
-                "overlapped (common-slope lines)")
+        ln_a = {T: float(v - cum[temps.index(reference)]) for T, v in zip(temps, cum)}
+        if max(abs(v) for v in ln_a.values()) <= bound:
+            return ln_a, ("rate curves: ln(stress at fixed strains) vs ln(strain rate) of neighbouring "
+                          "temperatures overlapped (common-slope lines)")
+        why = f"the rate curves give a shift beyond {START_MAX_DECADES:g} decades"
+    else:
+        why = "the rate curves of a pair of neighbouring temperatures give no offset"
     card = fit_law(data[reference], law=law, where=f"{reference:g} K", **fit_kw).card()
     shifts = fit_shifts(card, data, reference)
-    return ({T: s.ln_a for T, s in shifts.items()},
-            "1-D shift fits against a card fitted at the reference alone (the rate curves of a pair of "
-            "neighbouring temperatures give no offset)")
+    return ({T: float(np.clip(s.ln_a, -bound, bound)) for T, s in shifts.items()},
+            f"1-D shift fits against a card fitted at the reference alone, within {START_MAX_DECADES:g} "
+            f"decades ({why})")
 
 
 @dataclass
@@ -318,6 +333,15 @@ class MasterCurve:
     initial_method: str
     history: list[dict[float, float]]  # ln a after every sweep
     evaluations: dict[float, int]      # pooled card fits spent on each temperature's shift
+    at_limit: list[float] = field(default_factory=list)   # shifts that ended SHIFT_MOVE_DECADES from the start
+
+    def note(self, T: float) -> str | None:
+        """Why the shift of ``T`` is not a fit, or None."""
+        if T not in self.at_limit:
+            return None
+        return (f"the best shift lies at the edge of the searched range (a = {math.exp(self.ln_a[T]):.3g}, "
+                f"{SHIFT_MOVE_DECADES:g} decade(s) from the start {math.exp(self.initial[T]):.3g}): no shift "
+                "factor makes these experiments coincide with the others' (not thermorheologically simple)")
 
 
 def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, fit_kw: dict,
@@ -326,11 +350,16 @@ def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, f
 
     Sweeps over the temperatures (nearest the reference first): each ln a_i by bounded Brent on the
     pooled card's own fit cost with the card refitted at every trial (the other shifts fixed), within
-    ± START_BRACKET of its start on the first sweep (moved on while the best lies at an edge, up to
-    SHIFT_MAX_DECADES), ± REFINE_BRACKET later; until no shift changes by more than SHIFT_CONVERGED,
-    at most MAX_ITERATIONS sweeps.  Refitting the card at each trial is what makes it joint: a card
-    fitted once at given shifts absorbs their error (the curves of each temperature pull the card
-    onto themselves where they are alone), so 1-D shift fits against it barely move (README)."""
+    ± START_BRACKET of its start on the first sweep (re-centred and doubled while the best lies at an
+    edge, never beyond SHIFT_MOVE_DECADES of the start), ± REFINE_BRACKET later; until no shift changes
+    by more than SHIFT_CONVERGED, at most MAX_ITERATIONS sweeps.  Refitting the card at each trial is
+    what makes it joint: a card fitted once at given shifts absorbs their error (the curves of each
+    temperature pull the card onto themselves where they are alone), so 1-D shift fits against it
+    barely move (README).  The fit's own cost, not the output error (the mean experiment_error of
+    the refitted card's predictions), was kept on measurement (README): on exact synthetic data the
+    output error of the refitted card is flat to 1e-4 over ± 4 % in a and its minimum sits where the
+    card's small bias puts it (3.3 % off on the narrow-span set, 0.8 % with the fit's cost), and on the
+    quick micro set it moved the shifts by < 3 % and the hold-out from 18.7 to 19.4 %."""
     data = {T: s.experiments for T, s in sets.items()}
     ln_a, method = initial_shifts(data, reference, law, fit_kw)
     start, history = dict(ln_a), []
@@ -347,6 +376,8 @@ def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, f
             del cache[k]
         return out
 
+    reach = SHIFT_MOVE_DECADES * math.log(10.0)
+    at_limit: set[float] = set()
     converged, it = False, 0
     while it < MAX_ITERATIONS and not converged:
         it += 1
@@ -355,20 +386,51 @@ def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, f
             half = START_BRACKET if it == 1 else REFINE_BRACKET
             centre = ln_a[T]
             while True:
-                res = minimize_scalar(lambda x: cost(T, x), bounds=(centre - half, centre + half),
-                                      method="bounded", options={"xatol": PROFILE_XTOL})
+                lo, hi = max(centre - half, start[T] - reach), min(centre + half, start[T] + reach)
+                res = minimize_scalar(lambda x: cost(T, x), bounds=(lo, hi), method="bounded",
+                                      options={"xatol": PROFILE_XTOL})
                 x = float(res.x)
-                at_edge = abs(abs(x - centre) - half) < 2 * PROFILE_XTOL
-                if not at_edge or abs(x - start[T]) >= SHIFT_MAX_DECADES * math.log(10.0):
+                edge = lo if x - lo < hi - x else hi
+                if abs(x - edge) >= 2 * PROFILE_XTOL or abs(edge - start[T]) >= reach - PROFILE_XTOL:
                     break
-                centre = x          # the cost still falls beyond the bracket: move it on
+                # the cost still falls beyond the bracket: re-centred there and doubled, so that the
+                # cap is reached in a few searches rather than walked to in steps of the first bracket
+                centre, half = x, 2 * half
             ln_a[T] = x
+            if abs(abs(x - start[T]) - reach) < 2 * PROFILE_XTOL:
+                at_limit.add(T)
+            else:
+                at_limit.discard(T)
         history.append(dict(ln_a))
         # one shift alone has no other coordinate to move it again: one sweep is its minimum
         converged = len(others) == 1 or max(abs(ln_a[T] - before[T]) for T in others) < SHIFT_CONVERGED
     card = fit_law(pooled_set(sets, ln_a, reference, folder).experiments, law=law, where=str(folder),
                    cache=cache, **fit_kw).card()
-    return MasterCurve(card, dict(ln_a), reference, it, converged, start, method, history, evaluations)
+    return MasterCurve(card, dict(ln_a), reference, it, converged, start, method, history, evaluations,
+                       sorted(at_limit))
+
+
+def rate_window_gaps(sets: dict[float, ExperimentSet], ln_a: dict[float, float]) -> list[str]:
+    """A note for every pair of neighbouring temperatures whose reduced-rate windows (their rate tests'
+    strain rates / a) do not overlap: no rate of one is a rate of the other in reduced time, so their
+    relative shift is set by the creep and relaxation tests and by how the card joins the windows,
+    not by curves that must coincide."""
+    notes = []
+    temps = sorted(sets)
+    for lo_T, hi_T in zip(temps, temps[1:]):
+        win = [np.log10([e.level for e in sets[T].experiments if e.kind == "rate"]) - ln_a[T] / math.log(10.0)
+               for T in (lo_T, hi_T)]
+        if not all(w.size for w in win):
+            continue
+        overlap = min(w.max() for w in win) - max(w.min() for w in win)
+        if overlap <= 0:
+            spacing = abs(ln_a[hi_T] - ln_a[lo_T]) / math.log(10.0)
+            span = min(w.max() - w.min() for w in win)
+            notes.append(f"{lo_T:g} K and {hi_T:g} K: the reduced-rate windows do not overlap ({-overlap:.2g} "
+                         f"decades apart: rates over {span:.2g} decades, shifts {spacing:.2g} decades apart): "
+                         "their relative shift is not determined by rate curves that must coincide; a plan "
+                         "whose rates span more than the shifts' spacing determines it")
+    return notes
 
 
 def reduced_rate_span(pooled: ExperimentSet) -> list[float]:
@@ -412,14 +474,15 @@ def fit_temperatures(folder, law: str = BRANCHES, **fit_kw) -> TemperatureFitRes
     master = master_curve(sets, Tb, law, fit_kw, ts.folder)
     pooled = pooled_set(sets, master.ln_a, Tb, ts.folder)
     base = fit_experiment_set(pooled, [], law=law, **fit_kw)
-    shifts = {T: ShiftFit(T, x, shift_errors(base.card, data[T], x), master.evaluations[T])
+    shifts = {T: ShiftFit(T, x, shift_errors(base.card, data[T], x), master.evaluations[T], master.note(T))
               for T, x in master.ln_a.items()}
     tlaw = choose_law(base.card, data, shifts, Tb)
     card_errors = {T: (shifts[T].errors if tlaw.law == "table" or T == Tb else
                        shift_errors(base.card, data[T], float(tlaw.ln_a(T)))) for T in temps}
     hold, h_exps, h_pred = _holdout(ts, sets, shifts, law, fit_kw)
     factors = _bond_creep_factors(ts)
-    table = _fit_table(ts, tlaw, shifts, master, reduced_rate_span(pooled), card_errors, factors, hold)
+    table = _fit_table(ts, tlaw, shifts, master, reduced_rate_span(pooled), rate_window_gaps(sets, master.ln_a),
+                       card_errors, factors, hold)
     d = base.card.to_dict()
     d["holdout"] = {"experiments": [], "target_rms": HOLDOUT_TARGET,
                     "notes": ["no experiment held out within the pooled master-curve fit: its test is the "
@@ -458,6 +521,9 @@ def _holdout(ts: TemperatureSet, sets, shifts, law: str, fit_kw):
            "shift_fitted_same_reference": math.exp(fitted),
            "target_rms": HOLDOUT_TARGET, "max_rms": worst, "mean_rms": float(np.mean(list(errors.values()))),
            "within_target": bool(worst <= HOLDOUT_TARGET), "experiments": errors}
+    gaps = rate_window_gaps(rest, h.ln_a)
+    if gaps:
+        out["notes"] = gaps
     return out, exps, preds
 
 
@@ -481,15 +547,16 @@ def _bond_creep_factors(ts: TemperatureSet) -> list:
     return out
 
 
-def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, card_errors, factors, hold) -> dict:
+def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, gaps, card_errors, factors,
+               hold) -> dict:
     temps = tlaw.temperatures
     Tb = tlaw.reference
     out = {"method": "master-curve",
            "method_description": "time-temperature superposition: one card fitted on the pooled experiments of "
-                                 "all temperatures in reduced time (times x a, strain rates / a), alternating "
-                                 "with 1-D fits of each temperature's ln a against that card, from shifts "
-                                 "estimated from the data; Arrhenius by least squares on ln a, or the table "
-                                 "of the shifts",
+                                 "all temperatures in reduced time (times x a, strain rates / a), refitted at "
+                                 "every trial shift; the shifts minimise its fit cost (1-D Brent sweeps from "
+                                 "shifts estimated from the data); Arrhenius by least squares on ln a, or the "
+                                 "table of the shifts",
            "metric": "mean over a temperature's experiments of the relative RMS error (stress / peak, creep "
                      "strain / final strain; coupling.validation.experiment_error)",
            "temperatures_K": temps, "base_temperature_K": Tb, "case_reference_temperature_K": ts.reference,
@@ -512,7 +579,7 @@ def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, card
             f"the shifts still changed by more than {SHIFT_CONVERGED} in ln a after {MAX_ITERATIONS} iterations")
     if tlaw.rms_arrhenius:
         out["rms_mean_arrhenius"] = tlaw.rms_arrhenius
-    notes = [f"{T:g} K: {shifts[T].note}" for T in temps if shifts[T].note]
+    notes = [f"{T:g} K: {shifts[T].note}" for T in temps if shifts[T].note] + gaps
     if notes:
         out.setdefault("notes", []).extend(notes)
     if all(f is not None for f in factors):
@@ -532,5 +599,4 @@ def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, card
 
 __all__ = ["ARRHENIUS_TOLERANCE", "MAX_ITERATIONS", "R_GAS", "SHIFT_CONVERGED", "MasterCurve", "ShiftFit",
            "TemperatureFitResult", "TemperatureLaw", "arrhenius_energy", "arrhenius_ln_a", "choose_law",
-           "fit_shift", "fit_shifts", "fit_temperatures", "initial_shifts", "master_curve", "pooled_set",
-           "rate_curve_offset", "reduced_rate_span", "shift_errors", "table_ln_a"]
+           "fit_shift", "fit_shifts", "fit_temperatures", "initial_shifts", "master_curve", "pooled_set", "rate_curve_offset", "rate_window_gaps", "reduced_rate_span", "shift_errors", "table_ln_a"]

@@ -3,13 +3,14 @@ synthetic sets whose rates are shifted by known factors, in the layout `icebond 
 --temperatures` writes; and one tiny real run of that command.
 
 The synthetic sets are written by the law itself (coupling/synthetic.py) from a two-mechanism
-norton-branches card whose branches lie on the fit's dictionary grid at the reference (40 samples per
-curve, no noise). The fit is the master curve: one card on all temperatures' curves in reduced time, the
-shifts minimising its fit cost. What limits the recovered shifts is not noise (there is none) but the
-fitted card's small bias on 40-sample curves (mean RMS 0.08 % at the true shifts): the shifts come out
-within 0.5-0.7 % (measured) and Q 0.29 % low (77.78 vs 78 kJ/mol). The 1-D shift fit of a card from the
-reference alone, which this fit replaced, was 2.2 % off here and misses by 31 % where the reference's
-rates do not show a mechanism that another temperature's do (the narrow-span test below).
+norton-branches card whose branches lie on the fit's dictionary grid at the reference (20 samples per
+curve, no noise: half the cost of 40, and the shifts come out as well, within 0.6 %). The fit is the
+master curve: one card on all temperatures' curves in reduced time, the shifts minimising its fit cost.
+What limits the recovered shifts is not noise (there is none) but the fitted card's small bias on short
+curves: the shifts come out within 0.03-0.56 % (measured) and Q within 0.02 % (77.99 vs 78 kJ/mol). The
+1-D shift fit of a card from the reference alone, which this fit replaced, was 2.2 % off on 40-sample
+curves and misses by 31 % where the reference's rates do not show a mechanism that another
+temperature's do (the narrow-span test below, on 40 samples: 20 leave that fit 1.7 % off).
 """
 import json
 import math
@@ -30,7 +31,7 @@ TRUE = MaterialCard.from_dict({   # a fast bond-like branch and a slow hardening
     "branches": {"weights": [0.4, 0.3], "rates": [10.0, 0.1], "n": [0.1, 0.4], "hardening": [0.0, 1.0]},
     "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
 TEMPS, T_REF, Q_TRUE = [248.15, 263.15, 273.15], 263.15, 7.8e4
-SET = dict(seeds=[0], rates=[0.01, 0.1, 1.0], creep_stresses=[2e6], relax_strains=[0.004], points=40,
+SET = dict(seeds=[0], rates=[0.01, 0.1, 1.0], creep_stresses=[2e6], relax_strains=[0.004], points=20,
            confined=False)
 
 
@@ -78,12 +79,13 @@ def test_reduced_time_is_the_shifted_card():
 
 
 def test_recovers_the_arrhenius_energy_and_chooses_arrhenius(arrhenius_fit):
-    """Q within 1 % (measured 0.29 %: 3x margin); the shifts within 2 % (measured 0.61 % at 273 K); the
-    fit converged (measured 2 sweeps); Arrhenius kept because it costs < 1e-3 over the fitted shifts
-    (measured 0: the line's shifts are as good as the joint fit's), far inside the rule's 1 %; every curve
-    under the card's law within 2 % (measured 0.24 %)."""
+    """Q within 1 % (measured 0.013 %); the shifts within 2 % (measured 0.28 and 0.39 %: the tolerance
+    is the narrow-span test's, where the 40-sample bias reaches 0.8 %); the fit converged (measured 2
+    sweeps) with no note; Arrhenius kept because it costs < 1e-3 over the fitted shifts (measured 2.2e-4),
+    far inside the rule's 1 %; every curve under the card's law within 2 % (measured 0.37 %)."""
     _, r = arrhenius_fit
     assert r.reference == T_REF and r.law.law == "arrhenius" and r.table["converged"]
+    assert "notes" not in r.table and not any(s.note for s in r.shifts.values())
     assert rel(r.law.activation_energy, Q_TRUE) < 0.01
     for T in TEMPS:
         assert rel(r.shifts[T].a, arrhenius(Q_TRUE)(T)) < 0.02
@@ -97,7 +99,7 @@ def test_holdout_temperature_is_predicted_on_good_data(arrhenius_fit):
     """The middle temperature (here the reference) predicted by a card from 248 and 273 K alone: the
     master curve of the two at 273 K (where the branch rates, 36.9 and 0.37 1/s, lie between the
     dictionary's grid points), shifted by the Arrhenius line through them: within the 10 % target with a
-    margin (measured 0.88 % at worst, the relaxation curve; asserted < 3 %)."""
+    margin (measured 0.98 % at worst; asserted < 3 %)."""
     _, r = arrhenius_fit
     h = r.holdout
     assert h["temperature_K"] == 263.15 and h["fitted_from_K"] == [248.15, 273.15]
@@ -108,8 +110,8 @@ def test_holdout_temperature_is_predicted_on_good_data(arrhenius_fit):
 
 def test_two_regimes_choose_the_table_and_reproduce_the_shifts(two_regime_fit):
     """Different Q below and above the middle: one Arrhenius line misses both ends (by 0.4 and 0.7 in
-    ln a): 5.7 % more mean RMS (measured), far more than the rule's 1 %, so the table is chosen; its
-    shifts are the fitted ones, within 2 % of the truth (measured 0.63 % at 248 K, 0.67 % at 273 K)."""
+    ln a): 5.6 % more mean RMS (measured), far more than the rule's 1 %, so the table is chosen; its
+    shifts are the fitted ones, within 2 % of the truth (measured 0.56 % at 248 K, 0.03 % at 273 K)."""
     _, r = two_regime_fit
     assert r.law.law == "table" and "> 0.01" in r.law.reason
     table = r.law.table()
@@ -127,14 +129,15 @@ def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
     1-D shift fit of 248 K against it compensates with a wrong a (measured 31 % low; asserted > 15 %).
     The master curve's card sees the branch in 248 K's curves and recovers both shifts within 2 %
     (measured 0.6 % and 0.8 %: noise-free, what is left is the 40-sample curves' and the dictionary's
-    equation-error bias, 0.5 % on the Arrhenius set too), and the middle temperature is predicted within
-    the 10 % target (measured 6.0 %)."""
+    equation-error bias; 1.4 and 1.7 % on 20-sample curves, too close to the tolerance, hence 40 here),
+    and the middle temperature is predicted within the 10 % target (measured 6.0 %)."""
     from icebond.coupling.fit_temperature import fit_shifts
 
     card = MaterialCard.from_dict(TRUE.to_dict() | {"branches": {
         "weights": [0.4, 0.3], "rates": [1.0, 0.01], "n": [0.1, 0.4], "hardening": [0.0, 1.0]}})
     write_synthetic_temperature_set(tmp_path, card, TEMPS, two_regimes, T_REF,
-                                    **dict(SET, rates=[0.03, 0.1, 0.3], creep_stresses=[], relax_strains=[]))
+                                    **dict(SET, rates=[0.03, 0.1, 0.3], creep_stresses=[], relax_strains=[],
+                                           points=40))
     data = {T: load_experiments(tmp_path / folder_name(T)).experiments for T in TEMPS}
     old = fit_shifts(fit_experiments(tmp_path / folder_name(T_REF), holdout=[]).card, data, T_REF)
     assert rel(old[248.15].a, two_regimes(248.15)) > 0.15
@@ -146,6 +149,30 @@ def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
     assert math.isclose(lo, 0.03 / two_regimes(273.15), rel_tol=0.03)
     assert math.isclose(hi, 0.3 / two_regimes(248.15), rel_tol=0.03)
     assert r.holdout["within_target"]
+    # neighbours' reduced windows overlap (1 decade of rate, shifts 0.72 and 0.84 decades apart): no note;
+    # the hold-out's 248 and 273 K (1.56 decades apart) do not, and its notes say so
+    assert not r.table.get("notes")
+    assert len(r.holdout["notes"]) == 1 and "248.15 K and 273.15 K: the reduced-rate windows do not overlap" \
+        in r.holdout["notes"][0]
+
+
+def test_a_shift_beyond_the_search_limit_gets_the_note(arrhenius_fit, monkeypatch):
+    """A start two decades below the true a(273 K) = 2.8: the bracket is re-centred and doubled towards
+    the truth but stops SHIFT_MOVE_DECADES (1) from the start, so the shift is left at that limit
+    (0.28) and the note says no shift was found (a fit that ends inside the limit has none: the
+    fixtures' tables have no notes)."""
+    from icebond.coupling import fit_temperature as ft
+
+    folder, _ = arrhenius_fit
+    sets = {T: load_experiments(folder / folder_name(T)) for T in (263.15, 273.15)}
+    truth = math.log(arrhenius(Q_TRUE)(273.15))
+    monkeypatch.setattr(ft, "MAX_ITERATIONS", 1)
+    start = truth - 2 * math.log(10.0)
+    monkeypatch.setattr(ft, "initial_shifts", lambda *a, **k: ({263.15: 0.0, 273.15: start}, "test"))
+    m = ft.master_curve(sets, 263.15, "norton-branches", {}, folder)
+    assert m.at_limit == [273.15] and "edge of the searched range" in m.note(273.15)
+    assert m.note(263.15) is None
+    assert math.isclose(m.ln_a[273.15], start + math.log(10.0), abs_tol=0.01)
 
 
 def test_card_round_trip_and_the_macro_level_reads_the_same_shifts(arrhenius_fit, two_regime_fit, tmp_path):
@@ -173,22 +200,33 @@ def test_card_round_trip_and_the_macro_level_reads_the_same_shifts(arrhenius_fit
                                     rel_tol=1e-12)
 
 
-def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsys):
+def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsys, monkeypatch):
     """The middle temperature's material is 1.5x stiffer (no shift factor maps it onto the others): the
-    card built from 248 and 273 K predicts it 19-37 % off (measured), above the 10 % target, and the
-    command says so (the rate-curve start and the joint fit wander to absurd shifts there: no shift fits) (reported, not enforced, as the rate hold-out). --time-scale leaves [temperature]."""
+    card built from 248 and 273 K predicts it up to 33 % off (measured, 16 samples per curve), above the
+    10 % target, and the command says so (reported, not enforced, as the rate hold-out). --time-scale
+    leaves [temperature]."""
+    from icebond.coupling import fit_temperature
     from icebond.coupling.cli import main
 
+    # one sweep: what is asserted (the hold-out's failure and its report, the bounded search) is there
+    # after the first; the second only refines shifts that fit nothing
+    monkeypatch.setattr(fit_temperature, "MAX_ITERATIONS", 1)
     stiff = MaterialCard.from_dict(TRUE.to_dict() | {"elastic": {"youngs_modulus": 4.5e8, "poisson": 0.3}})
     write_synthetic_temperature_set(tmp_path / "exp", {248.15: TRUE, 263.15: stiff, 273.15: TRUE}, TEMPS,
-                                    arrhenius(Q_TRUE), T_REF, **SET)
+                                    arrhenius(Q_TRUE), T_REF, **dict(SET, points=16))
     assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "c.toml"),
                  "--time-scale", "10"]) == 0
     out = capsys.readouterr().out
     assert "at 263.15 K from the other temperatures" in out and "ABOVE" in out
     card = load_card(tmp_path / "c.toml")
-    hold = card.to_dict()["temperature_fit"]["holdout"]
+    table = card.to_dict()["temperature_fit"]
+    hold = table["holdout"]
     assert not hold["within_target"] and hold["max_rms"] > 0.15
+    # no rate-curve offset here, and the 1-D fits against the stiff reference's card land at a ~ 1e-3 and
+    # 3e5 (measured before the clamp): the start is clamped to 3 decades, the joint fit moves a decade at most
+    assert table["shift_initial_method"].startswith("1-D shift fits")
+    assert all(1e-3 * (1 - 1e-9) <= a <= 1e3 * (1 + 1e-9) for a in table["shift_initial"])
+    assert all(1e-4 <= a <= 1e4 for a in table["shift_fitted"])
     assert card.extra["provenance"]["time_scale"] == 10.0
     assert card.to_dict()["temperature"]["reference"] == 263.15
     # the report: the base fit's figures, the shift plot, the held-out temperature's curves, the entries
