@@ -42,6 +42,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from icebond.macro.card import MaterialCard
+from icebond.macro.temperature import R_GAS  # the value the card's [temperature] law states
 
 from .data import Experiment, ExperimentSet, FitError, in_reduced_time, load_experiments
 from .fit import FitResult, fit_experiment_set, fit_law
@@ -51,7 +52,6 @@ from .temperature_set import TemperatureSet, folder_name, load_temperature_set
 from .timescale import shift_rates
 from .validation import HOLDOUT_TARGET, experiment_error, predict
 
-R_GAS = 8.314462618          # J/(mol K): the value the card's [temperature] law states
 # Arrhenius is kept while it costs at most one percentage point of relative RMS at every temperature
 # over the best shift there: a tenth of the hold-out target, and below the seed-to-seed scatter of the
 # micro curves (0.6-6 % RMS at the interior rate, README), so a smaller difference is not resolved

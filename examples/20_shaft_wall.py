@@ -46,17 +46,27 @@ DEPTH, UNIT_WEIGHT, LATERAL_RATIO = 100.0, 2.0e4, 0.9      # p = K γ z = 1.8 MP
 A_IN, B_OUT = 3.5, 6.5
 
 
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def arguments(argv, description: str):
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--smoke", action="store_true", help="small mesh and one day, for tests")
-    args = ap.parse_args(argv)
+    return ap.parse_args(argv)
+
+
+def shaft_model(smoke: bool) -> ShaftModel:
+    """The wall, its load and the unsupported period of this example (example 22 takes the same)."""
+    n = 6 if smoke else 24
+    return ShaftModel(A_IN, B_OUT, LATERAL_RATIO * UNIT_WEIGHT * DEPTH,
+                      duration=86400.0 if smoke else 3 * 86400.0, radial_elements=n, angular_elements=n,
+                      allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
+
+
+def main(argv=None) -> dict:
+    args = arguments(argv, __doc__.splitlines()[0])
     card = MaterialCard.from_dict(CARD, source="example card")
     card.write_toml(args.out / "card.toml")
-    p = LATERAL_RATIO * UNIT_WEIGHT * DEPTH
-    model = ShaftModel(A_IN, B_OUT, p, duration=86400.0 if args.smoke else 3 * 86400.0,
-                       radial_elements=6 if args.smoke else 24, angular_elements=6 if args.smoke else 24,
-                       allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
+    model = shaft_model(args.smoke)
+    p = model.pressure
     res = run_shaft(card, model, args.out)
     n, A = card.norton.n, card.norton.A
     st_lame = cf.lame_external(A_IN, B_OUT, p, A_IN)[1]

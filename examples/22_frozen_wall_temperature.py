@@ -42,44 +42,34 @@ Run:  python examples/22_frozen_wall_temperature.py --out out/wall_t          (f
 """
 from __future__ import annotations
 
-import argparse
+import importlib
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
-
-import numpy as np
 
 from icebond.macro.atomic import atomic_path, write_text
 from icebond.macro.card import MaterialCard
-from icebond.macro.shaft import ShaftModel, run_shaft
+from icebond.macro.shaft import run_shaft
+from icebond.micro.laws.ice_temperature import creep_factor
 
-R_GAS = 8.314462618
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+shaft_wall = importlib.import_module("20_shaft_wall")   # the wall, load and card of example 20
+
 T_STAR = 263.15                                            # -10 °C: the card's reference temperature
 T_INNER, T_OUTER = 248.15, 273.15                          # -25 °C at the freeze pipes, 0 °C at the edge
-
-
-def cuffey_paterson(T):
-    """Shift factor of the two-regime Arrhenius law of Cuffey & Paterson (2010), relative to -10 °C."""
-    T = np.asarray(T, dtype=float)
-    q = np.where(T < T_STAR, 6.0e4, 1.15e5)
-    return np.exp(-q / R_GAS * (1.0 / T - 1.0 / T_STAR))
-
+ICE_Q = [6.0e4, 1.15e5]                                    # J/mol below / above -10 °C (Cuffey & Paterson)
 
 TABLE_T = [T_INNER, T_STAR, T_OUTER]
 CARD = {
-    "law": "prony-norton",
-    "elastic": {"youngs_modulus": 8.0e8, "poisson": 0.3},
-    "prony": {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0]},
-    "norton": {"A": 5.0e-28, "n": 3.0},
-    "strength": {"sigma_0": 8.0e6, "rate_0": 1.0e-3, "k": 0.12},
+    **shaft_wall.CARD,
     "temperature": {"reference": T_STAR, "law": "table", "temperatures": TABLE_T,
-                    "shift": [round(float(a), 6) for a in cuffey_paterson(TABLE_T)],
+                    # the ice bond's own two-regime law (micro/laws/ice_temperature.py) at the table points
+                    "shift": [round(creep_factor(T, T_STAR, ICE_Q, T_STAR), 6) for T in TABLE_T],
                     "range": [T_INNER, T_OUTER]},
     "provenance": {"source": "example 20's hand-written frozen-sand card (-10 C) with the Arrhenius shift "
                              "of Cuffey & Paterson (2010) as a table; to be replaced by a fitted card"},
 }
-DEPTH, UNIT_WEIGHT, LATERAL_RATIO = 100.0, 2.0e4, 0.9      # p = K γ z = 1.8 MPa
-A_IN, B_OUT = 3.5, 6.5
 
 
 def _figure(path, runs):
@@ -112,18 +102,11 @@ def _figure(path, runs):
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--smoke", action="store_true", help="small mesh and one day, for tests")
-    args = ap.parse_args(argv)
+    args = shaft_wall.arguments(argv, __doc__.splitlines()[0])
     card = MaterialCard.from_dict(CARD, source="example card")
     card.write_toml(args.out / "card.toml")
-    p = LATERAL_RATIO * UNIT_WEIGHT * DEPTH
-    n = 6 if args.smoke else 24
-    base = ShaftModel(A_IN, B_OUT, p, duration=86400.0 if args.smoke else 3 * 86400.0, radial_elements=n,
-                      angular_elements=n, allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
-    from dataclasses import replace
-
+    base = shaft_wall.shaft_model(args.smoke)
+    p = base.pressure
     uniform = run_shaft(card, replace(base, temperature=T_STAR), args.out / "uniform")
     graded = run_shaft(card, replace(base, temperature_inner=T_INNER, temperature_outer=T_OUTER),
                        args.out / "graded")

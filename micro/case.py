@@ -291,20 +291,14 @@ class Case:
         import json
 
         d = self.to_dict()
-        for (table, key), default in DIGEST_NEUTRAL_DEFAULTS.items():
-            if d[table].get(key) == default:
-                del d[table][key]
+        for table, keys in DIGEST_NEUTRAL_KEYS.items():
+            defaults = {f.name: f.default if f.default_factory is MISSING else f.default_factory()
+                        for f in fields(TABLES[table])}
+            for key in keys:
+                if d[table][key] == defaults[key]:
+                    del d[table][key]
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
 
-
-# (table, key) -> default of the keys added after case digests were first recorded (see Case.digest)
-DIGEST_NEUTRAL_DEFAULTS = {
-    ("bond_material", "reference_temperature"): 263.15,
-    ("bond_material", "activation_energy"): [6.0e4, 1.15e5],
-    ("bond_material", "activation_switch_temperature"): 263.15,
-    ("bond_material", "strength_temperature_coefficient"): 0.0,
-    ("loading", "temperature"): None,
-}
 
 TABLES = {
     "particle_material": ParticleMaterial,
@@ -314,6 +308,12 @@ TABLES = {
     "bonding": Bonding,
     "loading": Loading,
     "output": Output,
+}
+# the keys added after case digests were first recorded (see Case.digest)
+DIGEST_NEUTRAL_KEYS = {
+    "bond_material": ("reference_temperature", "activation_energy", "activation_switch_temperature",
+                      "strength_temperature_coefficient"),
+    "loading": ("temperature",),
 }
 REQUIRED_TABLES = ("particle_material", "wall_material", "bond_material", "packing", "bonding", "loading")
 

@@ -404,6 +404,7 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
     peak = float(stress[ip]) if len(stress) else math.nan
     failed = bool(judged.get("failed"))
     dts = [d for _, d, _ in time_step_history(test)]
+    creep_factor, strength_factor = temperature_factors(test.case)
     return {
         "case": test.case.name,
         "completed": completed,
@@ -427,8 +428,8 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
         **(fragments or {}),
         "creep_stress_unit": test.case.bond_material.creep_stress_unit,
         "temperature_K": test.case.temperature,
-        "creep_temperature_factor": temperature_factors(test.case)[0],
-        "strength_temperature_factor": temperature_factors(test.case)[1],
+        "creep_temperature_factor": creep_factor,
+        "strength_temperature_factor": strength_factor,
         "density_scaling": test.case.loading.density_scaling,
         "inertial_number": inertial_number(test, peak),
         "time_step_control": test.case.loading.time_step_control,

@@ -6,10 +6,13 @@ import math
 import numpy as np
 import pytest
 
+from test_case import base_dict
+from test_compression import small_case
+
 from icebond.micro import compression
 from icebond.micro.case import CaseError, case_from_dict, case_to_toml
 from icebond.micro.cli import main as micro_main
-from icebond.micro.laws.creep_bond import CreepBondParams, creep_bond_forces
+from icebond.micro.laws.creep_bond import creep_bond_forces
 from icebond.micro.laws.ice_temperature import creep_factor
 from icebond.micro.presets import paper_case
 from icebond.micro.state import Bonds
@@ -21,26 +24,43 @@ CUFFEY_PATERSON_A = {0: 2.4e-24, -2: 1.7e-24, -5: 9.3e-25, -15: 2.1e-25, -20: 1.
 A_MINUS_10 = 3.5e-25
 
 
+def _case_at(temperature, **bond):
+    case = paper_case("alpha_alumina", "high", 100)
+    for k, v in bond.items():
+        setattr(case.bond_material, k, v)
+    case.loading.temperature = temperature
+    return case.validate()
+
+
+def default_factor(temperature) -> float:
+    """The creep factor a case gets with the default bond temperature keys."""
+    return compression.temperature_factors(_case_at(temperature))[0]
+
+
+def _table_tolerance(*entries) -> float:
+    """Relative uncertainty of a ratio of Table 3.4 entries: two significant figures, each uncertain by
+    half a unit of its last digit."""
+    return sum(0.05 / (a / 10 ** math.floor(math.log10(a))) for a in entries)
+
+
 @pytest.mark.parametrize("celsius", sorted(CUFFEY_PATERSON_A))
 def test_default_creep_factor_reproduces_cuffey_paterson_table(celsius):
+    # a wrong regime (Q = 60 kJ/mol above -10 C) would miss 0 C by a factor 2.5
     table = CUFFEY_PATERSON_A[celsius]
-    ratio = creep_factor(273.15 + celsius)
-    # the table has two significant figures: each entry and the -10 C one are uncertain by half a unit
-    # of their last digit; a wrong regime (Q = 60 kJ/mol above -10 C) would miss 0 C by a factor 2.5
-    mantissa = table / 10 ** math.floor(math.log10(table))
-    tol = 0.05 / mantissa + 0.05 / 3.5
-    assert ratio == pytest.approx(table / A_MINUS_10, rel=tol)
+    assert default_factor(273.15 + celsius) == pytest.approx(table / A_MINUS_10,
+                                                             rel=_table_tolerance(table, A_MINUS_10))
 
 
 def test_factor_is_exactly_one_at_the_reference_and_continuous_at_the_switch():
-    assert creep_factor(263.15) == 1.0
+    assert default_factor(263.15) == 1.0 and default_factor(None) == 1.0
     # d ln A/dT = Q/(R T^2) = 0.104 (cold) and 0.200 (warm) per K at 263.15 K: 1e-6 K either side moves
     # the factor by 1.0e-7 and 2.0e-7; a jump at the switch would be of order one
-    below, above = creep_factor(263.15 - 1e-6), creep_factor(263.15 + 1e-6)
+    below, above = default_factor(263.15 - 1e-6), default_factor(263.15 + 1e-6)
     assert below == pytest.approx(1.0 - 1.04e-7, abs=1e-9) and above == pytest.approx(1.0 + 2.0e-7, abs=1e-9)
     # moving the reference: the factor is a ratio, so references chain
-    assert creep_factor(273.15, reference=248.15) == pytest.approx(creep_factor(273.15) / creep_factor(248.15),
-                                                                   rel=1e-13)
+    q, switch = [6.0e4, 1.15e5], 263.15
+    assert creep_factor(273.15, 248.15, q, switch) == pytest.approx(
+        creep_factor(273.15, 263.15, q, switch) / creep_factor(248.15, 263.15, q, switch), rel=1e-13)
 
 
 def _held_pair(params, eps0, dt, n):
@@ -56,25 +76,16 @@ def _held_pair(params, eps0, dt, n):
     return np.array(out)
 
 
-def _case_at(temperature, **bond):
-    case = paper_case("alpha_alumina", "high", 100)
-    for k, v in bond.items():
-        setattr(case.bond_material, k, v)
-    case.loading.temperature = temperature
-    return case.validate()
-
-
-@pytest.mark.parametrize("t_cold,t_warm", [(248.15, 263.15), (263.15, 273.15), (253.15, 270.15)])
-def test_relaxation_at_two_temperatures_follows_the_closed_form_with_arrhenius_rates(t_cold, t_warm):
-    # Q = 80 kJ/mol in one regime: A(T) = A_ref exp(-Q/R (1/T - 1/T_ref)) (the law's definition). Held
-    # strain: sigma^(1-m) = sigma0^(1-m) - (1-m) E A(T) t, zero at t* = sigma0^(1-m) / ((1-m) E A(T)).
-    q, R = 8.0e4, 8.314462618
-    runs = {}
-    for T in (t_cold, t_warm):
-        params = compression.bond_params(_case_at(T, activation_energy=q))
+@pytest.mark.parametrize("c_cold,c_warm", [(-25, -10), (-10, 0), (-20, -2)])
+def test_relaxation_at_two_temperatures_follows_the_closed_form_at_the_tabulated_creep_rates(c_cold, c_warm):
+    # held strain: sigma^(1-m) = sigma0^(1-m) - (1-m) E A t, zero at t* = sigma0^(1-m) / ((1-m) E A),
+    # with the A the case gives the bonds at each temperature; and the creep rate at the same stress
+    # sigma0 (first step), warm over cold, against the ratio of Cuffey & Paterson's tabulated A
+    table = {**CUFFEY_PATERSON_A, -10: A_MINUS_10}
+    rate = {}
+    for c in (c_cold, c_warm):
+        params = compression.bond_params(_case_at(273.15 + c))
         E, A, m = params.youngs_modulus, params.creep_A, params.creep_m
-        A_ref = compression.bond_params(_case_at(None, activation_energy=q)).creep_A
-        assert A == pytest.approx(A_ref * math.exp(-q / R * (1 / T - 1 / 263.15)), rel=1e-12)
         eps0 = 2e-4
         sigma0 = E * eps0
         t_star = sigma0 ** (1 - m) / ((1 - m) * E * A)
@@ -84,10 +95,23 @@ def test_relaxation_at_two_temperatures_follows_the_closed_form_with_arrhenius_r
         exact = np.maximum(sigma0 ** (1 - m) - (1 - m) * E * A * t, 0.0) ** (1 / (1 - m))
         # the update is the exact solution at frozen strain: round-off only
         assert np.max(np.abs(sig - exact)) < 1e-9 * sigma0
-        runs[T] = (sigma0, sig[0], dt)
-    # creep rate at the same stress sigma0 from the first step: ratio = the Arrhenius factor
-    rate = {T: (s0 - s1) / dt for T, (s0, s1, dt) in runs.items()}
-    assert rate[t_warm] / rate[t_cold] == pytest.approx(math.exp(-q / R * (1 / t_warm - 1 / t_cold)), rel=2e-3)
+        # one step of 1/2000 of t* lowers the rate by ~1e-3 from sigma0's: the same fraction at both
+        rate[c] = (sigma0 - sig[0]) / dt
+    ratio = table[c_warm] / table[c_cold]
+    assert rate[c_warm] / rate[c_cold] == pytest.approx(ratio, rel=_table_tolerance(table[c_warm], table[c_cold]))
+
+
+def test_single_activation_energy_is_one_arrhenius_regime():
+    # Q = 80 kJ/mol on both sides of the switch: ln A linear in 1/T through the reference, so the
+    # factors of a colder and a warmer temperature multiply to that of their "sum" in 1/T
+    q = 8.0e4
+    f = {T: compression.temperature_factors(_case_at(T, activation_energy=q))[0] for T in (253.15, 273.15)}
+    x = {T: 1 / T - 1 / 263.15 for T in f}
+    t_sum = 1 / (1 / 263.15 + x[253.15] + x[273.15])
+    f_sum = compression.temperature_factors(_case_at(t_sum, activation_energy=q))[0]
+    assert f[253.15] * f[273.15] == pytest.approx(f_sum, rel=1e-12)
+    two = {T: compression.temperature_factors(_case_at(T))[0] for T in (253.15, 273.15, t_sum)}
+    assert abs(two[253.15] * two[273.15] / two[t_sum] - 1) > 0.05  # the two-regime default is not
 
 
 def _stress_at_breakage(params):
@@ -121,21 +145,11 @@ def test_linear_strength_law_makes_a_colder_bond_stronger():
     assert _stress_at_breakage(compression.bond_params(_case_at(253.15, **off))) == at_ref
 
 
-def _small(temperature=None):
-    c = paper_case("sand", "high", 100, scale=0.25)
-    c.output.progress = False
-    c.output.vtk_frames = 0
-    c.output.checkpoints = 0
-    c.output.curve_points = 40
-    c.loading.end_strain = 0.003
-    c.loading.temperature = temperature
-    return c.validate()
-
-
 def test_reference_temperature_is_bit_for_bit_the_run_without_temperature(tmp_path):
     runs = {}
     for name, temp in (("none", None), ("ref", 263.15), ("warm", 273.15)):
-        case = _small(temp)
+        case = small_case(end_strain=0.003, temperature=temp)
+        case.output.vtk_frames = 0
         (tmp_path / f"{name}.toml").write_text(case_to_toml(case))
         assert micro_main(["run", str(tmp_path / f"{name}.toml"), "--out", str(tmp_path / name)]) == 0
         runs[name] = (tmp_path / name / "curve.csv").read_text()
@@ -143,7 +157,7 @@ def test_reference_temperature_is_bit_for_bit_the_run_without_temperature(tmp_pa
     assert runs["warm"] != runs["none"]  # the temperature reaches the bonds
     s = json.loads((tmp_path / "warm" / "summary.json").read_text())
     assert s["temperature_K"] == 273.15
-    assert s["creep_temperature_factor"] == pytest.approx(creep_factor(273.15), rel=1e-14)
+    assert s["creep_temperature_factor"] == pytest.approx(default_factor(273.15), rel=1e-14)
     assert json.loads((tmp_path / "none" / "summary.json").read_text())["temperature_K"] == 263.15
 
 
@@ -156,27 +170,8 @@ def test_temperature_keys_at_their_defaults_keep_the_digest_of_older_cases():
     assert case.digest() != "4dba5d7cbee95eb38631dfbce7fcc05c0e1ffd5ae0799cf20f82f38ba038d38d"
 
 
-def _base():
-    return paper_case("sand", "high", 100, scale=0.25).to_dict()
-
-
-@pytest.mark.parametrize("table,key,value,needle", [
-    ("loading", "temperature", -5.0, "[loading] temperature = -5.0: expected an absolute temperature > 0 in K"),
-    ("loading", "temperature", "263", "[loading] temperature = '263': expected a number"),
-    ("bond_material", "activation_energy", [1e4, 2e4, 3e4], "[bond_material] activation_energy = [10000.0, "),
-    ("bond_material", "activation_energy", -1.0, "expected an activation energy >= 0 in J/mol"),
-    ("bond_material", "reference_temperature", 0.0, "[bond_material] reference_temperature = 0.0: expected a positive"),
-])
-def test_bad_temperature_keys_name_key_value_and_expectation(table, key, value, needle):
-    d = _base()
-    d[table][key] = value
-    with pytest.raises(CaseError) as ei:
-        case_from_dict(d, source="c.toml")
-    assert needle in str(ei.value) and "\n" not in str(ei.value)
-
-
 def test_strength_law_that_would_turn_negative_is_refused():
-    d = _base()
+    d = base_dict()
     d["bond_material"]["strength_temperature_coefficient"] = 0.05
     d["loading"]["temperature"] = 290.0   # 1 + 0.05 (263.15 - 290) < 0
     with pytest.raises(CaseError, match=r"strength_temperature_coefficient = 0.05: expected a coefficient that "

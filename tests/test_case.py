@@ -39,6 +39,11 @@ def test_paper_case_values_and_round_trip(tmp_path):
     ("particle_material", "restitution", 0.0, "[particle_material] restitution = 0.0"),
     ("particle_material", "poisson", 0.5, "[particle_material] poisson = 0.5"),
     ("bonding", "contact_between_bonded", 1, "[bonding] contact_between_bonded = 1: expected true or false"),
+    ("loading", "temperature", -5.0, "[loading] temperature = -5.0: expected an absolute temperature > 0 in K"),
+    ("loading", "temperature", "263", "[loading] temperature = '263': expected a number"),
+    ("bond_material", "activation_energy", [1e4, 2e4, 3e4], "[bond_material] activation_energy = [10000.0, "),
+    ("bond_material", "activation_energy", -1.0, "expected an activation energy >= 0 in J/mol"),
+    ("bond_material", "reference_temperature", 0.0, "[bond_material] reference_temperature = 0.0: expected a positive"),
 ])
 def test_bad_values_name_key_value_and_expectation(table, key, value, needle):
     d = base_dict()

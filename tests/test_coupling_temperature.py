@@ -309,7 +309,10 @@ def test_experiments_at_two_temperatures_one_farm(tmp_path):
         for e in data["experiments"]:
             s = json.loads((sub / e["curve"]).parent.joinpath("summary.json").read_text())
             assert s["temperature_K"] == T and s["creep_temperature_factor"] == entry["creep_temperature_factor"]
-        assert math.isclose(entry["creep_temperature_factor"], creep_factor(T), rel_tol=1e-12)
+        bond = index["bond"]
+        assert math.isclose(entry["creep_temperature_factor"],
+                            creep_factor(T, bond["reference_temperature_K"], bond["activation_energy_J_per_mol"],
+                                         bond["activation_switch_temperature_K"]), rel_tol=1e-12)
         creep = [e for e in data["experiments"] if e["kind"] == "creep"]
         assert math.isclose(creep[0]["stress_Pa"], 0.5 * data["peak_stress_slowest_Pa"], rel_tol=1e-12)
         exps = load_experiments(sub).experiments            # the format the fit reads

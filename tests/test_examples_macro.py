@@ -79,14 +79,15 @@ def test_frozen_wall_temperature_example(tmp_path):
     assert s["shift_factors"]["-25C"] == pytest.approx(0.19059, rel=1e-4)   # e^-1.65762, by hand
     assert s["convergence_t0_graded_m"] == s["convergence_t0_uniform_m"]
     plain = MaterialCard.from_dict({k: v for k, v in ex.CARD.items() if k != "temperature"})
-    model = ShaftModel(ex.A_IN, ex.B_OUT, s["pressure_Pa"], 86400.0, radial_elements=6, angular_elements=6,
-                       allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
+    model = ShaftModel(ex.shaft_wall.A_IN, ex.shaft_wall.B_OUT, s["pressure_Pa"], 86400.0, radial_elements=6,
+                       angular_elements=6, allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
     ref = run_shaft(plain, model, tmp_path / "plain")   # with out: the same VTK frames, so the same steps
     assert ref.steps == s["steps_uniform"] and ref.convergence[-1] == s["convergence_end_uniform_m"]
-    a, b, p = ex.A_IN, ex.B_OUT, s["pressure_Pa"]
+    a, b, p = ex.shaft_wall.A_IN, ex.shaft_wall.B_OUT, s["pressure_Pa"]
     A, n = ex.CARD["norton"]["A"], ex.CARD["norton"]["n"]
     T = log_profile(a, b, ex.T_INNER, ex.T_OUTER)
-    rate_graded, stresses = stationary_tube(a, b, p, n, lambda r: A * ex.cuffey_paterson(T(r)))
+    shift = MaterialCard.from_dict(ex.CARD).temperature.shift_factor
+    rate_graded, stresses = stationary_tube(a, b, p, n, lambda r: A * shift(T(r)))
     rate_uniform = cf.norton_tube_convergence_rate(a, b, p, A, n)
     assert rate_graded / rate_uniform == pytest.approx(0.69, abs=0.005)
     assert s["convergence_end_graded_m"] < s["convergence_end_uniform_m"]

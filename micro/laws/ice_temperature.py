@@ -27,10 +27,8 @@ from __future__ import annotations
 import math
 
 GAS_CONSTANT = 8.314462618  # J/(mol K), CODATA 2018
-REFERENCE_TEMPERATURE = 263.15  # K: the paper's -10 C
-# Cuffey & Paterson (2010), Eq. 3.36: Q_c below / above T* (J/mol)
-ICE_ACTIVATION_ENERGY = (6.0e4, 1.15e5)
-ICE_REGIME_SWITCH = 263.15  # K
+# the defaults (reference 263.15 K, [6.0e4, 1.15e5] J/mol switching at 263.15 K, strength law off) are
+# the case's: micro/case.py BondMaterial
 
 
 def activation_energies(value) -> tuple[float, float]:
@@ -46,8 +44,7 @@ def _log_a(temperature: float, q_cold: float, q_warm: float, switch: float) -> f
     return -q / GAS_CONSTANT * (1.0 / temperature - 1.0 / switch)
 
 
-def creep_factor(temperature: float, reference: float = REFERENCE_TEMPERATURE,
-                 activation_energy=ICE_ACTIVATION_ENERGY, switch: float = ICE_REGIME_SWITCH) -> float:
+def creep_factor(temperature: float, reference: float, activation_energy, switch: float) -> float:
     """A(T) / A(T_ref) for the bond's Norton coefficient (exactly 1.0 at T = T_ref)."""
     if temperature == reference:
         return 1.0
@@ -55,7 +52,7 @@ def creep_factor(temperature: float, reference: float = REFERENCE_TEMPERATURE,
     return math.exp(_log_a(temperature, q_cold, q_warm, switch) - _log_a(reference, q_cold, q_warm, switch))
 
 
-def strength_factor(temperature: float, reference: float = REFERENCE_TEMPERATURE, coefficient: float = 0.0) -> float:
+def strength_factor(temperature: float, reference: float, coefficient: float) -> float:
     """s(T) / s(T_ref) of the linear strength law (exactly 1.0 at T = T_ref or for coefficient 0)."""
     if temperature == reference or coefficient == 0.0:
         return 1.0
