@@ -1,6 +1,7 @@
 """How much the curve of a paper case moves when only the time step changes: the floor under the 2 % check.
 
     python benchmarks/step_sensitivity.py alpha_alumina:high:75:Pa polyethylene:high:100:MPa ...
+    python benchmarks/step_sensitivity.py --adaptive-safety 0.25 alpha_alumina:low:100:Pa
 
 For each campaign case (material:rate:saturation:unit, as `icebond micro paper` builds it) four runs:
 the fixed proposed step, the fixed step x 0.8 and x 0.6, and the adaptive step. Printed: the largest
@@ -12,13 +13,16 @@ in a cascade decides it), and no integrator can pass a 2 % check against one of 
 """
 from __future__ import annotations
 
-import sys
+import argparse
 import time
 
 import numpy as np
 
-from icebond.micro import compression
+from icebond.micro import compression, timestep
 from icebond.micro.campaign import campaign_case
+
+DEFAULT_CASES = ["polyethylene:high:100:MPa", "polyethylene:high:75:MPa", "alpha_alumina:high:75:Pa",
+                 "alpha_alumina:low:75:MPa", "alpha_alumina:low:75:Pa", "alpha_alumina:low:100:Pa"]
 
 
 def _run(case):
@@ -37,9 +41,6 @@ def main(specs: list[str]) -> None:
     print(f"{'case':34s} {'x0.8':>7s} {'x0.6':>7s} {'adapt':>7s}   peaks fixed / x0.8 / x0.6 / adaptive (MPa)   wall (s)")
     for spec in specs:
         material, rate, sat, unit = spec.split(":")
-        base = campaign_case(material, rate, int(sat), unit=unit)
-        base.output.vtk_frames = 0
-        base.output.checkpoints = 0
         runs = {}
         for name, factor in (("fixed", 1.0), ("x0.8", 0.8), ("x0.6", 0.6), ("adaptive", None)):
             case = campaign_case(material, rate, int(sat), unit=unit)
@@ -58,5 +59,11 @@ def main(specs: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or ["polyethylene:high:100:MPa", "polyethylene:high:75:MPa", "alpha_alumina:high:75:Pa",
-                          "alpha_alumina:low:75:MPa", "alpha_alumina:low:75:Pa", "alpha_alumina:low:100:Pa"])
+    ap = argparse.ArgumentParser(description="curve change from the time step alone, per campaign case")
+    ap.add_argument("cases", nargs="*", default=DEFAULT_CASES, help="material:rate:saturation:unit")
+    ap.add_argument("--adaptive-safety", type=float, default=timestep.ADAPTIVE_SAFETY,
+                    help=f"fraction of the stiffness bound the adaptive step takes (default "
+                         f"{timestep.ADAPTIVE_SAFETY})")
+    args = ap.parse_args()
+    timestep.ADAPTIVE_SAFETY = args.adaptive_safety
+    main(args.cases)
