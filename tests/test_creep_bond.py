@@ -37,6 +37,7 @@ def test_relaxation_at_fixed_strain_follows_maxwell_norton(A, m):
     sigma0 = E * eps0
     params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
     x, b = pair(L0 * (1 + eps0))
+    b.sigma_n[0] = sigma0   # the strain jump is there at t = 0 (a step's own increment is spread over it)
     if m == 1.0:
         t_end = 3.0 / (E * A)
     else:
@@ -72,6 +73,7 @@ def test_coarse_steps_follow_the_closed_form_where_explicit_creep_would_chatter(
     x, b = pair(L0 * (1 + eps0))
     b.ut[0] = [0.0, u0, 0.0]
     s0, tau0 = E * eps0, G * u0 / L0
+    b.sigma_n[0] = s0       # held from t = 0 on, as the shear displacement is
     dt = s0 ** (1 - m) / ((1 - m) * E * A) / 7.5
     area = math.pi * D**2 / 4
 
@@ -99,6 +101,7 @@ def test_a_bond_near_zero_stress_relaxes_fully_in_one_step():
     params = CreepBondParams(E, NU, creep_A=0.1, creep_m=0.1)
     x, b = pair(L0 * (1 + 1e-9))
     eps = (x[1, 0] - L0) / L0
+    b.sigma_n[0] = E * eps
     for _ in range(50):
         step(x, b, params, 1e-5)
         assert b.sigma_n[0] == 0.0 and b.eps_cr[0] == pytest.approx(eps, rel=1e-12)
@@ -312,7 +315,8 @@ def test_creep_relax_closed_forms():
     assert creep_relax(2.0, 1e-5, 2.0) == pytest.approx(1.0 / (0.5 + 1e-5), rel=1e-14)
 
 
-def test_kernel_equals_numpy_reference_on_random_bonds():
+@pytest.mark.parametrize("A,m", [(0.1, 0.1), (0.3, 0.16)])   # mostly split; mostly loaded steps
+def test_kernel_equals_numpy_reference_on_random_bonds(A, m):
     rng = np.random.default_rng(7)
     n = 40
     x = rng.random((n, 3)) * 4e-3
@@ -323,12 +327,13 @@ def test_kernel_equals_numpy_reference_on_random_bonds():
     b1.ut[:] = rng.normal(0, 1e-7, (b1.n, 3))
     b1.mb[:] = rng.normal(0, 1e-7, (b1.n, 3))
     b1.mt[:] = rng.normal(0, 1e-7, b1.n)
+    b1.sigma_n[:] = rng.normal(0, 3e4, b1.n)   # a stress history: both creep updates, both signs
     b1.broken[:5] = True
     b2 = b1.take(np.arange(b1.n))
     xs = x + rng.normal(0, 2e-5, x.shape)
     v = rng.normal(0, 1e-2, x.shape)
     w = rng.normal(0, 10.0, x.shape)
-    params = CreepBondParams(E, NU, creep_A=0.1, creep_m=0.1, yield_strength=3e5, normal_strength=1.5e6,
+    params = CreepBondParams(E, NU, creep_A=A, creep_m=m, yield_strength=3e5, normal_strength=1.5e6,
                              shear_strength=1.5e6, fracture_strain=0.02)
     f1, t1, nb1 = step(xs, b1, params, 1e-6, v=v, w=w)
     f2, t2, nb2 = step(xs, b2, params, 1e-6, v=v, w=w, kernel=creep_bond_forces_reference)
@@ -337,3 +342,65 @@ def test_kernel_equals_numpy_reference_on_random_bonds():
     for a, c in [(f1, f2), (t1, t2), (b1.ut, b2.ut), (b1.mb, b2.mb), (b1.mt, b2.mt), (b1.eps_cr, b2.eps_cr),
                  (b1.sigma_n, b2.sigma_n), (b1.n_prev, b2.n_prev)]:
         np.testing.assert_allclose(a, c, rtol=1e-9, atol=1e-12 * np.abs(c).max())
+
+
+# (A, m, stretch rate): alpha-alumina's bond (Table 4, sigma in Pa) at half the low punch rate, and three
+# exponents with A set so that the flow stress (rate / A)^(1/m) is 35 Pa, built up within 1e-7 s
+FLOWS = [(0.3, 0.16, 0.5)] + [(35.0 ** -m, m, 1.0) for m in (0.1, 0.5, 3.0)]
+
+
+@pytest.mark.parametrize("A,m,rate", FLOWS)
+@pytest.mark.parametrize("n", [10, 100, 1000])
+def test_steady_flow_stress_is_the_laws_at_any_step(A, m, rate, n):
+    """A bond stretched at a constant rate its creep outruns flows at the stress where the law's creep
+    rate equals the stretch rate, A sigma^m = eps_dot, whatever the step (10 to 1000 steps over 0.1 ms,
+    relative creep per step 0.7 to 700). The split (whole increment first, then relaxing) kept one
+    step's increment instead, a stress proportional to dt (0.0 or 0.33 of the flow stress at 1000 steps
+    for alpha-alumina's A and m, depending on the step). Checked once the transient has gone: 40 x the
+    decay time of a disturbance, sigma_ss / (m E eps_dot). Tolerance 1e-7: the strain's round-off
+    (L - L0 of a 1 mm bond stretched by 0.01 %: 4e-12 of it, times E eps / sigma_ss ~ 1e3)."""
+    params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
+    flow = (rate / A) ** (1.0 / m)
+    dt = 1e-4 / n
+    assert E * A * dt * flow ** (m - 1.0) > 1e-3      # the loaded step is what is tested
+    settled = max(40 * flow / (min(m, 1.0) * E * rate), 3 * dt)   # and from the third step on: the
+    # first step from rest lands within 3 % of the flow stress, then each step takes R'(s) of what is left
+    x, b = pair()
+    checked = 0
+    for k in range(1, n + 1):
+        x[1, 0] = L0 * (1 + rate * k * dt)
+        step(x, b, params, dt)
+        if k * dt >= settled:
+            assert b.sigma_n[0] == pytest.approx(flow, rel=1e-7), k
+            checked += 1
+    assert checked >= n // 2
+
+
+def test_linear_maxwell_under_a_constant_rate_is_exact_at_coarse_steps():
+    """m = 1: sigma(t) = E eps_dot tau (1 - e^(-t/tau)), tau = 1/(E A), at every step of a run with
+    10 steps per tau (the loaded step is the exact exponential integrator there; tolerance: round-off)."""
+    A, rate = 1e-6, 10.0
+    params = CreepBondParams(E, NU, creep_A=A, creep_m=1.0)
+    tau = 1.0 / (E * A)
+    dt = tau / 10
+    x, b = pair()
+    for k in range(1, 60):
+        x[1, 0] = L0 * (1 + rate * k * dt)
+        step(x, b, params, dt)
+        assert b.sigma_n[0] == pytest.approx(E * rate * tau * -math.expm1(-k * dt / tau), rel=1e-11), k
+
+
+def test_shear_flow_under_a_constant_sliding_rate_is_the_laws():
+    """The same for the shear displacement: particle j slides past i at speed v, the bond's shear strain
+    rate v / L0 flows at tau = ((v / L0) / A)^(1/m) (the law on tau = |u_t| G / L0, Eqs. 9-12)."""
+    A, m, v = 0.3, 0.16, 5e-4
+    params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
+    dt = 1e-6
+    x, b = pair()
+    vel = np.zeros_like(x)
+    vel[1, 1] = v
+    for k in range(1, 40):
+        x[1, 1] = v * k * dt
+        step(x, b, params, dt, v=vel)
+    tau = np.linalg.norm(b.ut[0]) * G / L0
+    assert tau == pytest.approx(((v / L0) / A) ** (1.0 / m), rel=1e-6)

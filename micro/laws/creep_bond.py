@@ -22,6 +22,22 @@ which reaches zero in finite time for m < 1 and never crosses it. We use that: i
 integrated exactly within each step, unconditionally stable, monotone, and identical to Eq. 6 to first
 order in dt when dt*m*E*A*|sigma|^(m-1) << 1. The same update relaxes tau with G in place of E.
 A = 0 gives the purely elastic bond.
+
+Why the step's loading is spread over the step once creep is fast. Applying a step's whole strain
+increment at its start and then relaxing ("split") is exact for a strain jump, but the particles move
+during the whole step. Where the relative creep of one step x = dt E A |sigma|^(m-1) is small the two
+readings differ by x/2 of the step's increment (below 5e-4 of it for x < 1e-3, where the split is kept).
+Where x is large - a bond loaded at a rate its creep outruns - the split leaves the bond one step's
+increment E eps_dot dt (minus its relaxation), a stress proportional to dt, instead of the steady
+flow stress (eps_dot / A)^(1/m) of the law: numerical viscosity that changed the curve of a creeping
+specimen at first order in the step (issue 10: the alpha-alumina low-rate runs, sigma in Pa). There
+the update is s = R(s_old) + d psi: the old stress relaxes exactly (R, above), and the increment d
+enters evenly over the step, weighted by psi = (1 - rho) / y, where y = dt E A |s|^(m-1) and
+rho = R(s) / s are the relative creep and the exact relaxation ratio of the end stress itself; solved
+for |s| (loaded_weight). In steady flow (s_old = s) the step then gives s - R(s) = d psi, i.e.
+E A |s|^m dt = E eps_dot dt: the flow stress (eps_dot / A)^(1/m) for any m and any dt. It is exact for
+m = 1 (psi = (1 - e^-y) / y, linear Maxwell) and for a frozen strain (d = 0), first order in the
+transients between, unconditionally stable, and it never crosses zero on its own.
 """
 from __future__ import annotations
 
@@ -79,9 +95,91 @@ def bond_section(diameter):
     return np.pi * d**2 / 4.0, np.pi * d**4 / 64.0, np.pi * d**4 / 32.0
 
 
+SPREAD_X = 1e-3  # relative creep of one step above which the step's loading is spread over the step
+
+
 @kernel
 def creep_relax(s, k_dt, m):
-    """Exact solution of ds/dt = -k s^m over one step for s >= 0 (k_dt = k * dt).
+    return creep_relax_x(s, k_dt, m)[0]
+
+
+@kernel
+def _psi(y, m):
+    """psi = (1 - rho) / y and d psi / d y, rho(y) = (1 - (1-m) y)^(1/(1-m)) the exact relaxation
+    ratio of one step at relative creep y (e^-y for m = 1; 0 once fully relaxed). Near y = 0 the
+    derivative cancels: its series -m/2 + m (2m - 1) y / 3 there."""
+    if m == 1.0:
+        rho = math.exp(-y)
+        one_rho = -math.expm1(-y)
+        inner = 1.0
+    else:
+        c = 1.0 - m
+        inner = 1.0 - c * y
+        if inner <= 0.0:
+            return 1.0 / y, -1.0 / (y * y)
+        lr = math.log1p(-c * y) / c
+        rho = math.exp(lr)
+        one_rho = -math.expm1(lr)
+    p = one_rho / y
+    if y < 1e-3:
+        return p, -0.5 * m + m * (2.0 * m - 1.0) * y / 3.0
+    return p, (rho * y / inner - one_rho) / (y * y)
+
+
+@kernel
+def loaded_weight(a, b, e, k_dt, m):
+    """psi of the loaded step s = r + d psi (module docstring): r the exactly relaxed old stress, d the
+    step's increment (vectors in the bond's plane or scalars), given a = r.r, b = r.d, e = d.d.
+
+    |s| = q solves |r + d psi(y)| = q with y = k_dt q^(m-1): Newton on log q, kept inside a bracket
+    (the root lies below log(|r| + |d|), and the function is positive far enough below it)."""
+    if e == 0.0:   # no increment: s = r whatever psi is
+        return 1.0
+    if m == 1.0:
+        return _psi(k_dt, 1.0)[0]
+    hi = math.log(math.sqrt(a) + math.sqrt(e))
+    # a lower end: below both the segment's nearest point to 0 and the loading's steady state
+    lo = math.log(e / (k_dt * k_dt)) / (2.0 * m) if m > 0.0 else hi
+    dist2 = a - b * b / e if 0.0 < -b < e else min(a, a + 2.0 * b + e)
+    if dist2 > 0.0:
+        lo = min(lo, 0.5 * math.log(dist2))
+    lo = min(lo, hi) - 1.0
+    for _ in range(200):
+        y = k_dt * math.exp((m - 1.0) * lo)
+        p = _psi(y, m)[0]
+        L2 = a + 2.0 * b * p + e * p * p
+        if L2 > 0.0 and 0.5 * math.log(L2) - lo > 0.0:
+            break
+        lo -= 2.0
+    w = 0.5 * (lo + hi)
+    for _ in range(100):
+        y = k_dt * math.exp((m - 1.0) * w)
+        p, dp = _psi(y, m)
+        L2 = a + 2.0 * b * p + e * p * p
+        if L2 <= 0.0:   # s passes through 0 here: below the root
+            lo = w
+            w = 0.5 * (lo + hi)
+            continue
+        H = 0.5 * math.log(L2) - w
+        if H > 0.0:
+            lo = w
+        else:
+            hi = w
+        dH = (b + e * p) / L2 * dp * (m - 1.0) * y - 1.0
+        step = -H / dH if dH != 0.0 else 0.0
+        wn = w + step
+        if not (lo < wn < hi):
+            wn = 0.5 * (lo + hi)
+        if abs(wn - w) < 1e-14 * max(1.0, abs(w)) or hi - lo < 1e-14 * max(1.0, abs(w)):
+            w = wn
+            break
+        w = wn
+    return _psi(k_dt * math.exp((m - 1.0) * w), m)[0]
+
+
+@kernel
+def creep_relax_x(s, k_dt, m):
+    """Exact solution of ds/dt = -k s^m over one step for s >= 0 (k_dt = k * dt), and x below.
 
     s_new^(1-m) = s^(1-m) - (1-m) k dt, i.e. s_new = s (1 - y)^(1/(1-m)) with y = (1-m) x and
     x = k dt s^(m-1) the relative decrease an explicit step would make. pow() dominates the bond loop,
@@ -90,18 +188,36 @@ def creep_relax(s, k_dt, m):
     instead of two, same result to round-off.
     """
     if k_dt == 0.0 or s == 0.0:
-        return s
+        return s, 0.0
     if m == 1.0:
-        return s * math.exp(-k_dt)
+        return s * math.exp(-k_dt), k_dt
     x = k_dt * s ** (m - 1.0)
     y = (1.0 - m) * x
     if x < 1e-3:
         a = 1.0 / (1.0 - m)
-        return s * (1.0 - a * y * (1.0 - 0.5 * (a - 1.0) * y * (1.0 - (a - 2.0) / 3.0 * y)))
+        return s * (1.0 - a * y * (1.0 - 0.5 * (a - 1.0) * y * (1.0 - (a - 2.0) / 3.0 * y))), x
     q = 1.0 - y
     if q <= 0.0:  # only for m < 1: the stress has fully relaxed within this step
-        return 0.0
-    return s * q ** (1.0 / (1.0 - m))
+        return 0.0, x
+    return s * q ** (1.0 / (1.0 - m)), x
+
+
+@kernel
+def creep_normal(trial, s_old, k_dt, m, scale):
+    """Creep of one step for the normal stress: `trial` = s_old + the step's elastic increment (after
+    the yield cap), `scale` = E (|eps| + |eps_cr|), the size of the terms the increment was computed
+    from (an increment at their round-off is no loading). The split where a step's creep is small, the
+    loaded step above SPREAD_X (module docstring)."""
+    rel, x = creep_relax_x(abs(trial), k_dt, m)
+    if x < SPREAD_X:
+        return rel if trial >= 0.0 else -rel
+    r = creep_relax(abs(s_old), k_dt, m)
+    if s_old < 0.0:
+        r = -r
+    d = trial - s_old
+    if abs(d) <= 4.0 * 2.220446049250313e-16 * scale:
+        return r
+    return r + d * loaded_weight(r * r, r * d, d * d, k_dt, m)
 
 
 @kernel
@@ -195,9 +311,9 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         vry = v[j, 1] - v[i, 1] - h * (sz * nx - sx * nz)
         vrz = v[j, 2] - v[i, 2] - h * (sx * ny - sy_ * nx)
         vn = vrx * nx + vry * ny + vrz * nz
-        ux += (vrx - vn * nx) * dt
-        uy += (vry - vn * ny) * dt
-        uz += (vrz - vn * nz) * dt
+        dux = (vrx - vn * nx) * dt
+        duy = (vry - vn * ny) * dt
+        duz = (vrz - vn * nz) * dt
         wrx = w[j, 0] - w[i, 0]
         wry = w[j, 1] - w[i, 1]
         wrz = w[j, 2] - w[i, 2]
@@ -217,20 +333,39 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         elif sig < -sy_c:
             sig = -sy_c
         if A > 0.0:
-            if sig >= 0.0:
-                sig = creep_relax(sig, E * A * dt, m)
-            else:
-                sig = -creep_relax(-sig, E * A * dt, m)
-        # tangential creep shrinks |u_t| (Eq. 10-11, exact in the same way)
-        umag = math.sqrt(ux * ux + uy * uy + uz * uz)
+            sig = creep_normal(sig, sigma_n[k], E * A * dt, m, E * (abs(eps) + abs(eps_cr[k])))
+        # tangential creep shrinks |u_t| (Eq. 10-11, in the same two ways)
+        tx = ux + dux
+        ty = uy + duy
+        tz = uz + duz
+        umag = math.sqrt(tx * tx + ty * ty + tz * tz)
         tau = umag * G * il0
         if umag > 0.0 and A > 0.0:
-            tau_new = creep_relax(tau, G * A * dt, m)
-            scale = tau_new / tau
-            ux *= scale
-            uy *= scale
-            uz *= scale
-            tau = tau_new
+            tau_new, xs = creep_relax_x(tau, G * A * dt, m)
+            if xs < SPREAD_X:
+                scale = tau_new / tau
+                ux = tx * scale
+                uy = ty * scale
+                uz = tz * scale
+                tau = tau_new
+            else:   # loaded step on the shear displacement: r = the carried old one, relaxed
+                uo = math.sqrt(ux * ux + uy * uy + uz * uz)
+                if uo > 0.0:
+                    scale = creep_relax(uo * G * il0, G * A * dt, m) / (uo * G * il0)
+                    ux *= scale
+                    uy *= scale
+                    uz *= scale
+                g2 = (G * il0) ** 2
+                psi = loaded_weight((ux * ux + uy * uy + uz * uz) * g2, (ux * dux + uy * duy + uz * duz) * g2,
+                                    (dux * dux + duy * duy + duz * duz) * g2, G * A * dt, m)
+                ux += dux * psi
+                uy += duy * psi
+                uz += duz * psi
+                tau = math.sqrt(ux * ux + uy * uy + uz * uz) * G * il0
+        else:
+            ux = tx
+            uy = ty
+            uz = tz
         ab = area[k]
         rb = radius_b[k]
         mbmag = math.sqrt(gx * gx + gy * gy + gz * gz)
@@ -327,7 +462,7 @@ def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_
     h = 0.5 * L
     vr = v[j] - v[i] - h[:, None] * np.cross(w[i] + w[j], n)
     vn = np.einsum("ij,ij->i", vr, n)
-    u = u + (vr - vn[:, None] * n) * dt
+    du = (vr - vn[:, None] * n) * dt
     wr = w[j] - w[i]
     wn = np.einsum("ij,ij->i", wr, n)
     I = inertia[idx]
@@ -335,16 +470,18 @@ def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_
     g = g - (wr - wn[:, None] * n) * (dt * E * I / l0)[:, None]
     eps = (L - l0) / l0
     sig = np.clip(E * (eps - eps_cr[idx]), -params[P_SY_C], params[P_SY])
-    relax = np.vectorize(lambda s, kdt: _relax_py(s, kdt, m))
-    sig = np.sign(sig) * relax(np.abs(sig), E * A * dt)
-    umag = np.linalg.norm(u, axis=1)
-    tau = umag * G / l0
     if A > 0:
-        tau_new = relax(tau, G * A * dt)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            scale = np.where(umag > 0, tau_new / np.where(tau > 0, tau, 1.0), 1.0)
-        u = u * scale[:, None]
-        tau = tau_new
+        s_old = sigma_n[idx]
+        d = sig - s_old
+        load = np.abs(d) > 4.0 * np.finfo(float).eps * E * (np.abs(eps) + np.abs(eps_cr[idx]))
+        sig = np.array([_creep_step_py(np.array([s0]), np.array([dd if ld else 0.0]), E * A * dt, m)[0]
+                        for s0, dd, ld in zip(s_old, d, load)]) if len(idx) else sig
+        gl = G / l0
+        u = np.array([_creep_step_py(uo * gk, dk * gk, G * A * dt, m) / gk
+                      for uo, dk, gk in zip(u, du, gl)]).reshape(u.shape)
+    else:
+        u = u + du
+    tau = np.linalg.norm(u, axis=1) * G / l0
     ab, rb = area[idx], radius_b[idx]
     brk = ((sig + np.linalg.norm(g, axis=1) * rb / I >= params[P_SMAX])
            | (tau + np.abs(torsion) * rb / (2 * I) >= params[P_TMAX])
@@ -365,6 +502,41 @@ def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_
         t[j[q]] += C[q] + M[q]
         t[i[q]] += C[q] - M[q]
     return int(brk.sum())
+
+
+def _creep_step_py(r_old, d, k_dt, m):
+    """NumPy twin of one step's creep of a stress vector (normal: length 1, shear: 3): the split where
+    x < SPREAD_X, else the loaded step, its |s| found by bracketing (scipy's brentq) instead of Newton."""
+    from scipy.optimize import brentq
+
+    trial = r_old + d
+    tm = float(np.linalg.norm(trial))
+    if tm == 0.0:
+        return trial
+    x = k_dt if m == 1.0 else k_dt * tm ** (m - 1.0)
+    if x < SPREAD_X:
+        return trial * (_relax_py(tm, k_dt, m) / tm)
+    om = float(np.linalg.norm(r_old))
+    r = r_old * (_relax_py(om, k_dt, m) / om) if om > 0 else r_old
+    if not np.any(d):
+        return r
+
+    def psi(q):  # (1 - R(q)/q) / y at |s| = q, R the exact relaxation of one step
+        y = k_dt * q ** (m - 1.0)
+        return (1.0 - _relax_py(q, k_dt, m) / q) / y
+
+    if m == 1.0:
+        return r + d * psi(1.0)
+
+    def H(w):  # log |r + d psi| - log q with q = e^w
+        return np.log(max(float(np.linalg.norm(r + d * psi(np.exp(w)))), 1e-300)) - w
+
+    hi = np.log(np.linalg.norm(r) + np.linalg.norm(d))
+    lo = hi - 1.0
+    while H(lo) <= 0.0:
+        lo -= 1.0
+    w = brentq(H, lo, hi, xtol=1e-15, rtol=1e-15, maxiter=500)
+    return r + d * psi(np.exp(w))
 
 
 def _relax_py(s, k_dt, m):
