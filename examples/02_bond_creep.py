@@ -33,6 +33,7 @@ def relaxation(E=3.5e8, nu=0.31, A=0.1, m=0.1, eps0=2e-3, steps=2000, L0=1e-3, d
     b = Bonds.create(np.array([[0.0, 0.0, 0.0], [L0, 0.0, 0.0]]), [[0, 1]], d)
     p = CreepBondParams(E, nu, creep_A=A, creep_m=m).packed()
     sigma0 = E * eps0
+    b.sigma_n[0] = sigma0   # stretched at t = 0: the jump is the bond's state before the first step
     t_star = sigma0 ** (1 - m) / ((1 - m) * E * A)
     dt = 1.2 * t_star / steps
     z = np.zeros_like(x)
