@@ -127,6 +127,24 @@ def _psi(y, m):
 
 
 @kernel
+def _lower_end(a, b, e, k_dt, m, hi):
+    """A log |s| below the loaded step's root: below the nearest point of the segment r + d [0, 1] to 0
+    and the loading's stiff steady state (|d| / k_dt)^(1/m), lowered until |r + d psi| exceeds it."""
+    lo = math.log(e / (k_dt * k_dt)) / (2.0 * m) if m > 0.0 else hi
+    dist2 = a - b * b / e if 0.0 < -b < e else min(a, a + 2.0 * b + e)
+    if dist2 > 0.0:
+        lo = min(lo, 0.5 * math.log(dist2))
+    lo = min(lo, hi) - 1.0
+    for _ in range(200):
+        p = _psi(k_dt * math.exp((m - 1.0) * lo), m)[0]
+        L2 = a + 2.0 * b * p + e * p * p
+        if L2 > 0.0 and 0.5 * math.log(L2) - lo > 0.0:
+            break
+        lo -= 2.0
+    return lo
+
+
+@kernel
 def loaded_weight(a, b, e, k_dt, m):
     """psi of the loaded step s = r + d psi (module docstring): r the exactly relaxed old stress, d the
     step's increment (vectors in the bond's plane or scalars), given a = r.r, b = r.d, e = d.d.
@@ -138,42 +156,34 @@ def loaded_weight(a, b, e, k_dt, m):
     if m == 1.0:
         return _psi(k_dt, 1.0)[0]
     hi = math.log(math.sqrt(a) + math.sqrt(e))
-    # a lower end: below both the segment's nearest point to 0 and the loading's steady state
-    lo = math.log(e / (k_dt * k_dt)) / (2.0 * m) if m > 0.0 else hi
-    dist2 = a - b * b / e if 0.0 < -b < e else min(a, a + 2.0 * b + e)
-    if dist2 > 0.0:
-        lo = min(lo, 0.5 * math.log(dist2))
-    lo = min(lo, hi) - 1.0
-    for _ in range(200):
-        y = k_dt * math.exp((m - 1.0) * lo)
-        p = _psi(y, m)[0]
-        L2 = a + 2.0 * b * p + e * p * p
-        if L2 > 0.0 and 0.5 * math.log(L2) - lo > 0.0:
-            break
-        lo -= 2.0
-    w = 0.5 * (lo + hi)
+    lo = -math.inf   # found only if a Newton step leaves the bracket (rare)
+    # start from one fixed-point pass from the trial |r + d| (close unless creep is stiff)
+    p = _psi(k_dt * math.exp((m - 1.0) * hi), m)[0]
+    L2 = a + 2.0 * b * p + e * p * p
+    w = 0.5 * math.log(L2) if L2 > 0.0 else hi - 1.0
+    w = min(w, hi)
     for _ in range(100):
         y = k_dt * math.exp((m - 1.0) * w)
         p, dp = _psi(y, m)
         L2 = a + 2.0 * b * p + e * p * p
-        if L2 <= 0.0:   # s passes through 0 here: below the root
-            lo = w
-            w = 0.5 * (lo + hi)
-            continue
-        H = 0.5 * math.log(L2) - w
+        H = 0.5 * math.log(L2) - w if L2 > 0.0 else math.inf   # s through 0: below the root
         if H > 0.0:
             lo = w
-        else:
+        elif H < 0.0:
             hi = w
-        dH = (b + e * p) / L2 * dp * (m - 1.0) * y - 1.0
-        step = -H / dH if dH != 0.0 else 0.0
-        wn = w + step
+        else:
+            return p
+        dH = (b + e * p) / L2 * dp * (m - 1.0) * y - 1.0 if L2 > 0.0 else 0.0
+        wn = w - H / dH if dH < 0.0 else math.nan
+        if dH < 0.0 and abs(wn - w) < 1e-13:   # |s| to 1e-13 relative
+            return p
         if not (lo < wn < hi):
+            if lo == -math.inf:
+                lo = _lower_end(a, b, e, k_dt, m, hi)
             wn = 0.5 * (lo + hi)
-        if abs(wn - w) < 1e-14 * max(1.0, abs(w)) or hi - lo < 1e-14 * max(1.0, abs(w)):
-            w = wn
-            break
         w = wn
+        if hi - lo < 1e-13:
+            break
     return _psi(k_dt * math.exp((m - 1.0) * w), m)[0]
 
 
