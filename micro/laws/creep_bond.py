@@ -335,7 +335,7 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         gx -= (wrx - wn * nx) * dt * kb_rot
         gy -= (wry - wn * ny) * dt * kb_rot
         gz -= (wrz - wn * nz) * dt * kb_rot
-        # normal: elastic predictor, yield return, exact creep relaxation
+        # normal: elastic predictor, yield return, creep (split or loaded step, module docstring)
         eps = (L - l0) * il0
         sig = E * (eps - eps_cr[k])
         if sig > sy:
