@@ -2,6 +2,7 @@
 
     python benchmarks/step_sensitivity.py alpha_alumina:high:75:Pa polyethylene:high:100:MPa ...
     python benchmarks/step_sensitivity.py --adaptive-safety 0.25 alpha_alumina:low:100:Pa
+    python benchmarks/step_sensitivity.py --jobs 2          # the runs two at a time (one per core)
 
 For each campaign case (material:rate:saturation:unit, as `icebond micro paper` builds it) four runs:
 the fixed proposed step, the fixed step x 0.8 and x 0.6, and the adaptive step. Printed: the largest
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -25,9 +27,20 @@ DEFAULT_CASES = ["polyethylene:high:100:MPa", "polyethylene:high:75:MPa", "alpha
                  "alpha_alumina:low:75:MPa", "alpha_alumina:low:75:Pa", "alpha_alumina:low:100:Pa"]
 
 
-def _run(case):
+FACTORS = (("fixed", 1.0), ("x0.8", 0.8), ("x0.6", 0.6), ("adaptive", None))
+
+
+def _run(spec: str, factor: float | None, safety: float):
+    timestep.ADAPTIVE_SAFETY = safety
+    material, rate, sat, unit = spec.split(":")
+    case = campaign_case(material, rate, int(sat), unit=unit)
+    case.output.vtk_frames = 0
+    case.output.checkpoints = 0
+    if factor is not None:
+        case.loading.time_step_control = "fixed"
+        case.loading.time_step = factor * compression.build(case).time_step["proposed_time_step_s"]
     t0 = time.perf_counter()
-    res = compression.run(case, progress=False)
+    res = compression.run(case.validate(), progress=False)
     return np.asarray(res.curve["strain"]), np.asarray(res.curve["stress_Pa"]), time.perf_counter() - t0
 
 
@@ -37,25 +50,19 @@ def _diff(ref, other) -> float:
     return float(np.max(np.abs(np.interp(e[: ip + 1], other[0], other[1]) - s[: ip + 1])) / s[ip])
 
 
-def main(specs: list[str]) -> None:
-    print(f"{'case':34s} {'x0.8':>7s} {'x0.6':>7s} {'adapt':>7s}   peaks fixed / x0.8 / x0.6 / adaptive (MPa)   wall (s)")
-    for spec in specs:
-        material, rate, sat, unit = spec.split(":")
-        runs = {}
-        for name, factor in (("fixed", 1.0), ("x0.8", 0.8), ("x0.6", 0.6), ("adaptive", None)):
-            case = campaign_case(material, rate, int(sat), unit=unit)
-            case.output.vtk_frames = 0
-            case.output.checkpoints = 0
-            if factor is not None:
-                case.loading.time_step_control = "fixed"
-                proposed = compression.build(case).time_step["proposed_time_step_s"]
-                case.loading.time_step = factor * proposed
-            runs[name] = _run(case.validate())
-        ref = runs["fixed"]
-        peaks = " / ".join(f"{r[1].max() / 1e6:.4g}" for r in runs.values())
-        walls = " / ".join(f"{r[2]:.0f}" for r in runs.values())
-        print(f"{spec:34s} {_diff(ref, runs['x0.8']):7.2%} {_diff(ref, runs['x0.6']):7.2%} "
-              f"{_diff(ref, runs['adaptive']):7.2%}   {peaks}   {walls}", flush=True)
+def main(specs: list[str], jobs: int = 1, safety: float = timestep.ADAPTIVE_SAFETY) -> None:
+    with ProcessPoolExecutor(jobs) as pool:
+        futures = {(spec, name): pool.submit(_run, spec, factor, safety) for spec in specs
+                   for name, factor in FACTORS}
+        print(f"{'case':34s} {'x0.8':>7s} {'x0.6':>7s} {'adapt':>7s}   peaks fixed / x0.8 / x0.6 / adaptive (MPa)   "
+              "wall (s)")
+        for spec in specs:
+            runs = {name: futures[spec, name].result() for name, _ in FACTORS}
+            ref = runs["fixed"]
+            peaks = " / ".join(f"{r[1].max() / 1e6:.4g}" for r in runs.values())
+            walls = " / ".join(f"{r[2]:.0f}" for r in runs.values())
+            print(f"{spec:34s} {_diff(ref, runs['x0.8']):7.2%} {_diff(ref, runs['x0.6']):7.2%} "
+                  f"{_diff(ref, runs['adaptive']):7.2%}   {peaks}   {walls}", flush=True)
 
 
 if __name__ == "__main__":
@@ -64,6 +71,6 @@ if __name__ == "__main__":
     ap.add_argument("--adaptive-safety", type=float, default=timestep.ADAPTIVE_SAFETY,
                     help=f"fraction of the stiffness bound the adaptive step takes (default "
                          f"{timestep.ADAPTIVE_SAFETY})")
+    ap.add_argument("--jobs", type=int, default=1, help="runs at a time, one process each (default 1)")
     args = ap.parse_args()
-    timestep.ADAPTIVE_SAFETY = args.adaptive_safety
-    main(args.cases)
+    main(args.cases, args.jobs, args.adaptive_safety)

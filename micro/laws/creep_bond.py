@@ -106,24 +106,28 @@ def creep_relax(s, k_dt, m):
 @kernel
 def _psi(y, m):
     """psi = (1 - rho) / y and d psi / d y, rho(y) = (1 - (1-m) y)^(1/(1-m)) the exact relaxation
-    ratio of one step at relative creep y (e^-y for m = 1; 0 once fully relaxed). Near y = 0 the
-    derivative cancels: its series -m/2 + m (2m - 1) y / 3 there."""
+    ratio of one step at relative creep y (e^-y for m = 1; 0 once fully relaxed). Below y = 1e-3 the
+    series 1 + C1 y + C2 y^2 + C3 y^3 (c = 1 - m: C1 = -m/2, C2 = c^2/3 - c/2 + 1/6,
+    C3 = c^3/4 - 11 c^2/24 + c/4 - 1/24; first omitted term ~ y^4 < 1e-12), which also spares the
+    derivative its cancellation."""
+    c = 1.0 - m
+    if y < 1e-3:
+        c1 = -0.5 * m
+        c2 = c * c / 3.0 - 0.5 * c + 1.0 / 6.0
+        c3 = c * c * c / 4.0 - 11.0 * c * c / 24.0 + 0.25 * c - 1.0 / 24.0
+        return 1.0 + y * (c1 + y * (c2 + y * c3)), c1 + y * (2.0 * c2 + 3.0 * y * c3)
     if m == 1.0:
         rho = math.exp(-y)
         one_rho = -math.expm1(-y)
         inner = 1.0
     else:
-        c = 1.0 - m
         inner = 1.0 - c * y
         if inner <= 0.0:
             return 1.0 / y, -1.0 / (y * y)
         lr = math.log1p(-c * y) / c
         rho = math.exp(lr)
         one_rho = -math.expm1(lr)
-    p = one_rho / y
-    if y < 1e-3:
-        return p, -0.5 * m + m * (2.0 * m - 1.0) * y / 3.0
-    return p, (rho * y / inner - one_rho) / (y * y)
+    return one_rho / y, (rho * y / inner - one_rho) / (y * y)
 
 
 @kernel
