@@ -341,7 +341,9 @@ def test_kernel_equals_numpy_reference_on_random_bonds(A, m):
     np.testing.assert_array_equal(b1.broken, b2.broken)
     for a, c in [(f1, f2), (t1, t2), (b1.ut, b2.ut), (b1.mb, b2.mb), (b1.mt, b2.mt), (b1.eps_cr, b2.eps_cr),
                  (b1.sigma_n, b2.sigma_n), (b1.n_prev, b2.n_prev)]:
-        np.testing.assert_allclose(a, c, rtol=1e-9, atol=1e-12 * np.abs(c).max())
+        # 2e-6: the kernel's Newton stops within (step)^2 < 1e-6 of log |s| on a loaded step, the twin's
+        # bracketing goes to round-off (measured: 2e-9); split bonds agree to round-off
+        np.testing.assert_allclose(a, c, rtol=2e-6, atol=1e-12 * np.abs(c).max())
 
 
 # (A, m, stretch rate): alpha-alumina's bond (Table 4, sigma in Pa) at half the low punch rate, and three

@@ -124,9 +124,8 @@ def _psi(y, m):
         inner = 1.0 - c * y
         if inner <= 0.0:
             return 1.0 / y, -1.0 / (y * y)
-        lr = math.log1p(-c * y) / c
-        rho = math.exp(lr)
-        one_rho = -math.expm1(lr)
+        one_rho = -math.expm1(math.log1p(-c * y) / c)
+        rho = 1.0 - one_rho
     return one_rho / y, (rho * y / inner - one_rho) / (y * y)
 
 
@@ -149,25 +148,32 @@ def _lower_end(a, b, e, k_dt, m, hi):
 
 
 @kernel
-def loaded_weight(a, b, e, k_dt, m):
+def loaded_weight(a, b, e, k_dt, m, q0, y0):
     """psi of the loaded step s = r + d psi (module docstring): r the exactly relaxed old stress, d the
-    step's increment (vectors in the bond's plane or scalars), given a = r.r, b = r.d, e = d.d.
+    step's increment (vectors in the bond's plane or scalars), given a = r.r, b = r.d, e = d.d, and
+    q0 > 0 a guess of |s| (the old stress: in steady flow one evaluation then suffices), else 0, and
+    y0 = k_dt q0^(m-1), its relative creep (already known to the caller).
 
     |s| = q solves |r + d psi(y)| = q with y = k_dt q^(m-1): Newton on log q, kept inside a bracket
-    (the root lies below log(|r| + |d|), and the function is positive far enough below it)."""
+    (the root lies below log(|r| + |d|), and the function is positive far enough below it), to 1e-6
+    of |s| (module docstring: a step's first-order error in a transient is far larger)."""
     if e == 0.0:   # no increment: s = r whatever psi is
         return 1.0
     if m == 1.0:
         return _psi(k_dt, 1.0)[0]
-    hi = math.log(math.sqrt(a) + math.sqrt(e))
-    lo = -math.inf   # found only if a Newton step leaves the bracket (rare)
-    # start from one fixed-point pass from the trial |r + d| (close unless creep is stiff)
-    p = _psi(k_dt * math.exp((m - 1.0) * hi), m)[0]
-    L2 = a + 2.0 * b * p + e * p * p
-    w = 0.5 * math.log(L2) if L2 > 0.0 else hi - 1.0
-    w = min(w, hi)
-    for _ in range(100):
-        y = k_dt * math.exp((m - 1.0) * w)
+    if a == 0.0 and m < 1.0:
+        # old stress fully relaxed: in stiff flow (1 - m) y >= 1, psi = 1/y and |s| = (|d| / k_dt)^(1/m)
+        d_abs = math.sqrt(e)
+        q = (d_abs / k_dt) ** (1.0 / m)
+        if (1.0 - m) * d_abs >= q:   # y = k_dt q^(m-1) = |d| / q
+            return q / d_abs
+    # Newton from the old stress (in steady flow the root itself), else from the trial |r + d|; the
+    # bracket [lo, hi] is tightened by every evaluation, its ends computed only if a step leaves it
+    lo, hi = -math.inf, math.inf
+    t2 = a + 2.0 * b + e
+    w = math.log(q0) if q0 > 0.0 else (0.5 * math.log(t2) if t2 > 0.0 else math.log(math.sqrt(a) + math.sqrt(e)) - 1.0)
+    for it in range(100):
+        y = y0 if it == 0 and q0 > 0.0 else k_dt * math.exp((m - 1.0) * w)
         p, dp = _psi(y, m)
         L2 = a + 2.0 * b * p + e * p * p
         H = 0.5 * math.log(L2) - w if L2 > 0.0 else math.inf   # s through 0: below the root
@@ -177,14 +183,20 @@ def loaded_weight(a, b, e, k_dt, m):
             hi = w
         else:
             return p
-        dH = (b + e * p) / L2 * dp * (m - 1.0) * y - 1.0 if L2 > 0.0 else 0.0
+        dy = (m - 1.0) * y   # d y / d w
+        dH = (b + e * p) / L2 * dp * dy - 1.0 if L2 > 0.0 else 0.0
         wn = w - H / dH if dH < 0.0 else math.nan
-        if dH < 0.0 and abs(wn - w) < 1e-13:   # |s| to 1e-13 relative
-            return p
+        if dH < 0.0 and abs(wn - w) < 1e-3:
+            # Newton converges quadratically: wn is within ~(wn - w)^2 < 1e-6 of log |s| at the root,
+            # far below the step's own first-order error in a transient (in steady flow: exact); psi
+            # at wn to the same order from its derivative
+            return p + dp * dy * (wn - w)
         if not (lo < wn < hi):
+            if hi == math.inf:
+                hi = min(hi, math.log(math.sqrt(a) + math.sqrt(e)))
             if lo == -math.inf:
                 lo = _lower_end(a, b, e, k_dt, m, hi)
-            wn = 0.5 * (lo + hi)
+            wn = wn if lo < wn < hi else 0.5 * (lo + hi)
         w = wn
         if hi - lo < 1e-13:
             break
@@ -201,19 +213,35 @@ def creep_relax_x(s, k_dt, m):
     1 - a y + a(a-1)/2 y^2 - a(a-1)(a-2)/6 y^3, whose first omitted term is ~ x^4/24 < 5e-14: one pow
     instead of two, same result to round-off.
     """
+    x = relative_creep(s, k_dt, m)
+    return relax_at(s, x, m), x
+
+
+@kernel
+def relative_creep(s, k_dt, m):
+    """x = k dt s^(m-1) (0 for s = 0 or no creep)."""
     if k_dt == 0.0 or s == 0.0:
-        return s, 0.0
+        return 0.0
     if m == 1.0:
-        return s * math.exp(-k_dt), k_dt
-    x = k_dt * s ** (m - 1.0)
+        return k_dt
+    return k_dt * s ** (m - 1.0)
+
+
+@kernel
+def relax_at(s, x, m):
+    """creep_relax given the relative creep x of s."""
+    if x == 0.0:
+        return s
+    if m == 1.0:
+        return s * math.exp(-x)
     y = (1.0 - m) * x
     if x < 1e-3:
         a = 1.0 / (1.0 - m)
-        return s * (1.0 - a * y * (1.0 - 0.5 * (a - 1.0) * y * (1.0 - (a - 2.0) / 3.0 * y))), x
+        return s * (1.0 - a * y * (1.0 - 0.5 * (a - 1.0) * y * (1.0 - (a - 2.0) / 3.0 * y)))
     q = 1.0 - y
     if q <= 0.0:  # only for m < 1: the stress has fully relaxed within this step
-        return 0.0, x
-    return s * q ** (1.0 / (1.0 - m)), x
+        return 0.0
+    return s * q ** (1.0 / (1.0 - m))
 
 
 @kernel
@@ -222,16 +250,18 @@ def creep_normal(trial, s_old, k_dt, m, scale):
     the yield cap), `scale` = E (|eps| + |eps_cr|), the size of the terms the increment was computed
     from (an increment at their round-off is no loading). The split where a step's creep is small, the
     loaded step above SPREAD_X (module docstring)."""
-    rel, x = creep_relax_x(abs(trial), k_dt, m)
+    x = relative_creep(abs(trial), k_dt, m)
     if x < SPREAD_X:
+        rel = relax_at(abs(trial), x, m)
         return rel if trial >= 0.0 else -rel
-    r = creep_relax(abs(s_old), k_dt, m)
+    x_old = relative_creep(abs(s_old), k_dt, m)
+    r = relax_at(abs(s_old), x_old, m)
     if s_old < 0.0:
         r = -r
     d = trial - s_old
     if abs(d) <= 4.0 * 2.220446049250313e-16 * scale:
         return r
-    return r + d * loaded_weight(r * r, r * d, d * d, k_dt, m)
+    return r + d * loaded_weight(r * r, r * d, d * d, k_dt, m, abs(s_old), x_old)
 
 
 @kernel
@@ -355,8 +385,9 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         umag = math.sqrt(tx * tx + ty * ty + tz * tz)
         tau = umag * G * il0
         if umag > 0.0 and A > 0.0:
-            tau_new, xs = creep_relax_x(tau, G * A * dt, m)
+            xs = relative_creep(tau, G * A * dt, m)
             if xs < SPREAD_X:
+                tau_new = relax_at(tau, xs, m)
                 scale = tau_new / tau
                 ux = tx * scale
                 uy = ty * scale
@@ -364,14 +395,16 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
                 tau = tau_new
             else:   # loaded step on the shear displacement: r = the carried old one, relaxed
                 uo = math.sqrt(ux * ux + uy * uy + uz * uz)
+                tau_old = uo * G * il0
+                x_old = relative_creep(tau_old, G * A * dt, m)
                 if uo > 0.0:
-                    scale = creep_relax(uo * G * il0, G * A * dt, m) / (uo * G * il0)
+                    scale = relax_at(tau_old, x_old, m) / tau_old
                     ux *= scale
                     uy *= scale
                     uz *= scale
                 g2 = (G * il0) ** 2
                 psi = loaded_weight((ux * ux + uy * uy + uz * uz) * g2, (ux * dux + uy * duy + uz * duz) * g2,
-                                    (dux * dux + duy * duy + duz * duz) * g2, G * A * dt, m)
+                                    (dux * dux + duy * duy + duz * duz) * g2, G * A * dt, m, tau_old, x_old)
                 ux += dux * psi
                 uy += duy * psi
                 uz += duz * psi
