@@ -37,7 +37,12 @@ rho = R(s) / s are the relative creep and the exact relaxation ratio of the end 
 for |s| (loaded_weight). In steady flow (s_old = s) the step then gives s - R(s) = d psi, i.e.
 E A |s|^m dt = E eps_dot dt: the flow stress (eps_dot / A)^(1/m) for any m and any dt. It is exact for
 m = 1 (psi = (1 - e^-y) / y, linear Maxwell) and for a frozen strain (d = 0), first order in the
-transients between, unconditionally stable, and it never crosses zero on its own.
+transients between, unconditionally stable, and it never crosses zero on its own. First order means
+what it says where y >> 1: one step from far off the flow stress can miss the ODE's end value by a
+large part of that step's change (300 Pa unloaded by 50 Pa in 1 us with alpha-alumina's A, m: 50 Pa
+against the ODE's 21, the split's 25); what it removes is the step-proportional stress of steady flow,
+which the split kept in every step (benchmarks/step_sensitivity.py: fixed steps x 0.8 and x 0.6 of the
+creeping alpha-alumina run now agree to 0.5 % instead of 2 %).
 """
 from __future__ import annotations
 
