@@ -406,3 +406,22 @@ def test_shear_flow_under_a_constant_sliding_rate_is_the_laws():
         step(x, b, params, dt, v=vel)
     tau = np.linalg.norm(b.ut[0]) * G / L0
     assert tau == pytest.approx(((v / L0) / A) ** (1.0 / m), rel=1e-6)
+
+
+@pytest.mark.parametrize("m", [0.1, 0.16, 0.5, 1.0, 3.0])
+@pytest.mark.parametrize("y", [1e-6, 9.99e-4, 1.001e-3, 0.5])
+def test_loaded_step_weight_against_its_closed_form(m, y):
+    """psi = (1 - rho)/y with rho = (1 - (1-m) y)^(1/(1-m)) (e^-y for m = 1), the exact relaxation ratio
+    of one step: the kernel's series below y = 1e-3 and its expm1/log1p form above, both within 1e-11
+    (the series' omitted y^4 terms: 7.8e-12 for m = 3 at y = 1e-3) of the closed form evaluated here in
+    extended precision."""
+    from decimal import Decimal, localcontext
+
+    from icebond.micro.laws.creep_bond import _psi
+
+    with localcontext() as ctx:
+        ctx.prec = 40
+        Y, M = Decimal(y), Decimal(m)
+        rho = (-Y).exp() if m == 1.0 else ((1 - (1 - M) * Y).ln() / (1 - M)).exp()
+        exact = float((1 - rho) / Y)
+    assert _psi(y, m)[0] == pytest.approx(exact, rel=1e-11, abs=0)

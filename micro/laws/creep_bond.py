@@ -36,13 +36,12 @@ enters evenly over the step, weighted by psi = (1 - rho) / y, where y = dt E A |
 rho = R(s) / s are the relative creep and the exact relaxation ratio of the end stress itself; solved
 for |s| (loaded_weight). In steady flow (s_old = s) the step then gives s - R(s) = d psi, i.e.
 E A |s|^m dt = E eps_dot dt: the flow stress (eps_dot / A)^(1/m) for any m and any dt. It is exact for
-m = 1 (psi = (1 - e^-y) / y, linear Maxwell) and for a frozen strain (d = 0), first order in the
-transients between, unconditionally stable, and it never crosses zero on its own. First order means
-what it says where y >> 1: one step from far off the flow stress can miss the ODE's end value by a
-large part of that step's change (300 Pa unloaded by 50 Pa in 1 us with alpha-alumina's A, m: 50 Pa
-against the ODE's 21, the split's 25); what it removes is the step-proportional stress of steady flow,
-which the split kept in every step (benchmarks/step_sensitivity.py: fixed steps x 0.8 and x 0.6 of the
-creeping alpha-alumina run now agree to 0.5 % instead of 2 %).
+m = 1 (psi = (1 - e^-y) / y, linear Maxwell) and for a frozen strain (d = 0) (tests/test_creep_bond.py);
+in the transients between it is a first-order step, and where y >> 1 one step from far off the flow
+stress can miss the ODE's end value by a large part of that step's change - no better than the split
+there. What it removes is the step-proportional stress of steady flow, which the split kept in every
+step (benchmarks/step_sensitivity.py: the fixed steps x 0.8 and x 0.6 of the creeping alpha-alumina
+low 100 % Pa run now agree with x 1 to 0.5 %, 1.3-2 % before).
 """
 from __future__ import annotations
 
@@ -101,11 +100,7 @@ def bond_section(diameter):
 
 
 SPREAD_X = 1e-3  # relative creep of one step above which the step's loading is spread over the step
-
-
-@kernel
-def creep_relax(s, k_dt, m):
-    return creep_relax_x(s, k_dt, m)[0]
+ROUNDOFF = 4.0 * 2.220446049250313e-16   # an increment below this x the size of its terms is no loading
 
 
 @kernel
@@ -113,8 +108,9 @@ def _psi(y, m):
     """psi = (1 - rho) / y and d psi / d y, rho(y) = (1 - (1-m) y)^(1/(1-m)) the exact relaxation
     ratio of one step at relative creep y (e^-y for m = 1; 0 once fully relaxed). Below y = 1e-3 the
     series 1 + C1 y + C2 y^2 + C3 y^3 (c = 1 - m: C1 = -m/2, C2 = c^2/3 - c/2 + 1/6,
-    C3 = c^3/4 - 11 c^2/24 + c/4 - 1/24; first omitted term ~ y^4 < 1e-12), which also spares the
-    derivative its cancellation."""
+    C3 = c^3/4 - 11 c^2/24 + c/4 - 1/24; the omitted terms are y^4 times coefficients that grow with
+    |c|: within 1e-11 of the closed form at y = 1e-3 for m = 0.1 to 3, tests/test_creep_bond.py), which
+    also spares the derivative its cancellation."""
     c = 1.0 - m
     if y < 1e-3:
         c1 = -0.5 * m
@@ -198,7 +194,7 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0):
             return p + dp * dy * (wn - w)
         if not (lo < wn < hi):
             if hi == math.inf:
-                hi = min(hi, math.log(math.sqrt(a) + math.sqrt(e)))
+                hi = math.log(math.sqrt(a) + math.sqrt(e))
             if lo == -math.inf:
                 lo = _lower_end(a, b, e, k_dt, m, hi)
             wn = wn if lo < wn < hi else 0.5 * (lo + hi)
@@ -209,8 +205,8 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0):
 
 
 @kernel
-def creep_relax_x(s, k_dt, m):
-    """Exact solution of ds/dt = -k s^m over one step for s >= 0 (k_dt = k * dt), and x below.
+def creep_relax(s, k_dt, m):
+    """Exact solution of ds/dt = -k s^m over one step for s >= 0 (k_dt = k * dt).
 
     s_new^(1-m) = s^(1-m) - (1-m) k dt, i.e. s_new = s (1 - y)^(1/(1-m)) with y = (1-m) x and
     x = k dt s^(m-1) the relative decrease an explicit step would make. pow() dominates the bond loop,
@@ -218,8 +214,7 @@ def creep_relax_x(s, k_dt, m):
     1 - a y + a(a-1)/2 y^2 - a(a-1)(a-2)/6 y^3, whose first omitted term is ~ x^4/24 < 5e-14: one pow
     instead of two, same result to round-off.
     """
-    x = relative_creep(s, k_dt, m)
-    return relax_at(s, x, m), x
+    return relax_at(s, relative_creep(s, k_dt, m), m)
 
 
 @kernel
@@ -264,7 +259,7 @@ def creep_normal(trial, s_old, k_dt, m, scale):
     if s_old < 0.0:
         r = -r
     d = trial - s_old
-    if abs(d) <= 4.0 * 2.220446049250313e-16 * scale:
+    if abs(d) <= ROUNDOFF * scale:
         return r
     return r + d * loaded_weight(r * r, r * d, d * d, k_dt, m, abs(s_old), x_old)
 
@@ -525,7 +520,7 @@ def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_
     if A > 0:
         s_old = sigma_n[idx]
         d = sig - s_old
-        load = np.abs(d) > 4.0 * np.finfo(float).eps * E * (np.abs(eps) + np.abs(eps_cr[idx]))
+        load = np.abs(d) > ROUNDOFF * E * (np.abs(eps) + np.abs(eps_cr[idx]))
         sig = np.array([_creep_step_py(np.array([s0]), np.array([dd if ld else 0.0]), E * A * dt, m)[0]
                         for s0, dd, ld in zip(s_old, d, load)]) if len(idx) else sig
         gl = G / l0
