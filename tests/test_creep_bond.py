@@ -356,9 +356,9 @@ FLOWS = [(0.3, 0.16, 0.5)] + [(35.0 ** -m, m, 1.0) for m in (0.1, 0.5, 3.0)]
 def test_steady_flow_stress_is_the_laws_at_any_step(A, m, rate, n):
     """A bond stretched at a constant rate its creep outruns flows at the stress where the law's creep
     rate equals the stretch rate, A sigma^m = eps_dot, whatever the step (10 to 1000 steps over 0.1 ms,
-    relative creep per step 0.7 to 700). The split (whole increment first, then relaxing) kept one
-    step's increment instead, a stress proportional to dt (0.0 or 0.33 of the flow stress at 1000 steps
-    for alpha-alumina's A and m, depending on the step). Checked once the transient has gone: 40 x the
+    relative creep per step 0.7 to 700). The split (whole increment first, then relaxing: creep_relax of
+    the trial stress each step) ends its steps at a stress that depends on dt instead: 0 of the flow
+    stress at 10 and 100 steps, 0.67 of it at 1000, for alpha-alumina's A and m. Checked once the transient has gone: 40 x the
     decay time of a disturbance, sigma_ss / (m E eps_dot). Tolerance 1e-7: the strain's round-off
     (L - L0 of a 1 mm bond stretched by 0.01 %: 4e-12 of it, times E eps / sigma_ss ~ 1e3)."""
     params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
