@@ -9,8 +9,9 @@ speeds (high, low) and two water saturations (100 %, 75 %): 16 configurations, e
 * ``loading.time_step_control = "adaptive"``: the step follows the stiffness present (bonds, Hertz
   contacts at their actual overlaps, an impact term; micro/timestep.py) instead of the fixed bound for
   the stiffest contact the run could ever see, which is mostly far lower. That makes the campaign
-  affordable, above all the low-rate cases (8x longer in simulated time); checked against the fixed
-  step to 0.1-0.5 % of the peak (benchmarks/bench_adaptive_step.py).
+  affordable, above all the low-rate cases (8x longer in simulated time). ``time_step_control="fixed"``
+  (``--time-step-control fixed``) runs the same campaign with the fixed step, the reference the
+  adaptive one is checked against (benchmarks/compare_campaigns.py; docs/paper/README.md).
 * ``loading.stop_after_peak = 0.5``: a run stops once the stress has fallen below half of its peak
   (after a bond has broken). The campaign wants modulus, strength, behaviour class and fracture
   pattern, all decided by then; what follows is debris flying apart, which costs many steps and
@@ -81,6 +82,7 @@ CURVE_POINTS = 400
 CREEP_UNITS = ("Pa", "MPa")
 RATE_RATIO = 8.0  # high / low punch speed (32 / 4 mm/s)
 UNIT_FOLDER = {"Pa": "", "MPa": "creep_MPa"}
+TIME_STEP_CONTROLS = ("adaptive", "fixed")
 TABLE_HEADER = ["material", "rate", "saturation", "n_particles", "n_bonds", "youngs_modulus_Pa",
                 "breakage_stress_Pa", "breakage_strain", "broken_bond_fraction", "n_fragments",
                 "largest_fragment_fraction", "behaviour", "steps", "wall_seconds"]
@@ -104,11 +106,14 @@ def rate_density_scaling(density_scaling: float, rate: str) -> float:
 
 
 def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scale: float = 1.0,
-                  unit: str = "Pa", end_strain: float = DEFAULT_END_STRAIN, density_scaling: float = 1.0) -> Case:
-    """One run of the campaign: the paper case with the campaign's overrides (module docstring)."""
+                  unit: str = "Pa", end_strain: float = DEFAULT_END_STRAIN, density_scaling: float = 1.0,
+                  time_step_control: str = "adaptive") -> Case:
+    """One run of the campaign: the paper case with the campaign's overrides (module docstring);
+    time_step_control="fixed" keeps the paper case's worst-case step (the reference the adaptive step
+    is checked against, docs/paper/README.md)."""
     case = paper_case(material, rate, saturation, scale=scale, seed=seed, end_strain=end_strain)
     case.loading.density_scaling = rate_density_scaling(density_scaling, rate)
-    case.loading.time_step_control = "adaptive"
+    case.loading.time_step_control = time_step_control
     case.loading.stop_after_peak = STOP_AFTER_PEAK
     case.bond_material.creep_stress_unit = unit
     case.output.vtk_frames = VTK_FRAMES
@@ -118,7 +123,8 @@ def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scal
 
 
 def campaign_items(materials, rates, saturations, seeds: int, units, scales: dict,
-                   end_strain: float, density_scaling: float = 1.0, density_scaled=MATERIALS) -> list[BatchItem]:
+                   end_strain: float, density_scaling: float = 1.0, density_scaled=MATERIALS,
+                   time_step_control: str = "adaptive") -> list[BatchItem]:
     items = []
     for unit in units:
         for m in materials:
@@ -127,7 +133,8 @@ def campaign_items(materials, rates, saturations, seeds: int, units, scales: dic
                     for k in range(seeds):
                         name = run_name(m, r, s, k, seeds, unit)
                         case = campaign_case(m, r, s, seed=k, scale=scales[m], unit=unit, end_strain=end_strain,
-                                             density_scaling=density_scaling if m in density_scaled else 1.0)
+                                             density_scaling=density_scaling if m in density_scaled else 1.0,
+                                             time_step_control=time_step_control)
                         case.name = name
                         items.append(BatchItem(name, case))
     return items
@@ -200,7 +207,7 @@ def _units(creep_stress_units) -> list[str]:
 
 
 def _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling=1.0,
-             density_scaled=MATERIALS) -> str:
+             density_scaled=MATERIALS, time_step_control="adaptive") -> str:
     """The CLI command equivalent to a call from Python."""
     cmd = ["icebond", "micro", "paper", "--out", str(out)] + (["--quick"] if quick else [])
     if seeds != 1:
@@ -217,6 +224,8 @@ def _command(out, quick, seeds, materials, rates, saturations, units, end_strain
         cmd += ["--density-scaling", f"{density_scaling:g}"]
         if tuple(density_scaled) != tuple(MATERIALS):
             cmd += ["--density-scaled"] + list(density_scaled)
+    if time_step_control != "adaptive":
+        cmd += ["--time-step-control", time_step_control]
     return shlex.join(cmd)
 
 
@@ -284,7 +293,8 @@ def _write_reading(out: Path, unit: str, configs, seeds: int, meta: dict, progre
 def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, rates=RATES,
                  saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
                  progress=print, *, scale: float | None = None, report: bool = True, comm=None,
-                 command: str | None = None, density_scaling: float = 1.0, density_scaled=MATERIALS) -> dict:
+                 command: str | None = None, density_scaling: float = 1.0, density_scaled=MATERIALS,
+                 time_step_control: str = "adaptive") -> dict:
     """Run the campaign into `out` (module docstring) and write its tables, campaign.json and report.
 
     creep_stress_units: ("Pa", "MPa") (or "both"), ("Pa",) or ("MPa",). scale: specimen scale of
@@ -314,17 +324,19 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
             1.0 <= density_scaling < math.inf):
         raise CaseError(f"density_scaling = {density_scaling!r}: expected a finite factor >= 1")
     density_scaled = _choose("density_scaled", density_scaled, MATERIALS)
+    if time_step_control not in TIME_STEP_CONTROLS:
+        raise CaseError(f"time_step_control = {time_step_control!r}: expected one of {', '.join(TIME_STEP_CONTROLS)}")
     scales = {m: float(scale) if scale is not None else (QUICK_SAND_SCALE if quick and m == "sand" else 1.0)
               for m in MATERIALS}
     out = Path(out)
     if command is None:
         command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling,
-                           density_scaled)
+                           density_scaled, time_step_control)
     if job.parallel and not command.startswith("mpiexec"):
         command = f"mpiexec -n {job.size} {command}"
 
     items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling),
-                           density_scaled)
+                           density_scaled, time_step_control)
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
     say(f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
         f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}")
@@ -340,7 +352,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     def finish():
         meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
                 "sand_scale": scales["sand"], "end_strain": end_strain,
-                "wall_seconds": time.perf_counter() - t0,
+                "wall_seconds": time.perf_counter() - t0, "time_step_control": time_step_control,
                 "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "density_scaled_materials": [m for m in materials if m in density_scaled],
                 "specimen_scale": {m: scales[m] for m in materials},

@@ -142,6 +142,10 @@ def _paper_parser(sub) -> None:
                         "(default: all). docs/paper/README.md shows where the scaling passes the 2 %% check")
     p.add_argument("--end-strain", type=_open_unit_fraction, default=DEFAULT_END_STRAIN, metavar="X",
                    help=f"strain at which a run ends if it has not failed before (default: {DEFAULT_END_STRAIN:g})")
+    p.add_argument("--time-step-control", choices=("adaptive", "fixed"), default="adaptive",
+                   help="adaptive: the step follows the stiffness present (default); fixed: the paper case's "
+                        "worst-case step throughout, the reference to check the adaptive step against "
+                        "(benchmarks/compare_campaigns.py)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -247,7 +251,8 @@ def _paper(args, argv) -> int:
         result = run_campaign(args.out, quick=args.quick, seeds=args.seeds, materials=args.materials,
                               rates=args.rates, saturations=args.saturations, creep_stress_units=units,
                               end_strain=args.end_strain, density_scaling=args.density_scaling,
-                              density_scaled=args.density_scaled, progress=lambda line: print(line, flush=True),
+                              density_scaled=args.density_scaled, time_step_control=args.time_step_control,
+                              progress=lambda line: print(line, flush=True),
                               command="icebond micro " + shlex.join(argv))
     except CaseError as exc:  # raised alike on every rank (decided on rank 0): one line, not one per rank
         if root:

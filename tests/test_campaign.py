@@ -248,6 +248,7 @@ def test_quick_prints_the_sand_porosity_correction_once(tmp_path, monkeypatch):
     (["--end-strain", "1.5"], ["--end-strain", "'1.5'", "(0, 1)"]),
     (["--end-strain", "0"], ["--end-strain", "'0'", "(0, 1)"]),
     (["--creep-stress-unit", "kPa"], ["--creep-stress-unit", "kPa", "both"]),
+    (["--time-step-control", "rayleigh"], ["--time-step-control", "rayleigh", "adaptive", "fixed"]),
 ])
 def test_cli_bad_values_exit_2_naming_option_value_and_expectation(tmp_path, capsys, argv, words):
     with pytest.raises(SystemExit) as exc:
@@ -272,10 +273,24 @@ def test_density_scaling_for_the_named_materials_only(tmp_path):
     assert "x1.5625 at the high rate, x100 at the low rate, for glass only" in (tmp_path / "report.md").read_text()
 
 
+def test_fixed_time_step_campaign_is_the_reference_twin(tmp_path):
+    result = campaign.run_campaign(tmp_path, materials=["glass"], rates=["high"], saturations=[75],
+                                   creep_stress_units=("Pa",), end_strain=0.002, scale=0.7, progress=lambda s: None,
+                                   time_step_control="fixed")
+    assert result["failed"] == []
+    s = summary(tmp_path / "glass_high_75")
+    assert s["time_step_control"] == "fixed" and s["dt_min_s"] == s["dt_max_s"]
+    meta = json.loads((tmp_path / "campaign.json").read_text())
+    assert meta["time_step_control"] == "fixed" and meta["command"].endswith("--time-step-control fixed")
+    adaptive = campaign.campaign_items(["glass"], ["high"], [75], 1, ("Pa",), {"glass": 0.7}, 0.002)[0].case
+    assert adaptive.loading.time_step_control == "adaptive"
+
+
 def test_python_bad_values():
     for kw, msg in ((dict(materials=["steel"]), "materials"), (dict(seeds=0), "seeds"),
                     (dict(end_strain=1.0), "end_strain"), (dict(creep_stress_units=("kPa",)), "creep_stress_units"),
-                    (dict(saturations=[50]), "saturations"), (dict(density_scaled=["ice"]), "density_scaled")):
+                    (dict(saturations=[50]), "saturations"), (dict(density_scaled=["ice"]), "density_scaled"),
+                    (dict(time_step_control="rayleigh"), "time_step_control = 'rayleigh': expected one of adaptive, fixed")):
         with pytest.raises(CaseError, match=msg):
             campaign.run_campaign("unused", **kw)
 
@@ -286,7 +301,7 @@ def test_help_has_every_option_and_an_example(capsys):
     assert exc.value.code == 0
     text = capsys.readouterr().out
     for opt in ("--out", "--quick", "--seeds", "--materials", "--rates", "--saturations", "--creep-stress-unit",
-                "--end-strain", "--density-scaling", "--density-scaled"):
+                "--end-strain", "--density-scaling", "--density-scaled", "--time-step-control"):
         assert opt in text
     assert "icebond micro paper --out runs/paper --quick" in text and "mpiexec -n 2 icebond micro paper" in text
 

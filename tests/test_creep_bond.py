@@ -341,8 +341,9 @@ def test_kernel_equals_numpy_reference_on_random_bonds(A, m):
     np.testing.assert_array_equal(b1.broken, b2.broken)
     for a, c in [(f1, f2), (t1, t2), (b1.ut, b2.ut), (b1.mb, b2.mb), (b1.mt, b2.mt), (b1.eps_cr, b2.eps_cr),
                  (b1.sigma_n, b2.sigma_n), (b1.n_prev, b2.n_prev)]:
-        # 2e-6: the kernel's Newton stops within (step)^2 < 1e-6 of log |s| on a loaded step, the twin's
-        # bracketing goes to round-off (measured: 2e-9); split bonds agree to round-off
+        # 2e-6: the kernel's Newton stops within about 1e-8 of |s| on a loaded step (a vector's small
+        # components take a larger relative share), the twin's bracketing goes to round-off; split bonds
+        # agree to round-off
         np.testing.assert_allclose(a, c, rtol=2e-6, atol=1e-12 * np.abs(c).max())
 
 
@@ -409,19 +410,63 @@ def test_shear_flow_under_a_constant_sliding_rate_is_the_laws():
 
 
 @pytest.mark.parametrize("m", [0.1, 0.16, 0.5, 1.0, 3.0])
-@pytest.mark.parametrize("y", [1e-6, 9.99e-4, 1.001e-3, 0.5])
+@pytest.mark.parametrize("y", [1e-6, 9.99e-4, 1.001e-3, 0.5, 3.0])
 def test_loaded_step_weight_against_its_closed_form(m, y):
-    """psi = (1 - rho)/y with rho = (1 - (1-m) y)^(1/(1-m)) (e^-y for m = 1), the exact relaxation ratio
-    of one step: the kernel's series below y = 1e-3 and its expm1/log1p form above, both within 1e-11
-    (the series' omitted y^4 terms: 7.8e-12 for m = 3 at y = 1e-3) of the closed form evaluated here in
-    extended precision."""
+    """psi = (1 - rho)/y with rho = (1 - (1-m) y)^(1/(1-m)) (e^-y for m = 1; 0 once fully relaxed, as
+    at y = 3 for m = 0.1 to 0.5), the exact relaxation ratio of one step: the kernel's series below
+    y = 1e-3 and its expm1/log1p form above, both within 1e-11 (the series' omitted y^4 terms: 7.8e-12
+    for m = 3 at y = 1e-3) of the closed form evaluated here in extended precision. Its derivatives
+    (they steer and stop the loaded step's Newton) against central differences of that closed form
+    (h = 1e-12 y, 60 digits: exact to far below the tolerances): psi' within 1e-7 (the series' omitted
+    4 C4 y^3) and psi'' within 1e-4 (12 C4 y^2: psi'' only sizes Newton's remaining error) or 1e-6
+    absolute (m = 0.5, where psi = 1 - y/4 and psi'' = 0: the closed form's cancellation just above
+    y = 1e-3, round-off over y^2)."""
     from decimal import Decimal, localcontext
 
     from icebond.micro.laws.creep_bond import _psi
 
     with localcontext() as ctx:
-        ctx.prec = 40
-        Y, M = Decimal(y), Decimal(m)
-        rho = (-Y).exp() if m == 1.0 else ((1 - (1 - M) * Y).ln() / (1 - M)).exp()
-        exact = float((1 - rho) / Y)
-    assert _psi(y, m)[0] == pytest.approx(exact, rel=1e-11, abs=0)
+        ctx.prec = 60
+        M = Decimal(m)
+
+        def psi(Y):
+            if m == 1.0:
+                rho = (-Y).exp()
+            else:
+                inner = 1 - (1 - M) * Y
+                rho = (inner.ln() / (1 - M)).exp() if inner > 0 else Decimal(0)
+            return (1 - rho) / Y
+
+        Y = Decimal(y)
+        h = Y * Decimal("1e-12")
+        exact = float(psi(Y))
+        d1 = float((psi(Y + h) - psi(Y - h)) / (2 * h))
+        d2 = float((psi(Y + h) - 2 * psi(Y) + psi(Y - h)) / (h * h))
+    p, dp, d2p = _psi(y, m)
+    assert p == pytest.approx(exact, rel=1e-11, abs=0)
+    assert dp == pytest.approx(d1, rel=1e-7, abs=0)
+    assert d2p == pytest.approx(d2, rel=1e-4, abs=1e-6)
+
+
+@pytest.mark.parametrize("m", [0.1, 0.16, 0.5, 3.0])
+def test_loaded_step_newton_within_its_stated_accuracy(m):
+    """creep_normal (kernel: thresholds instead of x per bond, Newton stopped by its error estimate)
+    against the twin's bracketing to round-off on 2000 random steps across the regimes (old stress
+    1e-3 to 1e7 Pa, increments 1e-4 to 3 times it of either sign, relative creep of one step 1e-4 to
+    1e4): the loaded step's |s| within the stated 1e-8 of |s|, the split to round-off (the twin's psi by
+    expm1 / log1p: where the step ends in a near-cancellation, |s| << |d|, a psi off by round-off over y
+    moved the twin's |s| by 4e-8)."""
+    from icebond.micro.laws.creep_bond import _creep_step_py, creep_normal, creep_thresholds
+
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(2000):
+        s_old = 10.0 ** rng.uniform(-3, 7) * rng.choice([-1.0, 1.0])
+        d = abs(s_old) * 10.0 ** rng.uniform(-4, 0.5) * rng.choice([-1.0, 1.0])
+        k_dt = 10.0 ** rng.uniform(-4, 4) * abs(s_old) ** (1.0 - m)   # x at the old stress
+        split, gone = creep_thresholds(k_dt, m)
+        got = creep_normal(s_old + d, s_old, k_dt, m, abs(s_old) + abs(d), split, gone)
+        want = float(_creep_step_py(np.array([s_old]), np.array([d]), k_dt, m)[0])
+        worst = max(worst, abs(got - want) / max(abs(want), 1e-300))
+        assert got == pytest.approx(want, rel=1e-8, abs=1e-12 * (abs(s_old) + abs(d))), (s_old, d, k_dt)
+    assert worst > 0.0   # the Newton path was taken and stopped short of round-off somewhere

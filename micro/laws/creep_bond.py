@@ -105,29 +105,38 @@ ROUNDOFF = 4.0 * 2.220446049250313e-16   # an increment below this x the size of
 
 @kernel
 def _psi(y, m):
-    """psi = (1 - rho) / y and d psi / d y, rho(y) = (1 - (1-m) y)^(1/(1-m)) the exact relaxation
-    ratio of one step at relative creep y (e^-y for m = 1; 0 once fully relaxed). Below y = 1e-3 the
-    series 1 + C1 y + C2 y^2 + C3 y^3 (c = 1 - m: C1 = -m/2, C2 = c^2/3 - c/2 + 1/6,
-    C3 = c^3/4 - 11 c^2/24 + c/4 - 1/24; the omitted terms are y^4 times coefficients that grow with
-    |c|: within 1e-11 of the closed form at y = 1e-3 for m = 0.1 to 3, tests/test_creep_bond.py), which
-    also spares the derivative its cancellation."""
+    """psi = (1 - rho) / y and its first two derivatives in y, rho(y) = (1 - (1-m) y)^(1/(1-m)) the
+    exact relaxation ratio of one step at relative creep y (e^-y for m = 1; 0 once fully relaxed).
+    Below y = 1e-3 the series 1 + C1 y + C2 y^2 + C3 y^3 (c = 1 - m: C1 = -m/2,
+    C2 = c^2/3 - c/2 + 1/6, C3 = c^3/4 - 11 c^2/24 + c/4 - 1/24; the omitted terms are y^4 times
+    coefficients that grow with |c|: within 1e-11 of the closed form at y = 1e-3 for m = 0.1 to 3,
+    tests/test_creep_bond.py), which also spares the derivatives their cancellation."""
     c = 1.0 - m
     if y < 1e-3:
         c1 = -0.5 * m
         c2 = c * c / 3.0 - 0.5 * c + 1.0 / 6.0
         c3 = c * c * c / 4.0 - 11.0 * c * c / 24.0 + 0.25 * c - 1.0 / 24.0
-        return 1.0 + y * (c1 + y * (c2 + y * c3)), c1 + y * (2.0 * c2 + 3.0 * y * c3)
+        return 1.0 + y * (c1 + y * (c2 + y * c3)), c1 + y * (2.0 * c2 + 3.0 * y * c3), 2.0 * c2 + 6.0 * c3 * y
     if m == 1.0:
-        rho = math.exp(-y)
-        one_rho = -math.expm1(-y)
-        inner = 1.0
-    else:
-        inner = 1.0 - c * y
-        if inner <= 0.0:
-            return 1.0 / y, -1.0 / (y * y)
-        one_rho = -math.expm1(math.log1p(-c * y) / c)
-        rho = 1.0 - one_rho
-    return one_rho / y, (rho * y / inner - one_rho) / (y * y)
+        return _psi_given_rho(y, m, math.exp(-y), -math.expm1(-y))
+    inner = 1.0 - c * y
+    if inner <= 0.0:
+        return _psi_given_rho(y, m, 0.0, 1.0)
+    one_rho = -math.expm1(math.log1p(-c * y) / c)
+    return _psi_given_rho(y, m, 1.0 - one_rho, one_rho)
+
+
+@kernel
+def _psi_given_rho(y, m, rho, one_rho):
+    """_psi at y >= 1e-3 from rho and 1 - rho (the caller's relaxation ratio at y, R(s) / s: 1 - rho
+    then carries rho's round-off over y, below 1e-12 of psi), without a transcendental function. With
+    rho' = -rho / (1 - (1-m) y): psi' = (rho y / inner - (1 - rho)) / y^2 and
+    psi'' = -m rho / (y inner^2) - 2 psi' / y."""
+    if rho == 0.0:   # fully relaxed within the step: psi = 1/y
+        return 1.0 / y, -1.0 / (y * y), 2.0 / (y * y * y)
+    inner = 1.0 - (1.0 - m) * y
+    dp = (rho * y / inner - one_rho) / (y * y)
+    return one_rho / y, dp, -m * rho / (y * inner * inner) - 2.0 * dp / y
 
 
 @kernel
@@ -149,15 +158,25 @@ def _lower_end(a, b, e, k_dt, m, hi):
 
 
 @kernel
-def loaded_weight(a, b, e, k_dt, m, q0, y0):
+def _half_log1p(u):
+    """log(1 + u) / 2; the series to u^3 for |u| < 1e-3 (omitted u^4 / 8 < 1.3e-13), as the loaded
+    step's first evaluation nearly always lands there."""
+    if abs(u) < 1e-3:
+        return 0.5 * u * (1.0 - u * (0.5 - u / 3.0))
+    return 0.5 * math.log1p(u)
+
+
+@kernel
+def loaded_weight(a, b, e, k_dt, m, q0, y0, rho0):
     """psi of the loaded step s = r + d psi (module docstring): r the exactly relaxed old stress, d the
     step's increment (vectors in the bond's plane or scalars), given a = r.r, b = r.d, e = d.d, and
-    q0 > 0 a guess of |s| (the old stress: in steady flow one evaluation then suffices), else 0, and
-    y0 = k_dt q0^(m-1), its relative creep (already known to the caller).
+    q0 > 0 a guess of |s| (the old stress: in steady flow one evaluation then suffices), else 0, with
+    y0 = k_dt q0^(m-1) its relative creep (NaN: not computed) and rho0 = R(q0) / q0 its relaxation
+    ratio, both known to the caller, so that the first evaluation needs no transcendental function.
 
     |s| = q solves |r + d psi(y)| = q with y = k_dt q^(m-1): Newton on log q, kept inside a bracket
-    (the root lies below log(|r| + |d|), and the function is positive far enough below it), to 1e-6
-    of |s| (module docstring: a step's first-order error in a transient is far larger)."""
+    (the root lies below log(|r| + |d|), and the function is positive far enough below it), to about
+    1e-8 of |s| (module docstring: a step's first-order error in a transient is far larger)."""
     if e == 0.0:   # no increment: s = r whatever psi is
         return 1.0
     if m == 1.0:
@@ -169,29 +188,48 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0):
         if (1.0 - m) * d_abs >= q:   # y = k_dt q^(m-1) = |d| / q
             return q / d_abs
     # Newton from the old stress (in steady flow the root itself), else from the trial |r + d|; the
-    # bracket [lo, hi] is tightened by every evaluation, its ends computed only if a step leaves it
+    # bracket [lo, hi] is tightened by every evaluation, its ends computed only if a step leaves it.
+    # H(w) = log |r + d psi| - w at w = log q; at the old stress its log is taken only if needed.
     lo, hi = -math.inf, math.inf
-    t2 = a + 2.0 * b + e
-    w = math.log(q0) if q0 > 0.0 else (0.5 * math.log(t2) if t2 > 0.0 else math.log(math.sqrt(a) + math.sqrt(e)) - 1.0)
-    for it in range(100):
-        y = y0 if it == 0 and q0 > 0.0 else k_dt * math.exp((m - 1.0) * w)
-        p, dp = _psi(y, m)
+    if q0 > 0.0:
+        y = y0 if y0 == y0 else k_dt * q0 ** (m - 1.0)
+        p, dp, d2p = _psi(y, m) if y < 1e-3 else _psi_given_rho(y, m, rho0, 1.0 - rho0)
         L2 = a + 2.0 * b * p + e * p * p
-        H = 0.5 * math.log(L2) - w if L2 > 0.0 else math.inf   # s through 0: below the root
-        if H > 0.0:
-            lo = w
-        elif H < 0.0:
-            hi = w
-        else:
+        H = _half_log1p(L2 / (q0 * q0) - 1.0) if L2 > 0.0 else math.inf   # s through 0: below the root
+        w = math.nan
+    else:
+        t2 = a + 2.0 * b + e
+        w = 0.5 * math.log(t2) if t2 > 0.0 else math.log(math.sqrt(a) + math.sqrt(e)) - 1.0
+        y = k_dt * math.exp((m - 1.0) * w)
+        p, dp, d2p = _psi(y, m)
+        L2 = a + 2.0 * b * p + e * p * p
+        H = 0.5 * math.log(L2) - w if L2 > 0.0 else math.inf
+    for _ in range(100):
+        if H == 0.0:
             return p
         dy = (m - 1.0) * y   # d y / d w
         dH = (b + e * p) / L2 * dp * dy - 1.0 if L2 > 0.0 else 0.0
-        wn = w - H / dH if dH < 0.0 else math.nan
-        if dH < 0.0 and abs(wn - w) < 1e-3:
-            # Newton converges quadratically: wn is within ~(wn - w)^2 < 1e-6 of log |s| at the root,
-            # far below the step's own first-order error in a transient (in steady flow: exact); psi
-            # at wn to the same order from its derivative
-            return p + dp * dy * (wn - w)
+        step = -H / dH if dH < 0.0 else math.nan
+        if dH < 0.0 and abs(step) < 0.1:
+            # Newton: w + step misses log |s| by about |H_ww| / (2 |H_w|) step^2, H_ww = g_ww of
+            # g = log |r + d psi(w)|: |g_ww| <= 3 (e / L2) psi_w^2 + sqrt(e / L2) |psi_ww| by Cauchy-Schwarz
+            # ((b + e psi)^2 <= e L2), with psi_w = psi' y_w and psi_ww = psi'' y_w^2 + psi' y_ww
+            # (y_w = (m-1) y, y_ww = (m-1) y_w); psi at w + step from its derivative adds |psi_ww| step^2 / 2
+            # times |d| / |s|. Both at this w (the step is short: < 0.1 in log |s|). Accepted when they add
+            # up to below 1e-8 of |s|: far below a step's first-order error in a transient, and in steady
+            # flow the first evaluation is the root
+            sr = math.sqrt(e / L2)
+            pw = dp * dy
+            pww = d2p * dy * dy + dp * (m - 1.0) * dy
+            if ((3.0 * sr * sr * pw * pw + sr * abs(pww)) / -dH + sr * abs(pww)) * step * step <= 2e-8:
+                return p + pw * step
+        if w != w:
+            w = math.log(q0)
+        if H > 0.0:
+            lo = w
+        else:
+            hi = w
+        wn = w + step
         if not (lo < wn < hi):
             if hi == math.inf:
                 hi = math.log(math.sqrt(a) + math.sqrt(e))
@@ -201,6 +239,10 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0):
         w = wn
         if hi - lo < 1e-13:
             break
+        y = k_dt * math.exp((m - 1.0) * w)
+        p, dp, d2p = _psi(y, m)
+        L2 = a + 2.0 * b * p + e * p * p
+        H = 0.5 * math.log(L2) - w if L2 > 0.0 else math.inf
     return _psi(k_dt * math.exp((m - 1.0) * w), m)[0]
 
 
@@ -245,23 +287,53 @@ def relax_at(s, x, m):
 
 
 @kernel
-def creep_normal(trial, s_old, k_dt, m, scale):
+def creep_thresholds(k_dt, m):
+    """The stresses that decide a step's creep regime without a pow per bond (one call per kernel call):
+    s_split, the stress beyond which the relative creep x = k_dt s^(m-1) of one step is below SPREAD_X
+    (the split; above it for m < 1, below it for m > 1; unused for m = 1, where x = k_dt), and s_gone,
+    the stress at or below which one step relaxes it fully ((1 - m) x >= 1, m < 1 only; else -1)."""
+    if m < 1.0:
+        return (k_dt / SPREAD_X) ** (1.0 / (1.0 - m)), ((1.0 - m) * k_dt) ** (1.0 / (1.0 - m))
+    if m > 1.0:
+        return (SPREAD_X / k_dt) ** (1.0 / (m - 1.0)), -1.0
+    return math.nan, -1.0
+
+
+@kernel
+def creeps_little(s, k_dt, m, s_split):
+    """relative_creep(s, k_dt, m) < SPREAD_X, by the threshold of creep_thresholds (s >= 0)."""
+    if s == 0.0:
+        return True
+    if m < 1.0:
+        return s > s_split
+    if m > 1.0:
+        return s < s_split
+    return k_dt < SPREAD_X
+
+
+@kernel
+def creep_normal(trial, s_old, k_dt, m, scale, s_split, s_gone):
     """Creep of one step for the normal stress: `trial` = s_old + the step's elastic increment (after
     the yield cap), `scale` = E (|eps| + |eps_cr|), the size of the terms the increment was computed
-    from (an increment at their round-off is no loading). The split where a step's creep is small, the
-    loaded step above SPREAD_X (module docstring)."""
-    x = relative_creep(abs(trial), k_dt, m)
-    if x < SPREAD_X:
-        rel = relax_at(abs(trial), x, m)
+    from (an increment at their round-off is no loading); s_split, s_gone from creep_thresholds. The
+    split where a step's creep is small, the loaded step above SPREAD_X (module docstring)."""
+    q = abs(trial)
+    if creeps_little(q, k_dt, m, s_split):
+        rel = relax_at(q, relative_creep(q, k_dt, m), m)
         return rel if trial >= 0.0 else -rel
-    x_old = relative_creep(abs(s_old), k_dt, m)
-    r = relax_at(abs(s_old), x_old, m)
+    q0 = abs(s_old)
+    if q0 <= s_gone:   # relaxes fully within the step: x_old is needed only if the stiff closed form fails
+        x_old, r, rho0 = math.nan, 0.0, 0.0
+    else:
+        x_old = relative_creep(q0, k_dt, m)
+        r = relax_at(q0, x_old, m)
+        rho0 = r / q0 if q0 > 0.0 else 1.0
     if s_old < 0.0:
         r = -r
     d = trial - s_old
     if abs(d) <= ROUNDOFF * scale:
         return r
-    return r + d * loaded_weight(r * r, r * d, d * d, k_dt, m, abs(s_old), x_old)
+    return r + d * loaded_weight(r * r, r * d, d * d, k_dt, m, q0, x_old, rho0)
 
 
 @kernel
@@ -313,6 +385,10 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
     emax = params[P_EMAX]
     emax_c = params[P_EMAX_C]
     iE = 1.0 / E
+    kn_dt = E * A * dt
+    kt_dt = G * A * dt
+    sn_split, sn_gone = creep_thresholds(kn_dt, m)
+    st_split, st_gone = creep_thresholds(kt_dt, m)
     n_broke = 0
     for k in range(bonds.shape[0]):
         if broken[k]:
@@ -377,7 +453,7 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         elif sig < -sy_c:
             sig = -sy_c
         if A > 0.0:
-            sig = creep_normal(sig, sigma_n[k], E * A * dt, m, E * (abs(eps) + abs(eps_cr[k])))
+            sig = creep_normal(sig, sigma_n[k], kn_dt, m, E * (abs(eps) + abs(eps_cr[k])), sn_split, sn_gone)
         # tangential creep shrinks |u_t| (Eq. 10-11, in the same two ways)
         tx = ux + dux
         ty = uy + duy
@@ -385,9 +461,8 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         umag = math.sqrt(tx * tx + ty * ty + tz * tz)
         tau = umag * G * il0
         if umag > 0.0 and A > 0.0:
-            xs = relative_creep(tau, G * A * dt, m)
-            if xs < SPREAD_X:
-                tau_new = relax_at(tau, xs, m)
+            if creeps_little(tau, kt_dt, m, st_split):
+                tau_new = relax_at(tau, relative_creep(tau, kt_dt, m), m)
                 scale = tau_new / tau
                 ux = tx * scale
                 uy = ty * scale
@@ -396,15 +471,17 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
             else:   # loaded step on the shear displacement: r = the carried old one, relaxed
                 uo = math.sqrt(ux * ux + uy * uy + uz * uz)
                 tau_old = uo * G * il0
-                x_old = relative_creep(tau_old, G * A * dt, m)
-                if uo > 0.0:
-                    scale = relax_at(tau_old, x_old, m) / tau_old
-                    ux *= scale
-                    uy *= scale
-                    uz *= scale
+                if tau_old <= st_gone:
+                    x_old, scale = math.nan, 0.0
+                else:
+                    x_old = relative_creep(tau_old, kt_dt, m)
+                    scale = relax_at(tau_old, x_old, m) / tau_old if uo > 0.0 else 1.0
+                ux *= scale
+                uy *= scale
+                uz *= scale
                 g2 = (G * il0) ** 2
                 psi = loaded_weight((ux * ux + uy * uy + uz * uz) * g2, (ux * dux + uy * duy + uz * duz) * g2,
-                                    (dux * dux + duy * duy + duz * duz) * g2, G * A * dt, m, tau_old, x_old)
+                                    (dux * dux + duy * duy + duz * duz) * g2, kt_dt, m, tau_old, x_old, scale)
                 ux += dux * psi
                 uy += duy * psi
                 uz += duz * psi
@@ -568,9 +645,14 @@ def _creep_step_py(r_old, d, k_dt, m):
     if not np.any(d):
         return r
 
-    def psi(q):  # (1 - R(q)/q) / y at |s| = q, R the exact relaxation of one step
+    def psi(q):  # (1 - R(q)/q) / y at |s| = q, R the exact relaxation of one step: 1 - R/q by expm1 and
+        # log1p, as the step can end in a near-cancellation of r and d psi (|s| << |d|) that magnifies
+        # psi's round-off
         y = k_dt * q ** (m - 1.0)
-        return (1.0 - _relax_py(q, k_dt, m) / q) / y
+        if m == 1.0:
+            return -np.expm1(-y) / y
+        inner = -(1.0 - m) * y
+        return 1.0 / y if inner <= -1.0 else -np.expm1(np.log1p(inner) / (1.0 - m)) / y
 
     if m == 1.0:
         return r + d * psi(1.0)
