@@ -16,7 +16,8 @@ def _parser() -> argparse.ArgumentParser:
                        epilog="examples:\n  mpiexec -n 2 icebond coupling experiments --quick --out runs/exp\n"
                               "  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
                               "  icebond coupling experiments --quick --out runs/expT --temperatures 248.15 263.15 "
-                              "273.15\n",
+                              "273.15\n"
+                              "  mpiexec -n 2 icebond coupling experiments --out runs/exp_long --long   # + 1 h holds\n",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("case", nargs="?", help="micro case TOML (default: the paper's polyethylene, 100 %%)")
     e.add_argument("--out", required=True, help="output folder (made if missing; finished runs are kept)")
@@ -26,6 +27,16 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--temperatures", type=float, nargs="+", default=None, metavar="K",
                    help="run the set at each of these temperatures (K, at least 2, distinct; the fit needs 3) "
                         "into OUT/T<K>K/ and OUT/temperatures.json, as one task farm")
+    e.add_argument("--long", action="store_true",
+                   help="also long creep holds at the three creep levels on the first seed, each covering "
+                        "--long-hold s of real time or ending where the specimen creeps to the end strain; "
+                        "adaptive step, density scaling x100 only if a short hold shows it moves the creep "
+                        "curve by < 2 %% (experiments.json 'long')")
+    e.add_argument("--long-hold", type=float, default=3600.0, metavar="S",
+                   help="real seconds a long hold covers (default 3600: one hour)")
+    e.add_argument("--time-scale", type=float, default=200.0, metavar="S",
+                   help="real seconds per micro second for --long-hold (default 200, the paper's punch "
+                        "speed-up; give the fit the same --time-scale)")
     f = sub.add_parser("fit", help="fit the homogenised law to an experiments folder and write the card",
                        description="Fit the card to an experiments folder; a folder with temperatures.json "
                                    "(experiments --temperatures) gives a temperature-dependent card "
@@ -70,11 +81,20 @@ def _experiments(args) -> int:
         from .temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures
 
         check_temperatures(args.temperatures, "--temperatures", MIN_EXPERIMENT_TEMPERATURES)
+    from dataclasses import replace
+
+    from .experiments import Plan
+
+    for opt, value in (("--long-hold", args.long_hold), ("--time-scale", args.time_scale)):
+        if not (value > 0 and value < float("inf")):
+            raise ValueError(f"{opt} = {value!r}: expected a finite number > 0")
+    plan = replace(Plan.quick() if args.quick else Plan(), long=args.long, long_hold_real=args.long_hold,
+                   time_scale=args.time_scale)
     job = world()
     root = job.is_root
     path = run_experiments(args.case, args.out, quick=args.quick, seeds=args.seeds, comm=job,
                            progress=(lambda s: print(s, flush=True)) if root else (lambda s: None),
-                           temperatures=args.temperatures)
+                           temperatures=args.temperatures, plan=plan)
     if root:
         print(f"experiments written to {path}")
     return 0
@@ -91,7 +111,11 @@ def _fit(args) -> int:
 
     if is_temperature_set(args.folder):
         return _fit_temperatures(args)
-    result = fit_experiments(args.folder, law=args.law)
+    from .data import load_experiments
+    from .fit import fit_experiment_set
+
+    data = load_experiments(args.folder)
+    result = fit_experiment_set(data, law=args.law)
     out = Path(args.out)
     # the card may go to real time; the plots compare the law with the micro curves in micro time
     write_card(replace(result, card=to_real_time(result.card, args.time_scale)), out)
@@ -101,6 +125,19 @@ def _fit(args) -> int:
     print(f"law {result.card.law}: card written to {out} (and {out.with_suffix('.json')}); {len(pngs)} plots "
           f"in {report}; "
           f"hold-out RMS {hold.get('max_rms', float('nan')):.3f} (target {hold.get('target_rms', 0.1)})")
+    if any(e.long for e in data.experiments):   # experiments --long: what the long holds changed
+        from .long_creep import long_comparison, write_long_comparison
+
+        short = fit_experiment_set(replace(data, experiments=[e for e in data.experiments if not e.long]),
+                                   law=args.law)
+        paths = write_long_comparison(result, short, args.time_scale, report)
+        cmp = long_comparison(result, short, args.time_scale)
+        v = cmp["validity_time_real_s"]
+        ends = "; ".join(f"{r['stress_Pa'] / 1e6:.3g} MPa to {r['end_time_real_s']:.4g} s: micro {r['micro_strain']:.4g}, "
+                         f"card {r['card_error']:+.1%}, short-time card {r['short_card_error']:+.1%}"
+                         for r in cmp["holds"])
+        print(f"long holds ({ends}); validity time_s {v['short_card'][1]:.4g} s -> {v['card'][1]:.4g} s "
+              f"(real time at --time-scale {args.time_scale:g}); {paths[1]}")
     return 0
 
 

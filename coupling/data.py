@@ -50,6 +50,7 @@ class Experiment:
     fit_end: int = 0          # samples [0, fit_end) are fitted/compared (before the peak for rate tests)
     has_peak: bool = False    # a rate test that went past its peak (the peak is a strength)
     holdout: bool = False
+    long: bool = False        # a long creep hold (experiments --long)
 
     @property
     def control(self) -> str:
@@ -191,9 +192,12 @@ def _experiment(index: Path, i: int, e, seeds, names) -> Experiment:
         ramp = float(ramp)
     if not isinstance(e["curve"], str) or not e["curve"]:
         raise FitError(f"{where}: curve = {e['curve']!r}: expected a path relative to the folder")
+    long = e.get("long", False)
+    if not isinstance(long, bool) or (long and kind != "creep"):
+        raise FitError(f"{where}: long = {long!r}: expected true (a creep experiment's long hold) or false")
     path = index.parent / e["curve"]
     cols = read_curve(path)
-    exp = Experiment(name, kind, int(e["seed"]), e["confined"], float(level), ramp, path, *cols)
+    exp = Experiment(name, kind, int(e["seed"]), e["confined"], float(level), ramp, path, *cols, long=long)
     _mark_fitted_part(exp)
     return exp
 

@@ -13,6 +13,16 @@ For every packing seed:
   E and nu, the confined one M = K + 4/3 G independently (lateral stress and strain are recorded,
   so the fit does not have to assume a perfectly rigid wall).
 
+With ``long`` (``--long``): long creep holds at the same three levels on the first seed, each covering
+``long_hold_real`` s of real time (one hour; micro time = that / ``time_scale``, the paper's 200) or
+ending earlier where the specimen creeps to the end strain, with the adaptive time step and, if it
+passes the check, density scaling: phase 2 then also runs the middle level's short hold twice, with
+and without ``long_density_scaling``, and the long holds use the scaling only if the two creep curves
+differ by less than LONG_DENSITY_TOLERANCE of the final strain (experiments.json "long": the check,
+its inertial number, and each long run's reach and cost). Phase 3 runs the long holds; they enter
+experiments.json as creep experiments with ``"long": true`` (the fit uses them; ``icebond coupling fit``
+compares the card with and without them).
+
 Phase 1 runs the rate tests (their peaks set the creep levels and the relaxation strain), phase 2 the
 rest. Each phase is one batch (`micro.batch.run_batch`), so `mpiexec -n K icebond coupling
 experiments ...` farms the runs over the ranks. The result is DIR/experiments.json and one
@@ -38,6 +48,7 @@ from icebond.micro.case import Case, case_to_toml, load_case
 from icebond.micro.output import write_csv, write_json
 from icebond.micro.presets import paper_case
 
+LONG_DENSITY_TOLERANCE = 0.02   # largest creep-strain difference / final strain that density scaling may make
 EXPERIMENT_HEADER = ["time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
                      "broken_bonds"]
 
@@ -53,6 +64,10 @@ class Plan:
     end_strain: float = 0.06
     relaxation: bool = True         # the relaxation test of each seed
     confined: bool = True           # the confined base-rate test of each seed
+    long: bool = False              # long creep holds on the first seed (module docstring)
+    long_hold_real: float = 3600.0  # s of real time a long hold covers unless the specimen fails first
+    time_scale: float = 200.0       # real s per micro s for long_hold_real (the paper's punch speed-up)
+    long_density_scaling: float = 100.0   # used for the long holds only if it passes the check
 
     @classmethod
     def quick(cls) -> "Plan":
@@ -126,6 +141,9 @@ class _Set:
     cases: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
     levels: dict = field(default_factory=dict)
+    check_cases: list = field(default_factory=list)   # the density-scaling check of the long holds
+    long_cases: list = field(default_factory=list)
+    long: dict = field(default_factory=dict)          # experiments.json "long"
 
     def entries(self, cases):
         return [(self.prefix + c.name, f"{self.rel}cases/{c.name}.toml", c) for c in cases]
@@ -202,6 +220,15 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
         progress(f"[experiments] phase 2: {len(entries2)} creep, relaxation and confined tests{at}")
         rep2 = run_batch(batch2, runs_root, comm=job, progress=progress)
     failed = rep1["failed"] + rep2["failed"]
+    if plan.long:   # phase 3: the long holds, with density scaling where its check passed
+        for st in sets:
+            _long_cases(st, plan)
+        entries3 = [e for st in sets for e in st.entries(st.long_cases)]
+        batch3 = job.on_root(lambda: str(_write_batch(out, "phase3_long_creep", entries3)))
+        hours = plan.long_hold_real / 3600.0
+        progress(f"[experiments] phase 3: {len(entries3)} long creep holds{at} ({hours:g} h real = "
+                 f"{plan.long_hold_real / plan.time_scale:g} s micro each, or to the end strain)")
+        failed += run_batch(batch3, runs_root, comm=job, progress=progress)["failed"]
 
     def finish():
         paths = [_finish_set(st, plan, quick, H, r0, failed) for st in sets]
@@ -239,17 +266,15 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
     peak_slow = float(np.mean([s["peak_stress_Pa"] for s in slow]))
     peak_strain = float(np.mean([s["peak_strain"] for s in basis]))
     modulus = float(np.nanmean([s["youngs_modulus_Pa"] or math.nan for s in basis]))
-    st.levels = {"peak_stress_slowest_Pa": peak_slow, "peak_strain_base": peak_strain}
+    st.levels = {"peak_stress_slowest_Pa": peak_slow, "peak_strain_base": peak_strain, "modulus_Pa": modulus}
     cases, meta = st.cases, st.meta
     for s in plan.seeds:
         for frac in plan.creep_fractions:
             sig = frac * peak_slow
             name = f"creep_{_tag(sig / 1e6)}MPa_seed{s}"
             # ramp at about the base rate (the servo's top speed is v0), then hold
-            ramp = 1.2 * sig / (modulus * r0) if modulus > 0 else 0.2 * plan.hold_time
-            cases.append(_variant(base, name, s, control="stress", target_stress=sig, ramp_time=ramp,
-                                  end_time=ramp + plan.hold_time, end_strain=min(0.5, 3 * peak_strain),
-                                  punch_velocity=v0, hold_strain=None, lateral_wall=False))
+            ramp = _ramp(sig, modulus, r0, plan)
+            cases.append(_creep_case(base, name, s, sig, ramp, plan.hold_time, peak_strain, v0))
             meta[name] = {"kind": "creep", "stress_Pa": sig, "ramp_time_s": ramp}
         if plan.relaxation:
             eps = plan.relax_fraction * peak_strain
@@ -264,12 +289,100 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
             cases.append(_variant(base, name, s, punch_velocity=v0, end_strain=peak_strain, end_time=None,
                                   control="velocity", hold_strain=None, lateral_wall=True))
             meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
+    if plan.long:
+        # the check of density scaling for the long holds: the middle level's short hold on the first
+        # seed, adaptive step, with and without the scaling
+        s, frac = plan.seeds[0], sorted(plan.creep_fractions)[len(plan.creep_fractions) // 2]
+        sig = frac * peak_slow
+        ramp = _ramp(sig, modulus, r0, plan)
+        for f in (1.0, plan.long_density_scaling):
+            name = f"check_creep_{_tag(sig / 1e6)}MPa_seed{s}_density{_tag(f)}"
+            st.check_cases.append(_creep_case(base, name, s, sig, ramp, plan.hold_time, peak_strain, v0,
+                                              time_step_control="adaptive", time_step=None, density_scaling=f))
+        cases += st.check_cases
+
+
+def _ramp(sig: float, modulus: float, r0: float, plan: Plan) -> float:
+    """A creep ramp at about the base rate (the servo's top speed is v0)."""
+    return 1.2 * sig / (modulus * r0) if modulus > 0 else 0.2 * plan.hold_time
+
+
+def _creep_case(base: Case, name: str, seed: int, sig: float, ramp: float, hold: float, peak_strain: float,
+                v0: float, **loading) -> Case:
+    """A servo creep test: the stress ramped to sig, then held for `hold` s or to the end strain."""
+    return _variant(base, name, seed, control="stress", target_stress=sig, ramp_time=ramp, end_time=ramp + hold,
+                    end_strain=min(0.5, 3 * peak_strain), punch_velocity=v0, hold_strain=None, lateral_wall=False,
+                    **loading)
+
+
+def _read_run(folder: Path) -> tuple[dict, np.ndarray, np.ndarray] | None:
+    if not (folder / "summary.json").is_file():
+        return None
+    c = np.atleast_1d(np.genfromtxt(folder / "curve.csv", delimiter=",", names=True))
+    return json.loads((folder / "summary.json").read_text()), c["time_s"], c["strain"]
+
+
+def density_check(reference: Path, scaled: Path, tolerance: float = LONG_DENSITY_TOLERANCE) -> dict:
+    """The density-scaling check of the long holds: the largest creep-strain difference of the scaled
+    run from the reference over the reference's times (the scaled curve interpolated), as a fraction of
+    the reference's final strain; passed below `tolerance`. Missing runs: not passed."""
+    a, b = _read_run(reference), _read_run(scaled)
+    out = {"reference": reference.name, "scaled": scaled.name, "tolerance": tolerance}
+    if a is None or b is None:
+        return out | {"passed": False, "why": "a check run is missing (failed)"}
+    (sa, ta, ea), (sb, tb, eb) = a, b
+    t_end = min(ta[-1], tb[-1])
+    keep = ta <= t_end
+    diff = float(np.max(np.abs(np.interp(ta[keep], tb, eb) - ea[keep])) / abs(ea[keep][-1]))
+    return out | {"density_scaling": sb["density_scaling"], "difference": diff, "passed": bool(diff < tolerance),
+                  "inertial_number": sb["inertial_number"], "steps": [sa["steps"], sb["steps"]],
+                  "wall_seconds": [sa["wall_seconds"], sb["wall_seconds"]]}
+
+
+def _long_cases(st: _Set, plan: Plan) -> None:
+    """The long holds of one temperature at the creep levels of its phase 2, on the first seed."""
+    lv, base = st.levels, st.base
+    check = density_check(st.folder / "runs" / st.check_cases[0].name, st.folder / "runs" / st.check_cases[1].name)
+    f = plan.long_density_scaling if check["passed"] else 1.0
+    hold = plan.long_hold_real / plan.time_scale
+    H, v0 = base.packing.specimen_height, base.loading.punch_velocity
+    s = plan.seeds[0]
+    for frac in plan.creep_fractions:
+        sig = frac * lv["peak_stress_slowest_Pa"]
+        ramp = _ramp(sig, lv["modulus_Pa"], v0 / H, plan)
+        name = f"long_creep_{_tag(sig / 1e6)}MPa_seed{s}"
+        st.long_cases.append(_creep_case(base, name, s, sig, ramp, hold, lv["peak_strain_base"], v0,
+                                         time_step_control="adaptive", time_step=None, density_scaling=f))
+        st.meta[name] = {"kind": "creep", "stress_Pa": sig, "ramp_time_s": ramp, "long": True}
+    st.long = {"hold_real_s": plan.long_hold_real, "time_scale": plan.time_scale, "hold_time_s": hold,
+               "density_scaling": f, "density_check": check}
+
+
+def _long_record(st: _Set) -> dict:
+    """experiments.json "long": the check, and per long hold how far it reached and what it cost."""
+    runs = []
+    for c in st.long_cases:
+        got = _read_run(st.folder / "runs" / c.name)
+        if got is None:
+            continue
+        summ, t, strain = got
+        ramp = st.meta[c.name]["ramp_time_s"]
+        reached = float(t[-1]) - ramp
+        runs.append({"name": c.name, "stress_Pa": st.meta[c.name]["stress_Pa"], "hold_reached_s": reached,
+                     "hold_reached_real_s": reached * st.long["time_scale"],
+                     "ended_by": "hold" if reached >= 0.999 * st.long["hold_time_s"] else "end strain or failure",
+                     "final_strain": float(strain[-1]),
+                     "steps": summ["steps"], "wall_seconds": summ["wall_seconds"],
+                     "dt_min_s": summ["dt_min_s"], "dt_max_s": summ["dt_max_s"],
+                     "inertial_number": summ["inertial_number"]})
+    return st.long | {"runs": runs}
 
 
 def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: list) -> Path:
     """One temperature's experiments.json and experiment.csv files (only rank 0 calls this)."""
     experiments = []
-    for c in st.rate_cases + st.cases:
+    checks = {c.name for c in st.check_cases}
+    for c in st.rate_cases + [c for c in st.cases if c.name not in checks] + st.long_cases:
         run = st.folder / "runs" / c.name
         if not (run / "summary.json").is_file():
             continue
@@ -285,6 +398,8 @@ def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: 
             "peak_strain_base": st.levels["peak_strain_base"], "failed": mine, "experiments": experiments}
     if st.temperature is not None:
         data["temperature_K"] = st.temperature
+    if st.long:
+        data["long"] = _long_record(st)
     write_json(st.folder / "experiments.json", data)
     return st.folder / "experiments.json"
 
