@@ -35,7 +35,9 @@ def long_comparison(full, short, time_scale: float) -> dict:
         row["short_card_error"] = (row["short_card_strain"] - micro) / micro
         rows.append(row)
     v_full, v_short = full.validity["time_s"], short.validity["time_s"]
-    return {"time_scale": time_scale, "holds": rows,
+    index = Path(full.folder) / "experiments.json"
+    runs = json.loads(index.read_text()).get("long", {}) if index.is_file() else {}
+    return {"time_scale": time_scale, "holds": rows, "runs": runs,
             "validity_time_real_s": {"card": [t * time_scale for t in v_full],
                                      "short_card": [t * time_scale for t in v_short]}}
 
@@ -67,6 +69,23 @@ def _markdown(cmp: dict) -> str:
                      f"({r['short_card_error']:+.1%}) | {'yes' if r['held_out'] else 'no'} |")
     lines += ["", f"[validity] time_s (real): card {v['card'][0]:.3g} to {v['card'][1]:.4g} s, short-time card "
                   f"{v['short_card'][0]:.3g} to {v['short_card'][1]:.4g} s.", ""]
+    runs = cmp["runs"]
+    if runs:
+        c = runs["density_check"]
+        verdict = (f"{c['difference']:.2%} of the final strain (inertial number {c['inertial_number']:.2g}): "
+                   f"{'passed' if c['passed'] else 'failed'}" if "difference" in c else c.get("why", "not made"))
+        lines += ["## What the long holds cost", "",
+                  f"Density scaling x{c.get('density_scaling', float('nan')):g} against the real masses on a short "
+                  f"hold ({c['reference']} / {c['scaled']}): {verdict} (tolerance {c['tolerance']:.0%}); the long "
+                  f"holds ran with x{runs['density_scaling']:g}, each asked to cover {runs['hold_real_s']:g} s real "
+                  f"({runs['hold_time_s']:g} s micro).", "",
+                  "| run | stress (MPa) | hold reached (real s) | ended by | final strain | steps | wall (s) | step (s) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in runs["runs"]:
+            lines.append(f"| {r['name']} | {r['stress_Pa'] / 1e6:.4g} | {r['hold_reached_real_s']:.4g} | {r['ended_by']} | "
+                         f"{r['final_strain']:.4g} | {r['steps']:,} | {r['wall_seconds']:.0f} | "
+                         f"{r['dt_min_s']:.2g}–{r['dt_max_s']:.2g} |")
+        lines.append("")
     return "\n".join(lines)
 
 

@@ -120,4 +120,6 @@ def test_fit_with_long_holds_compares_the_short_time_card(long_set, tmp_path, ca
     for r in cmp["holds"]:
         assert r["card_error"] == pytest.approx((r["card_strain"] - r["micro_strain"]) / r["micro_strain"], rel=1e-12)
     assert (tmp_path / "card_report" / "long_creep.png").stat().st_size > 5000
-    assert "| stress (MPa) |" in (tmp_path / "card_report" / "long_creep.md").read_text()
+    md = (tmp_path / "card_report" / "long_creep.md").read_text()
+    assert "| stress (MPa) |" in md and "## What the long holds cost" in md
+    assert all(r["name"] in md for r in data["long"]["runs"])
