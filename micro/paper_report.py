@@ -696,7 +696,7 @@ def write_report(campaign_dir) -> Path:
              f"- command: `{meta.get('command', '?')}`",
              f"- wall time: {_float(meta.get('wall_seconds')):.0f} s; seeds: {meta.get('seeds', 1)}; "
              f"creep stress unit: {meta.get('creep_stress_unit', 'Pa')}; quick: {bool(meta.get('quick'))}",
-             f"- density scaling: {_scaling_line(meta)}", "",
+             f"- density scaling: {_scaling_line(meta)}; time step: {meta.get('time_step_control', 'adaptive')}", "",
              "## Results (table.csv)", ""]
     lines += _md_table(*_table_rows(c)) if c.rows else ["No table.csv."]
     lines += ["", "## The paper's statements", "",

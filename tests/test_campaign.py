@@ -282,6 +282,7 @@ def test_fixed_time_step_campaign_is_the_reference_twin(tmp_path):
     assert s["time_step_control"] == "fixed" and s["dt_min_s"] == s["dt_max_s"]
     meta = json.loads((tmp_path / "campaign.json").read_text())
     assert meta["time_step_control"] == "fixed" and meta["command"].endswith("--time-step-control fixed")
+    assert "; time step: fixed" in (tmp_path / "report.md").read_text()
     adaptive = campaign.campaign_items(["glass"], ["high"], [75], 1, ("Pa",), {"glass": 0.7}, 0.002)[0].case
     assert adaptive.loading.time_step_control == "adaptive"
 
