@@ -5,8 +5,10 @@
     python benchmarks/step_sensitivity.py --jobs 2          # the runs two at a time (one per core)
     python benchmarks/step_sensitivity.py alpha_alumina:high:75:Pa --perturbed   # + a perturbed fixed run
     python benchmarks/step_sensitivity.py alpha_alumina:high:75:Pa --only perturbed   # fixed and perturbed only
+    python benchmarks/step_sensitivity.py sand:high:75:Pa:0.3 --perturbed   # sand at the quick scale
 
-For each campaign case (material:rate:saturation:unit, as `icebond micro paper` builds it) four runs:
+For each campaign case (material:rate:saturation:unit[:scale], as `icebond micro paper` builds it; the
+scale of the specimen, default 1, 0.3 is the quick campaign's sand) four runs:
 the fixed proposed step, the fixed step x 0.8 and x 0.6, and the adaptive step. Printed: the largest
 stress difference up to the peak of the fixed run, as a fraction of that peak (the measure of
 benchmarks/compare_campaigns.py), for fixed x0.8, fixed x0.6 and adaptive against fixed, the peaks and
@@ -37,8 +39,8 @@ PERTURBATION = 1e-12   # of each radius: the fixed step again, every particle mo
 
 def _run(spec: str, factor: float | None, safety: float, perturb: bool = False):
     timestep.ADAPTIVE_SAFETY = safety
-    material, rate, sat, unit = spec.split(":")
-    case = campaign_case(material, rate, int(sat), unit=unit)
+    material, rate, sat, unit, *scale = spec.split(":")   # an optional fifth field: the specimen scale
+    case = campaign_case(material, rate, int(sat), unit=unit, scale=float(scale[0]) if scale else 1.0)
     case.output.vtk_frames = 0
     case.output.checkpoints = 0
     if factor is not None:
