@@ -79,6 +79,8 @@ PAPER_EPILOG = """examples:
   mpiexec -n 2 icebond micro paper --out runs/paper     # the full campaign over 2 ranks
   icebond micro paper --out runs/pe --materials polyethylene --rates high --creep-stress-unit Pa
   icebond micro paper --out runs/paper --quick          # again: skips finished cases, resumes the rest
+  icebond micro paper --out runs/paper_fixed --quick --time-step-control fixed   # the fixed-step reference
+  python benchmarks/compare_campaigns.py runs/paper_fixed runs/paper             # adaptive against fixed
 
 Writes DIR/<material>_<rate>_<saturation>/ (run files; seed0/, seed1/, ... with --seeds N > 1),
 DIR/table.csv, DIR/campaign.json, DIR/report.md and DIR/figures/; the MPa reading of the creep law
