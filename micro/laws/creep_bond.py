@@ -312,6 +312,17 @@ def creeps_little(s, k_dt, m, s_split):
 
 
 @kernel
+def relaxed_old(q0, k_dt, m, s_gone):
+    """(x, R(q0)) of the loaded step's old stress q0 >= 0: its relative creep and its exact relaxation;
+    at or below s_gone (creep_thresholds) it relaxes fully, R = 0, and x (NaN) is not computed: it is
+    needed only if the stiff closed form of loaded_weight does not apply."""
+    if q0 <= s_gone:
+        return math.nan, 0.0
+    x = relative_creep(q0, k_dt, m)
+    return x, relax_at(q0, x, m)
+
+
+@kernel
 def creep_normal(trial, s_old, k_dt, m, scale, s_split, s_gone):
     """Creep of one step for the normal stress: `trial` = s_old + the step's elastic increment (after
     the yield cap), `scale` = E (|eps| + |eps_cr|), the size of the terms the increment was computed
@@ -322,12 +333,8 @@ def creep_normal(trial, s_old, k_dt, m, scale, s_split, s_gone):
         rel = relax_at(q, relative_creep(q, k_dt, m), m)
         return rel if trial >= 0.0 else -rel
     q0 = abs(s_old)
-    if q0 <= s_gone:   # relaxes fully within the step: x_old is needed only if the stiff closed form fails
-        x_old, r, rho0 = math.nan, 0.0, 0.0
-    else:
-        x_old = relative_creep(q0, k_dt, m)
-        r = relax_at(q0, x_old, m)
-        rho0 = r / q0 if q0 > 0.0 else 1.0
+    x_old, r = relaxed_old(q0, k_dt, m, s_gone)
+    rho0 = r / q0 if q0 > 0.0 else 1.0
     if s_old < 0.0:
         r = -r
     d = trial - s_old
@@ -471,11 +478,8 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
             else:   # loaded step on the shear displacement: r = the carried old one, relaxed
                 uo = math.sqrt(ux * ux + uy * uy + uz * uz)
                 tau_old = uo * G * il0
-                if tau_old <= st_gone:
-                    x_old, scale = math.nan, 0.0
-                else:
-                    x_old = relative_creep(tau_old, kt_dt, m)
-                    scale = relax_at(tau_old, x_old, m) / tau_old if uo > 0.0 else 1.0
+                x_old, r_old = relaxed_old(tau_old, kt_dt, m, st_gone)
+                scale = r_old / tau_old if uo > 0.0 else 1.0
                 ux *= scale
                 uy *= scale
                 uz *= scale
