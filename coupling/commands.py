@@ -126,12 +126,11 @@ def _fit(args) -> int:
           f"in {report}; "
           f"hold-out RMS {hold.get('max_rms', float('nan')):.3f} (target {hold.get('target_rms', 0.1)})")
     if any(e.long for e in data.experiments):   # experiments --long: what the long holds changed
-        from .long_creep import long_comparison, write_long_comparison
+        from .long_creep import write_long_comparison
 
         short = fit_experiment_set(replace(data, experiments=[e for e in data.experiments if not e.long]),
                                    law=args.law)
-        paths = write_long_comparison(result, short, args.time_scale, report)
-        cmp = long_comparison(result, short, args.time_scale)
+        paths, cmp = write_long_comparison(result, short, args.time_scale, report)
         v = cmp["validity_time_real_s"]
         ends = "; ".join(f"{r['stress_Pa'] / 1e6:.3g} MPa to {r['end_time_real_s']:.4g} s: micro {r['micro_strain']:.4g}, "
                          f"card {r['card_error']:+.1%}, short-time card {r['short_card_error']:+.1%}"

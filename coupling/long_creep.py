@@ -18,14 +18,21 @@ from .data import Experiment
 from .validation import predict
 
 
-def long_comparison(full, short, time_scale: float) -> dict:
+def short_predictions(full, short) -> dict:
+    """The short-time card's response to each long hold's stress history (name -> PathResponse)."""
+    return {e.name: predict(short.card, e) for e in full.experiments if e.long}
+
+
+def long_comparison(full, short, time_scale: float, short_pred: dict | None = None) -> dict:
     """The numbers of the comparison (module docstring); ``full``/``short``: FitResults with and without
-    the long holds (cards in micro time), ``time_scale``: real s per micro s."""
+    the long holds (cards in micro time), ``time_scale``: real s per micro s, ``short_pred``: the
+    short_predictions if already made."""
+    short_pred = short_predictions(full, short) if short_pred is None else short_pred
     rows = []
     for e in (x for x in full.experiments if x.long):
         k = e.fit_end
         pred_full = full.predictions[e.name]
-        pred_short = predict(short.card, e)
+        pred_short = short_pred[e.name]
         micro = float(e.axial_strain[k - 1])
         row = {"name": e.name, "stress_Pa": e.level, "end_time_s": float(e.time[k - 1]),
                "end_time_real_s": float(e.time[k - 1]) * time_scale, "micro_strain": micro,
@@ -42,16 +49,18 @@ def long_comparison(full, short, time_scale: float) -> dict:
                                      "short_card": [t * time_scale for t in v_short]}}
 
 
-def write_long_comparison(full, short, time_scale: float, folder) -> list[Path]:
-    """long_creep.json, .md and .png in ``folder`` (made if missing); returns their paths."""
+def write_long_comparison(full, short, time_scale: float, folder) -> tuple[list[Path], dict]:
+    """long_creep.json, .md and .png in ``folder`` (made if missing); returns their paths and the
+    comparison (long_comparison)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    cmp = long_comparison(full, short, time_scale)
+    short_pred = short_predictions(full, short)
+    cmp = long_comparison(full, short, time_scale, short_pred)
     paths = [folder / "long_creep.json", folder / "long_creep.md", folder / "long_creep.png"]
     paths[0].write_text(json.dumps(cmp, indent=1) + "\n")
     paths[1].write_text(_markdown(cmp))
-    _plot([e for e in full.experiments if e.long], full, short, time_scale, paths[2])
-    return paths
+    _plot([e for e in full.experiments if e.long], full, short_pred, time_scale, paths[2])
+    return paths, cmp
 
 
 def _markdown(cmp: dict) -> str:
@@ -89,7 +98,7 @@ def _markdown(cmp: dict) -> str:
     return "\n".join(lines)
 
 
-def _plot(longs: list[Experiment], full, short, time_scale: float, path: Path) -> None:
+def _plot(longs: list[Experiment], full, short_pred: dict, time_scale: float, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,7 +110,7 @@ def _plot(longs: list[Experiment], full, short, time_scale: float, path: Path) -
         ax.plot(e.time[:k] * time_scale, e.axial_strain[:k] * 100, "k-", lw=1.5, label="micro")
         p = full.predictions[e.name]
         ax.plot(p.time * time_scale, p.axial_strain * 100, "C0--", label="card (with long holds)")
-        q = predict(short.card, e)
+        q = short_pred[e.name]
         ax.plot(q.time * time_scale, q.axial_strain * 100, "C3:", lw=2, label="short-time card")
         ax.set_title(f"creep at {e.level / 1e6:.3g} MPa{' (held out)' if e.holdout else ''}", fontsize=10)
         ax.set_xlabel("real time (s)")
