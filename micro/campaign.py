@@ -63,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from .batch import BatchItem, run_items
-from .case import Case, CaseError
+from .case import TIME_STEP_CONTROLS, Case, CaseError
 from .output import write_csv, write_json
 from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS, paper_case, paper_data
 
@@ -82,7 +82,6 @@ CURVE_POINTS = 400
 CREEP_UNITS = ("Pa", "MPa")
 RATE_RATIO = 8.0  # high / low punch speed (32 / 4 mm/s)
 UNIT_FOLDER = {"Pa": "", "MPa": "creep_MPa"}
-TIME_STEP_CONTROLS = ("adaptive", "fixed")
 TABLE_HEADER = ["material", "rate", "saturation", "n_particles", "n_bonds", "youngs_modulus_Pa",
                 "breakage_stress_Pa", "breakage_strain", "broken_bond_fraction", "n_fragments",
                 "largest_fragment_fraction", "behaviour", "steps", "wall_seconds"]
@@ -325,7 +324,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
         raise CaseError(f"density_scaling = {density_scaling!r}: expected a finite factor >= 1")
     density_scaled = _choose("density_scaled", density_scaled, MATERIALS)
     if time_step_control not in TIME_STEP_CONTROLS:
-        raise CaseError(f"time_step_control = {time_step_control!r}: expected one of {', '.join(TIME_STEP_CONTROLS)}")
+        raise CaseError(f"time_step_control = {time_step_control!r}: expected one of {', '.join(sorted(TIME_STEP_CONTROLS))}")
     scales = {m: float(scale) if scale is not None else (QUICK_SAND_SCALE if quick and m == "sand" else 1.0)
               for m in MATERIALS}
     out = Path(out)

@@ -59,6 +59,7 @@ class WallMaterial:
 
 BREAKAGE_CRITERIA = ("normal", "shear", "strain")
 CREEP_STRESS_UNITS = {"Pa": 1.0, "MPa": 1.0e6}
+TIME_STEP_CONTROLS = ("fixed", "adaptive")
 
 
 @dataclass
@@ -202,7 +203,7 @@ class Loading:
             t.between("hold_strain", 0.0, 1.0, open_lo=True, open_hi=True)
             if self.end_time is None:
                 t.fail("end_time", None, "the end of the hold for hold_strain (relaxation)")
-        t.choice("time_step_control", ["fixed", "adaptive"])
+        t.choice("time_step_control", list(TIME_STEP_CONTROLS))
         if self.time_step is not None:
             t.positive("time_step")
             if self.time_step_control == "adaptive":

@@ -110,6 +110,7 @@ def _open_unit_fraction(text: str) -> float:
 
 def _paper_parser(sub) -> None:
     from .campaign import QUICK_SAND_SCALE
+    from .case import TIME_STEP_CONTROLS
     from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS
 
     p = sub.add_parser(
@@ -144,7 +145,7 @@ def _paper_parser(sub) -> None:
                         "(default: all). docs/paper/README.md shows where the scaling passes the 2 %% check")
     p.add_argument("--end-strain", type=_open_unit_fraction, default=DEFAULT_END_STRAIN, metavar="X",
                    help=f"strain at which a run ends if it has not failed before (default: {DEFAULT_END_STRAIN:g})")
-    p.add_argument("--time-step-control", choices=("adaptive", "fixed"), default="adaptive",
+    p.add_argument("--time-step-control", choices=sorted(TIME_STEP_CONTROLS), default="adaptive",
                    help="adaptive: the step follows the stiffness present (default); fixed: the paper case's "
                         "worst-case step throughout, the reference to check the adaptive step against "
                         "(benchmarks/compare_campaigns.py)")
