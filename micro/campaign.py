@@ -206,7 +206,7 @@ def _units(creep_stress_units) -> list[str]:
 
 
 def _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling=1.0,
-             density_scaled=MATERIALS, time_step_control="adaptive") -> str:
+             density_scaled=MATERIALS, time_step_control="adaptive", ranks_per_case=1) -> str:
     """The CLI command equivalent to a call from Python."""
     cmd = ["icebond", "micro", "paper", "--out", str(out)] + (["--quick"] if quick else [])
     if seeds != 1:
@@ -225,6 +225,8 @@ def _command(out, quick, seeds, materials, rates, saturations, units, end_strain
             cmd += ["--density-scaled"] + list(density_scaled)
     if time_step_control != "adaptive":
         cmd += ["--time-step-control", time_step_control]
+    if ranks_per_case != 1:
+        cmd += ["--ranks-per-case", str(ranks_per_case)]
     return shlex.join(cmd)
 
 
@@ -293,7 +295,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
                  saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
                  progress=print, *, scale: float | None = None, report: bool = True, comm=None,
                  command: str | None = None, density_scaling: float = 1.0, density_scaled=MATERIALS,
-                 time_step_control: str = "adaptive") -> dict:
+                 time_step_control: str = "adaptive", ranks_per_case: int = 1) -> dict:
     """Run the campaign into `out` (module docstring) and write its tables, campaign.json and report.
 
     creep_stress_units: ("Pa", "MPa") (or "both"), ("Pa",) or ("MPa",). scale: specimen scale of
@@ -301,6 +303,9 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     counts then differ from the paper's). report=False skips report.md. Every rank of mpiexec calls
     it and gets the same dict: the farm's report ("batch"), "failed" run names, per reading the
     table path, rows and missing configurations ("readings"), "report" (path or None), "wall_seconds".
+    ranks_per_case: the farm's group size (micro.batch.run_items): 2 runs each case domain-decomposed
+    over 2 ranks, one case after the other, so every case finishes in about half the time (0.81 of
+    the ideal for full-size sand on this machine, docs/paper/README.md) instead of two at once.
     """
     from .mpi import ranks
 
@@ -325,12 +330,16 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     density_scaled = _choose("density_scaled", density_scaled, MATERIALS)
     if time_step_control not in TIME_STEP_CONTROLS:
         raise CaseError(f"time_step_control = {time_step_control!r}: expected one of {', '.join(sorted(TIME_STEP_CONTROLS))}")
+    if isinstance(ranks_per_case, bool) or not isinstance(ranks_per_case, (int, np.integer)) or ranks_per_case < 1:
+        raise CaseError(f"ranks_per_case = {ranks_per_case!r}: expected an integer >= 1")
+    if job.size % min(int(ranks_per_case), job.size):
+        raise CaseError(f"ranks_per_case = {ranks_per_case}: does not divide the {job.size} ranks")
     scales = {m: float(scale) if scale is not None else (QUICK_SAND_SCALE if quick and m == "sand" else 1.0)
               for m in MATERIALS}
     out = Path(out)
     if command is None:
         command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling,
-                           density_scaled, time_step_control)
+                           density_scaled, time_step_control, int(ranks_per_case))
     if job.parallel and not command.startswith("mpiexec"):
         command = f"mpiexec -n {job.size} {command}"
 
@@ -346,7 +355,8 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
             "icebond.micro.presets.scaled_porosity)")
     job.on_root(lambda: _check_existing(out, items, seeds))
 
-    batch = run_items(items, out, comm=job, progress=say, source=f"{out} (icebond micro paper)")
+    batch = run_items(items, out, ranks_per_case=int(ranks_per_case), comm=job, progress=say,
+                      source=f"{out} (icebond micro paper)")
 
     def finish():
         meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
@@ -355,6 +365,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
                 "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "density_scaled_materials": [m for m in materials if m in density_scaled],
                 "specimen_scale": {m: scales[m] for m in materials},
+                "ranks": job.size, "ranks_per_case": batch["ranks_per_case"],
                 "runs": [it.name for it in items]}
         readings = {}
         for unit in units:

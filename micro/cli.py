@@ -149,6 +149,10 @@ def _paper_parser(sub) -> None:
                    help="adaptive: the step follows the stiffness present (default); fixed: the paper case's "
                         "worst-case step throughout, the reference to check the adaptive step against "
                         "(benchmarks/compare_campaigns.py)")
+    p.add_argument("--ranks-per-case", type=_positive_int, default=1, metavar="N",
+                   help="under mpiexec, groups of N ranks run each case domain-decomposed (the same "
+                        "answers): the cases finish one after another, each sooner, instead of all "
+                        "running at once (default: 1)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -255,7 +259,7 @@ def _paper(args, argv) -> int:
                               rates=args.rates, saturations=args.saturations, creep_stress_units=units,
                               end_strain=args.end_strain, density_scaling=args.density_scaling,
                               density_scaled=args.density_scaled, time_step_control=args.time_step_control,
-                              progress=lambda line: print(line, flush=True),
+                              ranks_per_case=args.ranks_per_case, progress=lambda line: print(line, flush=True),
                               command="icebond micro " + shlex.join(argv))
     except CaseError as exc:  # raised alike on every rank (decided on rank 0): one line, not one per rank
         if root:
