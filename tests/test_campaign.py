@@ -291,7 +291,9 @@ def test_python_bad_values():
     for kw, msg in ((dict(materials=["steel"]), "materials"), (dict(seeds=0), "seeds"),
                     (dict(end_strain=1.0), "end_strain"), (dict(creep_stress_units=("kPa",)), "creep_stress_units"),
                     (dict(saturations=[50]), "saturations"), (dict(density_scaled=["ice"]), "density_scaled"),
-                    (dict(time_step_control="rayleigh"), "time_step_control = 'rayleigh': expected one of adaptive, fixed")):
+                    (dict(time_step_control="rayleigh"), "time_step_control = 'rayleigh': expected one of adaptive, fixed"),
+                    (dict(ranks_per_case=0), "ranks_per_case = 0: expected an integer >= 1"),
+                    (dict(ranks_per_case=True), "ranks_per_case = True")):
         with pytest.raises(CaseError, match=msg):
             campaign.run_campaign("unused", **kw)
 
@@ -302,7 +304,7 @@ def test_help_has_every_option_and_an_example(capsys):
     assert exc.value.code == 0
     text = capsys.readouterr().out
     for opt in ("--out", "--quick", "--seeds", "--materials", "--rates", "--saturations", "--creep-stress-unit",
-                "--end-strain", "--density-scaling", "--density-scaled", "--time-step-control"):
+                "--end-strain", "--density-scaling", "--density-scaled", "--time-step-control", "--ranks-per-case"):
         assert opt in text
     assert "icebond micro paper --out runs/paper --quick" in text and "mpiexec -n 2 icebond micro paper" in text
 
@@ -389,3 +391,18 @@ def test_campaign_on_two_ranks(tmp_path_factory):
     comm.Barrier()
     with pytest.raises(CaseError, match="another campaign"):
         campaign.run_campaign(out, end_strain=0.02, **kw)
+    # both ranks on each case in turn (domain decomposition): the same table, bit for bit, but the times
+    grouped = out.parent / (out.name + "_grouped")
+    result = campaign.run_campaign(grouped, end_strain=0.01, ranks_per_case=2, **kw)
+    assert result["failed"] == [] and result["batch"]["ranks_per_case"] == 2
+    if rank == 0:
+        header, rows = read_table(out / "table.csv")
+        header2, rows2 = read_table(grouped / "table.csv")
+        assert header2 == header and len(rows2) == len(rows) == 2
+        for r, r2 in zip(rows, rows2):
+            assert {k: v for k, v in r2.items() if k != "wall_seconds"} == {k: v for k, v in r.items() if k != "wall_seconds"}
+        meta = json.loads((grouped / "campaign.json").read_text())
+        assert meta["ranks"] == 2 and meta["ranks_per_case"] == 2
+        assert summary(grouped / "polyethylene_high_100")["ranks"] == 2
+        assert summary(out / "polyethylene_high_100")["ranks"] == 1
+        assert meta["command"].endswith("--ranks-per-case 2")
