@@ -117,8 +117,18 @@ def test_fit_with_long_holds_compares_the_short_time_card(long_set, tmp_path, ca
     assert v["card"][1] > v["short_card"][1]
     # (from its first sample, one of 500 curve intervals in)
     assert v["card"][1] == pytest.approx(200 * max(r["end_time_s"] for r in cmp["holds"]), rel=5e-3)
+    # the card as written (real time, through TOML) predicts each hold replayed in real time as the
+    # comparison's micro-time card did
+    from icebond.coupling.data import in_reduced_time
+    from icebond.coupling.validation import predict
+    from icebond.macro.card import load_card
+
+    written = load_card(card)
+    holds = {e.name: e for e in load_experiments(out).experiments if e.long}
     for r in cmp["holds"]:
-        assert r["card_error"] == pytest.approx((r["card_strain"] - r["micro_strain"]) / r["micro_strain"], rel=1e-12)
+        real = predict(written, in_reduced_time(holds[r["name"]], 200.0, r["name"]))
+        assert float(real.axial_strain[-1]) == pytest.approx(r["card_strain"], rel=1e-9)
+        assert r["end_time_real_s"] == pytest.approx(float(real.time[-1]), rel=1e-12)
     assert (tmp_path / "card_report" / "long_creep.png").stat().st_size > 5000
     md = (tmp_path / "card_report" / "long_creep.md").read_text()
     assert "| stress (MPa) |" in md and "## What the long holds cost" in md
