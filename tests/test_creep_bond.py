@@ -469,4 +469,6 @@ def test_loaded_step_newton_within_its_stated_accuracy(m):
         want = float(_creep_step_py(np.array([s_old]), np.array([d]), k_dt, m)[0])
         worst = max(worst, abs(got - want) / max(abs(want), 1e-300))
         assert got == pytest.approx(want, rel=1e-8, abs=1e-12 * (abs(s_old) + abs(d))), (s_old, d, k_dt)
-    assert worst > 0.0   # the Newton path was taken and stopped short of round-off somewhere
+    # the error estimate stopped Newton short of round-off somewhere (worst 4.8e-9 to 4.9e-9 for these m):
+    # a Newton that always ran to round-off would leave ~1e-15, and the check of its stopping rule nothing
+    assert worst > 1e-10
