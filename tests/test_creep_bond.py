@@ -423,7 +423,7 @@ def test_loaded_step_weight_against_its_closed_form(m, y):
     y = 1e-3, round-off over y^2)."""
     from decimal import Decimal, localcontext
 
-    from icebond.micro.laws.creep_bond import _psi
+    from icebond.micro.laws.creep_bond import _psi, _psi_given_rho
 
     with localcontext() as ctx:
         ctx.prec = 60
@@ -442,10 +442,19 @@ def test_loaded_step_weight_against_its_closed_form(m, y):
         exact = float(psi(Y))
         d1 = float((psi(Y + h) - psi(Y - h)) / (2 * h))
         d2 = float((psi(Y + h) - 2 * psi(Y) + psi(Y - h)) / (h * h))
+        rho_exact = 1 - psi(Y) * Y
     p, dp, d2p = _psi(y, m)
     assert p == pytest.approx(exact, rel=1e-11, abs=0)
     assert dp == pytest.approx(d1, rel=1e-7, abs=0)
     assert d2p == pytest.approx(d2, rel=1e-4, abs=1e-6)
+    if y >= 1e-3:
+        # from a caller's rho rounded to double (as R(s)/s is): 1 - rho carries rho's round-off, relative
+        # to psi = (1 - rho)/y about eps rho / (1 - rho) <= 2.2e-16 / 1e-3 at y >= 1e-3: within 1e-12
+        rho = float(rho_exact)
+        p2, dp2, d2p2 = _psi_given_rho(y, m, rho, 1.0 - rho)
+        assert p2 == pytest.approx(exact, rel=1e-12, abs=0)
+        assert dp2 == pytest.approx(d1, rel=1e-7, abs=0)
+        assert d2p2 == pytest.approx(d2, rel=1e-4, abs=1e-6)
 
 
 @pytest.mark.parametrize("m", [0.1, 0.16, 0.5, 3.0])
