@@ -6,6 +6,8 @@ import sys
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .timescale import PAPER_TIME_SCALE
+
     ap = argparse.ArgumentParser(prog="icebond coupling",
                                  description="micro virtual experiments -> homogenised law -> material card")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -34,9 +36,9 @@ def _parser() -> argparse.ArgumentParser:
                         "curve by < 2 %% (experiments.json 'long')")
     e.add_argument("--long-hold", type=float, default=3600.0, metavar="S",
                    help="real seconds a long hold covers (default 3600: one hour)")
-    e.add_argument("--time-scale", type=float, default=200.0, metavar="S",
-                   help="real seconds per micro second for --long-hold (default 200, the paper's punch "
-                        "speed-up; give the fit the same --time-scale)")
+    e.add_argument("--time-scale", type=float, default=PAPER_TIME_SCALE, metavar="S",
+                   help=f"real seconds per micro second for --long-hold (default {PAPER_TIME_SCALE:g}, the "
+                        "paper's punch speed-up; give the fit the same --time-scale)")
     f = sub.add_parser("fit", help="fit the homogenised law to an experiments folder and write the card",
                        description="Fit the card to an experiments folder; a folder with temperatures.json "
                                    "(experiments --temperatures) gives a temperature-dependent card "

@@ -48,6 +48,8 @@ from icebond.micro.case import Case, case_to_toml, load_case
 from icebond.micro.output import write_csv, write_json
 from icebond.micro.presets import paper_case
 
+from .timescale import PAPER_TIME_SCALE
+
 LONG_DENSITY_TOLERANCE = 0.02   # largest creep-strain difference / final strain that density scaling may make
 EXPERIMENT_HEADER = ["time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
                      "broken_bonds"]
@@ -66,7 +68,7 @@ class Plan:
     confined: bool = True           # the confined base-rate test of each seed
     long: bool = False              # long creep holds on the first seed (module docstring)
     long_hold_real: float = 3600.0  # s of real time a long hold covers unless the specimen fails first
-    time_scale: float = 200.0       # real s per micro s for long_hold_real (the paper's punch speed-up)
+    time_scale: float = PAPER_TIME_SCALE   # real s per micro s for long_hold_real
     long_density_scaling: float = 100.0   # used for the long holds only if it passes the check
 
     @classmethod

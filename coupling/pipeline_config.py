@@ -88,10 +88,11 @@ def _experiments_keys():
 
 def _fit_keys():
     from .fit import LAWS
+    from .timescale import PAPER_TIME_SCALE
 
     return [
         Key("law", str, "norton-branches", _choice(LAWS), "the law fitted"),
-        Key("time_scale", float, 200.0, _positive, "real seconds per micro second"),
+        Key("time_scale", float, PAPER_TIME_SCALE, _positive, "real seconds per micro second"),
     ]
 
 

@@ -24,6 +24,8 @@ from dataclasses import replace
 from icebond.macro.card import MaterialCard
 from icebond.macro.temperature import scale_rates
 
+PAPER_TIME_SCALE = 200.0   # real s per micro s of the paper's cases (its punch speed-up, Sec. 3.2)
+
 
 def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
     """The same law with micro time scaled to real time by `factor` (S > 0; 1 leaves it as it is)."""
