@@ -32,8 +32,8 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--long", action="store_true",
                    help="also long creep holds at the three creep levels on the first seed, each covering "
                         "--long-hold s of real time or ending where the specimen creeps to the end strain; "
-                        "adaptive step, density scaling x100 only if a short hold shows it moves the creep "
-                        "curve by < 2 %% (experiments.json 'long')")
+                        "adaptive step, the largest density scaling of x100, 30, 10, 3 that a short hold shows "
+                        "to move the creep curve by < 2 %% (experiments.json 'long')")
     e.add_argument("--long-hold", type=float, default=3600.0, metavar="S",
                    help="real seconds a long hold covers (default 3600: one hour)")
     e.add_argument("--time-scale", type=float, default=PAPER_TIME_SCALE, metavar="S",

@@ -15,11 +15,15 @@ For every packing seed:
 
 With ``long`` (``--long``): long creep holds at the same three levels on the first seed, each covering
 ``long_hold_real`` s of real time (one hour; micro time = that / ``time_scale``, the paper's 200) or
-ending earlier where the specimen creeps to the end strain, with the adaptive time step and, if it
-passes the check, density scaling: phase 2 then also runs the middle level's short hold twice, with
-and without ``long_density_scaling``, and the long holds use the scaling only if the two creep curves
-differ by less than LONG_DENSITY_TOLERANCE of the final strain (experiments.json "long": the check,
-its inertial number, and each long run's reach and cost). Phase 3 runs the long holds; they enter
+ending earlier where the specimen creeps to the end strain, with the adaptive time step and density
+scaling where it passes the check: phase 2 then also runs the middle level's short hold with the real
+masses and with each factor of ``long_density_scalings``, and the long holds use the largest factor
+whose creep curve differs from the real masses' by less than LONG_DENSITY_TOLERANCE of the final
+strain, or none (experiments.json "long": the checks, their inertial numbers, and each long run's
+reach and cost). A ladder rather than one factor because the scaling's error grows steeply with it:
+on the full-size polyethylene specimen at 0.158 MPa (benchmarks/creep_density_scaling.py) x3 moved
+the curve by 0.14 %, x10 by 1.9 %, x30 by 5.4 %, x100 by 10 %, so one factor either fails or gives
+away most of the saving. Phase 3 runs the long holds; they enter
 experiments.json as creep experiments with ``"long": true`` (the fit uses them; ``icebond coupling fit``
 compares the card with and without them).
 
@@ -69,7 +73,8 @@ class Plan:
     long: bool = False              # long creep holds on the first seed (module docstring)
     long_hold_real: float = 3600.0  # s of real time a long hold covers unless the specimen fails first
     time_scale: float = PAPER_TIME_SCALE   # real s per micro s for long_hold_real
-    long_density_scaling: float = 100.0   # used for the long holds only if it passes the check
+    # density-scaling factors tried for the long holds: the largest that passes the check is used
+    long_density_scalings: list = field(default_factory=lambda: [100.0, 30.0, 10.0, 3.0])
 
     @classmethod
     def quick(cls) -> "Plan":
@@ -293,11 +298,11 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
             meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
     if plan.long:
         # the check of density scaling for the long holds: the middle level's short hold on the first
-        # seed, adaptive step, with and without the scaling
+        # seed, adaptive step, with the real masses (first) and each factor tried
         s, frac = plan.seeds[0], sorted(plan.creep_fractions)[len(plan.creep_fractions) // 2]
         sig = frac * peak_slow
         ramp = _ramp(sig, modulus, r0, plan)
-        for f in (1.0, plan.long_density_scaling):
+        for f in [1.0] + sorted(set(map(float, plan.long_density_scalings)), reverse=True):
             name = f"check_creep_{_tag(sig / 1e6)}MPa_seed{s}_density{_tag(f)}"
             st.check_cases.append(_creep_case(base, name, s, sig, ramp, plan.hold_time, peak_strain, v0,
                                               time_step_control="adaptive", time_step=None, density_scaling=f))
@@ -344,8 +349,9 @@ def density_check(reference: Path, scaled: Path, tolerance: float = LONG_DENSITY
 def _long_cases(st: _Set, plan: Plan) -> None:
     """The long holds of one temperature at the creep levels of its phase 2, on the first seed."""
     lv, base = st.levels, st.base
-    check = density_check(st.folder / "runs" / st.check_cases[0].name, st.folder / "runs" / st.check_cases[1].name)
-    f = plan.long_density_scaling if check["passed"] else 1.0
+    runs = st.folder / "runs"
+    checks = [density_check(runs / st.check_cases[0].name, runs / c.name) for c in st.check_cases[1:]]
+    f, check = choose_density_scaling(checks)
     hold = plan.long_hold_real / plan.time_scale
     H, v0 = base.packing.specimen_height, base.loading.punch_velocity
     s = plan.seeds[0]
@@ -357,7 +363,19 @@ def _long_cases(st: _Set, plan: Plan) -> None:
                                          time_step_control="adaptive", time_step=None, density_scaling=f))
         st.meta[name] = {"kind": "creep", "stress_Pa": sig, "ramp_time_s": ramp, "long": True}
     st.long = {"hold_real_s": plan.long_hold_real, "time_scale": plan.time_scale, "hold_time_s": hold,
-               "density_scaling": f, "density_check": check}
+               "density_scaling": f, "density_check": check, "density_checks": checks}
+
+
+def choose_density_scaling(checks: list[dict]) -> tuple[float, dict | None]:
+    """The long holds' density scaling from the checks of the factors tried (density_check, in any
+    order): the largest factor that passed, with its check, else 1 with the check of the smallest factor
+    (the nearest miss; None without checks)."""
+    passed = [c for c in checks if c["passed"]]
+    if passed:
+        best = max(passed, key=lambda c: c["density_scaling"])
+        return float(best["density_scaling"]), best
+    tried = [c for c in checks if "density_scaling" in c]
+    return 1.0, (min(tried, key=lambda c: c["density_scaling"]) if tried else (checks[0] if checks else None))
 
 
 def _long_record(st: _Set) -> dict:

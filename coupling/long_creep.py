@@ -80,14 +80,19 @@ def _markdown(cmp: dict) -> str:
                   f"{v['short_card'][0]:.3g} to {v['short_card'][1]:.4g} s.", ""]
     runs = cmp["runs"]
     if runs:
-        c = runs["density_check"]
-        verdict = (f"{c['difference']:.2%} of the final strain (inertial number {c['inertial_number']:.2g}): "
-                   f"{'passed' if c['passed'] else 'failed'}" if "difference" in c else c.get("why", "not made"))
+        checks = runs.get("density_checks") or [runs["density_check"]]   # folders before the ladder: one
         lines += ["## What the long holds cost", "",
-                  f"Density scaling x{c.get('density_scaling', float('nan')):g} against the real masses on a short "
-                  f"hold ({c['reference']} / {c['scaled']}): {verdict} (tolerance {c['tolerance']:.0%}); the long "
-                  f"holds ran with x{runs['density_scaling']:g}, each asked to cover {runs['hold_real_s']:g} s real "
-                  f"({runs['hold_time_s']:g} s micro).", "",
+                  f"Density scaling against the real masses on a short hold ({checks[0]['reference']}), "
+                  f"tolerance {checks[0]['tolerance']:.0%} of the final strain:", "",
+                  "| factor | creep-curve difference | inertial number | check |", "|---|---|---|---|"]
+        for c in checks:
+            if "difference" in c:
+                lines.append(f"| x{c['density_scaling']:g} | {c['difference']:.2%} | {c['inertial_number']:.2g} | "
+                             f"{'passed' if c['passed'] else 'failed'} |")
+            else:
+                lines.append(f"| {c['scaled']} | — | — | {c.get('why', 'not made')} |")
+        lines += ["", f"The long holds ran with x{runs['density_scaling']:g} (the largest factor that passed, else "
+                      f"none), each asked to cover {runs['hold_real_s']:g} s real ({runs['hold_time_s']:g} s micro).", "",
                   "| run | stress (MPa) | hold reached (real s) | ended by | final strain | steps | wall (s) | step (s) |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in runs["runs"]:

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from icebond.coupling.data import load_experiments
-from icebond.coupling.experiments import LONG_DENSITY_TOLERANCE, Plan, density_check, run_experiments
+from icebond.coupling.experiments import (LONG_DENSITY_TOLERANCE, Plan, choose_density_scaling, density_check,
+                                          run_experiments)
 from icebond.micro.case import load_case
 
 
@@ -18,7 +19,7 @@ def _plan(**kw) -> Plan:
     # 1 seed, 2 rates, 3 creep levels held 0.004 s, long holds of 4 s real = 0.02 s micro: ~10 small runs
     return Plan(rate_factors=[1.0, 0.25], seeds=[0], creep_fractions=[0.3, 0.5, 0.7], hold_time=0.004,
                 scale=0.54, end_strain=0.02, relaxation=False, confined=False, long=True, long_hold_real=4.0,
-                time_scale=200.0, **kw)
+                time_scale=200.0, long_density_scalings=[3.0, 100.0], **kw)
 
 
 @pytest.fixture(scope="module")
@@ -35,10 +36,13 @@ def test_long_holds_layout_reach_and_cost(long_set):
     assert any(line.startswith("[experiments] phase 3: 3 long creep holds") for line in lines)
     long = data["long"]
     assert long["hold_real_s"] == 4.0 and long["time_scale"] == 200.0 and long["hold_time_s"] == 0.02
-    check = long["density_check"]
-    assert math.isfinite(check["difference"]) and check["passed"] == (check["difference"] < LONG_DENSITY_TOLERANCE)
-    assert check["density_scaling"] == 100.0 and check["inertial_number"] > 0
-    assert long["density_scaling"] == (100.0 if check["passed"] else 1.0)
+    checks = long["density_checks"]
+    assert [c["density_scaling"] for c in checks] == [100.0, 3.0]      # largest first, each once
+    for c in checks:
+        assert math.isfinite(c["difference"]) and c["passed"] == (c["difference"] < LONG_DENSITY_TOLERANCE)
+        assert c["reference"] == checks[0]["reference"] and c["reference"].endswith("_density1")
+    assert checks[0]["inertial_number"] > checks[1]["inertial_number"] > 0   # heavier: more inertial
+    assert long["density_check"] in checks
     names = {e["name"]: e for e in data["experiments"]}
     assert not any(n.startswith("check_") for n in names)           # the check is not fitted
     longs = [e for e in data["experiments"] if e.get("long")]
@@ -69,6 +73,23 @@ def test_the_fit_reads_long_holds_as_creep_experiments(long_set):
     assert len(longs) == 3 and all(e.kind == "creep" for e in longs)
     # holds of 0.02 s after ramps of ~0.003 s against holds of 0.004 s
     assert max(e.time[-1] for e in longs) > 3 * max(e.time[-1] for e in exps if e.kind == "creep" and not e.long)
+
+
+def test_the_largest_passing_density_scaling_is_chosen():
+    def check(f, passed):
+        return {"density_scaling": f, "passed": passed, "difference": 0.01 if passed else 0.05}
+
+    ladder = [check(100.0, False), check(30.0, True), check(10.0, True), check(3.0, True)]
+    assert choose_density_scaling(ladder) == (30.0, ladder[1])
+    assert choose_density_scaling(ladder[::-1]) == (30.0, ladder[1])       # whatever the order
+    # none passed: the real masses, reported with the nearest miss (the smallest factor)
+    failed = [check(100.0, False), check(10.0, False)]
+    assert choose_density_scaling(failed) == (1.0, failed[1])
+    # a check whose scaled run is missing (failed) neither passes nor is a factor
+    missing = {"reference": "r", "scaled": "s", "tolerance": 0.02, "passed": False, "why": "a check run is missing"}
+    assert choose_density_scaling([missing, check(10.0, True)]) == (10.0, {**check(10.0, True)})
+    assert choose_density_scaling([missing]) == (1.0, missing)
+    assert choose_density_scaling([]) == (1.0, None)
 
 
 def test_density_check_measures_the_curve_difference(tmp_path):
@@ -132,4 +153,7 @@ def test_fit_with_long_holds_compares_the_short_time_card(long_set, tmp_path, ca
     assert (tmp_path / "card_report" / "long_creep.png").stat().st_size > 5000
     md = (tmp_path / "card_report" / "long_creep.md").read_text()
     assert "| stress (MPa) |" in md and "## What the long holds cost" in md
+    for c in data["long"]["density_checks"]:   # every factor tried, with its verdict
+        assert f"| x{c['density_scaling']:g} | {c['difference']:.2%} |" in md
+    assert f"The long holds ran with x{data['long']['density_scaling']:g} " in md
     assert all(r["name"] in md for r in data["long"]["runs"])
