@@ -3,6 +3,7 @@ density scaling: the cost of long creep holds and how far mass scaling moves the
 
     python benchmarks/creep_density_scaling.py --hold 0.05 --scalings 1 100 1000 10000
     python benchmarks/creep_density_scaling.py --hold 4 --stress 2e5 --scalings 100
+    python benchmarks/creep_density_scaling.py --stress 1.58e5 --scalings 1 3 10 --temperature 243.15
 
 For each density-scaling factor F: one creep run (the stress ramped over `ramp-factor` x 1.2 sigma /
 (E r0) with E = 95 MPa and r0 the paper's high-rate strain rate, then held for `hold` s, adaptive step,
@@ -24,8 +25,10 @@ from icebond.micro.presets import paper_case
 MODULUS_HS = 9.5e7  # Pa: polyethylene 100 % high-rate modulus of the full-size campaign (docs/paper/full)
 
 
-def creep_run(stress: float, hold: float, scaling: float, ramp_factor: float) -> dict:
+def creep_run(stress: float, hold: float, scaling: float, ramp_factor: float, temperature: float | None = None) -> dict:
     case = paper_case("polyethylene", "high", 100)
+    if temperature is not None:
+        case.loading.temperature = temperature
     r0 = case.loading.punch_velocity / case.packing.specimen_height
     ramp = 1.2 * stress / (MODULUS_HS * r0) * ramp_factor
     ld = case.loading
@@ -45,12 +48,14 @@ def main() -> None:
     ap.add_argument("--stress", type=float, default=1.0e6, help="creep stress (Pa, default 1e6)")
     ap.add_argument("--hold", type=float, default=0.05, help="hold after the ramp (s of micro time)")
     ap.add_argument("--ramp-factor", type=float, default=1.0, help="ramp time x this (default 1)")
+    ap.add_argument("--temperature", type=float, default=None,
+                    help="[loading] temperature in K (default: the bond's reference, 263.15 K)")
     ap.add_argument("--scalings", type=float, nargs="+", default=[1.0, 100.0, 1000.0],
                     help="density-scaling factors; the first is the reference")
     args = ap.parse_args()
     ref = None
     for f in args.scalings:
-        run = creep_run(args.stress, args.hold, f, args.ramp_factor)
+        run = creep_run(args.stress, args.hold, f, args.ramp_factor, args.temperature)
         t, e = run.pop("time"), run.pop("strain")
         run["final_strain"] = float(e[-1])
         run["strain_at_s"] = {f"{x:g}": float(np.interp(x, t, e)) for x in (0.05, 0.2, 0.5, 1.0, 2.0) if x <= t[-1]}
