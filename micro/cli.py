@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--seed", type=int, default=0, help="packing seed: another random agglomerate (default: 0)")
     c.add_argument("--end-strain", type=float, default=None, metavar="X",
                    help=f"strain at which the run ends (default: {DEFAULT_END_STRAIN:g})")
+    c.add_argument("--temperature", type=float, default=None, metavar="K",
+                   help="[loading] temperature in K: the bond creep's Arrhenius factor at it "
+                        "(micro/laws/ice_temperature.py; default: none, the paper's -10 C = 263.15 K)")
     return ap
 
 
@@ -72,6 +75,7 @@ Exit 1 if a case failed (DIR/NAME.error.txt; the others go on), 2 for a bad batc
 CASE_EPILOG = """examples:
   icebond micro case --material sand --rate low --saturation 75 > sand_low_75.toml
   icebond micro case --material sand --scale 0.3 > sand_small.toml     # prints the porosity change
+  icebond micro case --temperature 243.15 > pe_243K.toml    # -30 C: bond creep x0.105 (Arrhenius)
 """
 
 PAPER_EPILOG = """examples:
@@ -206,8 +210,13 @@ def _case(args) -> int:
 
     case = paper_case(args.material, args.rate, args.saturation, scale=args.scale, seed=args.seed,
                       end_strain=DEFAULT_END_STRAIN if args.end_strain is None else args.end_strain)
+    at = ""
+    if args.temperature is not None:
+        case.loading.temperature = args.temperature
+        case.validate()   # a bad temperature: the case's own message, naming the key
+        at = f" --temperature {args.temperature:g}"
     sys.stdout.write(f"# icebond micro case --material {args.material} --rate {args.rate} "
-                     f"--saturation {args.saturation} --scale {args.scale:g} --seed {args.seed}\n")
+                     f"--saturation {args.saturation} --scale {args.scale:g} --seed {args.seed}{at}\n")
     if args.scale != 1.0:
         p0 = paper_case(args.material, args.rate, args.saturation).packing.porosity
         note = (f"--scale {args.scale:g} changes the porosity {p0:g} -> {case.packing.porosity:.4g}: a smaller "

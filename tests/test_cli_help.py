@@ -39,6 +39,20 @@ def test_help_has_examples_and_every_option_a_text(cmd, capsys):
     assert bare == []
 
 
+def test_case_at_a_temperature_writes_it_and_refuses_a_bad_one(capsys, tmp_path):
+    from icebond.micro.case import load_case
+
+    assert icebond(["micro", "case", "--temperature", "243.15"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].endswith("--seed 0 --temperature 243.15")
+    (tmp_path / "c.toml").write_text(out)
+    case = load_case(tmp_path / "c.toml")
+    assert case.loading.temperature == 243.15 and case.temperature == 243.15
+    assert icebond(["micro", "case", "--temperature", "0"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and "[loading] temperature = 0.0: expected an absolute temperature > 0 in K" in err
+
+
 def test_case_scale_reports_the_porosity_change(capsys):
     assert icebond(["micro", "case", "--material", "sand", "--scale", "0.5"]) == 0
     out, err = capsys.readouterr()
