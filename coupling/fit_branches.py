@@ -178,11 +178,20 @@ class _BranchVarPro:
         return np.concatenate(out) if out else np.zeros(0)
 
 
+NEGLIGIBLE_COLUMN = 1e-10   # a column whose norm is below this x the largest one's gets no modulus
+
+
 def _nnls(Phi, y):
+    """NNLS with the columns scaled to unit norm. Columns of negligible norm are left out: scaled up,
+    a column of 1e-46 (a dictionary branch that barely responds over the curves; the confined-only path
+    keeps every column) took a round-off coefficient that came back as a modulus of 1e39 Pa (scipy
+    1.17's nnls; earlier versions left it at zero)."""
     norm = np.linalg.norm(Phi, axis=0)
-    norm[norm == 0] = 1.0
-    x, _ = nnls(Phi / norm, y, maxiter=50 * Phi.shape[1])
-    return x / norm
+    live = norm > NEGLIGIBLE_COLUMN * norm.max() if norm.size else norm > 0
+    x = np.zeros(Phi.shape[1])
+    if live.any():
+        x[live] = nnls(Phi[:, live] / norm[live], y, maxiter=50 * int(live.sum()))[0] / norm[live]
+    return x
 
 
 def _fit_nu(vp, x0, w, cols, confined_only: bool = False):

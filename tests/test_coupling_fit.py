@@ -341,10 +341,28 @@ def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tm
     assert load_card(tmp_path / "p.toml").law == "prony-norton"
 
 
+def test_nnls_gives_no_modulus_to_a_column_of_negligible_norm():
+    """A column 1e-46 of the others' size, whose direction would take up a residual of 1e-6 of the
+    data: scaled to unit norm it got a coefficient of ~1e-6, ~1e40 once scaled back (the confined-only
+    fit's E of 4e44 Pa under scipy 1.17). Left out, it gets 0 and the rest is the least-squares solution."""
+    from icebond.coupling.fit_branches import _nnls
+
+    rng = np.random.default_rng(3)
+    good = rng.uniform(0.5, 1.0, size=(40, 2))
+    tiny = rng.normal(size=40)
+    tiny -= good @ np.linalg.lstsq(good, tiny, rcond=None)[0]      # orthogonal to the good columns
+    tiny /= np.linalg.norm(tiny)
+    Phi = np.column_stack([good, 1e-46 * tiny])
+    y = good @ [2.0, 0.5] + 1e-6 * tiny
+    w = _nnls(Phi, y)
+    assert w[2] == 0.0
+    assert w[:2] == pytest.approx([2.0, 0.5], rel=1e-10)
+
+
 def test_branches_fit_from_confined_tests_alone(tmp_path):
     """No unconfined curve: the moduli and ν are fitted together on the confined ones (variable
     projection); on the law's own data ν within 1e-3 (measured 2e-13) and the curves within 1 %
-    (measured 0.3 %: the confined path alone identifies the branches less well)."""
+    (measured 0.025 %; the confined path alone identifies the branches less well)."""
     import json
 
     write_synthetic_experiments(tmp_path, BR, [0], RATES, CREEP, RELAX, points=100, confined=True)
