@@ -136,13 +136,26 @@ def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
     """n = 0.4: at zero stress g'(0) is infinite and the consistent limit of dq/dq_trial is 0, which
     leaves the unloaded elements with bulk stiffness only.  The law returns the elastic predictor there,
     so the step converges and the bar follows the 1D integrator (1e-7, the Newton tolerance); with the
-    consistent limit instead the factorisation is exactly singular (checked below)."""
+    consistent limit instead the first tangent is singular (checked below: its factorisation fails, or
+    has a pivot at round-off, 1e-17 of the largest, where the assembly's round-off leaves one: scipy
+    1.17 / numpy 2.4; the law's own tangent: smallest pivot 0.2 of the largest)."""
+    import scipy.sparse.linalg as sla
+
     from icebond.macro.laws import base
     from icebond.macro.solver import ConvergenceError
     card = MaterialCard.from_dict(CARDS["norton-hardening"])
+    splu, ratios = sla.splu, []
+
+    def recording(A, **kw):
+        lu = splu(A, **kw)
+        d = np.abs(lu.U.diagonal())
+        ratios.append(d.min() / d.max())
+        return lu
+    monkeypatch.setattr(sla, "splu", recording)
     t, sig = _long_bar_strain_step(card)
     ref = uniaxial_response(card, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress
     assert np.abs(sig - ref).max() < 1e-7 * np.abs(ref).max()
+    assert ratios[0] > 1e-3
 
     solve = base.j2_return
 
@@ -150,8 +163,13 @@ def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
         q, dq = solve(q_trial, shear, dtA, n, p_old, alpha)
         return q, np.where((q_trial == 0) & (dtA > 0), 0.0, dq)
     monkeypatch.setattr(base, "j2_return", consistent_limit)
-    with pytest.raises(ConvergenceError, match="singular"):
+    ratios.clear()
+    try:
         _long_bar_strain_step(card)
+    except ConvergenceError as exc:
+        assert "singular" in str(exc)
+    else:
+        assert ratios[0] < 1e-14
 
 
 def test_bar_relaxes_to_zero_stress_and_the_solver_carries_on():
