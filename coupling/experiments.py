@@ -186,6 +186,9 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
 
     job = ranks(comm)
     plan = plan if plan is not None else (Plan.quick() if quick else Plan())
+    if plan.long and not all(isinstance(f, (int, float)) and 1.0 < f < math.inf for f in plan.long_density_scalings):
+        raise ValueError(f"Plan.long_density_scalings = {plan.long_density_scalings!r}: expected finite factors > 1 "
+                         "(the real masses are always the check's reference)")
     if seeds is not None:
         plan = replace(plan, seeds=list(range(int(seeds))))
     out = Path(out)

@@ -92,6 +92,13 @@ def test_the_largest_passing_density_scaling_is_chosen():
     assert choose_density_scaling([]) == (1.0, None)
 
 
+def test_density_scaling_ladder_rejects_factors_not_above_one(tmp_path):
+    for bad in ([10.0, 1.0], [0.5], [math.inf]):
+        with pytest.raises(ValueError, match=r"Plan.long_density_scalings = .*expected finite factors > 1"):
+            run_experiments(None, tmp_path / "x", plan=Plan(long=True, long_density_scalings=bad))
+    assert not (tmp_path / "x").exists()
+
+
 def test_density_check_measures_the_curve_difference(tmp_path):
     """The check against curves written by hand: a scaled run 1 % off at the end passes, 3 % fails."""
     def run(name, strain, scaling):
