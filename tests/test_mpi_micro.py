@@ -269,7 +269,9 @@ def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):
         ran = None
     ran, waited = comm.allreduce(ran or 0.0, op=max_op()), comm.allreduce(waited or 0.0, op=max_op())
     counter.free()
-    assert ran > 1.0 and waited < 0.25 * ran, (ran, waited)
+    # without the poke rank 1 waits as long as rank 0 runs; ran > 0.3 s leaves that contrast on a machine
+    # 5x faster than this one (1.5 s here)
+    assert ran > 0.3 and waited < 0.25 * ran, (ran, waited)
 
 
 def max_op():
