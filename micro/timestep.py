@@ -225,6 +225,7 @@ class AdaptiveTimeStep:
         self.estar_max = float(np.max(table[:, :, C_ESTAR]))
         self.rung = None
         self.history: list[tuple[float, float, str]] = []
+        self._bond_sums = None   # (the arrays they came from, broken count, (kb_t, kb_r))
 
     def rung_of(self, dt: float) -> int:
         return math.floor(LADDER_STEPS * math.log2(dt / self.dt_ref) + 1e-9)
@@ -241,11 +242,23 @@ class AdaptiveTimeStep:
         kc_r = np.zeros(p.n)
         contact_stiffness_sums(p.x, p.r, p.mat, n, sim.pairs, sim.pair_bond, b.broken, sim.table,
                                sim.contact_bonded, wl.kind, wl.geom, wl.mat, kc_t, kc_r)
-        kb_t, kb_r = bond_stiffness_sums(p.mass, p.inertia, b.pairs, b.L0, b.area, b.inertia, b.broken,
-                                         self.E, self.G)
+        kb_t, kb_r = self.bond_sums(p, b)
         k_imp = impact_stiffness(p.mass[:n], p.r[:n], self.estar_max, v_max)
         return stiffness_time_step(p.mass[:n], p.inertia[:n], p.r[:n], kb_t[:n], kb_r[:n], kc_t[:n],
                                    kc_r[:n], k_imp)
+
+    def bond_sums(self, p, b) -> tuple[np.ndarray, np.ndarray]:
+        """bond_stiffness_sums of these arrays, kept while they stay the same objects and no bond breaks:
+        the bonds' rows change only then (lengths L0, sections and masses are fixed), and on full-size
+        sand (65,363 bonds) they cost 12 ms, 3-6 % of the steps between two estimates. Migration and ghost
+        exchange under MPI, a restart and a neighbour rebuild that replaces arrays make new objects."""
+        arrays = (p.mass, p.inertia, b.pairs, b.L0, b.area, b.inertia, b.broken)
+        n_broken = int(np.count_nonzero(b.broken))
+        kept = self._bond_sums
+        if kept is None or kept[1] != n_broken or any(x is not y for x, y in zip(kept[0], arrays)):
+            sums = bond_stiffness_sums(*arrays, self.E, self.G)
+            self._bond_sums = kept = (arrays, n_broken, sums)
+        return kept[2]
 
     def choose(self, dt_est: float) -> int:
         """The rung for an estimate: the highest at or below it, at most MAX_RUNGS_UP above the last."""

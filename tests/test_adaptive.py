@@ -122,6 +122,33 @@ def test_restart_under_adaptive_stepping_is_bit_identical(tmp_path):
         assert (tmp_path / "cut" / name).read_bytes() == (tmp_path / "full" / name).read_bytes()
 
 
+def test_bond_sums_are_kept_until_a_bond_breaks_or_the_arrays_change():
+    """The adaptive step keeps the bonds' stiffness rows between estimates; a bond that breaks (in place)
+    or a replaced array (restart, rebuild, migration) makes it compute them again."""
+    from dataclasses import replace
+
+    from icebond.micro.timestep import bond_stiffness_sums
+
+    sim = compression.build(small()).sim
+    ad, p, b = sim.adaptive, sim.p, sim.b
+
+    def fresh(b):
+        return bond_stiffness_sums(p.mass, p.inertia, b.pairs, b.L0, b.area, b.inertia, b.broken, ad.E, ad.G)
+
+    first = ad.bond_sums(p, b)
+    assert ad.bond_sums(p, b) is first                     # nothing changed: the same rows
+    k = int(b.pairs[0, 0])
+    b.broken[0] = True                                     # breaks in place, as the kernel does it
+    after = ad.bond_sums(p, b)
+    assert after is not first and after[0][k] < first[0][k]
+    for got, want in zip(after, fresh(b)):
+        np.testing.assert_array_equal(got, want)
+    b2 = replace(b, L0=b.L0 * 2.0)                         # a new array, the same broken count
+    for got, want in zip(ad.bond_sums(p, b2), fresh(b2)):
+        np.testing.assert_array_equal(got, want)
+    assert ad.bond_sums(p, b2)[0][k] < after[0][k]
+
+
 def test_adaptive_refuses_a_fixed_time_step():
     from icebond.micro.case import CaseError
 
