@@ -305,7 +305,8 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     table path, rows and missing configurations ("readings"), "report" (path or None), "wall_seconds".
     ranks_per_case: the farm's group size (micro.batch.run_items): 2 runs each case domain-decomposed
     over 2 ranks, one case after the other, so every case finishes in about half the time (0.81 of
-    the ideal for full-size sand on this machine, docs/paper/README.md) instead of two at once.
+    the ideal for full-size sand on this machine: README, "The paper's campaign", with its command)
+    instead of two at once.
     """
     from .mpi import ranks
 
