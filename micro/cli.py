@@ -29,7 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     _paper_parser(sub)
     c = sub.add_parser("case", help="print a complete case TOML for a configuration of the paper",
                        description="Print the case file of one configuration of Chan et al. (2022) "
-                                   "(Tables 3-5), to edit and run with 'icebond micro run'.",
+                                   "(Tables 3-5), with the adaptive time step ([loading] time_step_control; "
+                                   "'fixed' gives the worst-case step of the whole run), to edit and run with "
+                                   "'icebond micro run'.",
                        epilog=CASE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES
 
@@ -210,6 +212,8 @@ def _case(args) -> int:
 
     case = paper_case(args.material, args.rate, args.saturation, scale=args.scale, seed=args.seed,
                       end_strain=DEFAULT_END_STRAIN if args.end_strain is None else args.end_strain)
+    # a case to run, not a reference: the step follows the stiffness present (issue 10), as in micro paper
+    case.loading.time_step_control, case.loading.time_step = "adaptive", None
     at = ""
     if args.temperature is not None:
         case.loading.temperature = args.temperature

@@ -48,6 +48,7 @@ def test_case_at_a_temperature_writes_it_and_refuses_a_bad_one(capsys, tmp_path)
     (tmp_path / "c.toml").write_text(out)
     case = load_case(tmp_path / "c.toml")
     assert case.loading.temperature == 243.15 and case.temperature == 243.15
+    assert case.loading.time_step_control == "adaptive" and case.loading.time_step is None
     assert icebond(["micro", "case", "--temperature", "0"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and "[loading] temperature = 0.0: expected an absolute temperature > 0 in K" in err
