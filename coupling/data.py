@@ -107,6 +107,7 @@ class ExperimentSet:
     seeds: list[int]
     experiments: list[Experiment]
     sha256: str               # of experiments.json
+    temperature_K: float | None = None   # the runs' temperature (absent in files written before it)
 
 
 def load_experiments(folder) -> ExperimentSet:
@@ -141,8 +142,12 @@ def load_experiments(folder) -> ExperimentSet:
     out, names = [], set()
     for i, e in enumerate(exps):
         out.append(_experiment(index, i, e, seeds, names))
+    temp = data.get("temperature_K")
+    if temp is not None and not (is_number(temp) and temp > 0):
+        raise FitError(f"{index}: temperature_K = {temp!r}: expected an absolute temperature > 0 in K")
     return ExperimentSet(folder, data["case"], data["case_sha256"], data["icebond_version"],
-                         [int(s) for s in seeds], out, hashlib.sha256(raw).hexdigest())
+                         [int(s) for s in seeds], out, hashlib.sha256(raw).hexdigest(),
+                         None if temp is None else float(temp))
 
 
 def is_int(v) -> bool:

@@ -419,8 +419,8 @@ def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: 
             "seeds": plan.seeds, "quick": quick, "base_strain_rate": r0,
             "peak_stress_slowest_Pa": st.levels["peak_stress_slowest_Pa"],
             "peak_strain_base": st.levels["peak_strain_base"], "failed": mine, "experiments": experiments}
-    if st.temperature is not None:
-        data["temperature_K"] = st.temperature
+    # the runs' temperature, also for one case with [loading] temperature (the card is valid there)
+    data["temperature_K"] = st.base.temperature
     if st.long:
         data["long"] = _long_record(st)
     write_json(st.folder / "experiments.json", data)

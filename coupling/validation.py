@@ -240,5 +240,7 @@ def provenance(data: ExperimentSet, law_fit: LawFit) -> dict:
            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
            "experiments_folder": str(data.folder.resolve()), "experiments_sha256": data.sha256,
            "n_experiments": len(data.experiments)}
+    if data.temperature_K is not None:   # the card holds at the experiments' temperature
+        out["temperature_K"] = data.temperature_K
     out.update(law_fit.provenance())
     return out

@@ -10,6 +10,7 @@ def test_quick_experiment_set(tmp_path):
     path = run_experiments(None, tmp_path, quick=True, seeds=1, progress=lambda s: None)
     data = json.loads(path.read_text())
     assert data["failed"] == [] and data["seeds"] == [0]
+    assert data["temperature_K"] == 263.15      # the default case: the bond's reference, the paper's -10 C
     kinds = [(e["kind"], e["confined"]) for e in data["experiments"]]
     assert kinds.count(("rate", False)) == 3 and kinds.count(("creep", False)) == 3
     assert kinds.count(("relaxation", False)) == 1 and kinds.count(("rate", True)) == 1

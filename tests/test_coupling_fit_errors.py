@@ -42,6 +42,20 @@ def test_a_good_folder_loads(tmp_path):
     (e,) = data.experiments
     assert e.kind == "rate" and e.level == 0.01 and e.time.size == 20 and e.fit_end == 20
     assert not e.has_peak          # stress rising to the end: the test stopped before failure
+    assert data.temperature_K is None   # written before experiments.json recorded the temperature
+
+
+def test_the_experiments_temperature_reaches_the_cards_provenance(tmp_path):
+    from types import SimpleNamespace
+
+    from icebond.coupling.validation import provenance
+
+    data = load_experiments(write(tmp_path / "cold", temperature_K=238.15))
+    assert data.temperature_K == 238.15
+    prov = provenance(data, SimpleNamespace(provenance=lambda: {"method": "m"}))
+    assert prov["temperature_K"] == 238.15 and prov["method"] == "m"
+    assert "temperature_K" not in provenance(load_experiments(write(tmp_path / "old")),
+                                             SimpleNamespace(provenance=dict))
 
 
 def test_missing_folder_and_index(tmp_path):
@@ -70,6 +84,8 @@ def test_bad_index(tmp_path):
     fails(write(tmp_path / "i", experiments=[relax]), "key 'ramp_time_s' is missing")
     fails(write(tmp_path / "j", experiments=[base, base]), "name used twice")
     fails(write(tmp_path / "k", experiments=[{**base, "confined": "no"}]), "confined = 'no'", "true or false")
+    fails(write(tmp_path / "l", temperature_K=-3), "temperature_K = -3", "absolute temperature > 0 in K")
+    fails(write(tmp_path / "m", temperature_K="cold"), "temperature_K = 'cold'")
 
 
 def test_bad_curves(tmp_path):
