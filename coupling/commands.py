@@ -30,10 +30,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="run the set at each of these temperatures (K, at least 2, distinct; the fit needs 3) "
                         "into OUT/T<K>K/ and OUT/temperatures.json, as one task farm")
     e.add_argument("--long", action="store_true",
-                   help="also long creep holds at the three creep levels on the first seed, each covering "
+                   help="also long creep holds at the --long-levels on the first seed, each covering "
                         "--long-hold s of real time or ending where the specimen creeps to the end strain; "
                         "adaptive step, the largest density scaling of x100, 30, 10, 3 that a short hold shows "
                         "to move the creep curve by < 2 %% (experiments.json 'long')")
+    e.add_argument("--long-levels", type=float, nargs="+", default=None, metavar="F",
+                   help="the long holds' stress levels as fractions of the slowest rate test's peak stress, "
+                        "each in (0, 1) (default 0.03 0.06 0.1: at the short holds' 0.3-0.7 the specimen "
+                        "creeps to the end strain within minutes of real time)")
     e.add_argument("--long-hold", type=float, default=3600.0, metavar="S",
                    help="real seconds a long hold covers (default 3600: one hour)")
     e.add_argument("--time-scale", type=float, default=PAPER_TIME_SCALE, metavar="S",
@@ -72,6 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # FitError and CardError are ValueErrors with one clear line
         print(f"icebond coupling {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:   # Ctrl-C / SIGTERM: finished runs and checkpoints stay, the same command resumes
+        print(f"icebond coupling {args.command}: interrupted; finished runs and checkpoints are kept: run the "
+              "same command again to go on", file=sys.stderr)
+        return 130
 
 
 def _experiments(args) -> int:
@@ -92,6 +100,12 @@ def _experiments(args) -> int:
             raise ValueError(f"{opt} = {value!r}: expected a finite number > 0")
     plan = replace(Plan.quick() if args.quick else Plan(), long=args.long, long_hold_real=args.long_hold,
                    time_scale=args.time_scale)
+    if args.long_levels is not None:
+        levels = args.long_levels
+        if not (len(set(levels)) == len(levels) and all(0.0 < f < 1.0 for f in levels)):
+            raise ValueError(f"--long-levels = {' '.join(f'{f:g}' for f in levels)}: expected distinct fractions "
+                             "of the slowest rate test's peak stress, each in (0, 1)")
+        plan = replace(plan, long_creep_fractions=list(levels))
     job = world()
     root = job.is_root
     path = run_experiments(args.case, args.out, quick=args.quick, seeds=args.seeds, comm=job,

@@ -13,11 +13,14 @@ For every packing seed:
   E and nu, the confined one M = K + 4/3 G independently (lateral stress and strain are recorded,
   so the fit does not have to assume a perfectly rigid wall).
 
-With ``long`` (``--long``): long creep holds at the same three levels on the first seed, each covering
-``long_hold_real`` s of real time (one hour; micro time = that / ``time_scale``, the paper's 200) or
-ending earlier where the specimen creeps to the end strain, with the adaptive time step and density
-scaling where it passes the check: phase 2 then also runs the middle level's short hold with the real
-masses and with each factor of ``long_density_scalings``, and the long holds use the largest factor
+With ``long`` (``--long``): long creep holds at ``long_creep_fractions`` of the same strength on the
+first seed, each covering ``long_hold_real`` s of real time (one hour; micro time = that /
+``time_scale``, the paper's 200) or ending earlier where the specimen creeps to the end strain, with
+the adaptive time step and density scaling where it passes the check. The long levels are lower than
+the short holds' because at those (0.3-0.7 of the strength) the unconfined specimen creeps to the end
+strain within minutes of real time at -10 C and at -35 C alike (docs/coupling_long/README.md): a card
+for hours needs the low stresses a frozen wall carries. Phase 2 then also runs the middle long level's
+short hold with the real masses and with each factor of ``long_density_scalings``, and the long holds use the largest factor
 whose creep curve differs from the real masses' by less than LONG_DENSITY_TOLERANCE of the final
 strain, or none (experiments.json "long": the checks, their inertial numbers, and each long run's
 reach and cost). A ladder rather than one factor because the scaling's error grows steeply with it:
@@ -72,6 +75,8 @@ class Plan:
     confined: bool = True           # the confined base-rate test of each seed
     long: bool = False              # long creep holds on the first seed (module docstring)
     long_hold_real: float = 3600.0  # s of real time a long hold covers unless the specimen fails first
+    # the long holds' levels, fractions of the slowest rate test's peak (module docstring: why lower)
+    long_creep_fractions: list = field(default_factory=lambda: [0.03, 0.06, 0.1])
     time_scale: float = PAPER_TIME_SCALE   # real s per micro s for long_hold_real
     # density-scaling factors tried for the long holds: the largest that passes the check is used
     long_density_scalings: list = field(default_factory=lambda: [100.0, 30.0, 10.0, 3.0])
@@ -189,6 +194,10 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
     if plan.long and not all(isinstance(f, (int, float)) and 1.0 < f < math.inf for f in plan.long_density_scalings):
         raise ValueError(f"Plan.long_density_scalings = {plan.long_density_scalings!r}: expected finite factors > 1 "
                          "(the real masses are always the check's reference)")
+    if plan.long and not (plan.long_creep_fractions and len(set(plan.long_creep_fractions)) == len(plan.long_creep_fractions)
+                          and all(isinstance(f, (int, float)) and 0.0 < f < 1.0 for f in plan.long_creep_fractions)):
+        raise ValueError(f"Plan.long_creep_fractions = {plan.long_creep_fractions!r}: expected distinct fractions of "
+                         "the slowest rate test's peak stress in (0, 1)")
     if seeds is not None:
         plan = replace(plan, seeds=list(range(int(seeds))))
     out = Path(out)
@@ -300,9 +309,9 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
                                   control="velocity", hold_strain=None, lateral_wall=True))
             meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
     if plan.long:
-        # the check of density scaling for the long holds: the middle level's short hold on the first
-        # seed, adaptive step, with the real masses (first) and each factor tried
-        s, frac = plan.seeds[0], sorted(plan.creep_fractions)[len(plan.creep_fractions) // 2]
+        # the check of density scaling for the long holds: the middle long level's short hold on the
+        # first seed, adaptive step, with the real masses (first) and each factor tried
+        s, frac = plan.seeds[0], sorted(plan.long_creep_fractions)[len(plan.long_creep_fractions) // 2]
         sig = frac * peak_slow
         ramp = _ramp(sig, modulus, r0, plan)
         for f in [1.0] + sorted(set(map(float, plan.long_density_scalings)), reverse=True):
@@ -350,7 +359,8 @@ def density_check(reference: Path, scaled: Path, tolerance: float = LONG_DENSITY
 
 
 def _long_cases(st: _Set, plan: Plan) -> None:
-    """The long holds of one temperature at the creep levels of its phase 2, on the first seed."""
+    """The long holds of one temperature at its long levels (fractions of its phase-1 strength), on the
+    first seed."""
     lv, base = st.levels, st.base
     runs = st.folder / "runs"
     checks = [density_check(runs / st.check_cases[0].name, runs / c.name) for c in st.check_cases[1:]]
@@ -358,7 +368,7 @@ def _long_cases(st: _Set, plan: Plan) -> None:
     hold = plan.long_hold_real / plan.time_scale
     H, v0 = base.packing.specimen_height, base.loading.punch_velocity
     s = plan.seeds[0]
-    for frac in plan.creep_fractions:
+    for frac in plan.long_creep_fractions:
         sig = frac * lv["peak_stress_slowest_Pa"]
         ramp = _ramp(sig, lv["modulus_Pa"], v0 / H, plan)
         name = f"long_creep_{_tag(sig / 1e6)}MPa_seed{s}"

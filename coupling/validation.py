@@ -29,20 +29,25 @@ def select_holdout(experiments: list[Experiment], holdout) -> tuple[list[str], l
     """Mark held-out experiments; returns (held-out names, notes on what could not be held out).
 
     ``holdout=None``: the interior unconfined rate (middle of >= 3 rates) and the middle creep level (of
-    >= 3 levels), all seeds.  Otherwise an iterable of experiment names and/or ``"kind:level"`` selectors
+    >= 3 levels), all seeds; the long holds (``long``) are a family of their own, so the middle of
+    their levels is held out too (a test of the card at hours, where their levels differ from the short
+    holds').  Otherwise an iterable of experiment names and/or ``"kind:level"`` selectors
     (``"rate:0.1"``, ``"creep:2e6"``, ``"relaxation:0.004"``, ``"confined_rate:0.01"``); empty = none.
     """
     notes: list[str] = []
     chosen: set[str] = set()
     if holdout is None:
-        for kind, least in (("rate", 3), ("creep", 3)):
-            levels = sorted({e.level for e in experiments if e.kind == kind and not e.confined})
+        for kind, long, least in (("rate", False, 3), ("creep", False, 3), ("creep", True, 3)):
+            family = [e for e in experiments if e.kind == kind and not e.confined and e.long == long]
+            if long and not family:
+                continue
+            levels = sorted({e.level for e in family})
+            what = f"long {kind}" if long else kind
             if len(levels) >= least:
                 lev = levels[len(levels) // 2]
-                chosen |= {e.name for e in experiments
-                           if e.kind == kind and not e.confined and e.level == lev}
+                chosen |= {e.name for e in family if e.level == lev}
             else:
-                notes.append(f"no {kind} level held out: {len(levels)} unconfined {kind} level(s), "
+                notes.append(f"no {what} level held out: {len(levels)} unconfined {what} level(s), "
                              f"at least {least} needed to keep {least - 1} for the fit")
     else:
         if isinstance(holdout, str):

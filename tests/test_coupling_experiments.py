@@ -37,3 +37,37 @@ def test_quick_experiment_set(tmp_path):
     # a second call finds every run finished and only rebuilds the index
     again = json.loads(run_experiments(None, tmp_path, quick=True, seeds=1, progress=lambda s: None).read_text())
     assert len(again["experiments"]) == len(data["experiments"])
+
+
+def test_ctrl_c_ends_the_experiments_with_one_line_and_a_rerun_goes_on(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA_", "MPI"))}
+    env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    out = tmp_path / "exp"
+    cmd = [sys.executable, "-m", "icebond.coupling.cli", "coupling", "experiments", "--quick", "--seeds", "1",
+           "--out", str(out)]
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines, t_end = [], time.monotonic() + 240
+    while time.monotonic() < t_end:       # the first rate test has finished, the next is under way
+        line = p.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if line.startswith("[batch] 1 done"):
+            break
+    time.sleep(0.5)
+    assert p.poll() is None, lines
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 130, stderr
+    assert "Traceback" not in stderr and stderr.strip().count("\n") == 0
+    assert "icebond coupling experiments: interrupted; finished runs and checkpoints are kept" in stderr
+    assert not (out / "experiments.json").exists()
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stderr
+    assert "finished in an earlier run: skipped" in r.stdout and (out / "experiments.json").is_file()

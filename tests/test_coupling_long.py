@@ -19,7 +19,7 @@ def _plan(**kw) -> Plan:
     # 1 seed, 2 rates, 3 creep levels held 0.004 s, long holds of 4 s real = 0.02 s micro: ~10 small runs
     return Plan(rate_factors=[1.0, 0.25], seeds=[0], creep_fractions=[0.3, 0.5, 0.7], hold_time=0.004,
                 scale=0.54, end_strain=0.02, relaxation=False, confined=False, long=True, long_hold_real=4.0,
-                time_scale=200.0, long_density_scalings=[3.0, 100.0], **kw)
+                time_scale=200.0, long_density_scalings=[3.0, 100.0], long_creep_fractions=[0.2, 0.4, 0.6], **kw)
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +47,12 @@ def test_long_holds_layout_reach_and_cost(long_set):
     assert not any(n.startswith("check_") for n in names)           # the check is not fitted
     longs = [e for e in data["experiments"] if e.get("long")]
     assert len(longs) == 3 and [r["name"] for r in long["runs"]] == [e["name"] for e in longs]
-    short = {e["stress_Pa"]: e for e in data["experiments"] if e["kind"] == "creep" and not e.get("long")}
+    # the long levels are their own fractions of the slowest rate test's peak, and the density check
+    # ran at the middle one (its short hold with the real masses is the reference)
+    peak = data["peak_stress_slowest_Pa"]
+    assert [e["stress_Pa"] / peak for e in longs] == pytest.approx([0.2, 0.4, 0.6], rel=1e-12)
+    ref = load_case(out / "cases" / f"{checks[0]['reference']}.toml")
+    assert ref.loading.target_stress == pytest.approx(0.4 * peak, rel=1e-12) and ref.loading.density_scaling == 1.0
     for e, run in zip(longs, long["runs"]):
         case = load_case(out / "cases" / f"{e['name']}.toml")
         assert case.loading.time_step_control == "adaptive"
@@ -60,10 +65,9 @@ def test_long_holds_layout_reach_and_cost(long_set):
             assert run["final_strain"] >= 0.999 * case.loading.end_strain
         assert run["hold_reached_real_s"] == pytest.approx(200.0 * run["hold_reached_s"], rel=1e-12)
         assert run["steps"] > 0 and run["wall_seconds"] > 0 and run["dt_min_s"] <= run["dt_max_s"]
-        # creep only adds strain: five times the hold ends further than the short hold at the same stress
-        ref = short[e["stress_Pa"]]
-        c_short = np.genfromtxt(out / ref["curve"], delimiter=",", names=True)
-        assert run["final_strain"] > float(c_short["axial_strain"][-1])
+    # creep only adds strain: five times the hold ends further than the short hold at the same stress
+    c_short = np.genfromtxt(out / "runs" / checks[0]["reference"] / "curve.csv", delimiter=",", names=True)
+    assert long["runs"][1]["final_strain"] > float(c_short["strain"][-1])
 
 
 def test_the_fit_reads_long_holds_as_creep_experiments(long_set):
@@ -90,6 +94,13 @@ def test_the_largest_passing_density_scaling_is_chosen():
     assert choose_density_scaling([missing, check(10.0, True)]) == (10.0, {**check(10.0, True)})
     assert choose_density_scaling([missing]) == (1.0, missing)
     assert choose_density_scaling([]) == (1.0, None)
+
+
+def test_long_levels_must_be_distinct_fractions(tmp_path):
+    for bad in ([], [0.1, 0.1], [0.0, 0.1], [0.5, 1.0]):
+        with pytest.raises(ValueError, match=r"Plan.long_creep_fractions = .*expected distinct fractions"):
+            run_experiments(None, tmp_path / "x", plan=Plan(long=True, long_creep_fractions=bad))
+    assert not (tmp_path / "x").exists()
 
 
 def test_density_scaling_ladder_rejects_factors_not_above_one(tmp_path):
@@ -123,7 +134,9 @@ def test_long_options_reject_bad_values(tmp_path, capsys):
     from icebond.coupling import commands
 
     for argv, words in ((["--long-hold", "0"], "--long-hold = 0.0: expected a finite number > 0"),
-                        (["--time-scale", "-1"], "--time-scale = -1.0: expected a finite number > 0")):
+                        (["--time-scale", "-1"], "--time-scale = -1.0: expected a finite number > 0"),
+                        (["--long-levels", "0.05", "1.5"], "--long-levels = 0.05 1.5: expected distinct fractions"),
+                        (["--long-levels", "0.1", "0.1"], "--long-levels = 0.1 0.1: expected distinct fractions")):
         assert commands.main(["experiments", "--out", str(tmp_path / "x"), "--long"] + argv) == 2
         assert words in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
@@ -139,6 +152,11 @@ def test_fit_with_long_holds_compares_the_short_time_card(long_set, tmp_path, ca
     assert "long holds (" in printed and "validity time_s" in printed
     cmp = json.loads((tmp_path / "card_report" / "long_creep.json").read_text())
     assert [r["name"] for r in cmp["holds"]] == [r["name"] for r in data["long"]["runs"]]
+    # the long holds are a family of their own: their middle level is held out, as is the short holds'
+    assert [r["held_out"] for r in cmp["holds"]] == [False, True, False]
+    rep = json.loads((tmp_path / "card_report" / "report.json").read_text())
+    held = set(rep["holdout"]["experiments"])
+    assert cmp["holds"][1]["name"] in held and any(n.startswith("creep_") for n in held)
     v = cmp["validity_time_real_s"]
     # the card's validity reaches as far as its longest fitted curve: here a long hold, beyond the slow
     # rate test that set the short-time card's
