@@ -291,6 +291,23 @@ def _write_reading(out: Path, unit: str, configs, seeds: int, meta: dict, progre
 
 # --- the campaign ---------------------------------------------------------------------------------------
 
+WALL_STATE = ".campaign_wall.json"   # the wall seconds and count of a campaign's invocations so far
+
+
+def _earlier_wall(out: Path) -> tuple[float, int]:
+    """(wall seconds, invocations) of the earlier invocations of the campaign in `out` (0, 0 if none)."""
+    try:
+        d = json.loads((out / WALL_STATE).read_text())
+        return float(d["wall_seconds"]), int(d["invocations"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0.0, 0
+
+
+def _record_wall(out: Path, seconds: float, invocations: int) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / WALL_STATE, {"wall_seconds": seconds, "invocations": invocations})
+
+
 def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, rates=RATES,
                  saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
                  progress=print, *, scale: float | None = None, report: bool = True, comm=None,
@@ -356,13 +373,20 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
             "icebond.micro.presets.scaled_porosity)")
     job.on_root(lambda: _check_existing(out, items, seeds))
 
-    batch = run_items(items, out, ranks_per_case=int(ranks_per_case), comm=job, progress=say,
-                      source=f"{out} (icebond micro paper)")
+    earlier, invocations = _earlier_wall(out)
+    try:
+        batch = run_items(items, out, ranks_per_case=int(ranks_per_case), comm=job, progress=say,
+                          source=f"{out} (icebond micro paper)")
+    finally:   # also on Ctrl-C: the restarted campaign's wall_seconds is the total of its invocations
+        if job.is_root:   # no collective here: the other ranks may be stopping on the same signal
+            _record_wall(out, earlier + time.perf_counter() - t0, invocations + 1)
 
     def finish():
         meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
                 "sand_scale": scales["sand"], "end_strain": end_strain,
-                "wall_seconds": time.perf_counter() - t0, "time_step_control": time_step_control,
+                "wall_seconds": earlier + time.perf_counter() - t0,
+                "wall_seconds_this_invocation": time.perf_counter() - t0, "invocations": invocations + 1,
+                "time_step_control": time_step_control,
                 "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "density_scaled_materials": [m for m in materials if m in density_scaled],
                 "specimen_scale": {m: scales[m] for m in materials},

@@ -669,6 +669,11 @@ def _quick_notes(c: Campaign) -> list[str]:
             "are judged on this small specimen.", ""]
 
 
+def _invocations(meta: dict) -> str:
+    n = meta.get("invocations", 1)
+    return f" over {n} invocations (the campaign was interrupted and restarted)" if n > 1 else ""
+
+
 def _scaling_line(meta: dict) -> str:
     """Which runs had their masses scaled, from campaign.json (summary.json has each run's inertial number)."""
     f = meta.get("density_scaling") or {}
@@ -694,7 +699,7 @@ def write_report(campaign_dir) -> Path:
     counts = {v: sum(s["verdict"] == v for s in statements) for v in ("agrees", "differs", "not run")}
     lines = ["# icebond against Chan et al. (2022): uniaxial compression campaign", "",
              f"- command: `{meta.get('command', '?')}`",
-             f"- wall time: {_float(meta.get('wall_seconds')):.0f} s; seeds: {meta.get('seeds', 1)}; "
+             f"- wall time: {_float(meta.get('wall_seconds')):.0f} s{_invocations(meta)}; seeds: {meta.get('seeds', 1)}; "
              f"creep stress unit: {meta.get('creep_stress_unit', 'Pa')}; quick: {bool(meta.get('quick'))}",
              f"- density scaling: {_scaling_line(meta)}; time step: {meta.get('time_step_control', 'adaptive')}", "",
              "## Results (table.csv)", ""]

@@ -406,3 +406,39 @@ def test_campaign_on_two_ranks(tmp_path_factory):
         assert summary(grouped / "polyethylene_high_100")["ranks"] == 2
         assert summary(out / "polyethylene_high_100")["ranks"] == 1
         assert meta["command"].endswith("--ranks-per-case 2")
+
+
+def test_a_restarted_campaign_reports_the_wall_time_of_all_its_invocations(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA_", "MPI"))}
+    env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+    out = tmp_path / "paper"
+    script = ("import sys\nfrom icebond.micro import campaign\n"
+              "campaign.run_campaign(sys.argv[1], saturations=[100, 75], creep_stress_units=('Pa',), end_strain=0.03,"
+              " materials=['polyethylene'], rates=['high'], scale=0.7, report=True,"
+              " progress=lambda s: print(s, flush=True))\n")
+    p = subprocess.Popen([sys.executable, "-c", script, str(out)], env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    first = p.stdout.readline()
+    assert first.startswith("[paper] 2 runs"), (first, p.stderr.read() if p.poll() is not None else "")
+    time.sleep(0.6)      # into the first case
+    assert p.poll() is None
+    p.send_signal(signal.SIGINT)
+    p.communicate(timeout=120)
+    assert p.returncode != 0 and not (out / "campaign.json").exists()
+    state = json.loads((out / campaign.WALL_STATE).read_text())
+    assert state["invocations"] == 1 and state["wall_seconds"] >= 0.6
+    r = subprocess.run([sys.executable, "-c", script, str(out)], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["invocations"] == 2
+    assert meta["wall_seconds"] == pytest.approx(state["wall_seconds"] + meta["wall_seconds_this_invocation"],
+                                                 abs=0.5)
+    assert meta["wall_seconds"] >= meta["wall_seconds_this_invocation"] + 0.6
+    assert f"- wall time: {meta['wall_seconds']:.0f} s over 2 invocations" in (out / "report.md").read_text()
