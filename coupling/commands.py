@@ -93,19 +93,16 @@ def _experiments(args) -> int:
         check_temperatures(args.temperatures, "--temperatures", MIN_EXPERIMENT_TEMPERATURES)
     from dataclasses import replace
 
-    from .experiments import Plan
+    from .experiments import Plan, check_long_levels
 
     for opt, value in (("--long-hold", args.long_hold), ("--time-scale", args.time_scale)):
         if not (value > 0 and value < float("inf")):
             raise ValueError(f"{opt} = {value!r}: expected a finite number > 0")
     plan = replace(Plan.quick() if args.quick else Plan(), long=args.long, long_hold_real=args.long_hold,
                    time_scale=args.time_scale)
-    if args.long_levels is not None:
-        levels = args.long_levels
-        if not (len(set(levels)) == len(levels) and all(0.0 < f < 1.0 for f in levels)):
-            raise ValueError(f"--long-levels = {' '.join(f'{f:g}' for f in levels)}: expected distinct fractions "
-                             "of the slowest rate test's peak stress, each in (0, 1)")
-        plan = replace(plan, long_creep_fractions=list(levels))
+    if args.long_levels is not None:   # checked here so that the message names the option
+        check_long_levels(args.long_levels, f"--long-levels = {' '.join(f'{f:g}' for f in args.long_levels)}")
+        plan = replace(plan, long_creep_fractions=list(args.long_levels))
     job = world()
     root = job.is_root
     path = run_experiments(args.case, args.out, quick=args.quick, seeds=args.seeds, comm=job,

@@ -172,6 +172,14 @@ def _at_temperature(base: Case, temperature: float) -> Case:
     return case_from_dict(d, source=f"{base.name} at {temperature:g} K", base_dir=base.base_dir)
 
 
+def check_long_levels(levels, shown: str) -> None:
+    """The long holds' levels: distinct fractions in (0, 1) of the slowest rate test's peak stress
+    (ValueError naming ``shown``, the option or key with its value, otherwise)."""
+    if not (levels and len(set(levels)) == len(levels)
+            and all(isinstance(f, (int, float)) and 0.0 < f < 1.0 for f in levels)):
+        raise ValueError(f"{shown}: expected distinct fractions of the slowest rate test's peak stress, each in (0, 1)")
+
+
 def run_experiments(case_path, out, quick: bool = False, seeds: int | None = None, comm=None,
                     progress=print, *, temperatures=None, plan: Plan | None = None) -> Path:
     """Run the whole set into `out`; returns out/experiments.json.
@@ -194,10 +202,8 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
     if plan.long and not all(isinstance(f, (int, float)) and 1.0 < f < math.inf for f in plan.long_density_scalings):
         raise ValueError(f"Plan.long_density_scalings = {plan.long_density_scalings!r}: expected finite factors > 1 "
                          "(the real masses are always the check's reference)")
-    if plan.long and not (plan.long_creep_fractions and len(set(plan.long_creep_fractions)) == len(plan.long_creep_fractions)
-                          and all(isinstance(f, (int, float)) and 0.0 < f < 1.0 for f in plan.long_creep_fractions)):
-        raise ValueError(f"Plan.long_creep_fractions = {plan.long_creep_fractions!r}: expected distinct fractions of "
-                         "the slowest rate test's peak stress in (0, 1)")
+    if plan.long:
+        check_long_levels(plan.long_creep_fractions, f"Plan.long_creep_fractions = {plan.long_creep_fractions!r}")
     if seeds is not None:
         plan = replace(plan, seeds=list(range(int(seeds))))
     out = Path(out)

@@ -382,10 +382,11 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
             _record_wall(out, earlier + time.perf_counter() - t0, invocations + 1)
 
     def finish():
+        elapsed = time.perf_counter() - t0
         meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
                 "sand_scale": scales["sand"], "end_strain": end_strain,
-                "wall_seconds": earlier + time.perf_counter() - t0,
-                "wall_seconds_this_invocation": time.perf_counter() - t0, "invocations": invocations + 1,
+                "wall_seconds": earlier + elapsed, "wall_seconds_this_invocation": elapsed,
+                "invocations": invocations + 1,
                 "time_step_control": time_step_control,
                 "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "density_scaled_materials": [m for m in materials if m in density_scaled],
