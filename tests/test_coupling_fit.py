@@ -359,6 +359,28 @@ def test_nnls_gives_no_modulus_to_a_column_of_negligible_norm():
     assert w[:2] == pytest.approx([2.0, 0.5], rel=1e-10)
 
 
+@pytest.mark.parametrize("scale, kept", [(1e-9, True), (1e-11, False)])
+def test_nnls_keeps_a_small_column_above_the_threshold_and_drops_one_below(scale, kept):
+    """NEGLIGIBLE_COLUMN = 1e-10 of the largest norm: a column 10 x above it is a real (if weak)
+    branch and must get its own modulus back (3.0, to round-off of 1e-16 / 1e-9 of the scaled
+    coefficient); 10 x below it gets none, and the other columns stay the least-squares solution."""
+    from icebond.coupling.fit_branches import _nnls
+
+    rng = np.random.default_rng(5)
+    good = rng.uniform(0.5, 1.0, size=(40, 2))
+    weak = rng.normal(size=40)
+    weak -= good @ np.linalg.lstsq(good, weak, rcond=None)[0]
+    weak /= np.linalg.norm(weak)
+    Phi = np.column_stack([good, scale * weak])
+    y = good @ [2.0, 0.5] + 3.0 * scale * weak
+    w = _nnls(Phi, y)
+    if kept:
+        assert w[2] == pytest.approx(3.0, rel=1e-5)
+    else:
+        assert w[2] == 0.0
+    assert w[:2] == pytest.approx([2.0, 0.5], rel=1e-10)
+
+
 def test_branches_fit_from_confined_tests_alone(tmp_path):
     """No unconfined curve: the moduli and ν are fitted together on the confined ones (variable
     projection); on the law's own data ν within 1e-3 (measured 2e-13) and the curves within 1 %
