@@ -258,11 +258,16 @@ def _mark_fitted_part(e: Experiment) -> None:
         # a servo that can no longer hold the load (specimen failed): stop at the first sample after
         # the hold was reached where the stress is below 80 % of it; the law has no tertiary creep
         held = np.nonzero(e.axial_stress >= 0.9 * e.level)[0]
+        if not held.size:
+            # nothing of a hold to fit (and no glassy modulus to scale its residual by)
+            top = float(np.max(e.axial_stress))
+            raise FitError(f"{e.curve_path}: stress_Pa reaches at most {top:.6g} = {top / e.level:.1%} of the "
+                           f"creep level {e.level:.6g} Pa: expected the hold to reach at least 90 % of it "
+                           "(a specimen that failed under the ramp, or a servo that did not hold the load)")
         e.fit_end = n
-        if held.size:
-            lost = np.nonzero(e.axial_stress[held[0]:] < 0.8 * e.level)[0]
-            if lost.size:
-                e.fit_end = int(held[0] + lost[0])
+        lost = np.nonzero(e.axial_stress[held[0]:] < 0.8 * e.level)[0]
+        if lost.size:
+            e.fit_end = int(held[0] + lost[0])
     else:
         e.fit_end = n
     if e.fit_end < 3:

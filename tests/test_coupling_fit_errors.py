@@ -134,6 +134,21 @@ def test_fit_level_refusals(tmp_path):
         fit_experiments(write(tmp_path / "d"), times=[0.1, -1.0], law="prony-norton")
 
 
+def test_a_creep_test_that_never_reached_its_level_is_refused(tmp_path):
+    """A hold whose stress stays below 90 % of its level (here 89 %, as a servo in a limit cycle left
+    the 0.129 MPa hold at 238 K) has no hold to fit: one line naming the curve, the stress reached and
+    the level, not an overflow of its residual weights deep in the fit."""
+    rows = ROWS.copy()
+    rows[:, 3] = np.minimum(3e6 * T, 0.89 * 2e5)
+    creep = [{"name": "creep_0.2MPa_seed0", "kind": "creep", "seed": 0, "stress_Pa": 2e5, "confined": False,
+              "curve": "c/curve.csv"}]
+    fails(write(tmp_path / "low", experiments=creep, rows=rows), "c/curve.csv", "at most 178000 = 89.0% of the "
+          "creep level 200000 Pa", "at least 90 %")
+    rows[:, 3] = np.minimum(3e6 * T, 0.91 * 2e5)
+    (e,) = load_experiments(write(tmp_path / "held", experiments=creep, rows=rows)).experiments
+    assert e.fit_end == 20
+
+
 def test_lateral_strain_may_be_undefined_after_failure_but_not_where_it_is_fitted(tmp_path):
     # micro writes lateral_strain = nan once the specimen has come apart (after the peak)
     rows = ROWS.copy()

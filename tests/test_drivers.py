@@ -29,6 +29,39 @@ def test_stress_servo_holds_the_target_while_the_specimen_creeps():
     assert e[-1] > e[0] * 1.01
 
 
+def test_stress_servo_holds_a_low_load_on_heavy_particles_without_a_limit_cycle():
+    """0.1 MPa with x 100 masses: the loop's time constant (BAND H strain / v_max) is far shorter than
+    a wave transit of the heavy specimen; at full speed the servo swings the punch between +-v_max and
+    the mean load misses the target (measured before the bound: 38 % low, the punch at +-v_max in the
+    hold). Bounded by TAU_WAVES wave transits it has settled by 20 ms (the integral term at the slower
+    loop): within 0.5 % on average (measured 0.31 %), 1.5 % at most (0.83 %), well below its speed scale."""
+    target = 1.0e5
+    case = small(control="stress", target_stress=target, ramp_time=1e-3, end_time=30e-3, density_scaling=100.0)
+    test = compression.build(case)
+    speeds = []
+    test.sim.add("speed", 10, lambda s: speeds.append((s.time, abs(s.walls.vel[test.punch, 2]))))
+    c = compression.run(case, test=test).curve
+    assert test.servo.v_scale < 0.5 * case.loading.punch_velocity
+    hold = c["time_s"] > 20e-3
+    assert np.mean(c["stress_Pa"][hold]) == pytest.approx(target, rel=5e-3)
+    assert np.max(np.abs(c["stress_Pa"][hold] - target)) < 0.015 * target
+    assert max(v for t, v in speeds if t > 20e-3) < 0.5 * test.servo.v_scale
+
+
+def test_stress_servo_keeps_full_speed_where_the_loop_is_slow_enough(monkeypatch):
+    """Above the bound the servo runs at punch_velocity: the curve is bit for bit the one without it."""
+    from icebond.micro import drivers
+
+    case = dict(control="stress", target_stress=1.0e6, ramp_time=4e-3, end_time=6e-3)
+    test = compression.build(small(**case))
+    bounded = compression.run(small(**case), test=test).curve
+    assert test.servo.v_scale == test.servo.v_max
+    monkeypatch.setattr(drivers, "TAU_WAVES", 0.0)
+    free = compression.run(small(**case)).curve
+    for k in ("stress_Pa", "strain"):
+        np.testing.assert_array_equal(bounded[k], free[k])
+
+
 def test_end_strain_stops_a_creep_test():
     res = compression.run(small(control="stress", target_stress=1.0e6, ramp_time=4e-3, end_time=50e-3,
                                 end_strain=0.012))
