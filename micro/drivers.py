@@ -13,9 +13,11 @@
   punch swinging between +-v_max and the mean load 5-15 % off the target (measured on the 230-particle
   polyethylene specimen at 238 K: tau / t_wave = 0.41 at 0.129 MPa x 10 and 0.44, 0.28 at 0.257 MPa
   x 30, x 100 cycled, the load 12 %, 4 % and 2 % low on average; 0.78, 2.4 and above held). So when
-  the modulus is first known (half the load), the servo's speed scale is lowered from v_max to make
-  tau = TAU_WAVES * t_wave wherever it was shorter (those three then hold the target to 1e-4); above
-  that it stays v_max, and such runs are bit for bit what they were.
+  the modulus is first known (half the load), the proportional band is widened from BAND to make
+  tau = TAU_WAVES * t_wave wherever it was shorter (those three then hold the target to 1e-4); the
+  punch still moves at up to v_max on a large error (a lower speed limit instead slowed the loading
+  itself: x 10 then moved the 0.257 MPa creep curve by 10 % against the real masses). Above the
+  bound the band stays BAND, and such runs are bit for bit what they were.
 * `StrainHold` stops the punch at a strain and keeps it there, for relaxation tests.
 * `LateralProbe` measures the lateral (radial) strain of the particle cloud — the least-squares
   scale factor rho = (1 + eps_lat) rho_0 of the particles that started in the middle third of the
@@ -66,7 +68,7 @@ class StressServo:
         self.target = target_stress
         self.ramp = ramp_time
         self.v_max = v_max
-        self.v_scale = v_max   # the output's full scale: v_max, lower where the loop would cycle
+        self.band = BAND   # the proportional band (of the target force), wider where the loop would cycle
         # built on the whole system (before the domain splits it): the same sum on every rank
         self.mass = float(np.sum(test.sim.p.mass))
         self.meter = WallForceMeter(test.sim)
@@ -87,16 +89,16 @@ class StressServo:
             tau = BAND * sp.height * strain / self.v_max
             tau_min = TAU_WAVES * self.wave_transit_time(f / sp.area / strain)
             if tau < tau_min:
-                self.v_scale = self.v_max * tau / tau_min
+                self.band = BAND * tau_min / tau
                 tau = tau_min
             self.t_i = INTEGRAL_TIMES * tau
-        u = e / (BAND * f_target)
+        u = e / (self.band * f_target)
         if self.t_i is not None:
-            u_i = self.integral / (self.t_i * BAND * f_target)
+            u_i = self.integral / (self.t_i * self.band * f_target)
             if abs(u + u_i) < 1.0:  # anti-windup
                 self.integral += e * steps * sim.dt
-            u += self.integral / (self.t_i * BAND * f_target)
-        sim.walls.vel[k, 2] = -self.v_scale * max(-1.0, min(1.0, u))
+            u += self.integral / (self.t_i * self.band * f_target)
+        sim.walls.vel[k, 2] = -self.v_max * max(-1.0, min(1.0, u))
 
     def wave_transit_time(self, modulus: float) -> float:
         """H sqrt(rho / E), rho the specimen's mass (density scaling included) over its volume."""
@@ -106,14 +108,14 @@ class StressServo:
     def state(self) -> dict:
         return {"servo.integral": np.float64(self.integral),
                 "servo.t_i": np.float64(np.nan if self.t_i is None else self.t_i),
-                "servo.v_scale": np.float64(self.v_scale)}
+                "servo.band": np.float64(self.band)}
 
     def restore(self, data) -> None:
         self.integral = float(data["servo.integral"])
         t_i = float(data["servo.t_i"])
         self.t_i = None if math.isnan(t_i) else t_i
-        # a checkpoint from before the bound: the run goes on as it began, at v_max
-        self.v_scale = float(data["servo.v_scale"]) if "servo.v_scale" in data else self.v_max
+        # a checkpoint from before the bound: the run goes on as it began, with BAND
+        self.band = float(data["servo.band"]) if "servo.band" in data else BAND
 
 
 class StrainHold:
