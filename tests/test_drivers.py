@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from icebond.micro import compression
-from icebond.micro.drivers import LateralProbe
+from icebond.micro.drivers import BAND, LateralProbe
 from icebond.micro.presets import paper_case
 
 
@@ -31,31 +31,32 @@ def test_stress_servo_holds_the_target_while_the_specimen_creeps():
 
 def test_stress_servo_holds_a_low_load_on_heavy_particles_without_a_limit_cycle():
     """0.1 MPa with x 100 masses: the loop's time constant (BAND H strain / v_max) is far shorter than
-    a wave transit of the heavy specimen; at full speed the servo swings the punch between +-v_max and
-    the mean load misses the target (measured before the bound: 38 % low, the punch at +-v_max in the
-    hold). Bounded by TAU_WAVES wave transits it has settled by 20 ms (the integral term at the slower
-    loop): within 0.5 % on average (measured 0.31 %), 1.5 % at most (0.83 %), well below its speed scale."""
+    a wave transit of the heavy specimen; with BAND the servo swings the punch between +-v_max and the
+    mean load misses the target (measured before the bound: 37 % low, the punch at v_max throughout
+    the hold). With the band widened to TAU_WAVES wave transits (8.6 x BAND here) it holds the target
+    from 10 ms on within 1 % on average (measured 0.50 %), 1.5 % at most (0.91 %), the punch below
+    0.2 v_max (0.095): creeping, not cycling."""
     target = 1.0e5
-    case = small(control="stress", target_stress=target, ramp_time=1e-3, end_time=30e-3, density_scaling=100.0)
+    case = small(control="stress", target_stress=target, ramp_time=1e-3, end_time=20e-3, density_scaling=100.0)
     test = compression.build(case)
     speeds = []
     test.sim.add("speed", 10, lambda s: speeds.append((s.time, abs(s.walls.vel[test.punch, 2]))))
     c = compression.run(case, test=test).curve
-    assert test.servo.v_scale < 0.5 * case.loading.punch_velocity
-    hold = c["time_s"] > 20e-3
-    assert np.mean(c["stress_Pa"][hold]) == pytest.approx(target, rel=5e-3)
+    assert test.servo.band > 2.0 * BAND
+    hold = c["time_s"] > 10e-3
+    assert np.mean(c["stress_Pa"][hold]) == pytest.approx(target, rel=1e-2)
     assert np.max(np.abs(c["stress_Pa"][hold] - target)) < 0.015 * target
-    assert max(v for t, v in speeds if t > 20e-3) < 0.5 * test.servo.v_scale
+    assert max(v for t, v in speeds if t > 10e-3) < 0.2 * case.loading.punch_velocity
 
 
-def test_stress_servo_keeps_full_speed_where_the_loop_is_slow_enough(monkeypatch):
-    """Above the bound the servo runs at punch_velocity: the curve is bit for bit the one without it."""
+def test_stress_servo_keeps_its_band_where_the_loop_is_slow_enough(monkeypatch):
+    """Above the bound the band stays BAND: the curve is bit for bit the one without the bound."""
     from icebond.micro import drivers
 
     case = dict(control="stress", target_stress=1.0e6, ramp_time=4e-3, end_time=6e-3)
     test = compression.build(small(**case))
     bounded = compression.run(small(**case), test=test).curve
-    assert test.servo.v_scale == test.servo.v_max
+    assert test.servo.band == BAND
     monkeypatch.setattr(drivers, "TAU_WAVES", 0.0)
     free = compression.run(small(**case)).curve
     for k in ("stress_Pa", "strain"):
