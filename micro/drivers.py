@@ -10,11 +10,13 @@
   tau falls with the stress (tau = BAND H strain / v_max, strain the specimen's at the load), while the
   time a wave needs to cross the specimen, t_wave = H sqrt(rho / E), grows with density scaling: once
   tau is shorter than about t_wave the loop chases its own echo and settles into a limit cycle, the
-  punch swinging between +-v_max and the mean load 5-15 % off the target (measured on the 230-particle
+  punch swinging between +-v_max and the mean load 2-40 % off the target (measured on the 230-particle
   polyethylene specimen at 238 K: tau / t_wave = 0.41 at 0.129 MPa x 10 and 0.44, 0.28 at 0.257 MPa
-  x 30, x 100 cycled, the load 12 %, 4 % and 2 % low on average; 0.78, 2.4 and above held). So when
+  x 30, x 100 cycled, the load 11 % low over the first's hour, 4 % low and 2 % high over 5-10 ms of
+  the others; 0.78, 2.4 and above held). So when
   the modulus is first known (half the load), the proportional band is widened from BAND to make
-  tau = TAU_WAVES * t_wave wherever it was shorter (those three then hold the target to 1e-4); the
+  tau = TAU_WAVES * t_wave wherever it was shorter (the 1-hour holds at 0.086-0.257 MPa then ended
+  within 1e-5 of their levels); the
   punch still moves at up to v_max on a large error (a lower speed limit instead slowed the loading
   itself: x 10 then moved the 0.257 MPa creep curve by 10 % against the real masses). Above the
   bound the band stays BAND, and such runs are bit for bit what they were.
