@@ -439,6 +439,6 @@ def test_a_restarted_campaign_reports_the_wall_time_of_all_its_invocations(tmp_p
     meta = json.loads((out / "campaign.json").read_text())
     assert meta["invocations"] == 2
     assert meta["wall_seconds"] == pytest.approx(state["wall_seconds"] + meta["wall_seconds_this_invocation"],
-                                                 abs=0.5)
+                                                 rel=1e-12)
     assert meta["wall_seconds"] >= meta["wall_seconds_this_invocation"] + 0.6
     assert f"- wall time: {meta['wall_seconds']:.0f} s over 2 invocations" in (out / "report.md").read_text()

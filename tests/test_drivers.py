@@ -63,6 +63,34 @@ def test_stress_servo_keeps_its_band_where_the_loop_is_slow_enough(monkeypatch):
         np.testing.assert_array_equal(bounded[k], free[k])
 
 
+def test_a_widened_servo_band_survives_a_restart(tmp_path):
+    """The band is fixed once, at half the load: a run cut after that and restarted from its checkpoint
+    must go on with the same band (restored at BAND it would cycle again; t_i is restored, so the band
+    is not computed a second time)."""
+    c = small(control="stress", target_stress=1.0e5, ramp_time=1e-3, end_time=6e-3, density_scaling=100.0)
+    test = compression.build(c)
+    test.sim.add_timed("ctrl-c", 0.5 * test.t_end, lambda sim: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):
+        compression.run(c, out=tmp_path / "cut", test=test)
+    assert test.servo.band > 2.0 * BAND          # widened before the cut
+    res = compression.run(small(control="stress", target_stress=1.0e5, ramp_time=1e-3, end_time=6e-3,
+                                density_scaling=100.0), out=tmp_path / "cut", restart=True)
+    assert res.test.servo.band == test.servo.band
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: a restart of a density-scaled run is not bit for bit "
+                                       "(x 100, velocity control: 0.24 % of the peak stress after the cut; x 1 is exact)")
+def test_restart_of_a_density_scaled_run_is_bit_identical(tmp_path):
+    full = compression.run(small(end_time=6e-3, density_scaling=100.0), out=tmp_path / "full")
+    c = small(end_time=6e-3, density_scaling=100.0)
+    test = compression.build(c)
+    test.sim.add_timed("ctrl-c", 0.5 * test.t_end, lambda sim: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):
+        compression.run(c, out=tmp_path / "cut", test=test)
+    compression.run(small(end_time=6e-3, density_scaling=100.0), out=tmp_path / "cut", restart=True)
+    assert (tmp_path / "cut" / "curve.csv").read_bytes() == (tmp_path / "full" / "curve.csv").read_bytes()
+
+
 def test_end_strain_stops_a_creep_test():
     res = compression.run(small(control="stress", target_stress=1.0e6, ramp_time=4e-3, end_time=50e-3,
                                 end_strain=0.012))
