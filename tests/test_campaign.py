@@ -419,14 +419,18 @@ def test_a_restarted_campaign_reports_the_wall_time_of_all_its_invocations(tmp_p
     env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     out = tmp_path / "paper"
     script = ("import sys\nfrom icebond.micro import campaign\n"
-              "campaign.run_campaign(sys.argv[1], saturations=[100, 75], creep_stress_units=('Pa',), end_strain=0.03,"
+              "campaign.run_campaign(sys.argv[1], saturations=[100, 75], creep_stress_units=('Pa',), end_strain=0.1,"
               " materials=['polyethylene'], rates=['high'], scale=0.7, report=True,"
               " progress=lambda s: print(s, flush=True))\n")
     p = subprocess.Popen([sys.executable, "-c", script, str(out)], env=env, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     first = p.stdout.readline()
     assert first.startswith("[paper] 2 runs"), (first, p.stderr.read() if p.poll() is not None else "")
-    time.sleep(0.6)      # into the first case
+    # into the first case (its .partial folder is there), then 0.6 s more: the signal must come while it runs
+    deadline = time.monotonic() + 120
+    while not list(out.glob(".*.partial")) and p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.6)
     assert p.poll() is None
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=120)
