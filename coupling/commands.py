@@ -122,6 +122,7 @@ def _fit(args) -> int:
     from .temperature_set import is_temperature_set
     from .timescale import to_real_time
 
+    _refuse_fit_overwrite(args)
     if is_temperature_set(args.folder):
         return _fit_temperatures(args)
     from .data import load_experiments
@@ -151,6 +152,38 @@ def _fit(args) -> int:
         print(f"long holds ({ends}); validity time_s {v['short_card'][1]:.4g} s -> {v['card'][1]:.4g} s "
               f"(real time at --time-scale {args.time_scale:g}); {paths[1]}")
     return 0
+
+
+def _is_fit_card(path) -> bool:
+    """A card this command wrote: a TOML or JSON card whose [provenance] names the fit's icebond version."""
+    from pathlib import Path
+
+    from icebond.common.schema import InputError, read_json, read_toml
+
+    path = Path(path)
+    try:
+        data = read_json(path, "card") if path.suffix.lower() == ".json" else read_toml(path, "card")
+    except InputError:
+        return False
+    return isinstance(data, dict) and "law" in data and "fit_icebond_version" in (data.get("provenance") or {})
+
+
+def _refuse_fit_overwrite(args) -> None:
+    """The card, its JSON twin and its report folder must not replace an input, nor a file that is not a
+    card of a previous fit (OverwriteError: one line, exit 2)."""
+    from pathlib import Path
+
+    from icebond.common.outputs import files_under, refuse_overwrite
+
+    out = Path(args.out)
+    if out.suffix.lower() == ".json":
+        raise ValueError(f"--out {args.out}: expected a .toml path for the card (the JSON copy goes next to it)")
+    inputs = files_under(Path(args.folder))
+    option = f"--out {args.out}"
+    refuse_overwrite(option, [out, out.with_suffix(".json")], inputs, _is_fit_card,
+                     "a card written by 'icebond coupling fit'")
+    report = out.parent / f"{out.stem}_report"
+    refuse_overwrite(option, files_under(report), inputs, lambda p: True, "")
 
 
 def _fit_temperatures(args) -> int:

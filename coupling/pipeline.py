@@ -66,9 +66,13 @@ wrong type or value stops with one line naming the key, the value and what was e
     allow_extrapolation = false  # run a duration/pressure outside the card's validity (the report says so)
 
 **Stages are reused.** Each stage's inputs hash (its resolved table, the micro case's content, the hash
-of the stage before it, the icebond version) is stored in its folder (``stage.json``) and in
-``DIR/stages.json`` (written atomically). A re-run reuses every stage whose hash did not change and says
-so (changing a ``[macro]`` key re-runs the shaft only); ``--from STAGE`` forces that stage and the ones
+of the stage before it, the icebond version) and the sha256 of every file it wrote are stored in its
+folder (``stage.json``) and in ``DIR/stages.json`` (written atomically). A re-run reuses every stage
+whose inputs hash did not change and whose outputs are as it wrote them, and says so (changing a
+``[macro]`` key re-runs the shaft only). A stage with a missing output runs again, and so does the
+stage that reads its outputs (:data:`READS`); a stage whose outputs were edited or damaged stops the
+pipeline with one line naming the file (exit 2) rather than be mixed with results made from the
+original or silently replaced; ``--from STAGE`` forces that stage and the ones
 after it (the hash does not see changes of the code within one icebond version: after changing the
 micro code, run with ``--from micro``). A stage runs in ``DIR/.STAGE.partial`` and is renamed to
 ``DIR/STAGE`` when complete, so an interrupted pipeline (Ctrl-C, SIGTERM: exit 130) goes on where it
@@ -173,12 +177,62 @@ def _record(folder: Path) -> dict | None:
         return None
 
 
+RESUMABLE = ("micro", "experiments")   # stages that go on from an interrupted run's partial folder
+READS = {"fit": "experiments", "macro": "fit"}   # the stage whose outputs a stage reads
+_RECORDS = ("stage.json", "stage_inputs.json")   # a stage folder's own bookkeeping, not outputs
+
+
+def outputs_manifest(folder: Path) -> dict[str, str]:
+    """sha256 of every file a stage wrote, by its path relative to the stage folder."""
+    import hashlib
+
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file() and p.name not in _RECORDS:
+            h = hashlib.sha256()
+            with open(p, "rb") as fh:
+                for block in iter(lambda: fh.read(1 << 20), b""):
+                    h.update(block)
+            out[p.relative_to(folder).as_posix()] = h.hexdigest()
+    return out
+
+
+def manifest_sha256(manifest: dict) -> str:
+    import hashlib
+
+    return hashlib.sha256(json.dumps(manifest, sort_keys=True).encode()).hexdigest()
+
+
+def _outputs_problem(out: Path, name: str, rec: dict) -> tuple[str, str] | None:
+    """Why a finished stage's outputs cannot be reused: ("missing", why) -> rerun it; ("changed", why)
+    -> refuse (a hand edit is neither silently used nor silently replaced); None: they are as written."""
+    recorded = rec.get("outputs")
+    if not isinstance(recorded, dict):
+        return "missing", "its record holds no hashes of its outputs (written by an older icebond)"
+    now = outputs_manifest(out / name)
+    gone = [f for f in recorded if f not in now]
+    if gone:
+        return "missing", f"{len(gone)} of its output files are missing ({name}/{gone[0]}" + \
+            (f" and {len(gone) - 1} more)" if len(gone) > 1 else ")")
+    edited = [f for f, h in recorded.items() if now[f] != h]
+    if edited:
+        return "changed", f"{name}/{edited[0]}" + (f" and {len(edited) - 1} more files" if len(edited) > 1 else "")
+    return None
+
+
+def _upstream_moved(out: Path, name: str, rec: dict) -> bool:
+    """The stage read outputs of an earlier stage that have since been replaced (that stage ran again)."""
+    up = READS.get(name)
+    if up is None:
+        return False
+    up_rec = _record(out / up)
+    return up_rec is None or up_rec.get("outputs_sha256") != rec.get("upstream_outputs_sha256")
+
+
 def is_done(out: Path, name: str, h: str) -> bool:
     rec = _record(out / name)
-    return rec is not None and rec.get("inputs_sha256") == h
-
-
-RESUMABLE = ("micro", "experiments")   # stages that go on from an interrupted run's partial folder
+    return (rec is not None and rec.get("inputs_sha256") == h and _outputs_problem(out, name, rec) is None
+            and not _upstream_moved(out, name, rec))
 
 
 def _partial_hash(p: Path) -> str | None:
@@ -188,15 +242,27 @@ def _partial_hash(p: Path) -> str | None:
         return None
 
 
-def stage_state(out: Path, name: str, h: str, forced: bool) -> str:
-    """reuse | forced | resume | changed | new."""
+def stage_state(out: Path, name: str, h: str, forced: bool) -> tuple[str, str]:
+    """(state, why): reuse | forced | resume | changed | outputs | upstream | new; raises PipelineError
+    when a finished stage's outputs were edited after it wrote them."""
     if forced:
-        return "forced"
-    if is_done(out, name, h):
-        return "reuse"
+        return "forced", ""
+    rec = _record(out / name)
+    if rec is not None and rec.get("inputs_sha256") == h:
+        problem = _outputs_problem(out, name, rec)
+        if problem is not None and problem[0] == "changed":
+            raise PipelineError(f"[{name}] {problem[1]} changed after the stage wrote it (its sha256 differs from "
+                                f"{name}/stage.json): the report would mix it with results made from the "
+                                f"original; restore it, or run with --from {name} to redo the stage (this "
+                                "replaces the edit)")
+        if problem is not None:
+            return "outputs", problem[1]
+        if _upstream_moved(out, name, rec):
+            return "upstream", f"the {READS[name]} stage it reads ran again since"
+        return "reuse", ""
     if name in RESUMABLE and _partial_hash(out / f".{name}.partial") == h:
-        return "resume"
-    return "changed" if _record(out / name) is not None else "new"
+        return "resume", ""
+    return ("changed", "") if rec is not None else ("new", "")
 
 
 def _partial(out: Path, name: str, h: str, resumable: bool, fresh: bool) -> Path:
@@ -215,7 +281,11 @@ def _finish(out: Path, name: str, partial: Path, h: str, inputs: dict, seconds: 
     """Record the stage in its folder, then put the folder in place in one rename."""
     from icebond.macro.atomic import write_json
 
-    rec = {"stage": name, "inputs_sha256": h, "inputs": inputs, "wall_seconds": seconds, "finished": _now()}
+    manifest = outputs_manifest(partial)
+    rec = {"stage": name, "inputs_sha256": h, "inputs": inputs, "wall_seconds": seconds, "finished": _now(),
+           "outputs_sha256": manifest_sha256(manifest), "outputs": manifest}
+    if name in READS:
+        rec["upstream_outputs_sha256"] = (_record(out / READS[name]) or {}).get("outputs_sha256")
     rec |= extra or {}
     write_json(partial / "stage.json", rec, default=str)
     final = out / name
@@ -419,13 +489,15 @@ def run_pipeline(cfg: Config, out, from_stage: str | None = None, log=print, com
     ran, reused = [], []
     for name in STAGES:
         h = hashes[name]
-        state = job.on_root(lambda: stage_state(out, name, h, name in forced))
+        state, detail = job.on_root(lambda: stage_state(out, name, h, name in forced))
         if state == "reuse":
-            log(f"[{name}] reused: its inputs did not change (inputs hash {h[:12]})")
+            log(f"[{name}] reused: its inputs did not change and its outputs are as it wrote them (inputs hash "
+                f"{h[:12]})")
             reused.append(name)
             continue
         why = {"forced": f"forced by --from {from_stage}", "resume": "going on from an interrupted run",
-               "changed": "its inputs changed", "new": "not run yet"}[state]
+               "changed": "its inputs changed", "new": "not run yet", "outputs": detail,
+               "upstream": detail}[state]
         log(f"[{name}] running: {why} (inputs hash {h[:12]})")
         t0 = time.perf_counter()
         folder = Path(job.on_root(lambda: str(_partial(out, name, h, resumable=name in RESUMABLE,

@@ -64,21 +64,33 @@ elastic moduli, weights and exponents stay; the strength reads σ_f = σ_0 (rate
 without [temperature] is temperature-independent as before, and a run that is given a temperature with
 such a card is refused (naming the card) rather than silently run at the card's unknown temperature.
 
-Any other top-level table (uncertainty, fit, validity, provenance, ...) is kept verbatim in
-``MaterialCard.extra`` and written back out, so a card survives load/save and its provenance reaches
-the macro outputs.  Validation stops at the first problem with one line that names the key, the value
-and what was expected (``CardError``).
+The fit's own tables are typed too (:data:`EXTRA_TABLES`), and kept in ``MaterialCard.extra`` and
+written back out, so a card survives load/save and its provenance reaches the macro outputs:
+
+* ``[validity]`` (the ranges the macro runs are checked against): only the known ranges, each
+  ``[low, high]`` of two finite numbers >= 0 with low <= high (``time_s``, ``stress_Pa``, ``strain``,
+  ``strain_rate_per_s``, ``creep_stress_Pa``, ``relaxation_strain``, ``relaxation_times_s``,
+  ``branch_rates_per_s``), and ``confined_tests`` (true/false). A range written as a string
+  (``time_s = "12 s"``) or with a word in it is refused, never read character by character;
+* ``[provenance]``: ``time_scale`` > 0, ``seeds``, ``n_experiments``, ``temperature_K`` typed, any other
+  key free-form; ``[uncertainty]``, ``[fit_error]``, ``[holdout]``, ``[temperature_fit]``: the fit's
+  report, free-form values with the keys the tools read typed; ``[notes]``: free-form.
+
+Any other top-level table is refused (a misspelt ``[validty]`` would otherwise leave the card without
+its range).  Validation stops at the first problem with one line that names the table, the key, the
+value and what was expected (``CardError``).
 """
 from __future__ import annotations
 
-import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from icebond.common.schema import (InputError, Table, boolean, check_table, integer, list_of, number, read_json,
+                                   read_toml, string, toml_value, value_range)
 
 from . import atomic
 from . import temperature as _temperature
@@ -91,8 +103,32 @@ _OPTIONAL_TABLES = ("prony", "norton", "branches")    # present exactly when the
 _LAW_TABLES = ("elastic", *_OPTIONAL_TABLES, "strength", "temperature")
 
 
-class CardError(ValueError):
+class CardError(InputError):
     """A material card is missing a parameter or holds an inconsistent one (message: one line)."""
+
+
+_RANGE_KEYS = {"time_s": "s", "stress_Pa": "Pa", "strain": "", "strain_rate_per_s": "1/s",
+               "creep_stress_Pa": "Pa", "relaxation_strain": "", "relaxation_times_s": "s",
+               "branch_rates_per_s": "1/s"}
+_REPORT_VALUE = toml_value()
+EXTRA_TABLES = {
+    "validity": Table({**{k: value_range(unit=u) for k, u in _RANGE_KEYS.items()}, "confined_tests": boolean()}),
+    "provenance": Table({"time_scale": number(minimum=0.0, open_min=True),
+                         "seeds": list_of(integer(minimum=0), what="seeds (integers >= 0)", nonempty=False),
+                         "n_experiments": integer(minimum=0),
+                         "temperature_K": number(minimum=0.0, open_min=True, unit="K"),
+                         **{k: string() for k in ("case", "case_sha256", "icebond_version", "fit_icebond_version",
+                                                  "date", "experiments_folder", "experiments_sha256", "method",
+                                                  "time_scale_note")}},
+                        rest=_REPORT_VALUE),
+    "holdout": Table({"experiments": list_of(string(), what="experiment names", nonempty=False),
+                      "target_rms": number(minimum=0.0), "max_rms": number(minimum=0.0),
+                      "within_target": boolean()}, rest=_REPORT_VALUE),
+    "fit_error": Table({"metric": string(), "max": number(minimum=0.0)}, rest=_REPORT_VALUE),
+    "uncertainty": Table({"method": string()}, rest=_REPORT_VALUE),
+    "temperature_fit": Table(rest=_REPORT_VALUE),
+    "notes": Table(rest=_REPORT_VALUE),
+}
 
 
 @dataclass(frozen=True)
@@ -265,6 +301,24 @@ class MaterialCard:
         extra = {k: v for k, v in data.items() if k != "law" and k not in _LAW_TABLES}
         return cls(law, elastic, prony, norton, strength, extra, source, branches, temperature)
 
+    @staticmethod
+    def typed_extra(extra: dict, source: str) -> dict:
+        """The fit's tables checked against :data:`EXTRA_TABLES` (converted: ranges as lists of floats)."""
+        out = {}
+        for key, value in extra.items():
+            if key == "law" or key in _LAW_TABLES:
+                raise CardError(f"{source}: extra entry {key!r}: expected a table whose name is not one of "
+                                "the law's tables")
+            if key not in EXTRA_TABLES:
+                import difflib
+
+                near = difflib.get_close_matches(key, list(EXTRA_TABLES), n=1)
+                raise CardError(f"{source}: unknown table [{key}]{f' (did you mean [{near[0]}]?)' if near else ''}; "
+                                f"expected the law's tables ({', '.join(_LAW_TABLES)}) or "
+                                f"{', '.join(EXTRA_TABLES)} (free-form information goes into [notes])")
+            out[key] = check_table(value, EXTRA_TABLES[key], key, source, CardError)
+        return out
+
     def to_dict(self) -> dict:
         out: dict[str, Any] = {"law": self.law,
                                "elastic": {"youngs_modulus": self.elastic.youngs_modulus,
@@ -304,16 +358,8 @@ class MaterialCard:
 def load_card(path) -> MaterialCard:
     """Read a card from ``.toml`` or ``.json`` (chosen by suffix; anything else is read as TOML)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CardError(f"{path}: cannot read the card ({exc.strerror or exc})") from None
-    try:
-        data = json.loads(text) if path.suffix.lower() == ".json" else tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
-        raise CardError(f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'TOML'}: "
-                        f"{exc}") from None
-    return MaterialCard.from_dict(data, source=str(path))
+    read = read_json if path.suffix.lower() == ".json" else read_toml
+    return MaterialCard.from_dict(read(path, "card", CardError), source=str(path))
 
 
 # -- validation ------------------------------------------------------------------------------------
@@ -444,10 +490,8 @@ def _validate(card: MaterialCard) -> None:
         bad = _temperature.problems(card.temperature)
         if bad is not None:
             _fail(card, *bad)
-    for key, value in card.extra.items():
-        if key == "law" or key in _LAW_TABLES or not isinstance(value, dict):
-            raise CardError(f"{card.source}: extra entry {key!r} = {value!r}: expected a table whose "
-                            "name is not one of the law's tables")
+    # checked, and stored as checked (a range given as a tuple or with ints reads back as the card writes it)
+    object.__setattr__(card, "extra", MaterialCard.typed_extra(card.extra, card.source))
 
 
 def __getattr__(name):

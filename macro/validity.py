@@ -49,11 +49,8 @@ class ValidityReport:
 
 
 def _upper(ranges: dict | None, key: str) -> float | None:
-    v = (ranges or {}).get(key)
-    try:
-        return float(v[1])
-    except (TypeError, IndexError, ValueError):
-        return None
+    v = (ranges or {}).get(key)   # the card's schema made every range [low, high] of finite floats
+    return None if v is None else v[1]
 
 
 def request_problems(ranges: dict | None, duration: float, stress_Pa: float | None = None) -> list[str]:

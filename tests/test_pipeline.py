@@ -157,6 +157,43 @@ def test_from_fit_reruns_the_fit_and_the_shaft_to_the_same_result(base, config, 
     assert result_part(out / "report.html") == result_part(base / "report.html")
 
 
+@pytest.mark.parametrize("edit", ["youngs_modulus", "corrupt"])
+def test_an_edited_stage_output_is_refused_not_mixed(edit, base, config, tmp_path, capsys):
+    """A hand-edited (or broken) card is neither used beside shaft results made with the original, nor
+    silently replaced: one line naming the file and the way out, exit 2, nothing rerun."""
+    out = copy_of(base, tmp_path)
+    card = out / "fit" / "card.toml"
+    text = card.read_text()
+    if edit == "corrupt":
+        card.write_text(text[: len(text) // 2] + "\n[[[")
+    else:
+        e = tomllib.loads(text)["elastic"]["youngs_modulus"]
+        card.write_text(text.replace(f"youngs_modulus = {e!r}", f"youngs_modulus = {2 * e!r}", 1))
+        assert card.read_text() != text
+    assert pipeline.main([str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[fit] fit/card.toml changed after the stage wrote it" in err[0], err
+    assert "--from fit" in err[0]
+    assert result_part(out / "report.md") == result_part(base / "report.md")   # the old report stays
+    assert (out / "macro" / "macro.json").read_bytes() == (base / "macro" / "macro.json").read_bytes()
+
+
+@pytest.mark.parametrize("gone,ran", [("macro/shaft/fields.pvd", "macro"), ("micro/curve.csv", "micro"),
+                                      ("fit/plots/report.txt", "fit, macro")])
+def test_a_missing_stage_output_reruns_that_stage_and_what_reads_it(gone, ran, base, config, tmp_path, capsys):
+    out = copy_of(base, tmp_path)
+    (out / gone).unlink()
+    assert pipeline.main([str(config), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    stage = gone.split("/")[0]
+    assert f"[{stage}] running: 1 of its output files are missing ({gone})" in printed
+    assert printed.rstrip().splitlines()[-1].split("ran: ")[1].startswith(f"{ran};")
+    if ran == "fit, macro":   # the shaft read the card the fit replaced
+        assert "[macro] running: the fit stage it reads ran again since" in printed
+    assert (out / gone).is_file()
+    assert result_part(out / "report.md") == result_part(base / "report.md")
+
+
 def test_a_duration_outside_the_cards_validity_is_refused_naming_the_key(base, config, tmp_path, capsys):
     out = copy_of(base, tmp_path)
     t_max = tomllib.loads((base / "fit" / "card.toml").read_text())["validity"]["time_s"][1]
