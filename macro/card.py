@@ -76,8 +76,9 @@ written back out, so a card survives load/save and its provenance reaches the ma
   key free-form; ``[uncertainty]``, ``[fit_error]``, ``[holdout]``, ``[temperature_fit]``: the fit's
   report, free-form values with the keys the tools read typed; ``[notes]``: free-form.
 
-Any other top-level table is refused (a misspelt ``[validty]`` would otherwise leave the card without
-its range).  Validation stops at the first problem with one line that names the table, the key, the
+Any other top-level table is carried along free-form (its values anything TOML holds), unless its
+name is close to a typed table's: a misspelt ``[validty]`` would leave the card without its range, so
+it is refused with a "did you mean".  Validation stops at the first problem with one line that names the table, the key, the
 value and what was expected (``CardError``).
 """
 from __future__ import annotations
@@ -129,6 +130,7 @@ EXTRA_TABLES = {
     "temperature_fit": Table(rest=_REPORT_VALUE),
     "notes": Table(rest=_REPORT_VALUE),
 }
+_FREE_TABLE = Table(rest=_REPORT_VALUE)   # any other table: carried along, free-form
 
 
 @dataclass(frozen=True)
@@ -312,11 +314,11 @@ class MaterialCard:
             if key not in EXTRA_TABLES:
                 import difflib
 
-                near = difflib.get_close_matches(key, list(EXTRA_TABLES), n=1)
-                raise CardError(f"{source}: unknown table [{key}]{f' (did you mean [{near[0]}]?)' if near else ''}; "
-                                f"expected the law's tables ({', '.join(_LAW_TABLES)}) or "
-                                f"{', '.join(EXTRA_TABLES)} (free-form information goes into [notes])")
-            out[key] = check_table(value, EXTRA_TABLES[key], key, source, CardError)
+                near = difflib.get_close_matches(key, [*EXTRA_TABLES, *_LAW_TABLES], n=1, cutoff=0.75)
+                if near:   # a misspelt [validity] would leave the card without its range: refuse it
+                    raise CardError(f"{source}: unknown table [{key}] (did you mean [{near[0]}]?); the typed "
+                                    f"tables are {', '.join((*_LAW_TABLES, *EXTRA_TABLES))}")
+            out[key] = check_table(value, EXTRA_TABLES.get(key, _FREE_TABLE), key, source, CardError)
         return out
 
     def to_dict(self) -> dict:
