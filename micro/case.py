@@ -60,6 +60,8 @@ class WallMaterial:
 BREAKAGE_CRITERIA = ("normal", "shear", "strain")
 CREEP_STRESS_UNITS = {"Pa": 1.0, "MPa": 1.0e6}
 TIME_STEP_CONTROLS = ("fixed", "adaptive")
+STRESS_SIGNS = ("stress", "total_strain")
+CREEP_INTEGRATIONS = ("exact", "explicit")
 
 
 @dataclass
@@ -86,6 +88,10 @@ class BondMaterial:
     activation_energy: float | list = field(default_factory=lambda: [6.0e4, 1.15e5])
     activation_switch_temperature: float = 263.15
     strength_temperature_coefficient: float = 0.0  # 1/K; strengths x (1 + c (T_ref - T)); 0: off
+    # where the paper is silent, what its code (MUSEN's ModelSBCreep) can do (docs/musen_parity.md):
+    tangential_yield: bool = False      # cap tau at yield_strength as well (MUSEN's TANGENTIAL_YIELD)
+    stress_sign: str = "stress"         # Eq. 13's tension/compression: by the stress, or "total_strain" (MUSEN)
+    creep_integration: str = "exact"    # "exact" within each step, or MUSEN's "explicit" update
 
     def check(self, t):
         t.positive("youngs_modulus")
@@ -113,6 +119,8 @@ class BondMaterial:
         if not ((_is_number(q) and q >= 0) or (pair and min(q) >= 0)):
             t.fail("activation_energy", q, "an activation energy >= 0 in J/mol, or a pair [Q_cold, Q_warm] "
                    "(below / above activation_switch_temperature)")
+        t.choice("stress_sign", list(STRESS_SIGNS))
+        t.choice("creep_integration", list(CREEP_INTEGRATIONS))
         if not math.isfinite(self.strength_temperature_coefficient):
             t.fail("strength_temperature_coefficient", self.strength_temperature_coefficient, "a finite number in 1/K")
 
@@ -313,7 +321,7 @@ TABLES = {
 # the keys added after case digests were first recorded (see Case.digest)
 DIGEST_NEUTRAL_KEYS = {
     "bond_material": ("reference_temperature", "activation_energy", "activation_switch_temperature",
-                      "strength_temperature_coefficient"),
+                      "strength_temperature_coefficient", "tangential_yield", "stress_sign", "creep_integration"),
     "loading": ("temperature",),
 }
 REQUIRED_TABLES = ("particle_material", "wall_material", "bond_material", "packing", "bonding", "loading")

@@ -225,7 +225,9 @@ def bond_params(case: Case) -> CreepBondParams:
         normal_strength=bm.normal_strength * strength if "normal" in on else math.inf,
         shear_strength=bm.shear_strength * strength if "shear" in on else math.inf,
         fracture_strain=bm.fracture_strain if "strain" in on else math.inf,
-        fracture_strain_compressive=bm.fracture_strain_compressive if "strain" in on else math.inf)
+        fracture_strain_compressive=bm.fracture_strain_compressive if "strain" in on else math.inf,
+        tangential_yield=bm.tangential_yield, stress_sign_by_strain=bm.stress_sign == "total_strain",
+        explicit_creep=bm.creep_integration == "explicit")
 
 
 def contact_table(case: Case) -> np.ndarray:

@@ -55,13 +55,22 @@ from .interface import bond_forces, implements
 from .scatter import add_pair_force
 
 # Indices into the packed parameter vector the kernel takes (numba treats module ints as constants).
-P_E, P_G, P_A, P_M, P_SY, P_SY_C, P_SMAX, P_TMAX, P_EMAX, P_EMAX_C = range(10)
-N_PARAMS = 10
+(P_E, P_G, P_A, P_M, P_SY, P_SY_C, P_SMAX, P_TMAX, P_EMAX, P_EMAX_C, P_TY, P_TY_C, P_SIGN_STRAIN,
+ P_EXPLICIT) = range(14)
+N_PARAMS = 14
 
 
 @dataclass(frozen=True)
 class CreepBondParams:
-    """Bond material. Strengths set to inf switch that criterion off; yield_strength inf = no yield."""
+    """Bond material. Strengths set to inf switch that criterion off; yield_strength inf = no yield.
+
+    tangential_yield: tau is capped at the yield strength too (x yield_compression_ratio while the
+    bond is in compression), by scaling the shear displacement (MUSEN's TANGENTIAL_YIELD).
+    stress_sign_by_strain: the stress criterion (Eq. 13) takes the normal stress as +|sigma| when the
+    total strain is positive and -|sigma| otherwise (MUSEN), instead of the sign of sigma itself.
+    explicit_creep: MUSEN's creep numerics - the force from the (capped) stress, then the explicit
+    update eps_cr += dt A |sigma|^m sign(sigma) and |u_t| -= dt A tau^m L0 - instead of the exact
+    integration within the step (module docstring)."""
 
     youngs_modulus: float
     poisson: float
@@ -73,6 +82,9 @@ class CreepBondParams:
     shear_strength: float = math.inf
     fracture_strain: float = math.inf
     fracture_strain_compressive: float = math.inf
+    tangential_yield: bool = False
+    stress_sign_by_strain: bool = False
+    explicit_creep: bool = False
 
     @property
     def shear_modulus(self) -> float:
@@ -90,6 +102,10 @@ class CreepBondParams:
         p[P_TMAX] = self.shear_strength
         p[P_EMAX] = self.fracture_strain
         p[P_EMAX_C] = self.fracture_strain_compressive
+        p[P_TY] = self.yield_strength if self.tangential_yield else math.inf
+        p[P_TY_C] = self.yield_strength * self.yield_compression_ratio if self.tangential_yield else math.inf
+        p[P_SIGN_STRAIN] = 1.0 if self.stress_sign_by_strain else 0.0
+        p[P_EXPLICIT] = 1.0 if self.explicit_creep else 0.0
         return p
 
 
@@ -391,7 +407,12 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
     tmax = params[P_TMAX]
     emax = params[P_EMAX]
     emax_c = params[P_EMAX_C]
+    ty = params[P_TY]
+    ty_c = params[P_TY_C]
+    sign_by_strain = params[P_SIGN_STRAIN] != 0.0
+    explicit = params[P_EXPLICIT] != 0.0
     iE = 1.0 / E
+    a_dt = A * dt
     kn_dt = E * A * dt
     kt_dt = G * A * dt
     sn_split, sn_gone = creep_thresholds(kn_dt, m)
@@ -455,24 +476,53 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         # normal: elastic predictor, yield return, creep (split or loaded step, module docstring)
         eps = (L - l0) * il0
         sig = E * (eps - eps_cr[k])
+        compressed = sig < 0.0
         if sig > sy:
             sig = sy
         elif sig < -sy_c:
             sig = -sy_c
-        if A > 0.0:
+        # explicit (MUSEN): the force takes the capped stress, the creep strain moves after it
+        creep_step = 0.0
+        if explicit:
+            creep_step = a_dt * abs(sig) ** m
+            if sig <= 0.0:
+                creep_step = -creep_step
+        elif A > 0.0:
             sig = creep_normal(sig, sigma_n[k], kn_dt, m, E * (abs(eps) + abs(eps_cr[k])), sn_split, sn_gone)
-        # tangential creep shrinks |u_t| (Eq. 10-11, in the same two ways)
+        # tangential: predictor, optional yield cap (radial return of u_t), creep shrinks |u_t| (Eq. 10-11)
         tx = ux + dux
-        ty = uy + duy
+        ty_ = uy + duy
         tz = uz + duz
-        umag = math.sqrt(tx * tx + ty * ty + tz * tz)
+        umag = math.sqrt(tx * tx + ty_ * ty_ + tz * tz)
         tau = umag * G * il0
-        if umag > 0.0 and A > 0.0:
+        cap = ty_c if compressed else ty
+        if tau > cap:
+            scale = cap / tau
+            tx *= scale
+            ty_ *= scale
+            tz *= scale
+            dux = tx - ux
+            duy = ty_ - uy
+            duz = tz - uz
+            umag *= scale
+            tau = cap
+        if explicit:
+            if umag > 0.0:   # not clamped: a step that creeps more than |u_t| reverses it, as in MUSEN
+                scale = 1.0 - a_dt * tau ** m * l0 / umag
+                ux = tx * scale
+                uy = ty_ * scale
+                uz = tz * scale
+                tau = math.sqrt(ux * ux + uy * uy + uz * uz) * G * il0
+            else:
+                ux = tx
+                uy = ty_
+                uz = tz
+        elif umag > 0.0 and A > 0.0:
             if creeps_little(tau, kt_dt, m, st_split):
                 tau_new = relax_at(tau, relative_creep(tau, kt_dt, m), m)
                 scale = tau_new / tau
                 ux = tx * scale
-                uy = ty * scale
+                uy = ty_ * scale
                 uz = tz * scale
                 tau = tau_new
             else:   # loaded step on the shear displacement: r = the carried old one, relaxed
@@ -492,18 +542,23 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
                 tau = math.sqrt(ux * ux + uy * uy + uz * uz) * G * il0
         else:
             ux = tx
-            uy = ty
+            uy = ty_
             uz = tz
         ab = area[k]
         rb = radius_b[k]
         mbmag = math.sqrt(gx * gx + gy * gy + gz * gz)
         iI = 1.0 / I
-        if (sig + mbmag * rb * iI >= smax or tau + abs(torsion) * rb * 0.5 * iI >= tmax
+        sig_n = sig
+        if sign_by_strain:   # tension or compression by the total strain (MUSEN)
+            sig_n = abs(sig) if eps > 0.0 else -abs(sig)
+        if (sig_n + mbmag * rb * iI >= smax or tau + abs(torsion) * rb * 0.5 * iI >= tmax
                 or eps >= emax or eps <= -emax_c):
             broken[k] = True
             n_broke += 1
             continue
         eps_cr[k] = eps - sig * iE
+        if explicit:
+            eps_cr[k] += creep_step
         sigma_n[k] = sig
         ut[k, 0] = ux
         ut[k, 1] = uy
@@ -597,8 +652,25 @@ def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_
     torsion = mt[idx] - wn * dt * G * 2 * I / l0
     g = g - (wr - wn[:, None] * n) * (dt * E * I / l0)[:, None]
     eps = (L - l0) / l0
-    sig = np.clip(E * (eps - eps_cr[idx]), -params[P_SY_C], params[P_SY])
-    if A > 0:
+    trial = E * (eps - eps_cr[idx])
+    sig = np.clip(trial, -params[P_SY_C], params[P_SY])
+    u_trial = u + du
+    tau_trial = np.linalg.norm(u_trial, axis=1) * G / l0
+    cap = np.where(trial < 0.0, params[P_TY_C], params[P_TY])
+    over = tau_trial > cap
+    u_trial[over] *= (cap[over] / tau_trial[over])[:, None]
+    du = u_trial - u
+    explicit = params[P_EXPLICIT] != 0.0
+    creep_step = np.zeros_like(sig)
+    if explicit:
+        creep_step = np.where(sig > 0.0, 1.0, -1.0) * A * dt * np.abs(sig) ** m
+        um = np.linalg.norm(u_trial, axis=1)
+        tau_c = um * G / l0
+        factor = np.ones_like(um)
+        moving = um > 0
+        factor[moving] = 1.0 - A * dt * tau_c[moving] ** m * l0[moving] / um[moving]
+        u = u_trial * factor[:, None]
+    elif A > 0:
         s_old = sigma_n[idx]
         d = sig - s_old
         load = np.abs(d) > ROUNDOFF * E * (np.abs(eps) + np.abs(eps_cr[idx]))
@@ -611,13 +683,14 @@ def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_
         u = u + du
     tau = np.linalg.norm(u, axis=1) * G / l0
     ab, rb = area[idx], radius_b[idx]
-    brk = ((sig + np.linalg.norm(g, axis=1) * rb / I >= params[P_SMAX])
+    sig_n = np.where(eps > 0.0, np.abs(sig), -np.abs(sig)) if params[P_SIGN_STRAIN] != 0.0 else sig
+    brk = ((sig_n + np.linalg.norm(g, axis=1) * rb / I >= params[P_SMAX])
            | (tau + np.abs(torsion) * rb / (2 * I) >= params[P_TMAX])
            | (eps >= params[P_EMAX]) | (eps <= -params[P_EMAX_C]))
     broken[idx[brk]] = True
     ok = ~brk
     k = idx[ok]
-    eps_cr[k] = (eps - sig / E)[ok]
+    eps_cr[k] = (eps - sig / E + creep_step)[ok]
     sigma_n[k] = sig[ok]
     ut[k], mb[k], mt[k], n_prev[k] = u[ok], g[ok], torsion[ok], n[ok]
     kt = (G * ab / l0)[:, None]
