@@ -208,7 +208,7 @@ def _check_out(out: str) -> None:
 
 def _case(args) -> int:
     from .case import case_to_toml
-    from .presets import DEFAULT_END_STRAIN, paper_case
+    from .presets import DEFAULT_END_STRAIN, paper_case, unreported_settings
 
     case = paper_case(args.material, args.rate, args.saturation, scale=args.scale, seed=args.seed,
                       end_strain=DEFAULT_END_STRAIN if args.end_strain is None else args.end_strain)
@@ -228,6 +228,10 @@ def _case(args) -> int:
                 "(icebond.micro.presets.scaled_porosity)")
         sys.stdout.write(f"# {note}\n")
         print(f"icebond micro case: note: {note}", file=sys.stderr)
+    sys.stdout.write("# settings the paper does not report (micro/data/paper.toml [unreported]):\n")
+    for dotted, entry in unreported_settings().items():
+        shown = repr(entry["value"]) if "value" in entry else "(case default)"
+        sys.stdout.write(f"#   {dotted} = {shown}: {entry['source']}\n")
     sys.stdout.write(case_to_toml(case))
     return 0
 

@@ -82,11 +82,22 @@ def paper_case(material: str = "polyethylene", rate: str = "high", saturation: i
             specimen_diameter=d["specimen"]["diameter"] * scale, specimen_height=d["specimen"]["height"] * scale,
             particle_diameter=m["particle_diameter"], porosity=porosity, seed=seed),
         # lgen_min defaults to -max_overlap: the pairs the generator left touching are bonded too
-        bonding=Bonding(lgen_max=m["lgen_max"][sat], contact_between_bonded=True),
+        bonding=Bonding(lgen_max=m["lgen_max"][sat]),
         loading=Loading(punch_velocity=d["punch_velocity"][rate], end_strain=end_strain),
         output=Output(),
     )
+    for dotted, entry in d["unreported"].items():   # what the paper leaves out, explicitly (paper.toml)
+        if "value" not in entry:
+            continue
+        table, key = dotted.split(".")
+        value = entry["value"]
+        setattr(getattr(case, table), key, list(value) if isinstance(value, list) else value)
     return case.validate("paper case")
+
+
+def unreported_settings() -> dict[str, dict]:
+    """The settings the paper does not report: {"table.key": {"value": ..., "source": ...}} (paper.toml)."""
+    return paper_data()["unreported"]
 
 
 def default_case() -> Case:

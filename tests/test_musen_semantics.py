@@ -138,3 +138,43 @@ def test_kernel_equals_numpy_reference_with_musen_settings(explicit, tangential_
         assert capped.max() <= 2.0 * 3e4 * (1 + 1e-12)
     for a, c in [(f1, f2), (b1.ut, b2.ut), (b1.eps_cr, b2.eps_cr), (b1.sigma_n, b2.sigma_n)]:
         np.testing.assert_allclose(a, c, rtol=2e-6, atol=1e-12 * np.abs(c).max())
+
+
+def test_the_paper_presets_state_every_setting_the_paper_leaves_out():
+    """Every [unreported] entry of micro/data/paper.toml has a source and is what paper_case uses; the
+    MUSEN settings the paper does not report are all among them."""
+    from icebond.micro.presets import MATERIALS, paper_case, unreported_settings
+
+    table = unreported_settings()
+    for key in ("yield_strength", "yield_compression_ratio", "tangential_yield", "fracture_strain",
+                "fracture_strain_compressive", "breakage", "stress_sign", "creep_integration", "creep_stress_unit"):
+        assert f"bond_material.{key}" in table, key
+    for material in MATERIALS:
+        case = paper_case(material, "low", 75)
+        for dotted, entry in table.items():
+            assert len(entry["source"]) > 20, dotted
+            if "value" in entry:
+                section, key = dotted.split(".")
+                assert getattr(getattr(case, section), key) == entry["value"], (material, dotted)
+
+
+def test_a_case_with_musen_semantics_runs_from_its_toml(tmp_path):
+    """The MUSEN keys of a case file reach the kernel's parameters; a bad value is one line naming it."""
+    from icebond.micro.case import CaseError, case_from_dict, case_to_toml, load_case
+    from icebond.micro.compression import bond_params
+    from icebond.micro.laws.creep_bond import P_EXPLICIT, P_SIGN_STRAIN, P_TY, P_TY_C
+    from icebond.micro.presets import paper_case
+
+    d = paper_case("polyethylene", "high", 100).to_dict()
+    d["bond_material"].update(tangential_yield=True, stress_sign="total_strain", creep_integration="explicit",
+                              yield_strength=2.0e6, yield_compression_ratio=2.0, fracture_strain=0.1,
+                              breakage=["strain"])
+    path = tmp_path / "musen.toml"
+    path.write_text(case_to_toml(case_from_dict(d)))
+    p = bond_params(load_case(path)).packed()
+    assert p[P_EXPLICIT] == 1.0 and p[P_SIGN_STRAIN] == 1.0 and p[P_TY] == 2.0e6 and p[P_TY_C] == 4.0e6
+    for key, bad in (("stress_sign", "strain"), ("creep_integration", "implicit")):
+        d2 = {k: dict(v) if isinstance(v, dict) else v for k, v in d.items()}
+        d2["bond_material"][key] = bad
+        with pytest.raises(CaseError, match=f"{key} = '{bad}'"):
+            case_from_dict(d2)
