@@ -63,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from .batch import BatchItem, run_items
-from .case import TIME_STEP_CONTROLS, Case, CaseError
+from .case import TIME_STEP_CONTROLS, Case, CaseError, with_overrides
 from .output import write_csv, write_json
 from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS, paper_case, paper_data
 
@@ -106,10 +106,11 @@ def rate_density_scaling(density_scaling: float, rate: str) -> float:
 
 def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scale: float = 1.0,
                   unit: str = "Pa", end_strain: float = DEFAULT_END_STRAIN, density_scaling: float = 1.0,
-                  time_step_control: str = "adaptive") -> Case:
+                  time_step_control: str = "adaptive", overrides: dict | None = None) -> Case:
     """One run of the campaign: the paper case with the campaign's overrides (module docstring);
     time_step_control="fixed" keeps the paper case's worst-case step (the reference the adaptive step
-    is checked against, docs/paper/README.md)."""
+    is checked against, docs/paper/README.md). overrides: dotted case keys set last (a calibrated
+    set, another creep numerics: ``icebond micro paper --set/--overrides``)."""
     case = paper_case(material, rate, saturation, scale=scale, seed=seed, end_strain=end_strain)
     case.loading.density_scaling = rate_density_scaling(density_scaling, rate)
     case.loading.time_step_control = time_step_control
@@ -118,12 +119,20 @@ def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scal
     case.output.vtk_frames = VTK_FRAMES
     case.output.curve_points = CURVE_POINTS
     case.output.progress = False  # as the farm runs it (so the case digest is the one it records)
+    if overrides:
+        case = with_overrides(case, overrides, source=f"campaign overrides for {material}")
     return case.validate("campaign case")
+
+
+def material_overrides(overrides: dict | None, material: str) -> dict:
+    """The dotted keys for one material from {"*": {...}, material: {...}} (the material's win)."""
+    overrides = overrides or {}
+    return {**overrides.get("*", {}), **overrides.get(material, {})}
 
 
 def campaign_items(materials, rates, saturations, seeds: int, units, scales: dict,
                    end_strain: float, density_scaling: float = 1.0, density_scaled=MATERIALS,
-                   time_step_control: str = "adaptive") -> list[BatchItem]:
+                   time_step_control: str = "adaptive", overrides: dict | None = None) -> list[BatchItem]:
     items = []
     for unit in units:
         for m in materials:
@@ -133,7 +142,8 @@ def campaign_items(materials, rates, saturations, seeds: int, units, scales: dic
                         name = run_name(m, r, s, k, seeds, unit)
                         case = campaign_case(m, r, s, seed=k, scale=scales[m], unit=unit, end_strain=end_strain,
                                              density_scaling=density_scaling if m in density_scaled else 1.0,
-                                             time_step_control=time_step_control)
+                                             time_step_control=time_step_control,
+                                             overrides=material_overrides(overrides, m))
                         case.name = name
                         items.append(BatchItem(name, case))
     return items
@@ -312,7 +322,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
                  saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
                  progress=print, *, scale: float | None = None, report: bool = True, comm=None,
                  command: str | None = None, density_scaling: float = 1.0, density_scaled=MATERIALS,
-                 time_step_control: str = "adaptive", ranks_per_case: int = 1) -> dict:
+                 time_step_control: str = "adaptive", ranks_per_case: int = 1, overrides: dict | None = None) -> dict:
     """Run the campaign into `out` (module docstring) and write its tables, campaign.json and report.
 
     creep_stress_units: ("Pa", "MPa") (or "both"), ("Pa",) or ("MPa",). scale: specimen scale of
@@ -320,6 +330,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     counts then differ from the paper's). report=False skips report.md. Every rank of mpiexec calls
     it and gets the same dict: the farm's report ("batch"), "failed" run names, per reading the
     table path, rows and missing configurations ("readings"), "report" (path or None), "wall_seconds".
+    overrides: {"*": {dotted key: value}, material: {...}}, set on every case (of that material) last.
     ranks_per_case: the farm's group size (micro.batch.run_items): 2 runs each case domain-decomposed
     over 2 ranks, one case after the other, so every case finishes in about half the time (0.81 of
     the ideal for full-size sand on this machine: README, "The paper's campaign", with its command)
@@ -361,8 +372,11 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     if job.parallel and not command.startswith("mpiexec"):
         command = f"mpiexec -n {job.size} {command}"
 
+    for key in overrides or {}:
+        if key != "*" and key not in MATERIALS:
+            raise CaseError(f"overrides for {key!r}: expected '*' or one of {', '.join(MATERIALS)}")
     items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling),
-                           density_scaled, time_step_control)
+                           density_scaled, time_step_control, overrides)
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
     say(f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
         f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}")
@@ -391,6 +405,7 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
                 "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
                 "density_scaled_materials": [m for m in materials if m in density_scaled],
                 "specimen_scale": {m: scales[m] for m in materials},
+                "overrides": {m: material_overrides(overrides, m) for m in materials},
                 "ranks": job.size, "ranks_per_case": batch["ranks_per_case"],
                 "runs": [it.name for it in items]}
         readings = {}

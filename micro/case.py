@@ -447,6 +447,21 @@ def case_from_dict(data: dict, source: str = "case", base_dir: str = ".") -> Cas
     return Case(**kw, name=name, base_dir=str(base_dir)).validate(source)
 
 
+def with_overrides(case: Case, overrides: dict, source: str = "overrides") -> Case:
+    """A copy of ``case`` with dotted keys set ({"bond_material.fracture_strain": 0.02, ...}), checked
+    as a case file is: an unknown table or key, a wrong type or value is one CaseError line naming it."""
+    d = case.to_dict()
+    for dotted, value in overrides.items():
+        table, _, key = str(dotted).partition(".")
+        if table not in TABLES or not key or "." in key:
+            close = difflib.get_close_matches(table, list(TABLES), n=1)
+            hint = f" (did you mean {close[0]}.{key}?)" if close and key else ""
+            raise CaseError(f"{source}: {dotted!r}{hint}: expected a case key 'table.key' with table one of "
+                            f"{', '.join(TABLES)}")
+        d[table][key] = value
+    return case_from_dict(d, source=source, base_dir=case.base_dir)
+
+
 def read_toml(path, what: str = "case") -> dict:
     """A TOML file as a dict, or one CaseError line (missing file, syntax error with its position)."""
     path = Path(path)

@@ -155,6 +155,14 @@ def _paper_parser(sub) -> None:
                    help="adaptive: the step follows the stiffness present (default); fixed: the paper case's "
                         "worst-case step throughout, the reference to check the adaptive step against "
                         "(benchmarks/compare_campaigns.py)")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a case key on every run (dotted, VALUE in TOML: --set "
+                        "bond_material.creep_integration=explicit --set bond_material.fracture_strain=0.02); "
+                        "repeatable; after --overrides")
+    p.add_argument("--overrides", action="append", default=[], metavar="[MATERIAL=]FILE",
+                   help="case keys from a TOML file (dotted keys; a table per material applies to that "
+                        "material, e.g. the best.toml of 'icebond micro calibrate'); MATERIAL= restricts a "
+                        "whole file to one material; repeatable")
     p.add_argument("--ranks-per-case", type=_positive_int, default=1, metavar="N",
                    help="under mpiexec, groups of N ranks run each case domain-decomposed (the same "
                         "answers): the cases finish one after another, each sooner, instead of all "
@@ -264,6 +272,72 @@ def _batch(args) -> int:
     return 1 if report["failed"] else 0
 
 
+def parse_setting(text: str, option: str = "--set") -> tuple[str, object]:
+    """KEY=VALUE with VALUE read as a TOML value (a bare word that is not TOML is a string)."""
+    import tomllib
+
+    from .case import CaseError
+
+    key, eq, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not eq or not key or not raw:
+        raise CaseError(f"{option} {text!r}: expected KEY=VALUE, e.g. bond_material.fracture_strain=0.02")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def flat_overrides(table: dict, prefix: str = "") -> dict:
+    """Nested TOML tables as dotted keys ({"bond_material": {"x": 1}} -> {"bond_material.x": 1})."""
+    out = {}
+    for k, v in table.items():
+        if isinstance(v, dict):
+            out.update(flat_overrides(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def read_overrides(path, what: str = "overrides") -> dict:
+    """An overrides file: {"*": {dotted: value}, material: {dotted: value}} (top-level keys apply to every
+    material, a table named after a material to that one)."""
+    from icebond.common.schema import read_toml
+
+    from .case import CaseError
+    from .presets import MATERIALS
+
+    data = read_toml(path, what, CaseError)
+    out = {"*": flat_overrides({k: v for k, v in data.items() if k not in MATERIALS})}
+    for m in MATERIALS:
+        if m in data:
+            if not isinstance(data[m], dict):
+                raise CaseError(f"{path}: {m} = {data[m]!r}: expected a table of case keys for {m}")
+            out[m] = flat_overrides(data[m])
+    return out
+
+
+def campaign_overrides(files: list[str], settings: list[str]) -> dict:
+    """--overrides [MATERIAL=]FILE ... then --set KEY=VALUE ...: {"*" or material: {dotted: value}}."""
+    from .case import CaseError
+    from .presets import MATERIALS
+
+    out: dict = {}
+    for spec in files:
+        material, eq, path = spec.partition("=")
+        if not eq or material not in MATERIALS:
+            material, path = None, spec
+        for who, keys in read_overrides(path).items():
+            if material is not None and keys and who not in ("*", material):
+                raise CaseError(f"--overrides {spec}: a file given for {material} holds a table for {who}")
+            out.setdefault(material or who, {}).update(keys)
+    for text in settings:
+        key, value = parse_setting(text)
+        out.setdefault("*", {})[key] = value
+    return {k: v for k, v in out.items() if v}
+
+
 def _paper(args, argv) -> int:
     from .campaign import run_campaign
     from .case import CaseError
@@ -272,11 +346,13 @@ def _paper(args, argv) -> int:
     root = world().is_root
     units = ("Pa", "MPa") if args.creep_stress_unit == "both" else (args.creep_stress_unit,)
     try:
+        overrides = campaign_overrides(args.overrides, args.settings)
         result = run_campaign(args.out, quick=args.quick, seeds=args.seeds, materials=args.materials,
                               rates=args.rates, saturations=args.saturations, creep_stress_units=units,
                               end_strain=args.end_strain, density_scaling=args.density_scaling,
                               density_scaled=args.density_scaled, time_step_control=args.time_step_control,
-                              ranks_per_case=args.ranks_per_case, progress=lambda line: print(line, flush=True),
+                              ranks_per_case=args.ranks_per_case, overrides=overrides,
+                              progress=lambda line: print(line, flush=True),
                               command="icebond micro " + shlex.join(argv))
     except CaseError as exc:  # raised alike on every rank (decided on rank 0): one line, not one per rank
         if root:

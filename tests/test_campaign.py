@@ -222,6 +222,31 @@ def test_cli_runs_a_quick_campaign(tmp_path, capsys):
     assert meta["command"] == "icebond micro " + " ".join(argv)
 
 
+def test_set_and_overrides_reach_every_case_and_the_record(tmp_path, capsys):
+    """--overrides FILE (a table per material) and --set KEY=VALUE (every material, last) are in each
+    run's case and in campaign.json; the run differs from the campaign without them."""
+    over = tmp_path / "over.toml"
+    over.write_text('[polyethylene]\n"bond_material.fracture_strain" = 0.001\n'
+                    '[glass]\n"bond_material.fracture_strain" = 0.5\n')
+    out = tmp_path / "camp"
+    argv = ["paper", "--out", str(out), "--materials", "polyethylene", "--rates", "high", "--saturations", "75",
+            "--creep-stress-unit", "Pa", "--end-strain", "0.004", "--overrides", str(over),
+            "--set", "bond_material.creep_integration=explicit", "--set", "bond_material.stress_sign=total_strain"]
+    assert cli.main(argv) == 0
+    meta = json.loads((out / "campaign.json").read_text())
+    assert meta["overrides"] == {"polyethylene": {"bond_material.fracture_strain": 0.001,
+                                                  "bond_material.creep_integration": "explicit",
+                                                  "bond_material.stress_sign": "total_strain"}}
+    s = summary(out / "polyethylene_high_75")
+    assert s["n_broken_bonds"] > 0     # 0.1 % fracture strain: bonds go long before the 0.4 % end strain
+    # a wrong key is one line naming it, before anything runs
+    bad = ["paper", "--out", str(tmp_path / "bad"), "--materials", "polyethylene", "--set", "bond_material.fracture_strian=1"]
+    assert cli.main(bad) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "fracture_strian" in err[0] and "did you mean 'fracture_strain'" in err[0]
+    assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
+
+
 def test_quick_prints_the_sand_porosity_correction_once(tmp_path, monkeypatch):
     class Stop(Exception):
         pass
