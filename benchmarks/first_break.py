@@ -29,6 +29,20 @@ def _import_tree(tree: str) -> None:
         if os.path.isdir(os.path.join(tree, pkg)):
             os.symlink(os.path.join(os.path.abspath(tree), pkg), os.path.join(d, "icebond", pkg))
     sys.path.insert(0, d)
+    sys.path.insert(1, os.path.abspath(tree))   # checkouts from before the icebond.* names import `micro`
+
+
+def _micro():
+    """(compression, paper_case) of icebond.micro, or of the top-level `micro` of an older checkout."""
+    import importlib
+
+    for pkg in ("icebond.micro", "micro"):
+        try:
+            return (importlib.import_module(f"{pkg}.compression"),
+                    importlib.import_module(f"{pkg}.presets").paper_case)
+        except ModuleNotFoundError:
+            continue
+    raise SystemExit("no icebond.micro or micro package found")
 
 
 # MUSEN's ModelSBCreep defaults that an older checkout can also express: breakage by the tensile
@@ -37,8 +51,7 @@ MUSEN_DEFAULTS = {"breakage": ["strain"], "fracture_strain": 0.1}
 
 
 def first_break(numerics: str | None, musen_defaults: bool = False, max_steps: int = 2_000_000) -> dict:
-    from icebond.micro import compression
-    from icebond.micro.presets import paper_case
+    compression, paper_case = _micro()
 
     case = paper_case("polyethylene", "high", 100)
     if numerics is not None:

@@ -45,7 +45,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
-from .case import Case, CaseError, load_case, read_toml
+from .case import Case, CaseError, load_case, read_toml, with_overrides
 from .output import write_atomic, write_json
 from .presets import MATERIALS, RATES, SATURATIONS, paper_case
 
@@ -117,18 +117,6 @@ def partial_folder(out: Path, name: str) -> Path:
     return final.parent / f".{final.name}.partial"
 
 
-def _apply_overrides(case: Case, overrides: dict, path) -> Case:
-    from .case import case_from_dict
-
-    d = case.to_dict()
-    for dotted, value in overrides.items():
-        table, _, key = dotted.partition(".")
-        if table not in d or not isinstance(d[table], dict) or not key:
-            _fail(path, f"[overrides] {dotted!r}: expected 'table.key' with a table of the case file")
-        d[table][key] = value
-    return case_from_dict(d, source=f"{path} (overrides)", base_dir=case.base_dir)
-
-
 def load_batch(path) -> tuple[list[BatchItem], dict]:
     path = Path(path)
     data = read_toml(path, "batch")
@@ -173,7 +161,7 @@ def load_batch(path) -> tuple[list[BatchItem], dict]:
             case.name = _safe_name(name.replace("saturation", "sat"), path)
             items.append(BatchItem(case.name, case))
     if overrides:
-        items = [BatchItem(it.name, _apply_overrides(it.case, overrides, path)) for it in items]
+        items = [BatchItem(it.name, with_overrides(it.case, overrides, source=f"{path} [overrides]")) for it in items]
         for it in items:
             it.case.name = it.name
     check_names([it.name for it in items], path)

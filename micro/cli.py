@@ -27,6 +27,7 @@ def _parser() -> argparse.ArgumentParser:
     bt.add_argument("batch", help="batch TOML file")
     bt.add_argument("--out", required=True, metavar="DIR", help="output folder: one sub-folder per case")
     _paper_parser(sub)
+    _calibrate_parser(sub)
     c = sub.add_parser("case", help="print a complete case TOML for a configuration of the paper",
                        description="Print the case file of one configuration of Chan et al. (2022) "
                                    "(Tables 3-5), with the adaptive time step ([loading] time_step_control; "
@@ -169,9 +170,27 @@ def _paper_parser(sub) -> None:
                         "running at once (default: 1)")
 
 
+def _calibrate_parser(sub) -> None:
+    c = sub.add_parser(
+        "calibrate", help="Bayesian calibration of case keys against measured tests (task farm under mpiexec)",
+        description="Calibrate chosen case keys (dotted, with bounds) against tests (paper configurations or "
+                    "case files, with targets on summary.json numbers, the behaviour class and a curve) with "
+                    "GrainLearning's iterative Bayesian filter; restartable. Config format: python -m pydoc "
+                    "icebond.micro.calibrate.",
+        epilog="examples:\n  icebond micro calibrate cal.toml --out runs/cal\n"
+               "  mpiexec -n 2 icebond micro calibrate cal.toml --out runs/cal     # the runs over 2 ranks\n"
+               "  icebond micro paper --out runs/paper --overrides alpha_alumina=runs/cal/best.toml\n"
+               "exit status: 0 done, 2 bad config or folder, 130 interrupted (the same command goes on)",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    c.add_argument("config", help="calibration config TOML ([calibration], [parameters], [[tests]])")
+    c.add_argument("--out", required=True, metavar="DIR", help="calibration folder (made if missing; restartable)")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
+    from icebond.common.schema import InputError
+
     from .case import CaseError
     from .simulation import SimulationError
 
@@ -184,8 +203,12 @@ def main(argv: list[str] | None = None) -> int:
             return _batch(args)
         if args.command == "paper":
             return _paper(args, argv)
+        if args.command == "calibrate":
+            from .calibrate import main_calibrate
+
+            return main_calibrate(args)
         return _run(args)
-    except (CaseError, SimulationError) as exc:
+    except (CaseError, SimulationError, InputError) as exc:
         from .mpi import world
 
         if world().is_root:  # every rank raises it alike: one line, not one per rank

@@ -20,14 +20,15 @@ import functools
 import json
 import math
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .output import umask_mode, write_atomic
+from icebond.common.atomic import atomic_path, figure, save_figure
+
+from .output import write_atomic
 from .presets import MATERIALS, RATES, SATURATIONS, paper_data, scaled_porosity
 
 __all__ = ["evaluate", "write_report", "compare_readings", "load_campaign", "load_cell_flags", "CHECKS"]
@@ -425,32 +426,11 @@ def _read_csv(path: Path) -> dict:
 
 
 def _figure(*size):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save_png(save, path: Path) -> None:
-    """`save(tmp)` writes the image to a temporary name, then it replaces `path` in one step."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    try:
-        save(tmp)
-        os.chmod(tmp, umask_mode())  # mkstemp makes it private; the figure gets the ordinary mode
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    return figure(*size)
 
 
 def _save_fig(fig, path: Path) -> Path:
-    _save_png(lambda tmp: fig.savefig(tmp, dpi=100), path)
-    return path
+    return save_figure(fig, path)
 
 
 def fig_curves(c: Campaign, saturation: int, path: Path) -> Path:
@@ -561,7 +541,8 @@ def render_fragments(case: Case, path: Path) -> Path:
         p.add_text(case.name, font_size=10)
         p.camera_position = "xz"
         p.camera.zoom(1.3)
-        _save_png(lambda tmp: p.screenshot(tmp), path)
+        with atomic_path(path, suffix=".png") as tmp:
+            p.screenshot(str(tmp))
     finally:
         p.close()
     return path

@@ -1,0 +1,146 @@
+"""DIR/report.md of ``icebond micro calibrate``, with its figures in DIR/figures/: the posterior over the
+parameters (pairs), each test's best run against its targets, and the misfit per iteration."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from icebond.common.atomic import figure, save_figure, write_text
+
+
+def _label(key: str) -> str:
+    return key.split(".")[-1]
+
+
+def fig_posterior(cfg, history: list, result: dict, path: Path) -> Path:
+    """Every sample of every iteration (grey to blue by iteration) and the last iteration's weights
+    (marker area); on the diagonal the weighted histogram of the last iteration, its ci95 shaded."""
+    P = len(cfg.parameters)
+    fig = figure(2.6 * P + 1.0, 2.4 * P + 0.6)
+    axes = np.array(fig.subplots(P, P, squeeze=False))
+    last = history[-1]
+    w = np.array(last["weights"])
+    for i, pi in enumerate(cfg.parameters):
+        for j, pj in enumerate(cfg.parameters):
+            ax = axes[i, j]
+            if i == j:
+                x = np.array(last["params"])[:, i]
+                bins = np.geomspace(pi.low, pi.high, 21) if pi.scale == "log" else np.linspace(pi.low, pi.high, 21)
+                ax.hist(x, bins=bins, weights=w, color="C0", alpha=0.8)
+                lo, hi = result["parameters"][pi.key]["ci95"]
+                ax.axvspan(lo, hi, color="C1", alpha=0.15, label="ci95")
+                ax.axvline(result["parameters"][pi.key]["best"], color="C3", lw=1, label="best")
+                ax.set_yticks([])
+                if pi.scale == "log":
+                    ax.set_xscale("log")
+                if i == 0:
+                    ax.legend(fontsize=7)
+            elif i > j:
+                for st in history:
+                    p = np.array(st["params"])
+                    shade = 0.25 + 0.75 * (st["iteration"] + 1) / len(history)
+                    size = 6 if st is not last else 6 + 300 * np.array(st["weights"])
+                    ax.scatter(p[:, j], p[:, i], s=size, color=(0.2, 0.3, shade), alpha=0.6, lw=0)
+                for scale, setter in ((pj.scale, ax.set_xscale), (pi.scale, ax.set_yscale)):
+                    if scale == "log":
+                        setter("log")
+            else:
+                ax.axis("off")
+            if i == P - 1:
+                ax.set_xlabel(_label(pj.key))
+            if j == 0 and i != j:
+                ax.set_ylabel(_label(pi.key))
+    fig.suptitle(f"posterior after {len(history)} iteration(s): samples (later iterations darker), "
+                 "last weights (area)", fontsize=9)
+    return save_figure(fig, path)
+
+
+def fig_tests(cfg, result: dict, out: Path, path: Path) -> Path:
+    """Each test's best run: its stress-strain curve, the target curve, and the stress targets."""
+    from .calibrate import read_run, run_name
+
+    n = len(cfg.tests)
+    fig = figure(4.2 * min(n, 3), 3.2 * ((n + 2) // 3))
+    axes = np.atleast_1d(fig.subplots((n + 2) // 3, min(n, 3), squeeze=False)).ravel()
+    b = result["best_sample"]
+    for ax, test in zip(axes, cfg.tests):
+        for seed in range(cfg.seeds):
+            got = read_run(out / "runs" / run_name(b["iteration"], b["sample"], test.name, seed, cfg.seeds))
+            if got is not None:
+                summary, (strain, stress) = got
+                ax.plot(strain * 100, stress / 1e6, color="C0", lw=1.2,
+                        label=f"best run ({summary.get('behaviour')})" if seed == 0 else None)
+        if test.curve is not None:
+            ax.plot(test.curve[0] * 100, test.curve[1] / 1e6, "k--", lw=1, label="target curve")
+        for t in test.targets:
+            if t.key in ("peak_stress_Pa", "breakage_stress_Pa"):
+                if t.value is not None:
+                    ax.axhspan((t.value - t.std) / 1e6, (t.value + t.std) / 1e6, color="C2", alpha=0.2,
+                               label=f"{t.key} target")
+                for bound, style in ((t.max, "-"), (t.min, ":")):
+                    if bound is not None:
+                        ax.axhline(bound / 1e6, color="C3", ls=style, lw=1, label=f"{t.key} bound")
+        want = f"; class {' or '.join(test.behaviour)}" if test.behaviour else ""
+        ax.set_title(f"{test.name}{want}", fontsize=9)
+        ax.set_xlabel("strain (%)")
+        ax.set_ylabel("stress (MPa)")
+        ax.legend(fontsize=7)
+    for ax in axes[n:]:
+        ax.axis("off")
+    return save_figure(fig, path)
+
+
+def fig_misfit(history: list, path: Path) -> Path:
+    fig = figure(5, 3.2)
+    ax = fig.subplots()
+    for st in history:
+        m = np.array([x for x in st["misfit"] if x is not None])
+        k = st["iteration"] + 1
+        ax.scatter(np.full(len(m), k), m, s=8, color="0.6", lw=0)
+    ax.plot([st["iteration"] + 1 for st in history],
+            [min(x for x in st["misfit"] if x is not None) for st in history], "o-", color="C3", label="best")
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("misfit (sum of squared residuals)")
+    ax.legend(fontsize=8)
+    return save_figure(fig, path)
+
+
+def write_report(cfg, result: dict, history: list, out: Path) -> Path:
+    figs = out / "figures"
+    paths = [fig_posterior(cfg, history, result, figs / "posterior.png"),
+             fig_tests(cfg, result, out, figs / "tests.png"), fig_misfit(history, figs / "misfit.png")]
+    lines = [f"# Calibration: {Path(cfg.source).name}", "",
+             f"{result['samples']} samples in {len(history)} iteration(s), {result['runs']} micro runs "
+             f"({len(result['failed_runs'])} failed), {result['wall_seconds']:.0f} s. "
+             + ("The likelihood was untempered (sigma = 1) in the last two iterations, with the target effective "
+               "sample size."
+                if result["converged"] else "The calibration stopped at max_iterations before the likelihood "
+                "was untempered with the target effective sample size: widen the samples or the iterations."),
+             "", "| parameter | mean | std | best | ci95 | bounds |", "|---|---|---|---|---|---|"]
+    for key, p in result["parameters"].items():
+        lines.append(f"| `{key}` | {p['mean']:.4g} | {p['std']:.3g} | {p['best']:.4g} | "
+                     f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}] | [{p['low']:g}, {p['high']:g}] {p['scale']} |")
+    lines += ["", "| iteration | samples | failed | ESS | sigma | best misfit | wall s |", "|---|---|---|---|---|---|---|"]
+    for it in result["iterations"]:
+        lines.append(f"| {it['iteration'] + 1} | {it['samples']} | {it['failed']} | {it['ess']:.2f} | "
+                     f"{it['sigma']:.3g} | {it['best_misfit']:.4g} | {it['wall_seconds']:.0f} |")
+    lines += ["", "Tests (targets; the best sample's runs in `runs/iter"
+              f"{result['best_sample']['iteration']:02d}/s{result['best_sample']['sample']:03d}_*`):", ""]
+    for t in cfg.tests:
+        if t.paper is not None:
+            what = f"paper {t.paper['material']} {t.paper['rate']} {t.paper['saturation']} %"
+            what += f" at scale {t.scale:g}" if t.scale != 1.0 else ""
+        else:
+            what = f"case {t.case}"
+        targets = [f"{g.key} = {g.value:.4g} ± {g.std:.3g}" if g.value is not None else
+                   f"{g.key} in [{'' if g.min is None else f'{g.min:.4g}'}, {'' if g.max is None else f'{g.max:.4g}'}]"
+                   for g in t.targets]
+        if t.behaviour:
+            targets.append(f"class {' or '.join(t.behaviour)}")
+        if t.curve is not None:
+            targets.append(f"curve ({len(t.curve[0])} points, std {t.curve_std:g} of its peak)")
+        lines.append(f"- `{t.name}`: {what}; " + "; ".join(targets))
+    lines += [""] + [f"![{p.stem}](figures/{p.name})" for p in paths] + [""]
+    return write_text(out / "report.md", "\n".join(lines))

@@ -1,0 +1,173 @@
+"""`icebond micro calibrate`: a known parameter set recovered from its own results (synthetic truth),
+the outputs, bounds, a restart, failed runs at zero weight, and bad configs in one line.
+
+The specimen is the paper's polyethylene at scale 0.6 (44 particles, high rate, to 5 % strain, about
+0.7 s a run); the normal strength is set far above the shear one, so that the shear strength alone
+decides the peak, which rises with it (1.65, 2.29, 2.79 MPa at 1.5, 2, 2.5 MPa; brittle at 2 MPa).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import pytest
+
+pytest.importorskip("grainlearning")   # icebond[calibrate]; the test command installs it
+
+from icebond.coupling.cli import main as icebond  # noqa: E402
+from icebond.micro.campaign import campaign_case  # noqa: E402
+from icebond.micro.compression import run  # noqa: E402
+
+TRUTH = 2.0e6   # the shear strength of the truth
+TEST = """[[tests]]
+name = "pe"
+paper = {{ material = "polyethylene", rate = "high", saturation = 100 }}
+scale = 0.6
+end_strain = 0.05
+set = {{ "bond_material.normal_strength" = 1.0e8 }}
+peak_stress_Pa = {{ value = {peak!r}, std = {std!r} }}
+"""
+
+
+def truth_peak() -> float:
+    case = campaign_case("polyethylene", "high", 100, scale=0.6, end_strain=0.05)
+    case.bond_material.normal_strength, case.bond_material.shear_strength = 1.0e8, TRUTH
+    case.output.vtk_frames = 0
+    return run(case, progress=False).summary["peak_stress_Pa"]
+
+
+@pytest.fixture(scope="module")
+def truth(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cal")
+    peak = truth_peak()
+    cfg = folder / "cal.toml"
+    cfg.write_text('[calibration]\nruns_per_iteration = 8\nmax_iterations = 3\nseeds = 1\n[parameters]\n'
+                   '"bond_material.shear_strength" = { low = 5e5, high = 1e7, scale = "log" }\n'
+                   + TEST.format(peak=peak, std=0.05 * peak))
+    out = folder / "out"
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(out)]) == 0
+    return cfg, out, peak
+
+
+def test_a_known_parameter_is_recovered_from_its_own_results(truth):
+    """The truth lies inside ci95 and the posterior mean within 10 % of it (the peak determines it)."""
+    _, out, _ = truth
+    res = json.loads((out / "calibration.json").read_text())
+    p = res["parameters"]["bond_material.shear_strength"]
+    assert p["ci95"][0] < TRUTH < p["ci95"][1]
+    assert abs(p["mean"] / TRUTH - 1) < 0.10
+    assert abs(res["best"]["bond_material.shear_strength"] / TRUTH - 1) < 0.10
+    assert res["runs"] == res["samples"] == 8 * len(res["iterations"]) and res["failed_runs"] == []
+    assert [it["iteration"] for it in res["iterations"]] == list(range(len(res["iterations"])))
+    assert all(0 < it["ess"] <= 1 and it["sigma"] >= 1.0 for it in res["iterations"])
+
+
+def test_outputs_samples_within_bounds_and_best_overrides(truth):
+    cfg, out, _ = truth
+    with open(out / "samples.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    res = json.loads((out / "calibration.json").read_text())
+    assert len(rows) == res["samples"]
+    assert list(rows[0]) == ["iteration", "sample", "bond_material.shear_strength", "misfit", "weight", "status"]
+    x = [float(r["bond_material.shear_strength"]) for r in rows]
+    assert min(x) >= 5e5 and max(x) <= 1e7
+    last = [r for r in rows if int(r["iteration"]) == len(res["iterations"]) - 1]
+    assert sum(float(r["weight"]) for r in last) == pytest.approx(1.0, rel=1e-9)
+    best = min(rows, key=lambda r: float(r["misfit"]))
+    assert float(best["bond_material.shear_strength"]) == res["best"]["bond_material.shear_strength"]
+    import tomllib
+
+    assert tomllib.loads((out / "best.toml").read_text()) == res["best"]
+    report = (out / "report.md").read_text()
+    for fig in ("posterior", "tests", "misfit"):
+        assert f"figures/{fig}.png" in report and (out / "figures" / f"{fig}.png").stat().st_size > 1000
+    # the best set runs as a campaign override
+    assert icebond(["micro", "paper", "--out", str(out.parent / "camp"), "--materials", "polyethylene",
+                    "--rates", "high", "--saturations", "100", "--creep-stress-unit", "Pa", "--end-strain",
+                    "0.001", "--overrides", f"polyethylene={out / 'best.toml'}"]) == 0
+    meta = json.loads((out.parent / "camp" / "campaign.json").read_text())
+    assert meta["overrides"]["polyethylene"] == res["best"]
+
+
+def test_a_restart_keeps_finished_runs_and_gives_the_same_result(truth, tmp_path):
+    cfg, out, _ = truth
+    again = tmp_path / "again"
+    shutil.copytree(out, again)
+    last = len(json.loads((out / "calibration.json").read_text())["iterations"]) - 1
+    (again / "iterations" / f"iter{last:02d}.json").unlink()          # interrupted in the last iteration,
+    for run_dir in sorted((again / "runs" / f"iter{last:02d}").iterdir())[:3]:   # 3 of its runs unfinished
+        shutil.rmtree(run_dir)
+    kept = {p: p.stat().st_mtime_ns for p in (again / "runs" / "iter00").rglob("summary.json")}
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(again)]) == 0
+    a = json.loads((out / "calibration.json").read_text())
+    b = json.loads((again / "calibration.json").read_text())
+    assert a["parameters"] == b["parameters"] and a["best"] == b["best"]
+    assert all(p.stat().st_mtime_ns == t for p, t in kept.items())
+    # another config in the same folder is refused in one line
+    other = tmp_path / "other.toml"
+    other.write_text(cfg.read_text().replace("max_iterations = 3", "max_iterations = 4"))
+    assert icebond(["micro", "calibrate", str(other), "--out", str(again)]) == 2
+
+
+def test_failed_runs_get_zero_weight_and_the_calibration_goes_on(tmp_path, capsys):
+    """A fixed step far beyond the stable one blows the run up: those samples are recorded as failed,
+    weigh nothing, and the stable ones carry the posterior."""
+    cfg = tmp_path / "cal.toml"
+    cfg.write_text('[calibration]\nruns_per_iteration = 6\nmax_iterations = 1\nseeds = 1\n[parameters]\n'
+                   '"loading.time_step" = { low = 1e-7, high = 1e-4, scale = "log" }\n'
+                   '[[tests]]\nname = "pe"\n'
+                   'paper = { material = "polyethylene", rate = "high", saturation = 100 }\n'
+                   'scale = 0.6\nend_strain = 0.002\nset = { "loading.time_step_control" = "fixed" }\n'
+                   'peak_stress_Pa = { value = 1.0e5, std = 1.0e4 }\n')
+    out = tmp_path / "out"
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(out)]) == 0
+    with open(out / "samples.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert 0 < len(failed) < len(rows)
+    assert all(float(r["weight"]) == 0.0 and r["misfit"] == "" for r in failed)
+    assert all(float(r["loading.time_step"]) > 1e-6 for r in failed)
+    res = json.loads((out / "calibration.json").read_text())
+    assert len(res["failed_runs"]) == len(failed)
+    assert all((out / "runs" / f"{name}.error.txt").is_file() for name in res["failed_runs"])
+
+
+BAD = [
+    ("[calibration]\nruns_per_iteration = 1\nmax_iterations = 2\nseeds = 1\n", "calibration.runs_per_iteration"),
+    ("[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\n", "calibration.seeds is missing"),
+    ("[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\nseeds = 1\nsamples = 3\n", "calibration.samples"),
+    ('[parameters]\n"bond_material.normal_strength" = { low = 3e7, high = 1e6 }\n', "expected low < high"),
+    ('[parameters]\n"bond_material.normal_strength" = { low = 0.0, high = 1e6, scale = "log" }\n', "scale = \"log\""),
+    ('[parameters]\n"bond_material.normal_strength" = { low = 1e5, high = 1e6, scale = "ln" }\n', "scale"),
+    ('[parameters]\n"bond_material.normal_strenght" = { low = 1e5, high = 1e6 }\n', "normal_strenght"),
+    ('[parameters]\n"bond_material.normal_strength" = { low = 1e5, high = 1e6, tests = ["x"] }\n', "'x' is not a test"),
+    ("[[tests]]\nname = \"t\"\npaper = { material = \"steel\", rate = \"high\", saturation = 100 }\npeak_stress_Pa = { max = 1e7 }\n",
+     "paper.material"),
+    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\n", "no target"),
+    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\npeak_stres_Pa = { max = 1e7 }\n",
+     "peak_stres_Pa"),
+    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\npeak_stress_Pa = { value = 1e7 }\n",
+     "std"),
+    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\nbehaviour = \"crumbly\"\n",
+     "behaviour"),
+    ("[[tests]]\nname = \"t\"\ncase = \"missing.toml\"\npeak_stress_Pa = { max = 1e7 }\n", "no such file"),
+    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\ncurve = \"c.csv\"\n",
+     "cannot read"),
+]
+GOOD = {"calibration": "[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\nseeds = 1\n",
+        "parameters": '[parameters]\n"bond_material.normal_strength" = { low = 1e6, high = 2e7, scale = "log" }\n',
+        "tests": "[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\n"
+                 "peak_stress_Pa = { max = 9.95e6 }\n"}
+
+
+@pytest.mark.parametrize("text,fragment", BAD, ids=[f"bad{i}" for i in range(len(BAD))])
+def test_a_bad_config_is_one_line_and_exit_2(text, fragment, tmp_path, capsys):
+    part = "calibration" if text.startswith("[calibration]") else "parameters" if text.startswith("[parameters]") \
+        else "tests"
+    cfg = tmp_path / "cal.toml"
+    cfg.write_text("".join(text if k == part else v for k, v in GOOD.items()))
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("icebond micro calibrate: error: ") and fragment in err[0], err
+    assert not (tmp_path / "out").exists()
