@@ -1,10 +1,14 @@
-"""Throughput of the micro stepping loop alone (no output), punch moving, elastic bonds.
+"""Throughput of the micro stepping loop alone (no output), punch moving: elastic and creep bonds
+side by side, in one process.
 
     python benchmarks/bench_micro_step.py [--size small|large|both] [--steps N]
 
-Prints particle-steps/s, bond-steps/s and peak memory (RSS) for the two reference sizes of the paper:
-230 particles / ~1,100 bonds (polyethylene, 100 %) and ~11,200 / ~66,000 (sand, 100 %).
-Target on one core: >= 1.6e6 particle-steps/s on the large case.
+Prints, for the elastic bond (A = 0) and the paper's creep bond (Table 4's A and m, sigma in Pa),
+particle-steps/s, bond-steps/s and the creep / elastic cost per step, and the peak memory (RSS), for
+the two reference sizes of the paper: 230 particles / ~1,100 bonds (polyethylene, 100 %) and
+~11,200 / ~66,000 (sand, 100 %). Both runs start from the same fresh specimen (the creep bond's
+costliest regime is the build-up of stress at the start: benchmarks/profile_step.py --strain gives
+the kernels later in the run).
 """
 from __future__ import annotations
 
@@ -19,10 +23,11 @@ from icebond.micro import compression  # noqa: E402
 from icebond.micro.presets import paper_case  # noqa: E402
 
 
-def bench(material: str, steps: int) -> dict:
+def bench(material: str, steps: int, creep: bool = False) -> dict:
     case = paper_case(material, "high", 100)
-    case.bond_material.creep_A = 0.0  # elastic bonds, as the issue asks
-    case.bond_material.law = "elastic"
+    if not creep:
+        case.bond_material.creep_A = 0.0
+        case.bond_material.law = "elastic"
     t0 = time.perf_counter()
     test = compression.build(case)
     t_build = time.perf_counter() - t0
@@ -48,11 +53,15 @@ def main():
     sizes = {"small": ("polyethylene", 20000), "large": ("sand", 2000)}
     for name in (["small", "large"] if a.size == "both" else [a.size]):
         material, steps = sizes[name]
-        r = bench(material, a.steps or steps)
-        print(f"{name:5s} {r['particles']:6d} particles {r['bonds']:6d} bonds {r['verlet_pairs']:6d} pairs: "
-              f"{r['particle_steps_per_s']:.3e} particle-steps/s, {r['bond_steps_per_s']:.3e} bond-steps/s, "
-              f"{r['seconds']:.2f} s for {r['steps']} steps ({r['rebuilds']} list rebuilds), "
-              f"build {r['build_seconds']:.1f} s, peak RSS {r['peak_rss_MiB']:.0f} MiB")
+        runs = {}
+        for label, creep in (("elastic", False), ("creep", True)):
+            r = runs[label] = bench(material, a.steps or steps, creep)
+            print(f"{name:5s} {label:7s} {r['particles']:6d} particles {r['bonds']:6d} bonds {r['verlet_pairs']:6d} "
+                  f"pairs: {r['particle_steps_per_s']:.3e} particle-steps/s, {r['bond_steps_per_s']:.3e} bond-steps/s, "
+                  f"{r['seconds']:.2f} s for {r['steps']} steps ({r['rebuilds']} list rebuilds), "
+                  f"build {r['build_seconds']:.1f} s, peak RSS {r['peak_rss_MiB']:.0f} MiB", flush=True)
+        print(f"{name:5s} creep / elastic cost per step: "
+              f"{runs['elastic']['particle_steps_per_s'] / runs['creep']['particle_steps_per_s']:.2f}")
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .mpi import ranks
-from .state import Bonds, Particles
+from .state import BOND_FIELDS, Bonds, Particles
 
 IMBALANCE_LIMIT = 1.10
 
@@ -346,8 +346,7 @@ class SlabDomain:
                 "rebuild_seconds": self.rebuild_seconds}
 
 
-_BOND_FIELDS = ("L0", "diameter", "area", "inertia", "radius", "eps_cr", "sigma_n", "ut", "mt", "mb", "n_prev",
-                "broken", "gid")
+_BOND_FIELDS = BOND_FIELDS + ("gid",)
 
 
 def _bond_fields(b: Bonds, idx) -> dict:

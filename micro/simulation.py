@@ -13,7 +13,7 @@ from .laws.interface import ParticleArrays
 from .interrupt import Interrupted, deferred_interrupts, pending, raise_if_pending
 from .neighbours import find_pairs
 from .parallel import SerialDomain
-from .state import Bonds, Particles, Walls
+from .state import BOND_FIELDS, Bonds, Particles, Walls
 from .timestep import ADAPT_EVERY
 
 
@@ -392,8 +392,7 @@ class Simulation:
 
     # -- checkpoints --------------------------------------------------------------------------
     P_FIELDS = ["x", "v", "w", "r", "mass", "inertia", "mat"]
-    B_FIELDS = ["L0", "diameter", "area", "inertia", "radius", "eps_cr", "sigma_n", "ut", "mt", "mb", "n_prev",
-                "broken"]
+    B_FIELDS = list(BOND_FIELDS)
 
     def state_arrays(self) -> dict | None:
         """The whole system (gathered on rank 0; None elsewhere): everything the loop needs to go on

@@ -58,6 +58,11 @@ class Particles:
         return _take(self, idx)
 
 
+# the per-bond arrays besides pairs, ends and gid: what a checkpoint stores and a rank hands over with a bond
+BOND_FIELDS = ("L0", "diameter", "area", "inertia", "radius", "eps_cr", "sigma_n", "ut", "mt", "mb", "n_prev",
+               "broken")
+
+
 @dataclass
 class Bonds:
     """Solid bonds between particle rows pairs[k] = (i, j), i < j, with their geometry and history."""
