@@ -16,6 +16,7 @@ Config (TOML)::
     [parameters]                  # dotted case keys, applied to every test unless `tests` names some
     "bond_material.normal_strength" = { low = 1e6, high = 3e7, scale = "log" }
     "bond_material.fracture_strain" = { low = 0.003, high = 0.2, scale = "log", tests = ["al_high"] }
+    "bond_material.creep_stress_unit" = { choices = ["Pa", "MPa"] }   # a categorical key: its posterior mass
     [[tests]]
     name = "al_high"
     paper = { material = "alpha_alumina", rate = "high", saturation = 100 }   # or case = "file.toml"
@@ -24,6 +25,10 @@ Config (TOML)::
     peak_stress_Pa = { max = 9.95e6 }                    # or a bound (min and/or max; std: its softness)
     behaviour = "brittle_after_yield"               # optional: the class (or a list of classes) to show
     curve = "al_high.csv"                           # optional: strain,stress_Pa, compared up to the peak
+    [[relations]]                                   # optional: the ratio of a summary number between two tests
+    ratio = ["al_high", "al_low"]
+    of = "youngs_modulus_Pa"
+    min = 1.0                                       # E rises with the rate (a value with std, or bounds)
 
 A paper test is the campaign's run of that configuration (:func:`icebond.micro.campaign.campaign_case`:
 adaptive step, stopped at half the peak after it, sigma in Pa unless ``set`` says otherwise).
@@ -76,7 +81,7 @@ UNDEFINED_MISS = 3.0      # a target the run leaves undefined (null in summary.j
 BOUND_SOFTNESS = 0.05     # a bound's default std: this fraction of its magnitude
 CURVE_STD = 0.1           # a curve's default std: RMS difference / peak
 SIGMA_TOL = 1.0           # GrainLearning's sigma floor: 1 = the likelihood of the stated std, untempered
-SCALES = ("linear", "log")
+SCALES = ("linear", "log")   # and { choices = [...] } for a categorical key
 # summary.json numbers a test may target
 SUMMARY_TARGETS = ("youngs_modulus_Pa", "peak_stress_Pa", "peak_strain", "breakage_stress_Pa", "breakage_strain",
                    "n_broken_bonds", "n_fragments", "largest_fragment_fraction", "loose_particles",
@@ -95,16 +100,25 @@ class Parameter:
     key: str
     low: float
     high: float
-    scale: str = "linear"
+    scale: str = "linear"   # "linear", "log", or "choice" (then low = 0, high = len(choices))
     tests: tuple[str, ...] | None = None    # None: every test
+    choices: tuple | None = None            # scale "choice": the values, sampled as u in [0, n)
 
     def to_u(self, x):
-        """The sampling coordinate: x itself, or log10 x."""
+        """The sampling coordinate: x itself, log10 x, or the middle of a choice's unit interval."""
+        if self.scale == "choice":
+            return float(self.choices.index(x)) + 0.5
         return np.log10(x) if self.scale == "log" else np.asarray(x, dtype=float)
 
     def from_u(self, u):
+        if self.scale == "choice":
+            return self.choices[min(int(math.floor(float(u))), len(self.choices) - 1)]
         x = 10.0 ** np.asarray(u, dtype=float) if self.scale == "log" else np.asarray(u, dtype=float)
-        return np.clip(x, self.low, self.high)   # bounds hold exactly (10**log10 x rounds)
+        return float(np.clip(x, self.low, self.high))   # bounds hold exactly (10**log10 x rounds)
+
+    def mid(self):
+        """A value inside the bounds (the config check runs every test with it)."""
+        return self.choices[0] if self.scale == "choice" else self.from_u(0.5 * (self.to_u(self.low) + self.to_u(self.high)))
 
     def applies_to(self, test: str) -> bool:
         return self.tests is None or test in self.tests
@@ -128,6 +142,20 @@ class Target:
         if self.min is not None and x < self.min:
             return (self.min - x) / (self.std or BOUND_SOFTNESS * abs(self.min))
         return 0.0
+
+
+@dataclass(frozen=True)
+class Relation:
+    """A target on the ratio of one summary number between two tests (E at the high over the low rate)."""
+    name: str
+    tests: tuple[str, str]
+    key: str
+    target: Target
+
+    def residual(self, a, b) -> float:
+        if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or b == 0:
+            return UNDEFINED_MISS
+        return self.target.residual(a / b)
 
 
 @dataclass
@@ -161,6 +189,7 @@ class CalibrationConfig:
     tests: list[CalibrationTest]
     random_seed: int = 0
     ess_target: float = 0.3
+    relations: list[Relation] = field(default_factory=list)
     source: str = "calibration"
     text: str = ""      # the file's text: DIR/config.toml, what a restart is checked against
 
@@ -180,6 +209,11 @@ _CALIBRATION = Table({"runs_per_iteration": integer(minimum=2), "max_iterations"
                      required=("runs_per_iteration", "max_iterations", "seeds"))
 _PARAMETER = Table({"low": number(), "high": number(), "scale": string(SCALES),
                     "tests": list_of(string(), what="test names")}, required=("low", "high"))
+_CHOICE = Table({"choices": list_of(toml_value(), what="values"), "tests": list_of(string(), what="test names")},
+                required=("choices",))
+_RELATION = Table({"name": string(), "ratio": list_of(string(), what="test names", length=2), "of": string(),
+                   "value": number(), "std": number(minimum=0.0, open_min=True), "min": number(), "max": number()},
+                  required=("ratio", "of"))
 _TARGET = Table({"value": number(), "std": number(minimum=0.0, open_min=True), "min": number(), "max": number()})
 _PAPER = Table({"material": string(), "rate": string(), "saturation": integer()},
                required=("material", "rate", "saturation"))
@@ -195,8 +229,8 @@ def read_config(path) -> CalibrationConfig:
     data = read_toml(path, "calibration config", CalibrationError)
     src = str(path)
     for key in data:
-        if key not in ("calibration", "parameters", "tests"):
-            _fail(src, f"unknown table [{key}]; expected [calibration], [parameters] and [[tests]]")
+        if key not in ("calibration", "parameters", "tests", "relations"):
+            _fail(src, f"unknown table [{key}]; expected [calibration], [parameters], [[tests]] and [[relations]]")
     for key in ("calibration", "parameters", "tests"):
         if key not in data:
             _fail(src, f"{'[[tests]]' if key == 'tests' else f'[{key}]'} is missing")
@@ -215,6 +249,17 @@ def read_config(path) -> CalibrationConfig:
         where = f'parameters."{key}"'
         if not isinstance(spec, dict):
             _fail(src, f"{where} = {spec!r}: expected a table {{ low = ..., high = ..., scale = ... }}")
+        if "choices" in spec:
+            p = check_table(spec, _CHOICE, where, src, CalibrationError)
+            choices = tuple(tuple(c) if isinstance(c, list) else c for c in p["choices"])
+            if len(choices) < 2 or len(set(map(repr, choices))) < len(choices):
+                _fail(src, f"{where}.choices: expected at least two distinct values")
+            for t in p.get("tests", []):
+                if t not in names:
+                    _fail(src, f"{where}.tests: {t!r} is not a test; expected names from {names}")
+            params.append(Parameter(key, 0.0, float(len(choices)), "choice",
+                                    tuple(p["tests"]) if "tests" in p else None, choices))
+            continue
         p = check_table(spec, _PARAMETER, where, src, CalibrationError)
         if not p["low"] < p["high"]:
             _fail(src, f"{where}: low = {p['low']:g}, high = {p['high']:g}: expected low < high")
@@ -225,16 +270,52 @@ def read_config(path) -> CalibrationConfig:
             if t not in names:
                 _fail(src, f"{where}.tests: {t!r} is not a test; expected names from {names}")
         params.append(Parameter(key, p["low"], p["high"], scale, tuple(p["tests"]) if "tests" in p else None))
+    relations = _read_relations(data.get("relations", []), names, src)
     cfg = CalibrationConfig(cal["runs_per_iteration"], cal["max_iterations"], cal["seeds"], params, tests,
-                            cal.get("random_seed", 0), cal.get("ess_target", 0.3), src,
+                            cal.get("random_seed", 0), cal.get("ess_target", 0.3), relations, src,
                             path.read_text(encoding="utf-8"))
     for test in tests:   # every key the test is given must be a case key with a valid value
-        mid = {p.key: float(p.from_u(0.5 * (p.to_u(p.low) + p.to_u(p.high)))) for p in params if p.applies_to(test.name)}
+        mid = {p.key: case_value(p.mid()) for p in params if p.applies_to(test.name)}
         try:
             with_overrides(base_case(cfg, test, 0), mid, source=f"{src}: [parameters] for test {test.name!r}")
         except CaseError as exc:
             raise CalibrationError(str(exc)) from None
     return cfg
+
+
+def _read_relations(items, names: list[str], src: str) -> list[Relation]:
+    if not isinstance(items, list):
+        _fail(src, "relations: expected [[relations]] tables")
+    out = []
+    for i, r in enumerate(items):
+        where = f"relations[{i}]"
+        rel = check_table(r, _RELATION, where, src, CalibrationError)
+        for t in rel["ratio"]:
+            if t not in names:
+                _fail(src, f"{where}.ratio: {t!r} is not a test; expected names from {names}")
+        if rel["of"] not in SUMMARY_TARGETS:
+            _fail(src, f"{where}.of = {rel['of']!r}: expected a summary.json number ({', '.join(SUMMARY_TARGETS)})")
+        target = _target(rel, where, r, src)
+        out.append(Relation(rel.get("name", f"{rel['of']} {rel['ratio'][0]} / {rel['ratio'][1]}"),
+                            tuple(rel["ratio"]), rel["of"], target))
+    return out
+
+
+def _target(tv: dict, where: str, value, src: str, key: str = "ratio") -> Target:
+    """A Target from a checked table {value, std} or {min and/or max, std}."""
+    if "value" in tv:
+        if "std" not in tv or "min" in tv or "max" in tv:
+            _fail(src, f"{where} = {value!r}: expected {{ value = ..., std = ... }} (std > 0), or a bound")
+    elif "min" not in tv and "max" not in tv:
+        _fail(src, f"{where} = {value!r}: expected {{ value, std }} or {{ min and/or max }}")
+    elif "min" in tv and "max" in tv and not tv["min"] < tv["max"]:
+        _fail(src, f"{where}: min = {tv['min']:g}, max = {tv['max']:g}: expected min < max")
+    return Target(key, tv.get("value"), tv.get("std"), tv.get("min"), tv.get("max"))
+
+
+def case_value(v):
+    """A parameter value as a case key takes it (a choice's tuple as a TOML list)."""
+    return list(v) if isinstance(v, tuple) else v
 
 
 def _read_test(t, i: int, path: Path) -> CalibrationTest:
@@ -296,14 +377,7 @@ def _read_test(t, i: int, path: Path) -> CalibrationTest:
             _fail(src, f"unknown key {where}.{key}{f' (did you mean {near[0]!r}?)' if near else ''}; expected "
                        f"{', '.join(TEST_KEYS)} or a summary.json number ({', '.join(SUMMARY_TARGETS)})")
         tv = check_table(value, _TARGET, f"{where}.{key}", src, CalibrationError)
-        if "value" in tv:
-            if "std" not in tv or "min" in tv or "max" in tv:
-                _fail(src, f"{where}.{key} = {value!r}: expected {{ value = ..., std = ... }} (std > 0), or a bound")
-        elif "min" not in tv and "max" not in tv:
-            _fail(src, f"{where}.{key} = {value!r}: expected {{ value, std }} or {{ min and/or max }}")
-        elif "min" in tv and "max" in tv and not tv["min"] < tv["max"]:
-            _fail(src, f"{where}.{key}: min = {tv['min']:g}, max = {tv['max']:g}: expected min < max")
-        test.targets.append(Target(key, tv.get("value"), tv.get("std"), tv.get("min"), tv.get("max")))
+        test.targets.append(_target(tv, f"{where}.{key}", value, src, key))
     if not (test.targets or test.behaviour or test.curve is not None):
         _fail(src, f"{where}: no target: expected a summary.json number, behaviour or curve to compare with")
     return test
@@ -374,7 +448,7 @@ def sample_items(cfg: CalibrationConfig, iteration: int, params: np.ndarray):
     items = []
     for s, row in enumerate(params):
         for test in cfg.tests:
-            keys = {p.key: float(v) for p, v in zip(cfg.parameters, row) if p.applies_to(test.name)}
+            keys = {p.key: case_value(v) for p, v in zip(cfg.parameters, row) if p.applies_to(test.name)}
             for seed in range(cfg.seeds):
                 name = run_name(iteration, s, test.name, seed, cfg.seeds)
                 case = with_overrides(base_case(cfg, test, seed), keys, source=f"{cfg.source}: sample {s}")
@@ -395,8 +469,9 @@ def read_run(folder: Path) -> tuple[dict, tuple[np.ndarray, np.ndarray]] | None:
 
 
 def sample_residuals(cfg: CalibrationConfig, runs: Path, iteration: int, sample: int) -> np.ndarray | None:
-    """The residual vector of one sample (None: one of its runs failed or is missing)."""
-    out = []
+    """The residual vector of one sample (None: one of its runs failed or is missing): the tests' targets
+    (each residual the mean over the seeds), then the relations (ratios of the means over the seeds)."""
+    out, summaries = [], {}
     for test in cfg.tests:
         per_seed = []
         for seed in range(cfg.seeds):
@@ -404,7 +479,14 @@ def sample_residuals(cfg: CalibrationConfig, runs: Path, iteration: int, sample:
             if got is None:
                 return None
             per_seed.append(test.residuals(*got))
+            summaries.setdefault(test.name, []).append(got[0])
         out.extend(np.mean(per_seed, axis=0))
+
+    def mean_of(test, key):
+        v = [s.get(key) for s in summaries[test]]
+        return None if any(x is None for x in v) else float(np.mean(v))
+    for rel in cfg.relations:
+        out.append(rel.residual(mean_of(rel.tests[0], rel.key), mean_of(rel.tests[1], rel.key)))
     return np.array(out, dtype=float)
 
 
@@ -536,7 +618,7 @@ def calibrate(cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_
     for k in range(cfg.max_iterations):
         state = job.on_root(lambda: json.loads(_state_path(out, k).read_text()) if _state_path(out, k).is_file()
                             else None)
-        params = np.array([[float(p.from_u(x)) for p, x in zip(cfg.parameters, row)] for row in u])
+        params = [[p.from_u(x) for p, x in zip(cfg.parameters, row)] for row in u]
         if state is None:
             items = sample_items(cfg, k, params)
             t_it = time.perf_counter()
@@ -546,7 +628,7 @@ def calibrate(cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_
             def inference():
                 residuals = [sample_residuals(cfg, out / "runs", k, s) for s in range(len(u))]
                 r = infer(cfg, k, np.asarray(u), residuals, sigma, proposal)
-                st = {"iteration": k, "u": np.asarray(u).tolist(), "params": params.tolist(),
+                st = {"iteration": k, "u": np.asarray(u).tolist(), "params": [[case_value(v) for v in row] for row in params],
                       "status": ["done" if x is not None else "failed" for x in residuals],
                       "misfit": [None if not math.isfinite(m) else m for m in r["misfit"]],
                       "weights": r["weights"].tolist(), "sigma": r["sigma"], "ess": r["ess"],
@@ -579,17 +661,33 @@ def converged(cfg: CalibrationConfig, history: list) -> bool:
 
 def _iteration_line(cfg, st) -> str:
     w = np.array(st["weights"])
-    P = np.array(st["params"])
     failed = st["status"].count("failed")
     misfits = [m for m in st["misfit"] if m is not None]
-    est = "; ".join(f"{p.key.split('.')[-1]} {_weighted_mean(P[:, i], w):.4g}" for i, p in enumerate(cfg.parameters))
+    est = "; ".join(f"{p.key.split('.')[-1]} {_estimate(p, [row[i] for row in st['params']], w)}"
+                    for i, p in enumerate(cfg.parameters))
     return (f"[calibrate] iteration {st['iteration'] + 1}/{cfg.max_iterations}: {len(w)} samples "
             f"({failed} failed), best misfit {min(misfits):.4g}, ESS {st['ess']:.2f}, sigma {st['sigma']:.4g}; "
             f"posterior mean {est} ({st['wall_seconds']:.0f} s)")
 
 
 def _weighted_mean(x, w) -> float:
-    return float(np.sum(w * x) / np.sum(w))
+    return float(np.sum(w * np.asarray(x, dtype=float)) / np.sum(w))
+
+
+def choice_probabilities(p: Parameter, values, w) -> dict:
+    """The posterior mass of each choice of a categorical parameter (keys: the values as TOML writes them)."""
+    out = {}
+    for c in p.choices:
+        mass = sum(float(wi) for v, wi in zip(values, w) if (tuple(v) if isinstance(v, list) else v) == c)
+        out[json.dumps(case_value(c))] = mass / float(np.sum(w))
+    return out
+
+
+def _estimate(p: Parameter, values, w) -> str:
+    if p.scale == "choice":
+        probs = choice_probabilities(p, values, w)
+        return ", ".join(f"{k} {v:.2f}" for k, v in probs.items())
+    return f"{_weighted_mean(values, w):.4g}"
 
 
 def weighted_quantile(x, w, q) -> float:
@@ -605,19 +703,24 @@ def weighted_quantile(x, w, q) -> float:
 def summarise(cfg: CalibrationConfig, history: list, out: Path, seconds: float) -> dict:
     last = history[-1]
     w = np.array(last["weights"])
-    P = np.array(last["params"])
     all_rows = [(st["iteration"], s, st["params"][s], st["misfit"][s], st["status"][s])
                 for st in history for s in range(len(st["params"]))]
     done = [r for r in all_rows if r[4] == "done"]
     best = min(done, key=lambda r: r[3])
     params = {}
     for i, p in enumerate(cfg.parameters):
-        mean = _weighted_mean(P[:, i], w)
-        params[p.key] = {"mean": mean, "std": float(np.sqrt(np.sum(w * (P[:, i] - mean) ** 2) / np.sum(w))),
+        values = [row[i] for row in last["params"]]
+        tests = list(p.tests) if p.tests is not None else [t.name for t in cfg.tests]
+        if p.scale == "choice":
+            params[p.key] = {"choices": [case_value(c) for c in p.choices], "probabilities":
+                             choice_probabilities(p, values, w), "best": best[2][i], "scale": "choice", "tests": tests}
+            continue
+        x = np.asarray(values, dtype=float)
+        mean = _weighted_mean(x, w)
+        params[p.key] = {"mean": mean, "std": float(np.sqrt(np.sum(w * (x - mean) ** 2) / np.sum(w))),
                          "best": best[2][i],
-                         "ci95": [weighted_quantile(P[:, i], w, 0.025), weighted_quantile(P[:, i], w, 0.975)],
-                         "low": p.low, "high": p.high, "scale": p.scale,
-                         "tests": list(p.tests) if p.tests is not None else [t.name for t in cfg.tests]}
+                         "ci95": [weighted_quantile(x, w, 0.025), weighted_quantile(x, w, 0.975)],
+                         "low": p.low, "high": p.high, "scale": p.scale, "tests": tests}
     runs_per_sample = len(cfg.tests) * cfg.seeds
     return {"parameters": params, "best": {p.key: best[2][i] for i, p in enumerate(cfg.parameters)},
             "best_sample": {"iteration": best[0], "sample": best[1], "misfit": best[3]},
@@ -648,8 +751,8 @@ def write_outputs(cfg: CalibrationConfig, result: dict, history: list, out: Path
     for st in history:
         for s, row in enumerate(st["params"]):
             m = st["misfit"][s]
-            wr.writerow([st["iteration"], s, *[repr(float(v)) for v in row], "" if m is None else repr(m),
-                         repr(float(st["weights"][s])), st["status"][s]])
+            wr.writerow([st["iteration"], s, *[json.dumps(v) if not isinstance(v, float) else repr(v) for v in row],
+                         "" if m is None else repr(m), repr(float(st["weights"][s])), st["status"][s]])
     write_atomic(out / "samples.csv", buf.getvalue())
     write_atomic(out / "best.toml", "# the best sample of icebond micro calibrate, as case overrides "
                  f"(misfit {result['best_sample']['misfit']:.4g})\n" + tomli_w.dumps(result["best"]))
@@ -665,7 +768,7 @@ def main_calibrate(args) -> int:
     cfg = read_config(args.config)
     res = calibrate(cfg, args.out, progress=lambda line: print(line, flush=True), comm=world())
     if world().is_root:
-        best = ", ".join(f"{k} = {v:.4g}" for k, v in res["best"].items())
+        best = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {json.dumps(v)}" for k, v in res["best"].items())
         print(f"icebond micro calibrate: {res['runs']} runs ({len(res['failed_runs'])} failed) in "
               f"{res['wall_seconds']:.0f} s; best {best}; {Path(args.out) / 'calibration.json'}")
     return 0

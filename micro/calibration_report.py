@@ -2,6 +2,7 @@
 parameters (pairs), each test's best run against its targets, and the misfit per iteration."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +14,32 @@ def _label(key: str) -> str:
     return key.split(".")[-1]
 
 
+def _coords(p, st, i) -> np.ndarray:
+    """Where a parameter's samples go on an axis: its values, or for a choice its sampling coordinate u
+    (each choice one unit interval)."""
+    if p.scale == "choice":
+        return np.array(st["u"])[:, i]
+    return np.array([row[i] for row in st["params"]], dtype=float)
+
+
+def _axis(ax, p, which: str) -> None:
+    if p.scale == "log":
+        (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+    elif p.scale == "choice":
+        ticks = [k + 0.5 for k in range(len(p.choices))]
+        labels = [str(c if not isinstance(c, tuple) else "+".join(c)) for c in p.choices]
+        if which == "x":
+            ax.set_xticks(ticks, labels, fontsize=7)
+            ax.set_xlim(0, len(p.choices))
+        else:
+            ax.set_yticks(ticks, labels, fontsize=7)
+            ax.set_ylim(0, len(p.choices))
+
+
 def fig_posterior(cfg, history: list, result: dict, path: Path) -> Path:
     """Every sample of every iteration (grey to blue by iteration) and the last iteration's weights
-    (marker area); on the diagonal the weighted histogram of the last iteration, its ci95 shaded."""
+    (marker area); on the diagonal the weighted histogram of the last iteration, its ci95 shaded (for a
+    choice: the posterior mass of each)."""
     P = len(cfg.parameters)
     fig = figure(2.6 * P + 1.0, 2.4 * P + 0.6)
     axes = np.array(fig.subplots(P, P, squeeze=False))
@@ -25,26 +49,27 @@ def fig_posterior(cfg, history: list, result: dict, path: Path) -> Path:
         for j, pj in enumerate(cfg.parameters):
             ax = axes[i, j]
             if i == j:
-                x = np.array(last["params"])[:, i]
-                bins = np.geomspace(pi.low, pi.high, 21) if pi.scale == "log" else np.linspace(pi.low, pi.high, 21)
-                ax.hist(x, bins=bins, weights=w, color="C0", alpha=0.8)
-                lo, hi = result["parameters"][pi.key]["ci95"]
-                ax.axvspan(lo, hi, color="C1", alpha=0.15, label="ci95")
-                ax.axvline(result["parameters"][pi.key]["best"], color="C3", lw=1, label="best")
+                res = result["parameters"][pi.key]
+                if pi.scale == "choice":
+                    ax.bar([k + 0.5 for k in range(len(pi.choices))], list(res["probabilities"].values()),
+                           width=0.6, color="C0", alpha=0.8)
+                else:
+                    x = _coords(pi, last, i)
+                    bins = np.geomspace(pi.low, pi.high, 21) if pi.scale == "log" else np.linspace(pi.low, pi.high, 21)
+                    ax.hist(x, bins=bins, weights=w, color="C0", alpha=0.8)
+                    ax.axvspan(*res["ci95"], color="C1", alpha=0.15, label="ci95")
+                    ax.axvline(res["best"], color="C3", lw=1, label="best")
+                    if i == 0:
+                        ax.legend(fontsize=7)
                 ax.set_yticks([])
-                if pi.scale == "log":
-                    ax.set_xscale("log")
-                if i == 0:
-                    ax.legend(fontsize=7)
+                _axis(ax, pi, "x")
             elif i > j:
                 for st in history:
-                    p = np.array(st["params"])
                     shade = 0.25 + 0.75 * (st["iteration"] + 1) / len(history)
                     size = 6 if st is not last else 6 + 300 * np.array(st["weights"])
-                    ax.scatter(p[:, j], p[:, i], s=size, color=(0.2, 0.3, shade), alpha=0.6, lw=0)
-                for scale, setter in ((pj.scale, ax.set_xscale), (pi.scale, ax.set_yscale)):
-                    if scale == "log":
-                        setter("log")
+                    ax.scatter(_coords(pj, st, j), _coords(pi, st, i), s=size, color=(0.2, 0.3, shade), alpha=0.6, lw=0)
+                _axis(ax, pj, "x")
+                _axis(ax, pi, "y")
             else:
                 ax.axis("off")
             if i == P - 1:
@@ -120,6 +145,10 @@ def write_report(cfg, result: dict, history: list, out: Path) -> Path:
                 "was untempered with the target effective sample size: widen the samples or the iterations."),
              "", "| parameter | mean | std | best | ci95 | bounds |", "|---|---|---|---|---|---|"]
     for key, p in result["parameters"].items():
+        if p["scale"] == "choice":
+            probs = ", ".join(f"{k}: {v:.2f}" for k, v in p["probabilities"].items())
+            lines.append(f"| `{key}` | posterior mass {probs} | | {json.dumps(p['best'])} | | choice |")
+            continue
         lines.append(f"| `{key}` | {p['mean']:.4g} | {p['std']:.3g} | {p['best']:.4g} | "
                      f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}] | [{p['low']:g}, {p['high']:g}] {p['scale']} |")
     lines += ["", "| iteration | samples | failed | ESS | sigma | best misfit | wall s |", "|---|---|---|---|---|---|---|"]
@@ -142,5 +171,10 @@ def write_report(cfg, result: dict, history: list, out: Path) -> Path:
         if t.curve is not None:
             targets.append(f"curve ({len(t.curve[0])} points, std {t.curve_std:g} of its peak)")
         lines.append(f"- `{t.name}`: {what}; " + "; ".join(targets))
+    for r in cfg.relations:
+        bound = (f"= {r.target.value:.4g} ± {r.target.std:.3g}" if r.target.value is not None else
+                 f"in [{'' if r.target.min is None else f'{r.target.min:.4g}'}, "
+                 f"{'' if r.target.max is None else f'{r.target.max:.4g}'}]")
+        lines.append(f"- relation `{r.name}`: {r.key} of `{r.tests[0]}` / `{r.tests[1]}` {bound}")
     lines += [""] + [f"![{p.stem}](figures/{p.name})" for p in paths] + [""]
     return write_text(out / "report.md", "\n".join(lines))

@@ -171,3 +171,41 @@ def test_a_bad_config_is_one_line_and_exit_2(text, fragment, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("icebond micro calibrate: error: ") and fragment in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_choice_parameter_and_a_relation_from_the_config(tmp_path):
+    """A categorical key samples each choice on its own unit interval and reaches the cases as the case
+    key takes it; a relation's residual is its bound on the ratio of the two tests' summary numbers."""
+    from icebond.micro.calibrate import read_config, sample_items, summarise
+
+    cfg_path = tmp_path / "cal.toml"
+    cfg_path.write_text(
+        '[calibration]\nruns_per_iteration = 4\nmax_iterations = 1\nseeds = 1\n[parameters]\n'
+        '"bond_material.creep_stress_unit" = { choices = ["Pa", "MPa"] }\n'
+        '"bond_material.breakage" = { choices = [["normal", "shear", "strain"], ["strain"]] }\n'
+        '[[tests]]\nname = "hi"\npaper = { material = "glass", rate = "high", saturation = 100 }\n'
+        'peak_stress_Pa = { max = 9.95e6 }\n'
+        '[[tests]]\nname = "lo"\npaper = { material = "glass", rate = "low", saturation = 100 }\n'
+        'peak_stress_Pa = { max = 9.95e6 }\n'
+        '[[relations]]\nratio = ["hi", "lo"]\nof = "youngs_modulus_Pa"\nmin = 0.75\nmax = 1.25\n')
+    cfg = read_config(cfg_path)
+    unit, breakage = cfg.parameters
+    assert [unit.from_u(u) for u in (0.0, 0.99, 1.0, 1.999)] == ["Pa", "Pa", "MPa", "MPa"]
+    assert breakage.from_u(1.5) == ("strain",) and unit.to_u("MPa") == 1.5
+    items = sample_items(cfg, 0, [["MPa", ("strain",)]])
+    assert {it.name for it in items} == {"iter00/s000_hi", "iter00/s000_lo"}
+    assert all(it.case.bond_material.creep_stress_unit == "MPa" and it.case.bond_material.breakage == ["strain"]
+               for it in items)
+    rel = cfg.relations[0]
+    assert rel.residual(1.0e8, 1.0e8) == 0.0
+    assert rel.residual(2.0e8, 1.0e8) == pytest.approx((2.0 - 1.25) / (0.05 * 1.25))
+    assert rel.residual(None, 1.0e8) == 3.0
+    history = [{"iteration": 0, "params": [["Pa", ["strain"]], ["MPa", ["strain"]], ["MPa", ["normal", "shear", "strain"]]],
+                "u": [[0.5, 1.5], [1.5, 1.5], [1.5, 0.5]], "misfit": [2.0, 1.0, None], "status": ["done", "done", "failed"],
+                "weights": [0.25, 0.75, 0.0], "sigma": 1.0, "ess": 0.6, "wall_seconds": 1.0}]
+    (tmp_path / "runs").mkdir()
+    res = summarise(cfg, history, tmp_path, 1.0)
+    assert res["parameters"]["bond_material.creep_stress_unit"]["probabilities"] == {'"Pa"': 0.25, '"MPa"': 0.75}
+    assert res["parameters"]["bond_material.breakage"]["probabilities"] == {'["normal", "shear", "strain"]': 0.0,
+                                                                            '["strain"]': 1.0}
+    assert res["best"] == {"bond_material.creep_stress_unit": "MPa", "bond_material.breakage": ["strain"]}
