@@ -116,9 +116,15 @@ class Parameter:
         x = 10.0 ** np.asarray(u, dtype=float) if self.scale == "log" else np.asarray(u, dtype=float)
         return float(np.clip(x, self.low, self.high))   # bounds hold exactly (10**log10 x rounds)
 
+    def u_bounds(self) -> tuple[float, float]:
+        """The sampling coordinate's range."""
+        if self.scale == "choice":
+            return 0.0, float(len(self.choices))
+        return float(self.to_u(self.low)), float(self.to_u(self.high))
+
     def mid(self):
         """A value inside the bounds (the config check runs every test with it)."""
-        return self.choices[0] if self.scale == "choice" else self.from_u(0.5 * (self.to_u(self.low) + self.to_u(self.high)))
+        return self.from_u(0.5 * sum(self.u_bounds()))
 
     def applies_to(self, test: str) -> bool:
         return self.tests is None or test in self.tests
@@ -505,8 +511,7 @@ def _grainlearning():
 
 def _system(cfg: CalibrationConfig, u: np.ndarray, residuals: np.ndarray | None, sigma: float):
     DynamicSystem, *_ = _grainlearning()
-    lo = [float(p.to_u(p.low)) for p in cfg.parameters]
-    hi = [float(p.to_u(p.high)) for p in cfg.parameters]
+    lo, hi = (list(b) for b in zip(*(p.u_bounds() for p in cfg.parameters)))
     n_obs = 1 if residuals is None else residuals.shape[1]
     system = DynamicSystem(obs_data=np.ones((n_obs, 1)), num_samples=len(u), param_min=lo, param_max=hi,
                            param_data=np.array(u, dtype=float), param_names=[p.key for p in cfg.parameters],

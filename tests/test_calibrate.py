@@ -116,6 +116,7 @@ def test_failed_runs_get_zero_weight_and_the_calibration_goes_on(tmp_path, capsy
     cfg = tmp_path / "cal.toml"
     cfg.write_text('[calibration]\nruns_per_iteration = 6\nmax_iterations = 1\nseeds = 1\n[parameters]\n'
                    '"loading.time_step" = { low = 1e-7, high = 1e-4, scale = "log" }\n'
+                   '"bond_material.creep_integration" = { choices = ["exact", "explicit"] }\n'
                    '[[tests]]\nname = "pe"\n'
                    'paper = { material = "polyethylene", rate = "high", saturation = 100 }\n'
                    'scale = 0.6\nend_strain = 0.002\nset = { "loading.time_step_control" = "fixed" }\n'
@@ -128,6 +129,7 @@ def test_failed_runs_get_zero_weight_and_the_calibration_goes_on(tmp_path, capsy
     assert 0 < len(failed) < len(rows)
     assert all(float(r["weight"]) == 0.0 and r["misfit"] == "" for r in failed)
     assert all(float(r["loading.time_step"]) > 1e-6 for r in failed)
+    assert {json.loads(r["bond_material.creep_integration"]) for r in rows} == {"exact", "explicit"}
     res = json.loads((out / "calibration.json").read_text())
     assert len(res["failed_runs"]) == len(failed)
     assert all((out / "runs" / f"{name}.error.txt").is_file() for name in res["failed_runs"])
