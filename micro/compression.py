@@ -34,6 +34,10 @@ from .state import Bonds, Particles, Walls
 from .timestep import AdaptiveTimeStep, check_time_step, propose_time_step
 
 CURVE_HEADER = ["time_s", "strain", "stress_Pa", "broken_bonds"]
+# samples kept besides the curve files: the wall forces, and the RMS normal stress of the intact bonds
+# (the creep diagnostic at the peak, summarize)
+DIAGNOSTIC_COLUMNS = ["wall_forces", "bond_stress_rms_Pa"]
+PLANE_FRACTIONS = tuple(k / 10 for k in range(1, 10))   # the planes of plane_capacity, 10 % to 90 % height
 LATERAL_HEADER = ["time_s", "lateral_strain", "lateral_stress_Pa"]
 TIMESTEP_HEADER = ["time_s", "dt_s", "limited_by"]
 YOUNGS_WINDOW = (0.1, 0.5)
@@ -61,7 +65,7 @@ class CompressionTest:
     n_particles: int
     n_bonds: int
     probe: LateralProbe
-    curve: dict = field(default_factory=lambda: {k: [] for k in CURVE_HEADER + LATERAL_HEADER[1:] + ["wall_forces"]})
+    curve: dict = field(default_factory=lambda: {k: [] for k in CURVE_HEADER + LATERAL_HEADER[1:] + DIAGNOSTIC_COLUMNS})
     meter: WallForceMeter = None
     servo: StressServo | None = None  # control = "stress"
     stopped_after_peak: bool = False
@@ -71,6 +75,7 @@ class CompressionTest:
     wall_before: float | None = 0.0
     segment_started: float = 0.0
     restarts: int = 0
+    plane_capacity: dict = field(default_factory=dict)   # plane_capacity() of the bonds as built
 
     def wall_seconds(self) -> float | None:
         """Wall time of the whole run so far, over every restart (None if an old checkpoint lacked it)."""
@@ -105,6 +110,7 @@ class CompressionTest:
             lateral = f[k, 3] / (2.0 * math.pi * sim.walls.geom[k, 2] * (zp - sp.z_base))
         self.curve["lateral_stress_Pa"].append(lateral)
         self.curve["wall_forces"].append(f[:, :3].ravel().tolist())
+        self.curve["bond_stress_rms_Pa"].append(bond_stress_rms(sim))
 
     def curve_arrays(self, raw: bool = False) -> dict:
         """The samples as arrays. Once the specimen has come apart (the first sample after the peak
@@ -119,6 +125,39 @@ class CompressionTest:
         if k is not None:
             c["lateral_strain"][k:] = math.nan
         return c
+
+
+def bond_stress_rms(sim: Simulation) -> float:
+    """sqrt(mean sigma_n^2) over the intact bonds, each once, in bond-id order (on rank 0; NaN elsewhere:
+    only rank 0 writes the summary)."""
+    got = sim.domain.gather_bonds(sim, {"sigma_n": sim.b.sigma_n, "broken": sim.b.broken})
+    if got is None:
+        return math.nan
+    s = got["sigma_n"][~got["broken"]]
+    return float(np.sqrt(np.mean(s * s))) if len(s) else 0.0
+
+
+def plane_capacity(x: np.ndarray, pairs: np.ndarray, diameters: np.ndarray, strength: float, area: float,
+                   z_base: float, z_top: float) -> dict:
+    """An upper bound of the tensile strength from the bond strength, before anything runs: at each of
+    the planes z = z_base + f (z_top - z_base), f in PLANE_FRACTIONS, the bonds whose ends lie on either
+    side times their breaking force sigma_max A_b, over the specimen cross-section. A specimen pulled
+    apart across a plane cannot carry more (contacts carry no tension); under compression it fails
+    where bonds shear and bend, so its strength is that bound times a factor of order one
+    (measured on the paper's Table 4 specimens: 2-3). Returns the smallest over the planes
+    (``plane_capacity_Pa``, None if the normal strength is off) and the bonds crossing that plane."""
+    if not math.isfinite(strength) or len(pairs) == 0:
+        return {"plane_capacity_Pa": None, "plane_capacity_bonds": None}
+    zi, zj = x[pairs[:, 0], 2], x[pairs[:, 1], 2]
+    a_b = math.pi * 0.25 * np.asarray(diameters, dtype=float) ** 2
+    best = None
+    for f in PLANE_FRACTIONS:
+        z = z_base + f * (z_top - z_base)
+        crossing = (zi - z) * (zj - z) < 0.0
+        cap = float(strength * np.sum(a_b[crossing]) / area)
+        if best is None or cap < best[0]:
+            best = (cap, int(crossing.sum()))
+    return {"plane_capacity_Pa": best[0], "plane_capacity_bonds": best[1]}
 
 
 def read_table_csv(path: Path, columns: list[str], what: str) -> np.ndarray:
@@ -316,7 +355,9 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     test = CompressionTest(case=case, sim=sim, specimen=specimen, time_step=proposal | {"time_step_s": dt},
                            n_end=max(1, min(ends)), t_end=min(t_ends), n_particles=len(r),
                            n_bonds=len(bond_pairs), probe=LateralProbe(x, specimen),
-                           mean_diameter=2.0 * float(np.mean(r)))
+                           mean_diameter=2.0 * float(np.mean(r)),
+                           plane_capacity=plane_capacity(x, bonds.pairs, bonds.diameter, bp.normal_strength, area,
+                                                         z_base, z_top))
     if ld.control == "stress":
         sim.walls.vel[test.punch] = 0.0
         test.servo = StressServo(test, ld.target_stress, ld.ramp_time, ld.punch_velocity)
@@ -407,6 +448,7 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
     failed = bool(judged.get("failed"))
     dts = [d for _, d, _ in time_step_history(test)]
     creep_factor, strength_factor = temperature_factors(test.case)
+    creep = creep_diagnostics(test, c, ip)
     return {
         "case": test.case.name,
         "completed": completed,
@@ -434,6 +476,8 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
         "strength_temperature_factor": strength_factor,
         "density_scaling": test.case.loading.density_scaling,
         "inertial_number": inertial_number(test, peak),
+        **creep,
+        **test.plane_capacity,
         "time_step_control": test.case.loading.time_step_control,
         "steps": int(sim.step),
         "dt_s": sim.time / sim.step if sim.adaptive is not None and sim.step else sim.dt,
@@ -449,6 +493,24 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
         "ranks": sim.domain.size,
         "case_sha256": test.case.digest(),
     }
+
+
+def creep_diagnostics(test: CompressionTest, c: dict, ip: int) -> dict:
+    """Whether the bonds creep faster than the test loads them, at the peak: the creep rate A |sigma|^m
+    of the RMS bond stress then (A in Pa^-m s^-1, at the run's temperature) over the specimen's strain
+    rate (punch speed / height). Above 1 the bonds relax within the loading (``bonds_relaxed``) and the
+    particle skeleton, not the ice, carries the load."""
+    bm = test.case.bond_material
+    ld = test.case.loading
+    rate = ld.punch_velocity / test.case.packing.specimen_height
+    rms = c["bond_stress_rms_Pa"][ip] if len(c["bond_stress_rms_Pa"]) > ip else math.nan
+    A = 0.0 if bm.law == "elastic" else creep_A_pa(bm) * temperature_factors(test.case)[0]
+    creep_rate = A * rms ** bm.creep_m if math.isfinite(rms) else math.nan
+    ratio = creep_rate / rate if ld.control == "velocity" else math.nan
+    return {"bond_stress_rms_at_peak_Pa": rms, "bond_creep_rate_at_peak_per_s": creep_rate,
+            "loading_rate_per_s": rate if ld.control == "velocity" else None,
+            "creep_to_loading_rate_at_peak": ratio,
+            "bonds_relaxed": bool(ratio > 1.0) if math.isfinite(ratio) else None}
 
 
 def _nan_to_none(d: dict) -> dict:
@@ -594,7 +656,8 @@ def _restore(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
 
     data = test.sim.domain.on_root(load)
     test.sim.load_state_arrays(data)
-    test.curve = {k: data[f"curve.{k}"].tolist() for k in test.curve}
+    n = len(data["curve.time_s"])   # a column added since the checkpoint was written starts unknown
+    test.curve = {k: data[f"curve.{k}"].tolist() if f"curve.{k}" in data else [math.nan] * n for k in test.curve}
     wall = float(data["wall_seconds"]) if "wall_seconds" in data else math.nan
     test.wall_before = wall if math.isfinite(wall) else None
     test.restarts = int(data["restarts"]) + 1 if "restarts" in data else 1

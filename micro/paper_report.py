@@ -667,6 +667,33 @@ def _scaling_line(meta: dict) -> str:
     return f"{rates}, for {', '.join(who)} only; the others keep the paper's masses"
 
 
+def _diagnostics_section(c: Campaign) -> list[str]:
+    """Per case: the bond creep rate at the peak over the loading rate (bonds relaxed when above 1), and
+    the plane capacity (bonds across the weakest horizontal plane x their breaking force / area), the
+    bound the bond strength sets before anything runs (summary.json; the first seed's)."""
+    rows = []
+    for name, k in sorted(c.cases.items()):
+        s = k.summaries[0] if k.summaries else {}
+        if "plane_capacity_Pa" not in s and "creep_to_loading_rate_at_peak" not in s:
+            continue
+        cap, ratio = s.get("plane_capacity_Pa"), s.get("creep_to_loading_rate_at_peak")
+        strength = _float(k.row.get("breakage_stress_Pa")) if k.row.get("breakage_stress_Pa") not in (None, "") else \
+            _float(s.get("peak_stress_Pa"))
+        rows.append([name, "—" if ratio is None else f"{ratio:.3g}", {True: "**yes**", False: "no"}.get(
+            s.get("bonds_relaxed"), "—"), "—" if cap is None else _mpa(cap),
+            "—" if cap is None or not strength else f"{strength / cap:.2f}"])
+    if not rows:
+        return []
+    return (["## Diagnostics", "",
+             "Bond creep against loading at the peak: the creep rate A σ^m of the RMS bond stress there over the "
+             "specimen's strain rate; above 1 the bonds relax within the loading and the particle skeleton "
+             "carries the load. Plane capacity: the bonds crossing the weakest of nine horizontal planes times "
+             "their breaking force, over the cross-section (contacts carry no tension, so a specimen pulled "
+             "apart cannot carry more; in compression the strength is that times a factor of order one).", ""]
+            + _md_table(["case", "creep / loading rate", "bonds relaxed", "plane capacity", "strength / capacity"],
+                        rows) + [""])
+
+
 def write_report(campaign_dir) -> Path:
     """Write DIR/report.md and DIR/figures/*.png; returns the report's path."""
     folder = Path(campaign_dir)
@@ -699,7 +726,8 @@ def write_report(campaign_dir) -> Path:
               f"({_mpa(lc['max_stress_8mm_Pa'])} with the 8 mm mould). Simulated strengths the rig could not have "
               "measured:", ""]
     lines += [f"- {n}: {_mpa(v)}" + (" (above the 8 mm limit too)" if hi else "") for n, v, hi in flags] or ["- none"]
-    lines += [""] + _readings_section(compare_readings(folder)) + _quick_notes(c)
+    lines += [""] + _diagnostics_section(c)
+    lines += _readings_section(compare_readings(folder)) + _quick_notes(c)
     lines += ["## Figures", ""]
     for p, cap in figs.values():
         lines += [f"![{cap}](figures/{p.name})", ""]

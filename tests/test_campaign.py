@@ -85,6 +85,15 @@ def test_layout_table_and_report(pa):
     assert meta["cases"]["polyethylene_high_75"] == summary(out / "polyethylene_high_75")
     assert meta["runs"] == ["polyethylene_high_100", "polyethylene_high_75"]
     assert (out / "report.md").is_file() and result["report"] == str(out / "report.md")
+    # the diagnostics: each case's creep against loading rate and its plane capacity, from summary.json
+    report = (out / "report.md").read_text()
+    assert "## Diagnostics" in report
+    for sat in ("100", "75"):
+        s = summary(out / f"polyethylene_high_{sat}")
+        assert s["plane_capacity_Pa"] > 0 and isinstance(s["bonds_relaxed"], bool)
+        row = next(line for line in report.splitlines() if line.startswith(f"| polyethylene_high_{sat} |")
+                   and "MPa" in line and ("no" in line or "yes" in line))
+        assert f"{s['creep_to_loading_rate_at_peak']:.3g}" in row
     assert lines[-1] == f"report: {out / 'report.md'}"
     assert any(line.startswith("[batch] 2 done") for line in lines)
 

@@ -272,3 +272,41 @@ def test_lateral_strain_is_undefined_once_the_specimen_has_come_apart(tmp_path):
     assert "normal_stress_Pa" in last["bonds"].array_names and "normal_stress_Pa" not in last["broken_bonds"].array_names
     ids = np.concatenate([last["bonds"]["bond_id"], last["broken_bonds"]["bond_id"]])
     assert np.array_equal(np.sort(ids), np.arange(res.summary["n_bonds"]))
+
+
+def test_plane_capacity_counts_the_bonds_across_the_weakest_plane():
+    """Two layers of 3 x 3 particles, the 9 vertical bonds between them cross every plane between the
+    layers: capacity = 9 sigma_max pi d^2 / 4 / area there; a plane that only the 4 bonds of a third,
+    sparser layer cross is the weakest."""
+    from icebond.micro.compression import plane_capacity
+
+    xy = np.array([(i, j) for i in range(3) for j in range(3)], dtype=float) * 1e-3
+    x = np.vstack([np.c_[xy, np.zeros(9)], np.c_[xy, np.full(9, 1e-3)], np.c_[xy[:4], np.full(4, 2e-3)]])
+    pairs = np.array([(k, k + 9) for k in range(9)] + [(9 + k, 18 + k) for k in range(4)])
+    d, sigma, area = np.full(len(pairs), 0.5e-3), 3.5e6, 1.0e-5
+    got = plane_capacity(x, pairs, d, sigma, area, 0.0, 1e-3)      # planes inside the first gap only
+    assert got["plane_capacity_bonds"] == 9
+    assert got["plane_capacity_Pa"] == pytest.approx(9 * sigma * np.pi * 0.25e-6 / 4 / area, rel=1e-12)
+    got = plane_capacity(x, pairs, d, sigma, area, 0.0, 2.1e-3)    # planes across both gaps
+    assert got["plane_capacity_bonds"] == 4
+    assert plane_capacity(x, pairs, d, np.inf, area, 0.0, 1e-3)["plane_capacity_Pa"] is None
+
+
+def test_the_creep_diagnostic_says_when_the_bonds_relax_within_the_loading():
+    """The 44-particle polyethylene specimen at the low rate: with the paper's A (sigma in Pa) the creep
+    rate of the RMS bond stress at the peak stays below the loading rate; with A x 100 the bonds relax
+    within the loading (the ratio above 1) and carry far less; elastic bonds do not creep at all."""
+    from icebond.micro.compression import run
+    from icebond.micro.presets import paper_case
+
+    out = {}
+    for label, A, law in (("paper", 0.1, "creep"), ("fast", 10.0, "creep"), ("elastic", 0.0, "elastic")):
+        case = paper_case("polyethylene", "low", 100, scale=0.6, end_strain=0.005)
+        case.bond_material.creep_A, case.bond_material.law = A, law
+        case.output.vtk_frames = 0
+        out[label] = run(case, progress=False).summary
+    assert out["paper"]["bonds_relaxed"] is False and 0.0 < out["paper"]["creep_to_loading_rate_at_peak"] < 1.0
+    assert out["fast"]["bonds_relaxed"] is True and out["fast"]["creep_to_loading_rate_at_peak"] > 1.0
+    assert out["fast"]["bond_stress_rms_at_peak_Pa"] < 0.1 * out["paper"]["bond_stress_rms_at_peak_Pa"]
+    assert out["elastic"]["bond_creep_rate_at_peak_per_s"] == 0.0 and out["elastic"]["bonds_relaxed"] is False
+    assert out["paper"]["loading_rate_per_s"] == pytest.approx(4.0e-3 / (0.016 * 0.6), rel=1e-12)
