@@ -95,6 +95,8 @@ def _experiments(args) -> int:
 
     from .experiments import Plan, check_long_levels
 
+    if args.seeds is not None and args.seeds < 1:
+        raise ValueError(f"--seeds {args.seeds}: expected an integer >= 1 (the packing seeds 0 .. N-1)")
     for opt, value in (("--long-hold", args.long_hold), ("--time-scale", args.time_scale)):
         if not (value > 0 and value < float("inf")):
             raise ValueError(f"{opt} = {value!r}: expected a finite number > 0")

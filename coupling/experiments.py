@@ -205,7 +205,9 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
     if plan.long:
         check_long_levels(plan.long_creep_fractions, f"Plan.long_creep_fractions = {plan.long_creep_fractions!r}")
     if seeds is not None:
-        plan = replace(plan, seeds=list(range(int(seeds))))
+        if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+            raise ValueError(f"seeds = {seeds!r}: expected an integer >= 1 (the packing seeds 0 .. seeds-1)")
+        plan = replace(plan, seeds=list(range(seeds)))
     out = Path(out)
     temps = None if temperatures is None else check_temperatures(
         list(temperatures), "temperatures", MIN_EXPERIMENT_TEMPERATURES)

@@ -41,6 +41,12 @@ def _positive(v):
     return None if v > 0 and math.isfinite(v) else "a finite number > 0"
 
 
+def _duration(v):
+    from icebond.macro.solver import duration_problem
+
+    return _positive(v) or duration_problem(v)
+
+
 def _non_negative_int(v):
     return None if v >= 0 else "an integer >= 0"
 
@@ -102,7 +108,7 @@ def _macro_keys():
         Key("outer_radius", float, 5.0, _positive, "outer radius b of the frozen wall (m)"),
         Key("pressure", float, None, lambda v: None if v >= 0 and math.isfinite(v) else
             "a finite pressure >= 0 in Pa", "earth pressure on r = b (Pa)"),
-        Key("duration", float, None, _positive, "unsupported period (s, real time)"),
+        Key("duration", float, None, _duration, "unsupported period (s, real time)"),
         Key("radial_elements", int, 16, _at_least_one, "P2 elements across the wall"),
         Key("angular_elements", int, 16, lambda v: None if v >= 2 and v % 2 == 0 else
             "an even integer >= 2 (the stress profile is read along 45 degrees, on a node line)",

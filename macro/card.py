@@ -104,6 +104,9 @@ _OPTIONAL_TABLES = ("prony", "norton", "branches")    # present exactly when the
 _LAW_TABLES = ("elastic", *_OPTIONAL_TABLES, "strength", "temperature")
 
 
+MAX_MODULUS = 1.0e13   # Pa: stiffer than any solid (diamond 1.2e12 Pa)
+
+
 class CardError(InputError):
     """A material card is missing a parameter or holds an inconsistent one (message: one line)."""
 
@@ -447,6 +450,9 @@ def _validate(card: MaterialCard) -> None:
         _fail(card, "law", card.law, "one of " + ", ".join(LAWS))
     e = card.elastic
     _finite_positive(card, "elastic.youngs_modulus", e.youngs_modulus)
+    if e.youngs_modulus > MAX_MODULUS:
+        _fail(card, "elastic.youngs_modulus", e.youngs_modulus, f"a modulus <= {MAX_MODULUS:g} Pa (diamond's is "
+              "1.2e12 Pa: a larger one is a unit slip)")
     if not (-1.0 < e.poisson < 0.5):
         _fail(card, "elastic.poisson", e.poisson, "a Poisson ratio with -1 < nu < 0.5")
     used = _USES[card.law]

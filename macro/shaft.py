@@ -67,6 +67,16 @@ class ShaftModel:
                             "outer_radius": f"a radius > inner_radius = {self.inner_radius!r} m",
                             "pressure": "a pressure >= 0 in Pa", "duration": "a time >= 0 in s"}[name]
                 raise ValueError(f"shaft {name} = {getattr(self, name)!r}: expected {expected}")
+        from .solver import duration_problem
+
+        bad = duration_problem(self.duration)
+        if bad:
+            raise ValueError(f"shaft duration = {self.duration!r}: expected {bad}")
+        for name, what in (("allowable_convergence", "a convergence > 0 in m"), ("design_rate", "a strain rate > 0 "
+                           "in 1/s"), ("creep_increment", "a strain > 0"), ("dt_initial", "a time step > 0 in s")):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
+                raise ValueError(f"shaft {name} = {v!r}: expected {what}")
         if self.axisymmetric_height is None and (self.angular_elements < 2 or self.angular_elements % 2):
             # the stress profile is probed along 45 degrees, which must be a line of element edges
             raise ValueError(f"shaft angular_elements = {self.angular_elements!r}: expected an even number >= 2")

@@ -52,10 +52,18 @@ class SiloModel:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f"silo {name} = {v!r}: expected a number > 0 (SI units)")
-        if not self.wall_friction >= 0:
-            raise ValueError(f"silo wall_friction = {self.wall_friction!r}: expected a coefficient >= 0")
-        if not self.duration >= 0:
-            raise ValueError(f"silo duration = {self.duration!r}: expected a time >= 0 in s")
+        if not 0 <= self.wall_friction <= MAX_WALL_FRICTION:
+            hint = " (a friction coefficient, tan of the angle, not the angle in degrees)" if self.wall_friction > 1 else ""
+            raise ValueError(f"silo wall_friction = {self.wall_friction!r}: expected a coefficient in "
+                             f"[0, {MAX_WALL_FRICTION:g}]{hint}")
+        from .solver import duration_problem
+
+        bad = duration_problem(self.duration)
+        if bad:
+            raise ValueError(f"silo duration = {self.duration!r}: expected {bad}")
+
+
+MAX_WALL_FRICTION = 2.0   # mu = tan(63 deg): rougher than any wall a bulk solid slides on
 
 
 @dataclass

@@ -12,6 +12,8 @@ is cut by ``cut_factor`` and retried, with a message saying where and why, until
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -34,6 +36,20 @@ class _NewtonFailure(Exception):
     pass
 
 
+# the shortest duration a creep run may have (0 is the elastic response alone): below a microsecond the
+# step sizes reach the floating-point floor and the result means nothing
+MIN_DURATION = 1e-6
+
+
+def duration_problem(duration) -> str | None:
+    """What is wrong with a duration (None: fine): a finite time of 0, or of at least MIN_DURATION, in s."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration >= 0):
+        return "a time >= 0 in s"
+    if 0 < duration < MIN_DURATION:
+        return f"0 (the elastic response) or a time >= {MIN_DURATION:g} s"
+    return None
+
+
 @dataclass(frozen=True)
 class Controls:
     duration: float
@@ -50,8 +66,9 @@ class Controls:
     fixed_steps: bool = False         # keep dt = dt_initial (benchmarks, convergence studies)
 
     def __post_init__(self):
-        if not (self.duration >= 0 and np.isfinite(self.duration)):
-            raise ValueError(f"duration {self.duration!r}: expected a time >= 0 in s")
+        bad = duration_problem(self.duration)
+        if bad:
+            raise ValueError(f"duration {self.duration!r}: expected {bad}")
         for name in ("dt_initial", "dt_min", "dt_max"):
             v = getattr(self, name)
             if v is not None and not (v > 0 and np.isfinite(v)):

@@ -29,7 +29,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from icebond.common.numba_cache import ensure_cache_dir
+
+ensure_cache_dir(__file__)
+
+from numba import njit  # noqa: E402  (after the cache folder is set up)
 
 
 @njit(cache=True)

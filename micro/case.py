@@ -8,7 +8,6 @@ from __future__ import annotations
 import difflib
 import hashlib
 import math
-import tomllib
 import typing
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
@@ -463,14 +462,14 @@ def with_overrides(case: Case, overrides: dict, source: str = "overrides") -> Ca
 
 
 def read_toml(path, what: str = "case") -> dict:
-    """A TOML file as a dict, or one CaseError line (missing file, syntax error with its position)."""
+    """A TOML file as a dict, or one CaseError line (missing file, not UTF-8 text, syntax error with its
+    position)."""
+    from icebond.common.schema import read_toml as read
+
     path = Path(path)
     if not path.is_file():
         raise CaseError(f"{path}: no such {what} file")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{path}: not valid TOML: {exc}") from None
+    return read(path, what, CaseError)
 
 
 def load_case(path) -> Case:

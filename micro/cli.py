@@ -6,6 +6,7 @@ import json
 import math
 import shlex
 import sys
+from pathlib import Path
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -226,6 +227,29 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def _check_restart(out: Path, case) -> None:
+    """--restart with nothing to go on from: a completed run is refused (it would be run again from the
+    start), a folder without a checkpoint starts from the beginning and says so."""
+    from .case import CaseError
+    from .compression import CHECKPOINT
+    from .mpi import world
+
+    if (out / CHECKPOINT).is_file():
+        return
+    try:
+        summary = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        summary = None
+    if summary is not None and summary.get("completed"):
+        same = summary.get("case_sha256") == case.digest()
+        raise CaseError(f"--restart: {out} holds a completed run of {'this' if same else 'another'} case and no "
+                        f"checkpoint: nothing to go on from (remove {out / 'summary.json'} or choose another --out "
+                        "to run it again)")
+    if world().is_root:
+        print(f"icebond micro run: note: --restart: no checkpoint in {out}: the run starts from the beginning",
+              file=sys.stderr)
+
+
 def _check_out(out: str) -> None:
     """--out names a folder, made if missing; an existing file there is refused before anything runs
     (every rank sees the same file system, so under mpiexec every rank refuses alike)."""
@@ -273,6 +297,8 @@ def _run(args) -> int:
     from .presets import default_case
 
     case = load_case(args.case) if args.case else default_case()
+    if args.restart:
+        _check_restart(Path(args.out), case)
     res = compression.run(case, out=args.out, progress=False if args.no_progress else None, restart=args.restart)
     s = res.summary
     if res.test.sim.domain.rank != 0:

@@ -647,8 +647,15 @@ def _restore(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
     import json
 
     def load():
-        with np.load(path, allow_pickle=False) as f:
-            data = {k: f[k] for k in f.files}
+        import zipfile
+
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                data = {k: f[k] for k in f.files}
+            data["case_sha256"]
+        except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as exc:
+            raise CaseError(f"{path}: the checkpoint cannot be read ({type(exc).__name__}: {exc}; truncated or "
+                            "damaged): remove it to run the case from the start") from None
         if str(data["case_sha256"]) != test.case.digest():
             raise CaseError(f"{path}: checkpoint of another case (its sha256 differs): remove it or use "
                             "another --out folder")

@@ -115,3 +115,33 @@ def test_a_valid_range_is_the_guard(tmp_path, capsys):
     assert icebond(args + ["--duration", "15", "--out", str(tmp_path / "long")]) == 2
     one_error_line(capsys, "duration 15 s exceeds the card's time_s range (up to 12 s")
     assert icebond(args + ["--duration", "1.5", "--out", str(tmp_path / "short")]) == 0
+
+
+def test_numba_cache_falls_back_to_a_writable_folder(tmp_path, monkeypatch, capsys):
+    """A read-only install with HOME unset: NUMBA_CACHE_DIR goes to a writable folder, said once; a
+    NUMBA_CACHE_DIR the user set is kept. (Root writes to read-only folders, so 'not writable' is the
+    probe's answer here, not the file system's.)"""
+    from icebond.common import numba_cache
+
+    tree = tmp_path / "site" / "icebond" / "micro"
+    readonly = {tree / "__pycache__", tmp_path / "nohome" / ".cache" / "numba"}
+    monkeypatch.setattr(numba_cache, "_writable", lambda folder: folder not in readonly and
+                        not str(folder).startswith(str(tmp_path / "nohome")))
+    monkeypatch.setattr(numba_cache, "_done", False)
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path / "nohome"))
+    monkeypatch.setattr(numba_cache.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    import sys
+    import types
+
+    # as if numba were not imported yet: this process's numba keeps its cache folder
+    monkeypatch.setattr(numba_cache, "sys", types.SimpleNamespace(modules={}, stderr=sys.stderr))
+    got = numba_cache.ensure_cache_dir(tree / "jit.py")
+    import os
+
+    assert got == str(tmp_path / "tmp" / f"icebond-numba-{os.getuid()}") == os.environ["NUMBA_CACHE_DIR"]
+    assert "NUMBA_CACHE_DIR" in capsys.readouterr().err
+    monkeypatch.setattr(numba_cache, "_done", False)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/users/own")
+    assert numba_cache.ensure_cache_dir(tree / "jit.py") is None and os.environ["NUMBA_CACHE_DIR"] == "/users/own"
