@@ -60,6 +60,7 @@ BREAKAGE_CRITERIA = ("normal", "shear", "strain")
 CREEP_STRESS_UNITS = {"Pa": 1.0, "MPa": 1.0e6}
 TIME_STEP_CONTROLS = ("fixed", "adaptive")
 STRESS_SIGNS = ("stress", "total_strain")
+MELTING_POINT = 273.15   # K: the ice bonds exist below it
 CREEP_INTEGRATIONS = ("exact", "explicit")
 
 
@@ -112,6 +113,9 @@ class BondMaterial:
         if self.law == "elastic" and self.creep_A != 0.0:
             t.fail("creep_A", self.creep_A, "0 for law = 'elastic' (or law = 'creep')")
         t.positive("reference_temperature")
+        if self.reference_temperature > MELTING_POINT:
+            t.fail("reference_temperature", self.reference_temperature, f"a temperature of ice, <= {MELTING_POINT} K "
+                   "(0 C)")
         t.positive("activation_switch_temperature")
         q = self.activation_energy
         pair = isinstance(q, list) and len(q) == 2 and all(_is_number(v) for v in q)
@@ -233,6 +237,12 @@ class Loading:
         if self.temperature is not None:
             if not (self.temperature > 0 and math.isfinite(self.temperature)):
                 t.fail("temperature", self.temperature, "an absolute temperature > 0 in K (263.15 K is -10 C)")
+            if self.temperature > MELTING_POINT:
+                t.fail("temperature", self.temperature, f"a temperature of ice, <= {MELTING_POINT} K (0 C): above it "
+                       "the bonds have melted")
+        if self.hold_strain is not None and self.end_strain is not None and self.end_strain < self.hold_strain:
+            t.fail("end_strain", self.end_strain, f"an end strain >= hold_strain = {self.hold_strain} (the punch "
+                   "stops at hold_strain, so a smaller end strain is never reached), or no end_strain")
 
 
 @dataclass
@@ -444,6 +454,17 @@ def case_from_dict(data: dict, source: str = "case", base_dir: str = ".") -> Cas
     if not isinstance(name, str):
         raise CaseError(f"{source}: name = {name!r}: expected a string")
     return Case(**kw, name=name, base_dir=str(base_dir)).validate(source)
+
+
+def plausibility_warnings(case: Case) -> list[str]:
+    """Lengths that look like millimetres given in metres (a specimen of metres, grains of centimetres)."""
+    pk, out = case.packing, []
+    for key, value, limit in (("specimen_diameter", pk.specimen_diameter, 0.5), ("specimen_height", pk.specimen_height,
+                              0.5), ("particle_diameter", pk.particle_diameter, 0.05)):
+        if value is not None and value > limit:
+            out.append(f"[packing] {key} = {value:g} m is larger than {limit:g} m: lengths are in metres "
+                       f"({value:g} mm would be {value * 1e-3:g})")
+    return out
 
 
 def with_overrides(case: Case, overrides: dict, source: str = "overrides") -> Case:

@@ -297,6 +297,11 @@ def _run(args) -> int:
     from .presets import default_case
 
     case = load_case(args.case) if args.case else default_case()
+    from .case import plausibility_warnings
+    from .mpi import world
+
+    for w in plausibility_warnings(case) if world().is_root else ():
+        print(f"icebond micro run: warning: {w}", file=sys.stderr)
     if args.restart:
         _check_restart(Path(args.out), case)
     res = compression.run(case, out=args.out, progress=False if args.no_progress else None, restart=args.restart)

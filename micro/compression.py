@@ -37,7 +37,8 @@ CURVE_HEADER = ["time_s", "strain", "stress_Pa", "broken_bonds"]
 # samples kept besides the curve files: the wall forces, and the RMS normal stress of the intact bonds
 # (the creep diagnostic at the peak, summarize)
 DIAGNOSTIC_COLUMNS = ["wall_forces", "bond_stress_rms_Pa"]
-PLANE_FRACTIONS = tuple(k / 10 for k in range(1, 10))   # the planes of plane_capacity, 10 % to 90 % height
+PLANE_FRACTIONS = tuple(k / 10 for k in range(1, 10))
+MIN_RUN_STEPS = 100   # a constant-speed run shorter than this resolves no curve (refused in build)   # the planes of plane_capacity, 10 % to 90 % height
 LATERAL_HEADER = ["time_s", "lateral_strain", "lateral_stress_Pa"]
 TIMESTEP_HEADER = ["time_s", "dt_s", "limited_by"]
 YOUNGS_WINDOW = (0.1, 0.5)
@@ -351,6 +352,11 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     if ld.end_time is not None:
         ends.append(math.ceil(ld.end_time / dt - 1e-9))
         t_ends.append(ld.end_time)
+    if ld.control == "velocity" and ld.end_strain is not None and ld.hold_strain is None and \
+            steps_to(ld.end_strain) < MIN_RUN_STEPS:
+        raise CaseError(f"{case.name}: [loading] end_strain = {ld.end_strain!r}: the run would end after "
+                        f"{steps_to(ld.end_strain)} steps, too short to resolve a curve and its modulus: expected an "
+                        f"end strain of at least {MIN_RUN_STEPS * dt * ld.punch_velocity / pk.specimen_height:.3g}")
     specimen = Specimen(area, pk.specimen_height, z_base, z_top, axis_xy)
     test = CompressionTest(case=case, sim=sim, specimen=specimen, time_step=proposal | {"time_step_s": dt},
                            n_end=max(1, min(ends)), t_end=min(t_ends), n_particles=len(r),

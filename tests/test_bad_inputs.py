@@ -85,6 +85,13 @@ CASES = [
     ("gravity_not_a_vector", case_with("end_strain = 0.001", "end_strain = 0.001\ngravity = 9.81"), ["gravity"]),
     ("negative_frames", case_with("vtk_frames = 0", "vtk_frames = -3"), ["vtk_frames", "-3"]),
     ("missing_packing_file", case_with("porosity = 0.5", 'porosity = 0.5\nfile = "nope.csv"'), ["nope.csv"]),
+    ("ice_above_melting", case_with("end_strain = 0.001", "end_strain = 0.001\ntemperature = 400.0"),
+     ["temperature", "400.0", "273.15"]),
+    ("reference_above_melting", case_with("creep_m = 0.1", "creep_m = 0.1\nreference_temperature = 280.0"),
+     ["reference_temperature", "280.0"]),
+    ("hold_beyond_end_strain", case_with("end_strain = 0.001", "end_strain = 0.001\nhold_strain = 0.002\nend_time = 0.01"),
+     ["end_strain", "hold_strain"]),
+    ("run_too_short", case_with("end_strain = 0.001", "end_strain = 1e-12"), ["end_strain", "too short"]),
     ("missing_table", GOOD_CASE.replace("[bonding]\nlgen_max = 0.0007\n", "").replace(
         "[bond_material]", "[bond_material]").replace("[loading]", "[loading]").split("[output]")[0].replace(
         "[packing]", "[packing_]"), ["packing"]),
@@ -103,6 +110,26 @@ def test_bad_case_file(tmp_path, capsys, name, text, fragments):
     for frag in fragments:
         assert frag in err[0], err[0]
     assert not out.exists() or not any(out.iterdir())  # nothing half-written
+
+
+RAW_CASES = [
+    ("utf16_case", GOOD_CASE.encode("utf-16"), ["not UTF-8", "UTF-16"]),
+    ("binary_case", bytes(range(256)) * 4, ["not UTF-8", "binary"]),
+    ("nul_bytes_case", GOOD_CASE.encode() + b"\x00\x00", ["NUL bytes"]),
+]
+
+
+@pytest.mark.parametrize("name, data, fragments", RAW_CASES, ids=[c[0] for c in RAW_CASES])
+def test_a_case_file_that_is_not_text(tmp_path, capsys, name, data, fragments):
+    f = tmp_path / "case.toml"
+    f.write_bytes(data)
+    out = tmp_path / "out"
+    rc = icebond(["micro", "run", str(f), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("icebond micro run: error:"), err
+    for frag in fragments:
+        assert frag in err[0], err[0]
+    assert not out.exists() or not any(out.iterdir())
 
 
 BATCHES = [
@@ -143,6 +170,9 @@ CARDS = [
     ("card_poisson", GOOD_CARD.replace("poisson = 0.3", "poisson = 0.5"), ["poisson"]),
     ("card_missing_norton", GOOD_CARD.split("[norton]")[0], ["norton"]),
     ("card_unknown_key", GOOD_CARD.replace("n = 3.0", "n = 3.0\nm = 2.0"), ["m"]),
+    ("card_modulus_1e30", GOOD_CARD.replace("youngs_modulus = 3.0e8", "youngs_modulus = 1e30"),
+     ["youngs_modulus", "1e+30", "1e+13"]),
+    ("card_binary", "\x00\x01", ["NUL"]),
 ]
 
 
@@ -167,6 +197,19 @@ OPTIONS = [
     ("shaft_negative_duration", ["macro", "shaft", "--card", "{card}", "--inner-radius", "1", "--outer-radius", "2",
                                  "--pressure", "1e6", "--duration", "-10", "--out", "{tmp}/s"], ["duration"]),
     ("unknown_level", ["mezzo", "run"], ["unknown level", "mezzo"]),
+    ("experiments_zero_seeds", ["coupling", "experiments", "--quick", "--out", "{tmp}/o", "--seeds", "0"],
+     ["--seeds", "integer >= 1"]),
+    ("shaft_duration_1e-300", ["macro", "shaft", "--card", "{card}", "--inner-radius", "1", "--outer-radius", "2",
+                               "--pressure", "1e6", "--duration", "1e-300", "--out", "{tmp}/s"], ["duration", "1e-06"]),
+    ("shaft_negative_allowable", ["macro", "shaft", "--card", "{card}", "--inner-radius", "1", "--outer-radius", "2",
+                                  "--pressure", "1e6", "--duration", "10", "--allowable-convergence", "-0.03",
+                                  "--out", "{tmp}/s"], ["allowable_convergence", "-0.03"]),
+    ("shaft_negative_design_rate", ["macro", "shaft", "--card", "{card}", "--inner-radius", "1", "--outer-radius",
+                                    "2", "--pressure", "1e6", "--duration", "10", "--design-rate", "-1",
+                                    "--out", "{tmp}/s"], ["design_rate", "-1"]),
+    ("case_temperature_above_melting", ["micro", "case", "--temperature", "373.15"], ["temperature", "373.15"]),
+    ("silo_friction_in_degrees", ["macro", "run", "{silo}", "--card", "{card}", "--out", "{tmp}/silo"],
+     ["wall_friction", "35", "degrees"]),
 ]
 
 
@@ -174,14 +217,18 @@ OPTIONS = [
 def test_bad_command_line(tmp_path, capsys, name, argv, fragments):
     (tmp_path / "file").write_text("keep")
     (tmp_path / "card.toml").write_text(GOOD_CARD)
-    argv = [a.format(file=tmp_path / "file", card=tmp_path / "card.toml", tmp=tmp_path) for a in argv]
+    (tmp_path / "silo.toml").write_text('model = "silo"\n[silo]\nradius = 3.0\nheight = 15.0\ndensity = 1700.0\n'
+                                        'wall_friction = 35.0\nduration = 1000.0\n')
+    argv = [a.format(file=tmp_path / "file", card=tmp_path / "card.toml", tmp=tmp_path, silo=tmp_path / "silo.toml")
+            for a in argv]
     rc = icebond(argv)
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "Traceback" not in err[0], err
     for frag in fragments:
         assert frag in err[0], err[0]
     assert (tmp_path / "file").read_text() == "keep"
+    assert not [p for p in tmp_path.rglob("*") if p.suffix in (".vtu", ".pvd", ".vtp")]   # nothing half-written
 
 
 def test_the_corpus_is_large_enough():
-    assert len(CASES) + len(BATCHES) + len(CARDS) + len(OPTIONS) >= 40
+    assert len(CASES) + len(RAW_CASES) + len(BATCHES) + len(CARDS) + len(OPTIONS) >= 55

@@ -172,8 +172,12 @@ def test_temperature_keys_at_their_defaults_keep_the_digest_of_older_cases():
 
 def test_strength_law_that_would_turn_negative_is_refused():
     d = base_dict()
-    d["bond_material"]["strength_temperature_coefficient"] = 0.05
-    d["loading"]["temperature"] = 290.0   # 1 + 0.05 (263.15 - 290) < 0
-    with pytest.raises(CaseError, match=r"strength_temperature_coefficient = 0.05: expected a coefficient that "
-                                        r"keeps the strengths positive at \[loading\] temperature = 290.0 K"):
+    d["bond_material"]["strength_temperature_coefficient"] = -0.05
+    d["loading"]["temperature"] = 240.0   # 1 - 0.05 (263.15 - 240) < 0
+    with pytest.raises(CaseError, match=r"strength_temperature_coefficient = -0.05: expected a coefficient that "
+                                        r"keeps the strengths positive at \[loading\] temperature = 240.0 K"):
+        case_from_dict(d, source="c.toml")
+    d["bond_material"]["strength_temperature_coefficient"] = 0.0
+    d["loading"]["temperature"] = 290.0   # above the melting point: no ice bond at all
+    with pytest.raises(CaseError, match=r"temperature = 290.0: expected a temperature of ice, <= 273.15 K"):
         case_from_dict(d, source="c.toml")
