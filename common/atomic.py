@@ -38,9 +38,44 @@ def write_text(path, text: str) -> Path:
     return Path(path)
 
 
+def strict_json(data):
+    """``data`` with every value JSON has: NaN and infinities become null (JSON has no such numbers;
+    Python would write bare NaN, which strict parsers refuse), numpy scalars and arrays plain values,
+    tuples lists. The caller puts the reason for a null beside it where it has one."""
+    import math
+
+    if isinstance(data, dict):
+        return {str(k): strict_json(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [strict_json(v) for v in data]
+    if isinstance(data, bool) or data is None or isinstance(data, (str, int)):
+        return data
+    if isinstance(data, float):
+        return data if math.isfinite(data) else None
+    try:
+        import numpy as np
+    except ImportError:   # pragma: no cover - numpy is a dependency
+        np = None
+    if np is not None:
+        if isinstance(data, np.ndarray):
+            return strict_json(data.tolist())
+        if isinstance(data, np.bool_):
+            return bool(data)
+        if isinstance(data, np.integer):
+            return int(data)
+        if isinstance(data, np.floating):
+            return strict_json(float(data))
+    return data
+
+
+def json_text(data, **dumps) -> str:
+    """Strict JSON text (strict_json; ``dumps``: json.dumps options, e.g. default=str for other objects)."""
+    return json.dumps(strict_json(data), allow_nan=False, **dumps)
+
+
 def write_json(path, data, **dumps) -> Path:
-    """``data`` as JSON indented by 2 with a final newline (``dumps``: more json.dumps options)."""
-    return write_text(path, json.dumps(data, indent=2, **dumps) + "\n")
+    """``data`` as strict JSON (json_text) indented by 2 with a final newline, atomically."""
+    return write_text(path, json_text(data, indent=2, **dumps) + "\n")
 
 
 def figure(width: float, height: float):

@@ -139,12 +139,12 @@ def value_range(*, minimum: float | None = 0.0, unit: str = "") -> Checker:
 
 
 def toml_value() -> Checker:
-    """Anything a TOML file can hold (free-form information): strings, numbers, booleans, dates,
-    lists and tables of them."""
+    """Anything a TOML or JSON file can hold (free-form information): strings, numbers, booleans, dates,
+    null (JSON writes a NaN as null), lists and tables of them."""
     import datetime
 
     def ok(v) -> bool:
-        if isinstance(v, (str, bool, int, float, datetime.date, datetime.time)):
+        if v is None or isinstance(v, (str, bool, int, float, datetime.date, datetime.time)):
             return True
         if isinstance(v, (list, tuple)):
             return all(ok(x) for x in v)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
+from icebond.common.atomic import figure, save_figure, write_json, write_text
 
 from .data import Experiment
 from .validation import predict
@@ -57,8 +57,8 @@ def write_long_comparison(full, short, time_scale: float, folder) -> tuple[list[
     short_pred = short_predictions(full, short)
     cmp = long_comparison(full, short, time_scale, short_pred)
     paths = [folder / "long_creep.json", folder / "long_creep.md", folder / "long_creep.png"]
-    paths[0].write_text(json.dumps(cmp, indent=1) + "\n")
-    paths[1].write_text(_markdown(cmp))
+    write_json(paths[0], cmp)
+    write_text(paths[1], _markdown(cmp))
     _plot([e for e in full.experiments if e.long], full, short_pred, time_scale, paths[2])
     return paths, cmp
 
@@ -104,12 +104,8 @@ def _markdown(cmp: dict) -> str:
 
 
 def _plot(longs: list[Experiment], full, short_pred: dict, time_scale: float, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(longs), figsize=(4.2 * len(longs), 3.4), squeeze=False)
+    fig = figure(4.2 * len(longs), 3.4)
+    axes = fig.subplots(1, len(longs), squeeze=False)
     for ax, e in zip(axes[0], longs):
         k = e.fit_end
         ax.plot(e.time[:k] * time_scale, e.axial_strain[:k] * 100, "k-", lw=1.5, label="micro")
@@ -121,6 +117,4 @@ def _plot(longs: list[Experiment], full, short_pred: dict, time_scale: float, pa
         ax.set_xlabel("real time (s)")
         ax.set_ylabel("axial strain (%)")
     axes[0][0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)

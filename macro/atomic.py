@@ -7,7 +7,6 @@ write through :func:`atomic_path`, :func:`write_text` or :func:`write_json`.  mi
 """
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from contextlib import contextmanager
@@ -41,6 +40,8 @@ def write_text(path, text: str) -> Path:
 
 
 def write_json(path, data, **dumps) -> Path:
-    """``data`` as JSON indented by 2 with a final newline (``dumps``: more ``json.dumps`` options, e.g.
-    ``default=str``), atomically; returns the path."""
-    return write_text(path, json.dumps(data, indent=2, **dumps) + "\n")
+    """``data`` as strict JSON (NaN and infinities as null: icebond.common.atomic.json_text) indented by 2
+    with a final newline (``dumps``: more ``json.dumps`` options, e.g. ``default=str``), atomically."""
+    from icebond.common.atomic import json_text
+
+    return write_text(path, json_text(data, indent=2, **dumps) + "\n")

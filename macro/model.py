@@ -37,7 +37,6 @@ value and what was expected (``ModelError``).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import tomllib
 from pathlib import Path
@@ -45,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from . import meshes, thermal
-from .atomic import write_text
+from .atomic import write_json
 from .discretisation import Discretisation, DiscretisationError
 from .laws import law_from_card
 from .linsolve import LinearSolverOptions
@@ -298,7 +297,7 @@ def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
     state = Simulation(problem, c, outputs, log=log, progress=progress).run()
     if out is not None:
-        write_text(Path(out) / "validity.json", json.dumps(validity.as_dict(), indent=2) + "\n")
+        write_json(Path(out) / "validity.json", validity.as_dict())
         header = ["time_s", "max_displacement_m", "max_von_mises_Pa", "max_eq_creep_strain", "newton_iterations"]
         write_csv(Path(out) / "history.csv", header, rows)
         r = np.array(rows)
@@ -322,4 +321,4 @@ def run_model(kind, model, card, out=None, log=None, allow_extrapolation: bool =
 def write_summary(out, kind, model, card):
     info = {"model": kind, "card": card.to_dict()}
     info["parameters"] = dataclasses.asdict(model) if kind != "custom" else {"formulation": model.formulation}
-    write_text(Path(out) / "run.json", json.dumps(info, indent=2, default=str) + "\n")
+    write_json(Path(out) / "run.json", info, default=str)

@@ -21,7 +21,6 @@ which creeps fastest and is weakest for Q > 0), the conservative reading.
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import closed_forms, design, meshes, temperature, thermal
-from .atomic import write_text
+from .atomic import write_json
 from .discretisation import Discretisation
 from .laws import law_from_card
 from .loads import Dirichlet, LoadSet, Pressure
@@ -221,7 +220,21 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
         u_cr = float(closed_forms.norton_tube_creep_convergence(a, b, p, A, n, t, alpha))
         out["stationary_creep_convergence_m"] = u_cr
         out["stationary_convergence_rate_at_end_m_per_s"] = u_cr / ((1 + alpha) * t) if t > 0 else math.inf
-    return {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in out.items()}
+    for key in [k for k, v in out.items() if isinstance(v, float) and not math.isfinite(v)]:
+        out[key] = None   # JSON has no infinity: null, and why beside it
+        out[f"{key.removesuffix('_m').removesuffix('_m_per_s')}_note"] = _WHY_NONE.get(key, "not defined")
+    return out
+
+
+# why a design number is null (infinite: no finite wall does it)
+_WHY_NONE = {
+    "deformation_criterion_thickness_m": "no wall up to 50 x the inner radius keeps the convergence within the "
+                                         "allowable one in the duration: the allowable convergence is below what the "
+                                         "pressure causes at any thickness",
+    "lame_clapeyron_thickness_m": "the design strength is at most twice the pressure: no thickness holds it elastically "
+                                  "(Lame-Clapeyron)",
+    "stationary_convergence_rate_at_end_m_per_s": "the duration is 0",
+}
 
 
 def lame_inner_von_mises(card, model: ShaftModel) -> float:
@@ -280,13 +293,12 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
         write_csv(out / "convergence.csv", ["time_s", "convergence_m"], zip(t, c))
         keys = ["r_m", "sigma_r_Pa", "sigma_theta_Pa", "sigma_z_Pa", "eq_creep_strain"]
         write_csv(out / "profile.csv", keys, zip(*(profile[k] for k in keys)))
-        write_text(out / "validity.json", json.dumps(validity.as_dict(), indent=2) + "\n")
+        write_json(out / "validity.json", validity.as_dict())
         if tprofile is not None:
             write_csv(out / "temperature.csv", ["r_m", "temperature_K"],
                       zip(tprofile["r_m"], tprofile["temperature_K"]))
-        write_text(out / "design.json", json.dumps({"model": model_dict, "design": check,
-                                                    "validity": validity.as_dict(), "card": card.to_dict()},
-                                                   indent=2) + "\n")
+        write_json(out / "design.json", {"model": model_dict, "design": check,
+                                         "validity": validity.as_dict(), "card": card.to_dict()})
         plot_curves(out / "convergence.png", [(t / 86400, c * 1e3, "FEM", "-")], "time (days)",
                     "inner-wall convergence (mm)", "Frozen shaft wall: convergence")
         plot_curves(out / "profile.png", [(profile["r_m"], profile[k] / 1e6, k.split("_")[1], "-")

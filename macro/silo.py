@@ -12,7 +12,6 @@ saturates with depth instead of growing hydrostatically (see macro/README.md for
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -20,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import closed_forms, meshes
-from .atomic import write_text
+from .atomic import write_json
 from .discretisation import Discretisation
 from .laws import law_from_card
 from .loads import Dirichlet, Gravity, LoadSet
@@ -153,9 +152,9 @@ def _write(out, card, model, res: SiloResult):
     write_csv(out / "wall_pressure.csv", header,
               zip(res.wall_depth, *(res.wall_pressure[t] for t in times), jan))
     write_csv(out / "settlement.csv", ["time_s", "settlement_m"], zip(res.time, res.settlement))
-    write_text(out / "validity.json", json.dumps(res.validity, indent=2) + "\n")
-    write_text(out / "silo.json", json.dumps({"model": asdict(model), "lateral_ratio_t0": res.lateral_ratio,
-                                              "validity": res.validity, "card": card.to_dict()}, indent=2) + "\n")
+    write_json(out / "validity.json", res.validity)
+    write_json(out / "silo.json", {"model": asdict(model), "lateral_ratio_t0": res.lateral_ratio,
+                                   "validity": res.validity, "card": card.to_dict()})
     curves = [(res.wall_pressure[t] / 1e3, res.wall_depth, f"FEM t = {t / 86400:.3g} d", "-") for t in times]
     curves.append((jan / 1e3, res.wall_depth, f"Janssen (K = {res.lateral_ratio:.3f})", "k--"))
     plot_curves(out / "wall_pressure.png", curves, "wall pressure (kPa)", "depth (m)", "Silo wall pressure")

@@ -311,7 +311,9 @@ def _run(args) -> int:
     keys = ["n_particles", "n_bonds", "n_broken_bonds", "youngs_modulus_Pa", "peak_stress_Pa", "peak_strain",
             "failed", "breakage_stress_Pa", "breakage_strain", "behaviour", "n_fragments", "steps", "dt_s",
             "wall_seconds"]
-    print(json.dumps({k: s[k] for k in keys}))
+    from icebond.common.atomic import json_text
+
+    print(json_text({k: s[k] for k in keys}))
     return 0
 
 

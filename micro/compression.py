@@ -519,8 +519,28 @@ def creep_diagnostics(test: CompressionTest, c: dict, ip: int) -> dict:
             "bonds_relaxed": bool(ratio > 1.0) if math.isfinite(ratio) else None}
 
 
+# why a summary number is null (NaN: not defined for this run)
+_WHY_NONE = {
+    "youngs_modulus_Pa": "fewer than two curve points before the peak (or no positive peak): no slope",
+    "peak_stress_Pa": "no curve point",
+    "peak_strain": "no curve point",
+    "inertial_number": "no positive peak stress",
+    "bond_stress_rms_at_peak_Pa": "no bond stress sample at the peak",
+    "bond_creep_rate_at_peak_per_s": "no bond stress sample at the peak",
+    "creep_to_loading_rate_at_peak": "not a constant-speed test, or no bond stress sample at the peak",
+}
+
+
 def _nan_to_none(d: dict) -> dict:
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+    """JSON has no NaN: a number the run leaves undefined is null, with `<key>_note` saying why."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            out[k] = None
+            out[f"{k}_note"] = _WHY_NONE.get(k, "not defined for this run")
+        else:
+            out[k] = v
+    return out
 
 
 CHECKPOINT = "checkpoint.npz"

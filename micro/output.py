@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 import tempfile
 from pathlib import Path
@@ -44,15 +43,10 @@ def write_csv(path, header: list[str], columns: list) -> None:
 
 
 def write_json(path, data: dict) -> None:
-    write_atomic(path, json.dumps(data, indent=2, sort_keys=False, default=_jsonable) + "\n")
+    """Strict JSON (no bare NaN: null), atomically (icebond.common.atomic.write_json)."""
+    from icebond.common.atomic import write_json as write
 
-
-def _jsonable(v):
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    return str(v)
+    write(path, data, default=str)
 
 
 def write_pvd(path, entries: list[tuple[float, str]]) -> None:
