@@ -554,8 +554,8 @@ def run(case: Case, out: str | Path | None = None, progress: bool | None = None,
     Ctrl-C or any error); restart=True goes on from it exactly where it stopped. The outputs reached
     so far are always written (summary "completed": false) before an exception goes on. Ctrl-C and
     SIGTERM take effect only between whole steps (see micro/interrupt.py), so the interrupted run
-    restarts to the same files bit for bit - except, as yet, a density-scaled one (a known defect:
-    x 100 differs by 0.24 % of the peak stress after the cut; tests/test_drivers.py, strict xfail).
+    restarts to the same files bit for bit; an exception inside an operation (which ends its step before
+    the operations after it) is caught up on restart (Simulation's Operation.last_step).
     """
     with deferred_interrupts():
         return _run(case, out, progress, test, restart)

@@ -40,6 +40,8 @@ class Operation:
     action: Callable[["Simulation"], bool | None]
     interval: float | None = None
     fired: int = 0  # timed: multiples of interval reached so far
+    # the step it last ran at; None in a run not restored from a checkpoint (nothing to catch up on)
+    last_step: int | None = None
 
     @property
     def next_time(self) -> float:
@@ -114,6 +116,7 @@ class Simulation:
         self._interrupt_agreed = False
         self.between_calls = None  # called after each numba call (about every CALL_SECONDS of wall time)
         self._restored_fired: dict[str, int] = {}  # timed operations' counts from a checkpoint
+        self._restored_last: dict[str, int] = {}   # the step each operation last ran at, from a checkpoint
         self.interrupted_cleanly = False  # the last run stopped on a signal at a consistent step
         self.whist = np.zeros((particles.n, len(walls.names), 3))
         self.pairs = np.zeros((0, 2), dtype=np.int64)
@@ -144,7 +147,7 @@ class Simulation:
     def add(self, name: str, every: int, action) -> "Simulation":
         if every < 1:
             raise ValueError(f"operation {name!r}: every = {every}: expected a positive number of steps")
-        self.operations.append(Operation(name, int(every), action))
+        self.operations.append(Operation(name, int(every), action, last_step=self._restored_last.get(name)))
         return self
 
     def add_timed(self, name: str, interval: float, action) -> "Simulation":
@@ -152,7 +155,8 @@ class Simulation:
         picks up the count where its checkpoint left it)."""
         if not interval > 0:
             raise ValueError(f"operation {name!r}: interval = {interval}: expected a positive time")
-        self.operations.append(Operation(name, None, action, float(interval), self._restored_fired.get(name, 0)))
+        self.operations.append(Operation(name, None, action, float(interval), self._restored_fired.get(name, 0),
+                                         self._restored_last.get(name)))
         return self
 
     def _steps_to(self, t: float) -> int:
@@ -329,9 +333,9 @@ class Simulation:
 
         try:
             with deferred_interrupts():
-                # a timed operation whose moment has come but that did not run (an exception in an
-                # earlier operation of that step ended the run before it) runs now, as it would have
-                if self._fire([op for op in self.operations if op.interval is not None]):
+                # an operation whose moment has come but that did not run (an exception in an earlier
+                # operation of that step ended the run before it) runs now, as it would have
+                if self._fire(self._missed()):
                     return self
                 while not finished():
                     if self.adaptive is not None and self.step >= self._next_adapt:
@@ -367,9 +371,17 @@ class Simulation:
             if self._due(op):
                 if op.interval is not None:
                     op.fired += 1
+                op.last_step = self.step
                 if op.action(self):
                     stop = True
         return stop
+
+    def _missed(self) -> list[Operation]:
+        """Operations a restored run owes its present step: timed ones whose moment came, and step ones due
+        now that had not run at it when the checkpoint was taken (an exception in an earlier operation of
+        that step ended the run before them)."""
+        return [op for op in self.operations if op.interval is not None or
+                (op.last_step is not None and op.last_step != self.step and self._due(op))]
 
     def _interrupt_point(self) -> None:
         if self.domain.parallel:
@@ -418,6 +430,8 @@ class Simulation:
                "uhist": uh[first], "walls.geom": self.walls.geom, "walls.vel": self.walls.vel,
                "walls.force_sum": force_sum}
         out |= {f"op.{op.name}.fired": np.int64(op.fired) for op in self.operations if op.interval is not None}
+        out |= {f"op.{op.name}.last_step": np.int64(-1 if op.last_step is None else op.last_step)
+                for op in self.operations}
         if self.adaptive is not None:
             out |= self.adaptive.state()
         out |= {f"p.{k}": v for k, v in parts.items()}
@@ -436,9 +450,11 @@ class Simulation:
             self.step_seg = int(data["step_seg"])
             self._next_adapt = int(data["next_adapt"])
         self._restored_fired = {k[3:-6]: int(data[k]) for k in data if k.startswith("op.") and k.endswith(".fired")}
+        self._restored_last = {k[3:-10]: int(data[k]) for k in data if k.startswith("op.") and k.endswith(".last_step")}
         for op in self.operations:
             if op.interval is not None:
                 op.fired = self._restored_fired.get(op.name, 0)
+            op.last_step = self._restored_last.get(op.name)
         if self.adaptive is not None:
             self.adaptive.restore(data)
         self.p = Particles(**{k: np.ascontiguousarray(data[f"p.{k}"]) for k in self.P_FIELDS},

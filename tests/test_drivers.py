@@ -78,9 +78,10 @@ def test_a_widened_servo_band_survives_a_restart(tmp_path):
     assert res.test.servo.band == test.servo.band
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: a restart of a density-scaled run is not bit for bit "
-                                       "(x 100, velocity control: 0.24 % of the peak stress after the cut; x 1 is exact)")
 def test_restart_of_a_density_scaled_run_is_bit_identical(tmp_path):
+    """x 100 masses, fixed step: the cut falls on a step at which the curve is sampled too; the exception
+    ended that step before its sample, and the restart catches the sample up (Operation.last_step in the
+    checkpoint) instead of losing it (it lost it: 0.24 % of the peak after the cut)."""
     full = compression.run(small(end_time=6e-3, density_scaling=100.0), out=tmp_path / "full")
     c = small(end_time=6e-3, density_scaling=100.0)
     test = compression.build(c)
