@@ -20,7 +20,14 @@ LEVELS = {
 def _usage() -> str:
     lines = ["usage: icebond {micro,macro,coupling,pipeline} ...", "", "levels:"]
     lines += [f"  {name:<9} {help_}" for name, (_, help_) in LEVELS.items()]
-    lines += ["", "Run 'icebond LEVEL --help' for the commands of a level."]
+    lines += ["", "examples:", "  icebond pipeline --out runs/pipeline                  # the whole chain, built-in default",
+              "  icebond micro case --material glass > glass.toml && icebond micro run glass.toml --out runs/glass",
+              "  mpiexec -n 2 icebond coupling experiments --quick --out runs/exp",
+              "  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 "
+              "--duration 3600 --out runs/shaft",
+              "", "Run 'icebond LEVEL --help' for the commands of a level. Output folders are written DIR; every "
+              "command exits 0 when done, 2 on a bad input (one line naming it), 130 when interrupted (the same "
+              "command goes on)."]
     return "\n".join(lines)
 
 

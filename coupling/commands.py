@@ -9,7 +9,11 @@ def _parser() -> argparse.ArgumentParser:
     from .timescale import PAPER_TIME_SCALE
 
     ap = argparse.ArgumentParser(prog="icebond coupling",
-                                 description="micro virtual experiments -> homogenised law -> material card")
+                                 description="micro virtual experiments -> homogenised law -> material card",
+                                 epilog="examples:\n  mpiexec -n 2 icebond coupling experiments --quick --out runs/exp\n"
+                                        "  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
+                                        "Run 'icebond coupling COMMAND --help' for a command's options.",
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
     e = sub.add_parser("experiments", help="run the virtual experiments (task farm under mpiexec)",
                        description="Virtual experiments on the micro model: uniaxial tests at several strain "
@@ -19,10 +23,12 @@ def _parser() -> argparse.ArgumentParser:
                               "  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
                               "  icebond coupling experiments --quick --out runs/expT --temperatures 248.15 263.15 "
                               "273.15\n"
-                              "  mpiexec -n 2 icebond coupling experiments --out runs/exp_long --long   # + 1 h holds\n",
+                              "  mpiexec -n 2 icebond coupling experiments --out runs/exp_long --long   # + 1 h holds\n\n"
+                              "exit status: 0 done, 2 a bad case or option (one line), 130 interrupted (finished runs "
+                              "and checkpoints are kept: the same command goes on)\n",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("case", nargs="?", help="micro case TOML (default: the paper's polyethylene, 100 %%)")
-    e.add_argument("--out", required=True, help="output folder (made if missing; finished runs are kept)")
+    e.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing; finished runs are kept)")
     e.add_argument("--quick", action="store_true", help="reduced set: fewer rates and seeds, short holds, "
                                                          "smaller specimen (a few minutes)")
     e.add_argument("--seeds", type=int, default=None, help="number of packing seeds (default 5, quick 2)")
@@ -48,10 +54,13 @@ def _parser() -> argparse.ArgumentParser:
                                    "(experiments --temperatures) gives a temperature-dependent card "
                                    "(time-temperature superposition, coupling/README.md 'Temperature').",
                        epilog="examples:\n  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
-                              "  icebond coupling fit runs/exp --out card_prony.toml --law prony-norton\n",
+                              "  icebond coupling fit runs/exp --out card_prony.toml --law prony-norton\n\n"
+                              "exit status: 0 done, 2 a bad folder, option or fit (one line; an --out that would "
+                              "replace an input or a file the fit did not write is refused)\n",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     f.add_argument("folder", help="folder written by 'icebond coupling experiments'")
-    f.add_argument("--out", required=True, help="card file (TOML; a .json twin is written beside it)")
+    f.add_argument("--out", required=True, metavar="CARD.toml",
+                   help="card file (TOML; a .json twin and CARD_report/ are written beside it)")
     f.add_argument("--time-scale", type=float, default=1.0,
                    help="real seconds per micro second (200 for the paper's accelerated punch): the card's "
                         "times are stretched and its rates shrunk by this factor (default 1: micro time)")

@@ -105,7 +105,10 @@ EPILOG = """examples:
   icebond pipeline chain.toml --out runs/chain --from fit # force the fit and the shaft
   mpiexec -n 2 icebond pipeline --out runs/pipeline       # the experiments over 2 ranks
 The config keys are documented in the docstring of icebond.coupling.pipeline (python -m pydoc
-icebond.coupling.pipeline)."""
+icebond.coupling.pipeline).
+
+exit status: 0 done, 2 a bad config, input or stage output (one line naming it), 3 the shaft's solver did
+not converge, 130 interrupted (the same command goes on: finished stages, runs and checkpoints are kept)"""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -115,7 +118,7 @@ def _parser() -> argparse.ArgumentParser:
                                              "time) -> frozen shaft wall -> DIR/report.md and report.html; "
                                              "stages whose inputs did not change are reused")
     ap.add_argument("config", nargs="?", help="pipeline config TOML (default: the built-in default)")
-    ap.add_argument("--out", required=True, help="output folder (made if missing; finished stages are reused)")
+    ap.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing; finished stages are reused)")
     ap.add_argument("--from", dest="from_stage", choices=STAGES, default=None,
                     help="force this stage and the ones after it to run again")
     ap.add_argument("--quiet", action="store_true", help="print only errors and the final line")

@@ -14,8 +14,15 @@ import sys
 from pathlib import Path
 
 
+_PROG = ["icebond macro"]   # "icebond macro shaft" once the command is known: the prefix of every message
+
+
 def _log(msg: str):
-    print(f"icebond macro: {msg}", file=sys.stderr)
+    print(f"{_PROG[0]}: {msg}", file=sys.stderr)
+
+
+EXIT = ("exit status: 0 done, 2 a bad input: card, model file or option (one line naming it, nothing "
+        "written), 3 the solver did not converge, 130 interrupted")
 
 
 RUN_EPILOG = """examples:
@@ -27,21 +34,28 @@ RUN_EPILOG = """examples:
     outer_radius = 6.5
     pressure = 1.8e6
     duration = 259200.0
-"""
+
+""" + EXIT + "\n"
 
 SHAFT_EPILOG = """examples:
   icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \\
       --duration 3600 --out runs/shaft
   icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \\
       --duration 3600 --axisymmetric-height 1 --out runs/ring      # axisymmetric ring instead
-  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \
+  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 \\
       --duration 3600 --temperature-inner 248.15 --temperature-outer 273.15 --out runs/warm
       # -25 C at the freeze pipes, 0 C at the edge (the card needs a [temperature] table)
-"""
+
+""" + EXIT + "\n"
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="icebond macro", description="scikit-fem models driven by a material card")
+    ap = argparse.ArgumentParser(prog="icebond macro", description="scikit-fem models driven by a material card",
+                                 epilog="examples:\n  icebond macro shaft --card card.toml --inner-radius 3 "
+                                        "--outer-radius 5 --pressure 2e6 --duration 3600 --out runs/shaft\n"
+                                        "  icebond macro run silo.toml --card card.toml --out runs/silo\n"
+                                        "Run 'icebond macro COMMAND --help' for a command's options.",
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a model file (shaft, silo or custom)",
                          description="Run a model file ([shaft], [silo] or [custom] tables: macro/README.md) "
@@ -50,7 +64,7 @@ def _parser() -> argparse.ArgumentParser:
                          epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     run.add_argument("model", type=Path, help="model TOML")
     run.add_argument("--card", type=Path, required=True, help="material card (TOML or JSON)")
-    run.add_argument("--out", type=Path, required=True, help="output directory")
+    run.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (made if missing)")
     run.add_argument("--allow-extrapolation", action="store_true",
                      help="run even when the request lies outside the card's [validity] (the results then "
                           "carry the warning: validity.json, the summary, the VTK field data)")
@@ -64,7 +78,7 @@ def _parser() -> argparse.ArgumentParser:
     sh.add_argument("--outer-radius", type=float, required=True, help="outer radius of the frozen wall b (m)")
     sh.add_argument("--pressure", type=float, required=True, help="earth pressure on the outer face (Pa)")
     sh.add_argument("--duration", type=float, required=True, help="unsupported period (s)")
-    sh.add_argument("--out", type=Path, required=True, help="output directory (made if missing)")
+    sh.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (made if missing)")
     sh.add_argument("--axisymmetric-height", type=float, default=None,
                     help="model an axisymmetric ring of this height (u_z = 0 top and bottom) instead")
     sh.add_argument("--order", type=int, choices=(1, 2), default=2, help="element order (default 2)")
@@ -104,6 +118,7 @@ def _shaft_temperatures(args) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    _PROG[0] = f"icebond macro {args.command}"
     from .card import CardError, load_card
     from .model import ModelError, load_model, run_model, write_summary
     from .shaft import ShaftModel, run_shaft

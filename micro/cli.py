@@ -10,7 +10,12 @@ from pathlib import Path
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="icebond micro", description="Bonded-particle DEM micro-solver")
+    ap = argparse.ArgumentParser(prog="icebond micro", description="Bonded-particle DEM micro-solver",
+                                 epilog="examples:\n  icebond micro case --material glass > glass.toml\n"
+                                        "  icebond micro run glass.toml --out runs/glass\n"
+                                        "  mpiexec -n 2 icebond micro paper --out runs/paper --quick\n"
+                                        "Run 'icebond micro COMMAND --help' for a command's options.",
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run one case (uniaxial compression)",
                        description="Run one uniaxial compression case; writes curve.csv, lateral.csv, "
@@ -61,7 +66,9 @@ RUN_EPILOG = """examples:
   mpiexec -n 2 icebond micro run glass_low.toml --out runs/glass_low   # slabs over 2 ranks, same result
   icebond micro run glass_low.toml --out runs/glass_low --restart      # after Ctrl-C: goes on exactly
 
-Prints one JSON line with the main summary values. Exit 2 for a bad case file or option.
+Prints one JSON line with the main summary values.
+exit status: 0 done, 1 the results could not be written, 2 a bad case file or option (one line naming
+it), 130 interrupted (Ctrl-C, SIGTERM: the results so far and a checkpoint are written; --restart goes on)
 """
 
 BATCH_EPILOG = """examples:
@@ -73,13 +80,16 @@ BATCH_EPILOG = """examples:
     saturation = [100, 75]
     seed = [0, 1]
 
-Exit 1 if a case failed (DIR/NAME.error.txt; the others go on), 2 for a bad batch file.
+exit status: 0 done, 1 a case failed (DIR/NAME.error.txt; the others go on), 2 a bad batch file or
+option (one line), 130 interrupted (the same command goes on: finished cases are kept)
 """
 
 CASE_EPILOG = """examples:
   icebond micro case --material sand --rate low --saturation 75 > sand_low_75.toml
   icebond micro case --material sand --scale 0.3 > sand_small.toml     # prints the porosity change
   icebond micro case --temperature 243.15 > pe_243K.toml    # -30 C: bond creep x0.105 (Arrhenius)
+
+exit status: 0 the case printed, 2 a bad option (one line)
 """
 
 PAPER_EPILOG = """examples:
@@ -92,7 +102,9 @@ PAPER_EPILOG = """examples:
 
 Writes DIR/<material>_<rate>_<saturation>/ (run files; seed0/, seed1/, ... with --seeds N > 1),
 DIR/table.csv, DIR/campaign.json, DIR/report.md and DIR/figures/; the MPa reading of the creep law
-in DIR/creep_MPa/ (same layout). Exit 1 if a case failed (DIR/NAME.error.txt), 2 for a bad option.
+in DIR/creep_MPa/ (same layout).
+exit status: 0 done, 1 a case failed (DIR/NAME.error.txt), 2 a bad option (one line), 130 interrupted
+(the same command goes on where it stopped)
 """
 
 

@@ -10,8 +10,8 @@ import pytest
 from icebond.coupling.cli import main as icebond
 from icebond.micro.presets import paper_case
 
-COMMANDS = [["micro", "run"], ["micro", "batch"], ["micro", "paper"], ["micro", "case"], ["macro", "run"],
-            ["macro", "shaft"], ["coupling", "experiments"], ["coupling", "fit"], ["pipeline"]]
+COMMANDS = [["micro", "run"], ["micro", "batch"], ["micro", "paper"], ["micro", "case"], ["micro", "calibrate"],
+            ["macro", "run"], ["macro", "shaft"], ["coupling", "experiments"], ["coupling", "fit"], ["pipeline"]]
 
 
 def _parser_of(cmd):
@@ -37,6 +37,35 @@ def test_help_has_examples_and_every_option_a_text(cmd, capsys):
     bare = [a.option_strings or [a.dest] for a in _parser_of(cmd)._actions
             if not isinstance(a, argparse._HelpAction) and not a.help]
     assert bare == []
+    assert "exit status: 0 " in text and " 2 " in text.split("exit status:")[1]
+    # an example that goes on over the next line ends with a backslash
+    lines = text.splitlines()
+    for a, b in zip(lines, lines[1:]):
+        if a.lstrip().startswith(("icebond ", "mpiexec ")) and b.startswith("      --"):
+            assert a.rstrip().endswith("\\"), a
+    # ... and no two example lines were joined (a backslash-newline inside the help string itself)
+    assert not [line for line in lines if line.lstrip().startswith("icebond ") and "      --" in line]
+    # output folders are DIR everywhere
+    outs = [a for a in _parser_of(cmd)._actions if "--out" in a.option_strings]
+    assert all(a.metavar in ("DIR", "CARD.toml") for a in outs), [a.metavar for a in outs]
+
+
+@pytest.mark.parametrize("level", [[], ["micro"], ["macro"], ["coupling"]], ids=["icebond", "micro", "macro", "coupling"])
+def test_every_level_shows_an_example(level, capsys):
+    if level:
+        with pytest.raises(SystemExit) as exc:
+            icebond(level + ["--help"])
+        assert exc.value.code == 0
+    else:
+        assert icebond(["--help"]) == 0
+    text = capsys.readouterr().out
+    assert "examples:" in text and "icebond " in text.split("examples:")[1]
+
+
+def test_the_error_prefix_names_the_command(tmp_path, capsys):
+    assert icebond(["macro", "shaft", "--card", str(tmp_path / "none.toml"), "--inner-radius", "3", "--outer-radius",
+                    "5", "--pressure", "1e5", "--duration", "10", "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.startswith("icebond macro shaft: error: ")
 
 
 def test_case_at_a_temperature_writes_it_and_refuses_a_bad_one(capsys, tmp_path):
