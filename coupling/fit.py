@@ -130,8 +130,8 @@ def fit_experiment_set(data: ExperimentSet, holdout=None, n_prony: int | None = 
     predictions = {e.name: predict(card0, e) for e in data.experiments}
     fit_errors = {e.name: experiment_error(e, predictions[e.name]) for e in fitted}
     hold = holdout_table(card0, data.experiments, held, notes, predictions)
-    unc = uncertainty(pooled, seed_params, taus, law_fit)
     validity = law_fit.validity(validity_ranges(fitted, taus))
+    unc = uncertainty(pooled, seed_params, taus, law_fit, validity["time_s"])
     prov = provenance(data, law_fit)
     diag = law_fit.diagnostics(pooled, fitted, strength_note, seed_notes, seed_params)
     diag["lateral_strain_error"] = {e.name: lateral_error(e, predictions[e.name]) for e in data.experiments

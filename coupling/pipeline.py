@@ -62,7 +62,7 @@ wrong type or value stops with one line naming the key, the value and what was e
     radial_elements = 16         # P2 elements across the wall
     angular_elements = 16        # around the quarter annulus
     vtk_frames = 8               # ParaView frames of the shaft
-    # allowable_convergence = 0.03   # m, the deformation criterion; default 1 % of inner_radius
+    # allowable_convergence = 0.15   # m, the deformation criterion; default 5 % of inner_radius
     allow_extrapolation = false  # run a duration/pressure outside the card's validity (the report says so)
 
 **Stages are reused.** Each stage's inputs hash (its resolved table, the micro case's content, the hash
@@ -441,6 +441,17 @@ def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
     return {"pressure": p, "duration": duration}, p_note, d_note
 
 
+DEFAULT_ALLOWABLE_FRACTION = 0.05   # of the inner radius: [macro] allowable_convergence's default
+
+
+def allowable_convergence(ma: dict) -> float:
+    """[macro] allowable_convergence, or 5 % of the inner radius: the frozen agglomerate of the quick set is
+    soft (E about 90 MPa), so at 1 % of the radius (the shaft command's default) no wall of any thickness
+    meets the deformation criterion within the card's range, and the verdict would say nothing."""
+    v = ma["allowable_convergence"]
+    return v if v is not None else DEFAULT_ALLOWABLE_FRACTION * ma["inner_radius"]
+
+
 def run_macro(cfg: Config, out: Path, folder: Path, log) -> None:
     from icebond.macro import design, load_card
     from icebond.macro.atomic import write_json
@@ -454,7 +465,7 @@ def run_macro(cfg: Config, out: Path, folder: Path, log) -> None:
     model = ShaftModel(inner_radius=ma["inner_radius"], outer_radius=ma["outer_radius"], pressure=chosen["pressure"],
                        duration=chosen["duration"], radial_elements=ma["radial_elements"],
                        angular_elements=ma["angular_elements"], vtk_frames=ma["vtk_frames"],
-                       allowable_convergence=ma["allowable_convergence"])
+                       allowable_convergence=allowable_convergence(ma))
     log(f"[macro] shaft a = {model.inner_radius:g} m, b = {model.outer_radius:g} m, p = {model.pressure:.4g} Pa "
         f"({p_note}), {model.duration:.4g} s ({d_note})")
     res = run_shaft(card, model, out=folder / "shaft", log=lambda m: log(f"[macro] {m}"),

@@ -114,7 +114,7 @@ def _macro_keys():
             "an even integer >= 2 (the stress profile is read along 45 degrees, on a node line)",
             "P2 elements around the quarter annulus"),
         Key("vtk_frames", int, 8, _at_least_one, "ParaView frames of the shaft"),
-        Key("allowable_convergence", float, None, _positive, "deformation criterion (m; default 1 % of a)"),
+        Key("allowable_convergence", float, None, _positive, "deformation criterion (m; default 5 % of a)"),
         Key("allow_extrapolation", bool, False, None, "run outside the card's [validity] anyway"),
     ]
 

@@ -441,6 +441,7 @@ def _fit_section(doc: Doc, root: Path, card: dict):
         rows.append([name, _pct(r.get("rms_error")), _pct(r.get("strength_error")) if "strength_error" in r else "–",
                      _pct(r.get("time_error")) if "time_error" in r else "–"])
     doc.table(["experiment", "relative RMS", "strength error", "creep-time error"], rows)
+    _uncertainty_section(doc, ex.get("uncertainty", {}), card)
     val = ex.get("validity", {})
     doc.h(3, "Validity (real time)")
     doc.table(["range", "from", "to"],
@@ -459,6 +460,40 @@ def _fit_section(doc: Doc, root: Path, card: dict):
     doc.figures([(p, caption.get(p.name) or _group_caption(p.stem)) for p in plots])
 
 
+def _uncertainty_section(doc: Doc, unc: dict, card: dict) -> None:
+    """The seed-to-seed spread: each seed fitted alone against the card (the fit to all seeds), E(t) at the
+    fitted times first - the quantity the data determine - then the seed fits' glassy modulus E(0+)."""
+    if "per_seed" not in unc:
+        if unc.get("note"):
+            doc.h(3, "Uncertainty (seed to seed)")
+            doc.p(unc["note"] + ".")
+        return
+    doc.h(3, "Uncertainty (seed to seed)")
+    seeds = unc.get("seeds", [])
+    doc.p("Each seed's experiments fitted alone, against the card (one fit to all seeds together). The data "
+          "constrain E(t) over the fitted times, least at the shortest one, which only the first samples of the "
+          "fastest test reach; a seed fit's glassy modulus E(0+) includes branches faster than any fitted time, "
+          "which one seed's data alone may leave undetermined, so it can scatter far more than the card's "
+          "(`[uncertainty]` of `fit/card.toml`, with `quantity` saying so).")
+    rows = []
+    ef = unc.get("youngs_modulus_fitted_times")
+    if ef:
+        for j, t in enumerate(ef["times"]):
+            rows.append([f"E(t = {_g(t)} s)", _mpa(ef["card_Pa"][j])] + [_mpa(v[j]) for v in ef["per_seed_Pa"]]
+                        + [f"{_mpa(ef['mean_Pa'][j])} ± {_mpa(ef['std_Pa'][j])}"])
+    per = unc["per_seed"]
+    labels = {"youngs_modulus": "glassy E(0+)", "poisson": "ν", "sigma_0": "strength σ_0", "n": "mean n",
+              "hardening": "mean α"}
+    for key, label in labels.items():
+        if key in per:
+            fmt = _mpa if key in ("youngs_modulus", "sigma_0") else _g
+            card_v = {"youngs_modulus": card["elastic"]["youngs_modulus"], "poisson": card["elastic"]["poisson"],
+                      "sigma_0": card.get("strength", {}).get("sigma_0")}.get(key)
+            rows.append([label, fmt(card_v) if card_v is not None else "–"] + [fmt(v) for v in per[key]]
+                        + [f"{fmt(unc['mean'][key])} ± {fmt(unc['std'][key])}"])
+    doc.table(["quantity", "card"] + [f"seed {s}" for s in seeds] + ["seed fits: mean ± std"], rows)
+
+
 def _group_caption(stem: str) -> str:
     """The caption of a fit figure exp_<kind>_<level>[_confined] (coupling.report names them so)."""
     m = re.fullmatch(r"exp_(rate|creep|relaxation)_([^_]+)(_confined)?", stem)
@@ -468,6 +503,21 @@ def _group_caption(stem: str) -> str:
     what = {"rate": f"constant strain rate {_g(lev)} 1/s", "creep": f"creep at {_mpa(lev)}",
             "relaxation": f"relaxation after a strain step of {_pct(lev)}"}[kind]
     return f"{what}{' (confined)' if confined else ''}: micro curves (solid) and the card (dashed), micro time"
+
+
+def design_verdict(s: dict) -> str:
+    """One sentence: does this wall meet the deformation criterion, and what thickness does it ask for."""
+    m, d = s["model"], s["design"]
+    thick, u, allow = m["outer_radius"] - m["inner_radius"], s["convergence_end_m"], d["allowable_convergence_m"]
+    need = d.get("deformation_criterion_thickness_m")
+    within = u <= allow
+    head = (f"the {_g(thick)} m wall converges {_mm(u)} in {_g(m['duration'])} s, "
+            f"{'within' if within else 'beyond'} the allowable {_mm(allow)}")
+    if need is None:
+        return (head + "; no thickness up to 50 times the inner radius meets the deformation criterion: the "
+                "allowable convergence is below what the pressure causes at any thickness.")
+    return (head + f"; the deformation criterion (stationary estimate) asks for at least {_m(need)}, "
+            f"{'less' if need <= thick else 'more'} than this wall's.")
 
 
 def _macro_section(doc: Doc, root: Path, s: dict):
@@ -503,6 +553,7 @@ def _macro_section(doc: Doc, root: Path, s: dict):
                  f"allowable convergence {_mm(d['allowable_convergence_m'])} after {_g(m['duration'])} s"])
     doc.p(f"Required wall thickness by the classic design formulas, next to this wall's b − a = {_g(thick)} m:")
     doc.table(["formula", "required thickness", "with"], rows)
+    doc.p(f"**Verdict:** {design_verdict(s)}")
     eq = d.get("equivalent_creep_law")
     if eq is not None:
         doc.p(f"The deformation criterion uses the power-hardening law fitted to the card's own creep curves "

@@ -186,13 +186,23 @@ def _std(values) -> float:
     return float(np.std(v, ddof=1)) if v.size > 1 else 0.0
 
 
-def uncertainty(pooled, seeds: dict, grid: np.ndarray, law_fit: LawFit) -> dict:
-    """[uncertainty]: mean and std over the per-seed fits, E(t) over the seeds, and the law's own
-    entries (:meth:`LawFit.uncertainty`)."""
+UNCERTAINTY_QUANTITY = (
+    "each seed's experiments fitted alone (the card is the one fit to all seeds together): mean, std and "
+    "per_seed are those seed fits' parameters, not a spread around the card. youngs_modulus there is each "
+    "fit's glassy modulus E(0+), which includes branches faster than the shortest fitted time; the data of "
+    "one seed alone may leave those undetermined, so E(0+) can scatter far more than what the data fix: "
+    "read E(t) over the fitted times (relaxation_modulus, youngs_modulus_fitted_times), which the data "
+    "constrain - least at the shortest fitted time, which only the first samples of the fastest test reach")
+
+
+def uncertainty(pooled, seeds: dict, grid: np.ndarray, law_fit: LawFit, fitted_times=None) -> dict:
+    """[uncertainty]: the per-seed fits (mean, std, each seed's values), E(t) over the seeds against the
+    card's on the grid and at the shortest and longest fitted times (``fitted_times``, validity time_s),
+    and the law's own entries (:meth:`LawFit.uncertainty`)."""
     ps = list(seeds.values())
     out: dict[str, Any] = {"method": "standard deviation (ddof = 1) over the fits of each seed alone; the "
                                      "card holds the fit to all seeds together",
-                           "seeds": sorted(seeds)}
+                           "quantity": UNCERTAINTY_QUANTITY, "seeds": sorted(seeds)}
     if len(ps) < 2:
         out["note"] = "fewer than two seeds fitted: no seed-to-seed scatter"
         return out
@@ -200,9 +210,18 @@ def uncertainty(pooled, seeds: dict, grid: np.ndarray, law_fit: LawFit) -> dict:
     keys = [k for k in pooled.flat() if all(k in f for f in flat)]
     out["std"] = {k: _std([f[k] for f in flat]) for k in keys}
     out["mean"] = {k: float(np.mean([f[k] for f in flat])) for k in keys}
+    out["per_seed"] = {k: [float(f[k]) for f in flat] for k in keys}
     # the seeds' spectra may sit on different (refined) times: compare them through E(t) on the grid
+    card = pooled.card()
     Et = np.array([relaxation_modulus(p.card(), grid) for p in ps])
-    out["relaxation_modulus"] = {"times": grid, "mean_Pa": Et.mean(axis=0), "std_Pa": Et.std(axis=0, ddof=1)}
+    out["relaxation_modulus"] = {"times": grid, "mean_Pa": Et.mean(axis=0), "std_Pa": Et.std(axis=0, ddof=1),
+                                 "card_Pa": relaxation_modulus(card, grid)}
+    if fitted_times is not None:
+        t = np.array([float(fitted_times[0]), float(fitted_times[1])])
+        Ef = np.array([relaxation_modulus(p.card(), t) for p in ps])
+        out["youngs_modulus_fitted_times"] = {"times": t, "card_Pa": relaxation_modulus(card, t),
+                                              "mean_Pa": Ef.mean(axis=0), "std_Pa": Ef.std(axis=0, ddof=1),
+                                              "per_seed_Pa": Ef}
     out.update(law_fit.uncertainty(ps))
     return out
 

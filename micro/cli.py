@@ -334,6 +334,12 @@ def _batch(args) -> int:
     from .mpi import world
 
     report = run_batch(args.batch, args.out, progress=lambda line: print(line, flush=True))
+    if world().is_root:
+        earlier = report["skipped_as_finished"]
+        print(f"icebond micro batch: {report['done']} of {report['cases']} cases done"
+              f"{f' ({earlier} in an earlier run)' if earlier else ''}, {len(report['failed'])} failed, in "
+              f"{report['wall_seconds']:.1f} s on {report['ranks']} rank(s) -> {Path(args.out) / 'batch.json'}",
+              flush=True)
     if report["failed"] and world().is_root:
         print(f"icebond micro batch: {len(report['failed'])} case(s) failed: {', '.join(report['failed'])} "
               f"(see {args.out}/NAME.error.txt)", file=sys.stderr)

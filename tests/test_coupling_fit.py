@@ -168,6 +168,19 @@ def test_noise_and_seed_scatter_give_the_injected_uncertainty(tmp_path):
     assert len(E_t["std_Pa"]) == len(E_t["times"]) == r.tau_grid.size
     # the spread of E(t) over the seeds is of the injected 4 % (log-normal E scatter)
     assert 0.01 < max(E_t["std_Pa"][i] / E_t["mean_Pa"][i] for i in range(r.tau_grid.size)) < 0.08
+    # what the numbers are is said, and each seed's values are given: the mean is theirs, not the card's
+    u = r.uncertainty
+    assert "each seed's experiments fitted alone" in u["quantity"]
+    assert np.mean(u["per_seed"]["youngs_modulus"]) == pytest.approx(u["mean"]["youngs_modulus"], rel=1e-12)
+    ef = u["youngs_modulus_fitted_times"]
+    assert list(ef["times"]) == list(r.validity["time_s"])
+    # E(t) at the fitted times: the card (all seeds) lies within the seeds' spread, and the seeds agree
+    # there to the injected scatter
+    for j in range(2):
+        assert abs(ef["card_Pa"][j] - ef["mean_Pa"][j]) < 2.5 * ef["std_Pa"][j] + 1e-9 * ef["card_Pa"][j]
+        assert ef["std_Pa"][j] / ef["mean_Pa"][j] < 0.08
+    assert np.allclose(E_t["card_Pa"], [relaxation_modulus(r.card, np.array([t]))[0] for t in E_t["times"]],
+                       rtol=1e-12)
     r = fit_experiments(tmp_path, times=[4e-4, 7e-3, 0.3], law="prony-norton")        # one grid for all seeds: weights compare
     assert np.allclose(r.uncertainty["prony"]["shear_weights_mean"], G, atol=0.02)
     assert max(r.uncertainty["prony"]["shear_weights_std"]) < 0.02

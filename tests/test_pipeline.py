@@ -85,6 +85,7 @@ def test_the_pipeline_runs_end_to_end_and_writes_the_report(base, config):
     md, page = (base / "report.md").read_text(), (base / "report.html").read_text()
     for text in (md, page):
         for needle in ("Lamé–Clapeyron", "Domke", "deformation criterion", "Hold-out errors", "Fit errors",
+                       "Uncertainty (seed to seed)",
                        "macro/shaft/fields.pvd", "micro/particles.pvd", "norton-branches"):
             assert needle in text, needle
     # every figure of the Markdown report is a file in the folder; the HTML page embeds them all
@@ -107,6 +108,13 @@ def test_the_pipeline_runs_end_to_end_and_writes_the_report(base, config):
     assert macro["convergence_end_m"] > macro["convergence_t0_m"]
     for key in ("lame_clapeyron_thickness_m", "domke_thickness_m", "deformation_criterion_thickness_m"):
         assert key in macro["design"]
+    # the default allowable convergence (5 % of a) gives a verdict that says something: a thickness
+    assert macro["design"]["allowable_convergence_m"] == pytest.approx(0.05 * a, rel=1e-12)
+    need = macro["design"]["deformation_criterion_thickness_m"]
+    assert need is not None and 0 < need < 50 * a
+    verdict = next(line for line in md.splitlines() if line.startswith("**Verdict:**"))
+    assert f"asks for at least {need:.4g} m" in verdict and ("within" in verdict) == (
+        macro["convergence_end_m"] <= 0.05 * a)
     # the hashes on record are those of the config's stages
     stages = json.loads((base / "stages.json").read_text())
     expected = stage_hashes(read_config(config))
