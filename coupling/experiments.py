@@ -180,8 +180,40 @@ def check_long_levels(levels, shown: str) -> None:
         raise ValueError(f"{shown}: expected distinct fractions of the slowest rate test's peak stress, each in (0, 1)")
 
 
+def experiments_plan(base, plan: Plan, n_temperatures: int, ranks: int, command: str):
+    """What the set runs and about how long (common/plan.py): phase 1 exactly (the rate tests), phase 2
+    as creep, relaxation and confined runs each lasting about a base-rate test plus the hold."""
+    from icebond.common.plan import Plan as RunPlan
+    from icebond.micro.estimate import LIMITS_FARM, case_plan, estimate_case
+
+    H, v0 = base.packing.specimen_height, base.loading.punch_velocity
+    out = RunPlan(command)
+    t1 = 0.0
+    for f in plan.rate_factors:
+        c = _variant(base, f"rate_x{_tag(f)}", plan.seeds[0], punch_velocity=v0 * f, end_strain=plan.end_strain,
+                     end_time=None, control="velocity", hold_strain=None, lateral_wall=False)
+        sub = case_plan(c, command)
+        out.exceeded += sub.exceeded
+        t1 += sub.seconds
+    per_seed2 = len(plan.creep_fractions) + int(plan.relaxation) + int(plan.confined)
+    e = estimate_case(base)
+    base_time = plan.end_strain * H / v0
+    t2 = per_seed2 * e["seconds"] * (base_time + plan.hold_time) / max(e["simulated_time_s"], 1e-300)
+    seeds, k = len(plan.seeds), max(n_temperatures, 1)
+    runs = k * seeds * (len(plan.rate_factors) + per_seed2)
+    out.add(f"{base.name}: {k} temperature(s) x {seeds} seed(s) x ({len(plan.rate_factors)} rate tests + "
+            f"{per_seed2} creep, relaxation and confined tests) = {runs:,} runs, about {e['particles']:,.0f} "
+            f"particles each" + (f"; + {len(plan.long_creep_fractions)} long holds ({plan.long_hold_real:g} s real "
+                                   "each, not in the estimate)" if plan.long else ""))
+    out.seconds = k * seeds * (t1 + t2) / max(ranks, 1)
+    out.limit("runs", runs, LIMITS_FARM["runs"])
+    out.limit("estimated time", out.seconds / 86400, LIMITS_FARM["seconds"] / 86400, " days")
+    return out
+
+
 def run_experiments(case_path, out, quick: bool = False, seeds: int | None = None, comm=None,
-                    progress=print, *, temperatures=None, plan: Plan | None = None) -> Path:
+                    progress=print, *, temperatures=None, plan: Plan | None = None, check: bool = False,
+                    yes: bool = False) -> Path | None:
     """Run the whole set into `out`; returns out/experiments.json.
 
     ``temperatures`` (K, at least two, distinct, > 0): the set at each temperature ([loading]
@@ -190,6 +222,8 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
     its own rate tests. Then out/T<K>K/ is an ordinary experiments folder for each, and the return
     value is out/temperatures.json (:mod:`coupling.temperature_set`).
     ``plan``: the experiment plan (default: ``Plan.quick()`` with ``quick``, else ``Plan()``).
+    ``check``: print what it would run and about how long (experiments_plan) and return None; ``yes``: run
+    even above the plan's limits.
     """
     from dataclasses import replace
 
@@ -213,6 +247,11 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
         list(temperatures), "temperatures", MIN_EXPERIMENT_TEMPERATURES)
     base = _base_case(case_path, plan)
     base.loading.end_strain = base.loading.end_strain or plan.end_strain
+    from icebond.common.plan import announce
+
+    if announce(experiments_plan(base, plan, len(temps or []), job.size, "icebond coupling experiments"),
+                yes=yes, check=check, log=progress):
+        return None
     if temps is None:
         sets, runs_root = [_Set(out, base, "", "")], out / "runs"
     else:

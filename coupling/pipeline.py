@@ -121,8 +121,48 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing; finished stages are reused)")
     ap.add_argument("--from", dest="from_stage", choices=STAGES, default=None,
                     help="force this stage and the ones after it to run again")
-    ap.add_argument("--quiet", action="store_true", help="print only errors and the final line")
+    ap.add_argument("--quiet", action="store_true", help="print only errors and the final line (log.txt gets all)")
+    ap.add_argument("--check", action="store_true",
+                    help="check the config and the case, print the plan of every stage and its estimated time, "
+                         "run nothing (exit 0 when valid)")
+    ap.add_argument("--yes", action="store_true", help="run even above a limit of the plan (common/plan.py)")
     return ap
+
+
+def pipeline_plan(cfg: Config, ranks: int):
+    """The stages' plan: the micro test, the experiments, the shaft (common/plan.py)."""
+    from dataclasses import replace
+
+    from icebond.common.plan import Plan
+    from icebond.macro.estimate import shaft_plan
+    from icebond.macro.shaft import ShaftModel
+    from icebond.micro.estimate import case_plan
+
+    from .experiments import Plan as ExperimentPlan, experiments_plan
+
+    plan = Plan("icebond pipeline")
+    micro = case_plan(cfg.case, plan.command)
+    ex = cfg.tables["experiments"]
+    xp = ExperimentPlan.quick() if ex["quick"] else ExperimentPlan()
+    if ex["seeds"] is not None:
+        xp = replace(xp, seeds=list(range(ex["seeds"])))
+    experiments = experiments_plan(cfg.case, xp, 0, ranks, plan.command)   # the set runs on cfg.case itself
+    ma = cfg.tables["macro"]
+    model = ShaftModel(ma["inner_radius"], ma["outer_radius"], ma["pressure"] or 0.0, ma["duration"] or 1.0,
+                       radial_elements=ma["radial_elements"], angular_elements=ma["angular_elements"],
+                       vtk_frames=ma["vtk_frames"])
+    macro = shaft_plan(model, plan.command)
+    if ma["pressure"] is None or ma["duration"] is None:   # defaults that come from the card's [validity]
+        macro.lines = [line.replace(f"p = {model.pressure:.4g} Pa", "p = " + ("from the card" if ma["pressure"] is None
+                                    else f"{model.pressure:.4g} Pa")).replace(
+            f"for {model.duration:.4g} s", "for " + ("the card's longest fitted time" if ma["duration"] is None
+                                                     else f"{model.duration:.4g} s")) for line in macro.lines]
+    for stage, sub in (("micro", micro), ("experiments", experiments), ("macro", macro)):
+        plan.lines += [f"[{stage}] {line}" for line in sub.lines]
+        plan.exceeded += [f"[{stage}] {x}" for x in sub.exceeded]
+        plan.seconds = (plan.seconds or 0.0) + (sub.seconds or 0.0)
+    plan.add("[fit] a least-squares fit of the experiments (seconds to a minute)")
+    return plan
 
 
 # --- the log ------------------------------------------------------------------------------------------------
@@ -573,6 +613,17 @@ def main(argv: list[str] | None = None) -> int:
 
     job = world()
     out = Path(args.out)
+    if args.check:   # validate and plan only: nothing is written, not even the folder and its log
+        log = Log(None, args.quiet, active=job.is_root)
+        try:
+            from icebond.common.plan import announce
+
+            cfg = job.on_root(lambda: read_config(args.config))
+            job.on_root(lambda: announce(pipeline_plan(cfg, job.size), yes=args.yes, check=True, log=log))
+            return 0
+        except (ValueError, *_one_line_errors()) as exc:
+            log.error(f"icebond pipeline: error: {exc}")
+            return 2
     if out.exists() and not out.is_dir():
         if job.is_root:
             print(f"icebond pipeline: error: --out {out}: expected a folder (made if missing), got an existing "
@@ -592,6 +643,10 @@ def main(argv: list[str] | None = None) -> int:
     log._file(f"--- {_now()} icebond {argv_text}")
     try:
         cfg = job.on_root(lambda: read_config(args.config))
+        from icebond.common.plan import announce
+
+        if job.on_root(lambda: announce(pipeline_plan(cfg, job.size), yes=args.yes, check=args.check, log=log)):
+            return 0
         result = run_pipeline(cfg, out, args.from_stage, log, job)
         log.final(f"icebond pipeline: {out / 'report.html'} and report.md written in "
                   f"{result['wall_seconds']:.1f} s; ran: {', '.join(result['ran']) or 'none'}; "
@@ -602,6 +657,13 @@ def main(argv: list[str] | None = None) -> int:
                   "finished runs and checkpoints are kept)")
         return 130
     except _one_line_errors() as exc:
+        log.error(f"icebond pipeline: error: {exc}")
+        return 2
+    except ValueError as exc:   # the plan's LimitError and the checks of the models it builds
+        from icebond.common.schema import InputError
+
+        if not isinstance(exc, InputError) and "expected" not in str(exc):
+            raise
         log.error(f"icebond pipeline: error: {exc}")
         return 2
     except _convergence_error() as exc:   # imported only when something failed

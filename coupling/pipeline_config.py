@@ -113,7 +113,7 @@ def _macro_keys():
         Key("angular_elements", int, 16, lambda v: None if v >= 2 and v % 2 == 0 else
             "an even integer >= 2 (the stress profile is read along 45 degrees, on a node line)",
             "P2 elements around the quarter annulus"),
-        Key("vtk_frames", int, 8, _at_least_one, "ParaView frames of the shaft"),
+        Key("vtk_frames", int, 8, _at_least_one, "ParaView frames of the shaft (above 2000: needs --yes)"),
         Key("allowable_convergence", float, None, _positive, "deformation criterion (m; default 5 % of a)"),
         Key("allow_extrapolation", bool, False, None, "run outside the card's [validity] anyway"),
     ]

@@ -49,6 +49,15 @@ SHAFT_EPILOG = """examples:
 """ + EXIT + "\n"
 
 
+def _plan_options(p) -> None:
+    p.add_argument("--check", action="store_true",
+                   help="check the card, model and options, print the plan and its estimated time, run nothing "
+                        "(exit 0 when valid)")
+    p.add_argument("--yes", action="store_true",
+                   help="run even above a limit of the plan (macro/estimate.py LIMITS: 200,000 elements, 2000 "
+                        "ParaView frames, 7 days)")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="icebond macro", description="scikit-fem models driven by a material card",
                                  epilog="examples:\n  icebond macro shaft --card card.toml --inner-radius 3 "
@@ -65,6 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("model", type=Path, help="model TOML")
     run.add_argument("--card", type=Path, required=True, help="material card (TOML or JSON)")
     run.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (made if missing)")
+    _plan_options(run)
     run.add_argument("--allow-extrapolation", action="store_true",
                      help="run even when the request lies outside the card's [validity] (the results then "
                           "carry the warning: validity.json, the summary, the VTK field data)")
@@ -87,6 +97,7 @@ def _parser() -> argparse.ArgumentParser:
                          "in it: 0.5 %% at 16 with order 2)")
     sh.add_argument("--allowable-convergence", type=float, default=None,
                     help="for the deformation criterion (m; default 1 %% of the inner radius)")
+    _plan_options(sh)
     sh.add_argument("--allow-extrapolation", action="store_true",
                     help="run even when the duration or the Lame stress lies outside the card's [validity] "
                          "(the results then carry the warning)")
@@ -116,6 +127,17 @@ def _shaft_temperatures(args) -> dict:
     return {"temperature": args.temperature, "temperature_inner": inner, "temperature_outer": outer}
 
 
+def _announce(kind: str, model, args) -> bool:
+    """Print the plan; True when --check stops here (LimitError above a limit without --yes)."""
+    from icebond.common.plan import Plan, announce
+
+    from .estimate import shaft_plan, silo_plan
+
+    plan = (shaft_plan(model, _PROG[0]) if kind == "shaft" else silo_plan(model, _PROG[0]) if kind == "silo"
+            else Plan(_PROG[0], [f"custom model for {getattr(model, 'duration', 0):.4g} s"]))
+    return announce(plan, yes=args.yes, check=args.check, log=lambda line: print(line, file=sys.stderr))
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     _PROG[0] = f"icebond macro {args.command}"
@@ -128,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         card = load_card(args.card)
         if args.command == "run":
             kind, model = load_model(args.model)
+            if _announce(kind, model, args):
+                return 0
             args.out.mkdir(parents=True, exist_ok=True)
             write_summary(args.out, kind, model, card)
             result = run_model(kind, model, card, args.out, log=_log, allow_extrapolation=args.allow_extrapolation,
@@ -139,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
                                allowable_convergence=args.allowable_convergence,
                                design_rate=args.design_rate, **_shaft_temperatures(args))
             kind = "shaft"
+            if _announce(kind, model, args):
+                return 0
             result = run_shaft(card, model, args.out, log=_log, allow_extrapolation=args.allow_extrapolation,
                                progress=True)
     except (CardError, ModelError, ValueError) as exc:

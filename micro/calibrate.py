@@ -64,6 +64,7 @@ import csv
 import hashlib
 import json
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -768,9 +769,19 @@ def write_outputs(cfg: CalibrationConfig, result: dict, history: list, out: Path
 
 def main_calibrate(args) -> int:
     """The command-line entry (icebond micro calibrate)."""
+    from icebond.common.plan import announce
+
+    from .estimate import items_plan
     from .mpi import world
 
     cfg = read_config(args.config)
+    mid = [[p.mid() for p in cfg.parameters]]
+    plan = items_plan(sample_items(cfg, 0, mid), "icebond micro calibrate", world().size,
+                      repeat=cfg.runs_per_iteration * cfg.max_iterations,
+                      what=f" at most ({cfg.runs_per_iteration} samples x {cfg.max_iterations} iterations)")
+    log = (lambda line: print(line, file=sys.stderr, flush=True)) if world().is_root else (lambda line: None)
+    if announce(plan, yes=args.yes, check=args.check, log=log):
+        return 0
     res = calibrate(cfg, args.out, progress=lambda line: print(line, flush=True), comm=world())
     if world().is_root:
         best = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {json.dumps(v)}" for k, v in res["best"].items())

@@ -322,7 +322,8 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
                  saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
                  progress=print, *, scale: float | None = None, report: bool = True, comm=None,
                  command: str | None = None, density_scaling: float = 1.0, density_scaled=MATERIALS,
-                 time_step_control: str = "adaptive", ranks_per_case: int = 1, overrides: dict | None = None) -> dict:
+                 time_step_control: str = "adaptive", ranks_per_case: int = 1, overrides: dict | None = None,
+                 check: bool = False, yes: bool = False) -> dict:
     """Run the campaign into `out` (module docstring) and write its tables, campaign.json and report.
 
     creep_stress_units: ("Pa", "MPa") (or "both"), ("Pa",) or ("MPa",). scale: specimen scale of
@@ -331,6 +332,8 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     it and gets the same dict: the farm's report ("batch"), "failed" run names, per reading the
     table path, rows and missing configurations ("readings"), "report" (path or None), "wall_seconds".
     overrides: {"*": {dotted key: value}, material: {...}}, set on every case (of that material) last.
+    check: print the plan (runs, estimated time) and return {"plan": ...} without running; yes: run even
+    above the plan's limits (common/plan.py).
     ranks_per_case: the farm's group size (micro.batch.run_items): 2 runs each case domain-decomposed
     over 2 ranks, one case after the other, so every case finishes in about half the time (0.81 of
     the ideal for full-size sand on this machine: README, "The paper's campaign", with its command)
@@ -378,6 +381,13 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling),
                            density_scaled, time_step_control, overrides)
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
+    from icebond.common.plan import announce
+
+    from .estimate import items_plan
+
+    plan = items_plan(items, "icebond micro paper", job.size)
+    if announce(plan, yes=yes, check=check, log=say):
+        return {"plan": plan.lines, "seconds": plan.seconds, "out": str(out)}
     say(f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
         f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}")
     if "sand" in materials and scales["sand"] != 1.0:

@@ -240,6 +240,12 @@ class Loading:
             if self.temperature > MELTING_POINT:
                 t.fail("temperature", self.temperature, f"a temperature of ice, <= {MELTING_POINT} K (0 C): above it "
                        "the bonds have melted")
+        H = t.case.packing.specimen_height
+        if (self.control == "velocity" and self.hold_strain is None and self.end_strain is None
+                and self.end_time is not None and H > 0 and self.punch_velocity * self.end_time >= H):
+            t.fail("end_time", self.end_time, f"an end_time below {H / self.punch_velocity:.4g} s, or an end_strain: "
+                   f"at punch_velocity = {self.punch_velocity:g} m/s the punch would travel "
+                   f"{self.punch_velocity * self.end_time:.4g} m, through the {H:g} m specimen")
         if self.hold_strain is not None and self.end_strain is not None and self.end_strain < self.hold_strain:
             t.fail("end_strain", self.end_strain, f"an end strain >= hold_strain = {self.hold_strain} (the punch "
                    "stops at hold_strain, so a smaller end strain is never reached), or no end_strain")

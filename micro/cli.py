@@ -9,6 +9,21 @@ import sys
 from pathlib import Path
 
 
+def _plan_options(p) -> None:
+    p.add_argument("--check", action="store_true",
+                   help="check every input, print the plan and its estimated time, run nothing (exit 0 when valid)")
+    p.add_argument("--yes", action="store_true",
+                   help="run even above a limit of the plan (micro/estimate.py LIMITS: 2e6 particles, 2e8 steps, "
+                        "2000 ParaView frames, 7 days a run)")
+
+
+def _stderr(line: str) -> None:
+    from .mpi import world
+
+    if world().is_root:
+        print(line, file=sys.stderr, flush=True)
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="icebond micro", description="Bonded-particle DEM micro-solver",
                                  epilog="examples:\n  icebond micro case --material glass > glass.toml\n"
@@ -26,12 +41,14 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--restart", action="store_true", help="go on from DIR/checkpoint.npz if it is there")
+    _plan_options(r)
     bt = sub.add_parser("batch", help="run a list or sweep of cases (task farm under mpiexec)",
                         description="Run the cases of a batch file ([[cases]] and/or a [sweep] of paper "
                                     "configurations); restartable: finished cases are skipped.",
                         epilog=BATCH_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     bt.add_argument("batch", help="batch TOML file")
     bt.add_argument("--out", required=True, metavar="DIR", help="output folder: one sub-folder per case")
+    _plan_options(bt)
     _paper_parser(sub)
     _calibrate_parser(sub)
     c = sub.add_parser("case", help="print a complete case TOML for a configuration of the paper",
@@ -177,6 +194,7 @@ def _paper_parser(sub) -> None:
                    help="case keys from a TOML file (dotted keys; a table per material applies to that "
                         "material, e.g. the best.toml of 'icebond micro calibrate'); MATERIAL= restricts a "
                         "whole file to one material; repeatable")
+    _plan_options(p)
     p.add_argument("--ranks-per-case", type=_positive_int, default=1, metavar="N",
                    help="under mpiexec, groups of N ranks run each case domain-decomposed (the same "
                         "answers): the cases finish one after another, each sooner, instead of all "
@@ -197,6 +215,7 @@ def _calibrate_parser(sub) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("config", help="calibration config TOML ([calibration], [parameters], [[tests]])")
     c.add_argument("--out", required=True, metavar="DIR", help="calibration folder (made if missing; restartable)")
+    _plan_options(c)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -314,6 +333,12 @@ def _run(args) -> int:
 
     for w in plausibility_warnings(case) if world().is_root else ():
         print(f"icebond micro run: warning: {w}", file=sys.stderr)
+    from icebond.common.plan import announce
+
+    from .estimate import case_plan
+
+    if announce(case_plan(case, "icebond micro run"), yes=args.yes, check=args.check, log=_stderr):
+        return 0
     if args.restart:
         _check_restart(Path(args.out), case)
     res = compression.run(case, out=args.out, progress=False if args.no_progress else None, restart=args.restart)
@@ -333,6 +358,14 @@ def _batch(args) -> int:
     from .batch import run_batch
     from .mpi import world
 
+    from icebond.common.plan import announce
+
+    from .batch import load_batch
+    from .estimate import items_plan
+
+    items, _ = load_batch(args.batch)
+    if announce(items_plan(items, "icebond micro batch", world().size), yes=args.yes, check=args.check, log=_stderr):
+        return 0
     report = run_batch(args.batch, args.out, progress=lambda line: print(line, flush=True))
     if world().is_root:
         earlier = report["skipped_as_finished"]
@@ -413,6 +446,8 @@ def campaign_overrides(files: list[str], settings: list[str]) -> dict:
 
 
 def _paper(args, argv) -> int:
+    from icebond.common.schema import InputError
+
     from .campaign import run_campaign
     from .case import CaseError
     from .mpi import world
@@ -425,13 +460,16 @@ def _paper(args, argv) -> int:
                               rates=args.rates, saturations=args.saturations, creep_stress_units=units,
                               end_strain=args.end_strain, density_scaling=args.density_scaling,
                               density_scaled=args.density_scaled, time_step_control=args.time_step_control,
-                              ranks_per_case=args.ranks_per_case, overrides=overrides,
+                              ranks_per_case=args.ranks_per_case, overrides=overrides, check=args.check,
+                              yes=args.yes,
                               progress=lambda line: print(line, flush=True),
                               command="icebond micro " + shlex.join(argv))
-    except CaseError as exc:  # raised alike on every rank (decided on rank 0): one line, not one per rank
+    except (CaseError, InputError) as exc:  # raised alike on every rank (decided on rank 0): one line
         if root:
             print(f"icebond micro paper: error: {exc}", file=sys.stderr)
         return 2
+    if "plan" in result:   # --check
+        return 0
     if result["failed"] and root:
         print(f"icebond micro paper: {len(result['failed'])} case(s) failed: {', '.join(result['failed'])} "
               f"(see {args.out}/NAME.error.txt)", file=sys.stderr)

@@ -92,6 +92,8 @@ CASES = [
     ("hold_beyond_end_strain", case_with("end_strain = 0.001", "end_strain = 0.001\nhold_strain = 0.002\nend_time = 0.01"),
      ["end_strain", "hold_strain"]),
     ("run_too_short", case_with("end_strain = 0.001", "end_strain = 1e-12"), ["end_strain", "too short"]),
+    ("punch_through_the_specimen", case_with("end_strain = 0.001", "end_time = 3600.0"), ["end_time", "through"]),
+    ("absurd_frames", case_with("vtk_frames = 0", "vtk_frames = 100000"), ["ParaView frames", "--yes"]),
     ("missing_table", GOOD_CASE.replace("[bonding]\nlgen_max = 0.0007\n", "").replace(
         "[bond_material]", "[bond_material]").replace("[loading]", "[loading]").split("[output]")[0].replace(
         "[packing]", "[packing_]"), ["packing"]),
