@@ -46,12 +46,19 @@ def duration_text(seconds: float | None) -> str:
     return f"{seconds / 86400:.1f} days"
 
 
+ANNOUNCE_ABOVE_S = 30.0   # a plan is printed when the run is estimated to take at least this long (or --check)
+
+
 def announce(plan: Plan, *, yes: bool = False, check: bool = False, log=print) -> bool:
-    """Print the plan (every line prefixed by the command); raise LimitError above a limit unless `yes`.
-    Returns True when the command is to stop here (`check`)."""
-    for line in plan.lines:
-        log(f"{plan.command}: plan: {line}")
-    log(f"{plan.command}: plan: about {duration_text(plan.seconds)} on this machine")
+    """Print the plan (every line prefixed by the command) when it runs long or with `check`; above a limit
+    raise LimitError (one line naming it) unless `yes`. Returns True when the command is to stop here."""
+    if plan.exceeded and not yes and not check:
+        raise LimitError(f"{'; '.join(plan.exceeded)}: above the limit; give --yes to run it anyway, or --check "
+                         "to see the plan only")
+    if check or (plan.seconds or 0.0) >= ANNOUNCE_ABOVE_S:
+        for line in plan.lines:
+            log(f"{plan.command}: plan: {line}")
+        log(f"{plan.command}: plan: about {duration_text(plan.seconds)} on this machine")
     if plan.exceeded and not yes:
         raise LimitError(f"{'; '.join(plan.exceeded)}: above the limit; give --yes to run it anyway, or --check "
                          "to see the plan only")

@@ -381,13 +381,6 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling),
                            density_scaled, time_step_control, overrides)
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
-    from icebond.common.plan import announce
-
-    from .estimate import items_plan
-
-    plan = items_plan(items, "icebond micro paper", job.size)
-    if announce(plan, yes=yes, check=check, log=say):
-        return {"plan": plan.lines, "seconds": plan.seconds, "out": str(out)}
     say(f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
         f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}")
     if "sand" in materials and scales["sand"] != 1.0:
@@ -395,6 +388,13 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
         p1 = paper_case("sand", scale=scales["sand"]).packing.porosity  # the same for every rate, saturation
         say(f"[paper] sand scaled {scales['sand']:g}: porosity {p0:g} -> {p1:.3f} (wall layer, "
             "icebond.micro.presets.scaled_porosity)")
+    from icebond.common.plan import announce
+
+    from .estimate import items_plan
+
+    plan = items_plan(items, "icebond micro paper", job.size)
+    if announce(plan, yes=yes, check=check, log=say):
+        return {"plan": plan.lines, "seconds": plan.seconds, "out": str(out)}
     job.on_root(lambda: _check_existing(out, items, seeds))
 
     earlier, invocations = _earlier_wall(out)
