@@ -358,7 +358,42 @@ def _chromium() -> str | None:
     return None
 
 
-@pytest.mark.skipif(_chromium() is None, reason="no Chromium (chromium, chromium-browser, google-chrome)")
+NEEDS_BROWSER = pytest.mark.skipif(_chromium() is None and not os.environ.get("ICEBOND_REQUIRE_BROWSER"),
+                                   reason="no Chromium (chromium, chromium-browser, google-chrome); .ci/run installs "
+                                          "it and sets ICEBOND_REQUIRE_BROWSER, so there the test runs")
+
+# appended to a copy of report.html: once the page has loaded, every figure's state and the page's
+# width against the window's go into the DOM, which --dump-dom prints
+_PROBE = """<script>window.addEventListener('load', function () {
+  var imgs = Array.from(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
+  var d = document.documentElement;
+  document.body.setAttribute('data-probe', 'images=' + ok + '/' + imgs.length + ' scroll=' + d.scrollWidth +
+                             ' client=' + d.clientWidth);
+});</script></body>"""
+
+
+@NEEDS_BROWSER
+def test_the_html_report_loads_every_figure_without_horizontal_overflow(base, tmp_path):
+    """A real browser, headless, at a laptop's 1200 px: every embedded figure decodes, and nothing is wider
+    than the window (no horizontal scroll bar)."""
+    import re
+
+    assert _chromium() is not None, "ICEBOND_REQUIRE_BROWSER is set but no Chromium is installed"
+    page = tmp_path / "probe.html"
+    page.write_text((base / "report.html").read_text(encoding="utf-8").replace("</body>", _PROBE, 1), encoding="utf-8")
+    r = subprocess.run([_chromium(), "--headless", "--no-sandbox", "--disable-gpu", f"--user-data-dir={tmp_path / 'p'}",
+                        "--window-size=1200,900", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+                       capture_output=True, text=True, timeout=180)
+    m = re.search(r'data-probe="images=(\d+)/(\d+) scroll=(\d+) client=(\d+)"', r.stdout)
+    assert m, (r.stdout[-500:], r.stderr[-2000:])
+    ok, n, scroll, client = map(int, m.groups())
+    figs = (base / "report.md").read_text().count("![")
+    assert n == figs and ok == n, (ok, n, figs)
+    assert scroll <= client, f"the page is {scroll} px wide in a {client} px window"
+
+
+@NEEDS_BROWSER
 def test_the_html_report_renders_in_headless_chromium(base, tmp_path):
     import numpy as np
     from PIL import Image
