@@ -383,13 +383,25 @@ def check_load_cell(c):
             _verdict([v <= lc["max_stress_10mm_Pa"] for v in vals]))
 
 
+def statement_basis(statement: dict) -> str:
+    """What a campaign with calibrated sets did with a statement, the paper's protocol (calibrated at
+    100 %, 75 % predicted): "calibrated" (only 100 % cases, which the calibration's targets saw),
+    "predicted" (a 75 % case enters: nothing was tuned on it), "inputs" (the counts: Tables 3 and 5)."""
+    args = statement.get("args", {})
+    if statement["check"] == "check_counts":
+        return "inputs"
+    if statement["check"] == "check_load_cell":   # every case: the 100 % ones calibrated, the 75 % predicted
+        return "both"
+    return "calibrated" if args.get("saturation") == 100 else "predicted"
+
+
 def _evaluate(c: Campaign | None) -> list[dict]:
     out = []
     for st in _paper()["statements"]:
         paper, icebond, verdict = ("", "no campaign", "not run") if c is None else \
             CHECKS[st["check"]](c, **st.get("args", {}))
         out.append({"id": st["id"], "section": st["section"], "text": st["text"], "paper": paper,
-                    "icebond": icebond, "verdict": verdict,
+                    "icebond": icebond, "verdict": verdict, "basis": statement_basis(st),
                     "why": st["why_if_differs"] if verdict == "differs" else ""})
     return out
 
@@ -716,9 +728,18 @@ def write_report(campaign_dir) -> Path:
               f"{counts['agrees']} agree, {counts['differs']} differ, {counts['not run']} not run. "
               "Bands and proxies: `micro/data/paper.toml` ([[statements]]). Strength = breakage stress, or "
               "the peak stress for a specimen that did not fail (n.f.).", ""]
-    lines += _md_table(["statement", "section", "paper", "icebond", "verdict", "why"],
-                       [[f"`{s['id']}`: {s['text']}", s["section"], s["paper"], s["icebond"], s["verdict"], s["why"]]
-                        for s in statements])
+    calibrated = any(meta.get("overrides", {}).values())
+    if calibrated:   # the paper's protocol: what the calibration saw (100 %) and what it predicts (75 %)
+        by = {b: [s for s in statements if s["basis"] in (b, "both")] for b in ("calibrated", "predicted", "inputs")}
+        lines += [f"Campaign with case overrides (`campaign.json` overrides: the calibrated sets). Calibrated "
+                  f"(100 % cases, which the calibration targets saw): {sum(s['verdict'] == 'agrees' for s in by['calibrated'])}"
+                  f" of {len(by['calibrated'])} agree; predicted (a 75 % case enters, nothing was tuned on it): "
+                  f"{sum(s['verdict'] == 'agrees' for s in by['predicted'])} of {len(by['predicted'])} agree; "
+                  f"inputs (the counts of Tables 3 and 5): {sum(s['verdict'] == 'agrees' for s in by['inputs'])} of "
+                  f"{len(by['inputs'])}.", ""]
+    head = ["statement", "section"] + (["basis"] if calibrated else []) + ["paper", "icebond", "verdict", "why"]
+    lines += _md_table(head, [[f"`{s['id']}`: {s['text']}", s["section"]] + ([s["basis"]] if calibrated else [])
+                              + [s["paper"], s["icebond"], s["verdict"], s["why"]] for s in statements])
     lc = _paper()["load_cell"]
     flags = load_cell_flags(c)
     lines += ["", "## Load-cell limit", "",

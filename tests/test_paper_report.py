@@ -259,3 +259,15 @@ def test_write_report_with_mpa_reading(tmp_path):
     assert "not run (no `creep_MPa/`" not in report
     assert "only the Pa reading: modulus_rate_100" in report
     assert "Fracture rendering of" not in report or "failed" in report
+
+
+def test_every_statement_has_a_basis_for_the_papers_protocol():
+    """Calibrated at 100 %, 75 % predicted: a statement on 100 % cases only is "calibrated", one that a 75 %
+    case enters "predicted", the counts are "inputs", the load cell covers both."""
+    from icebond.micro.paper_report import _paper, statement_basis
+
+    basis = {st["id"]: statement_basis(st) for st in _paper()["statements"]}
+    assert basis["modulus_rate_100"] == basis["table2_100_low_smooth"] == "calibrated"
+    assert basis["saturation_weaker"] == basis["table2_75_high_rough"] == basis["strength_rate_75_sand"] == "predicted"
+    assert basis["counts_bonds"] == "inputs" and basis["load_cell_limit"] == "both"
+    assert set(basis.values()) == {"calibrated", "predicted", "inputs", "both"}
