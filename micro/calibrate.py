@@ -14,7 +14,7 @@ Config (TOML)::
     # random_seed = 0             # of the Gaussian-mixture resampling
     # ess_target = 0.3            # effective sample size the likelihood is tempered to (GrainLearning)
     [parameters]                  # dotted case keys, applied to every test unless `tests` names some
-    "bond_material.normal_strength" = { low = 1e6, high = 3e7, scale = "log" }
+    "bond_material.normal_strength" = { low = 1e6, high = 3e7, scale = "log", also = ["bond_material.shear_strength"] }
     "bond_material.fracture_strain" = { low = 0.003, high = 0.2, scale = "log", tests = ["al_high"] }
     "bond_material.creep_stress_unit" = { choices = ["Pa", "MPa"] }   # a categorical key: its posterior mass
     [[tests]]
@@ -104,6 +104,7 @@ class Parameter:
     scale: str = "linear"   # "linear", "log", or "choice" (then low = 0, high = len(choices))
     tests: tuple[str, ...] | None = None    # None: every test
     choices: tuple | None = None            # scale "choice": the values, sampled as u in [0, n)
+    also: tuple[str, ...] = ()              # more case keys that take the same value (Table 4: shear = normal)
 
     def to_u(self, x):
         """The sampling coordinate: x itself, log10 x, or the middle of a choice's unit interval."""
@@ -215,7 +216,8 @@ _CALIBRATION = Table({"runs_per_iteration": integer(minimum=2), "max_iterations"
                       "ess_target": number(minimum=0.0, open_min=True, maximum=1.0, open_max=True)},
                      required=("runs_per_iteration", "max_iterations", "seeds"))
 _PARAMETER = Table({"low": number(), "high": number(), "scale": string(SCALES),
-                    "tests": list_of(string(), what="test names")}, required=("low", "high"))
+                    "tests": list_of(string(), what="test names"),
+                    "also": list_of(string(), what="dotted case keys")}, required=("low", "high"))
 _CHOICE = Table({"choices": list_of(toml_value(), what="values"), "tests": list_of(string(), what="test names")},
                 required=("choices",))
 _RELATION = Table({"name": string(), "ratio": list_of(string(), what="test names", length=2), "of": string(),
@@ -276,13 +278,14 @@ def read_config(path) -> CalibrationConfig:
         for t in p.get("tests", []):
             if t not in names:
                 _fail(src, f"{where}.tests: {t!r} is not a test; expected names from {names}")
-        params.append(Parameter(key, p["low"], p["high"], scale, tuple(p["tests"]) if "tests" in p else None))
+        params.append(Parameter(key, p["low"], p["high"], scale, tuple(p["tests"]) if "tests" in p else None,
+                                also=tuple(p.get("also", ()))))
     relations = _read_relations(data.get("relations", []), names, src)
     cfg = CalibrationConfig(cal["runs_per_iteration"], cal["max_iterations"], cal["seeds"], params, tests,
                             cal.get("random_seed", 0), cal.get("ess_target", 0.3), relations, src,
                             path.read_text(encoding="utf-8"))
     for test in tests:   # every key the test is given must be a case key with a valid value
-        mid = {p.key: case_value(p.mid()) for p in params if p.applies_to(test.name)}
+        mid = {k: case_value(p.mid()) for p in params if p.applies_to(test.name) for k in (p.key, *p.also)}
         try:
             with_overrides(base_case(cfg, test, 0), mid, source=f"{src}: [parameters] for test {test.name!r}")
         except CaseError as exc:
@@ -455,7 +458,8 @@ def sample_items(cfg: CalibrationConfig, iteration: int, params: np.ndarray):
     items = []
     for s, row in enumerate(params):
         for test in cfg.tests:
-            keys = {p.key: case_value(v) for p, v in zip(cfg.parameters, row) if p.applies_to(test.name)}
+            keys = {k: case_value(v) for p, v in zip(cfg.parameters, row) if p.applies_to(test.name)
+                    for k in (p.key, *p.also)}
             for seed in range(cfg.seeds):
                 name = run_name(iteration, s, test.name, seed, cfg.seeds)
                 case = with_overrides(base_case(cfg, test, seed), keys, source=f"{cfg.source}: sample {s}")
@@ -760,8 +764,9 @@ def write_outputs(cfg: CalibrationConfig, result: dict, history: list, out: Path
             wr.writerow([st["iteration"], s, *[json.dumps(v) if not isinstance(v, float) else repr(v) for v in row],
                          "" if m is None else repr(m), repr(float(st["weights"][s])), st["status"][s]])
     write_atomic(out / "samples.csv", buf.getvalue())
+    best = {k: v for p in cfg.parameters for k in (p.key, *p.also) for v in [result["best"][p.key]]}
     write_atomic(out / "best.toml", "# the best sample of icebond micro calibrate, as case overrides "
-                 f"(misfit {result['best_sample']['misfit']:.4g})\n" + tomli_w.dumps(result["best"]))
+                 f"(misfit {result['best_sample']['misfit']:.4g})\n" + tomli_w.dumps(best))
     from .calibration_report import write_report
 
     write_report(cfg, result, history, out)

@@ -185,29 +185,35 @@ def test_a_choice_parameter_and_a_relation_from_the_config(tmp_path):
         '[calibration]\nruns_per_iteration = 4\nmax_iterations = 1\nseeds = 1\n[parameters]\n'
         '"bond_material.creep_stress_unit" = { choices = ["Pa", "MPa"] }\n'
         '"bond_material.breakage" = { choices = [["normal", "shear", "strain"], ["strain"]] }\n'
+        '"bond_material.normal_strength" = { low = 1e6, high = 1e7, scale = "log", also = ["bond_material.shear_strength"] }\n'
         '[[tests]]\nname = "hi"\npaper = { material = "glass", rate = "high", saturation = 100 }\n'
         'peak_stress_Pa = { max = 9.95e6 }\n'
         '[[tests]]\nname = "lo"\npaper = { material = "glass", rate = "low", saturation = 100 }\n'
         'peak_stress_Pa = { max = 9.95e6 }\n'
         '[[relations]]\nratio = ["hi", "lo"]\nof = "youngs_modulus_Pa"\nmin = 0.75\nmax = 1.25\n')
     cfg = read_config(cfg_path)
-    unit, breakage = cfg.parameters
+    unit, breakage = cfg.parameters[:2]
+    strength = cfg.parameters[2]
+    assert strength.also == ("bond_material.shear_strength",)
     assert [unit.from_u(u) for u in (0.0, 0.99, 1.0, 1.999)] == ["Pa", "Pa", "MPa", "MPa"]
     assert breakage.from_u(1.5) == ("strain",) and unit.to_u("MPa") == 1.5
-    items = sample_items(cfg, 0, [["MPa", ("strain",)]])
+    items = sample_items(cfg, 0, [["MPa", ("strain",), 2.5e6]])
     assert {it.name for it in items} == {"iter00/s000_hi", "iter00/s000_lo"}
     assert all(it.case.bond_material.creep_stress_unit == "MPa" and it.case.bond_material.breakage == ["strain"]
+               and it.case.bond_material.normal_strength == it.case.bond_material.shear_strength == 2.5e6
                for it in items)
     rel = cfg.relations[0]
     assert rel.residual(1.0e8, 1.0e8) == 0.0
     assert rel.residual(2.0e8, 1.0e8) == pytest.approx((2.0 - 1.25) / (0.05 * 1.25))
     assert rel.residual(None, 1.0e8) == 3.0
-    history = [{"iteration": 0, "params": [["Pa", ["strain"]], ["MPa", ["strain"]], ["MPa", ["normal", "shear", "strain"]]],
-                "u": [[0.5, 1.5], [1.5, 1.5], [1.5, 0.5]], "misfit": [2.0, 1.0, None], "status": ["done", "done", "failed"],
+    history = [{"iteration": 0, "params": [["Pa", ["strain"], 2e6], ["MPa", ["strain"], 3e6],
+                                           ["MPa", ["normal", "shear", "strain"], 4e6]],
+                "u": [[0.5, 1.5, 6.3], [1.5, 1.5, 6.5], [1.5, 0.5, 6.6]], "misfit": [2.0, 1.0, None], "status": ["done", "done", "failed"],
                 "weights": [0.25, 0.75, 0.0], "sigma": 1.0, "ess": 0.6, "wall_seconds": 1.0}]
     (tmp_path / "runs").mkdir()
     res = summarise(cfg, history, tmp_path, 1.0)
     assert res["parameters"]["bond_material.creep_stress_unit"]["probabilities"] == {'"Pa"': 0.25, '"MPa"': 0.75}
     assert res["parameters"]["bond_material.breakage"]["probabilities"] == {'["normal", "shear", "strain"]': 0.0,
                                                                             '["strain"]': 1.0}
-    assert res["best"] == {"bond_material.creep_stress_unit": "MPa", "bond_material.breakage": ["strain"]}
+    assert res["best"] == {"bond_material.creep_stress_unit": "MPa", "bond_material.breakage": ["strain"],
+                           "bond_material.normal_strength": 3e6}
