@@ -32,10 +32,30 @@ def atomic_path(path, suffix: str | None = None):
             os.unlink(tmp)
 
 
-def write_text(path, text: str) -> Path:
+def write_bytes(path, data: str | bytes) -> Path:
+    """``data`` (text as UTF-8, or bytes) to ``path``, atomically; returns the path."""
     with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+        tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
     return Path(path)
+
+
+def write_text(path, text: str) -> Path:
+    return write_bytes(path, text)
+
+
+def write_csv(path, header: list[str], rows, float_format=repr) -> Path:
+    """A CSV of ``rows`` (sequences) under ``header``, floats written by ``float_format`` (repr: every
+    digit, so the file gives back the numbers bit for bit), atomically."""
+    import csv
+    import io
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for row in rows:
+        w.writerow([float_format(float(v)) if isinstance(v, float) or getattr(getattr(v, "dtype", None), "kind", "")
+                    == "f" else v for v in row])
+    return write_text(path, buf.getvalue())
 
 
 def strict_json(data):

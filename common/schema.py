@@ -51,6 +51,11 @@ def is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def is_finite_number(value) -> bool:
+    """A finite int or float, not a bool."""
+    return is_number(value) and math.isfinite(value)
+
+
 # --- checkers ---------------------------------------------------------------------------------------------
 
 def number(*, minimum: float | None = None, open_min: bool = False, maximum: float | None = None,

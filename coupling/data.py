@@ -12,6 +12,8 @@ validation (:mod:`coupling.validation`) take these objects.
 """
 from __future__ import annotations
 
+from icebond.common.schema import is_finite_number as is_number
+
 import csv
 import hashlib
 import json
@@ -153,11 +155,6 @@ def load_experiments(folder) -> ExperimentSet:
 def is_int(v) -> bool:
     """An int that is not a bool (JSON true/false are not integers here)."""
     return isinstance(v, int) and not isinstance(v, bool)
-
-
-def is_number(v) -> bool:
-    """A finite int or float that is not a bool."""
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _experiment(index: Path, i: int, e, seeds, names) -> Experiment:

@@ -42,10 +42,11 @@ DIR/temperatures.json (the layout: :mod:`coupling.temperature_set`).
 """
 from __future__ import annotations
 
+from icebond.common.version import icebond_version
+
 import json
 import math
 from dataclasses import dataclass, field
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -90,13 +91,6 @@ class Plan:
 def _tag(v: float) -> str:
     """A number for a folder name (no '+' of exponents)."""
     return f"{v:.4g}".replace("+", "")
-
-
-def _version() -> str:
-    try:
-        return version("icebond")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def _base_case(case_path, plan: Plan) -> Case:
@@ -311,7 +305,7 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
                 "strength_temperature_coefficient_per_K": bm.strength_temperature_coefficient}
         return str(write_index(out, temps, bm.reference_temperature, case=base.name, bond=bond,
                                creep_factors=[temperature_factors(st.base)[0] for st in sets],
-                               extra={"case_sha256": base.digest(), "icebond_version": _version(),
+                               extra={"case_sha256": base.digest(), "icebond_version": icebond_version(),
                                       "seeds": plan.seeds, "quick": quick}))
 
     return Path(job.on_root(finish))
@@ -472,7 +466,7 @@ def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: 
         experiments.append(entry)
         _experiment_csv(run)
     mine = sorted(f.removeprefix(st.prefix) for f in failed if f.startswith(st.prefix))
-    data = {"case": st.base.name, "case_sha256": st.base.digest(), "icebond_version": _version(),
+    data = {"case": st.base.name, "case_sha256": st.base.digest(), "icebond_version": icebond_version(),
             "seeds": plan.seeds, "quick": quick, "base_strain_rate": r0,
             "peak_stress_slowest_Pa": st.levels["peak_stress_slowest_Pa"],
             "peak_strain_base": st.levels["peak_strain_base"], "failed": mine, "experiments": experiments}

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from icebond.macro.atomic import write_json as _write_json
+from icebond.common.atomic import write_json as _write_json
 from icebond.macro.card import MaterialCard
 
 from .data import (HEADER, LEVEL_KEY, Experiment, ExperimentSet, FitError, group_label, is_number, level_name,

@@ -310,7 +310,7 @@ def stage_state(out: Path, name: str, h: str, forced: bool) -> tuple[str, str]:
 
 def _partial(out: Path, name: str, h: str, resumable: bool, fresh: bool) -> Path:
     """DIR/.NAME.partial, emptied unless it holds an unfinished run of the same inputs that can go on."""
-    from icebond.macro.atomic import write_json
+    from icebond.common.atomic import write_json
 
     p = out / f".{name}.partial"
     if p.exists() and (fresh or not resumable or _partial_hash(p) != h):
@@ -322,7 +322,7 @@ def _partial(out: Path, name: str, h: str, resumable: bool, fresh: bool) -> Path
 
 def _finish(out: Path, name: str, partial: Path, h: str, inputs: dict, seconds: float, extra=None) -> dict:
     """Record the stage in its folder, then put the folder in place in one rename."""
-    from icebond.macro.atomic import write_json
+    from icebond.common.atomic import write_json
 
     manifest = outputs_manifest(partial)
     rec = {"stage": name, "inputs_sha256": h, "inputs": inputs, "wall_seconds": seconds, "finished": _now(),
@@ -340,7 +340,7 @@ def _finish(out: Path, name: str, partial: Path, h: str, inputs: dict, seconds: 
 
 def write_stages(out: Path, hashes: dict, ran: list, reused: list, from_stage) -> dict:
     """DIR/stages.json (atomically): every stage's record as its folder holds it, and this run's story."""
-    from icebond.macro.atomic import write_json
+    from icebond.common.atomic import write_json
 
     stages = {}
     for name in STAGES:
@@ -375,7 +375,7 @@ def experiments_base_case(case, quick: bool):
 
 
 def run_micro(cfg: Config, folder: Path, log) -> None:
-    from icebond.macro.atomic import write_text
+    from icebond.common.atomic import write_text
     from icebond.micro.case import case_to_toml
     from icebond.micro.compression import build, run
     from icebond.micro.mpi import SERIAL
@@ -405,7 +405,7 @@ def run_experiments_stage(cfg: Config, out: Path, folder: Path, job, log) -> Non
     ex = cfg.tables["experiments"]
 
     def write_base():
-        from icebond.macro.atomic import write_text
+        from icebond.common.atomic import write_text
 
         base = experiments_base_case(cfg.case, ex["quick"])
         return str(write_text(folder / "base_case.toml", case_to_toml(base)))
@@ -494,7 +494,7 @@ def allowable_convergence(ma: dict) -> float:
 
 def run_macro(cfg: Config, out: Path, folder: Path, log) -> None:
     from icebond.macro import design, load_card
-    from icebond.macro.atomic import write_json
+    from icebond.common.atomic import write_json
     from icebond.macro.shaft import ShaftModel, run_shaft
 
     from .pipeline_report import shaft_figure
@@ -613,11 +613,11 @@ def main(argv: list[str] | None = None) -> int:
 
     job = world()
     out = Path(args.out)
+    from icebond.common.plan import announce
+
     if args.check:   # validate and plan only: nothing is written, not even the folder and its log
         log = Log(None, args.quiet, active=job.is_root)
         try:
-            from icebond.common.plan import announce
-
             cfg = job.on_root(lambda: read_config(args.config))
             job.on_root(lambda: announce(pipeline_plan(cfg, job.size), yes=args.yes, check=True, log=log))
             return 0
@@ -643,10 +643,7 @@ def main(argv: list[str] | None = None) -> int:
     log._file(f"--- {_now()} icebond {argv_text}")
     try:
         cfg = job.on_root(lambda: read_config(args.config))
-        from icebond.common.plan import announce
-
-        if job.on_root(lambda: announce(pipeline_plan(cfg, job.size), yes=args.yes, check=args.check, log=log)):
-            return 0
+        job.on_root(lambda: announce(pipeline_plan(cfg, job.size), yes=args.yes, log=log))
         result = run_pipeline(cfg, out, args.from_stage, log, job)
         log.final(f"icebond pipeline: {out / 'report.html'} and report.md written in "
                   f"{result['wall_seconds']:.1f} s; ran: {', '.join(result['ran']) or 'none'}; "

@@ -11,6 +11,8 @@ what was expected; the command exits with 2.
 """
 from __future__ import annotations
 
+from icebond.common.version import icebond_version
+
 import difflib
 import hashlib
 import json
@@ -297,15 +299,6 @@ def base_case(mi: dict, src: str, base: Path):
 
 # --- stage hashes ---------------------------------------------------------------------------------------
 
-def _version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("icebond")
-    except Exception:
-        return "unknown"
-
-
 def stage_inputs(cfg: Config) -> dict[str, dict]:
     """What each stage's hash is made of: its resolved table (the micro case file replaced by the
     content of the case it gives) and the hash of the stage before it (added in :func:`stage_hashes`)."""
@@ -318,7 +311,7 @@ def stage_inputs(cfg: Config) -> dict[str, dict]:
 
 def stage_hashes(cfg: Config) -> dict[str, str]:
     out, before = {}, None
-    version = _version()
+    version = icebond_version()
     for name, table in stage_inputs(cfg).items():
         payload = {"stage": name, "config": table, "upstream": before, "icebond_version": version}
         out[name] = hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from icebond.macro.atomic import atomic_path, write_text
+from icebond.common.atomic import atomic_path, write_text
 
 RUN_MARKER = "<!-- run information below: it changes from run to run; everything above is the result -->"
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from icebond.macro.atomic import atomic_path, write_text
+from icebond.common.atomic import atomic_path, write_text
 
 from .data import group_label, level_name
 from .fit import FitResult, write_json

@@ -26,6 +26,8 @@ returned and written to ``DIR/synthetic_truth.json``.
 """
 from __future__ import annotations
 
+from icebond.common.version import icebond_version
+
 import hashlib
 import io
 import json
@@ -35,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from icebond.macro.atomic import write_json, write_text
+from icebond.common.atomic import write_json, write_text
 from icebond.macro.card import MaterialCard
 
 from .data import HEADER, level_name
@@ -141,7 +143,7 @@ def write_synthetic_experiments(folder, card: MaterialCard, seeds, rates, creep_
         experiments.append(meta)
     card_text = json.dumps(card.to_dict(), sort_keys=True)
     index = {"case": case, "case_sha256": hashlib.sha256(card_text.encode()).hexdigest(),
-             "icebond_version": _version(), "seeds": seeds, "experiments": experiments}
+             "icebond_version": icebond_version(), "seeds": seeds, "experiments": experiments}
     path = write_json(folder / "experiments.json", index)
     truth = {"note": "the true card of each seed (synthetic data)",
              "cards": {str(s): c.to_dict() for s, c in cards.items()}}
@@ -184,15 +186,6 @@ def simulate(card, t, substeps: int = 16, **kw) -> PathResponse:
     b = _simulate(card, t, substeps=2 * substeps, **kw)
     return PathResponse(*(2.0 * getattr(b, f) - getattr(a, f) if f != "time" else b.time
                           for f in PathResponse.__dataclass_fields__))
-
-
-def _version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("icebond")
-    except Exception:  # not installed: the source tree's version
-        return "0.1.0"
 
 
 def _ramp_hold(card, control: str, level: float, ramp: float, duration: float, points: int, substeps: int):

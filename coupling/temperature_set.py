@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from icebond.macro.atomic import write_json
+from icebond.common.atomic import write_json
 
 from .data import FitError, is_number
 

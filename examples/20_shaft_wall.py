@@ -30,7 +30,7 @@ import sys
 from pathlib import Path
 
 from icebond.macro import closed_forms as cf
-from icebond.macro.atomic import write_text
+from icebond.common.atomic import write_text
 from icebond.macro.card import MaterialCard
 from icebond.macro.shaft import ShaftModel, run_shaft
 

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from icebond.macro import closed_forms as cf
-from icebond.macro.atomic import write_text
+from icebond.common.atomic import write_text
 from icebond.macro.card import MaterialCard
 from icebond.macro.silo import SiloModel, run_silo
 

@@ -48,7 +48,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from icebond.macro.atomic import atomic_path, write_text
+from icebond.common.atomic import atomic_path, write_text
 from icebond.macro.card import MaterialCard
 from icebond.macro.shaft import run_shaft
 from icebond.micro.laws.ice_temperature import creep_factor

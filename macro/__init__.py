@@ -5,15 +5,14 @@ below are imported on first use.
 
 Layout: ``card`` (the card's data model, TOML/JSON I/O and validation), ``uniaxial`` (the one 1D
 integrator of a card along the uniaxial-stress and uniaxial-strain paths, also used by coupling; numba
-kernels over arrays in ``uniaxial_kernels``), ``atomic`` (the one atomic-write helper of macro and
-coupling), ``laws`` (the 3D point laws), ``discretisation``/``loads``/``wall``/``solver``/``linsolve``
+kernels over arrays in ``uniaxial_kernels``), ``laws`` (the 3D point laws), ``discretisation``/``loads``/``wall``/``solver``/``linsolve``
 (the FE problem), ``temperature`` (the card's shift factor a_T, no FE code) and ``thermal`` (temperature
 fields on the mesh, steady conduction), ``output`` (VTK, CSV, plots), ``shaft``/``silo``/``model``/``design`` (applications),
 ``closed_forms``, ``meshes``, ``tensor``, ``cli``.  macro imports numpy, scipy, scikit-fem, numba (the 1D
-kernels) and the card it is given, never ``icebond.micro`` nor ``icebond.coupling``.  Inside macro,
-``uniaxial`` imports no other macro module (it knows cards by their attributes), ``card`` only
-``atomic`` (and ``uniaxial`` on first use of the two names it still hands out to old callers); neither
-imports FE code.
+kernels), ``icebond.common`` and the card it is given, never ``icebond.micro`` nor ``icebond.coupling``.  Inside macro,
+``uniaxial`` imports no other macro module (it knows cards by their attributes), ``card`` none (but
+``uniaxial`` on first use of the two names it still hands out to old callers; files go through
+``icebond.common.atomic``, the bottom layer); neither imports FE code.
 """
 from __future__ import annotations
 

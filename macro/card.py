@@ -93,7 +93,7 @@ import numpy as np
 from icebond.common.schema import (InputError, Table, boolean, check_table, integer, list_of, number, read_json,
                                    read_toml, string, toml_value, value_range)
 
-from . import atomic
+from icebond.common import atomic
 from . import temperature as _temperature
 from .temperature import TemperatureParams
 

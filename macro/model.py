@@ -36,6 +36,8 @@ value and what was expected (``ModelError``).
 """
 from __future__ import annotations
 
+from icebond.common.schema import is_number as _is_number
+
 import dataclasses
 import math
 import tomllib
@@ -44,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from . import meshes, thermal
-from .atomic import write_json
+from icebond.common.atomic import write_json
 from .discretisation import Discretisation, DiscretisationError
 from .laws import law_from_card
 from .linsolve import LinearSolverOptions
@@ -61,10 +63,6 @@ KINDS = ("shaft", "silo", "custom")
 
 class ModelError(ValueError):
     """A model file is missing a key or holds a wrong value (message: one line)."""
-
-
-def _is_number(v):
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _fill(cls, table, where: str, src: str, extra=()):

@@ -8,8 +8,6 @@ P2 meshes are written on their linear cells with vertex values.
 """
 from __future__ import annotations
 
-import csv
-import io
 import json
 from pathlib import Path
 
@@ -18,7 +16,8 @@ import scipy.sparse.linalg as sla
 import skfem
 
 from . import tensor
-from .atomic import atomic_path, write_text
+from icebond.common.atomic import atomic_path, write_text
+from icebond.common.atomic import write_csv as common_write_csv
 
 _VTK_CELL = {skfem.MeshTri1: 5, skfem.MeshQuad1: 9, skfem.MeshTet1: 10, skfem.MeshHex1: 12}
 
@@ -134,12 +133,8 @@ class VTKSeries:
 
 
 def write_csv(path, header: list[str], rows) -> Path:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for row in rows:
-        w.writerow([f"{v:.10g}" if isinstance(v, (float, np.floating)) else v for v in row])
-    return write_text(path, buf.getvalue())
+    """Rows under ``header``, floats to 10 significant digits (the macro tables)."""
+    return common_write_csv(path, header, rows, float_format=lambda v: f"{v:.10g}")
 
 
 def plot_curves(path, curves, xlabel: str, ylabel: str, title: str = "", logx: bool = False) -> Path:

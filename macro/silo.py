@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import closed_forms, meshes
-from .atomic import write_json
+from icebond.common.atomic import write_json
 from .discretisation import Discretisation
 from .laws import law_from_card
 from .loads import Dirichlet, Gravity, LoadSet

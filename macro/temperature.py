@@ -25,7 +25,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-R_GAS = 8.314462618          # J/(mol K), CODATA 2018 (exact since the 2019 SI)
+from icebond.common.constants import GAS_CONSTANT as R_GAS  # J/(mol K)
+
 LAWS = ("arrhenius", "table")
 
 

@@ -5,6 +5,8 @@ what was expected (unknown keys get a "did you mean" from the known ones).
 """
 from __future__ import annotations
 
+from icebond.common.schema import is_finite_number as _is_number
+
 import difflib
 import hashlib
 import math
@@ -381,10 +383,6 @@ class _Table:
         v = self._num(key)
         if not self.case.resolve(v).is_file():
             self.fail(key, v, f"an existing file (looked for {self.case.resolve(v)})")
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _type_ok(value, hint) -> tuple[bool, object]:

@@ -2,10 +2,9 @@
 curve CSV, summary JSON, and ParaView time series (.vtp frames + a .pvd collection)."""
 from __future__ import annotations
 
-import csv
-import io
-import os
-import tempfile
+from icebond.common.atomic import atomic_path, write_bytes
+from icebond.common.atomic import write_csv as common_write_csv
+
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -13,33 +12,12 @@ import numpy as np
 
 
 def write_atomic(path, data: str | bytes) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data.encode() if isinstance(data, str) else data)
-        os.chmod(tmp, umask_mode())  # mkstemp makes 0600; the file gets the mode open() would give
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def umask_mode() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
+    write_bytes(path, data)
 
 
 def write_csv(path, header: list[str], columns: list) -> None:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for row in zip(*columns):
-        w.writerow([repr(float(v)) if isinstance(v, (float, np.floating)) else v for v in row])
-    write_atomic(path, buf.getvalue())
+    """Columns (sequences of equal length) under ``header``, every float digit kept."""
+    common_write_csv(path, header, zip(*columns))
 
 
 def write_json(path, data: dict) -> None:
@@ -59,16 +37,8 @@ def write_pvd(path, entries: list[tuple[float, str]]) -> None:
 
 
 def _save_polydata(mesh, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".vtp")
-    os.close(fd)
-    try:
-        mesh.save(tmp, binary=True)
-        os.chmod(tmp, umask_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path, suffix=".vtp") as tmp:
+        mesh.save(str(tmp), binary=True)
 
 
 class VTKSeries:

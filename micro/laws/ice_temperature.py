@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import math
 
-GAS_CONSTANT = 8.314462618  # J/(mol K), CODATA 2018
+from icebond.common.constants import GAS_CONSTANT  # J/(mol K)
+
 # the defaults (reference 263.15 K, [6.0e4, 1.15e5] J/mol switching at 263.15 K, strength law off) are
 # the case's: micro/case.py BondMaterial
 
