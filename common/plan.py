@@ -66,3 +66,11 @@ def announce(plan: Plan, *, yes: bool = False, check: bool = False, log=print) -
         log(f"{plan.command}: check: valid" + (" (above a limit: needs --yes)" if plan.exceeded else "") +
             "; nothing run")
     return check
+
+
+def add_plan_options(parser, limits: str) -> None:
+    """--check and --yes on a command's parser; `limits` says which limits --yes lifts."""
+    parser.add_argument("--check", action="store_true",
+                        help="check every input, print the plan and its estimated time, run nothing (exit 0 when "
+                             "valid)")
+    parser.add_argument("--yes", action="store_true", help=f"run even above a limit of the plan ({limits})")

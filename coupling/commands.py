@@ -44,10 +44,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="the long holds' stress levels as fractions of the slowest rate test's peak stress, "
                         "each in (0, 1) (default 0.03 0.06 0.1: at the short holds' 0.3-0.7 the specimen "
                         "creeps to the end strain within minutes of real time)")
-    e.add_argument("--check", action="store_true",
-                   help="check the inputs, print the plan and its estimated time, run nothing (exit 0 when valid)")
-    e.add_argument("--yes", action="store_true",
-                   help="run even above a limit of the plan (20,000 runs, 14 days; a run: 2e8 steps, 2e6 particles)")
+    from icebond.common.plan import add_plan_options
+
+    add_plan_options(e, "20,000 runs, 14 days; a run: 2e8 steps, 2e6 particles")
     e.add_argument("--long-hold", type=float, default=3600.0, metavar="S",
                    help="real seconds a long hold covers (default 3600: one hour)")
     e.add_argument("--time-scale", type=float, default=PAPER_TIME_SCALE, metavar="S",

@@ -122,10 +122,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--from", dest="from_stage", choices=STAGES, default=None,
                     help="force this stage and the ones after it to run again")
     ap.add_argument("--quiet", action="store_true", help="print only errors and the final line (log.txt gets all)")
-    ap.add_argument("--check", action="store_true",
-                    help="check the config and the case, print the plan of every stage and its estimated time, "
-                         "run nothing (exit 0 when valid)")
-    ap.add_argument("--yes", action="store_true", help="run even above a limit of the plan (common/plan.py)")
+    from icebond.common.plan import add_plan_options
+
+    add_plan_options(ap, "those of the micro run, the experiments and the shaft: common/plan.py")
     return ap
 
 

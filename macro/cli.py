@@ -50,12 +50,9 @@ SHAFT_EPILOG = """examples:
 
 
 def _plan_options(p) -> None:
-    p.add_argument("--check", action="store_true",
-                   help="check the card, model and options, print the plan and its estimated time, run nothing "
-                        "(exit 0 when valid)")
-    p.add_argument("--yes", action="store_true",
-                   help="run even above a limit of the plan (macro/estimate.py LIMITS: 200,000 elements, 2000 "
-                        "ParaView frames, 7 days)")
+    from icebond.common.plan import add_plan_options
+
+    add_plan_options(p, "macro/estimate.py LIMITS: 200,000 elements, 2000 ParaView frames, 7 days")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -10,11 +10,10 @@ from pathlib import Path
 
 
 def _plan_options(p) -> None:
-    p.add_argument("--check", action="store_true",
-                   help="check every input, print the plan and its estimated time, run nothing (exit 0 when valid)")
-    p.add_argument("--yes", action="store_true",
-                   help="run even above a limit of the plan (micro/estimate.py LIMITS: 2e6 particles, 2e8 steps, "
-                        "2000 ParaView frames, 7 days a run)")
+    from icebond.common.plan import add_plan_options
+
+    add_plan_options(p, "micro/estimate.py LIMITS: 2e6 particles, 2e8 steps, 2000 ParaView frames, 7 days a run; "
+                        "a farm: 20,000 runs, 14 days")
 
 
 def _stderr(line: str) -> None:

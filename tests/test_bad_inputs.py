@@ -100,10 +100,10 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("name, text, fragments", CASES, ids=[c[0] for c in CASES])
+@pytest.mark.parametrize("name, text, fragments", CASES + RAW_CASES, ids=[c[0] for c in CASES + RAW_CASES])
 def test_bad_case_file(tmp_path, capsys, name, text, fragments):
     f = tmp_path / "case.toml"
-    f.write_text(text)
+    f.write_bytes(text) if isinstance(text, bytes) else f.write_text(text)
     out = tmp_path / "out"
     rc = icebond(["micro", "run", str(f), "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
@@ -119,19 +119,6 @@ RAW_CASES = [
     ("binary_case", bytes(range(256)) * 4, ["not UTF-8", "binary"]),
     ("nul_bytes_case", GOOD_CASE.encode() + b"\x00\x00", ["NUL bytes"]),
 ]
-
-
-@pytest.mark.parametrize("name, data, fragments", RAW_CASES, ids=[c[0] for c in RAW_CASES])
-def test_a_case_file_that_is_not_text(tmp_path, capsys, name, data, fragments):
-    f = tmp_path / "case.toml"
-    f.write_bytes(data)
-    out = tmp_path / "out"
-    rc = icebond(["micro", "run", str(f), "--out", str(out), "--no-progress"])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and err[0].startswith("icebond micro run: error:"), err
-    for frag in fragments:
-        assert frag in err[0], err[0]
-    assert not out.exists() or not any(out.iterdir())
 
 
 BATCHES = [

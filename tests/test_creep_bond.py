@@ -8,6 +8,7 @@ import pytest
 from icebond.micro.laws.creep_bond import (CreepBondParams, bond_energy, creep_bond_forces,
                                    creep_bond_forces_reference, creep_relax)
 from icebond.micro.state import Bonds
+from random_bonds import random_bonds  # tests/random_bonds.py
 
 E, NU = 3.5e8, 0.31
 G = E / (2 * (1 + NU))
@@ -317,22 +318,7 @@ def test_creep_relax_closed_forms():
 
 @pytest.mark.parametrize("A,m", [(0.1, 0.1), (0.3, 0.16)])   # mostly split; mostly loaded steps
 def test_kernel_equals_numpy_reference_on_random_bonds(A, m):
-    rng = np.random.default_rng(7)
-    n = 40
-    x = rng.random((n, 3)) * 4e-3
-    pairs = np.array(sorted({tuple(sorted(rng.choice(n, 2, replace=False))) for _ in range(120)}))
-    b1 = Bonds.create(x, pairs, rng.uniform(0.2e-3, 0.6e-3, len(pairs)))
-    # random history, random motion, some bonds already broken
-    b1.eps_cr[:] = rng.normal(0, 1e-4, b1.n)
-    b1.ut[:] = rng.normal(0, 1e-7, (b1.n, 3))
-    b1.mb[:] = rng.normal(0, 1e-7, (b1.n, 3))
-    b1.mt[:] = rng.normal(0, 1e-7, b1.n)
-    b1.sigma_n[:] = rng.normal(0, 3e4, b1.n)   # a stress history: both creep updates, both signs
-    b1.broken[:5] = True
-    b2 = b1.take(np.arange(b1.n))
-    xs = x + rng.normal(0, 2e-5, x.shape)
-    v = rng.normal(0, 1e-2, x.shape)
-    w = rng.normal(0, 10.0, x.shape)
+    xs, b1, b2, v, w = random_bonds(7)   # random history, random motion, some bonds already broken
     params = CreepBondParams(E, NU, creep_A=A, creep_m=m, yield_strength=3e5, normal_strength=1.5e6,
                              shear_strength=1.5e6, fracture_strain=0.02)
     f1, t1, nb1 = step(xs, b1, params, 1e-6, v=v, w=w)

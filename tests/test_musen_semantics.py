@@ -8,6 +8,7 @@ import pytest
 
 from icebond.micro.laws.creep_bond import CreepBondParams, creep_bond_forces, creep_bond_forces_reference
 from icebond.micro.state import Bonds
+from random_bonds import random_bonds  # tests/random_bonds.py
 
 E, NU = 3.5e8, 0.31
 G = E / (2 * (1 + NU))
@@ -111,20 +112,7 @@ def test_explicit_shear_creep_shrinks_the_shear_displacement_by_dt_A_tau_m_L0():
 @pytest.mark.parametrize("explicit,tangential_yield,by_strain", [(True, True, True), (False, True, False),
                                                                  (True, False, False)])
 def test_kernel_equals_numpy_reference_with_musen_settings(explicit, tangential_yield, by_strain):
-    rng = np.random.default_rng(11)
-    n = 40
-    x = rng.random((n, 3)) * 4e-3
-    pairs = np.array(sorted({tuple(sorted(rng.choice(n, 2, replace=False))) for _ in range(120)}))
-    b1 = Bonds.create(x, pairs, rng.uniform(0.2e-3, 0.6e-3, len(pairs)))
-    b1.eps_cr[:] = rng.normal(0, 1e-4, b1.n)
-    b1.ut[:] = rng.normal(0, 1e-7, (b1.n, 3))
-    b1.mb[:] = rng.normal(0, 1e-7, (b1.n, 3))
-    b1.mt[:] = rng.normal(0, 1e-7, b1.n)
-    b1.sigma_n[:] = rng.normal(0, 3e4, b1.n)
-    b1.broken[:5] = True
-    b2 = b1.take(np.arange(b1.n))
-    xs = x + rng.normal(0, 2e-5, x.shape)
-    v = rng.normal(0, 1e-2, x.shape)
+    xs, b1, b2, v, _ = random_bonds(11)
     params = CreepBondParams(E, NU, creep_A=0.1, creep_m=0.1, yield_strength=3e4, yield_compression_ratio=2.0,
                              normal_strength=1.5e5, shear_strength=1.5e6, fracture_strain=0.02,
                              tangential_yield=tangential_yield, stress_sign_by_strain=by_strain,
