@@ -100,6 +100,13 @@ CASES = [
 ]
 
 
+RAW_CASES = [
+    ("utf16_case", GOOD_CASE.encode("utf-16"), ["not UTF-8", "UTF-16"]),
+    ("binary_case", bytes(range(256)) * 4, ["not UTF-8", "binary"]),
+    ("nul_bytes_case", GOOD_CASE.encode() + b"\x00\x00", ["NUL bytes"]),
+]
+
+
 @pytest.mark.parametrize("name, text, fragments", CASES + RAW_CASES, ids=[c[0] for c in CASES + RAW_CASES])
 def test_bad_case_file(tmp_path, capsys, name, text, fragments):
     f = tmp_path / "case.toml"
@@ -114,11 +121,6 @@ def test_bad_case_file(tmp_path, capsys, name, text, fragments):
     assert not out.exists() or not any(out.iterdir())  # nothing half-written
 
 
-RAW_CASES = [
-    ("utf16_case", GOOD_CASE.encode("utf-16"), ["not UTF-8", "UTF-16"]),
-    ("binary_case", bytes(range(256)) * 4, ["not UTF-8", "binary"]),
-    ("nul_bytes_case", GOOD_CASE.encode() + b"\x00\x00", ["NUL bytes"]),
-]
 
 
 BATCHES = [
