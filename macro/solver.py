@@ -237,8 +237,9 @@ class Simulation:
 
     def __init__(self, problem: Problem, controls: Controls, outputs=(), log: Callable | None = None,
                  progress: bool = False):
-        """progress: a bar in per cent of the duration with an ETA on a terminal (tqdm; none when
-        stderr is not one). The steps grow as the creep slows down, so the ETA errs long."""
+        """progress: a bar in per cent of the duration with an ETA on a terminal (tqdm); without a terminal
+        (a log, a pipe) a line through ``log`` at every tenth of the duration. The steps grow as the creep
+        slows down, so the ETA errs long."""
         self.problem, self.controls, self.outputs = problem, controls, list(outputs)
         self.log = log or (lambda msg: None)
         self.progress = progress
@@ -251,6 +252,7 @@ class Simulation:
         return np.unique([p for p in pts if 0 < p < c.duration] + [c.duration])
 
     def run(self) -> State:
+        self._reported = 0   # tenths of the duration reported without a terminal
         bar = None
         if self.progress and self.controls.duration > 0:
             from tqdm import tqdm
@@ -319,6 +321,11 @@ class Simulation:
             self._emit(state, final=final)
             if bar is not None:
                 bar.update(min(100.0, 100.0 * state.t / c.duration) - bar.n)
+                if bar.disable and self.progress:   # no terminal (a log, a pipe): a line every tenth
+                    tenth = int(10 * state.t / c.duration + 1e-9)
+                    if tenth > self._reported:
+                        self._reported = tenth
+                        self.log(f"t = {state.t:.4g} s of {c.duration:.4g} s ({10 * tenth} %), {state.step} steps")
         return state
 
     def _loads_change(self, t0, t1) -> bool:
