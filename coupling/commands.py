@@ -131,7 +131,7 @@ def _fit(args) -> int:
     from dataclasses import replace
     from pathlib import Path
 
-    from .fit import fit_experiments, write_card
+    from .fit import write_card
     from .report import plot_fit
     from .temperature_set import is_temperature_set
     from .timescale import to_real_time

@@ -12,7 +12,6 @@ temperature fit reads ``temperatures.json`` and every folder it lists.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 

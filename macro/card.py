@@ -513,5 +513,6 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["BranchesParams", "CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams",
+# UniaxialResponse and uniaxial_response come from macro.uniaxial through __getattr__ above
+__all__ = ["BranchesParams", "CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams",  # noqa: F822
            "StrengthParams", "TemperatureParams", "UniaxialResponse", "load_card", "uniaxial_response", "LAWS"]

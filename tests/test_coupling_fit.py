@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from icebond.macro.card import MaterialCard, load_card, uniaxial_response
+from icebond.macro.card import MaterialCard, load_card
 from icebond.coupling.fit import FitError, fit_experiments, load_experiments, predict, write_card
 from icebond.coupling.law import relaxation_modulus
 from icebond.coupling.report import plot_fit

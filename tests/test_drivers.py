@@ -82,7 +82,7 @@ def test_restart_of_a_density_scaled_run_is_bit_identical(tmp_path):
     """x 100 masses, fixed step: the cut falls on a step at which the curve is sampled too; the exception
     ended that step before its sample, and the restart catches the sample up (Operation.last_step in the
     checkpoint) instead of losing it (it lost it: 0.24 % of the peak after the cut)."""
-    full = compression.run(small(end_time=6e-3, density_scaling=100.0), out=tmp_path / "full")
+    compression.run(small(end_time=6e-3, density_scaling=100.0), out=tmp_path / "full")
     c = small(end_time=6e-3, density_scaling=100.0)
     test = compression.build(c)
     test.sim.add_timed("ctrl-c", 0.5 * test.t_end, lambda sim: (_ for _ in ()).throw(KeyboardInterrupt))

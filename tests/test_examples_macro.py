@@ -69,7 +69,6 @@ def test_frozen_wall_temperature_example(tmp_path):
     6 x 6 chords put it ~1 % high, see the shaft example) while the uniform wall relaxes toward -3.55 MPa."""
     import json
 
-    import numpy as np
 
     from icebond.macro import closed_forms as cf
     from radial_creep_reference import log_profile, stationary_tube

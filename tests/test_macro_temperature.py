@@ -22,7 +22,7 @@ from icebond.macro.discretisation import Discretisation
 from icebond.macro.laws import law_from_card, init_history
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
 from icebond.macro.output import element_average
-from icebond.macro.shaft import ShaftModel, build, inner_wall_convergence, run_shaft
+from icebond.macro.shaft import ShaftModel, build, inner_wall_convergence
 from icebond.macro.solver import Controls, Output, Problem, Simulation
 from icebond.macro.temperature import R_GAS, TemperatureParams
 
