@@ -37,6 +37,9 @@ from .solver import Controls, Output, Problem, Simulation
 from .validity import ValidityMonitor, guard
 
 
+MELTING_POINT = 273.15   # K
+
+
 @dataclass(frozen=True)
 class ShaftModel:
     inner_radius: float
@@ -71,6 +74,12 @@ class ShaftModel:
         bad = duration_problem(self.duration)
         if bad:
             raise ValueError(f"shaft duration = {self.duration!r}: expected {bad}")
+        for name, low in (("radial_elements", 1), ("angular_elements", 2), ("vtk_frames", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"shaft {name} = {v!r}: expected an integer >= {low}")
+        if self.order not in (1, 2):
+            raise ValueError(f"shaft order = {self.order!r}: expected 1 or 2")
         for name, what in (("allowable_convergence", "a convergence > 0 in m"), ("design_rate", "a strain rate > 0 "
                            "in 1/s"), ("creep_increment", "a strain > 0"), ("dt_initial", "a time step > 0 in s")):
             v = getattr(self, name)
@@ -97,6 +106,9 @@ class ShaftModel:
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"shaft {name} = {v!r}: expected an absolute temperature > 0 in K")
+            if v is not None and v > MELTING_POINT:
+                raise ValueError(f"shaft {name} = {v!r}: expected a frozen wall's temperature, <= {MELTING_POINT} K "
+                                 "(0 C): above it the ground has thawed and the card does not apply")
 
     @property
     def temperature_span(self) -> tuple[float, float] | None:

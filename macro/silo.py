@@ -60,6 +60,12 @@ class SiloModel:
         bad = duration_problem(self.duration)
         if bad:
             raise ValueError(f"silo duration = {self.duration!r}: expected {bad}")
+        for name, low in (("radial_elements", 1), ("vertical_elements", 1), ("snapshots", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"silo {name} = {v!r}: expected an integer >= {low}")
+        if self.order not in (1, 2):
+            raise ValueError(f"silo order = {self.order!r}: expected 1 or 2")
 
 
 MAX_WALL_FRICTION = 2.0   # mu = tan(63 deg): rougher than any wall a bulk solid slides on

@@ -201,6 +201,25 @@ OPTIONS = [
     ("case_temperature_above_melting", ["micro", "case", "--temperature", "373.15"], ["temperature", "373.15"]),
     ("silo_friction_in_degrees", ["macro", "run", "{silo}", "--card", "{card}", "--out", "{tmp}/silo"],
      ["wall_friction", "35", "degrees"]),
+    ("shaft_thawed_wall", ["macro", "shaft", "--card", "{card}", "--inner-radius", "1", "--outer-radius", "2",
+                           "--pressure", "1e6", "--duration", "10", "--temperature-inner", "250",
+                           "--temperature-outer", "290", "--out", "{tmp}/s"], ["temperature_outer", "290", "thawed"]),
+    ("shaft_zero_elements", ["macro", "shaft", "--card", "{card}", "--inner-radius", "1", "--outer-radius", "2",
+                             "--pressure", "1e6", "--duration", "10", "--radial-elements", "0", "--out", "{tmp}/s"],
+     ["radial_elements"]),
+    ("case_scale_above_one", ["micro", "case", "--scale", "2"], ["scale", "2"]),
+    ("paper_set_without_value", ["micro", "paper", "--out", "{tmp}/p", "--set", "bond_material.creep_A"],
+     ["--set", "KEY=VALUE"]),
+    ("paper_set_unknown_key", ["micro", "paper", "--out", "{tmp}/p", "--set", "bond_material.creep_B=1"],
+     ["creep_B"]),
+    ("paper_overrides_missing_file", ["micro", "paper", "--out", "{tmp}/p", "--overrides", "{tmp}/nope.toml"],
+     ["nope.toml"]),
+    ("calibrate_missing_config", ["micro", "calibrate", "{tmp}/none.toml", "--out", "{tmp}/c"], ["none.toml"]),
+    ("fit_missing_folder", ["coupling", "fit", "{tmp}/nothing", "--out", "{tmp}/new_card.toml"], ["nothing"]),
+    ("fit_out_is_the_index", ["coupling", "fit", "{tmp}", "--out", "{tmp}/file"], ["file"]),
+    ("experiments_bad_time_scale", ["coupling", "experiments", "--quick", "--out", "{tmp}/e", "--time-scale", "-1"],
+     ["--time-scale", "-1"]),
+    ("pipeline_missing_config", ["pipeline", "{tmp}/none.toml", "--out", "{tmp}/pl"], ["none.toml"]),
 ]
 
 
@@ -222,4 +241,15 @@ def test_bad_command_line(tmp_path, capsys, name, argv, fragments):
 
 
 def test_the_corpus_is_large_enough():
-    assert len(CASES) + len(RAW_CASES) + len(BATCHES) + len(CARDS) + len(OPTIONS) >= 55
+    """At least 120 malformed or absurd inputs over the corpora of the suite: this file's, the typed card
+    tables and the fit's overwrite guard (test_guards.py), the calibration configs (test_calibrate.py),
+    the plans' limits (test_plans.py) and the pipeline's configs (test_pipeline.py)."""
+    import test_calibrate
+    import test_guards
+    import test_pipeline
+    import test_plans
+
+    here = len(CASES) + len(RAW_CASES) + len(BATCHES) + len(CARDS) + len(OPTIONS)
+    elsewhere = (len(test_guards.BAD_TABLES) + 3 + len(test_calibrate.BAD) + len(test_plans.LIMITS) + 1
+                 + len(test_pipeline.BAD) + 2)
+    assert here >= 70 and here + elsewhere >= 120, (here, elsewhere)

@@ -8,16 +8,19 @@ decides the peak, which rises with it (1.65, 2.29, 2.79 MPa at 1.5, 2, 2.5 MPa; 
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import shutil
 
 import pytest
 
-pytest.importorskip("grainlearning")   # icebond[calibrate]; the test command installs it
+from icebond.coupling.cli import main as icebond
+from icebond.micro.campaign import campaign_case
+from icebond.micro.compression import run
 
-from icebond.coupling.cli import main as icebond  # noqa: E402
-from icebond.micro.campaign import campaign_case  # noqa: E402
-from icebond.micro.compression import run  # noqa: E402
+# icebond[calibrate]; the test command installs it (the config checks need no GrainLearning)
+needs_grainlearning = pytest.mark.skipif(importlib.util.find_spec("grainlearning") is None,
+                                         reason="GrainLearning is not installed (pip install -e '.[calibrate]')")
 
 TRUTH = 2.0e6   # the shear strength of the truth
 TEST = """[[tests]]
@@ -50,6 +53,7 @@ def truth(tmp_path_factory):
     return cfg, out, peak
 
 
+@needs_grainlearning
 def test_a_known_parameter_is_recovered_from_its_own_results(truth):
     """The truth lies inside ci95 and the posterior mean within 10 % of it (the peak determines it)."""
     _, out, _ = truth
@@ -63,6 +67,7 @@ def test_a_known_parameter_is_recovered_from_its_own_results(truth):
     assert all(0 < it["ess"] <= 1 and it["sigma"] >= 1.0 for it in res["iterations"])
 
 
+@needs_grainlearning
 def test_outputs_samples_within_bounds_and_best_overrides(truth):
     cfg, out, _ = truth
     with open(out / "samples.csv", newline="") as fh:
@@ -90,6 +95,7 @@ def test_outputs_samples_within_bounds_and_best_overrides(truth):
     assert meta["overrides"]["polyethylene"] == res["best"]
 
 
+@needs_grainlearning
 def test_a_restart_keeps_finished_runs_and_gives_the_same_result(truth, tmp_path):
     cfg, out, _ = truth
     again = tmp_path / "again"
@@ -110,6 +116,7 @@ def test_a_restart_keeps_finished_runs_and_gives_the_same_result(truth, tmp_path
     assert icebond(["micro", "calibrate", str(other), "--out", str(again)]) == 2
 
 
+@needs_grainlearning
 def test_failed_runs_get_zero_weight_and_the_calibration_goes_on(tmp_path, capsys):
     """A fixed step far beyond the stable one blows the run up: those samples are recorded as failed,
     weigh nothing, and the stable ones carry the posterior."""
