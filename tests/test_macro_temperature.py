@@ -423,7 +423,7 @@ def test_shaft_without_temperature_writes_what_it_wrote_before(tmp_path, tcard):
     (["--temperature", "260", "--temperature-inner", "250", "--temperature-outer", "270"],
      "--temperature = 260.0: expected either a uniform --temperature or --temperature-inner"),
     (["--temperature", "-3"], "shaft temperature = -3.0: expected an absolute temperature > 0 in K"),
-    (["--temperature", "300"], "temperature 300 K is above the card's temperature range (248.15 to 273.15 K)"),
+    (["--temperature", "300"], "shaft temperature = 300.0: expected a frozen wall's temperature, <= 273.15 K"),
     (["--temperature-inner", "230", "--temperature-outer", "270"], "temperature 230 K is below the card's temperature range"),
 ])
 def test_shaft_temperature_errors_one_line(tmp_path, tcard, capsys, argv, fragment):
@@ -443,12 +443,12 @@ def test_shaft_temperature_with_a_card_without_a_temperature_law_is_refused(tmp_
 
 
 def test_shaft_outside_the_temperature_range_runs_when_allowed_and_says_so(tmp_path, tcard):
-    out = tmp_path / "hot"
-    assert main(["shaft", "--card", str(tcard), *SHAFT, "--temperature", "275", "--allow-extrapolation",
+    out = tmp_path / "cold"
+    assert main(["shaft", "--card", str(tcard), *SHAFT, "--temperature", "240", "--allow-extrapolation",
                  "--out", str(out)]) == 0
     v = json.loads((out / "validity.json").read_text())
     assert not v["within_validity"]
-    assert any("temperature 275 K is above the card's temperature range" in w for w in v["warnings"])
+    assert any("temperature 240 K is below the card's temperature range" in w for w in v["warnings"])
 
 
 # -- model files -------------------------------------------------------------------------------------
