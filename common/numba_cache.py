@@ -1,19 +1,23 @@
 """Where numba keeps its compiled kernels, set up before any kernel of icebond is compiled.
 
-numba caches a kernel beside its source file (``__pycache__``) or, where that folder cannot be written
-(an install in a read-only location), in the user's cache folder. With neither writable (``HOME`` unset
-or read-only) it stops with "cannot cache function". :func:`ensure_cache_dir` then points
-``NUMBA_CACHE_DIR`` at a writable folder (``$XDG_CACHE_HOME/icebond/numba``, else the system's temporary
-folder) and says so once; a ``NUMBA_CACHE_DIR`` the user set is left alone.
+numba re-validates a cached function against its own source file only, so a kernel that calls an
+edited kernel of another module would silently keep the old machine code. :func:`configure` points
+``NUMBA_CACHE_DIR`` at a folder keyed by the content of the package's *kernel* modules (the files that
+define or compile kernels): editing one of them recompiles every kernel, editing anything else (a
+report, the command line) recompiles nothing. The folder is ``$XDG_CACHE_HOME/icebond/numba/<key>``
+(``~/.cache`` without XDG_CACHE_HOME); where that cannot be written (``HOME`` unset or read-only) the
+system's temporary folder, said once. A ``NUMBA_CACHE_DIR`` the user set is left alone.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 import tempfile
 from pathlib import Path
 
-_done = False
+# text that marks a module whose functions numba compiles (micro.jit's decorator, numba's own, overloads)
+KERNEL_MARKERS = ("@kernel", "@njit", "@overload", "from numba import", "from .jit import", "from ..jit import")
 
 
 def _writable(folder: Path) -> bool:
@@ -26,29 +30,41 @@ def _writable(folder: Path) -> bool:
         return False
 
 
-def ensure_cache_dir(source: str | Path) -> str | None:
-    """Make numba's cache writable for kernels defined in `source` (a module file); returns the folder
-    set as NUMBA_CACHE_DIR, or None where numba's own choice works."""
-    global _done
-    if _done or os.environ.get("NUMBA_CACHE_DIR"):
+def kernel_sources(package: Path) -> list[Path]:
+    """The package's modules (and its sub-packages') that define or compile numba kernels."""
+    files = sorted(p for p in Path(package).rglob("*.py") if "__pycache__" not in p.parts)
+    return [p for p in files if any(m in p.read_text(encoding="utf-8") for m in KERNEL_MARKERS)]
+
+
+def cache_key(package: Path) -> str:
+    h = hashlib.sha256()
+    for f in kernel_sources(package):
+        h.update(f.relative_to(package).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def configure(package: Path) -> str | None:
+    """Set NUMBA_CACHE_DIR for the kernels of `package` (module docstring); returns the folder, or None
+    where the user set it or nothing is writable (numba then compiles without a cache of its own)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
         return None
-    _done = True
-    if _writable(Path(source).resolve().parent / "__pycache__"):
-        return None
+    key = cache_key(package)
     home = os.environ.get("HOME")
     user = Path(os.environ.get("XDG_CACHE_HOME") or (Path(home) / ".cache" if home else Path("/nonexistent")))
-    if _writable(user / "numba"):   # numba's own fallback works
-        return None
-    for folder in (user / "icebond" / "numba", Path(tempfile.gettempdir()) / f"icebond-numba-{os.getuid()}"):
+    temp = Path(tempfile.gettempdir()) / f"icebond-numba-{os.getuid()}"
+    for base in (user / "icebond" / "numba", temp):
+        folder = base / key
         if _writable(folder):
             os.environ["NUMBA_CACHE_DIR"] = str(folder)
-            if "numba" in sys.modules:
+            if "numba" in sys.modules:   # imported before us: its config has been read already
                 from numba.core import config
 
                 config.reload_config()
-            print(f"icebond: note: the kernels' folder and the user cache are not writable; numba's cache is "
-                  f"{folder} (set NUMBA_CACHE_DIR to choose another)", file=sys.stderr)
+            if base == temp:
+                print(f"icebond: note: the user cache folder {user} is not writable; numba's cache is {folder} "
+                      "(set NUMBA_CACHE_DIR to choose another)", file=sys.stderr)
             return str(folder)
-    print("icebond: note: no writable folder for numba's cache (the kernels' folder, the user cache and the "
-          "temporary folder are all read-only): set NUMBA_CACHE_DIR to a writable folder", file=sys.stderr)
+    print("icebond: note: no writable folder for numba's cache (the user cache and the temporary folder are "
+          "read-only): set NUMBA_CACHE_DIR to a writable folder", file=sys.stderr)
     return None

@@ -17,9 +17,15 @@ kernels), ``icebond.common`` and the card it is given, never ``icebond.micro`` n
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
+
+from icebond.common.numba_cache import configure as _configure_numba_cache
 
 from .card import (CardError, ElasticParams, MaterialCard, NortonParams, PronyParams, StrengthParams,
                    TemperatureParams, load_card)
+
+# numba's cache (unless micro set it up first): keyed by macro's kernel module (icebond.common.numba_cache)
+_configure_numba_cache(Path(__file__).parent)
 
 _LAZY = {
     "UniaxialResponse": "uniaxial", "uniaxial_response": "uniaxial",

@@ -29,11 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from icebond.common.numba_cache import ensure_cache_dir
-
-ensure_cache_dir(__file__)
-
-from numba import njit  # noqa: E402  (after the cache folder is set up)
+from numba import njit
 
 
 @njit(cache=True)

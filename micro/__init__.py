@@ -21,44 +21,15 @@ no MPI and no case parsing.
 """
 from __future__ import annotations
 
-import hashlib
-import os
 from pathlib import Path
+
+from icebond.common.numba_cache import configure as configure_numba_cache
 
 __all__ = ["load_case", "build", "run", "paper_case"]
 
 
-def _numba_cache_dir() -> None:
-    """Point numba's cache at a folder keyed by the content of every kernel source file.
-
-    numba re-validates a cached function against its own file only, so a kernel that calls an edited
-    kernel in another module would silently keep the old machine code. Keying the folder by all of
-    micro's sources makes any change recompile everything, and keeps the cache out of a checkout that
-    may be read-only. An explicit NUMBA_CACHE_DIR is respected.
-    """
-    if "NUMBA_CACHE_DIR" in os.environ:
-        return
-    here = Path(__file__).parent
-    h = hashlib.sha256()
-    for f in sorted(list(here.glob("*.py")) + list(here.glob("laws/*.py"))):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "icebond" / "numba"
-    folder = base / h.hexdigest()[:16]
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return  # no writable cache: numba falls back to its default
-    os.environ["NUMBA_CACHE_DIR"] = str(folder)
-    import sys
-
-    if "numba" in sys.modules:  # imported before us: its config has been read already
-        from numba.core import config
-
-        config.CACHE_DIR = str(folder)
-
-
-_numba_cache_dir()
+# numba's cache keyed by micro's kernel modules only (icebond.common.numba_cache), before any kernel compiles
+configure_numba_cache(Path(__file__).parent)
 
 
 def __getattr__(name):

@@ -6,11 +6,7 @@ from every division in the hot loops (the loop checks for NaN/inf itself and sto
 No fastmath: results must not depend on how the compiler reorders sums, so that 1 and K ranks agree
 to the last bit and NaN checks stay valid.
 """
-from icebond.common.numba_cache import ensure_cache_dir
-
-ensure_cache_dir(__file__)
-
-from numba import njit  # noqa: E402  (after the cache folder is set up)
+from numba import njit
 
 LAW_OPTIONS = {"error_model": "numpy"}
 kernel = njit(cache=True, **LAW_OPTIONS)

@@ -7,6 +7,7 @@ line, the exit code, and that the files that were there are byte for byte as bef
 from __future__ import annotations
 
 import hashlib
+from pathlib import Path
 
 import pytest
 
@@ -118,30 +119,45 @@ def test_a_valid_range_is_the_guard(tmp_path, capsys):
 
 
 def test_numba_cache_falls_back_to_a_writable_folder(tmp_path, monkeypatch, capsys):
-    """A read-only install with HOME unset: NUMBA_CACHE_DIR goes to a writable folder, said once; a
+    """HOME unset or read-only: NUMBA_CACHE_DIR goes to a folder of the temporary one, said once; a
     NUMBA_CACHE_DIR the user set is kept. (Root writes to read-only folders, so 'not writable' is the
     probe's answer here, not the file system's.)"""
-    from icebond.common import numba_cache
-
-    tree = tmp_path / "site" / "icebond" / "micro"
-    readonly = {tree / "__pycache__", tmp_path / "nohome" / ".cache" / "numba"}
-    monkeypatch.setattr(numba_cache, "_writable", lambda folder: folder not in readonly and
-                        not str(folder).startswith(str(tmp_path / "nohome")))
-    monkeypatch.setattr(numba_cache, "_done", False)
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
-    monkeypatch.setenv("HOME", str(tmp_path / "nohome"))
-    monkeypatch.setattr(numba_cache.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    import os
     import sys
     import types
 
+    from icebond.common import numba_cache
+
+    monkeypatch.setattr(numba_cache, "_writable", lambda folder: not str(folder).startswith(str(tmp_path / "home")))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setattr(numba_cache.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
     # as if numba were not imported yet: this process's numba keeps its cache folder
     monkeypatch.setattr(numba_cache, "sys", types.SimpleNamespace(modules={}, stderr=sys.stderr))
-    got = numba_cache.ensure_cache_dir(tree / "jit.py")
-    import os
-
-    assert got == str(tmp_path / "tmp" / f"icebond-numba-{os.getuid()}") == os.environ["NUMBA_CACHE_DIR"]
-    assert "NUMBA_CACHE_DIR" in capsys.readouterr().err
-    monkeypatch.setattr(numba_cache, "_done", False)
+    pkg = Path(numba_cache.__file__).parents[1] / "micro"
+    got = numba_cache.configure(pkg)
+    assert got == str(tmp_path / "tmp" / f"icebond-numba-{os.getuid()}" / numba_cache.cache_key(pkg))
+    assert os.environ["NUMBA_CACHE_DIR"] == got and "NUMBA_CACHE_DIR" in capsys.readouterr().err
     monkeypatch.setenv("NUMBA_CACHE_DIR", "/users/own")
-    assert numba_cache.ensure_cache_dir(tree / "jit.py") is None and os.environ["NUMBA_CACHE_DIR"] == "/users/own"
+    assert numba_cache.configure(pkg) is None and os.environ["NUMBA_CACHE_DIR"] == "/users/own"
+
+
+def test_numba_cache_is_keyed_by_the_kernel_modules_only(tmp_path):
+    """Editing a report or the command line keeps every compiled kernel; editing a kernel module (a law)
+    gives another cache folder, so no kernel keeps machine code of an edited one it calls."""
+    import shutil
+
+    from icebond.common import numba_cache
+
+    pkg = tmp_path / "micro"
+    shutil.copytree(Path(numba_cache.__file__).parents[1] / "micro", pkg,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    names = {p.relative_to(pkg).as_posix() for p in numba_cache.kernel_sources(pkg)}
+    assert {"jit.py", "stepper.py", "laws/creep_bond.py", "laws/hertz_mindlin.py", "laws/interface.py"} <= names
+    assert "paper_report.py" not in names and "cli.py" not in names
+    key = numba_cache.cache_key(pkg)
+    (pkg / "paper_report.py").write_text((pkg / "paper_report.py").read_text() + "\n# edited\n")
+    assert numba_cache.cache_key(pkg) == key
+    (pkg / "laws" / "creep_bond.py").write_text((pkg / "laws" / "creep_bond.py").read_text() + "\n# edited\n")
+    assert numba_cache.cache_key(pkg) != key
