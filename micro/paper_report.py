@@ -51,7 +51,7 @@ def _mean(vals) -> float:
 
 
 @dataclass
-class Case:
+class CaseResult:
     material: str
     rate: str
     saturation: int
@@ -113,13 +113,13 @@ class Campaign:
     meta: dict
     header: list[str]
     rows: list[dict]
-    cases: dict[str, Case]
+    cases: dict[str, CaseResult]
 
     @property
     def sand_scale(self) -> float:
         return _float(self.meta.get("sand_scale", 1.0)) or 1.0
 
-    def get(self, material, rate, saturation) -> Case | None:
+    def get(self, material, rate, saturation) -> CaseResult | None:
         return self.cases.get(f"{material}_{rate}_{int(saturation)}")
 
 
@@ -156,7 +156,7 @@ def load_campaign(folder) -> Campaign | None:
                 summaries = [json.loads((f / "summary.json").read_text()) for f in folders
                              if (f / "summary.json").exists()]
                 if name in by_name or summaries:
-                    cases[name] = Case(m, r, s, by_name.get(name) or _row_from_summaries(summaries),
+                    cases[name] = CaseResult(m, r, s, by_name.get(name) or _row_from_summaries(summaries),
                                        summaries, folders)
     if not (meta or rows or cases):
         return None
@@ -177,7 +177,7 @@ def _mpa(v: float) -> str:
     return f"{v / 1e6:.3g} MPa"
 
 
-def _show(case: Case, q: str) -> str:
+def _show(case: CaseResult, q: str) -> str:
     v = case.value(q)
     return f"{_mpa(v)}{'' if q == 'E' or case.failed else ' n.f.'}"
 
@@ -526,7 +526,7 @@ def _last_frame(folder: Path) -> Path:
     return folder / last.get("file")
 
 
-def render_fragments(case: Case, path: Path) -> Path:
+def render_fragments(case: CaseResult, path: Path) -> Path:
     """Spheres of the last frame, coloured by fragment, loose particles grey (like the paper's Figure 5)."""
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
     import pyvista as pv
@@ -560,7 +560,7 @@ def render_fragments(case: Case, path: Path) -> Path:
     return path
 
 
-def _render_choice(c: Campaign, saturation: int) -> Case | None:
+def _render_choice(c: Campaign, saturation: int) -> CaseResult | None:
     """The high-rate case with frames and the most fragments at this saturation (seed 0's frames)."""
     ks = [k for m in MATERIALS if (k := c.get(m, "high", saturation)) and k.summaries
           and (k.folders[0] / "particles.pvd").exists()]
