@@ -294,8 +294,6 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
         paths = [_finish_set(st, plan, quick, H, r0, failed) for st in sets]
         if temps is None:
             return str(paths[0])
-        from icebond.micro.compression import temperature_factors
-
         from .temperature_set import write_index
 
         bm = base.bond_material
@@ -304,7 +302,8 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
                 "activation_switch_temperature_K": bm.activation_switch_temperature,
                 "strength_temperature_coefficient_per_K": bm.strength_temperature_coefficient}
         return str(write_index(out, temps, bm.reference_temperature, case=base.name, bond=bond,
-                               creep_factors=[temperature_factors(st.base)[0] for st in sets],
+                               creep_factors=[st.base.bond_material.temperature_factors(st.base.temperature)[0]
+                                              for st in sets],
                                extra={"case_sha256": base.digest(), "icebond_version": icebond_version(),
                                       "seeds": plan.seeds, "quick": quick}))
 

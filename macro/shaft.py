@@ -29,15 +29,13 @@ import numpy as np
 
 from . import closed_forms, design, meshes, temperature, thermal
 from icebond.common.atomic import write_json
+from icebond.common.constants import MELTING_POINT
 from .discretisation import Discretisation
 from .laws import law_from_card
 from .loads import Dirichlet, LoadSet, Pressure
 from .output import Projector, VTKSeries, plot_curves, write_csv
 from .solver import Controls, Output, Problem, Simulation
 from .validity import ValidityMonitor, guard
-
-
-MELTING_POINT = 273.15   # K
 
 
 @dataclass(frozen=True)

@@ -7,9 +7,9 @@ The Python API mirrors the CLI::
     result = run(case)                     # no files written unless out= is given
     result.curve["stress_Pa"], result.summary["youngs_modulus_Pa"]
 
-Layout: ``state`` (struct-of-arrays particles, bonds, walls); ``laws`` (one file per law: parameters,
-the NamedTuple bundle of its arrays and its numba kernel, registered by name in ``laws/__init__`` and
-for its bundle in ``laws/interface``); ``neighbours`` (Verlet list), ``stepper`` (the numba loop over
+Layout: ``state`` (struct-of-arrays particles, bonds, walls); ``laws`` (one file per law: its case table,
+its per-bond history, the NamedTuple bundle of its arrays and its numba kernel, registered by name in
+``laws/__init__`` and for its bundle in ``laws/interface``); ``neighbours`` (Verlet list), ``stepper`` (the numba loop over
 the laws' bundles), ``timestep`` (fixed and adaptive step), ``simulation`` (the Simulation with its
 ordered operations), ``drivers`` (wall meter, servo, hold, lateral probe); ``packing``, ``bonding``,
 ``fragments``, ``behaviour``; ``case`` (TOML <-> dataclasses), ``presets`` and ``data/`` (the paper's

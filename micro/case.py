@@ -5,14 +5,16 @@ what was expected (unknown keys get a "did you mean" from the known ones).
 """
 from __future__ import annotations
 
-from icebond.common.schema import is_finite_number as _is_number
-
 import difflib
 import hashlib
 import math
 import typing
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
+
+from icebond.common.constants import MELTING_POINT
+
+from . import laws
 
 
 class CaseError(ValueError):
@@ -58,76 +60,7 @@ class WallMaterial:
             t.between("restitution", 0.0, 1.0, open_lo=True)
 
 
-BREAKAGE_CRITERIA = ("normal", "shear", "strain")
-CREEP_STRESS_UNITS = {"Pa": 1.0, "MPa": 1.0e6}
 TIME_STEP_CONTROLS = ("fixed", "adaptive")
-STRESS_SIGNS = ("stress", "total_strain")
-MELTING_POINT = 273.15   # K: the ice bonds exist below it
-CREEP_INTEGRATIONS = ("exact", "explicit")
-
-
-@dataclass
-class BondMaterial:
-    youngs_modulus: float
-    poisson: float
-    diameter: float
-    creep_A: float
-    creep_m: float
-    normal_strength: float
-    shear_strength: float
-    yield_strength: float = math.inf
-    yield_compression_ratio: float = 1.0
-    fracture_strain: float = math.inf
-    fracture_strain_compressive: float = math.inf
-    breakage: list = field(default_factory=lambda: list(BREAKAGE_CRITERIA))
-    law: str = "creep"
-    # the stress unit A is read with: the paper prints A as "(-)"; its code (MUSEN) evaluates A sigma^m
-    # with sigma in Pa. "MPa" reads the same A for sigma in MPa, i.e. A_Pa = A 10^(-6 m)
-    creep_stress_unit: str = "Pa"
-    # temperature (micro/laws/ice_temperature.py): creep_A and the strengths hold at reference_temperature;
-    # activation_energy is one Q (J/mol) or [Q_cold, Q_warm] switching at activation_switch_temperature
-    reference_temperature: float = 263.15
-    activation_energy: float | list = field(default_factory=lambda: [6.0e4, 1.15e5])
-    activation_switch_temperature: float = 263.15
-    strength_temperature_coefficient: float = 0.0  # 1/K; strengths x (1 + c (T_ref - T)); 0: off
-    # where the paper is silent, what its code (MUSEN's ModelSBCreep) can do (docs/musen_parity.md):
-    tangential_yield: bool = False      # cap tau at yield_strength as well (MUSEN's TANGENTIAL_YIELD)
-    stress_sign: str = "stress"         # Eq. 13's tension/compression: by the stress, or "total_strain" (MUSEN)
-    creep_integration: str = "exact"    # "exact" within each step, or MUSEN's "explicit" update
-
-    def check(self, t):
-        t.positive("youngs_modulus")
-        t.between("poisson", -1.0, 0.5, open_hi=True)
-        t.positive("diameter")
-        t.non_negative("creep_A")
-        t.non_negative("creep_m")
-        t.positive("normal_strength")
-        t.positive("shear_strength")
-        t.positive("yield_strength")
-        t.positive("yield_compression_ratio")
-        t.positive("fracture_strain")
-        t.positive("fracture_strain_compressive")
-        t.choice("law", ["creep", "elastic"])
-        t.choice("creep_stress_unit", list(CREEP_STRESS_UNITS))
-        for c in self.breakage:
-            if c not in BREAKAGE_CRITERIA:
-                t.fail("breakage", self.breakage, f"a list drawn from {list(BREAKAGE_CRITERIA)}")
-        if self.law == "elastic" and self.creep_A != 0.0:
-            t.fail("creep_A", self.creep_A, "0 for law = 'elastic' (or law = 'creep')")
-        t.positive("reference_temperature")
-        if self.reference_temperature > MELTING_POINT:
-            t.fail("reference_temperature", self.reference_temperature, f"a temperature of ice, <= {MELTING_POINT} K "
-                   "(0 C)")
-        t.positive("activation_switch_temperature")
-        q = self.activation_energy
-        pair = isinstance(q, list) and len(q) == 2 and all(_is_number(v) for v in q)
-        if not ((_is_number(q) and q >= 0) or (pair and min(q) >= 0)):
-            t.fail("activation_energy", q, "an activation energy >= 0 in J/mol, or a pair [Q_cold, Q_warm] "
-                   "(below / above activation_switch_temperature)")
-        t.choice("stress_sign", list(STRESS_SIGNS))
-        t.choice("creep_integration", list(CREEP_INTEGRATIONS))
-        if not math.isfinite(self.strength_temperature_coefficient):
-            t.fail("strength_temperature_coefficient", self.strength_temperature_coefficient, "a finite number in 1/K")
 
 
 @dataclass
@@ -272,7 +205,7 @@ class Output:
 class Case:
     particle_material: ParticleMaterial
     wall_material: WallMaterial
-    bond_material: BondMaterial
+    bond_material: typing.Any   # the table of its bond law (micro/laws: [bond_material] law selects it)
     packing: Packing
     bonding: Bonding
     loading: Loading
@@ -285,23 +218,22 @@ class Case:
         return p if p.is_absolute() else Path(self.base_dir) / p
 
     def validate(self, source: str = "case") -> "Case":
+        bm = self.bond_material
+        _Table(source, "bond_material", bm, self).choice("law", sorted(laws.BOND_LAWS))
         for f in fields(self):
             value = getattr(self, f.name)
             if hasattr(value, "check"):
                 value.check(_Table(source, f.name, value, self))
-        bm, temperature = self.bond_material, self.temperature
-        if 1.0 + bm.strength_temperature_coefficient * (bm.reference_temperature - temperature) <= 0.0:
-            _Table(source, "bond_material", bm, self).fail(
-                "strength_temperature_coefficient", bm.strength_temperature_coefficient,
-                f"a coefficient that keeps the strengths positive at [loading] temperature = {temperature} K "
-                f"(1 + c (T_ref - T) > 0)")
+        if hasattr(bm, "check_with_case"):
+            bm.check_with_case(_Table(source, "bond_material", bm, self))
         return self
 
     @property
     def temperature(self) -> float:
-        """The run's temperature (K): [loading] temperature, else the bond's reference temperature."""
+        """The run's temperature (K): [loading] temperature, else the bond's reference temperature (None
+        for a bond law that has none)."""
         t = self.loading.temperature
-        return self.bond_material.reference_temperature if t is None else t
+        return getattr(self.bond_material, "reference_temperature", None) if t is None else t
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -319,9 +251,9 @@ class Case:
         d = self.to_dict()
         for table, keys in DIGEST_NEUTRAL_KEYS.items():
             defaults = {f.name: f.default if f.default_factory is MISSING else f.default_factory()
-                        for f in fields(TABLES[table])}
+                        for f in fields(getattr(self, table))}
             for key in keys:
-                if d[table][key] == defaults[key]:
+                if key in d[table] and d[table][key] == defaults[key]:
                     del d[table][key]
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -329,7 +261,7 @@ class Case:
 TABLES = {
     "particle_material": ParticleMaterial,
     "wall_material": WallMaterial,
-    "bond_material": BondMaterial,
+    "bond_material": None,   # its bond law's table: bond_table(data)
     "packing": Packing,
     "bonding": Bonding,
     "loading": Loading,
@@ -439,6 +371,17 @@ def table_from_dict(cls, data: dict, source: str, table: str):
     return cls(**kwargs)
 
 
+def bond_table(data: dict, source: str = "case") -> type:
+    """The dataclass of a [bond_material] table: its bond law's (key `law`, default "creep")."""
+    name = data.get("law", "creep")
+    if not isinstance(name, str):
+        raise CaseError(f"{source}: [bond_material] law = {name!r}: expected a string, one of {sorted(laws.BOND_LAWS)}")
+    try:
+        return laws.bond_law(name).table
+    except ValueError:
+        raise CaseError(f"{source}: [bond_material] law = {name!r}: expected one of {sorted(laws.BOND_LAWS)}") from None
+
+
 def case_from_dict(data: dict, source: str = "case", base_dir: str = ".") -> Case:
     if not isinstance(data, dict):
         raise CaseError(f"{source}: expected a table of tables")
@@ -453,7 +396,8 @@ def case_from_dict(data: dict, source: str = "case", base_dir: str = ".") -> Cas
             raise CaseError(f"{source}: table [{t}] is missing")
         if not isinstance(data[t], dict):
             raise CaseError(f"{source}: [{t}] must be a table, got {data[t]!r}")
-    kw = {t: table_from_dict(cls, data.get(t, {}), source, t) for t, cls in TABLES.items()}
+    kw = {t: table_from_dict(cls or bond_table(data[t], source), data.get(t, {}), source, t)
+          for t, cls in TABLES.items()}
     name = data.get("name", Path(source).stem if source != "case" else "case")
     if not isinstance(name, str):
         raise CaseError(f"{source}: name = {name!r}: expected a string")

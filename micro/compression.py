@@ -18,9 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .bonding import generate_bonds
-from .case import CREEP_STRESS_UNITS, Case, CaseError
-from .laws import ice_temperature
-from .laws.creep_bond import CreepBondParams
+from .case import Case, CaseError
 from .laws.hertz_mindlin import ContactMaterial, pair_table
 from .output import VTKSeries, write_csv, write_json
 from .packing import Box, Cylinder, generate_packing
@@ -130,8 +128,11 @@ class CompressionTest:
 
 def bond_stress_rms(sim: Simulation) -> float:
     """sqrt(mean sigma_n^2) over the intact bonds, each once, in bond-id order (on rank 0; NaN elsewhere:
-    only rank 0 writes the summary)."""
-    got = sim.domain.gather_bonds(sim, {"sigma_n": sim.b.sigma_n, "broken": sim.b.broken})
+    only rank 0 writes the summary; NaN too for a bond law that shows no normal_stress_Pa)."""
+    name = sim.bond_law.outputs.get("normal_stress_Pa")
+    if name is None:
+        return math.nan
+    got = sim.domain.gather_bonds(sim, {"sigma_n": getattr(sim.b, name), "broken": sim.b.broken})
     if got is None:
         return math.nan
     s = got["sigma_n"][~got["broken"]]
@@ -237,37 +238,9 @@ def make_bonds(case: Case, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np
         raise CaseError(f"[bonding]: {exc}") from None
 
 
-def creep_A_pa(bm) -> float:
-    """The creep coefficient for sigma in Pa: A sigma_Pa^m = A (sigma_Pa / u)^m for the case's unit u."""
-    if bm.creep_stress_unit == "Pa":
-        return bm.creep_A
-    return bm.creep_A * CREEP_STRESS_UNITS[bm.creep_stress_unit] ** (-bm.creep_m)
-
-
-def temperature_factors(case: Case) -> tuple[float, float]:
-    """(creep, strength) factors of the bond at the case's temperature (both exactly 1 at the reference)."""
-    bm = case.bond_material
-    creep = ice_temperature.creep_factor(case.temperature, bm.reference_temperature, bm.activation_energy,
-                                         bm.activation_switch_temperature)
-    strength = ice_temperature.strength_factor(case.temperature, bm.reference_temperature,
-                                               bm.strength_temperature_coefficient)
-    return creep, strength
-
-
-def bond_params(case: Case) -> CreepBondParams:
-    bm = case.bond_material
-    on = set(bm.breakage)
-    creep, strength = temperature_factors(case)
-    return CreepBondParams(
-        youngs_modulus=bm.youngs_modulus, poisson=bm.poisson,
-        creep_A=0.0 if bm.law == "elastic" else creep_A_pa(bm) * creep, creep_m=bm.creep_m,
-        yield_strength=bm.yield_strength * strength, yield_compression_ratio=bm.yield_compression_ratio,
-        normal_strength=bm.normal_strength * strength if "normal" in on else math.inf,
-        shear_strength=bm.shear_strength * strength if "shear" in on else math.inf,
-        fracture_strain=bm.fracture_strain if "strain" in on else math.inf,
-        fracture_strain_compressive=bm.fracture_strain_compressive if "strain" in on else math.inf,
-        tangential_yield=bm.tangential_yield, stress_sign_by_strain=bm.stress_sign == "total_strain",
-        explicit_creep=bm.creep_integration == "explicit")
+def bond_params(case: Case):
+    """The bond law's kernel parameters for the case, at its temperature (an object with .packed())."""
+    return case.bond_material.kernel_params(case.temperature)
 
 
 def contact_table(case: Case) -> np.ndarray:
@@ -300,7 +273,7 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     # leave a quasi-static test unchanged while its inertial number stays small (summary: inertial_number)
     density = pm.density * case.loading.density_scaling
     particles = Particles.spheres(x, r, density)
-    bonds = Bonds.create(particles.x, bond_pairs, bond_diameters)
+    bonds = Bonds.create(particles.x, bond_pairs, bond_diameters, law=case.bond_material.law)
     pk = case.packing
     area = (math.pi * 0.25 * pk.specimen_diameter**2 if pk.shape == "cylinder" else pk.specimen_diameter**2)
     z_base = float(np.min(x[:, 2] - r))
@@ -319,12 +292,13 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
                       "center": axis_xy})
     walls = Walls.build(specs)
     bp = bond_params(case)
+    bm = case.bond_material
     proposal = propose_time_step(particles, bonds, density, pm.youngs_modulus, pm.poisson,
-                                 bp.youngs_modulus, bp.poisson)
+                                 bm.youngs_modulus, bm.poisson)
     adaptive = None
     if ld.time_step_control == "adaptive":
-        adaptive = AdaptiveTimeStep(proposal["proposed_time_step_s"], bp.youngs_modulus, bp.shear_modulus,
-                                    contact_table(case))
+        adaptive = AdaptiveTimeStep(proposal["proposed_time_step_s"], bm.youngs_modulus,
+                                    bm.youngs_modulus / (2.0 * (1.0 + bm.poisson)), contact_table(case))
     if ld.time_step is None:
         dt = proposal["proposed_time_step_s"]
     else:
@@ -362,8 +336,8 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
                            n_end=max(1, min(ends)), t_end=min(t_ends), n_particles=len(r),
                            n_bonds=len(bond_pairs), probe=LateralProbe(x, specimen),
                            mean_diameter=2.0 * float(np.mean(r)),
-                           plane_capacity=plane_capacity(x, bonds.pairs, bonds.diameter, bp.normal_strength, area,
-                                                         z_base, z_top))
+                           plane_capacity=plane_capacity(x, bonds.pairs, bonds.diameter,
+                                                         getattr(bp, "normal_strength", math.inf), area, z_base, z_top))
     if ld.control == "stress":
         sim.walls.vel[test.punch] = 0.0
         test.servo = StressServo(test, ld.target_stress, ld.ramp_time, ld.punch_velocity)
@@ -453,7 +427,7 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
     peak = float(stress[ip]) if len(stress) else math.nan
     failed = bool(judged.get("failed"))
     dts = [d for _, d, _ in time_step_history(test)]
-    creep_factor, strength_factor = temperature_factors(test.case)
+    bm = test.case.bond_material
     creep = creep_diagnostics(test, c, ip)
     return {
         "case": test.case.name,
@@ -476,10 +450,9 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
         "post_peak_drop": judged.get("post_peak_drop"),
         "yield_knee": judged.get("yield_knee"),
         **(fragments or {}),
-        "creep_stress_unit": test.case.bond_material.creep_stress_unit,
+        "bond_law": bm.law,
         "temperature_K": test.case.temperature,
-        "creep_temperature_factor": creep_factor,
-        "strength_temperature_factor": strength_factor,
+        **(bm.summary(test.case.temperature) if hasattr(bm, "summary") else {}),
         "density_scaling": test.case.loading.density_scaling,
         "inertial_number": inertial_number(test, peak),
         **creep,
@@ -510,8 +483,8 @@ def creep_diagnostics(test: CompressionTest, c: dict, ip: int) -> dict:
     ld = test.case.loading
     rate = ld.punch_velocity / test.case.packing.specimen_height
     rms = c["bond_stress_rms_Pa"][ip] if len(c["bond_stress_rms_Pa"]) > ip else math.nan
-    A = 0.0 if bm.law == "elastic" else creep_A_pa(bm) * temperature_factors(test.case)[0]
-    creep_rate = A * rms ** bm.creep_m if math.isfinite(rms) else math.nan
+    creep_rate = (bm.creep_rate(rms, test.case.temperature) if math.isfinite(rms) and hasattr(bm, "creep_rate")
+                  else math.nan)
     ratio = creep_rate / rate if ld.control == "velocity" else math.nan
     return {"bond_stress_rms_at_peak_Pa": rms, "bond_creep_rate_at_peak_per_s": creep_rate,
             "loading_rate_per_s": rate if ld.control == "velocity" else None,
@@ -721,13 +694,14 @@ def _frame_writer(vtk: VTKSeries | None):
     def write(sim: Simulation) -> None:
         p, b = sim.p, sim.b
         parts = sim.domain.gather_rows(sim, {"x": p.x, "r": p.r, "v": p.v, "f": p.f})
-        bonds = sim.domain.gather_bonds(sim, {"sigma_n": b.sigma_n, "eps_cr": b.eps_cr, "broken": b.broken})
+        shown = sim.bond_law.outputs
+        bonds = sim.domain.gather_bonds(sim, {k: getattr(b, v) for k, v in shown.items()} | {"broken": b.broken})
         if vtk is None:
             return
         n = len(parts["r"])
         intact = np.bincount(bonds["pairs"][~bonds["broken"]].ravel(), minlength=n)
         vtk.write(sim.time, parts["x"], parts["r"], parts["v"], parts["f"], intact,
                   fragment_ids(n, bonds["pairs"], bonds["broken"]), bonds["pairs"],
-                  {"normal_stress_Pa": bonds["sigma_n"], "creep_strain": bonds["eps_cr"]}, bonds["broken"])
+                  {k: bonds[k] for k in shown}, bonds["broken"])
 
     return write

@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .mpi import ranks
-from .state import BOND_FIELDS, Bonds, Particles
+from .state import Bonds, Particles
 
 IMBALANCE_LIMIT = 1.10
 
@@ -346,11 +346,9 @@ class SlabDomain:
                 "rebuild_seconds": self.rebuild_seconds}
 
 
-_BOND_FIELDS = BOND_FIELDS + ("gid",)
-
-
 def _bond_fields(b: Bonds, idx) -> dict:
-    return {k: getattr(b, k)[idx] for k in _BOND_FIELDS}
+    """Rows idx of every per-bond array (the geometry, the law's history and gid) by name."""
+    return {k: v[idx] for k, v in b.arrays().items()} | {"gid": b.gid[idx]}
 
 
 def _bonds_local(bf: dict, ends: np.ndarray, gid: np.ndarray) -> Bonds:
@@ -365,8 +363,8 @@ def _bonds_local(bf: dict, ends: np.ndarray, gid: np.ndarray) -> Bonds:
     order = np.argsort(gid, kind="stable")
     sg = gid[order]
     if len(ends) == 0:
-        return Bonds(pairs=np.zeros((0, 2), np.int64), ends=ends.reshape(0, 2),
-                     **{k: np.ascontiguousarray(v) for k, v in bf.items()})
+        return Bonds.from_arrays(np.zeros((0, 2), np.int64), {k: np.ascontiguousarray(v) for k, v in bf.items()},
+                                 ends=ends.reshape(0, 2))
     pos = np.minimum(np.searchsorted(sg, ends), len(sg) - 1)
     found = sg[pos] == ends
     rows = order[pos]
@@ -375,5 +373,5 @@ def _bonds_local(bf: dict, ends: np.ndarray, gid: np.ndarray) -> Bonds:
         raise RuntimeError("domain decomposition: an intact bond's partner is missing from the ghost layer "
                            "(ghost width too small); please report this with the case file")
     rows[missing] = np.where(found[missing], rows[missing], rows[missing][:, ::-1])
-    return Bonds(pairs=np.ascontiguousarray(rows, dtype=np.int64), ends=np.ascontiguousarray(ends),
-                 **{k: np.ascontiguousarray(v) for k, v in bf.items()})
+    return Bonds.from_arrays(np.ascontiguousarray(rows, dtype=np.int64),
+                             {k: np.ascontiguousarray(v) for k, v in bf.items()}, ends=np.ascontiguousarray(ends))

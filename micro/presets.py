@@ -5,8 +5,8 @@ import math
 import tomllib
 from importlib import resources
 
-from .case import (Bonding, BondMaterial, Case, CaseError, Loading, Output, Packing, ParticleMaterial,
-                   WallMaterial)
+from .case import Bonding, Case, CaseError, Loading, Output, Packing, ParticleMaterial, WallMaterial
+from .laws.creep_bond import CreepBondMaterial
 
 MATERIALS = ("polyethylene", "glass", "alpha_alumina", "sand")
 RATES = ("high", "low")
@@ -74,7 +74,7 @@ def paper_case(material: str = "polyethylene", rate: str = "high", saturation: i
             youngs_modulus=d["wall"]["youngs_modulus"], poisson=d["wall"]["poisson"],
             sliding_friction=m["wall_sliding_friction"], rolling_friction=m["wall_rolling_friction"],
             restitution=e),
-        bond_material=BondMaterial(
+        bond_material=CreepBondMaterial(
             youngs_modulus=d["bond"]["youngs_modulus"], poisson=d["bond"]["poisson"],
             diameter=m["bond_diameter"][sat], creep_A=m["creep_A"], creep_m=m["creep_m"],
             normal_strength=m["strength"][rate], shear_strength=m["strength"][rate]),

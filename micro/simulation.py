@@ -13,7 +13,7 @@ from .laws.interface import ParticleArrays
 from .interrupt import Interrupted, deferred_interrupts, pending, raise_if_pending
 from .neighbours import find_pairs
 from .parallel import SerialDomain
-from .state import BOND_FIELDS, Bonds, Particles, Walls
+from .state import BOND_GEOMETRY, Bonds, Particles, Walls
 from .timestep import ADAPT_EVERY
 
 
@@ -207,8 +207,9 @@ class Simulation:
                 self.contact_law.walls.of(self))
 
     def _kernel(self, n, half_skin2, vlimit2):
-        return stepper.run_steps(n, self.dt, self.gravity, half_skin2, vlimit2, self.n_local, self.x_ref,
-                                 *self.bundles(), self.walls.force_sum)
+        loop = stepper.loop_for(self.bond_law)
+        return loop(n, self.dt, self.gravity, half_skin2, vlimit2, self.n_local, self.x_ref, *self.bundles(),
+                    self.walls.force_sum)
 
     def _advance(self, n: int) -> int:
         if not self.domain.parallel:
@@ -404,7 +405,11 @@ class Simulation:
 
     # -- checkpoints --------------------------------------------------------------------------
     P_FIELDS = ["x", "v", "w", "r", "mass", "inertia", "mat"]
-    B_FIELDS = list(BOND_FIELDS)
+
+    @property
+    def bond_fields(self) -> tuple:
+        """The per-bond arrays a checkpoint holds besides pairs and gid: the geometry and the law's history."""
+        return BOND_GEOMETRY + self.bond_law.history_names
 
     def state_arrays(self) -> dict | None:
         """The whole system (gathered on rank 0; None elsewhere): everything the loop needs to go on
@@ -414,7 +419,7 @@ class Simulation:
         rows = {k: getattr(self.p, k) for k in self.P_FIELDS}
         rows["whist_flat"] = self.whist.reshape(len(self.whist), -1)
         parts = d.gather_rows(self, rows)
-        bonds = d.gather_bonds(self, {k: getattr(self.b, k) for k in self.B_FIELDS})
+        bonds = d.gather_bonds(self, {k: getattr(self.b, k) for k in self.bond_fields})
         live = np.any(self.uhist != 0.0, axis=1) & (self.pairs[:, 0] < nl)
         hist = d.gather((pair_keys(self.p.gid, self.pairs[live]), self.uhist[live]))
         force_sum = d.allreduce_sum(self.walls.force_sum)
@@ -460,9 +465,13 @@ class Simulation:
         self.p = Particles(**{k: np.ascontiguousarray(data[f"p.{k}"]) for k in self.P_FIELDS},
                            gid=np.ascontiguousarray(data["p.gid"]))
         self.whist = np.ascontiguousarray(data["p.whist_flat"]).reshape(n, len(self.walls.names), 3)
-        self.b = Bonds(pairs=np.ascontiguousarray(data["b.pairs"], dtype=np.int64),
-                       gid=np.ascontiguousarray(data["b.gid"]),
-                       **{k: np.ascontiguousarray(data[f"b.{k}"]) for k in self.B_FIELDS})
+        missing = [k for k in self.bond_fields if f"b.{k}" not in data]
+        if missing:
+            raise ValueError(f"checkpoint: no bond arrays {missing}: it was written by another bond law than "
+                             f"this case's (its history is {list(self.bond_law.history_names)})")
+        arrays = {k: np.ascontiguousarray(data[f"b.{k}"]) for k in self.bond_fields}
+        self.b = Bonds.from_arrays(np.ascontiguousarray(data["b.pairs"], dtype=np.int64),
+                                   arrays | {"gid": np.ascontiguousarray(data["b.gid"])})
         self.walls.geom[:] = data["walls.geom"]
         self.walls.vel[:] = data["walls.vel"]
         self.walls.force_sum[:] = data["walls.force_sum"] if self.domain.is_root else 0.0

@@ -58,14 +58,15 @@ class Particles:
         return _take(self, idx)
 
 
-# the per-bond arrays besides pairs, ends and gid: what a checkpoint stores and a rank hands over with a bond
-BOND_FIELDS = ("L0", "diameter", "area", "inertia", "radius", "eps_cr", "sigma_n", "ut", "mt", "mb", "n_prev",
-               "broken")
+# the per-bond arrays every law has besides pairs, ends and gid; its law adds its history (laws/__init__.py).
+# A checkpoint stores, and a rank hands over with a bond, these and the history.
+BOND_GEOMETRY = ("L0", "diameter", "area", "inertia", "radius", "broken")
 
 
 @dataclass
 class Bonds:
-    """Solid bonds between particle rows pairs[k] = (i, j), i < j, with their geometry and history."""
+    """Solid bonds between particle rows pairs[k] = (i, j), i < j: their geometry, and their law's
+    per-bond history (`history`, name -> array with one row per bond; read as attributes, b.eps_cr)."""
 
     pairs: np.ndarray
     L0: np.ndarray
@@ -73,13 +74,8 @@ class Bonds:
     area: np.ndarray
     inertia: np.ndarray
     radius: np.ndarray
-    eps_cr: np.ndarray
-    sigma_n: np.ndarray
-    ut: np.ndarray
-    mt: np.ndarray
-    mb: np.ndarray
-    n_prev: np.ndarray
     broken: np.ndarray
+    history: dict = field(default_factory=dict)
     gid: np.ndarray = field(default=None)
     ends: np.ndarray = field(default=None)  # global particle ids of the two ends (rows differ under MPI)
 
@@ -89,8 +85,26 @@ class Bonds:
         if self.ends is None:
             self.ends = self.pairs.copy()
 
+    def __setattr__(self, name, value):
+        # b.eps_cr = array replaces the history entry (an attribute beside it would hide it)
+        hist = self.__dict__.get("history")
+        if hist is not None and name in hist:
+            hist[name] = value
+        else:
+            object.__setattr__(self, name, value)
+
+    def __getattr__(self, name):
+        # only called for names that are not fields: the law's history
+        if name != "history" and "history" in self.__dict__ and name in self.__dict__["history"]:
+            return self.__dict__["history"][name]
+        raise AttributeError(f"{type(self).__name__!r} has no field or history {name!r}")
+
     @classmethod
-    def create(cls, x, pairs, diameter):
+    def create(cls, x, pairs, diameter, law="creep"):
+        """Bonds for rows pairs of the particles at x, with the history of `law` (a name or a BondLaw) at bonding."""
+        from .laws import bond_law
+
+        law = bond_law(law) if isinstance(law, str) else law
         pairs = np.ascontiguousarray(pairs, dtype=np.int64).reshape(-1, 2)
         nb = len(pairs)
         d = np.broadcast_to(np.asarray(diameter, dtype=float), (nb,)).copy()
@@ -99,17 +113,30 @@ class Bonds:
         if nb and L0.min() <= 0.0:
             raise ValueError("bonding: two bonded particles sit at the same position")
         area, inertia, _ = bond_section(d)
+        unit = b / np.where(L0 > 0, L0, 1.0)[:, None]
         return cls(pairs=pairs, L0=L0, diameter=d, area=area, inertia=inertia, radius=0.5 * d,
-                   eps_cr=np.zeros(nb), sigma_n=np.zeros(nb), ut=np.zeros((nb, 3)), mt=np.zeros(nb),
-                   mb=np.zeros((nb, 3)), n_prev=b / np.where(L0 > 0, L0, 1.0)[:, None],
-                   broken=np.zeros(nb, dtype=np.bool_), gid=np.arange(nb, dtype=np.int64))
+                   broken=np.zeros(nb, dtype=np.bool_), history={k: init(nb, unit) for k, init in law.history.items()},
+                   gid=np.arange(nb, dtype=np.int64))
+
+    @classmethod
+    def from_arrays(cls, pairs, arrays: dict, ends=None) -> "Bonds":
+        """Bonds from per-bond arrays by name (BOND_GEOMETRY, gid, and the rest as the history)."""
+        hist = {k: v for k, v in arrays.items() if k not in BOND_GEOMETRY and k != "gid"}
+        return cls(pairs=pairs, **{k: arrays[k] for k in BOND_GEOMETRY}, history=hist, gid=arrays.get("gid"),
+                   ends=ends)
 
     @property
     def n(self) -> int:
         return len(self.L0)
 
+    def arrays(self) -> dict:
+        """Every per-bond array besides pairs, ends and gid, by name (geometry, then the history)."""
+        return {**{k: getattr(self, k) for k in BOND_GEOMETRY}, **self.history}
+
     def take(self, idx) -> "Bonds":
-        return _take(self, idx)
+        return type(self)(pairs=self.pairs[idx], **{k: getattr(self, k)[idx] for k in BOND_GEOMETRY},
+                          history={k: v[idx] for k, v in self.history.items()}, gid=self.gid[idx],
+                          ends=self.ends[idx])
 
 
 @dataclass

@@ -10,9 +10,12 @@ than half the skin since the last build) or when the state blew up.
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
-from .jit import kernel
+from numba import njit
+
+from .jit import LAW_OPTIONS, kernel
 
 from .laws.hertz_mindlin import WALL_PLANE
 from .laws.interface import bond_forces, pair_forces, wall_forces
@@ -97,6 +100,29 @@ def run_steps(n_steps, dt, gravity, half_skin2, vlimit2, n_local, x_ref, P, B, C
         if dmax > half_skin2:
             return s + 1, STATUS_REBUILD, n_broke, vmax, dmax
     return n_steps, STATUS_DONE, n_broke, vmax, dmax
+
+
+def _uncached(dispatcher, **calls):
+    """A copy of a kernel compiled outside numba's cache, with the kernels it calls by name replaced."""
+    f = dispatcher.py_func
+    return njit(cache=False, **LAW_OPTIONS)(
+        types.FunctionType(f.__code__, dict(f.__globals__, **calls), f.__name__, f.__defaults__, f.__closure__))
+
+
+_OUTSIDE: dict = {}
+
+
+def loop_for(law) -> object:
+    """The step loop (run_steps) for a bond law of micro/laws/__init__.py. A law from outside the package
+    gets its own copy of the loop, compiled without the cache: numba's cache indexes the compiled loop
+    by its bundles' classes, and an index naming a class from a user's module could not be read by a
+    process that cannot import it (every other run)."""
+    if law.in_package:
+        return run_steps
+    if not _OUTSIDE:
+        _OUTSIDE["compute_forces"] = _uncached(compute_forces)
+        _OUTSIDE["run_steps"] = _uncached(run_steps, compute_forces=_OUTSIDE["compute_forces"])
+    return _OUTSIDE["run_steps"]
 
 
 def leapfrog_reference(x, v, w, f, t, roll, mass, inertia, gravity, dt, n_local, x_ref):

@@ -32,9 +32,13 @@ def _case_at(temperature, **bond):
     return case.validate()
 
 
+def _factors(case) -> tuple[float, float]:
+    return case.bond_material.temperature_factors(case.temperature)
+
+
 def default_factor(temperature) -> float:
     """The creep factor a case gets with the default bond temperature keys."""
-    return compression.temperature_factors(_case_at(temperature))[0]
+    return _factors(_case_at(temperature))[0]
 
 
 def _table_tolerance(*entries) -> float:
@@ -105,12 +109,12 @@ def test_single_activation_energy_is_one_arrhenius_regime():
     # Q = 80 kJ/mol on both sides of the switch: ln A linear in 1/T through the reference, so the
     # factors of a colder and a warmer temperature multiply to that of their "sum" in 1/T
     q = 8.0e4
-    f = {T: compression.temperature_factors(_case_at(T, activation_energy=q))[0] for T in (253.15, 273.15)}
+    f = {T: _factors(_case_at(T, activation_energy=q))[0] for T in (253.15, 273.15)}
     x = {T: 1 / T - 1 / 263.15 for T in f}
     t_sum = 1 / (1 / 263.15 + x[253.15] + x[273.15])
-    f_sum = compression.temperature_factors(_case_at(t_sum, activation_energy=q))[0]
+    f_sum = _factors(_case_at(t_sum, activation_energy=q))[0]
     assert f[253.15] * f[273.15] == pytest.approx(f_sum, rel=1e-12)
-    two = {T: compression.temperature_factors(_case_at(T))[0] for T in (253.15, 273.15, t_sum)}
+    two = {T: _factors(_case_at(T))[0] for T in (253.15, 273.15, t_sum)}
     assert abs(two[253.15] * two[273.15] / two[t_sum] - 1) > 0.05  # the two-regime default is not
 
 

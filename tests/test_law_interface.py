@@ -1,52 +1,151 @@
-"""micro/laws/interface.py: a law is its file plus a registry line, and the step loop runs its kernel.
+"""micro/laws: a bond law is one file plus one registry line, from the Python API and from case files.
 
-A bond law defined here, outside the package (a plain axial spring), is registered for its own bundle
-and run by the unchanged step loop: two particles on the spring oscillate at omega = sqrt(2 k / m),
-as the closed form of the two-body oscillator says. The registry of the package's own laws and the
-Python-side guard of the generic names are checked too.
+The law of tests/spring_law.py lives outside the package: an axial bar with its own case table, its own
+per-bond history (`age`) and its kernel. Registered by an entry point, the `icebond` command runs it
+from a TOML case: two spheres on the bar between base and punch, whose curve is the closed form of a
+bar in series with two Hertz contacts. Its history goes through a checkpoint bit for bit and is shown
+in the ParaView frames. tests/test_mpi_micro.py runs it on 2 ranks. The registry of the package's own
+laws and the Python-side guard of the generic names are checked too.
 """
 from __future__ import annotations
 
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
-from icebond.micro import laws
+import spring_law as S
+from icebond.micro import compression, laws, stepper
+from icebond.micro.case import CaseError, load_case
 from icebond.micro.laws.creep_bond import CreepBondArrays
 from icebond.micro.laws.hertz_mindlin import HertzMindlinPairs, HertzMindlinWalls
 from icebond.micro.laws.interface import bond_forces
 
-
-LAW_FILE = '"""A bond law from outside the package: a plain axial spring, for tests/test_law_interface.py."""\nimport math\nfrom typing import NamedTuple\n\nimport numpy as np\n\nfrom icebond.micro.jit import kernel\nfrom icebond.micro.laws.interface import bond_forces, implements\n\n\nclass SpringArrays(NamedTuple):\n    pairs: np.ndarray\n    L0: np.ndarray\n    k: float\n\n    @classmethod\n    def of(cls, sim):\n        return cls(sim.b.pairs, sim.b.L0, float(sim.bond_params[0]))\n\n\n@implements(bond_forces, SpringArrays)\n@kernel\ndef spring_step(P, B, n_local, dt):\n    for q in range(B.pairs.shape[0]):\n        i, j = B.pairs[q, 0], B.pairs[q, 1]\n        d = P.x[j] - P.x[i]\n        L = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)\n        s = B.k * (L - B.L0[q]) / L\n        for c in range(3):\n            P.f[i, c] += s * d[c]\n            P.f[j, c] -= s * d[c]\n    return 0\n'
-
-RUN = 'import json, math, sys\nimport numpy as np\nfrom icebond.micro import laws\nfrom icebond.micro.laws.creep_bond import CreepBondParams\nfrom icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table\nfrom icebond.micro.simulation import Simulation\nfrom icebond.micro.state import Bonds, Particles, Walls\nfrom spring_law import SpringArrays\n\nlaws.BOND_LAWS["spring"] = laws.BondLaw(CreepBondParams, SpringArrays)  # the one registry line\nr, rho, k, gap0, amp = 0.5e-3, 2500.0, 2.0e3, 1.5e-3, 1.0e-5\np = Particles.spheres(np.array([[0.0, 0.0, 0.0], [gap0, 0.0, 0.0]]), np.full(2, r), rho)\nb = Bonds.create(p.x, np.array([[0, 1]]), 0.5e-3)\np.x[1, 0] += amp  # stretched by amp, at rest; far apart, so no contact\nomega = math.sqrt(2.0 * k / p.mass[0])\ndt = 0.01 / omega\nsim = Simulation(p, b, Walls.build([]), pair_table([ContactMaterial(7e10, 0.22, 0.0, 0.0, 1.0)], []),\n                 np.array([k]), dt, bond_law="spring")\nstretch = []\nfor _ in range(round(2.25 * math.pi / omega / dt)):  # a period and a quarter\n    sim.run(1)\n    stretch.append(p.x[1, 0] - p.x[0, 0] - gap0)\njson.dump({"omega": omega, "dt": dt, "amp": amp, "stretch": stretch}, sys.stdout)\n'
+TESTS = Path(__file__).parent
 
 
-def test_a_law_from_outside_runs_in_the_step_loop_at_the_closed_form_frequency(tmp_path):
-    """In a child with a copy of the kernel cache: numba's cache indexes the compiled loop by the
-    bundle's class, and a class from a temporary module must not land in the cache every run reads."""
+def bar_and_contacts_stress(strain: np.ndarray) -> np.ndarray:
+    """Closed form of the spring_law case: the punch travel u = strain H is the bar's shortening F / k
+    (k = E A_b / L0) plus the two Hertz overlaps of a sphere on a plane, delta = (3 F / (4 E* sqrt(R)))^(2/3)
+    with 1/E* = (1 - nu_p^2) / E_p + (1 - nu_w^2) / E_w; stress F / (pi D^2 / 4) for the specimen of D = 2 R."""
+    k = S.BOND_E * math.pi / 4 * S.BOND_D**2 / (2 * S.R + S.GAP)
+    e_star = 1.0 / ((1 - S.PARTICLE_NU**2) / S.PARTICLE_E + (1 - S.WALL_NU**2) / S.WALL_E)
+
+    def force(u):
+        return brentq(lambda f: f / k + 2 * (3 * f / (4 * e_star * math.sqrt(S.R))) ** (2 / 3) - u, 0.0, k * u,
+                      xtol=1e-16, rtol=1e-13)
+
+    return np.array([force(e * S.HEIGHT) for e in strain]) / (math.pi * S.R**2)
+
+
+def assert_bar_curve(curve: dict) -> None:
+    """The curve's stress is the mean wall force over each sampling interval (a linear ramp: the force
+    at the interval's middle strain); from the third sample on, past the punch's first touch, within
+    1e-4 (measured: 4e-6). Leaving the contacts out would be off by 1-2 %."""
+    e, s = np.asarray(curve["strain"]), np.asarray(curve["stress_Pa"])
+    # to the end time, or the step after it (one step of about 3e5)
+    assert len(e) > 40 and e[-1] == pytest.approx(S.PUNCH_V * S.END_TIME / S.HEIGHT, rel=1e-5)
+    mid = 0.5 * (e[1:] + e[:-1])
+    expect = bar_and_contacts_stress(mid[1:])
+    np.testing.assert_allclose(s[2:], expect, rtol=1e-4)
+
+
+def _plugin_path(tmp_path: Path) -> str:
+    """A folder that installs spring_law as an `icebond.bond_laws` entry point (a distribution's
+    metadata, as pip would write it) on PYTHONPATH beside tests/."""
+    info = tmp_path / "plugins" / "spring_law_plugin-1.0.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: spring-law-plugin\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(f"[{laws.ENTRY_POINTS}]\nspring = spring_law\n")
+    return os.pathsep.join([str(tmp_path / "plugins"), str(TESTS)])
+
+
+def test_an_outside_law_runs_from_a_toml_case_by_the_icebond_command(tmp_path):
     import json
-    import os
-    import shutil
-    import subprocess
-    import sys
 
-    (tmp_path / "spring_law.py").write_text(LAW_FILE)
-    cache = tmp_path / "numba_cache"
-    shutil.copytree(os.environ["NUMBA_CACHE_DIR"], cache)  # the package's kernels stay compiled
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(tmp_path))
-    r = subprocess.run([sys.executable, "-c", RUN], cwd=tmp_path, env=env, capture_output=True, text=True,
-                       timeout=600)
+    import pyvista
+
+    case = S.write_case(tmp_path, vtk_frames=2)
+    icebond = Path(sys.executable).parent / "icebond"
+    env = dict(os.environ, PYTHONPATH=_plugin_path(tmp_path))
+    r = subprocess.run([str(icebond), "micro", "run", str(case), "--out", str(tmp_path / "out")], cwd=tmp_path,
+                       env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    out = json.loads(r.stdout)
-    omega, dt, amp = out["omega"], out["dt"], out["amp"]
-    stretch = np.array(out["stretch"])
-    t = dt * np.arange(1, len(stretch) + 1)
-    # two bodies on a spring: stretch = amp cos(omega t), omega = sqrt(2 k / m). Leapfrog (symplectic
-    # Euler) follows it to O(omega dt) = 1 % in amplitude, with a phase error O((omega dt)^2)
-    expect = amp * np.cos(omega * t)
-    assert np.max(np.abs(stretch - expect)) < 0.02 * amp
-    # and at the spring's frequency, not another: a 5 % different one is far outside that band
-    assert np.max(np.abs(amp * np.cos(1.05 * omega * t) - expect)) > 0.2 * amp
+    out = tmp_path / "out"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["bond_law"] == "spring" and summary["completed"] and summary["n_bonds"] == 1
+    import csv
+
+    with open(out / "curve.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert_bar_curve({k: np.array([float(row[k]) for row in rows]) for k in ("strain", "stress_Pa")})
+    # the law's history, shown by its own name in the last frame: the time the bond has been carried
+    last = sorted((out / "vtk").glob("bonds_*.vtp"))[-1]
+    age = pyvista.read(last).cell_data["age_s"]
+    assert age[0] == pytest.approx(summary["simulated_time_s"], rel=1e-9)
+
+
+def test_an_outside_laws_history_goes_through_a_checkpoint_bit_for_bit(tmp_path):
+    case = load_case(S.write_case(tmp_path))
+    whole = compression.build(case)
+    n = whole.n_end
+    whole.sim.run(n)
+    half = compression.build(case)
+    half.sim.run(n // 2)
+    state = half.sim.state_arrays()
+    assert "b.age" in state and "b.eps_cr" not in state   # the fields of this law, not the creep law's
+    again = compression.build(case)
+    again.sim.load_state_arrays(state)
+    again.sim.run(n - n // 2)
+    assert again.sim.step == whole.sim.step
+    for k in ("x", "v", "w"):
+        np.testing.assert_array_equal(getattr(again.sim.p, k), getattr(whole.sim.p, k))
+    np.testing.assert_array_equal(again.sim.b.age, whole.sim.b.age)
+    assert whole.sim.b.age[0] == pytest.approx(whole.sim.time, rel=1e-9)
+    # and the creep law's checkpoint is refused in one line, not a KeyError
+    creep_state = dict(state)
+    creep_state["b.eps_cr"] = creep_state.pop("b.age")
+    with pytest.raises(ValueError, match=r"no bond arrays \['age'\].*another bond law"):
+        again.sim.load_state_arrays(creep_state)
+    assert_bar_curve(compression.run(case, test=compression.build(case)).curve)
+
+
+def test_an_outside_law_steps_in_its_own_uncached_loop():
+    """numba's cache indexes the compiled loop by the bundles' classes: a user's class must stay out of it."""
+    assert stepper.loop_for(laws.bond_law("creep")) is stepper.run_steps
+    outside = stepper.loop_for(laws.bond_law("spring"))
+    assert outside is not stepper.run_steps
+    assert type(stepper.run_steps._cache).__name__ == "FunctionCache" and type(outside._cache).__name__ == "NullCache"
+
+
+def test_a_bond_table_without_the_keys_the_engine_reads_is_refused():
+    from dataclasses import dataclass
+
+    @dataclass
+    class Glue:
+        youngs_modulus: float
+        poisson: float
+        law: str = "glue"
+
+    with pytest.raises(ValueError, match="bond law 'glue': its table Glue has no key 'diameter'"):
+        laws.register_bond_law("glue", laws.BondLaw(Glue, S.SpringArrays, history={}))
+    with pytest.raises(ValueError, match="bond law 'spring' is registered already"):
+        laws.register_bond_law("spring", laws.BondLaw(S.SpringMaterial, S.SpringArrays, history={}))
+
+
+def test_a_case_with_a_law_nobody_registered_names_the_known_ones(tmp_path):
+    path = S.write_case(tmp_path)
+    path.write_text(path.read_text().replace('law = "spring"', 'law = "sprung"'))
+    with pytest.raises(CaseError, match=r"\[bond_material\] law = 'sprung': expected one of \[.*'creep'.*'spring'"):
+        load_case(path)
+    path.write_text(path.read_text().replace('law = "sprung"', 'law = "spring"\ncreep_A = 1.0'))
+    with pytest.raises(CaseError, match=r"\[bond_material\] unknown key 'creep_A'"):
+        load_case(path)
 
 
 def test_registry_names_the_package_laws_and_refuses_unknown_ones():

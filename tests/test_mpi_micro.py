@@ -311,3 +311,27 @@ def test_adaptive_two_ranks_take_the_serial_steps(comm):
         np.testing.assert_array_equal(par.curve[k], serial.curve[k])
     assert par_test.sim.adaptive.history == serial.test.sim.adaptive.history
     assert len(serial.test.sim.adaptive.history) > 3
+
+
+def test_an_outside_law_from_its_case_file_gives_the_serial_run_on_two_ranks(comm, tmp_path_factory):
+    """tests/spring_law.py on 2 ranks: the two spheres sit in two slabs, so the bond and its history
+    (`age`) cross the boundary and go with the ghosts and the migration the law's declaration names."""
+    import spring_law
+
+    from icebond.micro.case import load_case
+
+    base = _shared_dir(comm, tmp_path_factory, "spring")
+    if comm.Get_rank() == 0:
+        spring_law.write_case(base)
+    comm.Barrier()
+    case = load_case(base / "case.toml")
+    serial = compression.run(case, test=compression.build(case, domain=SerialDomain()))
+    par_test = compression.build(case, domain=SlabDomain(comm))
+    par = compression.run(case, test=par_test)
+    stats = par.summary["decomposition"]
+    assert stats["ranks"] == 2 and stats["ghost_bytes_per_step"] > 0   # one sphere per slab: the bond crosses
+    for k in ("time_s", "strain", "stress_Pa"):
+        np.testing.assert_array_equal(par.curve[k], serial.curve[k])
+    got = par_test.sim.domain.gather_bonds(par_test.sim, {"age": par_test.sim.b.age})
+    got = par_test.sim.domain.on_root(lambda: got)
+    np.testing.assert_array_equal(got["age"], serial.test.sim.b.age)

@@ -46,11 +46,16 @@ low 100 % Pa run now agree with x 1 to 0.5 %, 1.3-2 % before).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+
+from icebond.common.constants import MELTING_POINT
+from icebond.common.schema import is_finite_number
+
 from ..jit import kernel
+from . import ice_temperature
 from .interface import bond_forces, implements
 from .scatter import add_pair_force
 
@@ -765,3 +770,142 @@ def bond_energy(x, bonds, L0, area, inertia, eps_cr, ut, mt, mb, broken, params)
                         + 0.5 * (G * ab / l0) * np.einsum("ij,ij->i", ut[k], ut[k])
                         + 0.5 * mt[k] ** 2 / (G * 2 * I / l0)
                         + 0.5 * np.einsum("ij,ij->i", mb[k], mb[k]) / (E * I / l0)))
+
+
+# --- what the law keeps per bond, and its table in a case file ------------------------------------
+
+def _zeros(shape):
+    return lambda n, unit: np.zeros((n,) + shape)
+
+
+# per-bond history: name -> its value at bonding, from (number of bonds, unit vectors i -> j).
+# micro/state.py Bonds carries these; checkpoints and the migration between ranks take their names from here.
+HISTORY = {"eps_cr": _zeros(()), "sigma_n": _zeros(()), "ut": _zeros((3,)), "mt": _zeros(()),
+           "mb": _zeros((3,)), "n_prev": lambda n, unit: np.array(unit, dtype=float).reshape(n, 3)}
+# the history a ParaView frame shows per bond, by the name it has there (Pa, -)
+OUTPUTS = {"normal_stress_Pa": "sigma_n", "creep_strain": "eps_cr"}
+
+BREAKAGE_CRITERIA = ("normal", "shear", "strain")
+CREEP_STRESS_UNITS = {"Pa": 1.0, "MPa": 1.0e6}
+STRESS_SIGNS = ("stress", "total_strain")
+CREEP_INTEGRATIONS = ("exact", "explicit")
+
+
+@dataclass
+class CreepBondMaterial:
+    """The case's [bond_material] for law = "creep" (and "elastic", the same law with creep_A = 0).
+
+    Strengths are at reference_temperature; at the run's temperature creep_A takes the Arrhenius factor
+    and the strengths the linear law of laws/ice_temperature.py. `breakage` lists the criteria in use
+    (Eq. 13 "normal", Eq. 14 "shear", Eq. 15 "strain"); the others are off whatever their value."""
+
+    youngs_modulus: float
+    poisson: float
+    diameter: float
+    creep_A: float
+    creep_m: float
+    normal_strength: float
+    shear_strength: float
+    yield_strength: float = math.inf
+    yield_compression_ratio: float = 1.0
+    fracture_strain: float = math.inf
+    fracture_strain_compressive: float = math.inf
+    breakage: list = field(default_factory=lambda: list(BREAKAGE_CRITERIA))
+    law: str = "creep"
+    # the stress unit A is read with: the paper prints A as "(-)"; its code (MUSEN) evaluates A sigma^m
+    # with sigma in Pa. "MPa" reads the same A for sigma in MPa, i.e. A_Pa = A 10^(-6 m)
+    creep_stress_unit: str = "Pa"
+    # activation_energy is one Q (J/mol) or [Q_cold, Q_warm] switching at activation_switch_temperature
+    reference_temperature: float = 263.15
+    activation_energy: float | list = field(default_factory=lambda: [6.0e4, 1.15e5])
+    activation_switch_temperature: float = 263.15
+    strength_temperature_coefficient: float = 0.0  # 1/K; strengths x (1 + c (T_ref - T)); 0: off
+    # where the paper is silent, what its code (MUSEN's ModelSBCreep) can do (docs/musen_parity.md):
+    tangential_yield: bool = False      # cap tau at yield_strength as well (MUSEN's TANGENTIAL_YIELD)
+    stress_sign: str = "stress"         # Eq. 13's tension/compression: by the stress, or "total_strain" (MUSEN)
+    creep_integration: str = "exact"    # "exact" within each step, or MUSEN's "explicit" update
+
+    def check(self, t):
+        t.positive("youngs_modulus")
+        t.between("poisson", -1.0, 0.5, open_hi=True)
+        t.positive("diameter")
+        t.non_negative("creep_A")
+        t.non_negative("creep_m")
+        t.positive("normal_strength")
+        t.positive("shear_strength")
+        t.positive("yield_strength")
+        t.positive("yield_compression_ratio")
+        t.positive("fracture_strain")
+        t.positive("fracture_strain_compressive")
+        t.choice("creep_stress_unit", list(CREEP_STRESS_UNITS))
+        for c in self.breakage:
+            if c not in BREAKAGE_CRITERIA:
+                t.fail("breakage", self.breakage, f"a list drawn from {list(BREAKAGE_CRITERIA)}")
+        if self.law == "elastic" and self.creep_A != 0.0:
+            t.fail("creep_A", self.creep_A, "0 for law = 'elastic' (or law = 'creep')")
+        t.positive("reference_temperature")
+        if self.reference_temperature > MELTING_POINT:
+            t.fail("reference_temperature", self.reference_temperature, f"a temperature of ice, <= {MELTING_POINT} K "
+                   "(0 C)")
+        t.positive("activation_switch_temperature")
+        q = self.activation_energy
+        pair = isinstance(q, list) and len(q) == 2 and all(is_finite_number(v) for v in q)
+        if not ((is_finite_number(q) and q >= 0) or (pair and min(q) >= 0)):
+            t.fail("activation_energy", q, "an activation energy >= 0 in J/mol, or a pair [Q_cold, Q_warm] "
+                   "(below / above activation_switch_temperature)")
+        t.choice("stress_sign", list(STRESS_SIGNS))
+        t.choice("creep_integration", list(CREEP_INTEGRATIONS))
+        if not math.isfinite(self.strength_temperature_coefficient):
+            t.fail("strength_temperature_coefficient", self.strength_temperature_coefficient, "a finite number in 1/K")
+
+    def check_with_case(self, t):
+        """What needs the rest of the case (after every table passed its own check)."""
+        temperature = t.case.temperature
+        if 1.0 + self.strength_temperature_coefficient * (self.reference_temperature - temperature) <= 0.0:
+            t.fail("strength_temperature_coefficient", self.strength_temperature_coefficient,
+                   f"a coefficient that keeps the strengths positive at [loading] temperature = {temperature} K "
+                   f"(1 + c (T_ref - T) > 0)")
+
+    @property
+    def creep_A_pa(self) -> float:
+        """The creep coefficient for sigma in Pa: A sigma_Pa^m = A (sigma_Pa / u)^m for the case's unit u."""
+        if self.law == "elastic":
+            return 0.0
+        if self.creep_stress_unit == "Pa":
+            return self.creep_A
+        return self.creep_A * CREEP_STRESS_UNITS[self.creep_stress_unit] ** (-self.creep_m)
+
+    def temperature_factors(self, temperature: float) -> tuple[float, float]:
+        """(creep, strength) factors at `temperature` (K; both exactly 1 at the reference)."""
+        creep = ice_temperature.creep_factor(temperature, self.reference_temperature, self.activation_energy,
+                                             self.activation_switch_temperature)
+        strength = ice_temperature.strength_factor(temperature, self.reference_temperature,
+                                                   self.strength_temperature_coefficient)
+        return creep, strength
+
+    def kernel_params(self, temperature: float) -> CreepBondParams:
+        """The kernel's parameters at `temperature` (K)."""
+        on = set(self.breakage)
+        creep, strength = self.temperature_factors(temperature)
+        return CreepBondParams(
+            youngs_modulus=self.youngs_modulus, poisson=self.poisson,
+            creep_A=0.0 if self.law == "elastic" else self.creep_A_pa * creep, creep_m=self.creep_m,
+            yield_strength=self.yield_strength * strength, yield_compression_ratio=self.yield_compression_ratio,
+            normal_strength=self.normal_strength * strength if "normal" in on else math.inf,
+            shear_strength=self.shear_strength * strength if "shear" in on else math.inf,
+            fracture_strain=self.fracture_strain if "strain" in on else math.inf,
+            fracture_strain_compressive=self.fracture_strain_compressive if "strain" in on else math.inf,
+            tangential_yield=self.tangential_yield, stress_sign_by_strain=self.stress_sign == "total_strain",
+            explicit_creep=self.creep_integration == "explicit")
+
+    def creep_rate(self, stress: float, temperature: float) -> float:
+        """The bond's creep rate A |sigma|^m (1/s) at a normal stress (Pa) and temperature (K)."""
+        if self.law == "elastic":
+            return 0.0
+        return self.creep_A_pa * self.temperature_factors(temperature)[0] * abs(stress) ** self.creep_m
+
+    def summary(self, temperature: float) -> dict:
+        """What a run's summary.json records of the bond law."""
+        creep, strength = self.temperature_factors(temperature)
+        return {"creep_stress_unit": self.creep_stress_unit, "creep_temperature_factor": creep,
+                "strength_temperature_factor": strength}

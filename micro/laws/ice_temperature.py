@@ -29,7 +29,7 @@ import math
 from icebond.common.constants import GAS_CONSTANT  # J/(mol K)
 
 # the defaults (reference 263.15 K, [6.0e4, 1.15e5] J/mol switching at 263.15 K, strength law off) are
-# the case's: micro/case.py BondMaterial
+# the case's: laws/creep_bond.py CreepBondMaterial
 
 
 def activation_energies(value) -> tuple[float, float]:

@@ -3,12 +3,12 @@
 A bundle is a NamedTuple (numba types it by its class, field by field). The step loop
 (micro/stepper.py) calls the generic functions below on bundles; when numba compiles the loop it
 picks, from each bundle's class, the kernel that law registered with `implements`. So the loop names
-bundles, never a law's arrays, and a new bond or contact law is one file (its parameters, its bundle,
-its kernel registered here) plus one line in laws/__init__.py's registry.
+bundles, never a law's arrays, and a new bond or contact law is one file (its case table, its history,
+its bundle, its kernel registered here) plus one line in laws/__init__.py's registry.
 
-A law's file belongs in micro/laws: numba's kernel cache indexes the compiled loop by its bundles'
-classes, so a bundle class must be importable by every process that reads the cache (a law defined
-in a script would make the others fail to load it).
+A law from outside the package (laws/__init__.py register_bond_law) works the same way; its step loop
+is compiled outside numba's cache (micro/stepper.py loop_for), which indexes the compiled loop by its
+bundles' classes: an index naming a class from a user's module could not be read by other runs.
 
 Every generic has the signature (particles, state, n_local, dt): the forces of one law on the
 particles (a ParticleArrays; the first n_local are owned by this rank, the rest are ghosts), with
