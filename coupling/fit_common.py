@@ -23,7 +23,7 @@ PREDICTION_SUBSTEPS = 8          # backward-Euler dashpot sub-steps per sample i
 # The lateral strain of unconfined tests is there to give ν, on which their axial stress does not depend.
 # It also depends on the creep strain (ε_r = ν(ε - c) + c/2), so at full weight any dilatancy of the
 # packing would be read as creep; at 3 % of a stress curve's weight it still sets ν (when no confined
-# test does) but leaves the creep parameters to the stress curves (tests/test_coupling_fit.py, dilatancy).
+# test does) but leaves the creep parameters to the stress curves (tests/coupling/test_coupling_fit.py, dilatancy).
 LATERAL_WEIGHT = 0.03
 
 

@@ -40,6 +40,8 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/chain")
     ap.add_argument("--smoke", action="store_true", help="quick experiment set, short shaft history")
+    ap.add_argument("--seeds", type=int, default=None,
+                    help="packing seeds of the experiments (default: the set's, 2 quick or 5 full)")
     ap.add_argument("--inner-radius", type=float, default=3.0)
     ap.add_argument("--outer-radius", type=float, default=5.0)
     ap.add_argument("--pressure", type=float, default=0.5e6, help="earth pressure on the frozen wall (Pa)")
@@ -50,7 +52,8 @@ def main(argv=None) -> dict:
     a = ap.parse_args(argv)
     out = Path(a.out)
     quiet = (lambda s: None) if a.smoke else print
-    exp = run_experiments(None, out / "experiments", quick=a.smoke, progress=quiet)
+    # runs already finished in OUT/experiments (the same case) are kept: a rerun goes on from there
+    exp = run_experiments(None, out / "experiments", quick=a.smoke, seeds=a.seeds, progress=quiet)
     result = fit_experiments(exp.parent)
     card = to_real_time(result.card, TIME_SCALE)
     write_card(replace(result, card=card), out / "card.toml")

@@ -32,7 +32,7 @@ stress at the inner face grows in magnitude, toward -5.45 MPa in the stationary 
 the part with the highest stress is the cold, slow one, so the graded wall converges *less* than the
 uniform -10 °C wall: for stationary Norton creep with A(r) the inner-wall rate follows from one
 quadrature, p = (2/√3)^(1+1/n) |C|^(1/n) ∫ (A(r) r²)^(-1/n) dr/r, u̇(a) = |C|/a
-(tests/radial_creep_reference.py), here 0.69 of the uniform rate.  A uniform "mean" temperature would
+(tests/reference/radial_creep_reference.py), here 0.69 of the uniform rate.  A uniform "mean" temperature would
 thus overestimate the convergence and underestimate the inner-face stress.  (The design formulas in
 design.json assume a uniform wall; with a profile they are evaluated at the warmest shift factor, the
 conservative reading, and say so.)

@@ -4,7 +4,7 @@ Used by macro (``uniaxial_response``: the FEM bar tests, ``macro.design``) and b
 (``coupling.law.simulate``, the fit's predictions and its synthetic experiments); it knows cards only by
 their attributes and imports no other macro module.  The numba kernels are in
 :mod:`macro.uniaxial_kernels`; their slow NumPy twin (the unconfined path) is
-``tests/uniaxial_reference.py``.
+``tests/reference/uniaxial_reference.py``.
 
 Two paths, each strain- or stress-controlled in the axial direction (the control value linear
 between samples, the material at rest before the first one: a non-zero first value is a jump answered

@@ -18,7 +18,7 @@ material is at rest before the first one.
 
 Every function the kernels call lives in this file: numba's cache checks a function against its own
 file only, so a kernel calling an edited kernel elsewhere could keep stale machine code.  The slow
-NumPy twin of the unconfined path is ``tests/uniaxial_reference.py``.
+NumPy twin of the unconfined path is ``tests/reference/uniaxial_reference.py``.
 
 Each returns ``out`` with rows (axial strain, axial stress, radial strain, lateral stress, axial creep
 strain) at the samples; norton-branches' creep strain is that of the branch ensemble,

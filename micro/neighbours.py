@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 from .jit import kernel
 
-__all__ = ["find_pairs", "find_pairs_reference"]
+__all__ = ["find_pairs"]
 
 _EMPTY = np.empty((0, 2), dtype=np.int64)
 
@@ -68,22 +68,6 @@ def find_pairs(x, r, margin) -> np.ndarray:
     """
     x, r, margin = _validate(x, r, margin)
     return _find_pairs_kernel(x, r, margin)
-
-
-def find_pairs_reference(x, r, margin) -> np.ndarray:
-    """Brute-force O(N^2) twin of :func:`find_pairs` (for tests; keep N to a few thousand)."""
-    x, r, margin = _validate(x, r, margin)
-    n = x.shape[0]
-    out = [_EMPTY]
-    for i in range(n - 1):
-        d = x[i + 1:] - x[i]
-        d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
-        s = r[i] + r[i + 1:] + margin
-        # Same arithmetic as the kernel (squared distances) so boundary cases agree bit for bit.
-        j = np.nonzero(d2 < s * s)[0] + i + 1
-        if j.size:
-            out.append(np.column_stack([np.full(j.size, i, dtype=np.int64), j.astype(np.int64)]))
-    return np.concatenate(out).astype(np.int64, copy=False)
 
 
 @kernel

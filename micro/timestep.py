@@ -12,7 +12,7 @@
                    + c (1/sqrt(I_i m_i) + 1/sqrt(I_i m_j))
   and omega_max^2 <= the largest row; leapfrog is stable for dt < 2/omega_max (the bond critical
   time). We take 0.3 of it. (Leaving out the coupling c, as an earlier version did, overstated the
-  limit: 6.4 % above the exact one for two equal spheres, tests/test_stepper.py.)
+  limit: 6.4 % above the exact one for two equal spheres, tests/micro/test_stepper.py.)
 
 The proposal is the smaller of the two; a user time step more than SAFETY_FACTOR above it is refused.
 """
@@ -156,34 +156,6 @@ def contact_stiffness_sums(x, r, mat, n_local, pairs, pair_bond, bond_broken, ta
             srd = math.sqrt(r[i] * dn)
             k_trans[i] += 2.0 * table[mat[i], wall_mat[k], C_ESTAR] * srd
             k_rot[i] += 8.0 * table[mat[i], wall_mat[k], C_GSTAR] * srd * r[i] * r[i]
-
-
-def contact_stiffness_sums_reference(x, r, mat, n_local, pairs, pair_bond, bond_broken, table, contact_bonded,
-                                     wall_kind, wall_geom, wall_mat, k_trans, k_rot):
-    """NumPy twin of :func:`contact_stiffness_sums`."""
-    i, j = pairs[:, 0], pairs[:, 1]
-    rs = r[i] + r[j]
-    dn = rs - np.linalg.norm(x[j] - x[i], axis=1)
-    bonded = (pair_bond >= 0) & ~bond_broken[np.maximum(pair_bond, 0)]
-    act = (dn > 0) & (contact_bonded | ~bonded)
-    i, j, rs, dn = i[act], j[act], rs[act], dn[act]
-    srd = np.sqrt(r[i] * r[j] / rs * dn)
-    tab = table[mat[i], mat[j]]
-    np.add.at(k_trans, i, 2 * tab[:, C_ESTAR] * srd)
-    np.add.at(k_trans, j, 2 * tab[:, C_ESTAR] * srd)
-    np.add.at(k_rot, i, 8 * tab[:, C_GSTAR] * srd * r[i] ** 2)
-    np.add.at(k_rot, j, 8 * tab[:, C_GSTAR] * srd * r[j] ** 2)
-    own = np.arange(n_local)
-    for k in range(len(wall_kind)):
-        if wall_kind[k] == WALL_PLANE:
-            dn = r[own] - (x[own] - wall_geom[k, :3]) @ wall_geom[k, 3:6]
-        else:
-            dn = r[own] + np.linalg.norm(x[own, :2] - wall_geom[k, :2], axis=1) - wall_geom[k, 2]
-        on = own[dn > 0]
-        srd = np.sqrt(r[on] * dn[dn > 0])
-        tab = table[mat[on], wall_mat[k]]
-        k_trans[on] += 2 * tab[:, C_ESTAR] * srd
-        k_rot[on] += 8 * tab[:, C_GSTAR] * srd * r[on] ** 2
 
 
 def bond_stiffness_sums(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus,

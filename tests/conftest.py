@@ -43,3 +43,8 @@ def pytest_unconfigure(config):
     if buf is not None and _state["status"] not in (0, 5):
         sys.stderr.write(f"--- pytest on rank {_rank()} ---\n{buf.getvalue()}")
         sys.stderr.flush()
+
+
+def pytest_collection_modifyitems(config, items):
+    # tests/chain/test_strict_json.py reads every JSON file the other tests wrote: it runs last
+    items.sort(key=lambda item: item.path.name == "test_strict_json.py")

@@ -1,6 +1,6 @@
 """A random system of bonds with a random history and motion (some bonds broken): the input on which the
-creep bond's numba kernel and its NumPy twin are compared (tests/test_creep_bond.py,
-tests/test_musen_semantics.py)."""
+creep bond's numba kernel and its NumPy twin are compared (tests/micro/test_creep_bond.py,
+tests/micro/test_musen_semantics.py)."""
 from __future__ import annotations
 
 import numpy as np

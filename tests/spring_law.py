@@ -1,4 +1,4 @@
-"""A bond law from outside the package, for tests/test_law_interface.py: an axial bar.
+"""A bond law from outside the package, for tests/micro/test_law_interface.py: an axial bar.
 
 Each bond is a bar of the bond material's modulus and section: the force along the bond is
 E A_b (L - L0) / L0, nothing else (no shear, bending or breakage). Its history is the time each bond

@@ -1,7 +1,7 @@
 """The malformed-input corpus: every bad file a user can hand icebond (case, batch, material card, macro
 model) and bad command-line values stop the command with exit 2 and one line on stderr that names the
 file or option, the key and what was expected; no traceback, and no output folder left half-written.
-(The pipeline's config files have their own corpus in tests/test_pipeline.py.)
+(The pipeline's config files have their own corpus in tests/chain/test_pipeline.py.)
 
 Each entry runs the real command-line entry (`icebond ...` in-process) on a file written here.
 """

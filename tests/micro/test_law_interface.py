@@ -4,7 +4,7 @@ The law of tests/spring_law.py lives outside the package: an axial bar with its 
 per-bond history (`age`) and its kernel. Registered by an entry point, the `icebond` command runs it
 from a TOML case: two spheres on the bar between base and punch, whose curve is the closed form of a
 bar in series with two Hertz contacts. Its history goes through a checkpoint bit for bit and is shown
-in the ParaView frames. tests/test_mpi_micro.py runs it on 2 ranks. The registry of the package's own
+in the ParaView frames. tests/micro/test_mpi_micro.py runs it on 2 ranks. The registry of the package's own
 laws and the Python-side guard of the generic names are checked too.
 """
 from __future__ import annotations
@@ -26,7 +26,7 @@ from icebond.micro.laws.creep_bond import CreepBondArrays
 from icebond.micro.laws.hertz_mindlin import HertzMindlinPairs, HertzMindlinWalls
 from icebond.micro.laws.interface import bond_forces
 
-TESTS = Path(__file__).parent
+TESTS = Path(__file__).resolve().parents[1]   # tests/: spring_law.py
 
 
 def bar_and_contacts_stress(strain: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ import pytest
 from icebond.macro.card import MaterialCard
 from icebond.macro.shaft import ShaftModel, run_shaft
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def _example(name):
@@ -62,7 +62,7 @@ def test_frozen_wall_temperature_example(tmp_path):
     the glassy response does not depend on temperature (t = 0 equal bit for bit); at -10 °C, the card's
     reference, a_T = 1 exactly, so the uniform run is example 20's card without [temperature] bit for
     bit; the graded wall's stationary inner-wall rate is 0.69 of the uniform one (1-D quadrature,
-    tests/radial_creep_reference.py), so it converges less (measured 29.96 against 32.68 mm) and its
+    tests/reference/radial_creep_reference.py), so it converges less (measured 29.96 against 32.68 mm) and its
     end rate is the smaller (ratio 0.648; both walls still above their stationary rates after one day:
     the Prony arm of tau = 1 day, measured 1.70x and 1.60x); the stationary inner hoop stress of the graded
     wall, -5.449 MPa, lies beyond Lamé's -5.07 MPa, and the FEM moves there (measured -5.462 MPa, the

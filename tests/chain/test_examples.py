@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def load(name):
@@ -22,7 +22,7 @@ def test_01_uniaxial_compression(tmp_path):
     assert high["youngs_modulus_MPa"] > 1.5 * low["youngs_modulus_MPa"]
     assert high["broken_bonds"] > 0 and high["behaviour"] == "brittle"
     # the high-rate modulus against the affine (Voigt) estimate of the same packing's bond network
-    # (tests/affine_modulus.py; the example's packing is the preset's, seed 0): an upper bound for the
+    # (tests/reference/affine_modulus.py; the example's packing is the preset's, seed 0): an upper bound for the
     # bonds alone up to the end layers ((H/(H-2r))^2 = 1.51 at most for this 9.6 mm specimen of 1.8 mm
     # grains), lowered by non-affine relaxation and bond creep, raised by the Hertz contacts between
     # bonded grains (polyethylene, 2.3x stiffer than the ice).  Measured E/E_aff = 0.938, 0.986, 1.078

@@ -88,9 +88,9 @@ def test_ctrl_c_on_a_two_rank_task_farm_ends_the_job_and_the_restart_finishes(tm
 
 def test_the_two_rank_pytest_pass_reports_once(tmp_path):
     # tests/conftest.py: rank 0 reports for the job; another rank only if it failed
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "mpi4py", "-m", "pytest", "-q", "-p",
-                        "no:cacheprovider", "-m", "mpi", str(root / "tests" / "test_mpi_setup.py")],
+                        "no:cacheprovider", "-m", "mpi", str(root / "tests" / "chain" / "test_mpi_setup.py")],
                        env=ENV, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
     assert (r.stdout + r.stderr).count("1 passed") == 1

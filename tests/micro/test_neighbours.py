@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from icebond.micro.neighbours import find_pairs, find_pairs_reference
+from icebond.micro.neighbours import find_pairs
+from neighbours_reference import find_pairs_reference
 
 
 def _check_format(p, n):

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from icebond.micro.laws.creep_bond import CreepBondParams, creep_bond_forces, creep_bond_forces_reference
+from creep_bond_reference import creep_bond_forces_reference
+from icebond.micro.laws.creep_bond import CreepBondParams, creep_bond_forces
 from icebond.micro.state import Bonds
 from random_bonds import random_bonds  # tests/random_bonds.py
 

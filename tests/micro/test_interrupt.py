@@ -24,7 +24,7 @@ import pytest
 
 from icebond.micro.interrupt import SIGNALS, Interrupted, deferred_interrupts, pending, raise_if_pending
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # `icebond = "icebond.coupling.cli:main"` in pyproject.toml; coupling/cli.py ends in sys.exit(main())
 CLI = [sys.executable, "-m", "icebond.coupling.cli", "micro", "run"]

@@ -1,5 +1,5 @@
 """macro.uniaxial (numba kernels, the one 1D integrator of a card) against its slow NumPy twin
-tests/uniaxial_reference.py, and coupling.law.simulate as the same integrator in the curves' convention."""
+tests/reference/uniaxial_reference.py, and coupling.law.simulate as the same integrator in the curves' convention."""
 import numpy as np
 import pytest
 

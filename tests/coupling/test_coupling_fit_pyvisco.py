@@ -12,7 +12,7 @@ from icebond.macro.card import MaterialCard
 pytest.importorskip("pyvisco")
 
 _spec = importlib.util.spec_from_file_location(
-    "bench_prony_vs_pyvisco", Path(__file__).parents[1] / "benchmarks" / "bench_prony_vs_pyvisco.py")
+    "bench_prony_vs_pyvisco", Path(__file__).parents[2] / "benchmarks" / "bench_prony_vs_pyvisco.py")
 bench = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(bench)
 

@@ -16,8 +16,8 @@ from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_contact_force
 from icebond.micro.neighbours import find_pairs
 from icebond.micro.presets import paper_case
 from icebond.micro.state import Bonds, Particles, Walls
-from icebond.micro.timestep import (ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums,
-                            contact_stiffness_sums_reference, stiffness_time_step)
+from icebond.micro.timestep import ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums, stiffness_time_step
+from timestep_reference import contact_stiffness_sums_reference
 
 GLASS = ContactMaterial(7.23e10, 0.22, 0.4, 0.05, 0.1)
 STEEL = ContactMaterial(2.1e11, 0.3, 0.45, 0.05, 0.1)

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from icebond.micro.laws.creep_bond import CreepBondParams
-from icebond.micro.laws.hertz_mindlin import (ContactMaterial, pair_contact_forces, pair_contact_forces_reference,
-                                      pair_table, wall_contact_forces, wall_contact_forces_reference)
+from hertz_mindlin_reference import pair_contact_forces_reference, wall_contact_forces_reference
+from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_contact_forces, pair_table, wall_contact_forces
 from icebond.micro.simulation import Simulation
 from icebond.micro.state import Bonds, Particles, Walls
 

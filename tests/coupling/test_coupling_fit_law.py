@@ -4,7 +4,7 @@ import pytest
 
 from icebond.macro.card import MaterialCard, uniaxial_response
 from icebond.coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
-from uniaxial_reference import reference_response  # the plain-Python integrator (tests/uniaxial_reference.py)
+from uniaxial_reference import reference_response  # the plain-Python integrator (tests/reference/uniaxial_reference.py)
 
 E, NU = 3.0e8, 0.3
 G0, K0 = E / (2 * (1 + NU)), E / (3 * (1 - 2 * NU))

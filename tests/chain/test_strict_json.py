@@ -1,6 +1,6 @@
 """Every JSON file the test suite wrote is strict JSON: no bare NaN or Infinity (Python writes them, strict
-parsers such as browsers' JSON.parse and jq refuse them). This module runs after the others (pytest
-collects tests/ in name order) and reads every *.json under the session's temporary folder."""
+parsers such as browsers' JSON.parse and jq refuse them). It runs after the others (tests/conftest.py
+puts it last) and reads every *.json under the session's temporary folder."""
 from __future__ import annotations
 
 import json

@@ -239,7 +239,7 @@ def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsy
     text = (tmp_path / "c_report" / "report.txt").read_text()
     assert "temperature hold-out: 263.15 K" in text and "ABOVE the target" in text
     # each temperature's folder is still an ordinary experiments folder (what `icebond coupling fit` does
-    # with one is tests/test_coupling_fit.py's): the fit of one temperature has no [temperature]
+    # with one is tests/coupling/test_coupling_fit.py's): the fit of one temperature has no [temperature]
     assert not is_temperature_set(tmp_path / "exp" / "T248.15K")
     assert "temperature" not in fit_experiments(tmp_path / "exp" / "T248.15K").card.to_dict()
 

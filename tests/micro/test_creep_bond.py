@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from icebond.micro.laws.creep_bond import (CreepBondParams, bond_energy, creep_bond_forces,
-                                   creep_bond_forces_reference, creep_relax)
+from creep_bond_reference import creep_bond_forces_reference
+from icebond.micro.laws.creep_bond import CreepBondParams, bond_energy, creep_bond_forces, creep_relax
 from icebond.micro.state import Bonds
 from random_bonds import random_bonds  # tests/random_bonds.py
 
@@ -451,7 +451,8 @@ def test_loaded_step_newton_within_its_stated_accuracy(m):
     1e4): the loaded step's |s| within the stated 1e-8 of |s|, the split to round-off (the twin's psi by
     expm1 / log1p: where the step ends in a near-cancellation, |s| << |d|, a psi off by round-off over y
     moved the twin's |s| by 4e-8)."""
-    from icebond.micro.laws.creep_bond import _creep_step_py, creep_normal, creep_thresholds
+    from creep_bond_reference import _creep_step_py
+    from icebond.micro.laws.creep_bond import creep_normal, creep_thresholds
 
     rng = np.random.default_rng(11)
     worst = 0.0

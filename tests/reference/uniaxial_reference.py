@@ -3,7 +3,7 @@
 plain Python floats and NumPy arrays, written without the kernels' shared helpers.
 
 It was ``macro/uniaxial.py`` until the integrators of macro and coupling became one (issue 12); the
-comparison is in ``tests/test_uniaxial_reference.py``.  The equations:
+comparison is in ``tests/macro/test_uniaxial_reference.py``.  The equations:
 
 Under uniaxial stress σ every card law reduces to two scalar channels plus a dashpot:
 

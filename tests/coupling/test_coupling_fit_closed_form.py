@@ -101,7 +101,7 @@ def write_closed_form_experiments(folder, points=150):
         (folder / e["name"]).mkdir()
         (folder / e["curve"]).write_text(files[e["name"]])
     (folder / "experiments.json").write_text(json.dumps({
-        "case": "closed-form Prony series (tests/test_coupling_fit_closed_form.py)",
+        "case": "closed-form Prony series (tests/coupling/test_coupling_fit_closed_form.py)",
         "case_sha256": hashlib.sha256(b"closed form").hexdigest(), "icebond_version": "test",
         "seeds": [0], "experiments": experiments}))
 

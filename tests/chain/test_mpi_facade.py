@@ -10,7 +10,7 @@ import pytest
 
 from icebond.micro.mpi import SERIAL, ranks, world
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_serial_stand_in_is_a_job_of_one_rank():

@@ -1,5 +1,5 @@
 """coupling.fit on synthetic experiments written by the law itself: recovery, hold-out, seeds, card, report.
-(Recovery from data no integrator of the code wrote: tests/test_coupling_fit_closed_form.py.)"""
+(Recovery from data no integrator of the code wrote: tests/coupling/test_coupling_fit_closed_form.py.)"""
 import json
 
 import numpy as np
@@ -10,7 +10,7 @@ from icebond.coupling.fit import FitError, fit_experiments, load_experiments, pr
 from icebond.coupling.law import relaxation_modulus
 from icebond.coupling.report import plot_fit
 from icebond.coupling.synthetic import write_synthetic_experiments
-from uniaxial_reference import reference_response  # tests/uniaxial_reference.py
+from uniaxial_reference import reference_response  # tests/reference/uniaxial_reference.py
 
 G, TAU = [0.25, 0.15, 0.2], [4e-4, 7e-3, 0.3]          # true times between the default grid's points
 TRUE = MaterialCard.from_dict({

@@ -28,7 +28,7 @@ for _n, _A in A_FOR_N.items():
         CARDS[f"prony-norton n={_n} a={_alpha}"] = {"law": "prony-norton", **BASE, "prony": PRONY,
                                                     "norton": _no}
 
-# norton-branches (tests/test_macro_branches.py has its own checks): relaxation times ~ s^(1-n)/a,
+# norton-branches (tests/macro/test_macro_branches.py has its own checks): relaxation times ~ s^(1-n)/a,
 # about 0.06 s and 6 s at strains ~1e-2, so Δt = 0.1 and 50 s span partial to complete relaxation
 for _n, _alpha in ((0.4, 0.4), (1.0, 0.0)):
     CARDS[f"norton-branches n={_n} a={_alpha}"] = {

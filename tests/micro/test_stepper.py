@@ -9,7 +9,8 @@ from icebond.micro.laws.creep_bond import CreepBondParams, _cos_sin, creep_bond_
 from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table
 from icebond.micro.simulation import Simulation, SimulationError
 from icebond.micro.state import Bonds, Particles, Walls
-from icebond.micro.stepper import leapfrog, leapfrog_reference
+from icebond.micro.stepper import leapfrog
+from stepper_reference import leapfrog_reference
 from icebond.micro.timestep import bond_critical_time, propose_time_step, rayleigh_time
 
 

@@ -99,7 +99,7 @@ def test_cli_run_writes_curve_summary_and_paraview_series(tmp_path):
 
 def test_modulus_of_the_bond_network_is_its_affine_estimate_and_contacts_stiffen_sand():
     """Young's modulus of the curve against the affine (Voigt) estimate of the bond network computed
-    from the packing alone (tests/affine_modulus.py).  Without contact forces between bonded particles
+    from the packing alone (tests/reference/affine_modulus.py).  Without contact forces between bonded particles
     the bonds alone carry the load (no other pair touches at 0.4 % strain): the affine estimate is
     their upper bound up to the end layers ((H/(H-2r))^2 = 1.31 at most here), non-affine relaxation
     and the little bond creep at 8 1/s lower it; measured E / E_aff = 0.978, 0.944, 0.984 for seeds

@@ -4,7 +4,7 @@ Closed forms and independent integrations: the Arrhenius shift against hand-comp
 own defining property (ln a_T linear in 1/T, through the reference), steady conduction in a thick
 cylinder against T(r) = T_a + (T_b - T_a) ln(r/a)/ln(b/a), a uniform temperature against the card whose
 rates were multiplied by a_T by hand, and Norton creep in a temperature gradient against the stationary
-radial solution of tests/radial_creep_reference.py (a 1-D quadrature, no FEM).
+radial solution of tests/reference/radial_creep_reference.py (a 1-D quadrature, no FEM).
 """
 import csv
 import dataclasses
@@ -325,7 +325,7 @@ def test_norton_tube_in_a_temperature_gradient_against_the_stationary_radial_sol
     """Thick tube a = 1, b = 2 m, p = 1 MPa, Norton n = 3, Arrhenius Q = 78 kJ/mol, -25 C inside, 0 C
     outside by steady conduction on the mesh (axisymmetric ring, u_z = 0: plane strain): A(r) varies 32x
     through the wall.  After 40 redistribution times of the coldest point the FEM is compared with the
-    stationary solution (tests/radial_creep_reference.py: 1-D quadrature, no FEM; for a uniform A it is
+    stationary solution (tests/reference/radial_creep_reference.py: 1-D quadrature, no FEM; for a uniform A it is
     the Odqvist field, checked here).  Measured: 8 P2 elements stresses 1.00 % of p, inner-wall rate
     0.18 %; 16 P2: 0.147 % and 0.013 % — discretisation error (6.8x and 14x per halving; the uniform
     tube of test_macro_tube gives 0.26 % at 8), the rest of the transient is below it.  Asserted with

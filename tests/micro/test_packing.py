@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from icebond.micro.neighbours import find_pairs
-from icebond.micro.packing import Box, Cylinder, Sphere, _FIRE, _relax_step, fire_state, generate_packing, relax_step_reference
+from icebond.micro.packing import Box, Cylinder, Sphere, _FIRE, _relax_step, fire_state, generate_packing
+from packing_reference import relax_step_reference
 
 SPECIMEN = Cylinder(diameter=10e-3, height=16e-3)  # paper Sec. 3.2
 TOL = 1e-7
