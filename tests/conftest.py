@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import io
 import os
+import shutil
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -48,3 +50,36 @@ def pytest_unconfigure(config):
 def pytest_collection_modifyitems(config, items):
     # tests/chain/test_strict_json.py reads every JSON file the other tests wrote: it runs last
     items.sort(key=lambda item: item.path.name == "test_strict_json.py")
+
+
+class QuickSet:
+    """A finished quick experiment set (`icebond coupling experiments --quick --seeds 1`)."""
+
+    # the two slower rate tests, in the order the farm runs them (slowest first: about 5 and 1.5 s here)
+    SLOW_RATE_RUNS = ("rate_0.8333_seed0", "rate_3.333_seed0")
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+
+    def copy_to(self, dst: Path, drop=(), index: bool = True) -> Path:
+        """Its runs at dst, less the runs named in drop (and the index experiments.json unless index):
+        a folder where an earlier invocation finished those runs, so a run of the same set skips them."""
+        shutil.copytree(self.folder, dst)
+        for name in drop:
+            shutil.rmtree(dst / "runs" / name)
+        if not index:
+            (dst / "experiments.json").unlink()
+        return dst
+
+
+@pytest.fixture(scope="session")
+def quick_set(tmp_path_factory) -> QuickSet:
+    """The quick experiment set with one packing seed, run once for the whole session: the chain tests
+    that run the same set (the experiments command, the pipeline, example 10) start from copies of its
+    finished runs, which the task farm skips (a run is matched by its case's sha256), and run only the
+    runs they drop."""
+    from icebond.coupling.experiments import run_experiments
+
+    out = tmp_path_factory.mktemp("quick_set") / "exp"
+    run_experiments(None, out, quick=True, seeds=1, progress=lambda s: None)
+    return QuickSet(out)

@@ -45,8 +45,11 @@ def test_02_bond_creep(tmp_path):
     assert r["t_star_s"] == pytest.approx((3.5e8 * 2e-3) ** 0.9 / (0.9 * 3.5e8 * 0.1))
 
 
-def test_10_multiscale_chain(tmp_path):
-    s = load("10_multiscale_chain").main(["--out", str(tmp_path), "--smoke", "--duration", "60",
+def test_10_multiscale_chain(tmp_path, quick_set):
+    # its experiments are the session's quick set (tests/conftest.py), finished there: the example's run
+    # of the set finds them and goes on to the fit and the shaft
+    quick_set.copy_to(tmp_path / "experiments", index=False)
+    s = load("10_multiscale_chain").main(["--out", str(tmp_path), "--smoke", "--seeds", "1", "--duration", "60",
                                           "--allow-extrapolation"])
     assert s["holdout_within_target"] and s["holdout_max_rms"] < 0.1
     assert (tmp_path / "card.toml").is_file() and (tmp_path / "shaft" / "convergence.csv").is_file()

@@ -1,9 +1,12 @@
 """`icebond pipeline`: the whole chain end to end, stage reuse, --from, config errors, --quiet, a real
 SIGINT during the experiments, the 2-rank job, and the HTML report as a browser shows it.
 
-One small pipeline (1 packing seed, coarse shaft mesh: about a minute on 2 cores) is run once for the
-module; the tests that re-run it work on copies of its folder (the stage hashes do not depend on where
-the folder is).
+One small pipeline (1 packing seed, coarse shaft mesh) is run once for the module; the tests that re-run
+it work on copies of its folder (the stage hashes do not depend on where the folder is). Its experiments
+stage goes on from the session's quick set (tests/conftest.py: the same runs, finished by an earlier
+invocation, as an interrupted pipeline leaves them; the report is the same as a pipeline that ran them,
+measured byte for byte), so the set runs once per session; the SIGINT and 2-rank tests run some of
+its runs again.
 """
 from __future__ import annotations
 
@@ -53,9 +56,20 @@ def config(tmp_path_factory) -> Path:
     return p
 
 
+def interrupted_experiments(quick_set, config: Path, out: Path, drop=()) -> None:
+    """out/.experiments.partial as an interrupted pipeline of `config` leaves it: the quick set's runs
+    less those in drop, under the experiments stage's inputs hash."""
+    from icebond.common.atomic import write_json
+
+    folder = quick_set.copy_to(out / ".experiments.partial", drop=drop, index=False)
+    write_json(folder / "stage_inputs.json",
+               {"stage": "experiments", "inputs_sha256": stage_hashes(read_config(config))["experiments"]})
+
+
 @pytest.fixture(scope="module")
-def base(tmp_path_factory, config) -> Path:
+def base(tmp_path_factory, config, quick_set) -> Path:
     out = tmp_path_factory.mktemp("pipeline") / "run"
+    interrupted_experiments(quick_set, config, out)
     assert pipeline.main([str(config), "--out", str(out), "--quiet"]) == 0
     return out
 
@@ -306,15 +320,17 @@ def test_quiet_prints_only_the_final_line(base, config, tmp_path):
     assert "[macro] running: its inputs changed" in log and log.rstrip().endswith(lines[0])
 
 
-def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_report(base, config, tmp_path):
+def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_report(base, config, tmp_path,
+                                                                                   quick_set):
     out = tmp_path / "run"
+    interrupted_experiments(quick_set, config, out, drop=quick_set.SLOW_RATE_RUNS)   # two rate tests to run
     p = subprocess.Popen(CLI + [str(config), "--out", str(out), "--quiet"], env=ENV, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     log = out / "log.txt"
     t_end = time.monotonic() + 240
-    # the first constant-rate test has finished, the second is under way
+    # the first of the two has finished (with the one an earlier run finished: 2 done), the second is under way
     while time.monotonic() < t_end and p.poll() is None:
-        if log.is_file() and "[batch] 1 done" in log.read_text():
+        if log.is_file() and "[batch] 2 done" in log.read_text():
             break
         time.sleep(0.1)
     time.sleep(0.5)
@@ -335,17 +351,25 @@ def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_repo
     assert result_part(out / "report.html") == result_part(base / "report.html")
 
 
-def test_two_ranks_farm_the_experiments_to_the_same_report(base, config, tmp_path):
+def test_two_ranks_farm_the_experiments_to_the_same_report(base, config, tmp_path, quick_set):
+    """The experiments stage interrupted with the rate tests and the creep tests left (5 of 8 runs), gone on
+    with on 2 ranks: the two ranks farm them, and fit and shaft follow, to the 1-rank report."""
     out = copy_of(base, tmp_path)
+    for name in ("experiments", "fit", "macro"):
+        shutil.rmtree(out / name)
+    creep = [d.name for d in (quick_set.folder / "runs").iterdir() if d.name.startswith("creep_")]
+    interrupted_experiments(quick_set, config, out, drop=list(quick_set.SLOW_RATE_RUNS) + creep)
     mpiexec = str(Path(sys.executable).parent / "mpiexec")
     if not Path(mpiexec).is_file():
         pytest.skip("no mpiexec next to the interpreter")
-    r = subprocess.run([mpiexec, "-n", "2"] + CLI + [str(config), "--out", str(out), "--from", "experiments"],
+    r = subprocess.run([mpiexec, "-n", "2"] + CLI + [str(config), "--out", str(out)],
                        env=ENV, capture_output=True, text=True, timeout=400)
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("icebond pipeline: ") == 1                # rank 0 alone prints
     assert "ran: experiments, fit, macro; reused: micro" in r.stdout
-    assert json.loads((out / "experiments" / "runs" / "batch.json").read_text())["ranks"] == 2
+    batch = json.loads((out / "experiments" / "runs" / "batch.json").read_text())
+    # runs/batch.json is the second phase's: the 3 creep tests run, the relaxation and confined tests kept
+    assert batch["ranks"] == 2 and batch["cases"] == 5 and batch["skipped_as_finished"] == 2
     assert result_part(out / "report.md") == result_part(base / "report.md")
 
 

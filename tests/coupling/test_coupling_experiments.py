@@ -6,9 +6,9 @@ import numpy as np
 from icebond.coupling.experiments import EXPERIMENT_HEADER, run_experiments
 
 
-def test_quick_experiment_set(tmp_path):
-    path = run_experiments(None, tmp_path, quick=True, seeds=1, progress=lambda s: None)
-    data = json.loads(path.read_text())
+def test_quick_experiment_set(quick_set, tmp_path):
+    folder = quick_set.folder     # run_experiments(None, folder, quick=True, seeds=1): tests/conftest.py
+    data = json.loads((folder / "experiments.json").read_text())
     assert data["failed"] == [] and data["seeds"] == [0]
     assert data["temperature_K"] == 263.15      # the default case: the bond's reference, the paper's -10 C
     kinds = [(e["kind"], e["confined"]) for e in data["experiments"]]
@@ -17,9 +17,9 @@ def test_quick_experiment_set(tmp_path):
     rates = sorted(e["strain_rate"] for e in data["experiments"] if e["kind"] == "rate" and not e["confined"])
     assert rates[-1] / rates[0] > 10
     for e in data["experiments"]:
-        lines = (tmp_path / e["curve"]).read_text().splitlines()
+        lines = (folder / e["curve"]).read_text().splitlines()
         assert lines[0] == ",".join(EXPERIMENT_HEADER)
-        c = np.genfromtxt(tmp_path / e["curve"], delimiter=",", names=True)
+        c = np.genfromtxt(folder / e["curve"], delimiter=",", names=True)
         assert np.all(np.isfinite(c["axial_stress_Pa"])) and len(c) > 50
         if e["kind"] == "creep":
             hold = c["time_s"] > e["ramp_time_s"] * 1.3
@@ -34,12 +34,18 @@ def test_quick_experiment_set(tmp_path):
             assert s[-1] < 0.9 * s[0]
         if e["confined"]:
             assert c["lateral_stress_Pa"][-1] > 0
-    # a second call finds every run finished and only rebuilds the index
-    again = json.loads(run_experiments(None, tmp_path, quick=True, seeds=1, progress=lambda s: None).read_text())
-    assert len(again["experiments"]) == len(data["experiments"])
+    # a second call finds every run finished and only rebuilds the index, the same
+    copy = quick_set.copy_to(tmp_path / "again", index=False)
+    lines = []
+    again = json.loads(run_experiments(None, copy, quick=True, seeds=1, progress=lines.append).read_text())
+    for n in (3, 5):   # phase 1 (the rate tests), phase 2 (the rest)
+        assert any(f"{n} of {n} cases finished in an earlier run: skipped" in line for line in lines), lines
+    assert again["experiments"] == data["experiments"]
 
 
-def test_ctrl_c_ends_the_experiments_with_one_line_and_a_rerun_goes_on(tmp_path):
+def test_ctrl_c_ends_the_experiments_with_one_line_and_a_rerun_goes_on(quick_set, tmp_path):
+    """Two rate tests left to run of a set another invocation half finished: a real SIGINT once the
+    first is done ends the command in one line; the rerun finishes the second and skips the rest."""
     import os
     import signal
     import subprocess
@@ -48,17 +54,17 @@ def test_ctrl_c_ends_the_experiments_with_one_line_and_a_rerun_goes_on(tmp_path)
 
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA_", "MPI"))}
     env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
-    out = tmp_path / "exp"
+    out = quick_set.copy_to(tmp_path / "exp", drop=quick_set.SLOW_RATE_RUNS, index=False)
     cmd = [sys.executable, "-m", "icebond.coupling.cli", "coupling", "experiments", "--quick", "--seeds", "1",
            "--out", str(out)]
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines, t_end = [], time.monotonic() + 240
-    while time.monotonic() < t_end:       # the first rate test has finished, the next is under way
+    while time.monotonic() < t_end:       # the first rate test left has finished, the next is under way
         line = p.stdout.readline()
         if not line:
             break
         lines.append(line)
-        if line.startswith("[batch] 1 done"):
+        if line.startswith("[batch] 2 done"):   # the one finished before, and the first of this run
             break
     time.sleep(0.5)
     assert p.poll() is None, lines
