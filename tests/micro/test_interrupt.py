@@ -1,13 +1,18 @@
-"""Ctrl-C (SIGINT) and SIGTERM sent to a real `icebond micro run` process, then `--restart`.
+"""Ctrl-C (SIGINT) and SIGTERM sent to a real run, then a restart.
 
 The time loop advances the state in place inside numba; a KeyboardInterrupt raised by Python's
 default handler right after the kernel returned (before the step counter and the wall-force sums
 caught up) left a checkpoint ahead of its own counter, and the restarted curve differed.
 micro/interrupt.py defers the signals to consistent points of the loop. The tests in
 test_compression.py raise KeyboardInterrupt from inside an operation, i.e. always at a consistent
-point, so they cannot see that bug: here a real signal lands wherever the process happens to be
-(almost always inside a numba call, which is where the old handler did the damage), and the
-restarted run must reproduce the uninterrupted one bit for bit.
+point, so they cannot see that bug: here a real signal lands wherever the run happens to be (almost
+always inside a numba call, which is where the old handler did the damage), and the restarted run
+must reproduce the uninterrupted one bit for bit.
+
+The scenarios run in this process: a thread sends the real signal to the process while the main
+thread steps (the handler runs in the main thread, wherever it is when the signal comes). One
+scenario sends them to a real `icebond micro run` process, for what only a process shows: the exit
+code, the one line on stderr, a second Ctrl-C landing in the interpreter's shutdown.
 """
 from __future__ import annotations
 
@@ -32,9 +37,9 @@ CLI = [sys.executable, "-m", "icebond.coupling.cli", "micro", "run"]
 # micro/cli.py: KeyboardInterrupt (interrupt.Interrupted is one, for SIGINT and SIGTERM alike) -> 130
 EXIT_INTERRUPTED = 130
 
-# sand at a quarter of the paper's size, high rate: 148 particles, ~24k steps to 1 % strain, about
-# 3.5-4 s of stepping on one core of the test machine (fixed and adaptive step alike)
-END_STRAIN = 0.01
+# sand at a quarter of the paper's size, high rate: 148 particles, ~12k steps to 0.5 % strain, about
+# 2 s of stepping on one core of the test machine (fixed and adaptive step alike)
+END_STRAIN = 0.005
 FRAMES = 10  # VTK frames over the run: frame 0 at step 0, frame k at k/FRAMES of the steps
 
 # summary.json keys that may differ between an uninterrupted and an interrupted+restarted run:
@@ -110,7 +115,7 @@ def test_handlers_are_restored_after_the_block_also_on_an_exception():
         assert type(exc.value) is KeyboardInterrupt
 
 
-# -- a real `icebond micro run` process ---------------------------------------------------------
+# -- runs, in this process and in a real `icebond micro run` process -------------------------------
 
 def _env() -> dict:
     env = dict(os.environ)
@@ -135,18 +140,16 @@ def _wait(proc: subprocess.Popen, what: str) -> tuple[int, str, str]:
     return proc.returncode, stdout, stderr
 
 
-def _wait_frame(proc: subprocess.Popen, out: Path, k: int, what: str) -> float:
+def _wait_frame(running, out: Path, k: int, what: str) -> float:
     """monotonic time at which VTK frame k appeared (written atomically: there means complete).
-    Frame 0 is written at step 0, right before the stepping starts."""
+    Frame 0 is written at step 0, right before the stepping starts. running() is False once the run ended."""
     path = out / "vtk" / f"particles_{k:05d}.vtp"
     t_end = time.monotonic() + HANG_S
     while not path.exists():
-        if proc.poll() is not None:
-            _, stderr = proc.communicate()
-            pytest.fail(f"{what}: exited with {proc.returncode} before writing {path.name}:\n{stderr[-3000:]}")
+        if not running():
+            raise RuntimeError(f"{what}: ended before writing {path.name}")
         if time.monotonic() > t_end:
-            proc.kill()
-            pytest.fail(f"{what}: no {path.name} after {HANG_S:.0f} s")
+            raise RuntimeError(f"{what}: no {path.name} after {HANG_S:.0f} s")
         time.sleep(0.002)
     return time.monotonic()
 
@@ -171,9 +174,8 @@ def _write_case(path: Path, control: str) -> Path:
 
 
 class Reference:
-    def __init__(self, control: str, case: Path, out: Path, stepping_s: float, steps: int, sources: str):
-        self.control, self.case, self.out, self.stepping_s, self.steps = control, case, out, stepping_s, steps
-        self.sources = sources
+    def __init__(self, control: str, case: Path, out: Path, steps: int, sources: str):
+        self.control, self.case, self.out, self.steps, self.sources = control, case, out, steps, sources
 
 
 def _sources_digest() -> str:
@@ -188,7 +190,7 @@ def _sources_digest() -> str:
 
 @pytest.fixture(scope="module")
 def references(tmp_path_factory):
-    """control -> the uninterrupted run of the case (made on first use, once per module)."""
+    """control -> the uninterrupted run of the case (made on first use, once per module, in this process)."""
     made: dict[str, Reference] = {}
 
     def get(control: str) -> Reference:
@@ -199,27 +201,22 @@ def references(tmp_path_factory):
     return get
 
 
-def _reference(control: str, base: Path) -> Reference:
-    """The uninterrupted run, and how long its stepping took (first frame to exit)."""
-    from icebond.micro.case import CaseError
+def _run_here(case_path: Path, out: Path, restart: bool = False):
+    from icebond.micro import compression
+    from icebond.micro.case import load_case
 
-    try:
-        case = _write_case(base / "case.toml", control)
-    except (CaseError, AttributeError, TypeError) as exc:  # a tree without the adaptive step
-        if control == "adaptive":
-            pytest.skip(f"[loading] time_step_control = 'adaptive' not accepted by this tree: {exc}")
-        raise
+    return compression.run(load_case(case_path), out=out, progress=False, restart=restart)
+
+
+def _reference(control: str, base: Path) -> Reference:
+    case = _write_case(base / "case.toml", control)
     out = base / "ref"
     sources = _sources_digest()
-    proc = _start(case, out)
-    t0 = _wait_frame(proc, out, 0, "reference run")
-    rc, _, stderr = _wait(proc, "reference run")
-    stepping = time.monotonic() - t0
-    assert rc == 0, f"reference run failed ({rc}):\n{stderr[-3000:]}"
+    _run_here(case, out)
     s = _summary(out)
     assert s["completed"] is True and not (out / "checkpoint.npz").exists()
     assert s["time_step_control"] == control
-    return Reference(control, case, out, stepping, s["steps"], sources)
+    return Reference(control, case, out, s["steps"], sources)
 
 
 def _frames(out: Path) -> list[str]:
@@ -283,62 +280,77 @@ SCENARIOS = {
     "sigint-25%": ([signal.SIGINT], 0.0, 0.25),
     "sigint-45%": ([signal.SIGINT], 0.0, 0.45),
     "sigint-75%": ([signal.SIGINT], 0.0, 0.75),
-    # both inside one numba call (each lasts up to CALL_SECONDS = 0.25 s): one record, one Interrupted
+    # both inside one numba call (each lasts up to CALL_SECONDS = 0.25 s), or sent together by the thread
+    # of this process: one record, one Interrupted
     "double-sigint-35%": ([signal.SIGINT, signal.SIGINT], 0.002, 0.35),
     # as a person presses it: the second one comes after the run has wound down and written its files
     "double-sigint-slow-55%": ([signal.SIGINT, signal.SIGINT], 0.25, 0.55),
     "sigterm-65%": ([signal.SIGTERM], 0.0, 0.65),
 }
-# the adaptive step: three moments too, one per kind of signal (the ~90 s budget of this file)
+# the adaptive step: three moments too, one per kind of signal
 ADAPTIVE_SCENARIOS = ["sigint-25%", "double-sigint-35%", "sigterm-65%"]
+# sent to a real process: a second Ctrl-C after the run has ended needs an interpreter to shut down
+PROCESS_SCENARIO = "double-sigint-slow-55%"
 
 
-def _send_at(proc: subprocess.Popen, out: Path, fraction: float, signals: list, gap: float, what: str) -> dict:
+def _send_at(running, send, out: Path, fraction: float, signals: list, gap: float, what: str) -> dict:
     """Send the signals when the run is `fraction` through its steps: the VTK frames (FRAMES over the
     run, frame k at k/FRAMES of the steps) tell how far it is and how fast it goes now, so a machine
     busier or idler than during the reference run still gets the signal well inside the run."""
-    t0 = _wait_frame(proc, out, 0, what)
+    t0 = _wait_frame(running, out, 0, what)
     k = max(1, int(fraction * FRAMES))
-    tk = _wait_frame(proc, out, k, what)
+    tk = _wait_frame(running, out, k, what)
     per_frame = (tk - t0) / k
     time.sleep(max(0.0, tk + (fraction * FRAMES - k) * per_frame - time.monotonic()))
-    alive = proc.poll() is None
+    alive = running()
     sent = []
     for j, s in enumerate(signals):
-        if j:
+        if j and gap >= 0.01:
+            # a gap below 10 ms is sent without one: this thread keeps the interpreter, so the main thread
+            # takes up both signals at once, as a process does after a numba call they both fell into
             time.sleep(gap)
-        if proc.poll() is None:
-            proc.send_signal(s)
+        if running():
+            send(s)
             sent.append(signal.Signals(s).name)
     return {"alive": alive, "sent": sent, "at_s": time.monotonic() - t0,
             "stepping_s": (tk - t0) / (k / FRAMES)}
 
 
-@pytest.mark.parametrize("control,scenario", [("fixed", k) for k in SCENARIOS]
-                         + [("adaptive", k) for k in ADAPTIVE_SCENARIOS])
-def test_a_real_signal_then_restart_reproduces_the_uninterrupted_run(references, control, scenario, tmp_path):
-    signals, gap, fraction = SCENARIOS[scenario]
-    ref = references(control)
-    out = tmp_path / "run"
-    proc = _start(ref.case, out)
-    sent = _send_at(proc, out, fraction, signals, gap, f"{scenario}: run")
-    rc, stdout, stderr = _wait(proc, f"{scenario}: interrupted run")
-    how = (f"{scenario}: {sent['sent']} at {sent['at_s']:.2f} s after the first frame (this run's stepping "
-           f"~{sent['stepping_s']:.2f} s, the reference's {ref.stepping_s:.2f} s); exit code {rc}\n"
-           f"stdout:\n{stdout[-2000:]}\nstderr:\n{stderr[-3000:]}")
-    # a signal that came too late must not let the test pass on an uninterrupted run
-    assert sent["alive"] and sent["sent"], f"the run had ended before the signal: {how}"
-    if gap < 0.1:
-        assert len(sent["sent"]) == len(signals), how
-    expected = {EXIT_INTERRUPTED}
-    if gap >= 0.1:
-        # the run has stopped, written its files and returned 130 before the second Ctrl-C, which
-        # then lands in the interpreter's shutdown (default handlers again) and ends the process by
-        # SIGINT: a shell shows $? = 130 for both
-        expected.add(-signal.SIGINT)
-    assert rc in expected, f"expected exit code {sorted(expected)}: {how}"
-    assert "icebond micro: interrupted; results so far are written" in stderr, how
-    assert "Traceback" not in stderr, how
+def _interrupt_here(case: Path, out: Path, signals: list, gap: float, fraction: float, what: str) -> dict:
+    """Run the case in this process while a thread sends it the real signals; returns what was sent."""
+    import threading
+
+    done = threading.Event()
+    got: dict = {}
+
+    def sender():
+        try:
+            got.update(_send_at(lambda: not done.is_set(), lambda s: os.kill(os.getpid(), s), out, fraction,
+                                signals, gap, what))
+        except RuntimeError as exc:
+            got["error"] = str(exc)
+
+    thread = threading.Thread(target=sender)
+    # the whole run inside one deferred block: a signal that came after the run's own block ended is
+    # recorded here too, never pytest's KeyboardInterrupt
+    with deferred_interrupts():
+        thread.start()
+        try:
+            _run_here(case, out)
+            got["raised"] = None
+        except Interrupted as exc:
+            got["raised"] = str(exc)
+        finally:
+            done.set()
+            thread.join()
+        got["late"] = pending()
+        if got["late"]:   # forget it: the test fails on it, the session goes on
+            with pytest.raises(Interrupted):
+                raise_if_pending()
+    return got
+
+
+def _check_interrupted_then_restarted(ref: Reference, out: Path, fraction: float, how: str, restart) -> None:
     assert (out / "checkpoint.npz").is_file(), f"no checkpoint.npz after the signal: {how}"
     s = _summary(out)
     assert s["completed"] is False, how
@@ -347,20 +359,62 @@ def test_a_real_signal_then_restart_reproduces_the_uninterrupted_run(references,
     # started afresh would write frame 0 again, and would reproduce the reference without resuming)
     before = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (out / "vtk").glob("*.vtp")}
     assert f"particles_{int(fraction * FRAMES):05d}.vtp" in before
-
-    proc = _start(ref.case, out, restart=True)
-    rc, stdout, stderr = _wait(proc, f"{scenario}: restarted run")
-    assert rc == 0, f"{scenario}: restart failed ({rc}):\n{stderr[-3000:]}"
+    restart()
     assert not (out / "checkpoint.npz").exists()
     assert _summary(out)["completed"] is True
     rewritten = [n for n, v in before.items()
                  if ((out / "vtk" / n).stat().st_ino, (out / "vtk" / n).stat().st_mtime_ns) != v]
-    assert not rewritten, (f"{scenario}: --restart rewrote {rewritten} of the interrupted run: it did not go on "
-                           "from checkpoint.npz")
-    if _sources_digest() != ref.sources:
-        pytest.fail("micro/ changed while this test ran (an edit elsewhere in the tree): the reference run "
-                    "and this one ran different code, so the comparison means nothing; run the test again")
+    assert not rewritten, f"--restart rewrote {rewritten} of the interrupted run: it did not go on from checkpoint.npz"
     for name in CSV_FILES:
         _assert_same_csv(ref.out, out, name)
     _assert_same_summary(ref.out, out)
     _assert_same_vtk(ref.out, out)
+
+
+@pytest.mark.parametrize("control,scenario", [("fixed", k) for k in SCENARIOS if k != PROCESS_SCENARIO]
+                         + [("adaptive", k) for k in ADAPTIVE_SCENARIOS])
+def test_a_real_signal_then_restart_reproduces_the_uninterrupted_run(references, control, scenario, tmp_path):
+    signals, gap, fraction = SCENARIOS[scenario]
+    ref = references(control)
+    out = tmp_path / "run"
+    got = _interrupt_here(ref.case, out, signals, gap, fraction, f"{scenario}: run")
+    how = (f"{scenario}: {got.get('sent')} at {got.get('at_s', 0):.2f} s after the first frame (this run's "
+           f"stepping ~{got.get('stepping_s', 0):.2f} s); raised {got.get('raised')!r}; {got.get('error', '')}")
+    # a signal that came too late must not let the test pass on an uninterrupted run
+    assert "error" not in got and got["alive"] and got["sent"] and not got["late"], f"the run had ended: {how}"
+    assert len(got["sent"]) == len(signals), how
+    # both signals of a double press inside one numba call are one record: one Interrupted, of the first
+    assert got["raised"] == f"signal {got['sent'][0]}", how
+    _check_interrupted_then_restarted(ref, out, fraction, how, lambda: _run_here(ref.case, out, restart=True))
+
+
+def test_ctrl_c_twice_on_a_real_process_then_restart_reproduces_the_uninterrupted_run(references, tmp_path):
+    """As a person presses it: the second Ctrl-C comes after the run has wound down and written its files."""
+    signals, gap, fraction = SCENARIOS[PROCESS_SCENARIO]
+    ref = references("fixed")
+    out = tmp_path / "run"
+    proc = _start(ref.case, out)
+    try:
+        sent = _send_at(lambda: proc.poll() is None, proc.send_signal, out, fraction, signals, gap, "run")
+    except RuntimeError as exc:
+        _, stderr = proc.communicate()
+        pytest.fail(f"{exc} (exit code {proc.returncode}):\n{stderr[-3000:]}")
+    rc, stdout, stderr = _wait(proc, "interrupted run")
+    how = (f"{sent['sent']} at {sent['at_s']:.2f} s after the first frame (stepping ~{sent['stepping_s']:.2f} s); "
+           f"exit code {rc}\nstdout:\n{stdout[-2000:]}\nstderr:\n{stderr[-3000:]}")
+    assert sent["alive"] and sent["sent"], f"the run had ended before the signal: {how}"
+    # the run has stopped, written its files and returned 130 before the second Ctrl-C, which then lands
+    # in the interpreter's shutdown (default handlers again) and ends the process by SIGINT: a shell
+    # shows $? = 130 for both
+    assert rc in {EXIT_INTERRUPTED, -signal.SIGINT}, how
+    assert "icebond micro: interrupted; results so far are written" in stderr, how
+    assert "Traceback" not in stderr, how
+
+    def restart():
+        rc, _, stderr = _wait(_start(ref.case, out, restart=True), "restarted run")
+        assert rc == 0, f"restart failed ({rc}):\n{stderr[-3000:]}"
+        if _sources_digest() != ref.sources:
+            pytest.fail("micro/ changed while this test ran (an edit elsewhere in the tree): the reference run "
+                        "and this one ran different code, so the comparison means nothing; run the test again")
+
+    _check_interrupted_then_restarted(ref, out, fraction, how, restart)
