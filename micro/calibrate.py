@@ -746,7 +746,9 @@ def summarise(cfg: CalibrationConfig, history: list, out: Path, seconds: float) 
                       "tempered to the target effective sample size (sigma >= 1), weights / proposal density, "
                       "Gaussian-mixture resampling; statistics of the last iteration's weighted samples",
             "misfit": "sum of squared normalised residuals (micro/calibrate.py docstring)",
-            "config": cfg.source, "config_sha256": cfg.digest(), "wall_seconds": seconds}
+            "config": cfg.source, "config_sha256": cfg.digest(),
+            # the iterations' own times, summed: a rerun on a finished calibration only rewrites the outputs
+            "wall_seconds": sum(st["wall_seconds"] for st in history), "wall_seconds_this_invocation": seconds}
 
 
 def write_outputs(cfg: CalibrationConfig, result: dict, history: list, out: Path) -> None:
@@ -791,5 +793,6 @@ def main_calibrate(args) -> int:
     if world().is_root:
         best = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {json.dumps(v)}" for k, v in res["best"].items())
         print(f"icebond micro calibrate: {res['runs']} runs ({len(res['failed_runs'])} failed) in "
-              f"{res['wall_seconds']:.0f} s; best {best}; {Path(args.out) / 'calibration.json'}")
+              f"{res['wall_seconds']:.0f} s ({res['wall_seconds_this_invocation']:.0f} s in this invocation); "
+              f"best {best}; {Path(args.out) / 'calibration.json'}")
     return 0

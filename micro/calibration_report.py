@@ -132,6 +132,52 @@ def fig_misfit(history: list, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+def _bounds(t) -> str:
+    if t.value is not None:
+        return f"{t.value:.4g} ± {t.std:.3g}"
+    return f"[{'' if t.min is None else f'{t.min:.4g}'}, {'' if t.max is None else f'{t.max:.4g}'}]"
+
+
+def _number(x) -> str:
+    return "undefined" if x is None or not np.isfinite(x) else f"{x:.4g}"
+
+
+def best_against_targets(cfg, result: dict, out: Path) -> list[tuple[str, str, str, float, float]]:
+    """The best sample against every target: (what, target, the run's value, residual, share of the misfit),
+    in the order of the residual vector (each test's targets, its class, its curve, then the relations);
+    values are means over the seeds. Empty when one of its runs cannot be read."""
+    from .calibrate import read_run, run_name, sample_residuals
+
+    b = result["best_sample"]
+    r = sample_residuals(cfg, out / "runs", b["iteration"], b["sample"])
+    if r is None:
+        return []
+    runs = {}
+    for test in cfg.tests:
+        runs[test.name] = [read_run(out / "runs" / run_name(b["iteration"], b["sample"], test.name, seed, cfg.seeds))
+                           for seed in range(cfg.seeds)]
+
+    def mean_of(test: str, key: str):
+        v = [got[0].get(key) for got in runs[test]]
+        return None if any(x is None for x in v) else float(np.mean(v))
+    rows = []
+    for test in cfg.tests:
+        for t in test.targets:
+            rows.append((f"`{test.name}` {t.key}", _bounds(t), _number(mean_of(test.name, t.key))))
+        if test.behaviour:
+            shown = sorted({str(got[0].get("behaviour")) for got in runs[test.name]})
+            rows.append((f"`{test.name}` class", " or ".join(test.behaviour), " / ".join(shown)))
+        if test.curve is not None:
+            rows.append((f"`{test.name}` curve", f"RMS within {test.curve_std:g} of its peak", "see figure"))
+    for rel in cfg.relations:
+        a, c = mean_of(rel.tests[0], rel.key), mean_of(rel.tests[1], rel.key)
+        ratio = None if a is None or c is None or c == 0 else a / c
+        rows.append((f"relation `{rel.name}` ({rel.key} {rel.tests[0]} / {rel.tests[1]})", _bounds(rel.target),
+                     _number(ratio)))
+    total = float(np.sum(r ** 2))
+    return [(*row, float(ri), float(ri ** 2 / total) if total > 0 else 0.0) for row, ri in zip(rows, r)]
+
+
 def write_report(cfg, result: dict, history: list, out: Path) -> Path:
     figs = out / "figures"
     paths = [fig_posterior(cfg, history, result, figs / "posterior.png"),
@@ -155,6 +201,12 @@ def write_report(cfg, result: dict, history: list, out: Path) -> Path:
     for it in result["iterations"]:
         lines.append(f"| {it['iteration'] + 1} | {it['samples']} | {it['failed']} | {it['ess']:.2f} | "
                      f"{it['sigma']:.3g} | {it['best_misfit']:.4g} | {it['wall_seconds']:.0f} |")
+    against = best_against_targets(cfg, result, out)
+    if against:
+        lines += ["", f"The best sample against every target (misfit {result['best_sample']['misfit']:.4g}; "
+                  "a residual of 0 meets its target, the misfit is the sum of the squares):", "",
+                  "| target | wanted | best sample | residual | misfit share |", "|---|---|---|---|---|"]
+        lines += [f"| {what} | {want} | {got} | {ri:.3g} | {share:.0%} |" for what, want, got, ri, share in against]
     lines += ["", "Tests (targets; the best sample's runs in `runs/iter"
               f"{result['best_sample']['iteration']:02d}/s{result['best_sample']['sample']:03d}_*`):", ""]
     for t in cfg.tests:

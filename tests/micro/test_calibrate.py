@@ -117,6 +117,31 @@ def test_a_restart_keeps_finished_runs_and_gives_the_same_result(truth, tmp_path
 
 
 @needs_grainlearning
+def test_a_finished_calibration_run_again_rewrites_its_report_and_keeps_its_wall_time(truth, tmp_path):
+    """A second run on a finished folder runs nothing: calibration.json keeps the iterations' summed time
+    (not the seconds the rerun took), and report.md (regenerated) holds the best sample against its target."""
+    cfg, out, peak = truth
+    again = tmp_path / "again"
+    shutil.copytree(out, again)
+    (again / "report.md").unlink()
+    before = json.loads((out / "calibration.json").read_text())
+    runs = sorted(p.stat().st_mtime_ns for p in (again / "runs").rglob("summary.json"))
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(again)]) == 0
+    after = json.loads((again / "calibration.json").read_text())
+    assert after["wall_seconds"] == before["wall_seconds"] > 10 * after["wall_seconds_this_invocation"]
+    assert sorted(p.stat().st_mtime_ns for p in (again / "runs").rglob("summary.json")) == runs
+    report = (again / "report.md").read_text()
+    best = after["best_sample"]
+    with open(again / "runs" / f"iter{best['iteration']:02d}" / f"s{best['sample']:03d}_pe" / "summary.json") as fh:
+        got = json.load(fh)["peak_stress_Pa"]
+    row = next(line for line in report.splitlines() if line.startswith("| `pe` peak_stress_Pa |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == f"{peak:.4g} ± {0.05 * peak:.3g}" and cells[2] == f"{got:.4g}"
+    assert float(cells[3]) == pytest.approx((got - peak) / (0.05 * peak), rel=1e-2, abs=1e-3)
+    assert cells[4] == ("100%" if got != peak else "0%")
+
+
+@needs_grainlearning
 def test_failed_runs_get_zero_weight_and_the_calibration_goes_on(tmp_path, capsys):
     """A fixed step far beyond the stable one blows the run up: those samples are recorded as failed,
     weigh nothing, and the stable ones carry the posterior."""
