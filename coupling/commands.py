@@ -67,11 +67,20 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--time-scale", type=float, default=1.0,
                    help="real seconds per micro second (200 for the paper's accelerated punch): the card's "
                         "times are stretched and its rates shrunk by this factor (default 1: micro time)")
-    f.add_argument("--law", choices=("norton-branches", "prony-norton"), default="norton-branches",
-                   help="law to fit: a spring in parallel with a dictionary of Norton branches, each with "
-                        "its own exponents (default), or a Prony series in series with one strain-hardening "
-                        "Norton dashpot")
+    f.add_argument("--law", type=_fit_law_name, default="norton-branches", metavar="LAW",
+                   help="law to fit: norton-branches, a spring in parallel with a dictionary of Norton branches, "
+                        "each with its own exponents (default), prony-norton, a Prony series in series with one "
+                        "strain-hardening Norton dashpot, or a plug-in law's name (an icebond.card_laws entry point)")
     return ap
+
+
+def _fit_law_name(name: str) -> str:
+    from .fit_common import law_fit_names
+
+    names = law_fit_names()
+    if name not in names:
+        raise argparse.ArgumentTypeError(f"invalid choice: {name!r} (choose from {', '.join(names)})")
+    return name
 
 
 def main(argv: list[str] | None = None) -> int:

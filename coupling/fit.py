@@ -39,15 +39,19 @@ from icebond.macro.card import MaterialCard
 from .data import (HEADER, LEVEL_KEY, Experiment, ExperimentSet, FitError, group_label, is_number, level_name,
                    load_experiments, read_curve)
 from .fit_branches import BranchesFit, BranchParams
-from .fit_common import (LATERAL_WEIGHT, PREDICTION_SUBSTEPS, LawFit, elastic_ratios, fit_strength, plain,
-                         tau_grid)
-from .fit_prony_norton import Params, PronyNortonFit
+from .fit_common import (LATERAL_WEIGHT, LAW_FITS, PREDICTION_SUBSTEPS, LawFit, elastic_ratios, fit_strength,
+                         law_fit, law_fit_names, plain, register_law_fit, tau_grid)
+from .fit_prony_norton import Params
 from .law import BRANCHES, PathResponse
 from .validation import (CREEP_TIME_FRACTION, HOLDOUT_TARGET, creep_time_check, experiment_error, holdout_table,
                          lateral_error, predict, provenance, select_holdout, uncertainty, validity_ranges)
 
-LAW_FITS: dict[str, type[LawFit]] = {"prony-norton": PronyNortonFit, BRANCHES: BranchesFit}
-LAWS = tuple(LAW_FITS)
+
+
+def __getattr__(name):
+    if name == "LAWS":      # the laws that can be fitted, plug-ins included (law_fit_names)
+        return law_fit_names()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass
@@ -67,6 +71,7 @@ class FitResult:
     tau_grid: np.ndarray
     diagnostics: dict = field(default_factory=dict)
     folder: Path = Path(".")
+    fit_law: str = BRANCHES                     # the name of the law fit (LAW_FITS) that made it
 
     @property
     def seed_cards(self) -> dict[int, MaterialCard]:
@@ -78,7 +83,7 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
                     lateral_range: float = 1.0, law: str = BRANCHES) -> FitResult:
     """Fit the law to the experiments in ``folder`` (see the module docstring and coupling/README.md).
 
-    ``law``: a name of LAW_FITS: "norton-branches" (default, :mod:`coupling.fit_branches`;
+    ``law``: a name of LAW_FITS (plug-ins: :func:`coupling.fit_common.register_law_fit`): "norton-branches" (default, :mod:`coupling.fit_branches`;
     ``n_prony``, ``times``, ``per_decade`` and ``refine`` are then not used) or "prony-norton"
     (:mod:`coupling.fit_prony_norton`).
 
@@ -144,7 +149,7 @@ def fit_experiment_set(data: ExperimentSet, holdout=None, n_prony: int | None = 
              "holdout": hold, "validity": validity, "provenance": prov}
     card = pooled.card(plain(extra), source="fit")
     return FitResult(card, pooled, seed_params, unc, fit_errors, hold, validity, prov, data.experiments,
-                     predictions, taus, diag, data.folder)
+                     predictions, taus, diag, data.folder, law)
 
 
 def fit_law(experiments: list[Experiment], n_prony: int | None = None, *, times=None, per_decade: int = 2,
@@ -165,8 +170,7 @@ def _law_fit(fitted, folder: Path, n_prony, times, per_decade, refine, lateral_r
     """The options and the fitted experiments checked, and the law's fit built on them (with its τ grid)."""
     if not (is_number(lateral_range) and 0.0 < lateral_range <= 1.0):
         raise FitError(f"lateral_range = {lateral_range!r}: expected a fraction of the peak in (0, 1]")
-    if law not in LAWS:
-        raise FitError(f"law = {law!r}: expected one of {', '.join(LAWS)}")
+    fit_class = law_fit(law)
     if refine is None:
         refine = times is None
     if not any(e.control == "strain" for e in fitted):
@@ -183,7 +187,7 @@ def _law_fit(fitted, folder: Path, n_prony, times, per_decade, refine, lateral_r
         taus = np.sort(taus)
     else:
         taus = tau_grid(fitted, n_prony, per_decade)
-    return LAW_FITS[law](fitted, taus, refine=refine, lateral_range=lateral_range), taus
+    return fit_class(fitted, taus, refine=refine, lateral_range=lateral_range), taus
 
 
 def write_card(result: FitResult, path) -> list[Path]:
@@ -200,8 +204,10 @@ def write_json(path, data) -> Path:
     return _write_json(path, plain(data))
 
 
-__all__ = ["FitError", "FitResult", "Experiment", "ExperimentSet", "Params", "BranchParams", "LawFit",
-           "LAW_FITS", "LAWS", "fit_experiment_set", "fit_experiments", "fit_law", "write_card", "write_json", "load_experiments", "read_curve",
+# LAWS comes from the module __getattr__ above
+__all__ = ["FitError", "FitResult", "Experiment", "ExperimentSet", "Params", "BranchParams", "LawFit",  # noqa: F822
+           "LAW_FITS", "LAWS", "law_fit", "law_fit_names", "register_law_fit", "fit_experiment_set", "fit_experiments",
+           "fit_law", "write_card", "write_json", "load_experiments", "read_curve",
            "select_holdout", "tau_grid", "predict", "experiment_error", "lateral_error", "creep_time_check",
            "fit_strength", "elastic_ratios", "group_label", "level_name", "HEADER", "LEVEL_KEY",
            "HOLDOUT_TARGET", "CREEP_TIME_FRACTION", "PREDICTION_SUBSTEPS", "LATERAL_WEIGHT"]

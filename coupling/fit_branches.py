@@ -32,7 +32,7 @@ from scipy.optimize import least_squares, nnls
 from icebond.macro.card import MaterialCard, compact_per_branch
 
 from .data import Experiment, at_rest, resolution
-from .fit_common import (LawFit, finish_card, initial_nu, lateral_strain_rows, nnls_moduli, residual_scale,
+from .fit_common import (register_law_fit, LawFit, finish_card, initial_nu, lateral_strain_rows, nnls_moduli, residual_scale,
                          seed_and_bound_notes)
 from .law import BRANCHES, branch_responses
 
@@ -325,3 +325,31 @@ class BranchesFit(LawFit):
 
     def diagnostics(self, pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
         return _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, self.lateral_range)
+
+    @staticmethod
+    def spectrum_panel(ax, result) -> None:
+        """The branch moduli against 1/a_i, one colour per exponent n (the dictionary's branches share rates)."""
+        p = result.params
+        for s, sp in sorted(result.seed_params.items()):
+            keep = sp.weights > 0
+            ax.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}", color="0.6")
+        keep = p.weights > 0
+        for j, n in enumerate(np.unique(p.n[keep])):
+            sel = keep & (p.n == n)
+            ax.vlines(p.times[sel], 0, p.weights[sel], color=f"C{j}", lw=2)
+            ax.plot(p.times[sel], p.weights[sel], "s", color=f"C{j}", label=f"card, n = {n:g}")
+        ax.set_xscale("log")
+        ax.set_xlabel("branch time 1/a_i / s (at unit strain, p = 1)")
+        ax.set_ylabel("weight g_i")
+        ax.set_title(f"spectrum: g_inf = {1 - p.weights.sum():.3f}", fontsize=10)
+
+    @staticmethod
+    def summary_lines(card) -> list[str]:
+        lines = ["  branches (n, alpha, rate a_i / (1/s): weight)"]
+        ns, alphas = card.branches.exponents
+        for n, al, a, g in sorted(zip(ns, alphas, card.branches.rates, card.branches.weights)):
+            lines.append(f"    n = {n:<5g} alpha = {al:<5g} a = {a:<10.4g} {g:.4g}")
+        return lines
+
+
+register_law_fit(BranchesFit)

@@ -2,10 +2,11 @@
 the strength, the card of a parameter set, and the small interface every law's fit implements.
 
 :class:`LawFit` is that interface: :mod:`coupling.fit` picks one implementation by the card's law name
-(:data:`coupling.fit.LAW_FITS`: :class:`coupling.fit_prony_norton.PronyNortonFit`,
-:class:`coupling.fit_branches.BranchesFit`) and from then on asks it, never the law name, for what
-differs between the laws: the fit of one set of experiments, the law's entries of ``[validity]``,
-``[provenance]`` and ``[uncertainty]``, and the diagnostics.  Everything else of a fit (loading, hold-out,
+(:data:`LAW_FITS`: :class:`coupling.fit_prony_norton.PronyNortonFit`,
+:class:`coupling.fit_branches.BranchesFit`, and a plug-in's, :func:`register_law_fit`) and from then on
+asks it, never the law name, for what differs between the laws: the fit of one set of experiments, the
+law's entries of ``[validity]``, ``[provenance]`` and ``[uncertainty]``, the diagnostics, and its panel
+and lines in the fit's report.  Everything else of a fit (loading, hold-out,
 strength, seeds, errors, the card's tables) is the same for every law.
 """
 from __future__ import annotations
@@ -63,6 +64,66 @@ class LawFit:
                     seed_params: dict) -> dict:
         """Consistency checks that are not parameters (report.json ``diagnostics``)."""
         raise NotImplementedError
+
+    @staticmethod
+    def spectrum_panel(ax, result) -> None:
+        """The report's panel of the fitted spectrum (spectrum.png, left): here the parameter sets'
+        ``weights`` against their ``times``, the card's and every seed's."""
+        p = result.params
+        for s, sp in sorted(result.seed_params.items()):
+            keep = sp.weights > 0
+            ax.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}")
+        keep = p.weights > 0
+        ax.vlines(p.times[keep], 0, p.weights[keep], color="k", lw=2)
+        ax.plot(p.times[keep], p.weights[keep], "ks", label="card (all seeds)")
+        ax.set_xscale("log")
+        ax.set_xlabel("relaxation time τ_i / s")
+        ax.set_ylabel("weight g_i")
+        ax.set_title(f"spectrum: g_inf = {1 - p.weights.sum():.3f}", fontsize=10)
+
+    @staticmethod
+    def summary_lines(card) -> list[str]:
+        """The law's own lines of report.txt below the parameter table (its tables' lists)."""
+        return []
+
+
+# -- the fits by card law name (a plug-in registers its own: register_law_fit) ----------------------
+LAW_FITS: dict[str, type[LawFit]] = {}
+
+
+def register_law_fit(fit: type[LawFit]) -> type[LawFit]:
+    """Add the fit of a card law (``fit.law``: a registered card law, :mod:`icebond.macro.laws.registry`)."""
+    from icebond.macro.laws import law_names
+
+    if not (isinstance(fit, type) and issubclass(fit, LawFit)):
+        raise TypeError(f"register_law_fit: expected a LawFit subclass, got {fit!r}")
+    if fit.law not in law_names():
+        raise ValueError(f"register_law_fit: {fit.__name__}.law = {fit.law!r} is not a registered card law "
+                         "(register_card_law first)")
+    if fit.law in LAW_FITS and LAW_FITS[fit.law] is not fit:
+        raise ValueError(f"a fit of law {fit.law!r} is already registered ({LAW_FITS[fit.law].__name__})")
+    LAW_FITS[fit.law] = fit
+    return fit
+
+
+def law_fit_names() -> tuple[str, ...]:
+    """The laws that can be fitted (the package's own fits and the plug-ins of installed distributions
+    loaded: each registers when its module is imported)."""
+    from icebond.macro.laws import law_names
+
+    from . import fit_branches, fit_prony_norton  # noqa: F401
+
+    law_names()
+    return tuple(LAW_FITS)
+
+
+def law_fit(name: str) -> type[LawFit]:
+    if name not in LAW_FITS:
+        law_fit_names()
+    try:
+        return LAW_FITS[name]
+    except (KeyError, TypeError):
+        raise FitError(f"law = {name!r}: expected one of {', '.join(LAW_FITS)}") from None
 
 
 def tau_grid(experiments: list[Experiment], n_prony: int | None = None, per_decade: int = 2) -> np.ndarray:

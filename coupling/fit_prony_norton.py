@@ -37,7 +37,7 @@ from icebond.macro.card import MaterialCard
 from icebond.macro.uniaxial_kernels import integrate
 
 from .data import Experiment, at_rest, from_rest
-from .fit_common import (PREDICTION_SUBSTEPS, LawFit, elastic_ratios, finish_card, initial_nu,
+from .fit_common import (register_law_fit, PREDICTION_SUBSTEPS, LawFit, elastic_ratios, finish_card, initial_nu,
                          lateral_strain_rows, nnls_moduli, residual_scale, seed_and_bound_notes)
 from .law import unit_responses
 
@@ -576,3 +576,13 @@ class PronyNortonFit(LawFit):
     def diagnostics(self, pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
         return _diagnostics(pooled, fitted, self.taus, self.norton, self.sigma_ref, strength_note, seed_notes,
                             seed_params, self.lateral_range)
+
+    @staticmethod
+    def summary_lines(card) -> list[str]:
+        if card.prony is None:
+            return []
+        return ["  prony times / s       " + " ".join(f"{t:.4g}" for t in card.prony.times),
+                "  prony weights         " + " ".join(f"{g:.4g}" for g in card.prony.shear_weights)]
+
+
+register_law_fit(PronyNortonFit)

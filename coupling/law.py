@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from icebond.macro import uniaxial_kernels as kernels
+from icebond.macro.laws import card_law
 from icebond.macro.uniaxial import control_history, integrate_path
 
 BRANCHES = "norton-branches"
@@ -79,20 +80,14 @@ def unit_responses(t, x, taus) -> np.ndarray:
 
 
 def relaxation_modulus(card, t, strain: float = 0.01) -> np.ndarray:
-    """Uniaxial relaxation modulus E(t) of the card (closed form, valid when the bulk spectrum is the
-    shear spectrum, as in the cards the fit writes; otherwise use :func:`simulate` with a strain step).
-    A norton-branches card is nonlinear: its σ(t)/ε after a jump to ``strain``, integrated (64 steps
-    per sample interval)."""
+    """Uniaxial relaxation modulus E(t) of the card: its law's closed form where it has one (the Prony
+    family: valid when the bulk spectrum is the shear spectrum, as in the cards the fit writes;
+    otherwise use :func:`simulate` with a strain step), else (norton-branches, nonlinear; a plug-in law)
+    its σ(t)/ε after a jump to ``strain``, integrated (64 steps per sample interval)."""
     t = np.asarray(t, dtype=float)
-    if card.law == BRANCHES:
-        tt = np.concatenate([[0.0], t])
-        r = simulate(card, tt, strain=np.full(tt.size, strain), substeps=64)
-        return r.axial_stress[1:] / strain
-    pr = card.prony
-    if pr is None:
-        return np.full_like(t, card.elastic.youngs_modulus)
-    g = np.asarray(pr.shear_weights)
-    tau = np.asarray(pr.times)
-    return card.elastic.youngs_modulus * (1.0 - g.sum() + (g[:, None] * np.exp(-t[None, :] / tau[:, None]))
-                                          .sum(axis=0))
-
+    closed = card_law(card.law).relaxation_modulus
+    if closed is not None:
+        return closed(card, t)
+    tt = np.concatenate([[0.0], t])
+    r = simulate(card, tt, strain=np.full(tt.size, strain), substeps=64)
+    return r.axial_stress[1:] / strain

@@ -95,11 +95,11 @@ def _experiments_keys():
 
 
 def _fit_keys():
-    from .fit import LAWS
+    from .fit_common import law_fit_names
     from .timescale import PAPER_TIME_SCALE
 
     return [
-        Key("law", str, "norton-branches", _choice(LAWS), "the law fitted"),
+        Key("law", str, "norton-branches", _choice(law_fit_names()), "the law fitted"),
         Key("time_scale", float, PAPER_TIME_SCALE, _positive, "real seconds per micro second"),
     ]
 

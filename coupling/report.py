@@ -27,7 +27,10 @@ from icebond.common.atomic import atomic_path, write_text
 
 from .data import group_label, level_name
 from .fit import FitResult, write_json
-from .law import BRANCHES, relaxation_modulus
+from icebond.macro.laws import card_law
+
+from .fit_common import law_fit
+from .law import relaxation_modulus
 
 _PARAM_LABELS = {"youngs_modulus": "E", "poisson": "ν", "creep_rate_at_sigma_ref": "ε̇(σ_ref)",
                  "n": "n", "hardening": "α", "sigma_0": "σ_0", "k": "k"}
@@ -117,26 +120,10 @@ def _spectrum_figure(result: FitResult) -> Figure:
     fig = Figure(figsize=(10.0, 4.2), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     p = result.params
-    branches = p.law == BRANCHES
-    for s, sp in sorted(result.seed_params.items()):
-        keep = sp.weights > 0
-        ax1.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}",
-                 **({"color": "0.6"} if branches else {}))
-    keep = p.weights > 0
-    if branches:   # the dictionary's branches share rates: one colour per exponent n
-        for j, n in enumerate(np.unique(p.n[keep])):
-            sel = keep & (p.n == n)
-            ax1.vlines(p.times[sel], 0, p.weights[sel], color=f"C{j}", lw=2)
-            ax1.plot(p.times[sel], p.weights[sel], "s", color=f"C{j}", label=f"card, n = {n:g}")
-    else:
-        ax1.vlines(p.times[keep], 0, p.weights[keep], color="k", lw=2)
-        ax1.plot(p.times[keep], p.weights[keep], "ks", label="card (all seeds)")
-    ax1.set_xscale("log")
-    ax1.set_xlabel("branch time 1/a_i / s (at unit strain, p = 1)" if branches else "relaxation time τ_i / s")
-    ax1.set_ylabel("weight g_i")
-    ax1.set_title(f"spectrum: g_inf = {1 - p.weights.sum():.3f}", fontsize=10)
+    law_fit(result.fit_law).spectrum_panel(ax1, result)
     ax1.grid(alpha=0.3)
     ax1.legend(fontsize=7)
+    nonlinear = card_law(result.card.law).relaxation_modulus is None
     lo, hi = result.validity["time_s"]
     t = np.geomspace(max(lo, 1e-12) / 3, hi * 3, 300)
     for s, sp in sorted(result.seed_params.items()):
@@ -146,7 +133,7 @@ def _spectrum_figure(result: FitResult) -> Figure:
     ax2.set_xscale("log")
     ax2.set_xlabel("time / s")
     ax2.set_ylabel("E(t) / E0")
-    ax2.set_title(f"relaxation modulus{' after a 1 % strain step (nonlinear law)' if branches else ''}"
+    ax2.set_title(f"relaxation modulus{' after a 1 % strain step (nonlinear law)' if nonlinear else ''}"
                   f"\nE0 = {p.youngs_modulus / 1e6:.4g} MPa", fontsize=10)
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7)
@@ -224,14 +211,7 @@ def summary_text(result: FitResult) -> str:
     for key, val in p.flat().items():
         sd = std.get(key)
         lines.append(f"  {key:<24}{val:>12.5g}  {'' if sd is None else f'{sd:10.3g}'}")
-    if c.prony is not None:
-        lines.append("  prony times / s       " + " ".join(f"{t:.4g}" for t in c.prony.times))
-        lines.append("  prony weights         " + " ".join(f"{g:.4g}" for g in c.prony.shear_weights))
-    if c.branches is not None:
-        lines.append("  branches (n, alpha, rate a_i / (1/s): weight)")
-        ns, alphas = c.branches.exponents
-        for n, al, a, g in sorted(zip(ns, alphas, c.branches.rates, c.branches.weights)):
-            lines.append(f"    n = {n:<5g} alpha = {al:<5g} a = {a:<10.4g} {g:.4g}")
+    lines += law_fit(result.fit_law).summary_lines(c)
     lines += ["", "fit error (relative RMS; stress/peak, creep: strain/final)"]
     for name, err in sorted(result.fit_errors.items()):
         lines.append(f"  {name:<40}{100 * err:8.3f} %")

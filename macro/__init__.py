@@ -35,7 +35,7 @@ _LAZY = {
     "Problem": "solver", "Simulation": "solver", "Controls": "solver", "Output": "solver",
     "ConvergenceError": "solver",
     "VTKSeries": "output", "Projector": "output",
-    "law_from_card": "laws", "REGISTRY": "laws",
+    "law_from_card": "laws", "card_law": "laws", "register_card_law": "laws", "register_card_table": "laws",
     "ShaftModel": "shaft", "run_shaft": "shaft", "SiloModel": "silo", "run_silo": "silo",
     "load_model": "model", "run_model": "model", "ModelError": "model",
     "meshes": None, "closed_forms": None, "design": None, "tensor": None, "thermal": None,

@@ -31,7 +31,7 @@ from . import closed_forms, design, meshes, temperature, thermal
 from icebond.common.atomic import write_json
 from icebond.common.constants import MELTING_POINT
 from .discretisation import Discretisation
-from .laws import law_from_card
+from .laws import card_law, law_from_card
 from .loads import Dirichlet, LoadSet, Pressure
 from .output import Projector, VTKSeries, plot_curves, write_csv
 from .solver import Controls, Output, Problem, Simulation
@@ -201,15 +201,16 @@ def radial_profile(problem, state, model: ShaftModel, npts: int = 41) -> dict:
 def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
     a, b, p, t = model.inner_radius, model.outer_radius, model.pressure, model.duration
     E, nu = card.elastic.youngs_modulus, card.elastic.poisson
-    no = card.norton
-    A, n, alpha = (no.A, no.n, no.hardening) if no is not None else (0.0, 1.0, 0.0)
+    law = card_law(card.law)
+    own = law.norton(card) if law.norton is not None else None    # the card's own dashpot: exact
+    A, n, alpha = own if own is not None else (0.0, 1.0, 0.0)
     u_allow = model.allowable_convergence or 0.01 * a
     out = {"inner_radius_m": a, "outer_radius_m": b, "thickness_m": b - a, "pressure_Pa": p,
            "duration_s": t, "allowable_convergence_m": u_allow,
            "fem_convergence_m": fem_convergence}
-    if card.branches is not None and p > 0 and t > 0:
-        # no closed form for the branches: Vyalov's procedure, an equivalent power-hardening law
-        # fitted to the card's own creep curves
+    if own is None and law.creeps and p > 0 and t > 0:
+        # no closed form for this law (norton-branches, a plug-in): Vyalov's procedure, an equivalent
+        # power-hardening law fitted to the card's own creep curves
         eq = design.equivalent_hardening_law(card, p, t)
         A, n, alpha = eq["A"], eq["n"], eq["hardening"]
         out["equivalent_creep_law"] = eq
@@ -222,9 +223,9 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
         out.update({"design_rate_per_s": rate, "design_strength_Pa": sigma,
                     "lame_clapeyron_thickness_m": design.lame_clapeyron_thickness(a, p, sigma),
                     "domke_thickness_m": design.domke_thickness(a, p, sigma)})
-    if no is not None and alpha == 0.0:
+    if own is not None and alpha == 0.0:
         out["steady_convergence_rate_m_per_s"] = closed_forms.norton_tube_convergence_rate(a, b, p, A, n)
-    elif no is not None:
+    elif own is not None:
         # strain hardening has no steady rate: the stationary solution's creep and its (decaying,
         # ∝ t^(-α/(1+α))) rate at the end of the period
         u_cr = float(closed_forms.norton_tube_creep_convergence(a, b, p, A, n, t, alpha))

@@ -115,18 +115,15 @@ def to_table(t: TemperatureParams) -> dict:
 
 
 def scale_rates(card, a: float):
-    """The card with every rate × a (relaxation times / a, Norton A, branch rates and strength rate_0
-    × a), everything else kept: the law in reduced time ξ = a t.  The one implementation of this scaling
-    (coupling's shift factors and its micro-to-real time conversion use it too)."""
-    prony = card.prony
-    if prony is not None:
-        prony = replace(prony, times=tuple(t / a for t in prony.times),
-                        bulk_times=None if prony.bulk_times is None else tuple(t / a for t in prony.bulk_times))
-    norton = None if card.norton is None else replace(card.norton, A=card.norton.A * a)
-    branches = None if card.branches is None else replace(card.branches,
-                                                          rates=tuple(r * a for r in card.branches.rates))
+    """The card with every rate × a (each law table's own rates, :attr:`macro.laws.CardTable.rates`:
+    relaxation times / a, Norton A, branch rates; and the strength's rate_0 × a), everything else kept:
+    the law in reduced time ξ = a t.  The one implementation of this scaling (coupling's shift factors
+    and its micro-to-real time conversion use it too)."""
+    from .laws import TABLES
+
+    tables = {name: TABLES[name].scale_rates(p, a) for name, p in card.tables.items()}
     strength = None if card.strength is None else replace(card.strength, rate_0=card.strength.rate_0 * a)
-    return replace(card, prony=prony, norton=norton, branches=branches, strength=strength)
+    return replace(card, tables=tables, strength=strength)
 
 
 def shifted(card, a: float):

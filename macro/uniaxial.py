@@ -99,13 +99,79 @@ def control_history(caller: str, times, strain, stress, substeps):
     return t, ctrl, int(substeps)
 
 
+def integrate_prony_norton(card, t, ctrl, stress_control: bool, confined: bool, substeps: int) -> np.ndarray:
+    """The 1D kernel of the laws elastic, prony, norton and prony-norton (their registry entries')."""
+    return kernels.integrate(t, ctrl, stress_control, bool(confined), *law_arrays(card), substeps)
+
+
+def integrate_branches(card, t, ctrl, stress_control: bool, confined: bool, substeps: int) -> np.ndarray:
+    """The 1D kernel of norton-branches (its registry entry's)."""
+    return kernels.integrate_branches(t, ctrl, stress_control, bool(confined), *branch_arrays(card), substeps)
+
+
+POINT_LAW_TOL = 1e-12      # Newton on the free strains of a path: relative to the card's modulus x strain
+
+
+def integrate_point_law(card, t, ctrl, stress_control: bool, confined: bool, substeps: int) -> np.ndarray:
+    """Any card law along a path through its 3D quadrature-point law (the registry's ``point_law``), for
+    a law without a 1D kernel of its own: one point, strain (ε_a, ε_r, ε_r, 0, 0, 0) in the law's Voigt
+    order, the free strains found by Newton with the law's consistent tangent at every step (unconfined:
+    the lateral stress 0; stress control: the axial stress the control value).  Slow (NumPy, one
+    point), exact to the Newton tolerance: the built-in laws' kernels agree with it (test)."""
+    from .laws import init_history, law_from_card
+
+    law = law_from_card(card)
+    history = init_history(law, (1,))
+    modulus = card.elastic.youngs_modulus
+    free = ([0] if stress_control else []) + ([] if confined else [1])   # 0: axial, 1: lateral strain
+    out = np.zeros((5, t.size))
+    strain = [0.0, 0.0]                 # axial, lateral
+    prev_t, prev_c = t[0], 0.0
+
+    def at(x):
+        eps = np.zeros((6, 1))
+        eps[0, 0] = x[0]
+        eps[1, 0] = eps[2, 0] = x[1]
+        return eps
+    for k in range(t.size):
+        n_sub = 1 if k == 0 else substeps
+        for j in range(1, n_sub + 1):
+            c = prev_c + (ctrl[k] - prev_c) * j / n_sub
+            dt = 0.0 if k == 0 else (t[k] - prev_t) / n_sub
+            if not stress_control:
+                strain[0] = c
+            for _ in range(60):
+                upd = law.update(at(strain), history, dt)
+                if not free:
+                    break
+                res = np.array([upd.stress[0, 0] - c if i == 0 else upd.stress[1, 0] for i in free])
+                size = max(abs(strain[0]), abs(strain[1]), abs(c) / modulus if stress_control else 0.0)
+                if np.max(np.abs(res)) <= POINT_LAW_TOL * modulus * size:
+                    break
+                # d(σ_a, σ_r)/d(ε_a, ε_r): the lateral strain moves components 1 and 2 together
+                jac = np.array([[upd.tangent[row, 0, 0] if col == 0 else upd.tangent[row, 1, 0] + upd.tangent[row, 2, 0]
+                                 for col in free] for row in free])
+                for i, d in zip(free, np.linalg.solve(jac, -res)):
+                    strain[i] += d
+            else:
+                raise RuntimeError(f"integrate_point_law: law {card.law!r}: Newton on the free strains did not "
+                                   f"converge at t = {prev_t + (t[k] - prev_t) * j / n_sub:g} s")
+            history = upd.history
+        prev_t, prev_c = t[k], ctrl[k]
+        cr = history.get("eps_cr")
+        out[:, k] = (strain[0], upd.stress[0, 0], strain[1], upd.stress[1, 0], 0.0 if cr is None else cr[0, 0])
+    return out
+
+
 def integrate_path(card, t, ctrl, stress_control: bool, confined: bool, substeps: int) -> np.ndarray:
     """The card's law on one path for checked arrays (:func:`control_history`): rows axial strain, axial
-    stress, radial strain, lateral stress, axial creep strain at the samples (tension positive)."""
-    if card.law == "norton-branches":
-        return kernels.integrate_branches(t, ctrl, stress_control, bool(confined), *branch_arrays(card),
-                                          substeps)
-    return kernels.integrate(t, ctrl, stress_control, bool(confined), *law_arrays(card), substeps)
+    stress, radial strain, lateral stress, axial creep strain at the samples (tension positive).  The law's
+    own 1D kernel (its registry entry), else its point law driven along the path."""
+    from .laws import card_law
+
+    law = card_law(card.law)
+    run = law.integrate if law.integrate is not None else integrate_point_law
+    return run(card, t, ctrl, bool(stress_control), bool(confined), substeps)
 
 
 def uniaxial_response(card, times, strain=None, stress=None, substeps: int = 1) -> UniaxialResponse:

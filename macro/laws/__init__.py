@@ -1,22 +1,24 @@
-"""Constitutive laws at quadrature points, chosen by the card's ``law`` name (one law per file)."""
+"""Constitutive laws of the material card, one law per file, each with its parameter tables and its
+registry entry (:mod:`macro.laws.registry`: :func:`card_law` by the card's ``law`` name)."""
 from __future__ import annotations
 
-from .base import LawUpdate, creep_strain, equivalent_creep_strain, init_history
-from .elastic import Elastic
-from .norton import Norton
-from .norton_branches import NortonBranches
-from .prony import Prony
+# the registration order is the order of the tables on a card and of the laws in messages
+from .elastic import Elastic                     # noqa: I001
+from .prony import Prony, PronyParams
+from .norton import Norton, NortonParams
 from .prony_norton import PronyNorton
-
-REGISTRY = {"elastic": Elastic, "prony": Prony, "norton": Norton, "prony-norton": PronyNorton,
-            "norton-branches": NortonBranches}
-
+from .norton_branches import BranchesParams, NortonBranches, compact_per_branch, per_branch
+from .base import LawUpdate, creep_strain, equivalent_creep_strain, init_history
+from .registry import (TABLES, CardError, CardLaw, CardTable, card_law, law_names, register_card_law,
+                       register_card_table)
 
 def law_from_card(card):
     """The quadrature-point law for a :class:`macro.card.MaterialCard`."""
-    return REGISTRY[card.law].from_card(card)
+    return card_law(card.law).point_law(card)
 
 
-__all__ = ["REGISTRY", "law_from_card", "LawUpdate", "init_history", "creep_strain",
-           "equivalent_creep_strain", "Elastic", "Prony", "Norton", "PronyNorton",
-           "NortonBranches"]
+__all__ = ["TABLES", "law_from_card", "card_law", "law_names", "register_card_law",
+           "register_card_table", "CardLaw", "CardTable", "CardError", "LawUpdate", "init_history",
+           "creep_strain", "equivalent_creep_strain", "Elastic", "Prony", "Norton", "PronyNorton",
+           "NortonBranches", "PronyParams", "NortonParams", "BranchesParams", "per_branch",
+           "compact_per_branch"]

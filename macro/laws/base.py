@@ -46,6 +46,18 @@ def equivalent_creep_strain(history: dict, point_shape) -> np.ndarray:
     return history["p_cr"] if "p_cr" in history else np.zeros(point_shape)
 
 
+def relaxation_modulus(card, t) -> np.ndarray:
+    """E(t) of a card of the Prony family (its shear spectrum; the cards the fit writes have the bulk
+    spectrum equal to it), E constant without [prony]; a Norton dashpot's creep is not in it."""
+    pr = card.prony
+    if pr is None:
+        return np.full_like(t, card.elastic.youngs_modulus)
+    g = np.asarray(pr.shear_weights)
+    tau = np.asarray(pr.times)
+    return card.elastic.youngs_modulus * (1.0 - g.sum() + (g[:, None] * np.exp(-t[None, :] / tau[:, None]))
+                                          .sum(axis=0))
+
+
 def hardening_increment(dH, p_old, alpha: float):
     """Δp = p_new - p_old and p_new^(-α) for the hardening variable H = p^(1+α)/(1+α) advanced by ΔH.
 

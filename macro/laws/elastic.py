@@ -6,7 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tensor
-from .base import LawUpdate
+from .base import LawUpdate, relaxation_modulus
+from .registry import CardLaw, kernel, register_card_law
 
 
 @dataclass(frozen=True)
@@ -28,3 +29,8 @@ class Elastic:
         stress = np.einsum("ij,j...->i...", c, eps)
         return LawUpdate(stress, np.broadcast_to(c.reshape(6, 6, *([1] * len(pts))), (6, 6, *pts)),
                          {}, np.zeros(pts))
+
+
+LAW = register_card_law(CardLaw("elastic", (), Elastic.from_card, integrate=kernel("integrate_prony_norton"),
+                                relaxation_modulus=relaxation_modulus, creeps=False, in_package=True,
+                                doc="isotropic linear elasticity"))

@@ -13,12 +13,54 @@ History: ``eps_cr`` creep strain (6,), ``p_cr`` accumulated equivalent creep str
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import tensor
-from .base import LawUpdate, j2_stress_and_tangent
+from .base import LawUpdate, j2_stress_and_tangent, relaxation_modulus
+from .registry import (CardLaw, CardTable, fail, finite_positive, kernel, number, register_card_law,
+                       register_card_table, take)
+
+
+@dataclass(frozen=True)
+class NortonParams:
+    """[norton]: the strain-hardening J2 dashpot ṗ = A q^n p^(-α)."""
+    A: float                  # Pa^-n s^-1
+    n: float                  # stress exponent, > 0
+    hardening: float = 0.0    # α in ṗ = A q^n p^(-α), >= 0
+
+
+def _read(no: dict, source: str) -> NortonParams:
+    take(no, "norton", source, required=("A", "n"), optional=("hardening",))
+    return NortonParams(number(no, "norton.A", source), number(no, "norton.n", source),
+                        number(no, "norton.hardening", source) if "hardening" in no else 0.0)
+
+
+def _write(p: NortonParams) -> dict:
+    out = {"A": p.A, "n": p.n}
+    if p.hardening != 0.0:  # old cards (no hardening) round-trip unchanged
+        out["hardening"] = p.hardening
+    return out
+
+
+def _check(p: NortonParams, source: str) -> None:
+    finite_positive(source, "norton.A", p.A)
+    if not math.isfinite(p.n) or p.n <= 0.0:
+        fail(source, "norton.n", p.n, "a finite stress exponent n > 0")
+    finite_positive(source, "norton.hardening", p.hardening, strict=False)
+
+
+TABLE = register_card_table(CardTable(
+    "norton", NortonParams, _read, _write, _check, lambda p, a: replace(p, A=p.A * a), rates=("A",),
+    doc="A (Pa^-n/s), n [, hardening]: the J2 dashpot p' = A q^n p^-hardening"))
+
+
+def own_dashpot(card) -> tuple[float, float, float]:
+    """(A, n, α) of the card's [norton] dashpot: the shaft's closed forms hold for it exactly."""
+    return card.norton.A, card.norton.n, card.norton.hardening
 
 
 @dataclass(frozen=True)
@@ -45,3 +87,8 @@ class Norton:
             K, G, eps, s_trial, 0.0, dt * self.A, self.n, history["p_cr"], self.hardening)
         new = {"eps_cr": history["eps_cr"] + deps_cr, "p_cr": history["p_cr"] + dp}
         return LawUpdate(stress, tangent, new, dp)
+
+
+LAW = register_card_law(CardLaw("norton", ("norton",), Norton.from_card, integrate=kernel("integrate_prony_norton"),
+                                relaxation_modulus=relaxation_modulus, norton=own_dashpot, in_package=True,
+                                doc="elasticity in series with a strain-hardening J2 Norton dashpot"))

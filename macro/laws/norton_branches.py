@@ -38,13 +38,92 @@ the branch ensemble; both 0 without branch stiffness).  ``creep_increment`` is t
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import tensor
-from ..card import per_branch
 from .base import LawUpdate, hardening_increment, j2_return
+from .registry import (CardError, CardLaw, CardTable, check_series, fail, finite_positive, kernel,
+                       number_or_numbers, numbers, register_card_law, register_card_table, take)
+
+
+def per_branch(value, m: int, what: str = "value") -> tuple[float, ...]:
+    """One float per branch: a number is every branch's, a sequence must have one entry per branch."""
+    if isinstance(value, (tuple, list, np.ndarray)):
+        out = tuple(float(v) for v in value)
+        if len(out) != m:
+            raise ValueError(f"{what} has {len(out)} entries for {m} branches")
+        return out
+    return (float(value),) * m
+
+
+def compact_per_branch(values):
+    """A per-branch sequence as one number when every branch has the same value (old cards round-trip)."""
+    if not isinstance(values, (tuple, list, np.ndarray)):
+        return float(values)
+    v = [float(x) for x in values]
+    return v[0] if v and all(x == v[0] for x in v) else v
+
+
+@dataclass(frozen=True)
+class BranchesParams:
+    """Maxwell branches of the ``norton-branches`` law: branch i is a spring E_i = weights[i]·E in
+    series with the dashpot ṗ_i = rates[i] |s_i|^n_i p_i^(-α_i) (s_i the branch's elastic strain).
+    ``n`` and ``hardening`` are one number for every branch or a tuple with one per weight."""
+    weights: tuple[float, ...]
+    rates: tuple[float, ...]  # a_i, 1/s
+    n: float | tuple[float, ...]                # exponent(s), > 0
+    hardening: float | tuple[float, ...] = 0.0  # α >= 0
+
+    @property
+    def infinity(self) -> float:
+        """E_inf / E = 1 - Σ weights (the equilibrium spring)."""
+        return 1.0 - sum(self.weights)
+
+    @property
+    def exponents(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(n_i, α_i) of every branch, one entry per weight."""
+        m = len(self.weights)
+        return per_branch(self.n, m, "branches.n"), per_branch(self.hardening, m, "branches.hardening")
+
+
+def _read(br: dict, source: str) -> BranchesParams:
+    take(br, "branches", source, required=("weights", "rates", "n"), optional=("hardening",))
+    return BranchesParams(
+        numbers(br, "branches.weights", source), numbers(br, "branches.rates", source),
+        number_or_numbers(br, "branches.n", source),
+        number_or_numbers(br, "branches.hardening", source) if "hardening" in br else 0.0)
+
+
+def _write(b: BranchesParams) -> dict:
+    out = {"weights": list(b.weights), "rates": list(b.rates), "n": compact_per_branch(b.n)}
+    if any(a != 0.0 for a in b.exponents[1]):
+        out["hardening"] = compact_per_branch(b.hardening)
+    return out
+
+
+def _check(b: BranchesParams, source: str) -> None:
+    check_series(source, "branches.weights", b.weights, "branches.rates", b.rates, per="rate")
+    for key in ("n", "hardening"):
+        value = getattr(b, key)
+        if isinstance(value, tuple) and len(value) != len(b.weights):
+            raise CardError(f"{source}: branches.{key} has {len(value)} entries but branches.weights "
+                            f"has {len(b.weights)}: expected one number, or one per weight")
+    ns, alphas = b.exponents
+    for i, n in enumerate(ns):
+        if not math.isfinite(n) or n <= 0.0:
+            fail(source, "branches.n" + (f"[{i}]" if isinstance(b.n, tuple) else ""), n, "a finite exponent n > 0")
+    for i, a in enumerate(alphas):
+        finite_positive(source, "branches.hardening" + (f"[{i}]" if isinstance(b.hardening, tuple) else ""),
+                        a, strict=False)
+
+
+TABLE = register_card_table(CardTable(
+    "branches", BranchesParams, _read, _write, _check,
+    lambda b, a: replace(b, rates=tuple(r * a for r in b.rates)), rates=("rates",),
+    doc="weights, rates (1/s), n [, hardening]: Maxwell branches with power-law dashpots"))
 
 
 @dataclass(frozen=True)
@@ -126,3 +205,9 @@ class NortonBranches:
             eps_cr, p_cr = np.zeros_like(eps), np.zeros(pts)
         new = {"eps": eps.copy(), "s": s_new, "p": p_new, "eps_cr": eps_cr, "p_cr": p_cr}
         return LawUpdate(stress, tangent, new, dp_mean)
+
+
+LAW = register_card_law(CardLaw("norton-branches", ("branches",), NortonBranches.from_card,
+                                integrate=kernel("integrate_branches"), in_package=True,
+                                doc="a spring in parallel with Maxwell branches whose dashpots are "
+                                    "strain-hardening power laws"))

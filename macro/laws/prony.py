@@ -15,12 +15,69 @@ volumetric internal variables.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import tensor
-from .base import LawUpdate
+from .base import LawUpdate, relaxation_modulus
+from .registry import (CardError, CardLaw, CardTable, check_series, kernel, numbers, register_card_law,
+                       register_card_table, take)
+
+
+@dataclass(frozen=True)
+class PronyParams:
+    """[prony]: G(t)/G0 = g_inf + Σ g_i exp(-t/τ_i), the bulk modulus likewise when bulk_* are given."""
+    shear_weights: tuple[float, ...]
+    times: tuple[float, ...]
+    bulk_weights: tuple[float, ...] | None = None
+    bulk_times: tuple[float, ...] | None = None
+
+    @property
+    def shear_infinity(self) -> float:
+        return 1.0 - sum(self.shear_weights)
+
+    @property
+    def bulk_infinity(self) -> float:
+        return 1.0 - sum(self.bulk_weights or ())
+
+
+def _read(pr: dict, source: str) -> PronyParams:
+    take(pr, "prony", source, required=("shear_weights", "times"), optional=("bulk_weights", "bulk_times"))
+    if ("bulk_weights" in pr) != ("bulk_times" in pr):
+        missing = "bulk_times" if "bulk_weights" in pr else "bulk_weights"
+        raise CardError(f"{source}: prony.{missing} is missing; bulk_weights and bulk_times come together")
+    return PronyParams(numbers(pr, "prony.shear_weights", source), numbers(pr, "prony.times", source),
+                       numbers(pr, "prony.bulk_weights", source) if "bulk_weights" in pr else None,
+                       numbers(pr, "prony.bulk_times", source) if "bulk_times" in pr else None)
+
+
+def _write(p: PronyParams) -> dict:
+    out = {"shear_weights": list(p.shear_weights), "times": list(p.times)}
+    if p.bulk_weights is not None:
+        out["bulk_weights"] = list(p.bulk_weights)
+        out["bulk_times"] = list(p.bulk_times)
+    return out
+
+
+def _check(p: PronyParams, source: str) -> None:
+    check_series(source, "prony.shear_weights", p.shear_weights, "prony.times", p.times)
+    if (p.bulk_weights is None) != (p.bulk_times is None):
+        raise CardError(f"{source}: prony.bulk_weights and prony.bulk_times come together")
+    if p.bulk_weights is not None:
+        check_series(source, "prony.bulk_weights", p.bulk_weights, "prony.bulk_times", p.bulk_times)
+
+
+def _scale_rates(p: PronyParams, a: float) -> PronyParams:
+    return replace(p, times=tuple(t / a for t in p.times),
+                   bulk_times=None if p.bulk_times is None else tuple(t / a for t in p.bulk_times))
+
+
+TABLE = register_card_table(CardTable(
+    "prony", PronyParams, _read, _write, _check, _scale_rates, rates=("times", "bulk_times"),
+    doc="shear_weights, times (s) [, bulk_weights, bulk_times]: G(t)/G0 = g_inf + sum g_i exp(-t/tau_i)"))
+
+
 
 
 def relaxation_coefficients(times: np.ndarray, dt):
@@ -119,3 +176,8 @@ class Prony:
                "h": self.shear.advance(dt, history["h"], e_old, e_new),
                "hb": self.bulk.advance(dt, history["hb"], th_old, th_new)}
         return LawUpdate(stress, tensor.isotropic_tangent(k_alg, g_alg, pts), new, np.zeros(pts))
+
+
+LAW = register_card_law(CardLaw("prony", ("prony",), Prony.from_card, integrate=kernel("integrate_prony_norton"),
+                                relaxation_modulus=relaxation_modulus, creeps=False, in_package=True,
+                                doc="generalised Maxwell solid (Prony series), linear viscoelastic"))

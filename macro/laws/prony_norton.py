@@ -20,8 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import tensor
-from .base import LawUpdate, j2_stress_and_tangent
+from .base import LawUpdate, j2_stress_and_tangent, relaxation_modulus
+from .norton import own_dashpot
 from .prony import RelaxingModulus, shear_and_bulk
+from .registry import CardLaw, kernel, register_card_law
 
 
 @dataclass(frozen=True)
@@ -55,3 +57,9 @@ class PronyNorton:
                "h": self.shear.advance(dt, history["h"], e_ve_old, e_ve_new),
                "hb": self.bulk.advance(dt, history["hb"], th_old, th_new)}
         return LawUpdate(stress, tangent, new, dp)
+
+
+LAW = register_card_law(CardLaw("prony-norton", ("prony", "norton"), PronyNorton.from_card,
+                                integrate=kernel("integrate_prony_norton"), relaxation_modulus=relaxation_modulus,
+                                norton=own_dashpot, in_package=True,
+                                doc="a Prony series in series with a strain-hardening J2 Norton dashpot"))

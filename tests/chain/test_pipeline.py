@@ -240,7 +240,7 @@ BAD = [
     ('[micro]\ncase = "c.toml"\nrate = "low"\n', '[micro] rate = "low": expected no rate with case'),
     ("[experiments]\nseeds = 0\n", "[experiments] seeds = 0: expected an integer >= 1"),
     ('[experiments]\nquick = "yes"\n', '[experiments] quick = "yes": expected true or false'),
-    ('[fit]\nlaw = "maxwell"\n', '[fit] law = "maxwell": expected one of'),
+    ('[fit]\nlaw = "kelvin"\n', '[fit] law = "kelvin": expected one of'),
     ("[fit]\ntime_scale = 0\n", "[fit] time_scale = 0: expected a finite number > 0"),
     ("[macro]\nouter_radius = 2.0\n", "[macro] outer_radius = 2.0: expected a radius > inner_radius"),
     ("[macro]\nradial_elements = 2.5\n", "[macro] radial_elements = 2.5: expected an integer"),

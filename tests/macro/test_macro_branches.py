@@ -13,7 +13,7 @@ from icebond.macro import closed_forms as cf
 from icebond.macro import meshes, tensor
 from icebond.macro.card import BranchesParams, CardError, ElasticParams, MaterialCard, load_card, uniaxial_response
 from icebond.macro.discretisation import Discretisation
-from icebond.macro.laws import REGISTRY, init_history, law_from_card
+from icebond.macro.laws import card_law, init_history, law_from_card
 from icebond.macro.laws.norton_branches import NortonBranches
 from icebond.macro.loads import Amplitude, Dirichlet, LoadSet
 from icebond.macro.solver import Controls, Output, Problem, Simulation
@@ -60,10 +60,10 @@ def test_card_loads_and_round_trips(tmp_path):
         writer(tmp_path / name)
         assert load_card(tmp_path / name) == c
     # hardening 0 is the default and is not written
-    c0 = MaterialCard("norton-branches", ElasticParams(E, NU), branches=BranchesParams((1.0,), (2.0,), 1.0))
+    c0 = MaterialCard("norton-branches", ElasticParams(E, NU), tables={"branches": BranchesParams((1.0,), (2.0,), 1.0)})
     assert c0.to_dict()["branches"] == {"weights": [1.0], "rates": [2.0], "n": 1.0}
     assert MaterialCard.from_dict(c0.to_dict()) == c0
-    assert isinstance(law_from_card(c), NortonBranches) and REGISTRY["norton-branches"] is NortonBranches
+    assert isinstance(law_from_card(c), NortonBranches) and card_law("norton-branches").point_law == NortonBranches.from_card
     # the other laws have no branches
     assert MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E,
                                                                  "poisson": NU}}).branches is None
@@ -181,12 +181,12 @@ def test_bad_branch_cards_give_one_clear_line(changes, fragment):
 def test_python_construction_is_validated():
     with pytest.raises(CardError, match="branches.rates has 1: expected one rate per weight"):
         MaterialCard("norton-branches", ElasticParams(E, NU),
-                     branches=BranchesParams((0.5, 0.2), (1.0,), 1.0))
+                     tables={"branches": BranchesParams((0.5, 0.2), (1.0,), 1.0)})
     with pytest.raises(CardError, match=r"\[branches\] is missing"):
         MaterialCard("norton-branches", ElasticParams(E, NU))
     with pytest.raises(CardError, match=r"branches.hardening\[1\] = -0.5: expected a finite number >= 0"):
         MaterialCard("norton-branches", ElasticParams(E, NU),
-                     branches=BranchesParams((0.5, 0.2), (1.0, 2.0), (0.4, 1.0), (0.0, -0.5)))
+                     tables={"branches": BranchesParams((0.5, 0.2), (1.0, 2.0), (0.4, 1.0), (0.0, -0.5))})
 
 
 # -- closed forms -----------------------------------------------------------------------------------

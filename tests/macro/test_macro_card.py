@@ -47,7 +47,7 @@ def test_load_round_trip_toml_and_json(tmp_path):
 
 def test_python_construction_matches_dict():
     from icebond.macro.card import ElasticParams, NortonParams
-    card = MaterialCard("norton", ElasticParams(1e8, 0.25), norton=NortonParams(2e-18, 2.0))
+    card = MaterialCard("norton", ElasticParams(1e8, 0.25), tables={"norton": NortonParams(2e-18, 2.0)})
     assert MaterialCard.from_dict(card.to_dict()) == card
 
 
@@ -93,7 +93,7 @@ def _variant(**changes):
 
 
 @pytest.mark.parametrize("changes, fragment", [
-    ({"law": "maxwell"}, "law = 'maxwell': expected one of elastic, prony, norton, prony-norton"),
+    ({"law": "kelvin"}, "law = 'kelvin': expected one of elastic, prony, norton, prony-norton"),
     ({"elastic__youngs_modulus": -1.0}, "elastic.youngs_modulus = -1.0: expected a finite number > 0"),
     ({"elastic__poisson": 0.5}, "elastic.poisson = 0.5: expected a Poisson ratio"),
     ({"elastic__poisson": None}, "key elastic.poisson is missing"),

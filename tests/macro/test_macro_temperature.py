@@ -275,9 +275,9 @@ def _by_hand(card_dict, a):
     """The card without [temperature] at shift a, built here from the card's own dataclasses."""
     c = MaterialCard.from_dict(card_dict)
     return dataclasses.replace(
-        c, prony=dataclasses.replace(c.prony, times=tuple(t / a for t in c.prony.times),
-                                     bulk_times=tuple(t / a for t in c.prony.bulk_times)),
-        norton=dataclasses.replace(c.norton, A=c.norton.A * a),
+        c, tables={"prony": dataclasses.replace(c.prony, times=tuple(t / a for t in c.prony.times),
+                                                bulk_times=tuple(t / a for t in c.prony.bulk_times)),
+                   "norton": dataclasses.replace(c.norton, A=c.norton.A * a)},
         strength=dataclasses.replace(c.strength, rate_0=c.strength.rate_0 * a))
 
 
