@@ -7,6 +7,7 @@ Prints, for the fixed step, half the fixed step and the adaptive step: steps, wa
 particle-steps/s, peak stress and strain, and the largest difference to the fixed-step curve up to its
 peak, as a fraction of the peak (the acceptance measure of the adaptive step: below 2 %).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -47,9 +48,12 @@ def main() -> None:
         ip = int(np.argmax(ref["stress_Pa"]))
         g = np.interp(ref["strain"][: ip + 1], res.curve["strain"], res.curve["stress_Pa"])
         diff = np.max(np.abs(g - ref["stress_Pa"][: ip + 1])) / ref["stress_Pa"][ip]
-        print(f"{name:9s} steps {s['steps']:9d}  wall {wall:7.1f} s  {s['n_particles'] * s['steps'] / wall:.3g} "
-              f"particle-steps/s  dt {s['dt_min_s']:.3g}..{s['dt_max_s']:.3g} s  peak {s['peak_stress_Pa'] / 1e6:.4g} MPa "
-              f"at {s['peak_strain']:.4g}  curve diff to fixed {diff:.2%}", flush=True)
+        print(
+            f"{name:9s} steps {s['steps']:9d}  wall {wall:7.1f} s  {s['n_particles'] * s['steps'] / wall:.3g} "
+            f"particle-steps/s  dt {s['dt_min_s']:.3g}..{s['dt_max_s']:.3g} s  peak {s['peak_stress_Pa'] / 1e6:.4g} MPa "
+            f"at {s['peak_strain']:.4g}  curve diff to fixed {diff:.2%}",
+            flush=True,
+        )
     print(f"peak memory {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 

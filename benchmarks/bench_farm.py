@@ -10,6 +10,7 @@ whole farm (the interpreter's start and the kernels' loading excluded: once per 
 per run, and, from five runs timed alone, the shares of building the specimen, stepping (with the
 curve's sampling) and writing the files.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,7 +36,7 @@ def main():
     job = world()
     out = Path(a.out or (job.bcast(tempfile.mkdtemp(prefix="icebond_farm_")) if job.parallel else tempfile.mkdtemp()))
     warm = campaign_case("polyethylene", "high", 100, scale=0.6, end_strain=0.05)
-    build(warm).sim.run(10)   # load the kernels before the clock starts (every rank does so once)
+    build(warm).sim.run(10)  # load the kernels before the clock starts (every rank does so once)
     items = []
     for k in range(a.runs):
         case = campaign_case("polyethylene", "high", 100, seed=k, scale=0.6, end_strain=0.05)
@@ -47,8 +48,10 @@ def main():
     report = run_items(items, out, comm=job, progress=lambda line: None, source="bench_farm")
     wall = time.perf_counter() - t0
     if job.is_root:
-        print(f"{len(items)} runs on {job.size} rank(s) in {wall:.1f} s: {3600 * len(items) / wall:,.0f} runs/hour, "
-              f"{wall * job.size / len(items):.2f} rank-seconds a run; failed: {report['failed']}")
+        print(
+            f"{len(items)} runs on {job.size} rank(s) in {wall:.1f} s: {3600 * len(items) / wall:,.0f} runs/hour, "
+            f"{wall * job.size / len(items):.2f} rank-seconds a run; failed: {report['failed']}"
+        )
         # where a run's time goes, measured on five of them alone: building the specimen, the run (stepping
         # with its sampling), and writing the files
         from icebond.micro.compression import run
@@ -69,8 +72,10 @@ def main():
             t_files += time.perf_counter() - t
         t_files -= t_run
         total = t_build + t_run + t_files
-        print(f"a run alone: build {t_build / 5:.3f} s ({t_build / total:.0%}), stepping with its sampling "
-              f"{t_run / 5:.3f} s ({t_run / total:.0%}), files {t_files / 5:.3f} s ({t_files / total:.0%})")
+        print(
+            f"a run alone: build {t_build / 5:.3f} s ({t_build / total:.0%}), stepping with its sampling "
+            f"{t_run / 5:.3f} s ({t_run / total:.0%}), files {t_files / 5:.3f} s ({t_files / total:.0%})"
+        )
         if a.out is None:
             shutil.rmtree(out, ignore_errors=True)
 

@@ -7,6 +7,7 @@ random placements tried, relaxation iterations, particle count and bond counts a
 Tables 3 and 5 (L_min = -max_overlap); then find_pairs on the sand packing (median of repeats).
 The first call of each kernel compiles or loads the numba cache; it is timed separately.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,17 +43,21 @@ def main(argv=None):
     print(f"warm-up (numba compile or cache load + one small packing): {time.perf_counter() - t:.2f} s\n")
 
     sand = None
-    print(f"{'case':<22}{'seed':>5}{'time/s':>9}{'tries':>7}{'iters':>8}{'N':>7}{'bonds100':>10}{'bonds75':>9}{'ratio':>7}")
+    print(
+        f"{'case':<22}{'seed':>5}{'time/s':>9}{'tries':>7}{'iters':>8}{'N':>7}{'bonds100':>10}{'bonds75':>9}{'ratio':>7}"
+    )
     for name, d, por, lmax, lmax75 in CASES:
-        n = int(round((1 - por) * SPECIMEN.volume / (math.pi / 6 * d ** 3)))
+        n = int(round((1 - por) * SPECIMEN.volume / (math.pi / 6 * d**3)))
         for seed in args.seeds:
             t = time.perf_counter()
             x, r, info = _generate(SPECIMEN, d, 0.0, n, seed, TOL, 200_000, por)
             dt = time.perf_counter() - t
             b100 = len(generate_bonds(x, r, -TOL, lmax, 1e-3)[0])
             b75 = len(generate_bonds(x, r, -TOL, lmax75, 1e-3)[0])
-            print(f"{name:<22}{seed:>5}{dt:>9.2f}{info['attempts']:>7}{info['iterations']:>8}{len(r):>7}"
-                  f"{b100:>10}{b75:>9}{b75 / b100:>7.3f}")
+            print(
+                f"{name:<22}{seed:>5}{dt:>9.2f}{info['attempts']:>7}{info['iterations']:>8}{len(r):>7}"
+                f"{b100:>10}{b75:>9}{b75 / b100:>7.3f}"
+            )
             if d == 0.5e-3 and sand is None:
                 sand = (x, r)
 
@@ -65,8 +70,10 @@ def main(argv=None):
             t = time.perf_counter()
             p = find_pairs(x, r, margin)
             ts.append(time.perf_counter() - t)
-        print(f"  margin {margin * 1e3:6.3f} mm ({label:<22}): median {np.median(ts) * 1e3:6.2f} ms, "
-              f"min {min(ts) * 1e3:6.2f} ms, {len(p)} pairs")
+        print(
+            f"  margin {margin * 1e3:6.3f} mm ({label:<22}): median {np.median(ts) * 1e3:6.2f} ms, "
+            f"min {min(ts) * 1e3:6.2f} ms, {len(p)} pairs"
+        )
     # Fragments far away switch the grid to hashed cells; the cost must stay about the same.
     xs = x.copy()
     xs[::100] += 1.0  # every 100th particle 1 m away
@@ -75,8 +82,10 @@ def main(argv=None):
         t = time.perf_counter()
         find_pairs(xs, r, 0.025e-3)
         ts.append(time.perf_counter() - t)
-    print(f"  sparse box (1 % of particles 1 m away, hashed cells, skin): median {np.median(ts) * 1e3:6.2f} ms, "
-          f"min {min(ts) * 1e3:6.2f} ms")
+    print(
+        f"  sparse box (1 % of particles 1 m away, hashed cells, skin): median {np.median(ts) * 1e3:6.2f} ms, "
+        f"min {min(ts) * 1e3:6.2f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ smoothed-aggregation AMG above a number of free DOFs, see macro/linsolve.py).  P
 mean time per step, Newton iterations, the linear solver used with its LU factorisations, AMG set-ups and
 Krylov iterations, and the peak resident memory of the process.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,11 +28,15 @@ from icebond.macro.laws import law_from_card
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
 from icebond.macro.solver import Controls, Output, Problem, Simulation
 
-CARD = MaterialCard.from_dict({
-    "law": "prony-norton", "elastic": {"youngs_modulus": 8.0e8, "poisson": 0.3},
-    "prony": {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0]},
-    "norton": {"A": 5.0e-28, "n": 3.0}})
-A, B, H, P0, GRAD = 3.5, 6.5, 6.0, 1.8e6, 1.8e4   # pressure 1.8 MPa at the top, +18 kPa per m of depth
+CARD = MaterialCard.from_dict(
+    {
+        "law": "prony-norton",
+        "elastic": {"youngs_modulus": 8.0e8, "poisson": 0.3},
+        "prony": {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0]},
+        "norton": {"A": 5.0e-28, "n": 3.0},
+    }
+)
+A, B, H, P0, GRAD = 3.5, 6.5, 6.0, 1.8e6, 1.8e4  # pressure 1.8 MPa at the top, +18 kPa per m of depth
 
 
 def build(case: str, dofs: int, solver: str = "auto"):
@@ -75,15 +80,21 @@ def main(argv=None):
     total = time.perf_counter() - t1
     per_step = np.diff(stamps)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"case {args.case}: {prob.disc.ndofs} DOFs ({prob.system.nfree} free), {prob.disc.nelems} elements, "
-          f"{prob.disc.nelems * prob.disc.nqp} quadrature points")
-    print(f"set-up {t_setup:.2f} s; initial (t = 0) step {stamps[0] - t1:.2f} s; {len(per_step)} creep steps "
-          f"in {stamps[-1] - stamps[0]:.2f} s -> {per_step.mean():.3f} s/step (median {np.median(per_step):.3f}); "
-          f"total {total:.2f} s")
+    print(
+        f"case {args.case}: {prob.disc.ndofs} DOFs ({prob.system.nfree} free), {prob.disc.nelems} elements, "
+        f"{prob.disc.nelems * prob.disc.nqp} quadrature points"
+    )
+    print(
+        f"set-up {t_setup:.2f} s; initial (t = 0) step {stamps[0] - t1:.2f} s; {len(per_step)} creep steps "
+        f"in {stamps[-1] - stamps[0]:.2f} s -> {per_step.mean():.3f} s/step (median {np.median(per_step):.3f}); "
+        f"total {total:.2f} s"
+    )
     ls = prob.solver
-    print(f"Newton iterations per step {np.mean(iters[1:]):.2f}; linear solver {ls.method} ({ls.solves} solves): "
-          f"LU factorisations {ls.factorisations}, AMG set-ups {ls.amg_setups}, Krylov iterations "
-          f"{ls.krylov_iterations}; peak memory {peak:.0f} MiB")
+    print(
+        f"Newton iterations per step {np.mean(iters[1:]):.2f}; linear solver {ls.method} ({ls.solves} solves): "
+        f"LU factorisations {ls.factorisations}, AMG set-ups {ls.amg_setups}, Krylov iterations "
+        f"{ls.krylov_iterations}; peak memory {peak:.0f} MiB"
+    )
 
 
 if __name__ == "__main__":

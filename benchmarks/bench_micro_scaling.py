@@ -8,6 +8,7 @@ Prints (rank 0) seconds per step, particle-steps/s, the parallel efficiency agai
 in the same job (--no-reference skips it), ghost bytes sent per step and rank, and the share of time
 in communication (ghost refresh and every collective: global decisions and sums).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,9 +59,11 @@ def main():
         nbytes, local = 0, [sim.n_local]
     if domain.is_root:
         n = sum(local)
-        line = (f"{domain.size} rank(s), {n} particles (per rank {local}): {wall / a.steps * 1e3:.3f} ms/step, "
-                f"{n * a.steps / wall:.3e} particle-steps/s, comm {100 * comm / wall:.1f} % of the loop, "
-                f"ghost bytes sent per step and rank {nbytes}")
+        line = (
+            f"{domain.size} rank(s), {n} particles (per rank {local}): {wall / a.steps * 1e3:.3f} ms/step, "
+            f"{n * a.steps / wall:.3e} particle-steps/s, comm {100 * comm / wall:.1f} % of the loop, "
+            f"ghost bytes sent per step and rank {nbytes}"
+        )
         if ref is not None:
             line += f"; 1 rank {ref / a.steps * 1e3:.3f} ms/step -> efficiency {ref / (domain.size * wall):.2f}"
         print(line, flush=True)

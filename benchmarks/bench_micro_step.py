@@ -10,6 +10,7 @@ the two reference sizes of the paper: 230 particles / ~1,100 bonds (polyethylene
 costliest regime is the build-up of stress at the start: benchmarks/profile_step.py --strain gives
 the kernels later in the run).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,11 +39,20 @@ def bench(material: str, steps: int, creep: bool = False) -> dict:
     sim.run(steps)
     wall = time.perf_counter() - t0
     n, nb = sim.p.n, sim.b.n
-    return {"material": material, "particles": n, "bonds": nb, "verlet_pairs": len(sim.pairs),
-            "steps": steps, "seconds": wall, "particle_steps_per_s": n * steps / wall,
-            "bond_steps_per_s": nb * steps / wall, "rebuilds": sim.n_rebuilds - rebuilds0,
-            "build_seconds": t_build, "dt_s": sim.dt,
-            "peak_rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    return {
+        "material": material,
+        "particles": n,
+        "bonds": nb,
+        "verlet_pairs": len(sim.pairs),
+        "steps": steps,
+        "seconds": wall,
+        "particle_steps_per_s": n * steps / wall,
+        "bond_steps_per_s": nb * steps / wall,
+        "rebuilds": sim.n_rebuilds - rebuilds0,
+        "build_seconds": t_build,
+        "dt_s": sim.dt,
+        "peak_rss_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
 
 
 def main():
@@ -51,17 +61,22 @@ def main():
     ap.add_argument("--steps", type=int, default=None, help="timed steps (default 20000 small, 2000 large)")
     a = ap.parse_args()
     sizes = {"small": ("polyethylene", 20000), "large": ("sand", 2000)}
-    for name in (["small", "large"] if a.size == "both" else [a.size]):
+    for name in ["small", "large"] if a.size == "both" else [a.size]:
         material, steps = sizes[name]
         runs = {}
         for label, creep in (("elastic", False), ("creep", True)):
             r = runs[label] = bench(material, a.steps or steps, creep)
-            print(f"{name:5s} {label:7s} {r['particles']:6d} particles {r['bonds']:6d} bonds {r['verlet_pairs']:6d} "
-                  f"pairs: {r['particle_steps_per_s']:.3e} particle-steps/s, {r['bond_steps_per_s']:.3e} bond-steps/s, "
-                  f"{r['seconds']:.2f} s for {r['steps']} steps ({r['rebuilds']} list rebuilds), "
-                  f"build {r['build_seconds']:.1f} s, peak RSS {r['peak_rss_MiB']:.0f} MiB", flush=True)
-        print(f"{name:5s} creep / elastic cost per step: "
-              f"{runs['elastic']['particle_steps_per_s'] / runs['creep']['particle_steps_per_s']:.2f}")
+            print(
+                f"{name:5s} {label:7s} {r['particles']:6d} particles {r['bonds']:6d} bonds {r['verlet_pairs']:6d} "
+                f"pairs: {r['particle_steps_per_s']:.3e} particle-steps/s, {r['bond_steps_per_s']:.3e} bond-steps/s, "
+                f"{r['seconds']:.2f} s for {r['steps']} steps ({r['rebuilds']} list rebuilds), "
+                f"build {r['build_seconds']:.1f} s, peak RSS {r['peak_rss_MiB']:.0f} MiB",
+                flush=True,
+            )
+        print(
+            f"{name:5s} creep / elastic cost per step: "
+            f"{runs['elastic']['particle_steps_per_s'] / runs['creep']['particle_steps_per_s']:.2f}"
+        )
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ time projected to the end strain. The projection uses the step of the loaded str
 step falls as the contacts stiffen under load, so the real run is longer (the campaign's timestep.csv
 shows by how much).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,13 +54,19 @@ def main() -> None:
     t_end_ms = test.t_end * 1e3
     if sim.domain.is_root:
         n, nb = test.n_particles, test.n_bonds
-        print(f"sand {a.rate} {a.saturation} % scale {a.scale:g}: {n} particles, {nb} bonds, "
-              f"{sim.domain.size} rank(s), density scaling {a.density_scaling:g}, "
-              f"{'fixed' if a.fixed else 'adaptive'} step, build {build:.1f} s")
-        print(f"  {steps} steps for {simulated * 1e3:.3g} simulated ms in {wall:.1f} s: {wall / steps * 1e3:.2f} ms/step, "
-              f"{n * steps / wall:.3g} particle-steps/s, {nb * steps / wall:.3g} bond-steps/s, dt now {sim.dt:.3g} s")
-        print(f"  {per_ms:.1f} wall s per simulated ms; to strain {a.end_strain:g} ({t_end_ms:.0f} ms): "
-              f"{per_ms * t_end_ms / 3600:.2f} h projected at this step")
+        print(
+            f"sand {a.rate} {a.saturation} % scale {a.scale:g}: {n} particles, {nb} bonds, "
+            f"{sim.domain.size} rank(s), density scaling {a.density_scaling:g}, "
+            f"{'fixed' if a.fixed else 'adaptive'} step, build {build:.1f} s"
+        )
+        print(
+            f"  {steps} steps for {simulated * 1e3:.3g} simulated ms in {wall:.1f} s: {wall / steps * 1e3:.2f} ms/step, "
+            f"{n * steps / wall:.3g} particle-steps/s, {nb * steps / wall:.3g} bond-steps/s, dt now {sim.dt:.3g} s"
+        )
+        print(
+            f"  {per_ms:.1f} wall s per simulated ms; to strain {a.end_strain:g} ({t_end_ms:.0f} ms): "
+            f"{per_ms * t_end_ms / 3600:.2f} h projected at this step"
+        )
         print(f"  peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
 

@@ -6,6 +6,7 @@ For every run folder present in both (both creep readings): the largest stress d
 first campaign's peak, as a fraction of that peak (the acceptance measure of a faster setting: below
 2 %), the two peaks, the two behaviour classes, the steps and wall seconds of each.
 """
+
 from __future__ import annotations
 
 import csv
@@ -25,7 +26,9 @@ def curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
 def main() -> None:
     a, b = Path(sys.argv[1]), Path(sys.argv[2])
     worst = 0.0
-    print(f"{'run':38s} {'diff/peak':>9s} {'peak A':>9s} {'peak B':>9s}  class A / class B  steps A / B  wall A / B (s)")
+    print(
+        f"{'run':38s} {'diff/peak':>9s} {'peak A':>9s} {'peak B':>9s}  class A / class B  steps A / B  wall A / B (s)"
+    )
     for sa in sorted(a.rglob("summary.json")):
         rel = sa.parent.relative_to(a)
         sb = b / rel / "summary.json"
@@ -37,9 +40,11 @@ def main() -> None:
         diff = float(np.max(np.abs(np.interp(ea[: ip + 1], eb, sb_) - sa_[: ip + 1])) / sa_[ip])
         worst = max(worst, diff)
         ja, jb = json.loads(sa.read_text()), json.loads(sb.read_text())
-        print(f"{str(rel):38s} {diff:9.2%} {ja['peak_stress_Pa'] / 1e6:8.3g}M {jb['peak_stress_Pa'] / 1e6:8.3g}M  "
-              f"{ja['behaviour']} / {jb['behaviour']}  {ja['steps']} / {jb['steps']}  "
-              f"{ja['wall_seconds']:.0f} / {jb['wall_seconds']:.0f}")
+        print(
+            f"{str(rel):38s} {diff:9.2%} {ja['peak_stress_Pa'] / 1e6:8.3g}M {jb['peak_stress_Pa'] / 1e6:8.3g}M  "
+            f"{ja['behaviour']} / {jb['behaviour']}  {ja['steps']} / {jb['steps']}  "
+            f"{ja['wall_seconds']:.0f} / {jb['wall_seconds']:.0f}"
+        )
     print(f"largest difference: {worst:.2%} of the peak")
 
 

@@ -11,6 +11,7 @@ end strain 12 %), printed as JSON: wall seconds, steps, the step range, the iner
 strain, and — against the first factor given — the largest and the RMS strain difference over the
 hold as a fraction of the first run's final strain (the 2 % check of issue 13).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,9 +39,17 @@ def creep_run(stress: float, hold: float, scaling: float, ramp_factor: float, te
     t0 = time.perf_counter()
     res = compression.run(case.validate())
     s = res.summary
-    return {"density_scaling": scaling, "ramp_s": ramp, "wall_s": time.perf_counter() - t0, "steps": s["steps"],
-            "dt_min_s": s["dt_min_s"], "dt_max_s": s["dt_max_s"], "inertial_number": s["inertial_number"],
-            "time": np.asarray(res.curve["time_s"]), "strain": np.asarray(res.curve["strain"])}
+    return {
+        "density_scaling": scaling,
+        "ramp_s": ramp,
+        "wall_s": time.perf_counter() - t0,
+        "steps": s["steps"],
+        "dt_min_s": s["dt_min_s"],
+        "dt_max_s": s["dt_max_s"],
+        "inertial_number": s["inertial_number"],
+        "time": np.asarray(res.curve["time_s"]),
+        "strain": np.asarray(res.curve["strain"]),
+    }
 
 
 def main() -> None:
@@ -48,10 +57,19 @@ def main() -> None:
     ap.add_argument("--stress", type=float, default=1.0e6, help="creep stress (Pa, default 1e6)")
     ap.add_argument("--hold", type=float, default=0.05, help="hold after the ramp (s of micro time)")
     ap.add_argument("--ramp-factor", type=float, default=1.0, help="ramp time x this (default 1)")
-    ap.add_argument("--temperature", type=float, default=None,
-                    help="[loading] temperature in K (default: the bond's reference, 263.15 K)")
-    ap.add_argument("--scalings", type=float, nargs="+", default=[1.0, 100.0, 1000.0],
-                    help="density-scaling factors; the first is the reference")
+    ap.add_argument(
+        "--temperature",
+        type=float,
+        default=None,
+        help="[loading] temperature in K (default: the bond's reference, 263.15 K)",
+    )
+    ap.add_argument(
+        "--scalings",
+        type=float,
+        nargs="+",
+        default=[1.0, 100.0, 1000.0],
+        help="density-scaling factors; the first is the reference",
+    )
     args = ap.parse_args()
     ref = None
     for f in args.scalings:

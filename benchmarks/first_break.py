@@ -10,6 +10,7 @@ Simulation.run only), so the time of the first break can be compared across code
 
     git worktree add /tmp/old <commit> && python benchmarks/first_break.py --tree /tmp/old
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,7 +30,7 @@ def _import_tree(tree: str) -> None:
         if os.path.isdir(os.path.join(tree, pkg)):
             os.symlink(os.path.join(os.path.abspath(tree), pkg), os.path.join(d, "icebond", pkg))
     sys.path.insert(0, d)
-    sys.path.insert(1, os.path.abspath(tree))   # checkouts from before the icebond.* names import `micro`
+    sys.path.insert(1, os.path.abspath(tree))  # checkouts from before the icebond.* names import `micro`
 
 
 def _micro():
@@ -38,8 +39,7 @@ def _micro():
 
     for pkg in ("icebond.micro", "micro"):
         try:
-            return (importlib.import_module(f"{pkg}.compression"),
-                    importlib.import_module(f"{pkg}.presets").paper_case)
+            return (importlib.import_module(f"{pkg}.compression"), importlib.import_module(f"{pkg}.presets").paper_case)
         except ModuleNotFoundError:
             continue
     raise SystemExit("no icebond.micro or micro package found")
@@ -72,27 +72,40 @@ def first_break(numerics: str | None, musen_defaults: bool = False, max_steps: i
         steps += 1
         if sim.b.broken.any():
             k = int(sim.b.broken.nonzero()[0][0])
-            return {"numerics": numerics or "(this version's)", "step": steps, "time_s": sim.time,
-                    "strain": sim.time * case.loading.punch_velocity / case.packing.specimen_height,
-                    "bond": k, "pair": sim.b.pairs[k].tolist(), "bonds": sim.b.n, "dt_s": sim.dt,
-                    "wall_s": time.perf_counter() - t0}
+            return {
+                "numerics": numerics or "(this version's)",
+                "step": steps,
+                "time_s": sim.time,
+                "strain": sim.time * case.loading.punch_velocity / case.packing.specimen_height,
+                "bond": k,
+                "pair": sim.b.pairs[k].tolist(),
+                "bonds": sim.b.n,
+                "dt_s": sim.dt,
+                "wall_s": time.perf_counter() - t0,
+            }
     raise SystemExit(f"no bond broke in {max_steps} steps")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--numerics", choices=("exact", "explicit"), nargs="+", default=None)
-    ap.add_argument("--musen-defaults", action="store_true",
-                    help="breakage by MUSEN's default fracture strain 0.1 alone instead of Table 4's strengths")
+    ap.add_argument(
+        "--musen-defaults",
+        action="store_true",
+        help="breakage by MUSEN's default fracture strain 0.1 alone instead of Table 4's strengths",
+    )
     ap.add_argument("--tree", default=None, help="another checkout to import icebond from (its own numerics)")
     a = ap.parse_args()
     if a.tree:
         _import_tree(a.tree)
-    for numerics in (a.numerics or ([None] if a.tree else ["exact", "explicit"])):
+    for numerics in a.numerics or ([None] if a.tree else ["exact", "explicit"]):
         r = first_break(numerics, a.musen_defaults)
-        print(f"{r['numerics']:>18s}: first break at step {r['step']} t = {r['time_s']:.6e} s (strain "
-              f"{r['strain']:.5f}), bond {r['bond']} {r['pair']} of {r['bonds']}, dt {r['dt_s']:.4e} s, "
-              f"{r['wall_s']:.1f} s wall", flush=True)
+        print(
+            f"{r['numerics']:>18s}: first break at step {r['step']} t = {r['time_s']:.6e} s (strain "
+            f"{r['strain']:.5f}), bond {r['bond']} {r['pair']} of {r['bonds']}, dt {r['dt_s']:.4e} s, "
+            f"{r['wall_s']:.1f} s wall",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

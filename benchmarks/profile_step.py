@@ -11,6 +11,7 @@ leapfrog integrator, and one neighbour-list rebuild; and the whole step loop (st
 creep and elastic bonds. Printed: microseconds per step for each, and particle-steps/s and bond-steps/s
 of the whole loop with creep and elastic bonds.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,14 +24,15 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from icebond.micro import compression, stepper  # noqa: E402
-from icebond.micro.laws.creep_bond import P_A, creep_bond_step as bond_forces  # noqa: E402
+from icebond.micro.laws.creep_bond import P_A  # noqa: E402
+from icebond.micro.laws.creep_bond import creep_bond_step as bond_forces
 from icebond.micro.laws.hertz_mindlin import hertz_mindlin_pair_step as pair_forces  # noqa: E402
 from icebond.micro.laws.hertz_mindlin import hertz_mindlin_wall_step as wall_forces  # noqa: E402
 from icebond.micro.presets import paper_case  # noqa: E402
 
 
 def _timed(fn, steps: int) -> float:
-    fn()   # compile or load
+    fn()  # compile or load
     t0 = time.perf_counter()
     for _ in range(steps):
         fn()
@@ -45,8 +47,13 @@ def profile(material: str, rate: str, steps: int, strain: float) -> dict:
     sim = test.sim
     h = case.packing.specimen_height
     sim.run(end_time=strain * h / case.loading.punch_velocity)
-    out = {"material": material, "particles": sim.p.n, "bonds": int((~sim.b.broken).sum()),
-           "pairs": len(sim.pairs), "dt_s": sim.dt}
+    out = {
+        "material": material,
+        "particles": sim.p.n,
+        "bonds": int((~sim.b.broken).sum()),
+        "pairs": len(sim.pairs),
+        "dt_s": sim.dt,
+    }
     base = copy.deepcopy(sim)
 
     def fresh():
@@ -61,8 +68,12 @@ def profile(material: str, rate: str, steps: int, strain: float) -> dict:
     s, (P, B, C, W) = fresh()
     out["pairs_us"] = _timed(lambda: pair_forces(P, C, s.n_local, s.dt), steps)
     out["walls_us"] = _timed(lambda: wall_forces(P, W, s.n_local, s.dt), steps)
-    out["leapfrog_us"] = _timed(lambda: stepper.leapfrog(P.x, P.v, P.w, P.f, P.t, P.roll, P.mass, P.inertia,
-                                                         s.gravity, 0.0, s.n_local, s.x_ref), steps)
+    out["leapfrog_us"] = _timed(
+        lambda: stepper.leapfrog(
+            P.x, P.v, P.w, P.f, P.t, P.roll, P.mass, P.inertia, s.gravity, 0.0, s.n_local, s.x_ref
+        ),
+        steps,
+    )
     s, _ = fresh()
     out["rebuild_us"] = _timed(s.rebuild_neighbours, 3)
     for name, A in (("loop_creep_us", None), ("loop_elastic_us", 0.0)):
@@ -73,6 +84,7 @@ def profile(material: str, rate: str, steps: int, strain: float) -> dict:
 
         def loop():
             stepper.run_steps(steps, s.dt, s.gravity, inf, inf, s.n_local, s.x_ref, P, B, C, W, s.walls.force_sum)
+
         loop()
         s, (P, B, C, W) = fresh()
         if A is not None:
@@ -92,14 +104,26 @@ def main():
     a = ap.parse_args()
     steps = a.steps or (2000 if a.material == "sand" else 20000)
     r = profile(a.material, a.rate, steps, a.strain)
-    print(f"{r['material']}: {r['particles']} particles, {r['bonds']} bonds, {r['pairs']} pairs, dt {r['dt_s']:.3g} s, "
-          f"at strain {a.strain:g}")
-    for k in ("bonds_creep_us", "bonds_elastic_us", "pairs_us", "walls_us", "leapfrog_us", "rebuild_us",
-              "loop_creep_us", "loop_elastic_us"):
+    print(
+        f"{r['material']}: {r['particles']} particles, {r['bonds']} bonds, {r['pairs']} pairs, dt {r['dt_s']:.3g} s, "
+        f"at strain {a.strain:g}"
+    )
+    for k in (
+        "bonds_creep_us",
+        "bonds_elastic_us",
+        "pairs_us",
+        "walls_us",
+        "leapfrog_us",
+        "rebuild_us",
+        "loop_creep_us",
+        "loop_elastic_us",
+    ):
         print(f"  {k[:-3]:14s} {r[k]:10.1f} us" + (" per rebuild" if k == "rebuild_us" else " per step"))
     for k in ("loop_creep_us", "loop_elastic_us"):
-        print(f"  {k[5:-3]:8s} bonds: {r['particles'] / r[k] * 1e6:.3e} particle-steps/s, "
-              f"{r['bonds'] / r[k] * 1e6:.3e} bond-steps/s")
+        print(
+            f"  {k[5:-3]:8s} bonds: {r['particles'] / r[k] * 1e6:.3e} particle-steps/s, "
+            f"{r['bonds'] / r[k] * 1e6:.3e} bond-steps/s"
+        )
     print(f"  creep / elastic step: {r['loop_creep_us'] / r['loop_elastic_us']:.2f}")
 
 

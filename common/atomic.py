@@ -1,5 +1,6 @@
 """Atomic file output: a result file appears complete or not at all (temporary file beside it, then
 os.replace), with the mode the user's umask gives. Figures are written the same way."""
+
 from __future__ import annotations
 
 import json
@@ -25,7 +26,7 @@ def atomic_path(path, suffix: str | None = None):
     os.close(fd)
     try:
         yield Path(tmp)
-        os.chmod(tmp, umask_mode())   # mkstemp makes 0600; the file gets the mode open() would give
+        os.chmod(tmp, umask_mode())  # mkstemp makes 0600; the file gets the mode open() would give
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -53,8 +54,14 @@ def write_csv(path, header: list[str], rows, float_format=repr) -> Path:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for row in rows:
-        w.writerow([float_format(float(v)) if isinstance(v, float) or getattr(getattr(v, "dtype", None), "kind", "")
-                    == "f" else v for v in row])
+        w.writerow(
+            [
+                float_format(float(v))
+                if isinstance(v, float) or getattr(getattr(v, "dtype", None), "kind", "") == "f"
+                else v
+                for v in row
+            ]
+        )
     return write_text(path, buf.getvalue())
 
 
@@ -74,7 +81,7 @@ def strict_json(data):
         return data if math.isfinite(data) else None
     try:
         import numpy as np
-    except ImportError:   # pragma: no cover - numpy is a dependency
+    except ImportError:  # pragma: no cover - numpy is a dependency
         np = None
     if np is not None:
         if isinstance(data, np.ndarray):

@@ -8,6 +8,7 @@ report, the command line) recompiles nothing. The folder is ``$XDG_CACHE_HOME/ic
 (``~/.cache`` without XDG_CACHE_HOME); where that cannot be written (``HOME`` unset or read-only) the
 system's temporary folder, said once. A ``NUMBA_CACHE_DIR`` the user set is left alone.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -57,14 +58,20 @@ def configure(package: Path) -> str | None:
         folder = base / key
         if _writable(folder):
             os.environ["NUMBA_CACHE_DIR"] = str(folder)
-            if "numba" in sys.modules:   # imported before us: its config has been read already
+            if "numba" in sys.modules:  # imported before us: its config has been read already
                 from numba.core import config
 
                 config.reload_config()
             if base == temp:
-                print(f"icebond: note: the user cache folder {user} is not writable; numba's cache is {folder} "
-                      "(set NUMBA_CACHE_DIR to choose another)", file=sys.stderr)
+                print(
+                    f"icebond: note: the user cache folder {user} is not writable; numba's cache is {folder} "
+                    "(set NUMBA_CACHE_DIR to choose another)",
+                    file=sys.stderr,
+                )
             return str(folder)
-    print("icebond: note: no writable folder for numba's cache (the user cache and the temporary folder are "
-          "read-only): set NUMBA_CACHE_DIR to a writable folder", file=sys.stderr)
+    print(
+        "icebond: note: no writable folder for numba's cache (the user cache and the temporary folder are "
+        "read-only): set NUMBA_CACHE_DIR to a writable folder",
+        file=sys.stderr,
+    )
     return None

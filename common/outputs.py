@@ -6,6 +6,7 @@ inputs, or an existing file the command does not recognise as its own, stops it 
 (:class:`OverwriteError`, exit 2): ``fit --out EXP/experiments.toml`` once replaced the index of hours of
 runs, ``EXP/experiments.json``, with the card's JSON twin.
 """
+
 from __future__ import annotations
 
 import os
@@ -29,8 +30,9 @@ def files_under(folder: Path) -> list[Path]:
     return [p for p in folder.rglob("*") if p.is_file()] if folder.is_dir() else []
 
 
-def refuse_overwrite(option: str, outputs: Iterable[Path], inputs: Iterable[Path], ours: Callable[[Path], bool],
-                     what: str) -> None:
+def refuse_overwrite(
+    option: str, outputs: Iterable[Path], inputs: Iterable[Path], ours: Callable[[Path], bool], what: str
+) -> None:
     """Raise OverwriteError when an output is an input, or exists and ``ours(path)`` is false.
 
     option: the option that named the outputs ("--out card.toml"); what: what the command writes, for the
@@ -39,10 +41,14 @@ def refuse_overwrite(option: str, outputs: Iterable[Path], inputs: Iterable[Path
     for out in map(Path, outputs):
         hit = taken.get(_key(out))
         if hit is not None:
-            raise OverwriteError(f"{option}: the output {out} is an input of this command ({hit}); it would "
-                                 "be overwritten: choose another output path")
+            raise OverwriteError(
+                f"{option}: the output {out} is an input of this command ({hit}); it would "
+                "be overwritten: choose another output path"
+            )
         if out.is_dir():
             raise OverwriteError(f"{option}: the output {out} is an existing folder: expected a file path")
         if out.exists() and not ours(out):
-            raise OverwriteError(f"{option}: {out} exists and is not {what}; it would be overwritten: choose "
-                                 "another output path, or move that file away first")
+            raise OverwriteError(
+                f"{option}: {out} exists and is not {what}; it would be overwritten: choose "
+                "another output path, or move that file away first"
+            )

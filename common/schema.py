@@ -9,15 +9,17 @@ names the source, the dotted key, the value and the expectation::
 
 Every problem is one line: the command-line entries print it after "icebond ...: error:" and exit 2.
 """
+
 from __future__ import annotations
 
 import difflib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
+
+import tomllib
 
 
 class InputError(ValueError):
@@ -41,8 +43,12 @@ def show(value) -> str:
         inner = ", ".join(show(v) for v in value[:6])
         return f"[{inner}{', ...' if len(value) > 6 else ''}]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {show(v)}" for k, v in list(value.items())[:4]) + \
-            (", ..." if len(value) > 4 else "") + "}"
+        return (
+            "{"
+            + ", ".join(f"{k} = {show(v)}" for k, v in list(value.items())[:4])
+            + (", ..." if len(value) > 4 else "")
+            + "}"
+        )
     return repr(value)
 
 
@@ -58,16 +64,27 @@ def is_finite_number(value) -> bool:
 
 # --- checkers ---------------------------------------------------------------------------------------------
 
-def number(*, minimum: float | None = None, open_min: bool = False, maximum: float | None = None,
-           open_max: bool = False, finite: bool = True, unit: str = "") -> Checker:
+
+def number(
+    *,
+    minimum: float | None = None,
+    open_min: bool = False,
+    maximum: float | None = None,
+    open_max: bool = False,
+    finite: bool = True,
+    unit: str = "",
+) -> Checker:
     """A number (int or float, returned as float) within the given bounds."""
     parts = []
     if minimum is not None:
         parts.append(f"{'>' if open_min else '>='} {minimum:g}")
     if maximum is not None:
         parts.append(f"{'<' if open_max else '<='} {maximum:g}")
-    expect = ("a finite number" if finite else "a number") + (" " + " and ".join(parts) if parts else "") + \
-        (f" in {unit}" if unit else "")
+    expect = (
+        ("a finite number" if finite else "a number")
+        + (" " + " and ".join(parts) if parts else "")
+        + (f" in {unit}" if unit else "")
+    )
 
     def check(v):
         if not is_number(v):
@@ -80,6 +97,7 @@ def number(*, minimum: float | None = None, open_min: bool = False, maximum: flo
         if maximum is not None and (x > maximum or (open_max and x == maximum)):
             raise Expected(expect)
         return x
+
     return check
 
 
@@ -90,6 +108,7 @@ def integer(*, minimum: int | None = None) -> Checker:
         if isinstance(v, bool) or not isinstance(v, int) or (minimum is not None and v < minimum):
             raise Expected(expect)
         return int(v)
+
     return check
 
 
@@ -98,6 +117,7 @@ def boolean() -> Checker:
         if not isinstance(v, bool):
             raise Expected("true or false")
         return v
+
     return check
 
 
@@ -108,6 +128,7 @@ def string(choices=None) -> Checker:
         if not isinstance(v, str) or (choices and v not in choices):
             raise Expected(expect)
         return v
+
     return check
 
 
@@ -123,6 +144,7 @@ def list_of(item: Checker, *, what: str, nonempty: bool = True, length: int | No
             return [item(x) for x in v]
         except Expected:
             raise Expected(expect) from None
+
     return check
 
 
@@ -140,6 +162,7 @@ def value_range(*, minimum: float | None = 0.0, unit: str = "") -> Checker:
         if lo > hi:
             raise Expected(f"{expect} (the range is reversed)")
         return [lo, hi]
+
     return check
 
 
@@ -161,6 +184,7 @@ def toml_value() -> Checker:
         if not ok(v):
             raise Expected("a value a TOML file can hold (string, number, boolean, list or table)")
         return v
+
     return check
 
 
@@ -168,11 +192,12 @@ def toml_value() -> Checker:
 class Table:
     """A table's schema: ``keys`` its known keys (checker, or a nested :class:`Table`); ``required`` the
     keys it must have; ``rest``: the checker of any other key (None: other keys are refused)."""
+
     keys: dict[str, Any] = field(default_factory=dict)
     required: tuple[str, ...] = ()
     rest: Checker | None = None
 
-    def __call__(self, value):   # a Table is a checker too (nested tables are checked by check_table)
+    def __call__(self, value):  # a Table is a checker too (nested tables are checked by check_table)
         if not isinstance(value, dict):
             raise Expected("a table")
         return value
@@ -191,8 +216,7 @@ def check_table(data, schema: Table, where: str, source: str, error=InputError) 
             known = list(schema.keys)
             near = difflib.get_close_matches(key, known, n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else ""
-            raise error(f"{source}: unknown key {dotted} = {show(value)}{hint}; expected one of "
-                        f"{', '.join(known)}")
+            raise error(f"{source}: unknown key {dotted} = {show(value)}{hint}; expected one of {', '.join(known)}")
         if isinstance(spec, Table):
             out[key] = check_table(value, spec, dotted, source, error)
             continue
@@ -218,8 +242,9 @@ def read_toml(path, what: str, error=InputError) -> dict:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         kind = "UTF-16 text" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else "binary data"
-        raise error(f"{path}: the {what} is not UTF-8 text (it looks like {kind}): expected a TOML file "
-                    "saved as UTF-8") from None
+        raise error(
+            f"{path}: the {what} is not UTF-8 text (it looks like {kind}): expected a TOML file saved as UTF-8"
+        ) from None
     if "\x00" in text:
         raise error(f"{path}: the {what} holds NUL bytes (binary data): expected a TOML text file") from None
     try:
@@ -241,6 +266,7 @@ def read_json(path, what: str, error=InputError, strict: bool = False):
 
     def constant(name):
         raise ValueError(f"bare {name} is not JSON")
+
     try:
         return json.loads(text, parse_constant=constant if strict else None)
     except ValueError as exc:

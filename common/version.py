@@ -1,4 +1,5 @@
 """The installed icebond's version, for provenance (experiments, cards, stage hashes)."""
+
 from __future__ import annotations
 
 
@@ -7,7 +8,7 @@ def icebond_version() -> str:
     not installed (then nothing can say which code ran)."""
     try:
         from importlib.metadata import PackageNotFoundError, version
-    except ImportError:   # pragma: no cover - Python < 3.8
+    except ImportError:  # pragma: no cover - Python < 3.8
         return "unknown"
     try:
         return version("icebond")

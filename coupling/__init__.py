@@ -10,6 +10,7 @@ integrator) and the bottom layer ``icebond.common`` (atomic files, typed TOML, p
 macro imports coupling.  Inside coupling imports go one
 way: data <- fit_common <- the law fits and validation <- fit <- report and commands.
 """
+
 # micro chooses numba's cache folder (keyed by the kernel sources, outside the checkout); the 1D kernels
 # of macro.uniaxial_kernels that coupling calls share it
 import icebond.micro  # noqa: F401

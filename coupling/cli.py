@@ -4,6 +4,7 @@ It lives in ``coupling`` because coupling is the top layer (it drives micro and 
 macro); each level's parser is imported only when its sub-command is used, so ``icebond micro``
 never pays for importing scikit-fem and vice versa.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -20,14 +21,19 @@ LEVELS = {
 def _usage() -> str:
     lines = ["usage: icebond {micro,macro,coupling,pipeline} ...", "", "levels:"]
     lines += [f"  {name:<9} {help_}" for name, (_, help_) in LEVELS.items()]
-    lines += ["", "examples:", "  icebond pipeline --out runs/pipeline                  # the whole chain, built-in default",
-              "  icebond micro case --material glass > glass.toml && icebond micro run glass.toml --out runs/glass",
-              "  mpiexec -n 2 icebond coupling experiments --quick --out runs/exp",
-              "  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 "
-              "--duration 3600 --out runs/shaft",
-              "", "Run 'icebond LEVEL --help' for the commands of a level. Output folders are written DIR; every "
-              "command exits 0 when done, 2 on a bad input (one line naming it), 130 when interrupted (the same "
-              "command goes on)."]
+    lines += [
+        "",
+        "examples:",
+        "  icebond pipeline --out runs/pipeline                  # the whole chain, built-in default",
+        "  icebond micro case --material glass > glass.toml && icebond micro run glass.toml --out runs/glass",
+        "  mpiexec -n 2 icebond coupling experiments --quick --out runs/exp",
+        "  icebond macro shaft --card card.toml --inner-radius 3 --outer-radius 5 --pressure 2e6 "
+        "--duration 3600 --out runs/shaft",
+        "",
+        "Run 'icebond LEVEL --help' for the commands of a level. Output folders are written DIR; every "
+        "command exits 0 when done, 2 on a bad input (one line naming it), 130 when interrupted (the same "
+        "command goes on).",
+    ]
     return "\n".join(lines)
 
 
@@ -57,8 +63,11 @@ def _leave_together_or_abort(rc: int) -> None:
 
     job = world()
     if not job.leave_together(INTERRUPT_GRACE_S):
-        job.abort(rc, f"icebond: rank {job.rank} interrupted, the other ranks did not stop within "
-                      f"{INTERRUPT_GRACE_S:g} s: aborting all ranks")
+        job.abort(
+            rc,
+            f"icebond: rank {job.rank} interrupted, the other ranks did not stop within "
+            f"{INTERRUPT_GRACE_S:g} s: aborting all ranks",
+        )
 
 
 def _abort(exc: BaseException) -> None:
@@ -71,8 +80,11 @@ def _abort(exc: BaseException) -> None:
     import traceback
 
     # the one line first: mpiexec may drop what a rank wrote last once the abort kills it
-    print(f"icebond: rank {job.rank} of {job.size} failed: {type(exc).__name__}: {exc}; aborting all ranks",
-          file=sys.stderr, flush=True)
+    print(
+        f"icebond: rank {job.rank} of {job.size} failed: {type(exc).__name__}: {exc}; aborting all ranks",
+        file=sys.stderr,
+        flush=True,
+    )
     traceback.print_exception(exc)
     job.abort(1, f"icebond: rank {job.rank}: aborting all ranks")
 

@@ -10,9 +10,8 @@ in ``coupling/README.md`` ("Input: the experiments folder").  Nothing here fits:
 (:mod:`coupling.fit_common`, :mod:`coupling.fit_prony_norton`, :mod:`coupling.fit_branches`) and the
 validation (:mod:`coupling.validation`) take these objects.
 """
-from __future__ import annotations
 
-from icebond.common.schema import is_finite_number as is_number
+from __future__ import annotations
 
 import csv
 import hashlib
@@ -23,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-HEADER = ("time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
-          "broken_bonds")
+from icebond.common.schema import is_finite_number as is_number
+
+HEADER = ("time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa", "broken_bonds")
 
 LEVEL_KEY = {"rate": "strain_rate", "creep": "stress_Pa", "relaxation": "strain"}
 
@@ -36,11 +36,12 @@ class FitError(ValueError):
 @dataclass
 class Experiment:
     """One virtual experiment: its metadata and its curve (compression positive)."""
+
     name: str
-    kind: str                 # rate | creep | relaxation
+    kind: str  # rate | creep | relaxation
     seed: int
     confined: bool
-    level: float              # strain_rate (1/s), stress_Pa or strain
+    level: float  # strain_rate (1/s), stress_Pa or strain
     ramp_time_s: float | None
     curve_path: Path
     time: np.ndarray
@@ -49,10 +50,10 @@ class Experiment:
     axial_stress: np.ndarray
     lateral_stress: np.ndarray
     broken_bonds: np.ndarray
-    fit_end: int = 0          # samples [0, fit_end) are fitted/compared (before the peak for rate tests)
-    has_peak: bool = False    # a rate test that went past its peak (the peak is a strength)
+    fit_end: int = 0  # samples [0, fit_end) are fitted/compared (before the peak for rate tests)
+    has_peak: bool = False  # a rate test that went past its peak (the peak is a strength)
     holdout: bool = False
-    long: bool = False        # a long creep hold (experiments --long)
+    long: bool = False  # a long creep hold (experiments --long)
 
     @property
     def control(self) -> str:
@@ -68,11 +69,11 @@ class Experiment:
         return group_label(self.group)
 
     def part(self, name: str) -> np.ndarray:
-        return getattr(self, name)[:self.fit_end]
+        return getattr(self, name)[: self.fit_end]
 
     @property
     def peak_stress(self) -> float:
-        return float(np.max(self.axial_stress[:self.fit_end]))
+        return float(np.max(self.axial_stress[: self.fit_end]))
 
 
 def in_reduced_time(e: Experiment, a: float, name: str) -> Experiment:
@@ -82,8 +83,13 @@ def in_reduced_time(e: Experiment, a: float, name: str) -> Experiment:
     the fitted part and the seed unchanged. ``name``: unique among the experiments it is pooled with."""
     if not (a > 0 and math.isfinite(a)):
         raise FitError(f"{e.name}: shift factor {a!r}: expected a finite factor > 0")
-    return replace(e, name=name, time=e.time * a, level=e.level / a if e.kind == "rate" else e.level,
-                   ramp_time_s=None if e.ramp_time_s is None else e.ramp_time_s * a)
+    return replace(
+        e,
+        name=name,
+        time=e.time * a,
+        level=e.level / a if e.kind == "rate" else e.level,
+        ramp_time_s=None if e.ramp_time_s is None else e.ramp_time_s * a,
+    )
 
 
 def level_name(x: float) -> str:
@@ -108,8 +114,8 @@ class ExperimentSet:
     icebond_version: str
     seeds: list[int]
     experiments: list[Experiment]
-    sha256: str               # of experiments.json
-    temperature_K: float | None = None   # the runs' temperature (absent in files written before it)
+    sha256: str  # of experiments.json
+    temperature_K: float | None = None  # the runs' temperature (absent in files written before it)
 
 
 def load_experiments(folder) -> ExperimentSet:
@@ -126,8 +132,10 @@ def load_experiments(folder) -> ExperimentSet:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise FitError(f"{index}: not valid JSON: {exc}") from None
     if not isinstance(data, dict):
-        raise FitError(f"{index}: expected a JSON object with keys case, case_sha256, icebond_version, "
-                       f"seeds, experiments; got {type(data).__name__}")
+        raise FitError(
+            f"{index}: expected a JSON object with keys case, case_sha256, icebond_version, "
+            f"seeds, experiments; got {type(data).__name__}"
+        )
     for key in ("case", "case_sha256", "icebond_version"):
         if key not in data:
             raise FitError(f"{index}: key '{key}' is missing (expected a string)")
@@ -147,9 +155,16 @@ def load_experiments(folder) -> ExperimentSet:
     temp = data.get("temperature_K")
     if temp is not None and not (is_number(temp) and temp > 0):
         raise FitError(f"{index}: temperature_K = {temp!r}: expected an absolute temperature > 0 in K")
-    return ExperimentSet(folder, data["case"], data["case_sha256"], data["icebond_version"],
-                         [int(s) for s in seeds], out, hashlib.sha256(raw).hexdigest(),
-                         None if temp is None else float(temp))
+    return ExperimentSet(
+        folder,
+        data["case"],
+        data["case_sha256"],
+        data["icebond_version"],
+        [int(s) for s in seeds],
+        out,
+        hashlib.sha256(raw).hexdigest(),
+        None if temp is None else float(temp),
+    )
 
 
 def is_int(v) -> bool:
@@ -236,11 +251,14 @@ def read_curve(path: Path):
     bad = np.nonzero(np.diff(t) <= 0)[0]
     if bad.size:
         k = int(bad[0]) + 1
-        raise FitError(f"{path}: line {k + 2}, time_s = {float(t[k])!r} after {float(t[k - 1])!r}: expected "
-                       "increasing times")
+        raise FitError(
+            f"{path}: line {k + 2}, time_s = {float(t[k])!r} after {float(t[k - 1])!r}: expected increasing times"
+        )
     if values[:, 3].max() <= 0 or values[:, 1].max() <= 0:
-        raise FitError(f"{path}: axial_stress_Pa and axial_strain are never positive: expected compression "
-                       "positive (a compression test gives positive numbers)")
+        raise FitError(
+            f"{path}: axial_stress_Pa and axial_strain are never positive: expected compression "
+            "positive (a compression test gives positive numbers)"
+        )
     return tuple(values[:, c].copy() for c in range(len(HEADER)))
 
 
@@ -249,7 +267,7 @@ def _mark_fitted_part(e: Experiment) -> None:
     if e.kind == "rate":
         ip = int(np.argmax(e.axial_stress))
         # past the peak = the stress fell clearly (10 %) after its maximum: a failure, not noise
-        e.has_peak = ip < n - 1 and float(e.axial_stress[ip + 1:].min()) < 0.9 * e.axial_stress[ip]
+        e.has_peak = ip < n - 1 and float(e.axial_stress[ip + 1 :].min()) < 0.9 * e.axial_stress[ip]
         e.fit_end = ip + 1
     elif e.kind == "creep":
         # a servo that can no longer hold the load (specimen failed): stop at the first sample after
@@ -258,27 +276,30 @@ def _mark_fitted_part(e: Experiment) -> None:
         if not held.size:
             # nothing of a hold to fit (and no glassy modulus to scale its residual by)
             top = float(np.max(e.axial_stress))
-            raise FitError(f"{e.curve_path}: stress_Pa reaches at most {top:.6g} = {top / e.level:.1%} of the "
-                           f"creep level {e.level:.6g} Pa: expected the hold to reach at least 90 % of it "
-                           "(a specimen that failed under the ramp, or a servo that did not hold the load)")
+            raise FitError(
+                f"{e.curve_path}: stress_Pa reaches at most {top:.6g} = {top / e.level:.1%} of the "
+                f"creep level {e.level:.6g} Pa: expected the hold to reach at least 90 % of it "
+                "(a specimen that failed under the ramp, or a servo that did not hold the load)"
+            )
         e.fit_end = n
-        lost = np.nonzero(e.axial_stress[held[0]:] < 0.8 * e.level)[0]
+        lost = np.nonzero(e.axial_stress[held[0] :] < 0.8 * e.level)[0]
         if lost.size:
             e.fit_end = int(held[0] + lost[0])
     else:
         e.fit_end = n
     if e.fit_end < 3:
-        raise FitError(f"{e.curve_path}: only {e.fit_end} samples before the peak/failure: expected at "
-                       "least 3 to fit")
-    undefined = np.flatnonzero(~np.isfinite(e.lateral_strain[:e.fit_end]))
+        raise FitError(f"{e.curve_path}: only {e.fit_end} samples before the peak/failure: expected at least 3 to fit")
+    undefined = np.flatnonzero(~np.isfinite(e.lateral_strain[: e.fit_end]))
     if undefined.size:
-        raise FitError(f"{e.curve_path}: line {int(undefined[0]) + 2}, lateral_strain = nan within the part "
-                       f"to fit (the first {e.fit_end} samples): expected a number there")
+        raise FitError(
+            f"{e.curve_path}: line {int(undefined[0]) + 2}, lateral_strain = nan within the part "
+            f"to fit (the first {e.fit_end} samples): expected a number there"
+        )
 
 
 def resolution(e: Experiment) -> float:
     """The early sample interval of a curve: the median of its first ten intervals (fitted part)."""
-    return float(np.median(np.diff(e.time[:min(e.fit_end, 11)])))
+    return float(np.median(np.diff(e.time[: min(e.fit_end, 11)])))
 
 
 def from_rest(t, *columns):
@@ -294,4 +315,3 @@ def from_rest(t, *columns):
 def at_rest(e: Experiment, name: str) -> np.ndarray:
     """The fitted part of a column, with the state at rest in front (:func:`from_rest`)."""
     return from_rest(e.part("time"), e.part(name))[2]
-

@@ -40,9 +40,8 @@ task farm (phase 1: the rate tests of every temperature; phase 2: the rest of ev
 temperature's levels from its own phase 1), into DIR/T<K>K/ (each an ordinary experiments folder) and
 DIR/temperatures.json (the layout: :mod:`coupling.temperature_set`).
 """
-from __future__ import annotations
 
-from icebond.common.version import icebond_version
+from __future__ import annotations
 
 import json
 import math
@@ -51,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from icebond.common.version import icebond_version
 from icebond.micro.batch import run_batch
 from icebond.micro.case import Case, case_to_toml, load_case
 from icebond.micro.output import write_csv, write_json
@@ -58,9 +58,8 @@ from icebond.micro.presets import paper_case
 
 from .timescale import PAPER_TIME_SCALE
 
-LONG_DENSITY_TOLERANCE = 0.02   # largest creep-strain difference / final strain that density scaling may make
-EXPERIMENT_HEADER = ["time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa",
-                     "broken_bonds"]
+LONG_DENSITY_TOLERANCE = 0.02  # largest creep-strain difference / final strain that density scaling may make
+EXPERIMENT_HEADER = ["time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa", "broken_bonds"]
 
 
 @dataclass
@@ -68,17 +67,17 @@ class Plan:
     rate_factors: list = field(default_factory=lambda: [4.0, 1.0, 0.25, 0.1, 0.04])
     seeds: list = field(default_factory=lambda: [0, 1, 2, 3, 4])
     creep_fractions: list = field(default_factory=lambda: [0.3, 0.5, 0.7])
-    hold_time: float = 0.05         # s of creep or relaxation hold
-    relax_fraction: float = 0.5     # relaxation strain / peak strain at the base rate
-    scale: float = 1.0              # specimen scale of the base case (paper cases only)
+    hold_time: float = 0.05  # s of creep or relaxation hold
+    relax_fraction: float = 0.5  # relaxation strain / peak strain at the base rate
+    scale: float = 1.0  # specimen scale of the base case (paper cases only)
     end_strain: float = 0.06
-    relaxation: bool = True         # the relaxation test of each seed
-    confined: bool = True           # the confined base-rate test of each seed
-    long: bool = False              # long creep holds on the first seed (module docstring)
+    relaxation: bool = True  # the relaxation test of each seed
+    confined: bool = True  # the confined base-rate test of each seed
+    long: bool = False  # long creep holds on the first seed (module docstring)
     long_hold_real: float = 3600.0  # s of real time a long hold covers unless the specimen fails first
     # the long holds' levels, fractions of the slowest rate test's peak (module docstring: why lower)
     long_creep_fractions: list = field(default_factory=lambda: [0.03, 0.06, 0.1])
-    time_scale: float = PAPER_TIME_SCALE   # real s per micro s for long_hold_real
+    time_scale: float = PAPER_TIME_SCALE  # real s per micro s for long_hold_real
     # density-scaling factors tried for the long holds: the largest that passes the check is used
     long_density_scalings: list = field(default_factory=lambda: [100.0, 30.0, 10.0, 3.0])
 
@@ -101,8 +100,9 @@ def _base_case(case_path, plan: Plan) -> Case:
         from icebond.micro.presets import scaled_porosity
 
         pk = case.packing
-        pk.porosity = scaled_porosity(pk.porosity, pk.particle_diameter, pk.specimen_diameter,
-                                      pk.specimen_height, plan.scale)
+        pk.porosity = scaled_porosity(
+            pk.porosity, pk.particle_diameter, pk.specimen_diameter, pk.specimen_height, plan.scale
+        )
         pk.specimen_diameter *= plan.scale
         pk.specimen_height *= plan.scale
     return case
@@ -138,18 +138,19 @@ def _write_batch(out: Path, name: str, entries: list[tuple[str, str, Case]]) -> 
 class _Set:
     """The experiments at one temperature: their folder (experiments.json, cases/, runs/), the base
     case, and where their runs sit in the batch (``prefix`` + name, relative to the batch's folder)."""
+
     folder: Path
     base: Case
-    rel: str                    # the folder relative to the batch file's folder ("" or "T248.15K/")
-    prefix: str                 # batch names: "" (runs in out/runs) or "T248.15K/runs/" (runs in out)
+    rel: str  # the folder relative to the batch file's folder ("" or "T248.15K/")
+    prefix: str  # batch names: "" (runs in out/runs) or "T248.15K/runs/" (runs in out)
     temperature: float | None = None
     rate_cases: list = field(default_factory=list)
     cases: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
     levels: dict = field(default_factory=dict)
-    check_cases: list = field(default_factory=list)   # the density-scaling check of the long holds
+    check_cases: list = field(default_factory=list)  # the density-scaling check of the long holds
     long_cases: list = field(default_factory=list)
-    long: dict = field(default_factory=dict)          # experiments.json "long"
+    long: dict = field(default_factory=dict)  # experiments.json "long"
 
     def entries(self, cases):
         return [(self.prefix + c.name, f"{self.rel}cases/{c.name}.toml", c) for c in cases]
@@ -169,8 +170,11 @@ def _at_temperature(base: Case, temperature: float) -> Case:
 def check_long_levels(levels, shown: str) -> None:
     """The long holds' levels: distinct fractions in (0, 1) of the slowest rate test's peak stress
     (ValueError naming ``shown``, the option or key with its value, otherwise)."""
-    if not (levels and len(set(levels)) == len(levels)
-            and all(isinstance(f, (int, float)) and 0.0 < f < 1.0 for f in levels)):
+    if not (
+        levels
+        and len(set(levels)) == len(levels)
+        and all(isinstance(f, (int, float)) and 0.0 < f < 1.0 for f in levels)
+    ):
         raise ValueError(f"{shown}: expected distinct fractions of the slowest rate test's peak stress, each in (0, 1)")
 
 
@@ -184,8 +188,17 @@ def experiments_plan(base, plan: Plan, n_temperatures: int, ranks: int, command:
     out = RunPlan(command)
     t1 = 0.0
     for f in plan.rate_factors:
-        c = _variant(base, f"rate_x{_tag(f)}", plan.seeds[0], punch_velocity=v0 * f, end_strain=plan.end_strain,
-                     end_time=None, control="velocity", hold_strain=None, lateral_wall=False)
+        c = _variant(
+            base,
+            f"rate_x{_tag(f)}",
+            plan.seeds[0],
+            punch_velocity=v0 * f,
+            end_strain=plan.end_strain,
+            end_time=None,
+            control="velocity",
+            hold_strain=None,
+            lateral_wall=False,
+        )
         sub = case_plan(c, command)
         out.exceeded += sub.exceeded
         t1 += sub.seconds
@@ -195,19 +208,36 @@ def experiments_plan(base, plan: Plan, n_temperatures: int, ranks: int, command:
     t2 = per_seed2 * e["seconds"] * (base_time + plan.hold_time) / max(e["simulated_time_s"], 1e-300)
     seeds, k = len(plan.seeds), max(n_temperatures, 1)
     runs = k * seeds * (len(plan.rate_factors) + per_seed2)
-    out.add(f"{base.name}: {k} temperature(s) x {seeds} seed(s) x ({len(plan.rate_factors)} rate tests + "
-            f"{per_seed2} creep, relaxation and confined tests) = {runs:,} runs, about {e['particles']:,.0f} "
-            f"particles each" + (f"; + {len(plan.long_creep_fractions)} long holds ({plan.long_hold_real:g} s real "
-                                   "each, not in the estimate)" if plan.long else ""))
+    out.add(
+        f"{base.name}: {k} temperature(s) x {seeds} seed(s) x ({len(plan.rate_factors)} rate tests + "
+        f"{per_seed2} creep, relaxation and confined tests) = {runs:,} runs, about {e['particles']:,.0f} "
+        f"particles each"
+        + (
+            f"; + {len(plan.long_creep_fractions)} long holds ({plan.long_hold_real:g} s real "
+            "each, not in the estimate)"
+            if plan.long
+            else ""
+        )
+    )
     out.seconds = k * seeds * (t1 + t2) / max(ranks, 1)
     out.limit("runs", runs, LIMITS_FARM["runs"])
     out.limit("estimated time", out.seconds / 86400, LIMITS_FARM["seconds"] / 86400, " days")
     return out
 
 
-def run_experiments(case_path, out, quick: bool = False, seeds: int | None = None, comm=None,
-                    progress=print, *, temperatures=None, plan: Plan | None = None, check: bool = False,
-                    yes: bool = False) -> Path | None:
+def run_experiments(
+    case_path,
+    out,
+    quick: bool = False,
+    seeds: int | None = None,
+    comm=None,
+    progress=print,
+    *,
+    temperatures=None,
+    plan: Plan | None = None,
+    check: bool = False,
+    yes: bool = False,
+) -> Path | None:
     """Run the whole set into `out`; returns out/experiments.json.
 
     ``temperatures`` (K, at least two, distinct, > 0): the set at each temperature ([loading]
@@ -228,8 +258,10 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
     job = ranks(comm)
     plan = plan if plan is not None else (Plan.quick() if quick else Plan())
     if plan.long and not all(isinstance(f, (int, float)) and 1.0 < f < math.inf for f in plan.long_density_scalings):
-        raise ValueError(f"Plan.long_density_scalings = {plan.long_density_scalings!r}: expected finite factors > 1 "
-                         "(the real masses are always the check's reference)")
+        raise ValueError(
+            f"Plan.long_density_scalings = {plan.long_density_scalings!r}: expected finite factors > 1 "
+            "(the real masses are always the check's reference)"
+        )
     if plan.long:
         check_long_levels(plan.long_creep_fractions, f"Plan.long_creep_fractions = {plan.long_creep_fractions!r}")
     if seeds is not None:
@@ -237,20 +269,29 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
             raise ValueError(f"seeds = {seeds!r}: expected an integer >= 1 (the packing seeds 0 .. seeds-1)")
         plan = replace(plan, seeds=list(range(seeds)))
     out = Path(out)
-    temps = None if temperatures is None else check_temperatures(
-        list(temperatures), "temperatures", MIN_EXPERIMENT_TEMPERATURES)
+    temps = (
+        None
+        if temperatures is None
+        else check_temperatures(list(temperatures), "temperatures", MIN_EXPERIMENT_TEMPERATURES)
+    )
     base = _base_case(case_path, plan)
     base.loading.end_strain = base.loading.end_strain or plan.end_strain
     from icebond.common.plan import announce
 
-    if announce(experiments_plan(base, plan, len(temps or []), job.size, "icebond coupling experiments"),
-                yes=yes, check=check, log=progress):
+    if announce(
+        experiments_plan(base, plan, len(temps or []), job.size, "icebond coupling experiments"),
+        yes=yes,
+        check=check,
+        log=progress,
+    ):
         return None
     if temps is None:
         sets, runs_root = [_Set(out, base, "", "")], out / "runs"
     else:
-        sets = [_Set(out / folder_name(T), _at_temperature(base, T), f"{folder_name(T)}/",
-                     f"{folder_name(T)}/runs/", T) for T in temps]
+        sets = [
+            _Set(out / folder_name(T), _at_temperature(base, T), f"{folder_name(T)}/", f"{folder_name(T)}/runs/", T)
+            for T in temps
+        ]
         runs_root = out
     H = base.packing.specimen_height
     v0 = base.loading.punch_velocity
@@ -261,10 +302,21 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
 
     # phase 1: the rate tests of every temperature
     for st in sets:
-        st.rate_cases = [_variant(st.base, rate_name(f, s), s, punch_velocity=v0 * f,
-                                  end_strain=base.loading.end_strain, end_time=None, control="velocity",
-                                  hold_strain=None, lateral_wall=False)
-                         for s in plan.seeds for f in plan.rate_factors]
+        st.rate_cases = [
+            _variant(
+                st.base,
+                rate_name(f, s),
+                s,
+                punch_velocity=v0 * f,
+                end_strain=base.loading.end_strain,
+                end_time=None,
+                control="velocity",
+                hold_strain=None,
+                lateral_wall=False,
+            )
+            for s in plan.seeds
+            for f in plan.rate_factors
+        ]
     entries1 = [e for st in sets for e in st.entries(st.rate_cases)]
     batch1 = job.on_root(lambda: str(_write_batch(out, "phase1_rates", entries1)))
     at = "" if temps is None else f" at {len(temps)} temperatures"
@@ -280,14 +332,16 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
         progress(f"[experiments] phase 2: {len(entries2)} creep, relaxation and confined tests{at}")
         rep2 = run_batch(batch2, runs_root, comm=job, progress=progress)
     failed = rep1["failed"] + rep2["failed"]
-    if plan.long:   # phase 3: the long holds, with density scaling where its check passed
+    if plan.long:  # phase 3: the long holds, with density scaling where its check passed
         for st in sets:
             _long_cases(st, plan)
         entries3 = [e for st in sets for e in st.entries(st.long_cases)]
         batch3 = job.on_root(lambda: str(_write_batch(out, "phase3_long_creep", entries3)))
         hours = plan.long_hold_real / 3600.0
-        progress(f"[experiments] phase 3: {len(entries3)} long creep holds{at} ({hours:g} h real = "
-                 f"{plan.long_hold_real / plan.time_scale:g} s micro each, or to the end strain)")
+        progress(
+            f"[experiments] phase 3: {len(entries3)} long creep holds{at} ({hours:g} h real = "
+            f"{plan.long_hold_real / plan.time_scale:g} s micro each, or to the end strain)"
+        )
         failed += run_batch(batch3, runs_root, comm=job, progress=progress)["failed"]
 
     def finish():
@@ -297,15 +351,28 @@ def run_experiments(case_path, out, quick: bool = False, seeds: int | None = Non
         from .temperature_set import write_index
 
         bm = base.bond_material
-        bond = {"reference_temperature_K": bm.reference_temperature,
-                "activation_energy_J_per_mol": bm.activation_energy,
-                "activation_switch_temperature_K": bm.activation_switch_temperature,
-                "strength_temperature_coefficient_per_K": bm.strength_temperature_coefficient}
-        return str(write_index(out, temps, bm.reference_temperature, case=base.name, bond=bond,
-                               creep_factors=[st.base.bond_material.temperature_factors(st.base.temperature)[0]
-                                              for st in sets],
-                               extra={"case_sha256": base.digest(), "icebond_version": icebond_version(),
-                                      "seeds": plan.seeds, "quick": quick}))
+        bond = {
+            "reference_temperature_K": bm.reference_temperature,
+            "activation_energy_J_per_mol": bm.activation_energy,
+            "activation_switch_temperature_K": bm.activation_switch_temperature,
+            "strength_temperature_coefficient_per_K": bm.strength_temperature_coefficient,
+        }
+        return str(
+            write_index(
+                out,
+                temps,
+                bm.reference_temperature,
+                case=base.name,
+                bond=bond,
+                creep_factors=[st.base.bond_material.temperature_factors(st.base.temperature)[0] for st in sets],
+                extra={
+                    "case_sha256": base.digest(),
+                    "icebond_version": icebond_version(),
+                    "seeds": plan.seeds,
+                    "quick": quick,
+                },
+            )
+        )
 
     return Path(job.on_root(finish))
 
@@ -314,14 +381,21 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
     """The creep, relaxation and confined cases of one temperature, from its own rate tests."""
     base = st.base
     runs = st.folder / "runs"
-    summaries = {c.name: json.loads((runs / c.name / "summary.json").read_text())
-                 for c in st.rate_cases if (runs / c.name / "summary.json").is_file()}
-    slow = [summaries[rate_name(min(plan.rate_factors), s)] for s in plan.seeds
-            if rate_name(min(plan.rate_factors), s) in summaries]
+    summaries = {
+        c.name: json.loads((runs / c.name / "summary.json").read_text())
+        for c in st.rate_cases
+        if (runs / c.name / "summary.json").is_file()
+    }
+    slow = [
+        summaries[rate_name(min(plan.rate_factors), s)]
+        for s in plan.seeds
+        if rate_name(min(plan.rate_factors), s) in summaries
+    ]
     basis = [summaries[rate_name(1.0, s)] for s in plan.seeds if rate_name(1.0, s) in summaries] or slow
     if not slow or not basis:
-        raise RuntimeError(f"phase 1 failed for every seed{st.where()} ({rep1['failed']}): no strength to set "
-                           "creep levels")
+        raise RuntimeError(
+            f"phase 1 failed for every seed{st.where()} ({rep1['failed']}): no strength to set creep levels"
+        )
     peak_slow = float(np.mean([s["peak_stress_Pa"] for s in slow]))
     peak_strain = float(np.mean([s["peak_strain"] for s in basis]))
     modulus = float(np.nanmean([s["youngs_modulus_Pa"] or math.nan for s in basis]))
@@ -339,14 +413,35 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
             eps = plan.relax_fraction * peak_strain
             name = f"relax_{_tag(eps)}_seed{s}"
             ramp = eps / (4.0 * r0)
-            cases.append(_variant(base, name, s, punch_velocity=4.0 * v0, hold_strain=eps,
-                                  end_time=ramp + plan.hold_time, end_strain=None, control="velocity",
-                                  lateral_wall=False))
+            cases.append(
+                _variant(
+                    base,
+                    name,
+                    s,
+                    punch_velocity=4.0 * v0,
+                    hold_strain=eps,
+                    end_time=ramp + plan.hold_time,
+                    end_strain=None,
+                    control="velocity",
+                    lateral_wall=False,
+                )
+            )
             meta[name] = {"kind": "relaxation", "strain": eps, "ramp_time_s": ramp}
         if plan.confined:
             name = f"confined_rate_{_tag(r0)}_seed{s}"
-            cases.append(_variant(base, name, s, punch_velocity=v0, end_strain=peak_strain, end_time=None,
-                                  control="velocity", hold_strain=None, lateral_wall=True))
+            cases.append(
+                _variant(
+                    base,
+                    name,
+                    s,
+                    punch_velocity=v0,
+                    end_strain=peak_strain,
+                    end_time=None,
+                    control="velocity",
+                    hold_strain=None,
+                    lateral_wall=True,
+                )
+            )
             meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
     if plan.long:
         # the check of density scaling for the long holds: the middle long level's short hold on the
@@ -356,8 +451,21 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
         ramp = _ramp(sig, modulus, r0, plan)
         for f in [1.0] + sorted(set(map(float, plan.long_density_scalings)), reverse=True):
             name = f"check_creep_{_tag(sig / 1e6)}MPa_seed{s}_density{_tag(f)}"
-            st.check_cases.append(_creep_case(base, name, s, sig, ramp, plan.hold_time, peak_strain, v0,
-                                              time_step_control="adaptive", time_step=None, density_scaling=f))
+            st.check_cases.append(
+                _creep_case(
+                    base,
+                    name,
+                    s,
+                    sig,
+                    ramp,
+                    plan.hold_time,
+                    peak_strain,
+                    v0,
+                    time_step_control="adaptive",
+                    time_step=None,
+                    density_scaling=f,
+                )
+            )
         cases += st.check_cases
 
 
@@ -366,12 +474,24 @@ def _ramp(sig: float, modulus: float, r0: float, plan: Plan) -> float:
     return 1.2 * sig / (modulus * r0) if modulus > 0 else 0.2 * plan.hold_time
 
 
-def _creep_case(base: Case, name: str, seed: int, sig: float, ramp: float, hold: float, peak_strain: float,
-                v0: float, **loading) -> Case:
+def _creep_case(
+    base: Case, name: str, seed: int, sig: float, ramp: float, hold: float, peak_strain: float, v0: float, **loading
+) -> Case:
     """A servo creep test: the stress ramped to sig, then held for `hold` s or to the end strain."""
-    return _variant(base, name, seed, control="stress", target_stress=sig, ramp_time=ramp, end_time=ramp + hold,
-                    end_strain=min(0.5, 3 * peak_strain), punch_velocity=v0, hold_strain=None, lateral_wall=False,
-                    **loading)
+    return _variant(
+        base,
+        name,
+        seed,
+        control="stress",
+        target_stress=sig,
+        ramp_time=ramp,
+        end_time=ramp + hold,
+        end_strain=min(0.5, 3 * peak_strain),
+        punch_velocity=v0,
+        hold_strain=None,
+        lateral_wall=False,
+        **loading,
+    )
 
 
 def _read_run(folder: Path) -> tuple[dict, np.ndarray, np.ndarray] | None:
@@ -393,9 +513,14 @@ def density_check(reference: Path, scaled: Path, tolerance: float = LONG_DENSITY
     t_end = min(ta[-1], tb[-1])
     keep = ta <= t_end
     diff = float(np.max(np.abs(np.interp(ta[keep], tb, eb) - ea[keep])) / abs(ea[keep][-1]))
-    return out | {"density_scaling": sb["density_scaling"], "difference": diff, "passed": bool(diff < tolerance),
-                  "inertial_number": sb["inertial_number"], "steps": [sa["steps"], sb["steps"]],
-                  "wall_seconds": [sa["wall_seconds"], sb["wall_seconds"]]}
+    return out | {
+        "density_scaling": sb["density_scaling"],
+        "difference": diff,
+        "passed": bool(diff < tolerance),
+        "inertial_number": sb["inertial_number"],
+        "steps": [sa["steps"], sb["steps"]],
+        "wall_seconds": [sa["wall_seconds"], sb["wall_seconds"]],
+    }
 
 
 def _long_cases(st: _Set, plan: Plan) -> None:
@@ -412,11 +537,30 @@ def _long_cases(st: _Set, plan: Plan) -> None:
         sig = frac * lv["peak_stress_slowest_Pa"]
         ramp = _ramp(sig, lv["modulus_Pa"], v0 / H, plan)
         name = f"long_creep_{_tag(sig / 1e6)}MPa_seed{s}"
-        st.long_cases.append(_creep_case(base, name, s, sig, ramp, hold, lv["peak_strain_base"], v0,
-                                         time_step_control="adaptive", time_step=None, density_scaling=f))
+        st.long_cases.append(
+            _creep_case(
+                base,
+                name,
+                s,
+                sig,
+                ramp,
+                hold,
+                lv["peak_strain_base"],
+                v0,
+                time_step_control="adaptive",
+                time_step=None,
+                density_scaling=f,
+            )
+        )
         st.meta[name] = {"kind": "creep", "stress_Pa": sig, "ramp_time_s": ramp, "long": True}
-    st.long = {"hold_real_s": plan.long_hold_real, "time_scale": plan.time_scale, "hold_time_s": hold,
-               "density_scaling": f, "density_check": check, "density_checks": checks}
+    st.long = {
+        "hold_real_s": plan.long_hold_real,
+        "time_scale": plan.time_scale,
+        "hold_time_s": hold,
+        "density_scaling": f,
+        "density_check": check,
+        "density_checks": checks,
+    }
 
 
 def choose_density_scaling(checks: list[dict]) -> tuple[float, dict | None]:
@@ -441,13 +585,21 @@ def _long_record(st: _Set) -> dict:
         summ, t, strain = got
         ramp = st.meta[c.name]["ramp_time_s"]
         reached = float(t[-1]) - ramp
-        runs.append({"name": c.name, "stress_Pa": st.meta[c.name]["stress_Pa"], "hold_reached_s": reached,
-                     "hold_reached_real_s": reached * st.long["time_scale"],
-                     "ended_by": "hold" if reached >= 0.999 * st.long["hold_time_s"] else "end strain or failure",
-                     "final_strain": float(strain[-1]),
-                     "steps": summ["steps"], "wall_seconds": summ["wall_seconds"],
-                     "dt_min_s": summ["dt_min_s"], "dt_max_s": summ["dt_max_s"],
-                     "inertial_number": summ["inertial_number"]})
+        runs.append(
+            {
+                "name": c.name,
+                "stress_Pa": st.meta[c.name]["stress_Pa"],
+                "hold_reached_s": reached,
+                "hold_reached_real_s": reached * st.long["time_scale"],
+                "ended_by": "hold" if reached >= 0.999 * st.long["hold_time_s"] else "end strain or failure",
+                "final_strain": float(strain[-1]),
+                "steps": summ["steps"],
+                "wall_seconds": summ["wall_seconds"],
+                "dt_min_s": summ["dt_min_s"],
+                "dt_max_s": summ["dt_max_s"],
+                "inertial_number": summ["inertial_number"],
+            }
+        )
     return st.long | {"runs": runs}
 
 
@@ -459,16 +611,23 @@ def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: 
         run = st.folder / "runs" / c.name
         if not (run / "summary.json").is_file():
             continue
-        entry = {"name": c.name, "seed": c.packing.seed, "confined": False,
-                 "curve": f"runs/{c.name}/experiment.csv"}
+        entry = {"name": c.name, "seed": c.packing.seed, "confined": False, "curve": f"runs/{c.name}/experiment.csv"}
         entry |= st.meta.get(c.name, {"kind": "rate", "strain_rate": c.loading.punch_velocity / H})
         experiments.append(entry)
         _experiment_csv(run)
     mine = sorted(f.removeprefix(st.prefix) for f in failed if f.startswith(st.prefix))
-    data = {"case": st.base.name, "case_sha256": st.base.digest(), "icebond_version": icebond_version(),
-            "seeds": plan.seeds, "quick": quick, "base_strain_rate": r0,
-            "peak_stress_slowest_Pa": st.levels["peak_stress_slowest_Pa"],
-            "peak_strain_base": st.levels["peak_strain_base"], "failed": mine, "experiments": experiments}
+    data = {
+        "case": st.base.name,
+        "case_sha256": st.base.digest(),
+        "icebond_version": icebond_version(),
+        "seeds": plan.seeds,
+        "quick": quick,
+        "base_strain_rate": r0,
+        "peak_stress_slowest_Pa": st.levels["peak_stress_slowest_Pa"],
+        "peak_strain_base": st.levels["peak_strain_base"],
+        "failed": mine,
+        "experiments": experiments,
+    }
     # the runs' temperature, also for one case with [loading] temperature (the card is valid there)
     data["temperature_K"] = st.base.temperature
     if st.long:
@@ -482,6 +641,15 @@ def _experiment_csv(run: Path) -> None:
     c = np.genfromtxt(run / "curve.csv", delimiter=",", names=True)
     lat = np.genfromtxt(run / "lateral.csv", delimiter=",", names=True)
     c, lat = np.atleast_1d(c), np.atleast_1d(lat)
-    write_csv(run / "experiment.csv", EXPERIMENT_HEADER,
-              [c["time_s"], c["strain"], lat["lateral_strain"], c["stress_Pa"], lat["lateral_stress_Pa"],
-               c["broken_bonds"].astype(np.int64)])
+    write_csv(
+        run / "experiment.csv",
+        EXPERIMENT_HEADER,
+        [
+            c["time_s"],
+            c["strain"],
+            lat["lateral_strain"],
+            c["stress_Pa"],
+            lat["lateral_stress_Pa"],
+            c["broken_bonds"].astype(np.int64),
+        ],
+    )

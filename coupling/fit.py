@@ -25,6 +25,7 @@ Everything else is the same for both laws:
 The procedure, its equations and the meaning of every reported number are in ``coupling/README.md``.
 The names of the modules above that callers used from here stay importable from here.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,20 +37,51 @@ import numpy as np
 from icebond.common.atomic import write_json as _write_json
 from icebond.macro.card import MaterialCard
 
-from .data import (HEADER, LEVEL_KEY, Experiment, ExperimentSet, FitError, group_label, is_number, level_name,
-                   load_experiments, read_curve)
+from .data import (
+    HEADER,
+    LEVEL_KEY,
+    Experiment,
+    ExperimentSet,
+    FitError,
+    group_label,
+    is_number,
+    level_name,
+    load_experiments,
+    read_curve,
+)
 from .fit_branches import BranchesFit, BranchParams
-from .fit_common import (LATERAL_WEIGHT, LAW_FITS, PREDICTION_SUBSTEPS, LawFit, elastic_ratios, fit_strength,
-                         law_fit, law_fit_names, plain, register_law_fit, tau_grid)
+from .fit_common import (
+    LATERAL_WEIGHT,
+    LAW_FITS,
+    PREDICTION_SUBSTEPS,
+    LawFit,
+    elastic_ratios,
+    fit_strength,
+    law_fit,
+    law_fit_names,
+    plain,
+    register_law_fit,
+    tau_grid,
+)
 from .fit_prony_norton import Params
 from .law import BRANCHES, PathResponse
-from .validation import (CREEP_TIME_FRACTION, HOLDOUT_TARGET, creep_time_check, experiment_error, holdout_table,
-                         lateral_error, predict, provenance, select_holdout, uncertainty, validity_ranges)
-
+from .validation import (
+    CREEP_TIME_FRACTION,
+    HOLDOUT_TARGET,
+    creep_time_check,
+    experiment_error,
+    holdout_table,
+    lateral_error,
+    predict,
+    provenance,
+    select_holdout,
+    uncertainty,
+    validity_ranges,
+)
 
 
 def __getattr__(name):
-    if name == "LAWS":      # the laws that can be fitted, plug-ins included (law_fit_names)
+    if name == "LAWS":  # the laws that can be fitted, plug-ins included (law_fit_names)
         return law_fit_names()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
@@ -58,29 +90,38 @@ def __getattr__(name):
 class FitResult:
     """Everything the fit produced: the card (pooled fit with its extra tables), the per-seed fits,
     the errors and what the plots need."""
+
     card: MaterialCard
-    params: Params | BranchParams               # pooled fit (= the card's numbers)
+    params: Params | BranchParams  # pooled fit (= the card's numbers)
     seed_params: dict[int, Params | BranchParams]  # each seed fitted alone
     uncertainty: dict
-    fit_errors: dict[str, float]                # fitted experiments: relative RMS (see experiment_error)
+    fit_errors: dict[str, float]  # fitted experiments: relative RMS (see experiment_error)
     holdout: dict
     validity: dict
     provenance: dict
     experiments: list[Experiment]
-    predictions: dict[str, PathResponse]        # the card's response to each experiment's control
+    predictions: dict[str, PathResponse]  # the card's response to each experiment's control
     tau_grid: np.ndarray
     diagnostics: dict = field(default_factory=dict)
     folder: Path = Path(".")
-    fit_law: str = BRANCHES                     # the name of the law fit (LAW_FITS) that made it
+    fit_law: str = BRANCHES  # the name of the law fit (LAW_FITS) that made it
 
     @property
     def seed_cards(self) -> dict[int, MaterialCard]:
         return {s: p.card(source=f"fit seed {s}") for s, p in self.seed_params.items()}
 
 
-def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=None,
-                    per_decade: int = 2, refine: bool | None = None,
-                    lateral_range: float = 1.0, law: str = BRANCHES) -> FitResult:
+def fit_experiments(
+    folder,
+    holdout=None,
+    n_prony: int | None = None,
+    *,
+    times=None,
+    per_decade: int = 2,
+    refine: bool | None = None,
+    lateral_range: float = 1.0,
+    law: str = BRANCHES,
+) -> FitResult:
     """Fit the law to the experiments in ``folder`` (see the module docstring and coupling/README.md).
 
     ``law``: a name of LAW_FITS (plug-ins: :func:`coupling.fit_common.register_law_fit`): "norton-branches" (default, :mod:`coupling.fit_branches`;
@@ -95,19 +136,36 @@ def fit_experiments(folder, holdout=None, n_prony: int | None = None, *, times=N
     fraction of the peak (1 = the whole pre-peak part; lower it when the packing dilates before failure,
     see the lateral-strain errors in the diagnostics).
     """
-    return fit_experiment_set(load_experiments(folder), holdout, n_prony, times=times, per_decade=per_decade,
-                              refine=refine, lateral_range=lateral_range, law=law)
+    return fit_experiment_set(
+        load_experiments(folder),
+        holdout,
+        n_prony,
+        times=times,
+        per_decade=per_decade,
+        refine=refine,
+        lateral_range=lateral_range,
+        law=law,
+    )
 
 
-def fit_experiment_set(data: ExperimentSet, holdout=None, n_prony: int | None = None, *, times=None,
-                       per_decade: int = 2, refine: bool | None = None, lateral_range: float = 1.0,
-                       law: str = BRANCHES) -> FitResult:
+def fit_experiment_set(
+    data: ExperimentSet,
+    holdout=None,
+    n_prony: int | None = None,
+    *,
+    times=None,
+    per_decade: int = 2,
+    refine: bool | None = None,
+    lateral_range: float = 1.0,
+    law: str = BRANCHES,
+) -> FitResult:
     """:func:`fit_experiments` on experiments already loaded (e.g. the pooled reduced-time experiments
     of a temperature set, :mod:`coupling.fit_temperature`)."""
     held, notes = select_holdout(data.experiments, holdout)
     fitted = [e for e in data.experiments if not e.holdout]
-    law_fit, taus = _law_fit(fitted, data.folder, n_prony, times, per_decade, refine, lateral_range, law,
-                             f" (after the hold-out {held})")
+    law_fit, taus = _law_fit(
+        fitted, data.folder, n_prony, times, per_decade, refine, lateral_range, law, f" (after the hold-out {held})"
+    )
     rates = [e.level for e in fitted if e.kind == "rate" and not e.confined]
     rate_0 = 10.0 ** round(math.log10(float(np.exp(np.mean(np.log(rates)))))) if rates else 1.0
 
@@ -124,7 +182,7 @@ def fit_experiment_set(data: ExperimentSet, holdout=None, n_prony: int | None = 
         exps = [e for e in fitted if e.seed == s]
         if not exps:
             continue
-        if len(exps) == len(fitted):   # a single seed: its fit is the pooled one
+        if len(exps) == len(fitted):  # a single seed: its fit is the pooled one
             seed_params[s], seed_notes[s] = pooled, strength_note
             continue
         try:
@@ -139,22 +197,54 @@ def fit_experiment_set(data: ExperimentSet, holdout=None, n_prony: int | None = 
     unc = uncertainty(pooled, seed_params, taus, law_fit, validity["time_s"])
     prov = provenance(data, law_fit)
     diag = law_fit.diagnostics(pooled, fitted, strength_note, seed_notes, seed_params)
-    diag["lateral_strain_error"] = {e.name: lateral_error(e, predictions[e.name]) for e in data.experiments
-                                    if not e.confined and np.any(e.lateral_strain != 0)}
-    extra = {"uncertainty": unc,
-             "fit_error": {"metric": "RMS of stress before the peak / peak stress (rate, relaxation); "
-                                     "RMS of strain / final strain (creep)",
-                           "max": max(fit_errors.values()),
-                           "experiments": fit_errors},
-             "holdout": hold, "validity": validity, "provenance": prov}
+    diag["lateral_strain_error"] = {
+        e.name: lateral_error(e, predictions[e.name])
+        for e in data.experiments
+        if not e.confined and np.any(e.lateral_strain != 0)
+    }
+    extra = {
+        "uncertainty": unc,
+        "fit_error": {
+            "metric": "RMS of stress before the peak / peak stress (rate, relaxation); "
+            "RMS of strain / final strain (creep)",
+            "max": max(fit_errors.values()),
+            "experiments": fit_errors,
+        },
+        "holdout": hold,
+        "validity": validity,
+        "provenance": prov,
+    }
     card = pooled.card(plain(extra), source="fit")
-    return FitResult(card, pooled, seed_params, unc, fit_errors, hold, validity, prov, data.experiments,
-                     predictions, taus, diag, data.folder, law)
+    return FitResult(
+        card,
+        pooled,
+        seed_params,
+        unc,
+        fit_errors,
+        hold,
+        validity,
+        prov,
+        data.experiments,
+        predictions,
+        taus,
+        diag,
+        data.folder,
+        law,
+    )
 
 
-def fit_law(experiments: list[Experiment], n_prony: int | None = None, *, times=None, per_decade: int = 2,
-            refine: bool | None = None, lateral_range: float = 1.0, law: str = BRANCHES,
-            where: str = "experiments", cache: dict | None = None) -> Params | BranchParams:
+def fit_law(
+    experiments: list[Experiment],
+    n_prony: int | None = None,
+    *,
+    times=None,
+    per_decade: int = 2,
+    refine: bool | None = None,
+    lateral_range: float = 1.0,
+    law: str = BRANCHES,
+    where: str = "experiments",
+    cache: dict | None = None,
+) -> Params | BranchParams:
     """The law's parameter set alone (no strength, seeds, hold-out or error tables; ``.card()``, ``.cost``)
     fitted to all ``experiments`` together, as the card's pooled fit does: for loops that refit it many
     times (the temperature fit's shift search). Options as :func:`fit_experiments`; ``cache``: a dict
@@ -174,12 +264,17 @@ def _law_fit(fitted, folder: Path, n_prony, times, per_decade, refine, lateral_r
     if refine is None:
         refine = times is None
     if not any(e.control == "strain" for e in fitted):
-        raise FitError(f"{folder}: no rate or relaxation experiment left to fit{after}: the relaxation "
-                       "modulus needs a strain-controlled test")
+        raise FitError(
+            f"{folder}: no rate or relaxation experiment left to fit{after}: the relaxation "
+            "modulus needs a strain-controlled test"
+        )
     if not any(e.confined for e in fitted) and not any(
-            not e.confined and np.any(e.lateral_strain != 0) for e in fitted):
-        raise FitError(f"{folder}: lateral_strain is 0 in every unconfined test and there is no "
-                       "confined test: Poisson's ratio cannot be determined")
+        not e.confined and np.any(e.lateral_strain != 0) for e in fitted
+    ):
+        raise FitError(
+            f"{folder}: lateral_strain is 0 in every unconfined test and there is no "
+            "confined test: Poisson's ratio cannot be determined"
+        )
     if times is not None:
         taus = np.asarray(times, dtype=float)
         if taus.ndim != 1 or taus.size == 0 or not np.all(np.isfinite(taus)) or np.any(taus <= 0):
@@ -205,9 +300,40 @@ def write_json(path, data) -> Path:
 
 
 # LAWS comes from the module __getattr__ above
-__all__ = ["FitError", "FitResult", "Experiment", "ExperimentSet", "Params", "BranchParams", "LawFit",  # noqa: F822
-           "LAW_FITS", "LAWS", "law_fit", "law_fit_names", "register_law_fit", "fit_experiment_set", "fit_experiments",
-           "fit_law", "write_card", "write_json", "load_experiments", "read_curve",
-           "select_holdout", "tau_grid", "predict", "experiment_error", "lateral_error", "creep_time_check",
-           "fit_strength", "elastic_ratios", "group_label", "level_name", "HEADER", "LEVEL_KEY",
-           "HOLDOUT_TARGET", "CREEP_TIME_FRACTION", "PREDICTION_SUBSTEPS", "LATERAL_WEIGHT"]
+__all__ = [
+    "FitError",
+    "FitResult",
+    "Experiment",
+    "ExperimentSet",
+    "Params",
+    "BranchParams",
+    "LawFit",
+    "LAW_FITS",
+    "LAWS",  # noqa: F822 (module __getattr__)
+    "law_fit",
+    "law_fit_names",
+    "register_law_fit",
+    "fit_experiment_set",
+    "fit_experiments",
+    "fit_law",
+    "write_card",
+    "write_json",
+    "load_experiments",
+    "read_curve",
+    "select_holdout",
+    "tau_grid",
+    "predict",
+    "experiment_error",
+    "lateral_error",
+    "creep_time_check",
+    "fit_strength",
+    "elastic_ratios",
+    "group_label",
+    "level_name",
+    "HEADER",
+    "LEVEL_KEY",
+    "HOLDOUT_TARGET",
+    "CREEP_TIME_FRACTION",
+    "PREDICTION_SUBSTEPS",
+    "LATERAL_WEIGHT",
+]

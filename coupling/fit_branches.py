@@ -20,6 +20,7 @@ moduli as well lets them bend the spectrum: the micro packing's confined respons
 The branches are driven by the measured strain, the control of the rate, relaxation and confined tests:
 there this equation error *is* the output error; only the creep tests (stress control) differ.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,28 +33,37 @@ from scipy.optimize import least_squares, nnls
 from icebond.macro.card import MaterialCard, compact_per_branch
 
 from .data import Experiment, at_rest, resolution
-from .fit_common import (register_law_fit, LawFit, finish_card, initial_nu, lateral_strain_rows, nnls_moduli, residual_scale,
-                         seed_and_bound_notes)
+from .fit_common import (
+    LawFit,
+    finish_card,
+    initial_nu,
+    lateral_strain_rows,
+    nnls_moduli,
+    register_law_fit,
+    residual_scale,
+    seed_and_bound_notes,
+)
 from .law import BRANCHES, branch_responses
 
-VARPRO_SUBSTEPS = 2          # branch sub-steps per sample interval in the equation-error stage
-N_GRID = (0.1, 0.2, 0.4, 0.7, 1.0)   # the dictionary's exponents: n = 0.1 is the bonds' m, n = 1 with
-ALPHA_GRID = (0.0, 0.4, 1.0, 2.0)    # α = 0 a linear Maxwell (Prony) term; α hardens the skeleton's creep
-KEEP_ABOVE = 1e-3            # a branch whose response stays below this x the strain in every curve
-                             # relaxes within the first sample: its modulus is not identified
-EDGE_SHARE = 0.25        # a note when more of the branch modulus than this sits at an edge of the exponent grid
+VARPRO_SUBSTEPS = 2  # branch sub-steps per sample interval in the equation-error stage
+N_GRID = (0.1, 0.2, 0.4, 0.7, 1.0)  # the dictionary's exponents: n = 0.1 is the bonds' m, n = 1 with
+ALPHA_GRID = (0.0, 0.4, 1.0, 2.0)  # α = 0 a linear Maxwell (Prony) term; α hardens the skeleton's creep
+KEEP_ABOVE = 1e-3  # a branch whose response stays below this x the strain in every curve
+# relaxes within the first sample: its modulus is not identified
+EDGE_SHARE = 0.25  # a note when more of the branch modulus than this sits at an edge of the exponent grid
 
 
 @dataclass
 class BranchParams:
     """One fitted norton-branches parameter set (the pooled fit or one seed's): per branch a rate, a
     weight and exponents (n_i, α_i)."""
+
     youngs_modulus: float
     poisson: float
-    rates: np.ndarray          # a_i, 1/s
-    weights: np.ndarray        # E_i / E
-    n: np.ndarray              # n_i
-    alpha: np.ndarray          # α_i
+    rates: np.ndarray  # a_i, 1/s
+    weights: np.ndarray  # E_i / E
+    n: np.ndarray  # n_i
+    alpha: np.ndarray  # α_i
     sigma_0: float | None = None
     rate_0: float | None = None
     k: float | None = None
@@ -68,23 +78,36 @@ class BranchParams:
 
     def card(self, extra: dict | None = None, source: str = "fit") -> MaterialCard:
         keep = self.weights > 0
-        br: dict[str, Any] = {"weights": [float(v) for v in self.weights[keep]],
-                              "rates": [float(v) for v in self.rates[keep]],
-                              "n": compact_per_branch(self.n[keep])}
+        br: dict[str, Any] = {
+            "weights": [float(v) for v in self.weights[keep]],
+            "rates": [float(v) for v in self.rates[keep]],
+            "n": compact_per_branch(self.n[keep]),
+        }
         alpha = compact_per_branch(self.alpha[keep])
         if np.any(self.alpha[keep] != 0):
             br["hardening"] = alpha
-        return finish_card({"law": BRANCHES, "branches": br,
-                            "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}},
-                           self, extra, source)
+        return finish_card(
+            {
+                "law": BRANCHES,
+                "branches": br,
+                "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson},
+            },
+            self,
+            extra,
+            source,
+        )
 
     def flat(self) -> dict[str, float]:
         """The scalar summary the seeds are compared by; n and α are modulus-weighted means over the
         branches (the dictionary's individual branches move between grid points from seed to seed)."""
         w = self.weights / self.weights.sum() if self.weights.sum() > 0 else self.weights
-        out = {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson,
-               "n": float(w @ self.n), "hardening": float(w @ self.alpha),
-               "equilibrium_fraction": float(1.0 - self.weights.sum())}
+        out = {
+            "youngs_modulus": self.youngs_modulus,
+            "poisson": self.poisson,
+            "n": float(w @ self.n),
+            "hardening": float(w @ self.alpha),
+            "equilibrium_fraction": float(1.0 - self.weights.sum()),
+        }
         if self.sigma_0 is not None:
             out.update(sigma_0=self.sigma_0, k=self.k)
         return out
@@ -102,8 +125,12 @@ def rate_grid(experiments, per_decade: int = 2) -> np.ndarray:
 
 def dictionary(rates, n_grid=None, alpha_grid=None):
     """Every (rate, n, α) of the grids (default N_GRID, ALPHA_GRID) as three flat arrays (the NNLS columns)."""
-    combos = [(a, n, al) for n in (N_GRID if n_grid is None else n_grid)
-              for al in (ALPHA_GRID if alpha_grid is None else alpha_grid) for a in rates]
+    combos = [
+        (a, n, al)
+        for n in (N_GRID if n_grid is None else n_grid)
+        for al in (ALPHA_GRID if alpha_grid is None else alpha_grid)
+        for a in rates
+    ]
     return tuple(np.array(c, dtype=float) for c in zip(*combos))
 
 
@@ -148,8 +175,7 @@ class _BranchVarPro:
     def keep(self) -> np.ndarray:
         keep = np.zeros(self.rates.size, dtype=bool)
         for b in self.unconfined():
-            keep |= np.max(np.abs(self.responses(b)), axis=0) >= KEEP_ABOVE * max(float(np.max(np.abs(b[2]))),
-                                                                                 1e-300)
+            keep |= np.max(np.abs(self.responses(b)), axis=0) >= KEEP_ABOVE * max(float(np.max(np.abs(b[2]))), 1e-300)
         return keep
 
     def confined_rows(self, nu, cols, blocks=None):
@@ -158,7 +184,7 @@ class _BranchVarPro:
         m, l = (1.0 - nu) / d, nu / d
         g = math.sqrt(m)
         rows, rhs = [], []
-        for e, t, eps, sa, w, lat, w_lat in (self.confined() if blocks is None else blocks):
+        for e, t, eps, sa, w, lat, w_lat in self.confined() if blocks is None else blocks:
             Sc = branch_responses(t, g * eps, self.rates[cols], self.n[cols], self.alpha[cols], VARPRO_SUBSTEPS)
             rows += [w * np.column_stack([m * eps, g * Sc]), w_lat * np.column_stack([l * eps, l / g * Sc])]
             rhs += [w * sa, w_lat * lat]
@@ -173,12 +199,15 @@ class _BranchVarPro:
 
     def lateral_residual(self, nu):
         """Unconfined lateral strain rows: ε_r = ν ε exactly for this law, whatever the moduli."""
-        out = [np.nan_to_num(w_lat * (nu * eps - lat)) for e, t, eps, sa, w, lat, w_lat in self.unconfined()
-               if lat is not None]
+        out = [
+            np.nan_to_num(w_lat * (nu * eps - lat))
+            for e, t, eps, sa, w, lat, w_lat in self.unconfined()
+            if lat is not None
+        ]
         return np.concatenate(out) if out else np.zeros(0)
 
 
-NEGLIGIBLE_COLUMN = 1e-10   # a column whose norm is below this x the largest one's gets no modulus
+NEGLIGIBLE_COLUMN = 1e-10  # a column whose norm is below this x the largest one's gets no modulus
 
 
 def _nnls(Phi, y):
@@ -196,6 +225,7 @@ def _nnls(Phi, y):
 
 def _fit_nu(vp, x0, w, cols, confined_only: bool = False):
     """ν by least squares over the confined rows (and the unconfined lateral strain) with the moduli fixed."""
+
     def res(v):
         parts = []
         if vp.confined():
@@ -204,8 +234,9 @@ def _fit_nu(vp, x0, w, cols, confined_only: bool = False):
         if not confined_only:
             parts.append(vp.lateral_residual(float(v[0])))
         return np.concatenate(parts)
+
     sol = least_squares(res, [x0], bounds=([-0.9], [0.499]), method="trf", xtol=1e-10, ftol=1e-10)
-    return float(sol.x[0]), float(np.sum(sol.fun ** 2))
+    return float(sol.x[0]), float(np.sum(sol.fun**2))
 
 
 def _active(w, cols):
@@ -232,9 +263,11 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0, cache=None
         cost = float(np.sum((Phi @ w - y) ** 2))
         w, e0, cols = _active(w, cols)
         nu, cost_nu = _fit_nu(vp, nu0, w, cols)
-        status = (f"NNLS over {a.size} dictionary branches ({rates.size} rates x n in {N_GRID} x alpha in "
-                  f"{ALPHA_GRID}) on the unconfined curves: {cols.size} active; nu by least squares on the "
-                  "confined curves and the lateral strain")
+        status = (
+            f"NNLS over {a.size} dictionary branches ({rates.size} rates x n in {N_GRID} x alpha in "
+            f"{ALPHA_GRID}) on the unconfined curves: {cols.size} active; nu by least squares on the "
+            "confined curves and the lateral strain"
+        )
         cost += cost_nu
     else:
         cols = np.arange(a.size)
@@ -243,11 +276,13 @@ def fit_branches(experiments, rates=None, lateral_range: float = 1.0, cache=None
             Phi, y = vp.confined_rows(v, cols)
             w = _nnls(Phi, y)
             return w, Phi @ w - y
-        sol = least_squares(lambda v: solve(float(v[0]))[1], [nu0], bounds=([-0.9], [0.499]), method="trf",
-                            xtol=1e-10, ftol=1e-10)
+
+        sol = least_squares(
+            lambda v: solve(float(v[0]))[1], [nu0], bounds=([-0.9], [0.499]), method="trf", xtol=1e-10, ftol=1e-10
+        )
         nu = float(sol.x[0])
         w, r = solve(nu)
-        cost = float(np.sum(r ** 2))
+        cost = float(np.sum(r**2))
         w, e0, cols = _active(w, cols)
         status = "no unconfined curve: moduli (NNLS over the dictionary) and nu fitted together on the confined ones"
     return BranchParams(e0, nu, a[cols], w[1:] / e0, n[cols], alpha[cols], cost=cost, status=status)
@@ -275,8 +310,9 @@ def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, 
         for edge in (grid[0], grid[-1]):
             share = float(w[vals == edge].sum())
             if share > EDGE_SHARE and edge != 0.0:
-                notes.append(f"{share:.0%} of the branch modulus has {name} = {edge:g}, the edge of the "
-                             f"dictionary's grid {grid}")
+                notes.append(
+                    f"{share:.0%} of the branch modulus has {name} = {edge:g}, the edge of the dictionary's grid {grid}"
+                )
     num = den = 0.0
     for e in fitted:
         if not e.confined and np.any(e.lateral_strain != 0):
@@ -286,9 +322,11 @@ def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, 
     if den > 0:
         out["poisson_from_lateral_strain"] = num / den
         if num / den >= 0.5:
-            notes.append(f"the unconfined lateral strain alone gives Poisson's ratio {num / den:.3g} >= 0.5: the "
-                         "packing dilates (its particles rearrange), which the law (lateral strain = nu x axial "
-                         "strain) does not model; nu comes from the confined tests")
+            notes.append(
+                f"the unconfined lateral strain alone gives Poisson's ratio {num / den:.3g} >= 0.5: the "
+                "packing dilates (its particles rearrange), which the law (lateral strain = nu x axial "
+                "strain) does not model; nu comes from the confined tests"
+            )
     seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
     nu_c = poisson_from_confined(fitted, pooled, lateral_range)
     if nu_c is not None:
@@ -300,10 +338,10 @@ class BranchesFit(LawFit):
     """The ``norton-branches`` law behind :class:`coupling.fit_common.LawFit`: the dictionary on the rate
     grid of the fitted experiments; the unit responses are computed once for the pooled fit and the
     per-seed fits (they use the same curves)."""
+
     law = BRANCHES
 
-    def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True,
-                 lateral_range: float = 1.0):
+    def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True, lateral_range: float = 1.0):
         super().__init__(fitted, taus, refine=refine, lateral_range=lateral_range)
         self.grid = rate_grid(fitted)
         self.responses: dict = {}
@@ -317,11 +355,13 @@ class BranchesFit(LawFit):
         return out
 
     def provenance(self) -> dict:
-        return {"method": "NNLS branch moduli over a dictionary (grid of branch rates x grid of (n, alpha)) on "
-                          "the unconfined curves, then nu by least_squares on the confined curves and the "
-                          "lateral strain; strength from unconfined peaks; card = fit to all seeds together",
-                "branch_exponent_grid": {"n": list(N_GRID), "alpha": list(ALPHA_GRID)},
-                "branch_rate_grid_per_s": self.grid}
+        return {
+            "method": "NNLS branch moduli over a dictionary (grid of branch rates x grid of (n, alpha)) on "
+            "the unconfined curves, then nu by least_squares on the confined curves and the "
+            "lateral strain; strength from unconfined peaks; card = fit to all seeds together",
+            "branch_exponent_grid": {"n": list(N_GRID), "alpha": list(ALPHA_GRID)},
+            "branch_rate_grid_per_s": self.grid,
+        }
 
     def diagnostics(self, pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
         return _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, self.lateral_range)

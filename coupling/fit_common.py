@@ -9,6 +9,7 @@ law's entries of ``[validity]``, ``[provenance]`` and ``[uncertainty]``, the dia
 and lines in the fit's report.  Everything else of a fit (loading, hold-out,
 strength, seeds, errors, the card's tables) is the same for every law.
 """
+
 from __future__ import annotations
 
 import math
@@ -20,7 +21,7 @@ from icebond.macro.card import CardError, MaterialCard
 
 from .data import Experiment, FitError, is_int, resolution
 
-PREDICTION_SUBSTEPS = 8          # backward-Euler dashpot sub-steps per sample interval in predictions
+PREDICTION_SUBSTEPS = 8  # backward-Euler dashpot sub-steps per sample interval in predictions
 # The lateral strain of unconfined tests is there to give ν, on which their axial stress does not depend.
 # It also depends on the creep strain (ε_r = ν(ε - c) + c/2), so at full weight any dilatancy of the
 # packing would be read as creep; at 3 % of a stress curve's weight it still sets ν (when no confined
@@ -36,10 +37,10 @@ class LawFit:
     :meth:`fit` is called for the pooled set and for every seed alone.  The parameter sets it returns
     have ``card()``, ``flat()``, ``weights``, ``times``, ``youngs_modulus``, ``poisson``, ``status``,
     ``cost`` and the strength fields ``sigma_0``, ``rate_0``, ``k`` (filled in by the caller)."""
+
     law: str = ""
 
-    def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True,
-                 lateral_range: float = 1.0):
+    def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True, lateral_range: float = 1.0):
         self.taus = taus
         self.refine = refine
         self.lateral_range = lateral_range
@@ -60,8 +61,9 @@ class LawFit:
         """This law's extra entries of [uncertainty] from the per-seed fits (two or more)."""
         return {}
 
-    def diagnostics(self, pooled, fitted: list[Experiment], strength_note: str, seed_notes: dict,
-                    seed_params: dict) -> dict:
+    def diagnostics(
+        self, pooled, fitted: list[Experiment], strength_note: str, seed_notes: dict, seed_params: dict
+    ) -> dict:
         """Consistency checks that are not parameters (report.json ``diagnostics``)."""
         raise NotImplementedError
 
@@ -98,8 +100,9 @@ def register_law_fit(fit: type[LawFit]) -> type[LawFit]:
     if not (isinstance(fit, type) and issubclass(fit, LawFit)):
         raise TypeError(f"register_law_fit: expected a LawFit subclass, got {fit!r}")
     if fit.law not in law_names():
-        raise ValueError(f"register_law_fit: {fit.__name__}.law = {fit.law!r} is not a registered card law "
-                         "(register_card_law first)")
+        raise ValueError(
+            f"register_law_fit: {fit.__name__}.law = {fit.law!r} is not a registered card law (register_card_law first)"
+        )
     if fit.law in LAW_FITS and LAW_FITS[fit.law] is not fit:
         raise ValueError(f"a fit of law {fit.law!r} is already registered ({LAW_FITS[fit.law].__name__})")
     LAW_FITS[fit.law] = fit
@@ -189,8 +192,10 @@ def nnls_moduli(w: np.ndarray, what: str):
     w = np.where(w < 1e-9 * w.sum(), 0.0, w)
     e0 = float(w.sum())
     if not e0 > 0:
-        raise FitError(f"no positive {what} modulus fits the data (all NNLS moduli are zero): check the "
-                       "sign convention (compression positive) and the curves")
+        raise FitError(
+            f"no positive {what} modulus fits the data (all NNLS moduli are zero): check the "
+            "sign convention (compression positive) and the curves"
+        )
     return w, e0
 
 
@@ -208,8 +213,7 @@ def finish_card(data: dict, p, extra: dict | None, source: str) -> MaterialCard:
 
 def fit_strength(experiments: list[Experiment], rate_0: float):
     """(σ_0, k, note) from the peaks of the unconfined rate tests that went past their peak."""
-    pts = [(e.level, e.peak_stress) for e in experiments
-           if e.kind == "rate" and not e.confined and e.has_peak]
+    pts = [(e.level, e.peak_stress) for e in experiments if e.kind == "rate" and not e.confined and e.has_peak]
     if not pts:
         return None, None, "no unconfined rate test went past its peak: no strength"
     r, s = np.array(pts, dtype=float).T
@@ -217,16 +221,22 @@ def fit_strength(experiments: list[Experiment], rate_0: float):
     if np.ptp(x) < 1e-9:
         return float(np.exp(np.mean(np.log(s)))), 0.0, "one strain rate only: k = 0 (not determined)"
     k0, ls0 = np.polyfit(x, np.log(s), 1)
-    sol = least_squares(lambda p: np.exp(p[0] + p[1] * x) / s - 1.0, [ls0, max(k0, 0.0)],
-                        bounds=([-np.inf, 0.0], [np.inf, 5.0]), method="trf",
-                        ftol=1e-14, xtol=1e-14, gtol=1e-14)
+    sol = least_squares(
+        lambda p: np.exp(p[0] + p[1] * x) / s - 1.0,
+        [ls0, max(k0, 0.0)],
+        bounds=([-np.inf, 0.0], [np.inf, 5.0]),
+        method="trf",
+        ftol=1e-14,
+        xtol=1e-14,
+        gtol=1e-14,
+    )
     note = "k at its bound 0 (peaks do not rise with the rate)" if sol.x[1] <= 1e-12 else ""
     return float(np.exp(sol.x[0])), float(sol.x[1]), note
 
 
 def seed_and_bound_notes(out: dict, notes: list, pooled, seed_params, seed_notes) -> None:
     """The diagnostics both laws share: ν at a bound (pooled or any seed), the notes, the seeds' status."""
-    for p in ([pooled] + list(seed_params.values())):
+    for p in [pooled] + list(seed_params.values()):
         if not -0.9 + 1e-6 < p.poisson < 0.499 - 1e-6:
             notes.append(f"Poisson's ratio {p.poisson:.4g} is at a bound of (-0.9, 0.499)")
             break
@@ -249,4 +259,3 @@ def plain(obj):
     if isinstance(obj, (float, np.floating)):
         return float(obj)
     return obj
-

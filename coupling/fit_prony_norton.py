@@ -24,6 +24,7 @@ The procedure in short (all quantities compression-positive, as in the curves):
 
 Strength, seeds, errors and the card's tables are shared by both laws (:mod:`coupling.fit`).
 """
+
 from __future__ import annotations
 
 import math
@@ -37,12 +38,22 @@ from icebond.macro.card import MaterialCard
 from icebond.macro.uniaxial_kernels import integrate
 
 from .data import Experiment, at_rest, from_rest
-from .fit_common import (register_law_fit, PREDICTION_SUBSTEPS, LawFit, elastic_ratios, finish_card, initial_nu,
-                         lateral_strain_rows, nnls_moduli, residual_scale, seed_and_bound_notes)
+from .fit_common import (
+    PREDICTION_SUBSTEPS,
+    LawFit,
+    elastic_ratios,
+    finish_card,
+    initial_nu,
+    lateral_strain_rows,
+    nnls_moduli,
+    register_law_fit,
+    residual_scale,
+    seed_and_bound_notes,
+)
 from .law import unit_responses
 
-N_BOUNDS = (0.05, 30.0)          # Norton exponent: the micro bonds creep with m = 0.1, the fits need n < 1
-ALPHA_BOUNDS = (0.0, 5.0)        # strain-hardening exponent α in ṗ = A q^n p^(-α)
+N_BOUNDS = (0.05, 30.0)  # Norton exponent: the micro bonds creep with m = 0.1, the fits need n < 1
+ALPHA_BOUNDS = (0.0, 5.0)  # strain-hardening exponent α in ṗ = A q^n p^(-α)
 # The equation-error fit is exact on data the law itself made (its linear model is the integrated law)
 # and close on data with noise and seed scatter (a few %); the output-error polish, ~100x dearer, is run
 # only when some fitted curve is further than this from the integrated law
@@ -52,46 +63,54 @@ POLISH_ABOVE = 0.03
 @dataclass
 class _Block:
     """One experiment's fitted part, prepared for the linear solve."""
+
     exp: Experiment
     t: np.ndarray
     eps: np.ndarray
-    q: np.ndarray             # stress difference driving the dashpot
+    q: np.ndarray  # stress difference driving the dashpot
     sa: np.ndarray
     sl: np.ndarray
     er: np.ndarray
-    R_eps: np.ndarray         # (N, m+1): [ε, R_τ[ε]]
+    R_eps: np.ndarray  # (N, m+1): [ε, R_τ[ε]]
     w_axial: float
-    w_lateral: float          # 0: no lateral-strain data (unconfined) / lateral stress weight (confined)
-    lat_mask: np.ndarray      # samples whose lateral strain is fitted (unconfined)
+    w_lateral: float  # 0: no lateral-strain data (unconfined) / lateral stress weight (confined)
+    lat_mask: np.ndarray  # samples whose lateral strain is fitted (unconfined)
 
 
 @dataclass
 class Params:
     """One fitted parameter set (the pooled fit or one seed's)."""
+
     youngs_modulus: float
     poisson: float
-    times: np.ndarray          # the τ grid
-    weights: np.ndarray        # g_i on the grid (0 where NNLS dropped the term)
+    times: np.ndarray  # the τ grid
+    weights: np.ndarray  # g_i on the grid (0 where NNLS dropped the term)
     A: float | None
     n: float | None
     alpha: float | None = None  # Norton strain-hardening exponent (card: norton.hardening)
     sigma_0: float | None = None
     rate_0: float | None = None
     k: float | None = None
-    sigma_ref: float = 1.0     # the stress at which the creep rate is parameterised
+    sigma_ref: float = 1.0  # the stress at which the creep rate is parameterised
     cost: float = 0.0
     status: str = ""
 
     @property
     def law(self) -> str:
         """The card law these parameters make (a Prony series where a term is left, a dashpot with A)."""
-        return {(True, True): "prony-norton", (True, False): "prony", (False, True): "norton",
-                (False, False): "elastic"}[(bool(np.any(self.weights > 0)), self.A is not None)]
+        return {
+            (True, True): "prony-norton",
+            (True, False): "prony",
+            (False, True): "norton",
+            (False, False): "elastic",
+        }[(bool(np.any(self.weights > 0)), self.A is not None)]
 
     def card(self, extra: dict | None = None, source: str = "fit") -> MaterialCard:
         keep = self.weights > 0
-        data: dict[str, Any] = {"law": self.law,
-                                "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}}
+        data: dict[str, Any] = {
+            "law": self.law,
+            "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson},
+        }
         if keep.any():
             w, tau = [float(v) for v in self.weights[keep]], [float(v) for v in self.times[keep]]
             # bulk spectrum = shear spectrum: Poisson's ratio does not relax (see module docstring)
@@ -106,9 +125,13 @@ class Params:
         out = {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}
         if self.A is not None:
             # A alone scatters by orders of magnitude with n; the creep rate at σ_ref does not
-            out.update(A=self.A, log10_A=math.log10(self.A), n=self.n,
-                       creep_rate_at_sigma_ref=self.A * self.sigma_ref ** self.n,
-                       hardening=self.alpha or 0.0)
+            out.update(
+                A=self.A,
+                log10_A=math.log10(self.A),
+                n=self.n,
+                creep_rate_at_sigma_ref=self.A * self.sigma_ref**self.n,
+                hardening=self.alpha or 0.0,
+            )
         if self.sigma_0 is not None:
             out.update(sigma_0=self.sigma_0, k=self.k)
         return out
@@ -118,8 +141,14 @@ class _VarPro:
     """Equation-error residual of a set of experiments as a function of θ = (ν[, log10 ε̇_ref, n, α]) and,
     in the refinement stage, of the relaxation times."""
 
-    def __init__(self, experiments: list[Experiment], taus: np.ndarray, norton: bool, sigma_ref: float,
-                 lateral_range: float = 1.0):
+    def __init__(
+        self,
+        experiments: list[Experiment],
+        taus: np.ndarray,
+        norton: bool,
+        sigma_ref: float,
+        lateral_range: float = 1.0,
+    ):
         self.taus = np.asarray(taus, dtype=float)
         self.norton = norton
         self.sigma_ref = sigma_ref
@@ -148,8 +177,9 @@ class _VarPro:
         elif np.any(er != 0.0):
             mask, w_lat = lateral_strain_rows(e, sa, er, self.lateral_range)
             w_lat /= math.sqrt(mask.sum())
-        return _Block(e, t, eps, sa - sl, sa, sl, er, self.responses(t, eps, self.taus),
-                      1.0 / (scale * sqn), w_lat, mask)
+        return _Block(
+            e, t, eps, sa - sl, sa, sl, er, self.responses(t, eps, self.taus), 1.0 / (scale * sqn), w_lat, mask
+        )
 
     def creep(self, b: _Block, theta) -> np.ndarray:
         if not self.norton:
@@ -221,8 +251,11 @@ def _power_integral(t, x, n):
     cross = x[:-1] * x[1:] < 0
     # a sign change inside the interval: the two pieces run from 0 up to |a| and to |b|
     with np.errstate(divide="ignore", invalid="ignore"):
-        same = np.where(np.abs(b - a) > 1e-9 * np.maximum(a, b),
-                        (b ** (n + 1.0) - a ** (n + 1.0)) / ((n + 1.0) * (b - a)), 0.5 * (a ** n + b ** n))
+        same = np.where(
+            np.abs(b - a) > 1e-9 * np.maximum(a, b),
+            (b ** (n + 1.0) - a ** (n + 1.0)) / ((n + 1.0) * (b - a)),
+            0.5 * (a**n + b**n),
+        )
         split = (a ** (n + 1.0) + b ** (n + 1.0)) / ((n + 1.0) * (a + b))
     return dt * np.where(cross, split, same)
 
@@ -271,6 +304,7 @@ def _candidate_spectra(w: np.ndarray, taus: np.ndarray) -> list[np.ndarray]:
 
     def merged(groups):
         return np.array([math.exp(np.sum(w[g] * np.log(taus[g])) / np.sum(w[g])) for g in groups])
+
     out = []
     for cand in (merged(split), merged(runs)):
         if not any(c.size == cand.size and np.allclose(c, cand, rtol=1e-12) for c in out):
@@ -278,9 +312,15 @@ def _candidate_spectra(w: np.ndarray, taus: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bool,
-                     sigma_ref: float, refine: bool = True, lateral_range: float = 1.0,
-                     polish_output: bool = True) -> Params:
+def fit_viscoelastic(
+    experiments: list[Experiment],
+    taus: np.ndarray,
+    norton: bool,
+    sigma_ref: float,
+    refine: bool = True,
+    lateral_range: float = 1.0,
+    polish_output: bool = True,
+) -> Params:
     """Step 1 of the procedure on one set of experiments (one seed or all).
 
     Stage a: NNLS moduli on the fixed grid ``taus`` inside least_squares over θ.  Stage b (``refine``):
@@ -295,8 +335,12 @@ def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bo
         x0, n0 = _initial_norton([e for e in experiments if e.kind == "creep"], sigma_ref)
         # a few starts: the late creep rate also holds delayed viscoelastic creep, so it overestimates
         # hardening lowers the rate at p = 1 below the observed one by α log10(p), p ~ 1e-3: go down far
-        starts = [(nu0, x0 + dx, nn, al) for dx in (0.5, 0.0, -0.5, -1.0, -1.5, -2.0, -3.0)
-                  for nn in sorted({n0, 0.1, 0.3, 1.0, 3.0}) for al in (0.0, 0.5, 1.5)]
+        starts = [
+            (nu0, x0 + dx, nn, al)
+            for dx in (0.5, 0.0, -0.5, -1.0, -1.5, -2.0, -3.0)
+            for nn in sorted({n0, 0.1, 0.3, 1.0, 3.0})
+            for al in (0.0, 0.5, 1.5)
+        ]
         lo, hi = [-0.9, -15.0, N_BOUNDS[0], ALPHA_BOUNDS[0]], [0.499, 3.0, N_BOUNDS[1], ALPHA_BOUNDS[1]]
     else:
         starts, lo, hi = [(nu0,)], [-0.9], [0.499]
@@ -309,51 +353,65 @@ def fit_viscoelastic(experiments: list[Experiment], taus: np.ndarray, norton: bo
 
     def score(cost, k):
         return nres * math.log(max(cost, 1e-300)) + 2.0 * k
-    cost = float(np.sum(res ** 2))
-    best = (score(cost, nth + int(np.sum(w[1:] > 0))), theta, taus.copy(), w, cost,
-            f"grid: {sol.message} ({sol.nfev} evaluations)")
+
+    cost = float(np.sum(res**2))
+    best = (
+        score(cost, nth + int(np.sum(w[1:] > 0))),
+        theta,
+        taus.copy(),
+        w,
+        cost,
+        f"grid: {sol.message} ({sol.nfev} evaluations)",
+    )
     if refine:
         step = math.log10(taus[-1] / taus[0]) / (taus.size - 1) if taus.size > 1 else 1.0
         tlo, thi = math.log10(taus[0]) - max(step, 0.5), math.log10(taus[-1]) + max(step, 0.5)
         for tau_c in _candidate_spectra(w[1:], taus):
+
             def r(x):
                 return vp.residual(x[:nth], 10.0 ** x[nth:])
+
             x0 = np.concatenate([theta, np.log10(tau_c)])
-            ref = least_squares(r, x0, bounds=(lo + [tlo] * tau_c.size, hi + [thi] * tau_c.size),
-                                max_nfev=200, **_LS)
+            ref = least_squares(r, x0, bounds=(lo + [tlo] * tau_c.size, hi + [thi] * tau_c.size), max_nfev=200, **_LS)
             tr = 10.0 ** ref.x[nth:]
             w_r, res_r = vp.solve_moduli(ref.x[:nth], tr)
-            c_r = float(np.sum(res_r ** 2))
+            c_r = float(np.sum(res_r**2))
             keep = w_r[1:] > 0
             sc = score(c_r, nth + 2 * int(np.sum(keep)))
             if sc < best[0]:
                 order = np.argsort(tr[keep])
-                best = (sc, ref.x[:nth], tr[keep][order], np.concatenate([w_r[:1], w_r[1:][keep][order]]),
-                        c_r, f"grid: {sol.message}; times refined from {tau_c.size} terms: {ref.message} "
-                             f"({ref.nfev} evaluations)")
+                best = (
+                    sc,
+                    ref.x[:nth],
+                    tr[keep][order],
+                    np.concatenate([w_r[:1], w_r[1:][keep][order]]),
+                    c_r,
+                    f"grid: {sol.message}; times refined from {tau_c.size} terms: {ref.message} "
+                    f"({ref.nfev} evaluations)",
+                )
     _, theta, times, w, cost, status = best
     w, e0 = nnls_moduli(w, "relaxation")
     A = n = alpha = None
     if norton:
         n, alpha = float(theta[2]), _off_below(float(theta[3]))
-        A = 10.0 ** float(theta[1]) / sigma_ref ** n
-    p = Params(e0, float(theta[0]), times, w[1:] / e0, A, n, alpha, sigma_ref=sigma_ref, cost=cost,
-               status=status)
+        A = 10.0 ** float(theta[1]) / sigma_ref**n
+    p = Params(e0, float(theta[0]), times, w[1:] / e0, A, n, alpha, sigma_ref=sigma_ref, cost=cost, status=status)
     return polish(experiments, p, lateral_range) if polish_output else p
 
 
 @dataclass
 class _OutputRows:
     """One experiment's share of the output-error residual."""
+
     experiment: Experiment
-    t: np.ndarray              # times, the state at rest in front where the curve starts later
-    control: np.ndarray        # the measured control history on those times
-    skip: int                  # 1 where the prepended rest state is not a sample
-    measured: np.ndarray       # axial stress (strain control) or axial strain (stress control)
-    weight: float              # 1 / the experiment's error scale
+    t: np.ndarray  # times, the state at rest in front where the curve starts later
+    control: np.ndarray  # the measured control history on those times
+    skip: int  # 1 where the prepended rest state is not a sample
+    measured: np.ndarray  # axial stress (strain control) or axial strain (stress control)
+    weight: float  # 1 / the experiment's error scale
     lateral: np.ndarray | None  # confined: lateral stress; unconfined: lateral strain (NaN: not fitted)
     lateral_weight: float
-    per_sample: float          # 1 / sqrt(samples): the rows' norm is the RMS
+    per_sample: float  # 1 / sqrt(samples): the rows' norm is the RMS
 
 
 class _OutputError:
@@ -364,8 +422,9 @@ class _OutputError:
     def __init__(self, experiments: list[Experiment], lateral_range: float = 1.0):
         self.items: list[_OutputRows] = []
         for e in experiments:
-            skip, t, ctrl = from_rest(e.part("time"), e.part("axial_strain" if e.control == "strain"
-                                                             else "axial_stress"))
+            skip, t, ctrl = from_rest(
+                e.part("time"), e.part("axial_strain" if e.control == "strain" else "axial_stress")
+            )
             sa, ea = e.part("axial_stress"), e.part("axial_strain")
             ref = float(np.max(np.abs(sa))) if e.control == "strain" else abs(float(np.median(ea[-5:])))
             lat, w_lat = None, 0.0
@@ -375,9 +434,19 @@ class _OutputError:
                 er = e.part("lateral_strain")
                 mask, w_lat = lateral_strain_rows(e, sa, er, lateral_range)
                 lat = np.where(mask, er, np.nan)
-            self.items.append(_OutputRows(e, t, ctrl, skip,
-                                          ea if e.control == "stress" else sa, 1.0 / max(ref, 1e-300),
-                                          lat, w_lat, 1.0 / math.sqrt(sa.size)))
+            self.items.append(
+                _OutputRows(
+                    e,
+                    t,
+                    ctrl,
+                    skip,
+                    ea if e.control == "stress" else sa,
+                    1.0 / max(ref, 1e-300),
+                    lat,
+                    w_lat,
+                    1.0 / math.sqrt(sa.size),
+                )
+            )
 
     def axial_rows(self):
         """(start, stop) of each experiment's axial rows in the residual (their norm is its error)."""
@@ -391,10 +460,10 @@ class _OutputError:
         for it in self.items:
             e = it.experiment
             r = integrate(it.t, it.control, e.control == "stress", e.confined, *arrays, PREDICTION_SUBSTEPS)
-            pred = r[0 if e.control == "stress" else 1, it.skip:]
+            pred = r[0 if e.control == "stress" else 1, it.skip :]
             out.append((pred - it.measured) * (it.weight * it.per_sample))
             if it.lateral is not None:
-                pl = r[3, it.skip:] if e.confined else -r[2, it.skip:]
+                pl = r[3, it.skip :] if e.confined else -r[2, it.skip :]
                 out.append(np.nan_to_num((pl - it.lateral) * (it.lateral_weight * it.per_sample)))
         return np.concatenate(out)
 
@@ -413,29 +482,28 @@ def polish(experiments: list[Experiment], p: Params, lateral_range: float = 1.0)
     m = taus.size
     e_arms = p.youngs_modulus * p.weights[active]
     e_inf = p.youngs_modulus * (1.0 - p.weights.sum())
-    floor = math.log10(p.youngs_modulus) - 8.0           # a modulus this small is a term switched off
+    floor = math.log10(p.youngs_modulus) - 8.0  # a modulus this small is a term switched off
     norton = p.A is not None
-    x0 = [max(math.log10(max(e_inf, 1e-300)), floor), *np.maximum(np.log10(e_arms), floor),
-          *np.log10(taus), p.poisson]
+    x0 = [max(math.log10(max(e_inf, 1e-300)), floor), *np.maximum(np.log10(e_arms), floor), *np.log10(taus), p.poisson]
     # no Prony arm left active (the variable projection switched them all off): no time to bound
     t_lo, t_hi = (math.log10(taus.min()) - 2.0, math.log10(taus.max()) + 2.0) if m else (0.0, 0.0)
     lo = [floor] * (1 + m) + [t_lo] * m + [-0.9]
     hi = [math.log10(p.youngs_modulus) + 3.0] * (1 + m) + [t_hi] * m + [0.499]
     if norton:
-        x0 += [math.log10(p.A * p.sigma_ref ** p.n), p.n, p.alpha]
+        x0 += [math.log10(p.A * p.sigma_ref**p.n), p.n, p.alpha]
         lo += [-15.0, N_BOUNDS[0], ALPHA_BOUNDS[0]]
         hi += [3.0, N_BOUNDS[1], ALPHA_BOUNDS[1]]
     x0 = np.clip(np.array(x0, dtype=float), lo, hi)
 
     def unpack(x):
-        moduli = 10.0 ** x[:1 + m]
-        moduli[x[:1 + m] <= floor + 1e-9] = 0.0
+        moduli = 10.0 ** x[: 1 + m]
+        moduli[x[: 1 + m] <= floor + 1e-9] = 0.0
         e0 = float(moduli.sum())
-        w, tau, nu = moduli[1:] / e0, 10.0 ** x[1 + m:1 + 2 * m], float(x[1 + 2 * m])
+        w, tau, nu = moduli[1:] / e0, 10.0 ** x[1 + m : 1 + 2 * m], float(x[1 + 2 * m])
         A = n = alpha = None
         if norton:
             n, alpha = float(x[-2]), _off_below(float(x[-1]))
-            A = 10.0 ** float(x[-3]) / p.sigma_ref ** n
+            A = 10.0 ** float(x[-3]) / p.sigma_ref**n
         return e0, w, tau, nu, A, n, alpha
 
     def arrays(x):
@@ -445,21 +513,41 @@ def polish(experiments: list[Experiment], p: Params, lateral_range: float = 1.0)
 
     def residual(x):
         return oe(arrays(x))
+
     r0 = residual(x0)
-    start = float(np.sum(r0 ** 2))
+    start = float(np.sum(r0**2))
     worst = max(float(np.sqrt(np.sum(r0[i:j] ** 2))) for i, j in oe.axial_rows())
     if worst < POLISH_ABOVE:
         return p
-    sol = least_squares(residual, x0, bounds=(lo, hi), max_nfev=40 * x0.size, method="trf",
-                        x_scale="jac", ftol=1e-7, xtol=1e-7, gtol=1e-8, diff_step=1e-6)
+    sol = least_squares(
+        residual,
+        x0,
+        bounds=(lo, hi),
+        max_nfev=40 * x0.size,
+        method="trf",
+        x_scale="jac",
+        ftol=1e-7,
+        xtol=1e-7,
+        gtol=1e-8,
+        diff_step=1e-6,
+    )
     if not sol.cost * 2.0 < start:
         return p
     e0, w, tau, nu, A, n, alpha = unpack(sol.x)
     tau, w = _merged_terms(tau, w)
-    return Params(e0, nu, tau, w, A, n, alpha, sigma_ref=p.sigma_ref,
-                  cost=float(2.0 * sol.cost),
-                  status=f"{p.status}; output-error polish: {sol.message} ({sol.nfev} evaluations, "
-                         f"squared error {start:.4g} -> {2.0 * sol.cost:.4g})")
+    return Params(
+        e0,
+        nu,
+        tau,
+        w,
+        A,
+        n,
+        alpha,
+        sigma_ref=p.sigma_ref,
+        cost=float(2.0 * sol.cost),
+        status=f"{p.status}; output-error polish: {sol.message} ({sol.nfev} evaluations, "
+        f"squared error {start:.4g} -> {2.0 * sol.cost:.4g})",
+    )
 
 
 def _merged_terms(tau, w, rtol: float = 0.01):
@@ -484,8 +572,9 @@ def _off_below(alpha: float, tiny: float = 1e-8) -> float:
     return 0.0 if alpha < tiny else alpha
 
 
-def _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_notes, seed_params,
-                 lateral_range) -> dict:
+def _diagnostics(
+    pooled, fitted, taus, norton, sigma_ref, strength_note, seed_notes, seed_params, lateral_range
+) -> dict:
     """Consistency checks that are not parameters: ν from each source alone, optimiser messages."""
     out: dict[str, Any] = {"optimizer": pooled.status, "cost": pooled.cost}
     if strength_note:
@@ -493,8 +582,10 @@ def _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_no
     notes = []
     if norton:
         if pooled.n <= N_BOUNDS[0] * (1 + 1e-6) or pooled.n >= N_BOUNDS[1] * (1 - 1e-6):
-            notes.append(f"Norton n = {pooled.n:.4g} is at a bound of [{N_BOUNDS[0]:g}, {N_BOUNDS[1]:g}]: the "
-                         "stress dependence of creep is not identified by these experiments")
+            notes.append(
+                f"Norton n = {pooled.n:.4g} is at a bound of [{N_BOUNDS[0]:g}, {N_BOUNDS[1]:g}]: the "
+                "stress dependence of creep is not identified by these experiments"
+            )
         if pooled.alpha >= ALPHA_BOUNDS[1] * (1 - 1e-6):
             notes.append(f"the hardening exponent α = {pooled.alpha:.4g} is at its bound {ALPHA_BOUNDS[1]:g}")
         creep_exps = [e for e in fitted if e.kind == "creep"]
@@ -503,13 +594,15 @@ def _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_no
         a1 = 1.0 + pooled.alpha
         dashpot = (a1 * pooled.A * min(e.level for e in creep_exps) ** pooled.n * hold) ** (1.0 / a1)
         if dashpot < 1e-3 * final:
-            notes.append(f"the Norton dashpot adds {dashpot:.3g} strain over the longest hold ({hold:.3g} s) at "
-                         "the lowest creep stress, < 0.1 % of the creep strain: the creep seen is viscoelastic "
-                         "(longer holds are needed to identify steady creep)")
+            notes.append(
+                f"the Norton dashpot adds {dashpot:.3g} strain over the longest hold ({hold:.3g} s) at "
+                "the lowest creep stress, < 0.1 % of the creep strain: the creep seen is viscoelastic "
+                "(longer holds are needed to identify steady creep)"
+            )
     seed_and_bound_notes(out, notes, pooled, seed_params, seed_notes)
     theta = [pooled.poisson]
     if norton:
-        theta += [math.log10(pooled.A * sigma_ref ** pooled.n), pooled.n, pooled.alpha]
+        theta += [math.log10(pooled.A * sigma_ref**pooled.n), pooled.n, pooled.alpha]
     vp = _VarPro(fitted, taus, norton, sigma_ref, lateral_range)
     # ν from the lateral strain alone: closed-form LS of ε_r - c/2 = ν (ε - c) given the fitted creep
     num = den = 0.0
@@ -532,6 +625,7 @@ def _diagnostics(pooled, fitted, taus, norton, sigma_ref, strength_note, seed_no
             th = np.array([nu[0], *theta[1:]])
             Phi, y, _ = sub.system(th)
             return Phi @ E - y
+
         sol = least_squares(r, [pooled.poisson], bounds=([-0.9], [0.499]), xtol=1e-14, ftol=1e-14)
         out["poisson_from_confined_tests"] = float(sol.x[0])
     return out
@@ -541,25 +635,26 @@ class PronyNortonFit(LawFit):
     """The ``prony-norton`` law behind :class:`coupling.fit_common.LawFit`: the τ grid ``taus`` (refined
     when ``refine``), a Norton dashpot when the fitted experiments hold creep tests, its creep rate
     parameterised at σ_ref = the geometric mean creep stress."""
+
     law = "prony-norton"
 
-    def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True,
-                 lateral_range: float = 1.0):
+    def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True, lateral_range: float = 1.0):
         super().__init__(fitted, taus, refine=refine, lateral_range=lateral_range)
         creep = [e for e in fitted if e.kind == "creep"]
         self.norton = bool(creep)
         self.sigma_ref = float(np.exp(np.mean(np.log([e.level for e in creep])))) if creep else 1.0
 
     def fit(self, experiments: list[Experiment]) -> Params:
-        return fit_viscoelastic(experiments, self.taus, self.norton, self.sigma_ref, self.refine,
-                                self.lateral_range)
+        return fit_viscoelastic(experiments, self.taus, self.norton, self.sigma_ref, self.refine, self.lateral_range)
 
     def provenance(self) -> dict:
-        out = {"method": "variable projection: NNLS moduli on a fixed tau grid inside least_squares over "
-                         "(nu, log10 creep rate at sigma_ref, n, alpha); bulk spectrum = shear spectrum; "
-                         "output-error polish of every parameter; strength from unconfined peaks; card = fit "
-                         "to all seeds together",
-               "tau_grid_s": self.taus}
+        out = {
+            "method": "variable projection: NNLS moduli on a fixed tau grid inside least_squares over "
+            "(nu, log10 creep rate at sigma_ref, n, alpha); bulk spectrum = shear spectrum; "
+            "output-error polish of every parameter; strength from unconfined peaks; card = fit "
+            "to all seeds together",
+            "tau_grid_s": self.taus,
+        }
         if self.norton:
             out["norton_sigma_ref_Pa"] = self.sigma_ref
         return out
@@ -570,19 +665,35 @@ class PronyNortonFit(LawFit):
             return {}
         # the same times for every seed (a fixed grid, no refinement): the weights compare one by one
         W = np.array([p.weights for p in ps])
-        return {"prony": {"times": ps[0].times, "shear_weights_mean": W.mean(axis=0),
-                          "shear_weights_std": W.std(axis=0, ddof=1)}}
+        return {
+            "prony": {
+                "times": ps[0].times,
+                "shear_weights_mean": W.mean(axis=0),
+                "shear_weights_std": W.std(axis=0, ddof=1),
+            }
+        }
 
     def diagnostics(self, pooled, fitted, strength_note, seed_notes, seed_params) -> dict:
-        return _diagnostics(pooled, fitted, self.taus, self.norton, self.sigma_ref, strength_note, seed_notes,
-                            seed_params, self.lateral_range)
+        return _diagnostics(
+            pooled,
+            fitted,
+            self.taus,
+            self.norton,
+            self.sigma_ref,
+            strength_note,
+            seed_notes,
+            seed_params,
+            self.lateral_range,
+        )
 
     @staticmethod
     def summary_lines(card) -> list[str]:
         if card.prony is None:
             return []
-        return ["  prony times / s       " + " ".join(f"{t:.4g}" for t in card.prony.times),
-                "  prony weights         " + " ".join(f"{g:.4g}" for g in card.prony.shear_weights)]
+        return [
+            "  prony times / s       " + " ".join(f"{t:.4g}" for t in card.prony.times),
+            "  prony weights         " + " ".join(f"{g:.4g}" for g in card.prony.shear_weights),
+        ]
 
 
 register_law_fit(PronyNortonFit)

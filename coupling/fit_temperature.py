@@ -30,6 +30,7 @@ The master-curve fit (the reference T_b is the temperature nearest the case's bo
 The micro bond's own creep factor (recorded from the runs) is reported beside the fitted shifts, never
 used by the fit.  Equations, thresholds and the physics: ``coupling/README.md`` ("Temperature").
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -56,15 +57,15 @@ from .validation import HOLDOUT_TARGET, experiment_error, predict
 # over the best shift there: a tenth of the hold-out target, and below the seed-to-seed scatter of the
 # micro curves (0.6-6 % RMS at the interior rate, README), so a smaller difference is not resolved
 ARRHENIUS_TOLERANCE = 0.01
-SHIFT_GRID_STEP = math.log(10.0) / 2     # the coarse search: half a decade in a
-SHIFT_SEARCH_DECADES = 3.0               # either side of the start, widened while the best is at an edge
-SHIFT_MAX_DECADES = 6.0                  # ... up to this: ice's shifts over tens of K are below 1e3
-SHIFT_XTOL = 1e-3                        # in ln a: 0.1 % in a
+SHIFT_GRID_STEP = math.log(10.0) / 2  # the coarse search: half a decade in a
+SHIFT_SEARCH_DECADES = 3.0  # either side of the start, widened while the best is at an edge
+SHIFT_MAX_DECADES = 6.0  # ... up to this: ice's shifts over tens of K are below 1e3
+SHIFT_XTOL = 1e-3  # in ln a: 0.1 % in a
 # the alternation stops when no shift moved by more than 1 % (0.01 in ln a): a tenth of the shifts'
 # agreement with the bond's factor that the micro model shows (0.4 %) would need ~10x the Brent work,
 # and 1 % in a moves a curve by 1 % in time, far less than the hold-out's 10 % target
 SHIFT_CONVERGED = 0.01
-MAX_ITERATIONS = 4                       # sweeps; measured: 2-3 on the synthetic and the micro sets (README)
+MAX_ITERATIONS = 4  # sweeps; measured: 2-3 on the synthetic and the micro sets (README)
 # the first sweep's bracket: ± 40 % in a around the start (the rate-curve start is within 10-30 % on the
 # synthetic and micro sets); re-centred and doubled while the best lies at its edge
 START_BRACKET = 0.35
@@ -80,7 +81,7 @@ START_MAX_DECADES = 3.0
 # after the first sweep each shift moves little (the others' change only its neighbourhood): a bracket of
 # 10 % in a either side of the last value
 REFINE_BRACKET = 0.1
-PROFILE_XTOL = 3e-3                      # in ln a: 0.3 % in a, a third of SHIFT_CONVERGED
+PROFILE_XTOL = 3e-3  # in ln a: 0.3 % in a, a third of SHIFT_CONVERGED
 # the rate-curve start: stress levels at these fractions of the largest strain every rate test reaches
 # before its peak, each line's offset weighted by its slope squared (a horizontal offset's precision)
 START_STRAIN_FRACTIONS = (0.25, 0.5, 0.75, 1.0)
@@ -92,11 +93,12 @@ START_MIN_SLOPE = 0.05
 @dataclass
 class ShiftFit:
     """The shift factor of one temperature relative to the reference, and the errors it leaves."""
+
     temperature: float
     ln_a: float
-    errors: dict[str, float]          # experiment -> relative RMS with this shift
+    errors: dict[str, float]  # experiment -> relative RMS with this shift
     evaluations: int = 0
-    note: str | None = None           # set when no shift matches (the best lies at the searched range's edge)
+    note: str | None = None  # set when no shift matches (the best lies at the searched range's edge)
 
     @property
     def a(self) -> float:
@@ -107,16 +109,15 @@ class ShiftFit:
         return float(np.mean(list(self.errors.values())))
 
 
-def shift_errors(card: MaterialCard, experiments: list[Experiment], ln_a: float,
-                 substeps: int = PREDICTION_SUBSTEPS) -> dict[str, float]:
+def shift_errors(
+    card: MaterialCard, experiments: list[Experiment], ln_a: float, substeps: int = PREDICTION_SUBSTEPS
+) -> dict[str, float]:
     """Relative RMS error of every experiment against the card with its rates x exp(ln_a)."""
     c = shift_rates(card, math.exp(ln_a))
     return {e.name: experiment_error(e, predict(c, e, substeps=substeps)) for e in experiments}
 
 
-
-def fit_shift(card: MaterialCard, experiments: list[Experiment], temperature: float,
-              start: float = 0.0) -> ShiftFit:
+def fit_shift(card: MaterialCard, experiments: list[Experiment], temperature: float, start: float = 0.0) -> ShiftFit:
     """ln a minimising the mean relative RMS of ``experiments`` against the shifted ``card``.
 
     A grid of half a decade in a over ``start`` ± 3 decades (widened while the best point sits at an
@@ -145,11 +146,14 @@ def fit_shift(card: MaterialCard, experiments: list[Experiment], temperature: fl
     if not lo < best < hi:
         # the error still falls towards the edge: no shift makes the base card match this temperature
         # (superposition fails there); reported, and the hold-out shows what it costs
-        note = (f"the best shift lies at the edge of the searched range (a = {math.exp(x0):.3g}): no shift "
-                "factor makes the base card match these experiments (not thermorheologically simple)")
+        note = (
+            f"the best shift lies at the edge of the searched range (a = {math.exp(x0):.3g}): no shift "
+            "factor makes the base card match these experiments (not thermorheologically simple)"
+        )
         return ShiftFit(temperature, x0, shift_errors(card, experiments, x0), len(seen), note)
-    res = minimize_scalar(cost, bounds=(x0 - SHIFT_GRID_STEP, x0 + SHIFT_GRID_STEP), method="bounded",
-                          options={"xatol": SHIFT_XTOL})
+    res = minimize_scalar(
+        cost, bounds=(x0 - SHIFT_GRID_STEP, x0 + SHIFT_GRID_STEP), method="bounded", options={"xatol": SHIFT_XTOL}
+    )
     x = float(res.x) if cost(float(res.x)) <= cost(x0) else x0
     return ShiftFit(temperature, x, shift_errors(card, experiments, x), len(seen))
 
@@ -177,14 +181,15 @@ def table_ln_a(temperature, temperatures, ln_a):
 @dataclass
 class TemperatureLaw:
     """ln a(T) of the card: the law, its numbers, and why it was chosen."""
-    law: str                         # arrhenius | table
+
+    law: str  # arrhenius | table
     reference: float
     temperatures: list[float]
-    ln_a_fitted: list[float]         # the shift fits (0 at the reference)
-    activation_energy: float         # the least-squares Q (reported for both laws)
+    ln_a_fitted: list[float]  # the shift fits (0 at the reference)
+    activation_energy: float  # the least-squares Q (reported for both laws)
     reason: str
-    rms_arrhenius: list[float] = field(default_factory=list)   # mean RMS per temperature under Arrhenius
-    rms_fitted: list[float] = field(default_factory=list)      # ... under the fitted shift
+    rms_arrhenius: list[float] = field(default_factory=list)  # mean RMS per temperature under Arrhenius
+    rms_fitted: list[float] = field(default_factory=list)  # ... under the fitted shift
 
     def ln_a(self, temperature):
         if self.law == "arrhenius":
@@ -203,31 +208,58 @@ class TemperatureLaw:
         return out
 
 
-def choose_law(card: MaterialCard, data: dict[float, list[Experiment]], shifts: dict[float, ShiftFit],
-               reference: float) -> TemperatureLaw:
+def choose_law(
+    card: MaterialCard, data: dict[float, list[Experiment]], shifts: dict[float, ShiftFit], reference: float
+) -> TemperatureLaw:
     """Arrhenius through the fitted shifts, or the table of them (the rule: module docstring)."""
     temps = sorted(shifts)
     ln_a = [shifts[T].ln_a for T in temps]
     others = [T for T in temps if T != reference]
     Q = arrhenius_energy(others, [shifts[T].ln_a for T in others], reference)
     fitted = [shifts[T].mean_rms for T in temps]
-    if len(others) == 1:   # two temperatures: the line through them is the table (between and outside)
-        return TemperatureLaw("arrhenius", reference, temps, ln_a, Q, "two temperatures: Arrhenius through "
-                              "both is their table", fitted, fitted)
-    arr = [shifts[T].mean_rms if T == reference else
-           float(np.mean(list(shift_errors(card, data[T], float(arrhenius_ln_a(T, Q, reference))).values())))
-           for T in temps]
+    if len(others) == 1:  # two temperatures: the line through them is the table (between and outside)
+        return TemperatureLaw(
+            "arrhenius",
+            reference,
+            temps,
+            ln_a,
+            Q,
+            "two temperatures: Arrhenius through both is their table",
+            fitted,
+            fitted,
+        )
+    arr = [
+        shifts[T].mean_rms
+        if T == reference
+        else float(np.mean(list(shift_errors(card, data[T], float(arrhenius_ln_a(T, Q, reference))).values())))
+        for T in temps
+    ]
     excess = max(a - f for a, f in zip(arr, fitted))
     if not Q >= 0:
-        law, reason = "table", (f"the least-squares activation energy Q = {Q:.4g} J/mol is negative (rates "
-                                "fall as it warms): no Arrhenius law")
+        law, reason = (
+            "table",
+            (
+                f"the least-squares activation energy Q = {Q:.4g} J/mol is negative (rates "
+                "fall as it warms): no Arrhenius law"
+            ),
+        )
     elif excess <= ARRHENIUS_TOLERANCE:
-        law, reason = "arrhenius", (f"Arrhenius' worst per-temperature mean RMS exceeds the fitted shifts' by "
-                                    f"{excess:.4g} <= {ARRHENIUS_TOLERANCE}")
+        law, reason = (
+            "arrhenius",
+            (
+                f"Arrhenius' worst per-temperature mean RMS exceeds the fitted shifts' by "
+                f"{excess:.4g} <= {ARRHENIUS_TOLERANCE}"
+            ),
+        )
     else:
-        law, reason = "table", (f"Arrhenius' worst per-temperature mean RMS exceeds the fitted shifts' by "
-                                f"{excess:.4g} > {ARRHENIUS_TOLERANCE}: the shifts do not follow one "
-                                "activation energy")
+        law, reason = (
+            "table",
+            (
+                f"Arrhenius' worst per-temperature mean RMS exceeds the fitted shifts' by "
+                f"{excess:.4g} > {ARRHENIUS_TOLERANCE}: the shifts do not follow one "
+                "activation energy"
+            ),
+        )
     return TemperatureLaw(law, reference, temps, ln_a, Q, reason, arr, fitted)
 
 
@@ -246,14 +278,16 @@ def fit_shifts(card: MaterialCard, data: dict[float, list[Experiment]], referenc
 
 
 # -- the master curve ----------------------------------------------------------------------------------
-def pooled_set(sets: dict[float, ExperimentSet], ln_a: dict[float, float], reference: float,
-               folder: Path) -> ExperimentSet:
+def pooled_set(
+    sets: dict[float, ExperimentSet], ln_a: dict[float, float], reference: float, folder: Path
+) -> ExperimentSet:
     """Every temperature's experiments in reduced time at the reference (names + '_T<K>K'), as one set.
     Case and its digest are the reference temperature's; the set's digest is that of the folders'
     experiments.json digests in temperature order."""
     temps = sorted(sets)
-    exps = [in_reduced_time(e, math.exp(ln_a[T]), f"{e.name}_{folder_name(T)}")
-            for T in temps for e in sets[T].experiments]
+    exps = [
+        in_reduced_time(e, math.exp(ln_a[T]), f"{e.name}_{folder_name(T)}") for T in temps for e in sets[T].experiments
+    ]
     ref = sets[reference]
     digest = hashlib.sha256("".join(sets[T].sha256 for T in temps).encode()).hexdigest()
     seeds = sorted(set().union(*(sets[T].seeds for T in temps)))
@@ -262,7 +296,7 @@ def pooled_set(sets: dict[float, ExperimentSet], ln_a: dict[float, float], refer
 
 def _rate_points(e: Experiment, strain: float) -> float:
     """ln of the stress of a rate test at ``strain`` (within its fitted part)."""
-    eps = np.maximum.accumulate(e.part("axial_strain"))   # np.interp needs non-decreasing abscissae
+    eps = np.maximum.accumulate(e.part("axial_strain"))  # np.interp needs non-decreasing abscissae
     return math.log(float(np.interp(strain, eps, e.part("axial_stress"))))
 
 
@@ -290,13 +324,14 @@ def rate_curve_offset(cold: list[Experiment], warm: list[Experiment]) -> float |
         if slope < START_MIN_SLOPE:
             continue
         c = [float(y.mean() - slope * x.mean()) for x, y in zip(xs, ys)]
-        num += slope * (c[0] - c[1])          # s² x the offset (c_cold - c_warm) / s
-        den += slope ** 2
+        num += slope * (c[0] - c[1])  # s² x the offset (c_cold - c_warm) / s
+        den += slope**2
     return num / den if den > 0 else None
 
 
-def initial_shifts(data: dict[float, list[Experiment]], reference: float, law: str,
-                   fit_kw: dict) -> tuple[dict[float, float], str]:
+def initial_shifts(
+    data: dict[float, list[Experiment]], reference: float, law: str, fit_kw: dict
+) -> tuple[dict[float, float], str]:
     """The data-driven start of the alternation: (ln a per temperature, how it was found).
 
     The rate curves of neighbouring temperatures (:func:`rate_curve_offset`), chained from the
@@ -309,43 +344,50 @@ def initial_shifts(data: dict[float, list[Experiment]], reference: float, law: s
         cum = np.concatenate([[0.0], np.cumsum(steps)])
         ln_a = {T: float(v - cum[temps.index(reference)]) for T, v in zip(temps, cum)}
         if max(abs(v) for v in ln_a.values()) <= bound:
-            return ln_a, ("rate curves: ln(stress at fixed strains) vs ln(strain rate) of neighbouring "
-                          "temperatures overlapped (common-slope lines)")
+            return ln_a, (
+                "rate curves: ln(stress at fixed strains) vs ln(strain rate) of neighbouring "
+                "temperatures overlapped (common-slope lines)"
+            )
         why = f"the rate curves give a shift beyond {START_MAX_DECADES:g} decades"
     else:
         why = "the rate curves of a pair of neighbouring temperatures give no offset"
     card = fit_law(data[reference], law=law, where=f"{reference:g} K", **fit_kw).card()
     shifts = fit_shifts(card, data, reference)
-    return ({T: float(np.clip(s.ln_a, -bound, bound)) for T, s in shifts.items()},
-            f"1-D shift fits against a card fitted at the reference alone, within {START_MAX_DECADES:g} "
-            f"decades ({why})")
+    return (
+        {T: float(np.clip(s.ln_a, -bound, bound)) for T, s in shifts.items()},
+        f"1-D shift fits against a card fitted at the reference alone, within {START_MAX_DECADES:g} decades ({why})",
+    )
 
 
 @dataclass
 class MasterCurve:
     """The joint fit's outcome: the law fitted on the pooled reduced-time data, and the shifts."""
-    card: MaterialCard                 # the law at the final shifts (no strength or tables)
-    ln_a: dict[float, float]           # the final shifts (0 at the reference)
+
+    card: MaterialCard  # the law at the final shifts (no strength or tables)
+    ln_a: dict[float, float]  # the final shifts (0 at the reference)
     reference: float
-    iterations: int                    # sweeps over the shifts
+    iterations: int  # sweeps over the shifts
     converged: bool
-    initial: dict[float, float]        # ln a of the start
+    initial: dict[float, float]  # ln a of the start
     initial_method: str
     history: list[dict[float, float]]  # ln a after every sweep
-    evaluations: dict[float, int]      # pooled card fits spent on each temperature's shift
-    at_limit: list[float] = field(default_factory=list)   # shifts that ended SHIFT_MOVE_DECADES from the start
+    evaluations: dict[float, int]  # pooled card fits spent on each temperature's shift
+    at_limit: list[float] = field(default_factory=list)  # shifts that ended SHIFT_MOVE_DECADES from the start
 
     def note(self, T: float) -> str | None:
         """Why the shift of ``T`` is not a fit, or None."""
         if T not in self.at_limit:
             return None
-        return (f"the best shift lies at the edge of the searched range (a = {math.exp(self.ln_a[T]):.3g}, "
-                f"{SHIFT_MOVE_DECADES:g} decade(s) from the start {math.exp(self.initial[T]):.3g}): no shift "
-                "factor makes these experiments coincide with the others' (not thermorheologically simple)")
+        return (
+            f"the best shift lies at the edge of the searched range (a = {math.exp(self.ln_a[T]):.3g}, "
+            f"{SHIFT_MOVE_DECADES:g} decade(s) from the start {math.exp(self.initial[T]):.3g}): no shift "
+            "factor makes these experiments coincide with the others' (not thermorheologically simple)"
+        )
 
 
-def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, fit_kw: dict,
-                 folder: Path) -> MasterCurve:
+def master_curve(
+    sets: dict[float, ExperimentSet], reference: float, law: str, fit_kw: dict, folder: Path
+) -> MasterCurve:
     """The shifts and the one card fitted jointly on the pooled reduced-time data (module docstring).
 
     Sweeps over the temperatures (nearest the reference first): each ln a_i by bounded Brent on the
@@ -364,7 +406,7 @@ def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, f
     ln_a, method = initial_shifts(data, reference, law, fit_kw)
     start, history = dict(ln_a), []
     evaluations = {T: 0 for T in sets}
-    cache: dict = {}      # unit responses: the temperatures not being moved keep theirs
+    cache: dict = {}  # unit responses: the temperatures not being moved keep theirs
     others = sorted((T for T in sets if T != reference), key=lambda T: (abs(T - reference), T))
 
     def cost(T: float, x: float) -> float:
@@ -372,7 +414,7 @@ def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, f
         pooled = pooled_set(sets, {**ln_a, T: x}, reference, folder)
         out = fit_law(pooled.experiments, law=law, where=str(folder), cache=cache, **fit_kw).cost
         tag = folder_name(T)
-        for k in [k for k in cache if k[0].endswith(tag)]:   # this temperature's curves move on
+        for k in [k for k in cache if k[0].endswith(tag)]:  # this temperature's curves move on
             del cache[k]
         return out
 
@@ -387,8 +429,9 @@ def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, f
             centre = ln_a[T]
             while True:
                 lo, hi = max(centre - half, start[T] - reach), min(centre + half, start[T] + reach)
-                res = minimize_scalar(lambda x: cost(T, x), bounds=(lo, hi), method="bounded",
-                                      options={"xatol": PROFILE_XTOL})
+                res = minimize_scalar(
+                    lambda x: cost(T, x), bounds=(lo, hi), method="bounded", options={"xatol": PROFILE_XTOL}
+                )
                 x = float(res.x)
                 edge = lo if x - lo < hi - x else hi
                 if abs(x - edge) >= 2 * PROFILE_XTOL or abs(edge - start[T]) >= reach - PROFILE_XTOL:
@@ -404,10 +447,12 @@ def master_curve(sets: dict[float, ExperimentSet], reference: float, law: str, f
         history.append(dict(ln_a))
         # one shift alone has no other coordinate to move it again: one sweep is its minimum
         converged = len(others) == 1 or max(abs(ln_a[T] - before[T]) for T in others) < SHIFT_CONVERGED
-    card = fit_law(pooled_set(sets, ln_a, reference, folder).experiments, law=law, where=str(folder),
-                   cache=cache, **fit_kw).card()
-    return MasterCurve(card, dict(ln_a), reference, it, converged, start, method, history, evaluations,
-                       sorted(at_limit))
+    card = fit_law(
+        pooled_set(sets, ln_a, reference, folder).experiments, law=law, where=str(folder), cache=cache, **fit_kw
+    ).card()
+    return MasterCurve(
+        card, dict(ln_a), reference, it, converged, start, method, history, evaluations, sorted(at_limit)
+    )
 
 
 def rate_window_gaps(sets: dict[float, ExperimentSet], ln_a: dict[float, float]) -> list[str]:
@@ -418,18 +463,22 @@ def rate_window_gaps(sets: dict[float, ExperimentSet], ln_a: dict[float, float])
     notes = []
     temps = sorted(sets)
     for lo_T, hi_T in zip(temps, temps[1:]):
-        win = [np.log10([e.level for e in sets[T].experiments if e.kind == "rate"]) - ln_a[T] / math.log(10.0)
-               for T in (lo_T, hi_T)]
+        win = [
+            np.log10([e.level for e in sets[T].experiments if e.kind == "rate"]) - ln_a[T] / math.log(10.0)
+            for T in (lo_T, hi_T)
+        ]
         if not all(w.size for w in win):
             continue
         overlap = min(w.max() for w in win) - max(w.min() for w in win)
         if overlap <= 0:
             spacing = abs(ln_a[hi_T] - ln_a[lo_T]) / math.log(10.0)
             span = min(w.max() - w.min() for w in win)
-            notes.append(f"{lo_T:g} K and {hi_T:g} K: the reduced-rate windows do not overlap ({-overlap:.2g} "
-                         f"decades apart: rates over {span:.2g} decades, shifts {spacing:.2g} decades apart): "
-                         "their relative shift is not determined by rate curves that must coincide; a plan "
-                         "whose rates span more than the shifts' spacing determines it")
+            notes.append(
+                f"{lo_T:g} K and {hi_T:g} K: the reduced-rate windows do not overlap ({-overlap:.2g} "
+                f"decades apart: rates over {span:.2g} decades, shifts {spacing:.2g} decades apart): "
+                "their relative shift is not determined by rate curves that must coincide; a plan "
+                "whose rates span more than the shifts' spacing determines it"
+            )
     return notes
 
 
@@ -442,18 +491,19 @@ def reduced_rate_span(pooled: ExperimentSet) -> list[float]:
 @dataclass
 class TemperatureFitResult:
     """The temperature-dependent card and everything its report needs."""
-    card: MaterialCard                        # the master-curve card with [temperature] and [temperature_fit]
-    base: FitResult                           # the full fit on the pooled reduced-time data at the reference
+
+    card: MaterialCard  # the master-curve card with [temperature] and [temperature_fit]
+    base: FitResult  # the full fit on the pooled reduced-time data at the reference
     temperature_set: TemperatureSet
     law: TemperatureLaw
-    shifts: dict[float, ShiftFit]             # the final shifts, errors against the card (evaluations: card fits)
+    shifts: dict[float, ShiftFit]  # the final shifts, errors against the card (evaluations: card fits)
     master: MasterCurve
-    card_errors: dict[float, dict[str, float]]   # per temperature: experiment -> RMS under the card's law
+    card_errors: dict[float, dict[str, float]]  # per temperature: experiment -> RMS under the card's law
     holdout: dict
     holdout_experiments: list[Experiment]
     holdout_predictions: dict[str, PathResponse]
-    bond_creep_factors: list                 # A(T)/A(T_bond_ref) of the micro bond, or None
-    table: dict                              # [temperature_fit]
+    bond_creep_factors: list  # A(T)/A(T_bond_ref) of the micro bond, or None
+    table: dict  # [temperature_fit]
 
     @property
     def reference(self) -> float:
@@ -464,8 +514,10 @@ def fit_temperatures(folder, law: str = BRANCHES, **fit_kw) -> TemperatureFitRes
     """Fit the temperature-dependent card to DIR (see the module docstring); ``law`` and ``fit_kw`` (the
     options of :func:`coupling.fit.fit_experiments` but ``holdout``) go to every card fit."""
     if "holdout" in fit_kw:
-        raise FitError(f"holdout = {fit_kw['holdout']!r}: the temperature fit holds out the middle temperature "
-                       "and no experiment within its pooled fit (expected no holdout option)")
+        raise FitError(
+            f"holdout = {fit_kw['holdout']!r}: the temperature fit holds out the middle temperature "
+            "and no experiment within its pooled fit (expected no holdout option)"
+        )
     ts = load_temperature_set(folder)
     temps = ts.temperatures
     sets = {T: load_experiments(f) for T, f in zip(temps, ts.folders)}
@@ -474,24 +526,45 @@ def fit_temperatures(folder, law: str = BRANCHES, **fit_kw) -> TemperatureFitRes
     master = master_curve(sets, Tb, law, fit_kw, ts.folder)
     pooled = pooled_set(sets, master.ln_a, Tb, ts.folder)
     base = fit_experiment_set(pooled, [], law=law, **fit_kw)
-    shifts = {T: ShiftFit(T, x, shift_errors(base.card, data[T], x), master.evaluations[T], master.note(T))
-              for T, x in master.ln_a.items()}
+    shifts = {
+        T: ShiftFit(T, x, shift_errors(base.card, data[T], x), master.evaluations[T], master.note(T))
+        for T, x in master.ln_a.items()
+    }
     tlaw = choose_law(base.card, data, shifts, Tb)
-    card_errors = {T: (shifts[T].errors if tlaw.law == "table" or T == Tb else
-                       shift_errors(base.card, data[T], float(tlaw.ln_a(T)))) for T in temps}
+    card_errors = {
+        T: (
+            shifts[T].errors
+            if tlaw.law == "table" or T == Tb
+            else shift_errors(base.card, data[T], float(tlaw.ln_a(T)))
+        )
+        for T in temps
+    }
     hold, h_exps, h_pred = _holdout(ts, sets, shifts, law, fit_kw)
     factors = _bond_creep_factors(ts)
-    table = _fit_table(ts, tlaw, shifts, master, reduced_rate_span(pooled), rate_window_gaps(sets, master.ln_a),
-                       card_errors, factors, hold)
+    table = _fit_table(
+        ts,
+        tlaw,
+        shifts,
+        master,
+        reduced_rate_span(pooled),
+        rate_window_gaps(sets, master.ln_a),
+        card_errors,
+        factors,
+        hold,
+    )
     d = base.card.to_dict()
-    d["holdout"] = {"experiments": [], "target_rms": HOLDOUT_TARGET,
-                    "notes": ["no experiment held out within the pooled master-curve fit: its test is the "
-                              "held-out temperature, [temperature_fit.holdout]"]}
+    d["holdout"] = {
+        "experiments": [],
+        "target_rms": HOLDOUT_TARGET,
+        "notes": [
+            "no experiment held out within the pooled master-curve fit: its test is the "
+            "held-out temperature, [temperature_fit.holdout]"
+        ],
+    }
     d["temperature"] = tlaw.table()
     d["temperature_fit"] = plain(table)
     card = MaterialCard.from_dict(d, source="fit")
-    return TemperatureFitResult(card, base, ts, tlaw, shifts, master, card_errors, hold, h_exps, h_pred, factors,
-                                table)
+    return TemperatureFitResult(card, base, ts, tlaw, shifts, master, card_errors, hold, h_exps, h_pred, factors, table)
 
 
 def _holdout(ts: TemperatureSet, sets, shifts, law: str, fit_kw):
@@ -503,8 +576,9 @@ def _holdout(ts: TemperatureSet, sets, shifts, law: str, fit_kw):
     Th = temps[ts.nearest(ts.reference, among=others)]
     rest = {temps[i]: sets[temps[i]] for i in others}
     h = master_curve(rest, Th, law, fit_kw, ts.folder)
-    h_shifts = {T: ShiftFit(T, x, shift_errors(h.card, rest[T].experiments, x), h.evaluations[T])
-                for T, x in h.ln_a.items()}
+    h_shifts = {
+        T: ShiftFit(T, x, shift_errors(h.card, rest[T].experiments, x), h.evaluations[T]) for T, x in h.ln_a.items()
+    }
     h_law = choose_law(h.card, {T: s.experiments for T, s in rest.items()}, h_shifts, Th)
     ln_a = float(h_law.ln_a(Tm))
     card = shift_rates(h.card, math.exp(ln_a))
@@ -514,13 +588,23 @@ def _holdout(ts: TemperatureSet, sets, shifts, law: str, fit_kw):
     worst = max(errors.values())
     # the main fit's own shift of Tm, on the hold-out card's reference, for comparison
     fitted = shifts[Tm].ln_a - shifts[Th].ln_a
-    out = {"temperature_K": Tm, "fitted_from_K": [temps[i] for i in others], "base_temperature_K": Th,
-           "iterations": h.iterations, "converged": h.converged,
-           "law": h_law.law, "activation_energy_J_per_mol": h_law.activation_energy,
-           "law_reason": h_law.reason, "shift_predicted": math.exp(ln_a),
-           "shift_fitted_same_reference": math.exp(fitted),
-           "target_rms": HOLDOUT_TARGET, "max_rms": worst, "mean_rms": float(np.mean(list(errors.values()))),
-           "within_target": bool(worst <= HOLDOUT_TARGET), "experiments": errors}
+    out = {
+        "temperature_K": Tm,
+        "fitted_from_K": [temps[i] for i in others],
+        "base_temperature_K": Th,
+        "iterations": h.iterations,
+        "converged": h.converged,
+        "law": h_law.law,
+        "activation_energy_J_per_mol": h_law.activation_energy,
+        "law_reason": h_law.reason,
+        "shift_predicted": math.exp(ln_a),
+        "shift_fitted_same_reference": math.exp(fitted),
+        "target_rms": HOLDOUT_TARGET,
+        "max_rms": worst,
+        "mean_rms": float(np.mean(list(errors.values()))),
+        "within_target": bool(worst <= HOLDOUT_TARGET),
+        "experiments": errors,
+    }
     gaps = rate_window_gaps(rest, h.ln_a)
     if gaps:
         out["notes"] = gaps
@@ -541,42 +625,53 @@ def _bond_creep_factors(ts: TemperatureSet) -> list:
                 if isinstance(f, (int, float)):
                     found.add(float(f))
         if len(found) > 1:
-            raise FitError(f"{folder}: the runs' creep_temperature_factor differ ({sorted(found)}): expected "
-                           f"one temperature, {T:g} K, for every run of the folder")
+            raise FitError(
+                f"{folder}: the runs' creep_temperature_factor differ ({sorted(found)}): expected "
+                f"one temperature, {T:g} K, for every run of the folder"
+            )
         out.append(found.pop() if found else (float(listed) if isinstance(listed, (int, float)) else None))
     return out
 
 
-def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, gaps, card_errors, factors,
-               hold) -> dict:
+def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, gaps, card_errors, factors, hold) -> dict:
     temps = tlaw.temperatures
     Tb = tlaw.reference
-    out = {"method": "master-curve",
-           "method_description": "time-temperature superposition: one card fitted on the pooled experiments of "
-                                 "all temperatures in reduced time (times x a, strain rates / a), refitted at "
-                                 "every trial shift; the shifts minimise its fit cost (1-D Brent sweeps from "
-                                 "shifts estimated from the data); Arrhenius by least squares on ln a, or the "
-                                 "table of the shifts",
-           "metric": "mean over a temperature's experiments of the relative RMS error (stress / peak, creep "
-                     "strain / final strain; coupling.validation.experiment_error)",
-           "temperatures_K": temps, "base_temperature_K": Tb, "case_reference_temperature_K": ts.reference,
-           "iterations": master.iterations, "converged": master.converged, "max_iterations": MAX_ITERATIONS,
-           "shift_tolerance_ln": SHIFT_CONVERGED,
-           "shift_initial": [math.exp(master.initial[T]) for T in temps], "shift_initial_method": master.initial_method,
-           "shift_history": [[math.exp(h[T]) for T in temps] for h in master.history],
-           "shift_fitted": [shifts[T].a for T in temps],
-           "rms_mean_fitted_shift": [shifts[T].mean_rms for T in temps],
-           "rms_mean_card": [float(np.mean(list(card_errors[T].values()))) for T in temps],
-           "rms_max_card": [max(card_errors[T].values()) for T in temps],
-           "law": tlaw.law, "law_reason": tlaw.reason, "arrhenius_tolerance": ARRHENIUS_TOLERANCE,
-           "activation_energy_apparent_J_per_mol": tlaw.activation_energy,
-           "shift_arrhenius": [float(math.exp(arrhenius_ln_a(T, tlaw.activation_energy, Tb))) for T in temps]}
+    out = {
+        "method": "master-curve",
+        "method_description": "time-temperature superposition: one card fitted on the pooled experiments of "
+        "all temperatures in reduced time (times x a, strain rates / a), refitted at "
+        "every trial shift; the shifts minimise its fit cost (1-D Brent sweeps from "
+        "shifts estimated from the data); Arrhenius by least squares on ln a, or the "
+        "table of the shifts",
+        "metric": "mean over a temperature's experiments of the relative RMS error (stress / peak, creep "
+        "strain / final strain; coupling.validation.experiment_error)",
+        "temperatures_K": temps,
+        "base_temperature_K": Tb,
+        "case_reference_temperature_K": ts.reference,
+        "iterations": master.iterations,
+        "converged": master.converged,
+        "max_iterations": MAX_ITERATIONS,
+        "shift_tolerance_ln": SHIFT_CONVERGED,
+        "shift_initial": [math.exp(master.initial[T]) for T in temps],
+        "shift_initial_method": master.initial_method,
+        "shift_history": [[math.exp(h[T]) for T in temps] for h in master.history],
+        "shift_fitted": [shifts[T].a for T in temps],
+        "rms_mean_fitted_shift": [shifts[T].mean_rms for T in temps],
+        "rms_mean_card": [float(np.mean(list(card_errors[T].values()))) for T in temps],
+        "rms_max_card": [max(card_errors[T].values()) for T in temps],
+        "law": tlaw.law,
+        "law_reason": tlaw.reason,
+        "arrhenius_tolerance": ARRHENIUS_TOLERANCE,
+        "activation_energy_apparent_J_per_mol": tlaw.activation_energy,
+        "shift_arrhenius": [float(math.exp(arrhenius_ln_a(T, tlaw.activation_energy, Tb))) for T in temps],
+    }
     if span:
         out["reduced_strain_rate_per_s"] = span
         out["reduced_rate_decades"] = math.log10(span[1] / span[0])
     if not master.converged:
         out.setdefault("notes", []).append(
-            f"the shifts still changed by more than {SHIFT_CONVERGED} in ln a after {MAX_ITERATIONS} iterations")
+            f"the shifts still changed by more than {SHIFT_CONVERGED} in ln a after {MAX_ITERATIONS} iterations"
+        )
     if tlaw.rms_arrhenius:
         out["rms_mean_arrhenius"] = tlaw.rms_arrhenius
     notes = [f"{T:g} K: {shifts[T].note}" for T in temps if shifts[T].note] + gaps
@@ -587,16 +682,40 @@ def _fit_table(ts, tlaw: TemperatureLaw, shifts, master: MasterCurve, span, gaps
         bond_shift = [f / fb for f in factors]
         others = [T for T in temps if T != Tb]
         out["bond_creep_factor"] = factors
-        out["bond_shift"] = bond_shift      # the bond's factor relative to the card's reference
+        out["bond_shift"] = bond_shift  # the bond's factor relative to the card's reference
         out["bond_activation_energy_apparent_J_per_mol"] = arrhenius_energy(
-            others, [math.log(bond_shift[temps.index(T)]) for T in others], Tb)
-        out["bond_comparison"] = ("quasi-static DEM with only the bond creep depending on T is exactly "
-                                  "thermorheologically simple with a = the bond's creep factor; inertia and "
-                                  "temperature-dependent bond strengths break that")
+            others, [math.log(bond_shift[temps.index(T)]) for T in others], Tb
+        )
+        out["bond_comparison"] = (
+            "quasi-static DEM with only the bond creep depending on T is exactly "
+            "thermorheologically simple with a = the bond's creep factor; inertia and "
+            "temperature-dependent bond strengths break that"
+        )
     out["holdout"] = hold
     return out
 
 
-__all__ = ["ARRHENIUS_TOLERANCE", "MAX_ITERATIONS", "R_GAS", "SHIFT_CONVERGED", "MasterCurve", "ShiftFit",
-           "TemperatureFitResult", "TemperatureLaw", "arrhenius_energy", "arrhenius_ln_a", "choose_law",
-           "fit_shift", "fit_shifts", "fit_temperatures", "initial_shifts", "master_curve", "pooled_set", "rate_curve_offset", "rate_window_gaps", "reduced_rate_span", "shift_errors", "table_ln_a"]
+__all__ = [
+    "ARRHENIUS_TOLERANCE",
+    "MAX_ITERATIONS",
+    "R_GAS",
+    "SHIFT_CONVERGED",
+    "MasterCurve",
+    "ShiftFit",
+    "TemperatureFitResult",
+    "TemperatureLaw",
+    "arrhenius_energy",
+    "arrhenius_ln_a",
+    "choose_law",
+    "fit_shift",
+    "fit_shifts",
+    "fit_temperatures",
+    "initial_shifts",
+    "master_curve",
+    "pooled_set",
+    "rate_curve_offset",
+    "rate_window_gaps",
+    "reduced_rate_span",
+    "shift_errors",
+    "table_ln_a",
+]

@@ -22,6 +22,7 @@ a tension history; only the lateral strain changes sign (compression makes the s
 unconfined path :func:`simulate` therefore gives ``macro.uniaxial.uniaxial_response``'s numbers with the
 lateral strain negated.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -38,16 +39,16 @@ BRANCHES = "norton-branches"
 @dataclass(frozen=True)
 class PathResponse:
     """Response along one path, compression-positive, lateral strain positive for expansion."""
+
     time: np.ndarray
     axial_strain: np.ndarray
     axial_stress: np.ndarray
     lateral_strain: np.ndarray
     lateral_stress: np.ndarray
-    creep_strain: np.ndarray     # axial Norton creep strain
+    creep_strain: np.ndarray  # axial Norton creep strain
 
 
-def simulate(card, times, strain=None, stress=None, confined: bool = False,
-             substeps: int = 1) -> PathResponse:
+def simulate(card, times, strain=None, stress=None, confined: bool = False, substeps: int = 1) -> PathResponse:
     """Integrate the card's law for an axial strain *or* stress history on one path.
 
     ``times`` non-decreasing; the control value is linear between samples; the material is at rest
@@ -69,14 +70,18 @@ def branch_responses(t, x, rates, n, alpha, substeps: int = 1) -> np.ndarray:
     rates = np.ascontiguousarray(rates, dtype=float)
     n = np.ascontiguousarray(np.broadcast_to(np.asarray(n, dtype=float), rates.shape))
     alpha = np.ascontiguousarray(np.broadcast_to(np.asarray(alpha, dtype=float), rates.shape))
-    return kernels.branch_responses(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(x, dtype=float),
-                                    rates, n, alpha, int(substeps))
+    return kernels.branch_responses(
+        np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(x, dtype=float), rates, n, alpha, int(substeps)
+    )
 
 
 def unit_responses(t, x, taus) -> np.ndarray:
     """R[k, i] = ∫_0^{t_k} e^(-(t_k - t')/τ_i) dx(t') for x linear between samples (shape (N, m))."""
-    return kernels.unit_responses(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(x, dtype=float),
-                                  np.ascontiguousarray(taus, dtype=float))
+    return kernels.unit_responses(
+        np.ascontiguousarray(t, dtype=float),
+        np.ascontiguousarray(x, dtype=float),
+        np.ascontiguousarray(taus, dtype=float),
+    )
 
 
 def relaxation_modulus(card, t, strain: float = 0.01) -> np.ndarray:

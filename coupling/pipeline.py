@@ -85,6 +85,7 @@ except its last section (the run information below the marker
 rank 0 (the others wait); only rank 0 prints and writes. ``--quiet`` prints only errors and the final
 line (the log still gets everything).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -112,15 +113,25 @@ not converge, 130 interrupted (the same command goes on: finished stages, runs a
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="icebond pipeline", epilog=EPILOG,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 description="micro agglomerate -> virtual experiments -> fitted card (real "
-                                             "time) -> frozen shaft wall -> DIR/report.md and report.html; "
-                                             "stages whose inputs did not change are reused")
+    ap = argparse.ArgumentParser(
+        prog="icebond pipeline",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="micro agglomerate -> virtual experiments -> fitted card (real "
+        "time) -> frozen shaft wall -> DIR/report.md and report.html; "
+        "stages whose inputs did not change are reused",
+    )
     ap.add_argument("config", nargs="?", help="pipeline config TOML (default: the built-in default)")
-    ap.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing; finished stages are reused)")
-    ap.add_argument("--from", dest="from_stage", choices=STAGES, default=None,
-                    help="force this stage and the ones after it to run again")
+    ap.add_argument(
+        "--out", required=True, metavar="DIR", help="output folder (made if missing; finished stages are reused)"
+    )
+    ap.add_argument(
+        "--from",
+        dest="from_stage",
+        choices=STAGES,
+        default=None,
+        help="force this stage and the ones after it to run again",
+    )
     ap.add_argument("--quiet", action="store_true", help="print only errors and the final line (log.txt gets all)")
     from icebond.common.plan import add_plan_options
 
@@ -137,7 +148,8 @@ def pipeline_plan(cfg: Config, ranks: int):
     from icebond.macro.shaft import ShaftModel
     from icebond.micro.estimate import case_plan
 
-    from .experiments import Plan as ExperimentPlan, experiments_plan
+    from .experiments import Plan as ExperimentPlan
+    from .experiments import experiments_plan
 
     plan = Plan("icebond pipeline")
     micro = case_plan(cfg.case, plan.command)
@@ -145,17 +157,29 @@ def pipeline_plan(cfg: Config, ranks: int):
     xp = ExperimentPlan.quick() if ex["quick"] else ExperimentPlan()
     if ex["seeds"] is not None:
         xp = replace(xp, seeds=list(range(ex["seeds"])))
-    experiments = experiments_plan(cfg.case, xp, 0, ranks, plan.command)   # the set runs on cfg.case itself
+    experiments = experiments_plan(cfg.case, xp, 0, ranks, plan.command)  # the set runs on cfg.case itself
     ma = cfg.tables["macro"]
-    model = ShaftModel(ma["inner_radius"], ma["outer_radius"], ma["pressure"] or 0.0, ma["duration"] or 1.0,
-                       radial_elements=ma["radial_elements"], angular_elements=ma["angular_elements"],
-                       vtk_frames=ma["vtk_frames"])
+    model = ShaftModel(
+        ma["inner_radius"],
+        ma["outer_radius"],
+        ma["pressure"] or 0.0,
+        ma["duration"] or 1.0,
+        radial_elements=ma["radial_elements"],
+        angular_elements=ma["angular_elements"],
+        vtk_frames=ma["vtk_frames"],
+    )
     macro = shaft_plan(model, plan.command)
-    if ma["pressure"] is None or ma["duration"] is None:   # defaults that come from the card's [validity]
-        macro.lines = [line.replace(f"p = {model.pressure:.4g} Pa", "p = " + ("from the card" if ma["pressure"] is None
-                                    else f"{model.pressure:.4g} Pa")).replace(
-            f"for {model.duration:.4g} s", "for " + ("the card's longest fitted time" if ma["duration"] is None
-                                                     else f"{model.duration:.4g} s")) for line in macro.lines]
+    if ma["pressure"] is None or ma["duration"] is None:  # defaults that come from the card's [validity]
+        macro.lines = [
+            line.replace(
+                f"p = {model.pressure:.4g} Pa",
+                "p = " + ("from the card" if ma["pressure"] is None else f"{model.pressure:.4g} Pa"),
+            ).replace(
+                f"for {model.duration:.4g} s",
+                "for " + ("the card's longest fitted time" if ma["duration"] is None else f"{model.duration:.4g} s"),
+            )
+            for line in macro.lines
+        ]
     for stage, sub in (("micro", micro), ("experiments", experiments), ("macro", macro)):
         plan.lines += [f"[{stage}] {line}" for line in sub.lines]
         plan.exceeded += [f"[{stage}] {x}" for x in sub.exceeded]
@@ -165,6 +189,7 @@ def pipeline_plan(cfg: Config, ranks: int):
 
 
 # --- the log ------------------------------------------------------------------------------------------------
+
 
 class Log:
     """Prints (unless quiet) and appends to DIR/log.txt; on other ranks than 0 it says nothing."""
@@ -208,6 +233,7 @@ class Log:
 
 # --- stage folders ------------------------------------------------------------------------------------------
 
+
 def _now() -> str:
     return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
 
@@ -219,9 +245,9 @@ def _record(folder: Path) -> dict | None:
         return None
 
 
-RESUMABLE = ("micro", "experiments")   # stages that go on from an interrupted run's partial folder
-READS = {"fit": "experiments", "macro": "fit"}   # the stage whose outputs a stage reads
-_RECORDS = ("stage.json", "stage_inputs.json")   # a stage folder's own bookkeeping, not outputs
+RESUMABLE = ("micro", "experiments")  # stages that go on from an interrupted run's partial folder
+READS = {"fit": "experiments", "macro": "fit"}  # the stage whose outputs a stage reads
+_RECORDS = ("stage.json", "stage_inputs.json")  # a stage folder's own bookkeeping, not outputs
 
 
 def outputs_manifest(folder: Path) -> dict[str, str]:
@@ -254,8 +280,9 @@ def _outputs_problem(out: Path, name: str, rec: dict) -> tuple[str, str] | None:
     now = outputs_manifest(out / name)
     gone = [f for f in recorded if f not in now]
     if gone:
-        return "missing", f"{len(gone)} of its output files are missing ({name}/{gone[0]}" + \
-            (f" and {len(gone) - 1} more)" if len(gone) > 1 else ")")
+        return "missing", f"{len(gone)} of its output files are missing ({name}/{gone[0]}" + (
+            f" and {len(gone) - 1} more)" if len(gone) > 1 else ")"
+        )
     edited = [f for f, h in recorded.items() if now[f] != h]
     if edited:
         return "changed", f"{name}/{edited[0]}" + (f" and {len(edited) - 1} more files" if len(edited) > 1 else "")
@@ -273,8 +300,12 @@ def _upstream_moved(out: Path, name: str, rec: dict) -> bool:
 
 def is_done(out: Path, name: str, h: str) -> bool:
     rec = _record(out / name)
-    return (rec is not None and rec.get("inputs_sha256") == h and _outputs_problem(out, name, rec) is None
-            and not _upstream_moved(out, name, rec))
+    return (
+        rec is not None
+        and rec.get("inputs_sha256") == h
+        and _outputs_problem(out, name, rec) is None
+        and not _upstream_moved(out, name, rec)
+    )
 
 
 def _partial_hash(p: Path) -> str | None:
@@ -293,10 +324,12 @@ def stage_state(out: Path, name: str, h: str, forced: bool) -> tuple[str, str]:
     if rec is not None and rec.get("inputs_sha256") == h:
         problem = _outputs_problem(out, name, rec)
         if problem is not None and problem[0] == "changed":
-            raise PipelineError(f"[{name}] {problem[1]} changed after the stage wrote it (its sha256 differs from "
-                                f"{name}/stage.json): the report would mix it with results made from the "
-                                f"original; restore it, or run with --from {name} to redo the stage (this "
-                                "replaces the edit)")
+            raise PipelineError(
+                f"[{name}] {problem[1]} changed after the stage wrote it (its sha256 differs from "
+                f"{name}/stage.json): the report would mix it with results made from the "
+                f"original; restore it, or run with --from {name} to redo the stage (this "
+                "replaces the edit)"
+            )
         if problem is not None:
             return "outputs", problem[1]
         if _upstream_moved(out, name, rec):
@@ -324,8 +357,15 @@ def _finish(out: Path, name: str, partial: Path, h: str, inputs: dict, seconds: 
     from icebond.common.atomic import write_json
 
     manifest = outputs_manifest(partial)
-    rec = {"stage": name, "inputs_sha256": h, "inputs": inputs, "wall_seconds": seconds, "finished": _now(),
-           "outputs_sha256": manifest_sha256(manifest), "outputs": manifest}
+    rec = {
+        "stage": name,
+        "inputs_sha256": h,
+        "inputs": inputs,
+        "wall_seconds": seconds,
+        "finished": _now(),
+        "outputs_sha256": manifest_sha256(manifest),
+        "outputs": manifest,
+    }
     if name in READS:
         rec["upstream_outputs_sha256"] = (_record(out / READS[name]) or {}).get("outputs_sha256")
     rec |= extra or {}
@@ -354,6 +394,7 @@ def write_stages(out: Path, hashes: dict, ran: list, reused: list, from_stage) -
 
 # --- the stages ---------------------------------------------------------------------------------------------
 
+
 def experiments_base_case(case, quick: bool):
     """The case to hand to run_experiments so that, after the experiment set shrinks it by its own
     scale (generated cylinder packings only), the experiments run on `case` itself."""
@@ -366,8 +407,9 @@ def experiments_base_case(case, quick: bool):
     d = case.to_dict()
     pk = d["packing"]
     if q != 1.0 and pk["file"] is None and pk["shape"] == "cylinder":
-        pk["porosity"] = scaled_porosity(pk["porosity"], pk["particle_diameter"], pk["specimen_diameter"],
-                                         pk["specimen_height"], 1.0 / q)
+        pk["porosity"] = scaled_porosity(
+            pk["porosity"], pk["particle_diameter"], pk["specimen_diameter"], pk["specimen_height"], 1.0 / q
+        )
         pk["specimen_diameter"] /= q
         pk["specimen_height"] /= q
     return case_from_dict(d, source=case.name, base_dir=case.base_dir)
@@ -385,13 +427,17 @@ def run_micro(cfg: Config, folder: Path, log) -> None:
     case = cfg.case
     write_text(folder / "case.toml", case_to_toml(case))
     resumed = (folder / "checkpoint.npz").is_file()
-    log(f"[micro] {case.name}: uniaxial compression at {case.loading.punch_velocity:g} m/s to strain "
-        f"{case.loading.end_strain:g}" + (" (going on from its checkpoint)" if resumed else ""))
-    test = build(case, domain=make_domain(SERIAL))   # rank 0 alone: the other ranks wait
+    log(
+        f"[micro] {case.name}: uniaxial compression at {case.loading.punch_velocity:g} m/s to strain "
+        f"{case.loading.end_strain:g}" + (" (going on from its checkpoint)" if resumed else "")
+    )
+    test = build(case, domain=make_domain(SERIAL))  # rank 0 alone: the other ranks wait
     res = run(case, out=folder, test=test, restart=True, progress=False)
     s = res.summary
-    log(f"[micro] {s['n_particles']} particles, {s['n_bonds']} bonds; E = {s['youngs_modulus_Pa'] or 0:.4g} Pa, "
-        f"peak {s['peak_stress_Pa']:.4g} Pa at strain {s['peak_strain']:.4g}, {s['behaviour']}")
+    log(
+        f"[micro] {s['n_particles']} particles, {s['n_bonds']} bonds; E = {s['youngs_modulus_Pa'] or 0:.4g} Pa, "
+        f"peak {s['peak_stress_Pa']:.4g} Pa at strain {s['peak_strain']:.4g}, {s['behaviour']}"
+    )
     micro_figures(folder)
 
 
@@ -410,8 +456,9 @@ def run_experiments_stage(cfg: Config, out: Path, folder: Path, job, log) -> Non
         return str(write_text(folder / "base_case.toml", case_to_toml(base)))
 
     base = job.on_root(write_base)
-    path = run_experiments(base, folder, quick=ex["quick"], seeds=ex["seeds"], comm=job,
-                           progress=log if job.is_root else (lambda s: None))
+    path = run_experiments(
+        base, folder, quick=ex["quick"], seeds=ex["seeds"], comm=job, progress=log if job.is_root else (lambda s: None)
+    )
     job.on_root(lambda: experiments_figure(Path(path).parent))
 
 
@@ -427,12 +474,14 @@ def run_fit(cfg: Config, out: Path, folder: Path, log) -> None:
     result = fit_experiments(out / "experiments", law=fit["law"])
     card = to_real_time(result.card, fit["time_scale"])
     write_card(replace(result, card=card), folder / "card.toml")
-    plot_fit(result, folder / "plots")   # micro time: the law against the micro curves
+    plot_fit(result, folder / "plots")  # micro time: the law against the micro curves
     h = result.holdout
-    log(f"[fit] E = {card.elastic.youngs_modulus:.4g} Pa, nu = {card.elastic.poisson:.4g}; worst fit error "
+    log(
+        f"[fit] E = {card.elastic.youngs_modulus:.4g} Pa, nu = {card.elastic.poisson:.4g}; worst fit error "
         f"{max(result.fit_errors.values()):.3f}, hold-out RMS {h.get('max_rms', float('nan')):.3f} (target "
         f"{h.get('target_rms', 0.1)}: {'within' if h.get('within_target') else 'ABOVE'}); card valid up to "
-        f"{card.extra['validity']['time_s'][1]:.4g} s and {card.extra['validity']['stress_Pa'][1]:.4g} Pa")
+        f"{card.extra['validity']['time_s'][1]:.4g} s and {card.extra['validity']['stress_Pa'][1]:.4g} Pa"
+    )
 
 
 def _validity_upper(cfg: Config, val: dict, key: str, option: str, expected: str) -> float:
@@ -440,8 +489,10 @@ def _validity_upper(cfg: Config, val: dict, key: str, option: str, expected: str
     try:
         return float(val[key][1])
     except (KeyError, TypeError, IndexError, ValueError):
-        raise PipelineError(f"{cfg.source}: [macro] {option}: the card has no [validity] {key} range to derive a "
-                            f"default from: expected {expected}") from None
+        raise PipelineError(
+            f"{cfg.source}: [macro] {option}: the card has no [validity] {key} range to derive a "
+            f"default from: expected {expected}"
+        ) from None
 
 
 def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
@@ -454,16 +505,18 @@ def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
     ma = cfg.tables["macro"]
     a, b = ma["inner_radius"], ma["outer_radius"]
     val = card.extra.get("validity") or {}
-    lame_factor = lame_inner_von_mises(card, ShaftModel(a, b, 1.0, 0.0))   # von Mises / p
+    lame_factor = lame_inner_von_mises(card, ShaftModel(a, b, 1.0, 0.0))  # von Mises / p
     if ma["pressure"] is None:
         s_max = _validity_upper(cfg, val, "stress_Pa", "pressure", "a pressure in Pa")
         p_max = s_max / lame_factor
         mag = 10.0 ** (math.floor(math.log10(0.5 * p_max)) - 1) if p_max > 0 else 1.0
-        p = math.floor(0.5 * p_max / mag) * mag   # two significant digits, rounded down
+        p = math.floor(0.5 * p_max / mag) * mag  # two significant digits, rounded down
         p = float(f"{p:.2g}")
-        p_note = (f"default: half of {p_max:.4g} Pa (rounded down to 2 digits), the largest pressure whose "
-                  f"elastic Lamé von Mises stress at the inner wall stays within the card's stress range (up "
-                  f"to {s_max:.4g} Pa)")
+        p_note = (
+            f"default: half of {p_max:.4g} Pa (rounded down to 2 digits), the largest pressure whose "
+            f"elastic Lamé von Mises stress at the inner wall stays within the card's stress range (up "
+            f"to {s_max:.4g} Pa)"
+        )
     else:
         p, p_note = ma["pressure"], "[macro] pressure"
     if ma["duration"] is None:
@@ -472,15 +525,19 @@ def shaft_inputs(cfg: Config, card) -> tuple[dict, str, str]:
     else:
         duration, d_note = ma["duration"], "[macro] duration"
     if not ma["allow_extrapolation"]:
-        for key, value, problem in ((k, v, request_problems(val, *args)) for k, v, args in (
-                ("duration", duration, (duration,)), ("pressure", p, (0.0, p * lame_factor)))):
+        for key, value, problem in (
+            (k, v, request_problems(val, *args))
+            for k, v, args in (("duration", duration, (duration,)), ("pressure", p, (0.0, p * lame_factor)))
+        ):
             if problem:
-                raise PipelineError(f"{cfg.source}: [macro] {key} = {value!r}: outside the card's validity "
-                                    f"({problem[0]}): expected a {key} within it, or allow_extrapolation = true")
+                raise PipelineError(
+                    f"{cfg.source}: [macro] {key} = {value!r}: outside the card's validity "
+                    f"({problem[0]}): expected a {key} within it, or allow_extrapolation = true"
+                )
     return {"pressure": p, "duration": duration}, p_note, d_note
 
 
-DEFAULT_ALLOWABLE_FRACTION = 0.05   # of the inner radius: [macro] allowable_convergence's default
+DEFAULT_ALLOWABLE_FRACTION = 0.05  # of the inner radius: [macro] allowable_convergence's default
 
 
 def allowable_convergence(ma: dict) -> float:
@@ -492,8 +549,8 @@ def allowable_convergence(ma: dict) -> float:
 
 
 def run_macro(cfg: Config, out: Path, folder: Path, log) -> None:
-    from icebond.macro import design, load_card
     from icebond.common.atomic import write_json
+    from icebond.macro import design, load_card
     from icebond.macro.shaft import ShaftModel, run_shaft
 
     from .pipeline_report import shaft_figure
@@ -501,31 +558,55 @@ def run_macro(cfg: Config, out: Path, folder: Path, log) -> None:
     ma = cfg.tables["macro"]
     card = load_card(out / "fit" / "card.toml")
     chosen, p_note, d_note = shaft_inputs(cfg, card)
-    model = ShaftModel(inner_radius=ma["inner_radius"], outer_radius=ma["outer_radius"], pressure=chosen["pressure"],
-                       duration=chosen["duration"], radial_elements=ma["radial_elements"],
-                       angular_elements=ma["angular_elements"], vtk_frames=ma["vtk_frames"],
-                       allowable_convergence=allowable_convergence(ma))
-    log(f"[macro] shaft a = {model.inner_radius:g} m, b = {model.outer_radius:g} m, p = {model.pressure:.4g} Pa "
-        f"({p_note}), {model.duration:.4g} s ({d_note})")
-    res = run_shaft(card, model, out=folder / "shaft", log=lambda m: log(f"[macro] {m}"),
-                    allow_extrapolation=ma["allow_extrapolation"])
+    model = ShaftModel(
+        inner_radius=ma["inner_radius"],
+        outer_radius=ma["outer_radius"],
+        pressure=chosen["pressure"],
+        duration=chosen["duration"],
+        radial_elements=ma["radial_elements"],
+        angular_elements=ma["angular_elements"],
+        vtk_frames=ma["vtk_frames"],
+        allowable_convergence=allowable_convergence(ma),
+    )
+    log(
+        f"[macro] shaft a = {model.inner_radius:g} m, b = {model.outer_radius:g} m, p = {model.pressure:.4g} Pa "
+        f"({p_note}), {model.duration:.4g} s ({d_note})"
+    )
+    res = run_shaft(
+        card,
+        model,
+        out=folder / "shaft",
+        log=lambda m: log(f"[macro] {m}"),
+        allow_extrapolation=ma["allow_extrapolation"],
+    )
     a, b, p = model.inner_radius, model.outer_radius, model.pressure
     E, nu = card.elastic.youngs_modulus, card.elastic.poisson
-    summary = {"model": asdict(model), "pressure_note": p_note, "duration_note": d_note,
-               "E_Pa": E, "poisson": nu, "steps": res.steps,
-               "convergence_t0_m": float(res.convergence[0]), "convergence_end_m": float(res.convergence[-1]),
-               "lame_convergence_m": float(design.convergence_estimate(a, b, p, E, nu, 0.0, 1.0, 0.0)),
-               "sigma_theta_inner_end_Pa": float(res.profile["sigma_theta_Pa"][0]),
-               "lame_sigma_theta_inner_Pa": -2.0 * p * b * b / (b * b - a * a),
-               "design": res.design, "validity": res.validity}
+    summary = {
+        "model": asdict(model),
+        "pressure_note": p_note,
+        "duration_note": d_note,
+        "E_Pa": E,
+        "poisson": nu,
+        "steps": res.steps,
+        "convergence_t0_m": float(res.convergence[0]),
+        "convergence_end_m": float(res.convergence[-1]),
+        "lame_convergence_m": float(design.convergence_estimate(a, b, p, E, nu, 0.0, 1.0, 0.0)),
+        "sigma_theta_inner_end_Pa": float(res.profile["sigma_theta_Pa"][0]),
+        "lame_sigma_theta_inner_Pa": -2.0 * p * b * b / (b * b - a * a),
+        "design": res.design,
+        "validity": res.validity,
+    }
     write_json(folder / "macro.json", summary, default=float)
     shaft_figure(folder, summary)
-    log(f"[macro] {res.steps} steps: inner-wall convergence {res.convergence[0] * 1e3:.4g} mm at t = 0 -> "
+    log(
+        f"[macro] {res.steps} steps: inner-wall convergence {res.convergence[0] * 1e3:.4g} mm at t = 0 -> "
         f"{res.convergence[-1] * 1e3:.4g} mm at {model.duration:.4g} s"
-        + ("" if res.validity["within_validity"] else f"; warnings: {'; '.join(res.validity['warnings'])}"))
+        + ("" if res.validity["within_validity"] else f"; warnings: {'; '.join(res.validity['warnings'])}")
+    )
 
 
 # --- the whole chain ----------------------------------------------------------------------------------------
+
 
 def run_pipeline(cfg: Config, out, from_stage: str | None = None, log=print, comm=None) -> dict:
     """Run (or reuse) every stage into `out` and write the report; returns {ran, reused, report}."""
@@ -538,33 +619,45 @@ def run_pipeline(cfg: Config, out, from_stage: str | None = None, log=print, com
     t_run = time.perf_counter()
     hashes = stage_hashes(cfg)
     inputs = stage_inputs(cfg)
-    forced = set(STAGES[STAGES.index(from_stage):]) if from_stage else set()
+    forced = set(STAGES[STAGES.index(from_stage) :]) if from_stage else set()
     ran, reused = [], []
     for name in STAGES:
         h = hashes[name]
         state, detail = job.on_root(lambda: stage_state(out, name, h, name in forced))
         if state == "reuse":
-            log(f"[{name}] reused: its inputs did not change and its outputs are as it wrote them (inputs hash "
-                f"{h[:12]})")
+            log(
+                f"[{name}] reused: its inputs did not change and its outputs are as it wrote them (inputs hash "
+                f"{h[:12]})"
+            )
             reused.append(name)
             continue
-        why = {"forced": f"forced by --from {from_stage}", "resume": "going on from an interrupted run",
-               "changed": "its inputs changed", "new": "not run yet", "outputs": detail,
-               "upstream": detail}[state]
+        why = {
+            "forced": f"forced by --from {from_stage}",
+            "resume": "going on from an interrupted run",
+            "changed": "its inputs changed",
+            "new": "not run yet",
+            "outputs": detail,
+            "upstream": detail,
+        }[state]
         log(f"[{name}] running: {why} (inputs hash {h[:12]})")
         t0 = time.perf_counter()
-        folder = Path(job.on_root(lambda: str(_partial(out, name, h, resumable=name in RESUMABLE,
-                                                       fresh=name in forced))))
+        folder = Path(
+            job.on_root(lambda: str(_partial(out, name, h, resumable=name in RESUMABLE, fresh=name in forced)))
+        )
         try:
             if name == "experiments":
                 run_experiments_stage(cfg, out, folder, job, log)
             else:
-                job.on_root(lambda: {"micro": lambda: run_micro(cfg, folder, log),
-                                     "fit": lambda: run_fit(cfg, out, folder, log),
-                                     "macro": lambda: run_macro(cfg, out, folder, log)}[name]())
+                job.on_root(
+                    lambda: {
+                        "micro": lambda: run_micro(cfg, folder, log),
+                        "fit": lambda: run_fit(cfg, out, folder, log),
+                        "macro": lambda: run_macro(cfg, out, folder, log),
+                    }[name]()
+                )
         except KeyboardInterrupt:
             raise
-        except _one_line_errors() as exc:   # a case, card, fit or validity problem: say which stage
+        except _one_line_errors() as exc:  # a case, card, fit or validity problem: say which stage
             if isinstance(exc, PipelineError):
                 raise
             raise PipelineError(f"[{name}] {exc}") from exc
@@ -580,8 +673,13 @@ def run_pipeline(cfg: Config, out, from_stage: str | None = None, log=print, com
 
     def report():
         stages = write_stages(out, hashes, ran, reused, from_stage)["stages"]
-        run = {"stages": stages, "ran": ran, "reused": reused, "from": from_stage,
-               "wall_seconds": time.perf_counter() - t_run}
+        run = {
+            "stages": stages,
+            "ran": ran,
+            "reused": reused,
+            "from": from_stage,
+            "wall_seconds": time.perf_counter() - t_run,
+        }
         return [str(p) for p in build_report(out, cfg.table_toml(), cfg.source, run)]
 
     paths = job.on_root(report)
@@ -614,7 +712,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     from icebond.common.plan import announce
 
-    if args.check:   # validate and plan only: nothing is written, not even the folder and its log
+    if args.check:  # validate and plan only: nothing is written, not even the folder and its log
         log = Log(None, args.quiet, active=job.is_root)
         try:
             cfg = job.on_root(lambda: read_config(args.config))
@@ -625,8 +723,10 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     if out.exists() and not out.is_dir():
         if job.is_root:
-            print(f"icebond pipeline: error: --out {out}: expected a folder (made if missing), got an existing "
-                  "file", file=sys.stderr)
+            print(
+                f"icebond pipeline: error: --out {out}: expected a folder (made if missing), got an existing file",
+                file=sys.stderr,
+            )
         return 2
     if job.is_root:
         out.mkdir(parents=True, exist_ok=True)
@@ -644,25 +744,29 @@ def main(argv: list[str] | None = None) -> int:
         cfg = job.on_root(lambda: read_config(args.config))
         job.on_root(lambda: announce(pipeline_plan(cfg, job.size), yes=args.yes, log=log))
         result = run_pipeline(cfg, out, args.from_stage, log, job)
-        log.final(f"icebond pipeline: {out / 'report.html'} and report.md written in "
-                  f"{result['wall_seconds']:.1f} s; ran: {', '.join(result['ran']) or 'none'}; "
-                  f"reused: {', '.join(result['reused']) or 'none'}")
+        log.final(
+            f"icebond pipeline: {out / 'report.html'} and report.md written in "
+            f"{result['wall_seconds']:.1f} s; ran: {', '.join(result['ran']) or 'none'}; "
+            f"reused: {', '.join(result['reused']) or 'none'}"
+        )
         return 0
     except KeyboardInterrupt:
-        log.error("icebond pipeline: interrupted; run the same command again to go on (finished stages, "
-                  "finished runs and checkpoints are kept)")
+        log.error(
+            "icebond pipeline: interrupted; run the same command again to go on (finished stages, "
+            "finished runs and checkpoints are kept)"
+        )
         return 130
     except _one_line_errors() as exc:
         log.error(f"icebond pipeline: error: {exc}")
         return 2
-    except ValueError as exc:   # the plan's LimitError and the checks of the models it builds
+    except ValueError as exc:  # the plan's LimitError and the checks of the models it builds
         from icebond.common.schema import InputError
 
         if not isinstance(exc, InputError) and "expected" not in str(exc):
             raise
         log.error(f"icebond pipeline: error: {exc}")
         return 2
-    except _convergence_error() as exc:   # imported only when something failed
+    except _convergence_error() as exc:  # imported only when something failed
         log.error(f"icebond pipeline: error: [macro] the solver failed: {exc}")
         return 3
     finally:

@@ -9,17 +9,19 @@ set), so that the resolved tables are what the stage hashes are made of.
 Every problem is one :class:`PipelineError` line naming the file, the table, the key, the value and
 what was expected; the command exits with 2.
 """
-from __future__ import annotations
 
-from icebond.common.version import icebond_version
+from __future__ import annotations
 
 import difflib
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import tomllib
+
+from icebond.common.version import icebond_version
 
 STAGES = ("micro", "experiments", "fit", "macro")
 
@@ -30,11 +32,12 @@ class PipelineError(ValueError):
 
 # --- key specifications ------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Key:
     name: str
-    kind: type            # float, int, bool, str
-    default: object       # None: "not given" (a default resolved later, or none)
+    kind: type  # float, int, bool, str
+    default: object  # None: "not given" (a default resolved later, or none)
     check: object = None  # value -> expectation string when bad, else None
     doc: str = ""
 
@@ -68,6 +71,7 @@ def _scale(v):
 def _choice(options):
     def check(v):
         return None if v in options else f"one of {list(options)}"
+
     return check
 
 
@@ -75,8 +79,9 @@ def _micro_keys():
     from icebond.micro.presets import MATERIALS, RATES, SATURATIONS
 
     return [
-        Key("case", str, None, None, "a micro case file (relative to the config file) instead of a paper "
-                                     "configuration"),
+        Key(
+            "case", str, None, None, "a micro case file (relative to the config file) instead of a paper configuration"
+        ),
         Key("material", str, None, _choice(MATERIALS), "paper material (default polyethylene)"),
         Key("rate", str, None, _choice(RATES), "paper loading rate (default high)"),
         Key("saturation", int, None, _choice(SATURATIONS), "paper saturation in % (default 100)"),
@@ -108,13 +113,26 @@ def _macro_keys():
     return [
         Key("inner_radius", float, 3.0, _positive, "shaft radius a (m)"),
         Key("outer_radius", float, 5.0, _positive, "outer radius b of the frozen wall (m)"),
-        Key("pressure", float, None, lambda v: None if v >= 0 and math.isfinite(v) else
-            "a finite pressure >= 0 in Pa", "earth pressure on r = b (Pa)"),
+        Key(
+            "pressure",
+            float,
+            None,
+            lambda v: None if v >= 0 and math.isfinite(v) else "a finite pressure >= 0 in Pa",
+            "earth pressure on r = b (Pa)",
+        ),
         Key("duration", float, None, _duration, "unsupported period (s, real time)"),
         Key("radial_elements", int, 16, _at_least_one, "P2 elements across the wall"),
-        Key("angular_elements", int, 16, lambda v: None if v >= 2 and v % 2 == 0 else
-            "an even integer >= 2 (the stress profile is read along 45 degrees, on a node line)",
-            "P2 elements around the quarter annulus"),
+        Key(
+            "angular_elements",
+            int,
+            16,
+            lambda v: (
+                None
+                if v >= 2 and v % 2 == 0
+                else "an even integer >= 2 (the stress profile is read along 45 degrees, on a node line)"
+            ),
+            "P2 elements around the quarter annulus",
+        ),
         Key("vtk_frames", int, 8, _at_least_one, "ParaView frames of the shaft (above 2000: needs --yes)"),
         Key("allowable_convergence", float, None, _positive, "deformation criterion (m; default 5 % of a)"),
         Key("allow_extrapolation", bool, False, None, "run outside the card's [validity] anyway"),
@@ -122,11 +140,11 @@ def _macro_keys():
 
 
 def key_specs() -> dict[str, list[Key]]:
-    return {"micro": _micro_keys(), "experiments": _experiments_keys(), "fit": _fit_keys(),
-            "macro": _macro_keys()}
+    return {"micro": _micro_keys(), "experiments": _experiments_keys(), "fit": _fit_keys(), "macro": _macro_keys()}
 
 
 # --- reading and checking ------------------------------------------------------------------------------
+
 
 def _show(value) -> str:
     """A value as the config file writes it (true/false, quoted strings, numbers)."""
@@ -164,8 +182,9 @@ def _table(data, name: str, src: str) -> dict:
         if key not in specs:
             close = difflib.get_close_matches(key, list(specs), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise PipelineError(f"{src}: [{name}] unknown key {key} = {_show(value)}: expected one of "
-                                f"{', '.join(specs)}{hint}")
+            raise PipelineError(
+                f"{src}: [{name}] unknown key {key} = {_show(value)}: expected one of {', '.join(specs)}{hint}"
+            )
         spec = specs[key]
         ok, v = _typed(value, spec.kind)
         if not ok:
@@ -180,9 +199,10 @@ def _table(data, name: str, src: str) -> dict:
 class Config:
     """The checked and resolved configuration: one dict per stage (what the stage hashes are made of),
     the micro base case, and where the file came from."""
+
     tables: dict
     source: str
-    case: object = None          # micro.case.Case: the agglomerate the experiments run on
+    case: object = None  # micro.case.Case: the agglomerate the experiments run on
     notes: list = field(default_factory=list)
 
     def table_toml(self) -> str:
@@ -213,10 +233,13 @@ def resolve(data: dict, src: str, base: Path) -> Config:
         if isinstance(value, dict):
             close = difflib.get_close_matches(key, STAGES, n=1)
             hint = f" (did you mean [{close[0]}]?)" if close else ""
-            raise PipelineError(f"{src}: unknown table [{key}]: expected one of "
-                                f"{', '.join(f'[{s}]' for s in STAGES)}{hint}")
-        raise PipelineError(f"{src}: {key} = {_show(value)}: expected the tables "
-                            f"{', '.join(f'[{s}]' for s in STAGES)} (a key belongs into one of them)")
+            raise PipelineError(
+                f"{src}: unknown table [{key}]: expected one of {', '.join(f'[{s}]' for s in STAGES)}{hint}"
+            )
+        raise PipelineError(
+            f"{src}: {key} = {_show(value)}: expected the tables "
+            f"{', '.join(f'[{s}]' for s in STAGES)} (a key belongs into one of them)"
+        )
     tables = {name: _table(data, name, src) for name in STAGES}
     from .experiments import Plan
 
@@ -234,8 +257,10 @@ def resolve(data: dict, src: str, base: Path) -> Config:
         mi["end_strain"] = plan.end_strain
     ma = tables["macro"]
     if not ma["outer_radius"] > ma["inner_radius"]:
-        raise PipelineError(f"{src}: [macro] outer_radius = {_show(ma['outer_radius'])}: expected a radius > "
-                            f"inner_radius = {ma['inner_radius']!r} m")
+        raise PipelineError(
+            f"{src}: [macro] outer_radius = {_show(ma['outer_radius'])}: expected a radius > "
+            f"inner_radius = {ma['inner_radius']!r} m"
+        )
     cfg = Config(tables, src)
     cfg.case = base_case(mi, src, base)
     return cfg
@@ -254,35 +279,44 @@ def base_case(mi: dict, src: str, base: Path):
             m = paper_data()["materials"][material]
             least = MIN_PARTICLES_ACROSS * m["particle_diameter"] / paper_data()["specimen"]["diameter"]
             if scale < least:
-                raise PipelineError(f"{src}: [micro] scale = {_show(scale)}: expected a number in "
-                                    f"[{math.ceil(least * 100) / 100:g}, 1] (a smaller {material} specimen "
-                                    f"is fewer than {MIN_PARTICLES_ACROSS} particles across)")
-            case = paper_case(material, mi["rate"], mi["saturation"], scale=scale,
-                              seed=mi["seed"], end_strain=mi["end_strain"])
+                raise PipelineError(
+                    f"{src}: [micro] scale = {_show(scale)}: expected a number in "
+                    f"[{math.ceil(least * 100) / 100:g}, 1] (a smaller {material} specimen "
+                    f"is fewer than {MIN_PARTICLES_ACROSS} particles across)"
+                )
+            case = paper_case(
+                material, mi["rate"], mi["saturation"], scale=scale, seed=mi["seed"], end_strain=mi["end_strain"]
+            )
         else:
             for k in ("material", "rate", "saturation"):
                 if mi[k] is not None:
-                    raise PipelineError(f"{src}: [micro] {k} = {_show(mi[k])}: expected no {k} with case = "
-                                        f"{_show(mi['case'])} (the case file sets it)")
+                    raise PipelineError(
+                        f"{src}: [micro] {k} = {_show(mi[k])}: expected no {k} with case = "
+                        f"{_show(mi['case'])} (the case file sets it)"
+                    )
             path = Path(mi["case"])
             path = path if path.is_absolute() else base / path
             if not path.is_file():
-                raise PipelineError(f"{src}: [micro] case = {_show(mi['case'])}: expected an existing case file "
-                                    f"(looked for {path})")
+                raise PipelineError(
+                    f"{src}: [micro] case = {_show(mi['case'])}: expected an existing case file (looked for {path})"
+                )
             case = load_case(path)
             d = case.to_dict()
-            for table in ("packing", "bonding"):   # absolute paths: the case is written elsewhere
+            for table in ("packing", "bonding"):  # absolute paths: the case is written elsewhere
                 if d[table].get("file") is not None:
                     d[table]["file"] = str(case.resolve(d[table]["file"]).resolve())
             pk = d["packing"]
             if scale != 1.0:
                 if pk["file"] is not None or pk["shape"] != "cylinder":
-                    raise PipelineError(f"{src}: [micro] scale = {_show(scale)}: expected 1 for a case with a "
-                                        "packing file or a box (only a generated cylinder can be scaled)")
+                    raise PipelineError(
+                        f"{src}: [micro] scale = {_show(scale)}: expected 1 for a case with a "
+                        "packing file or a box (only a generated cylinder can be scaled)"
+                    )
                 from icebond.micro.presets import scaled_porosity
 
-                pk["porosity"] = scaled_porosity(pk["porosity"], pk["particle_diameter"],
-                                                 pk["specimen_diameter"], pk["specimen_height"], scale)
+                pk["porosity"] = scaled_porosity(
+                    pk["porosity"], pk["particle_diameter"], pk["specimen_diameter"], pk["specimen_height"], scale
+                )
                 pk["specimen_diameter"] *= scale
                 pk["specimen_height"] *= scale
                 d["name"] = f"{case.name}_scale{scale:g}"
@@ -299,14 +333,19 @@ def base_case(mi: dict, src: str, base: Path):
 
 # --- stage hashes ---------------------------------------------------------------------------------------
 
+
 def stage_inputs(cfg: Config) -> dict[str, dict]:
     """What each stage's hash is made of: its resolved table (the micro case file replaced by the
     content of the case it gives) and the hash of the stage before it (added in :func:`stage_hashes`)."""
     micro = dict(cfg.tables["micro"])
     micro["case"] = None if micro["case"] is None else "file"
     micro["case_sha256"] = cfg.case.digest()
-    return {"micro": micro, "experiments": dict(cfg.tables["experiments"]), "fit": dict(cfg.tables["fit"]),
-            "macro": dict(cfg.tables["macro"])}
+    return {
+        "micro": micro,
+        "experiments": dict(cfg.tables["experiments"]),
+        "fit": dict(cfg.tables["fit"]),
+        "macro": dict(cfg.tables["macro"]),
+    }
 
 
 def stage_hashes(cfg: Config) -> dict[str, str]:

@@ -9,6 +9,7 @@ reused in this run, their wall times, the date) is the only part that changes fr
 
 Figures are built with ``matplotlib.figure.Figure`` (no pyplot state); every file is written atomically.
 """
+
 from __future__ import annotations
 
 import base64
@@ -18,11 +19,11 @@ import html
 import json
 import math
 import re
-import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+import tomllib
 from matplotlib.figure import Figure
 
 from icebond.common.atomic import atomic_path, write_text
@@ -31,6 +32,7 @@ RUN_MARKER = "<!-- run information below: it changes from run to run; everything
 
 
 # --- figures ---------------------------------------------------------------------------------------------
+
 
 def _save(fig: Figure, path: Path) -> Path:
     with atomic_path(path) as tmp:
@@ -64,8 +66,11 @@ def micro_figures(folder: Path) -> list[Path]:
     ax2 = ax.twinx()
     ax2.plot(c["strain"] * 100, c["broken_bonds"] / max(1, s["n_bonds"]) * 100, "C3:", label="broken bonds")
     ax2.set_ylabel("broken bonds (%)", color="C3")
-    ax.set(xlabel="axial strain (%)", ylabel="axial stress (MPa)",
-           title=f"{s['case']}: {s['n_particles']} particles, {s['n_bonds']} bonds")
+    ax.set(
+        xlabel="axial strain (%)",
+        ylabel="axial stress (MPa)",
+        title=f"{s['case']}: {s['n_particles']} particles, {s['n_bonds']} bonds",
+    )
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
     out = [_save(fig, folder / "curve.png")]
@@ -90,28 +95,41 @@ def _agglomerate(folder: Path, pframes: list[Path], bframes: list[Path]) -> Path
         x = np.asarray(cloud.points) * 1e3
         r = np.asarray(cloud.point_data["radius"]) * 1e3
         frag = np.asarray(cloud.point_data["fragment"])
-        if limits is None:   # the specimen before loading, with a margin: both views show this
+        if limits is None:  # the specimen before loading, with a margin: both views show this
             pad = 0.6 * (x[:, 2].max() - x[:, 2].min() + 2 * r.max())
             cx = 0.5 * (x[:, 0].min() + x[:, 0].max())
             limits = ((cx - pad, cx + pad), (x[:, 2].min() - r.max() - 0.1 * pad, x[:, 2].max() + r.max() + 0.1 * pad))
-        order = np.argsort(-x[:, 1])   # far (large y) first: the near particles are drawn over them
+        order = np.argsort(-x[:, 1])  # far (large y) first: the near particles are drawn over them
         if k == 0:
             colours = ["#c9d7e8"] * len(order)
         else:
             colours = ["lightgrey" if frag[i] < 0 else palette[frag[i] % len(palette)] for i in order]
-        ax.add_collection(PatchCollection([Circle((x[i, 0], x[i, 2]), r[i]) for i in order],
-                                          facecolors=colours, edgecolors="0.3", linewidths=0.4))
+        ax.add_collection(
+            PatchCollection(
+                [Circle((x[i, 0], x[i, 2]), r[i]) for i in order], facecolors=colours, edgecolors="0.3", linewidths=0.4
+            )
+        )
         lines = np.asarray(net.lines).reshape(-1, 3)[:, 1:] if net.n_lines else np.zeros((0, 2), int)
         if len(lines):
-            ax.add_collection(LineCollection([[(x[i, 0], x[i, 2]), (x[j, 0], x[j, 2])] for i, j in lines],
-                                             colors="C3", linewidths=0.8, alpha=0.8))
-        outside = int(np.sum((x[:, 0] < limits[0][0]) | (x[:, 0] > limits[0][1]) |
-                             (x[:, 2] < limits[1][0]) | (x[:, 2] > limits[1][1])))
+            ax.add_collection(
+                LineCollection(
+                    [[(x[i, 0], x[i, 2]), (x[j, 0], x[j, 2])] for i, j in lines], colors="C3", linewidths=0.8, alpha=0.8
+                )
+            )
+        outside = int(
+            np.sum(
+                (x[:, 0] < limits[0][0])
+                | (x[:, 0] > limits[0][1])
+                | (x[:, 2] < limits[1][0])
+                | (x[:, 2] > limits[1][1])
+            )
+        )
         if k == 0:
             title = f"before loading: {len(lines)} intact bonds"
         else:
-            title = f"end: {len(lines)} intact bonds, fragments" + (f"\n({outside} particles out of view)"
-                                                                    if outside else "")
+            title = f"end: {len(lines)} intact bonds, fragments" + (
+                f"\n({outside} particles out of view)" if outside else ""
+            )
         ax.set(xlabel="x (mm)", title=title, xlim=limits[0], ylim=limits[1])
         ax.set_aspect("equal")
     axes[0].set_ylabel("z (mm)")
@@ -134,16 +152,27 @@ def experiments_figure(folder: Path) -> Path:
         if e["kind"] == "rate":
             key = "confined" if e["confined"] else f"{e['strain_rate']:.4g} 1/s"
             col = "k" if e["confined"] else f"C{rates.index(e['strain_rate']) % 10}"
-            ax_r.plot(c["axial_strain"] * 100, c["axial_stress_Pa"] / 1e6, color=col, ls=ls,
-                      label=None if key in labelled else key)
+            ax_r.plot(
+                c["axial_strain"] * 100,
+                c["axial_stress_Pa"] / 1e6,
+                color=col,
+                ls=ls,
+                label=None if key in labelled else key,
+            )
         elif e["kind"] == "creep":
             key = f"{e['stress_Pa'] / 1e6:.3g} MPa"
-            ax_c.plot(c["time_s"] * 1e3, c["axial_strain"] * 100, color=f"C{creeps.index(e['stress_Pa']) % 10}",
-                      ls=ls, label=None if key in labelled else key)
+            ax_c.plot(
+                c["time_s"] * 1e3,
+                c["axial_strain"] * 100,
+                color=f"C{creeps.index(e['stress_Pa']) % 10}",
+                ls=ls,
+                label=None if key in labelled else key,
+            )
         else:
             key = f"strain {e['strain'] * 100:.3g} %"
-            ax_x.plot(c["time_s"] * 1e3, c["axial_stress_Pa"] / 1e6, color="C4", ls=ls,
-                      label=None if key in labelled else key)
+            ax_x.plot(
+                c["time_s"] * 1e3, c["axial_stress_Pa"] / 1e6, color="C4", ls=ls, label=None if key in labelled else key
+            )
         labelled.add(key)
     ax_r.set(xlabel="axial strain (%)", ylabel="axial stress (MPa)", title="constant strain rate")
     ax_c.set(xlabel="micro time (ms)", ylabel="axial strain (%)", title="creep (servo-held stress)")
@@ -179,8 +208,11 @@ def shaft_figure(folder: Path, summary: dict) -> Path:
         ax1.plot(tt, np.asarray(est) * 1e3, "C1-.", label="Vyalov estimate (equivalent law)")
     ax1.axhline(d["allowable_convergence_m"] * 1e3, color="C3", ls=":", label="allowable convergence")
     ax1.set_xscale("log")
-    ax1.set(xlabel="time (s)", ylabel="inner-wall convergence (mm)",
-            title=f"a = {a:g} m, b = {b:g} m, p = {p / 1e6:.3g} MPa")
+    ax1.set(
+        xlabel="time (s)",
+        ylabel="inner-wall convergence (mm)",
+        title=f"a = {a:g} m, b = {b:g} m, p = {p / 1e6:.3g} MPa",
+    )
     ax1.grid(True, alpha=0.3)
     ax1.legend(fontsize=7)
     r = prof["r_m"]
@@ -190,14 +222,18 @@ def shaft_figure(folder: Path, summary: dict) -> Path:
     ax2.plot(r, prof["sigma_z_Pa"] / 1e6, "C4-", label="σ_z FEM (end)")
     ax2.plot(r, -k * (1 - a * a / r**2) / 1e6, "C0--", label="σ_r Lamé")
     ax2.plot(r, -k * (1 + a * a / r**2) / 1e6, "C1--", label="σ_θ Lamé")
-    ax2.set(xlabel="r (m)", ylabel="stress (MPa, compression < 0)",
-            title=f"stresses across the wall at t = {m['duration']:.4g} s")
+    ax2.set(
+        xlabel="r (m)",
+        ylabel="stress (MPa, compression < 0)",
+        title=f"stresses across the wall at t = {m['duration']:.4g} s",
+    )
     ax2.grid(True, alpha=0.3)
     ax2.legend(fontsize=7)
     return _save(fig, folder / "shaft_summary.png")
 
 
 # --- the document ------------------------------------------------------------------------------------------
+
 
 def _g(v, digits: int = 4) -> str:
     if v is None:
@@ -278,7 +314,7 @@ def render_md(doc: Doc, root: Path) -> str:
         elif kind == "ul":
             lines += [f"- {it}" for it in b[1]] + [""]
         elif kind == "table":
-            cell = (lambda s: s.replace("|", "\\|").replace("\n", " "))
+            cell = lambda s: s.replace("|", "\\|").replace("\n", " ")
             lines += ["| " + " | ".join(map(cell, b[1])) + " |", "|" + "---|" * len(b[1])]
             lines += ["| " + " | ".join(map(cell, r)) + " |" for r in b[2]] + [""]
         elif kind == "code":
@@ -312,8 +348,16 @@ figcaption { font-size: 85%; color: #4a5561; }
 
 
 def render_html(doc: Doc, root: Path, title: str) -> str:
-    out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
-           f"<title>{html.escape(title)}</title>", f"<style>{_CSS}</style>", "</head>", "<body>"]
+    out = [
+        "<!DOCTYPE html>",
+        '<html lang="en">',
+        "<head>",
+        '<meta charset="utf-8">',
+        f"<title>{html.escape(title)}</title>",
+        f"<style>{_CSS}</style>",
+        "</head>",
+        "<body>",
+    ]
     for b in doc.blocks:
         kind = b[0]
         if kind == "h":
@@ -333,9 +377,11 @@ def render_html(doc: Doc, root: Path, title: str) -> str:
             for path, caption in b[1]:
                 rel = Path(path).relative_to(root).as_posix()
                 data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
-                figs.append(f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
-                            f"<figcaption>{_html_inline(caption)} (<code>{html.escape(rel)}</code>)"
-                            "</figcaption></figure>")
+                figs.append(
+                    f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
+                    f"<figcaption>{_html_inline(caption)} (<code>{html.escape(rel)}</code>)"
+                    "</figcaption></figure>"
+                )
             out.append('<div class="figs">' + "".join(figs) + "</div>")
         elif kind == "raw":
             out.append(b[1])
@@ -345,29 +391,47 @@ def render_html(doc: Doc, root: Path, title: str) -> str:
 
 # --- sections -----------------------------------------------------------------------------------------------
 
+
 def _micro_section(doc: Doc, root: Path, case_toml: dict):
     folder = root / "micro"
     s = json.loads((folder / "summary.json").read_text())
     pk, ld = case_toml["packing"], case_toml["loading"]
     doc.h(2, "1. Micro: the agglomerate")
-    doc.p(f"The base case `{s['case']}` (bonded-particle DEM, creep ice bonds of Chan et al. 2022): every "
-          "virtual experiment runs on this agglomerate with its own packing seed. The micro stage loads "
-          f"packing seed {pk.get('seed', 0)} once at the base rate to show the specimen and its failure.")
+    doc.p(
+        f"The base case `{s['case']}` (bonded-particle DEM, creep ice bonds of Chan et al. 2022): every "
+        "virtual experiment runs on this agglomerate with its own packing seed. The micro stage loads "
+        f"packing seed {pk.get('seed', 0)} once at the base rate to show the specimen and its failure."
+    )
     rate = ld["punch_velocity"] / pk["specimen_height"]
-    doc.table(["quantity", "value"], [
-        ["specimen (diameter × height)",
-         f"{pk['specimen_diameter'] * 1e3:.4g} mm × {pk['specimen_height'] * 1e3:.4g} mm"],
-        ["particles / bonds", f"{s['n_particles']} / {s['n_bonds']}"],
-        ["particle diameter, porosity", f"{_g(pk.get('particle_diameter', 0) * 1e3)} mm, {_g(pk.get('porosity'))}"],
-        ["punch velocity (strain rate, micro time)", f"{_g(ld['punch_velocity'])} m/s ({_g(rate)} 1/s)"],
-        ["Young's modulus", _mpa(s.get("youngs_modulus_Pa"))],
-        ["peak stress at strain", f"{_mpa(s.get('peak_stress_Pa'))} at {_pct(s.get('peak_strain'))}"],
-        ["behaviour", f"{s.get('behaviour')} ({s.get('n_broken_bonds')} bonds broken, {s.get('n_fragments')} "
-                      f"fragment(s), {s.get('loose_particles')} loose particles)"],
-    ])
-    doc.figures([(folder / "curve.png", "micro stress-strain curve of the base case (micro time)"),
-                 (folder / "agglomerate.png", "the agglomerate before loading (bonds in red) and at the end "
-                                              "(colour: fragment of the intact-bond network, grey: loose)")])
+    doc.table(
+        ["quantity", "value"],
+        [
+            [
+                "specimen (diameter × height)",
+                f"{pk['specimen_diameter'] * 1e3:.4g} mm × {pk['specimen_height'] * 1e3:.4g} mm",
+            ],
+            ["particles / bonds", f"{s['n_particles']} / {s['n_bonds']}"],
+            ["particle diameter, porosity", f"{_g(pk.get('particle_diameter', 0) * 1e3)} mm, {_g(pk.get('porosity'))}"],
+            ["punch velocity (strain rate, micro time)", f"{_g(ld['punch_velocity'])} m/s ({_g(rate)} 1/s)"],
+            ["Young's modulus", _mpa(s.get("youngs_modulus_Pa"))],
+            ["peak stress at strain", f"{_mpa(s.get('peak_stress_Pa'))} at {_pct(s.get('peak_strain'))}"],
+            [
+                "behaviour",
+                f"{s.get('behaviour')} ({s.get('n_broken_bonds')} bonds broken, {s.get('n_fragments')} "
+                f"fragment(s), {s.get('loose_particles')} loose particles)",
+            ],
+        ],
+    )
+    doc.figures(
+        [
+            (folder / "curve.png", "micro stress-strain curve of the base case (micro time)"),
+            (
+                folder / "agglomerate.png",
+                "the agglomerate before loading (bonds in red) and at the end "
+                "(colour: fragment of the intact-bond network, grey: loose)",
+            ),
+        ]
+    )
 
 
 def _experiments_section(doc: Doc, root: Path, holdout: set):
@@ -378,17 +442,20 @@ def _experiments_section(doc: Doc, root: Path, holdout: set):
     for e in data["experiments"]:
         key = (e["kind"], bool(e["confined"]), e.get("strain_rate") or e.get("stress_Pa") or e.get("strain"))
         kinds.setdefault(key, []).append(e)
-    doc.p(f"{len(data['experiments'])} micro runs ({'quick' if data.get('quick') else 'full'} set, packing seeds "
-          f"{', '.join(map(str, data['seeds']))}) on `{data['case']}`, run as a task farm "
-          f"(`icebond coupling experiments`); times are micro (accelerated) times. Base strain rate "
-          f"{_g(data['base_strain_rate'])} 1/s; the creep levels are fractions of the slowest rate's mean peak "
-          f"({_mpa(data['peak_stress_slowest_Pa'])}).")
+    doc.p(
+        f"{len(data['experiments'])} micro runs ({'quick' if data.get('quick') else 'full'} set, packing seeds "
+        f"{', '.join(map(str, data['seeds']))}) on `{data['case']}`, run as a task farm "
+        f"(`icebond coupling experiments`); times are micro (accelerated) times. Base strain rate "
+        f"{_g(data['base_strain_rate'])} 1/s; the creep levels are fractions of the slowest rate's mean peak "
+        f"({_mpa(data['peak_stress_slowest_Pa'])})."
+    )
     level = {"rate": lambda v: f"{_g(v)} 1/s", "creep": _mpa, "relaxation": lambda v: f"strain {_pct(v)}"}
     rows = []
     for (kind, confined, lev), exps in sorted(kinds.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
         held = any(e["name"] in holdout for e in exps)
-        rows.append([kind + (" (confined)" if confined else ""), level[kind](lev), len(exps),
-                     "held out" if held else "fitted"])
+        rows.append(
+            [kind + (" (confined)" if confined else ""), level[kind](lev), len(exps), "held out" if held else "fitted"]
+        )
     doc.table(["test", "level", "runs (seeds)", "in the fit"], rows)
     if data.get("failed"):
         doc.p(f"**Failed runs** (left out of the fit): {', '.join(data['failed'])}.")
@@ -400,15 +467,21 @@ def _fit_section(doc: Doc, root: Path, card: dict):
     ex = card
     prov = ex.get("provenance", {})
     doc.h(2, "3. Fit: the material card")
-    doc.p(f"Law `{card['law']}` fitted to the pooled seeds (`icebond coupling fit`), converted to real time "
-          f"with the time scale S = {_g(prov.get('time_scale', 1.0))} (micro time is accelerated: times × S, "
-          "rates ÷ S). The card is `fit/card.toml` (and `fit/card.json`).")
+    doc.p(
+        f"Law `{card['law']}` fitted to the pooled seeds (`icebond coupling fit`), converted to real time "
+        f"with the time scale S = {_g(prov.get('time_scale', 1.0))} (micro time is accelerated: times × S, "
+        "rates ÷ S). The card is `fit/card.toml` (and `fit/card.json`)."
+    )
     el = card["elastic"]
     rows = [["Young's modulus E (glassy)", _mpa(el["youngs_modulus"])], ["Poisson's ratio ν", _g(el["poisson"])]]
     if "strength" in card:
         st = card["strength"]
-        rows += [["strength σ_f = σ_0 (rate/rate_0)^k",
-                  f"σ_0 = {_mpa(st['sigma_0'])}, rate_0 = {_g(st['rate_0'])} 1/s, k = {_g(st['k'])}"]]
+        rows += [
+            [
+                "strength σ_f = σ_0 (rate/rate_0)^k",
+                f"σ_0 = {_mpa(st['sigma_0'])}, rate_0 = {_g(st['rate_0'])} 1/s, k = {_g(st['k'])}",
+            ]
+        ]
     if "norton" in card:
         no = card["norton"]
         rows += [["Norton dashpot", ", ".join(f"{k} = {_g(v)}" for k, v in no.items())]]
@@ -416,17 +489,17 @@ def _fit_section(doc: Doc, root: Path, card: dict):
     if "branches" in card:
         br = card["branches"]
         m = len(br["weights"])
-        per = (lambda v: list(v) if isinstance(v, list) else [v] * m)
+        per = lambda v: list(v) if isinstance(v, list) else [v] * m
         cols = zip(br["weights"], br["rates"], per(br["n"]), per(br.get("hardening", 0.0)))
         rows = [[i + 1, _g(w), f"{_g(a)} 1/s", _g(n), _g(al)] for i, (w, a, n, al) in enumerate(cols)]
-        doc.p("Branches (ds_i/dt = dε/dt − a_i |s_i|^n_i p_i^(−α_i), stress E Σ w_i s_i plus the equilibrium "
-              "spring):")
+        doc.p("Branches (ds_i/dt = dε/dt − a_i |s_i|^n_i p_i^(−α_i), stress E Σ w_i s_i plus the equilibrium spring):")
         doc.table(["branch", "weight w_i", "rate a_i", "n_i", "α_i (hardening)"], rows)
     if "prony" in card:
         pr = card["prony"]
-        doc.table(["Prony term", "weight", "time (s)"],
-                  [[i + 1, _g(g), _g(t)]
-                   for i, (g, t) in enumerate(zip(pr.get("shear_weights", []), pr.get("times", [])))])
+        doc.table(
+            ["Prony term", "weight", "time (s)"],
+            [[i + 1, _g(g), _g(t)] for i, (g, t) in enumerate(zip(pr.get("shear_weights", []), pr.get("times", [])))],
+        )
     fe = ex.get("fit_error", {})
     doc.h(3, "Fit errors (fitted experiments)")
     doc.p(f"Metric: {fe.get('metric', '')}. Worst: {_pct(fe.get('max'))}.")
@@ -434,29 +507,40 @@ def _fit_section(doc: Doc, root: Path, card: dict):
     h = ex.get("holdout", {})
     doc.h(3, "Hold-out errors (experiments the fit did not see)")
     verdict = ("within" if h.get("within_target") else "ABOVE") if "within_target" in h else "not judged"
-    doc.p(f"Target: relative RMS ≤ {_pct(h.get('target_rms'))}; worst {_pct(h.get('max_rms'))}: **{verdict}** the "
-          "target." + "".join(f" Note: {n}" for n in h.get("notes", [])))
+    doc.p(
+        f"Target: relative RMS ≤ {_pct(h.get('target_rms'))}; worst {_pct(h.get('max_rms'))}: **{verdict}** the "
+        "target." + "".join(f" Note: {n}" for n in h.get("notes", []))
+    )
     rows = []
     for name, r in sorted(h.get("results", {}).items()):
-        rows.append([name, _pct(r.get("rms_error")), _pct(r.get("strength_error")) if "strength_error" in r else "–",
-                     _pct(r.get("time_error")) if "time_error" in r else "–"])
+        rows.append(
+            [
+                name,
+                _pct(r.get("rms_error")),
+                _pct(r.get("strength_error")) if "strength_error" in r else "–",
+                _pct(r.get("time_error")) if "time_error" in r else "–",
+            ]
+        )
     doc.table(["experiment", "relative RMS", "strength error", "creep-time error"], rows)
     _uncertainty_section(doc, ex.get("uncertainty", {}), card)
     val = ex.get("validity", {})
     doc.h(3, "Validity (real time)")
-    doc.table(["range", "from", "to"],
-              [[k, _g(v[0]), _g(v[1])] for k, v in val.items() if isinstance(v, list) and len(v) == 2] +
-              [[k, _g(v), ""] for k, v in val.items() if not isinstance(v, list)])
+    doc.table(
+        ["range", "from", "to"],
+        [[k, _g(v[0]), _g(v[1])] for k, v in val.items() if isinstance(v, list) and len(v) == 2]
+        + [[k, _g(v), ""] for k, v in val.items() if not isinstance(v, list)],
+    )
     core = {k: card[k] for k in ("law", "elastic", "prony", "norton", "branches", "strength") if k in card}
     import tomli_w
 
-    doc.p("The card's law (the whole card, with uncertainty, errors, validity and provenance, is in "
-          "`fit/card.toml`):")
+    doc.p("The card's law (the whole card, with uncertainty, errors, validity and provenance, is in `fit/card.toml`):")
     doc.code(tomli_w.dumps(core), "toml")
     plots = sorted((folder / "plots").glob("*.png"))
-    caption = {"spectrum.png": "relaxation spectrum and modulus of the card and of each seed's fit",
-               "seeds.png": "each seed's parameters relative to the card's",
-               "strength.png": "micro peaks and the fitted rate-dependent strength"}
+    caption = {
+        "spectrum.png": "relaxation spectrum and modulus of the card and of each seed's fit",
+        "seeds.png": "each seed's parameters relative to the card's",
+        "strength.png": "micro peaks and the fitted rate-dependent strength",
+    }
     doc.figures([(p, caption.get(p.name) or _group_caption(p.stem)) for p in plots])
 
 
@@ -470,27 +554,43 @@ def _uncertainty_section(doc: Doc, unc: dict, card: dict) -> None:
         return
     doc.h(3, "Uncertainty (seed to seed)")
     seeds = unc.get("seeds", [])
-    doc.p("Each seed's experiments fitted alone, against the card (one fit to all seeds together). The data "
-          "constrain E(t) over the fitted times, least at the shortest one, which only the first samples of the "
-          "fastest test reach; a seed fit's glassy modulus E(0+) includes branches faster than any fitted time, "
-          "which one seed's data alone may leave undetermined, so it can scatter far more than the card's "
-          "(`[uncertainty]` of `fit/card.toml`, with `quantity` saying so).")
+    doc.p(
+        "Each seed's experiments fitted alone, against the card (one fit to all seeds together). The data "
+        "constrain E(t) over the fitted times, least at the shortest one, which only the first samples of the "
+        "fastest test reach; a seed fit's glassy modulus E(0+) includes branches faster than any fitted time, "
+        "which one seed's data alone may leave undetermined, so it can scatter far more than the card's "
+        "(`[uncertainty]` of `fit/card.toml`, with `quantity` saying so)."
+    )
     rows = []
     ef = unc.get("youngs_modulus_fitted_times")
     if ef:
         for j, t in enumerate(ef["times"]):
-            rows.append([f"E(t = {_g(t)} s)", _mpa(ef["card_Pa"][j])] + [_mpa(v[j]) for v in ef["per_seed_Pa"]]
-                        + [f"{_mpa(ef['mean_Pa'][j])} ± {_mpa(ef['std_Pa'][j])}"])
+            rows.append(
+                [f"E(t = {_g(t)} s)", _mpa(ef["card_Pa"][j])]
+                + [_mpa(v[j]) for v in ef["per_seed_Pa"]]
+                + [f"{_mpa(ef['mean_Pa'][j])} ± {_mpa(ef['std_Pa'][j])}"]
+            )
     per = unc["per_seed"]
-    labels = {"youngs_modulus": "glassy E(0+)", "poisson": "ν", "sigma_0": "strength σ_0", "n": "mean n",
-              "hardening": "mean α"}
+    labels = {
+        "youngs_modulus": "glassy E(0+)",
+        "poisson": "ν",
+        "sigma_0": "strength σ_0",
+        "n": "mean n",
+        "hardening": "mean α",
+    }
     for key, label in labels.items():
         if key in per:
             fmt = _mpa if key in ("youngs_modulus", "sigma_0") else _g
-            card_v = {"youngs_modulus": card["elastic"]["youngs_modulus"], "poisson": card["elastic"]["poisson"],
-                      "sigma_0": card.get("strength", {}).get("sigma_0")}.get(key)
-            rows.append([label, fmt(card_v) if card_v is not None else "–"] + [fmt(v) for v in per[key]]
-                        + [f"{fmt(unc['mean'][key])} ± {fmt(unc['std'][key])}"])
+            card_v = {
+                "youngs_modulus": card["elastic"]["youngs_modulus"],
+                "poisson": card["elastic"]["poisson"],
+                "sigma_0": card.get("strength", {}).get("sigma_0"),
+            }.get(key)
+            rows.append(
+                [label, fmt(card_v) if card_v is not None else "–"]
+                + [fmt(v) for v in per[key]]
+                + [f"{fmt(unc['mean'][key])} ± {fmt(unc['std'][key])}"]
+            )
     doc.table(["quantity", "card"] + [f"seed {s}" for s in seeds] + ["seed fits: mean ± std"], rows)
 
 
@@ -500,8 +600,11 @@ def _group_caption(stem: str) -> str:
     if m is None:
         return stem
     kind, lev, confined = m.group(1), float(m.group(2)), bool(m.group(3))
-    what = {"rate": f"constant strain rate {_g(lev)} 1/s", "creep": f"creep at {_mpa(lev)}",
-            "relaxation": f"relaxation after a strain step of {_pct(lev)}"}[kind]
+    what = {
+        "rate": f"constant strain rate {_g(lev)} 1/s",
+        "creep": f"creep at {_mpa(lev)}",
+        "relaxation": f"relaxation after a strain step of {_pct(lev)}",
+    }[kind]
     return f"{what}{' (confined)' if confined else ''}: micro curves (solid) and the card (dashed), micro time"
 
 
@@ -511,54 +614,89 @@ def design_verdict(s: dict) -> str:
     thick, u, allow = m["outer_radius"] - m["inner_radius"], s["convergence_end_m"], d["allowable_convergence_m"]
     need = d.get("deformation_criterion_thickness_m")
     within = u <= allow
-    head = (f"the {_g(thick)} m wall converges {_mm(u)} in {_g(m['duration'])} s, "
-            f"{'within' if within else 'beyond'} the allowable {_mm(allow)}")
+    head = (
+        f"the {_g(thick)} m wall converges {_mm(u)} in {_g(m['duration'])} s, "
+        f"{'within' if within else 'beyond'} the allowable {_mm(allow)}"
+    )
     if need is None:
-        return (head + "; no thickness up to 50 times the inner radius meets the deformation criterion: the "
-                "allowable convergence is below what the pressure causes at any thickness.")
-    return (head + f"; the deformation criterion (stationary estimate) asks for at least {_m(need)}, "
-            f"{'less' if need <= thick else 'more'} than this wall's.")
+        return (
+            head + "; no thickness up to 50 times the inner radius meets the deformation criterion: the "
+            "allowable convergence is below what the pressure causes at any thickness."
+        )
+    return (
+        head + f"; the deformation criterion (stationary estimate) asks for at least {_m(need)}, "
+        f"{'less' if need <= thick else 'more'} than this wall's."
+    )
 
 
 def _macro_section(doc: Doc, root: Path, s: dict):
     m, d, v = s["model"], s["design"], s["validity"]
     doc.h(2, "4. Macro: frozen shaft wall")
-    doc.p("Frozen wall a ≤ r ≤ b around an unsupported shaft, earth pressure p on r = b, plane strain (quarter "
-          "annulus, P2 elements), the card's law, implicit creep steps (`macro.shaft.run_shaft`).")
-    doc.table(["input", "value", "why"], [
-        ["inner radius a / outer radius b", f"{_g(m['inner_radius'])} m / {_g(m['outer_radius'])} m", "[macro]"],
-        ["earth pressure p", _mpa(m["pressure"]), s["pressure_note"]],
-        ["duration", f"{_g(m['duration'])} s", s["duration_note"]],
-        ["mesh", f"{m['radial_elements']} × {m['angular_elements']} P{m['order']} elements", "[macro]"],
-    ])
-    doc.p(f"Validity: {'the run stayed inside' if v['within_validity'] else 'OUTSIDE'} the card's fitted range "
-          f"(largest von Mises stress {_mpa(v['max_von_mises_Pa'])}, largest equivalent strain "
-          f"{_pct(v['max_equivalent_strain'])})." + "".join(f" Warning: {w}." for w in v["warnings"]))
+    doc.p(
+        "Frozen wall a ≤ r ≤ b around an unsupported shaft, earth pressure p on r = b, plane strain (quarter "
+        "annulus, P2 elements), the card's law, implicit creep steps (`macro.shaft.run_shaft`)."
+    )
+    doc.table(
+        ["input", "value", "why"],
+        [
+            ["inner radius a / outer radius b", f"{_g(m['inner_radius'])} m / {_g(m['outer_radius'])} m", "[macro]"],
+            ["earth pressure p", _mpa(m["pressure"]), s["pressure_note"]],
+            ["duration", f"{_g(m['duration'])} s", s["duration_note"]],
+            ["mesh", f"{m['radial_elements']} × {m['angular_elements']} P{m['order']} elements", "[macro]"],
+        ],
+    )
+    doc.p(
+        f"Validity: {'the run stayed inside' if v['within_validity'] else 'OUTSIDE'} the card's fitted range "
+        f"(largest von Mises stress {_mpa(v['max_von_mises_Pa'])}, largest equivalent strain "
+        f"{_pct(v['max_equivalent_strain'])})." + "".join(f" Warning: {w}." for w in v["warnings"])
+    )
     doc.h(3, "Result next to the closed forms")
-    rows = [["inner-wall convergence at t = 0", _mm(s["convergence_t0_m"]),
-             f"Lamé (elastic, plane strain, glassy E): {_mm(s['lame_convergence_m'])}"],
-            [f"inner-wall convergence at t = {_g(m['duration'])} s", _mm(s["convergence_end_m"]),
-             f"deformation-criterion estimate (Vyalov, stationary field): {_mm(d.get('estimate_convergence_m'))}"],
-            ["hoop stress at the inner wall, end", _mpa(s["sigma_theta_inner_end_Pa"]),
-             f"Lamé (elastic): {_mpa(s['lame_sigma_theta_inner_Pa'])}"]]
+    rows = [
+        [
+            "inner-wall convergence at t = 0",
+            _mm(s["convergence_t0_m"]),
+            f"Lamé (elastic, plane strain, glassy E): {_mm(s['lame_convergence_m'])}",
+        ],
+        [
+            f"inner-wall convergence at t = {_g(m['duration'])} s",
+            _mm(s["convergence_end_m"]),
+            f"deformation-criterion estimate (Vyalov, stationary field): {_mm(d.get('estimate_convergence_m'))}",
+        ],
+        [
+            "hoop stress at the inner wall, end",
+            _mpa(s["sigma_theta_inner_end_Pa"]),
+            f"Lamé (elastic): {_mpa(s['lame_sigma_theta_inner_Pa'])}",
+        ],
+    ]
     doc.table(["quantity", "FEM", "classic"], rows)
     thick = m["outer_radius"] - m["inner_radius"]
     rows = []
     if "lame_clapeyron_thickness_m" in d:
-        rows.append(["Lamé–Clapeyron (elastic, strength σ at the design rate)", _m(d["lame_clapeyron_thickness_m"]),
-                     f"σ = {_mpa(d['design_strength_Pa'])} at {_g(d['design_rate_per_s'])} 1/s"])
+        rows.append(
+            [
+                "Lamé–Clapeyron (elastic, strength σ at the design rate)",
+                _m(d["lame_clapeyron_thickness_m"]),
+                f"σ = {_mpa(d['design_strength_Pa'])} at {_g(d['design_rate_per_s'])} 1/s",
+            ]
+        )
         rows.append(["Domke (plastic)", _m(d["domke_thickness_m"]), "same strength"])
-    rows.append(["deformation criterion (Vyalov): u(a, t) ≤ allowable",
-                 _m(d.get("deformation_criterion_thickness_m")),
-                 f"allowable convergence {_mm(d['allowable_convergence_m'])} after {_g(m['duration'])} s"])
+    rows.append(
+        [
+            "deformation criterion (Vyalov): u(a, t) ≤ allowable",
+            _m(d.get("deformation_criterion_thickness_m")),
+            f"allowable convergence {_mm(d['allowable_convergence_m'])} after {_g(m['duration'])} s",
+        ]
+    )
     doc.p(f"Required wall thickness by the classic design formulas, next to this wall's b − a = {_g(thick)} m:")
     doc.table(["formula", "required thickness", "with"], rows)
     doc.p(f"**Verdict:** {design_verdict(s)}")
     eq = d.get("equivalent_creep_law")
     if eq is not None:
-        doc.p(f"The deformation criterion uses the power-hardening law fitted to the card's own creep curves "
-              f"(A = {_g(eq['A'])}, n = {_g(eq['n'])}, α = {_g(eq['hardening'])}; RMS "
-              f"{_pct(eq['rms_relative_error'])} on them).")
+        doc.p(
+            f"The deformation criterion uses the power-hardening law fitted to the card's own creep curves "
+            f"(A = {_g(eq['A'])}, n = {_g(eq['n'])}, α = {_g(eq['hardening'])}; RMS "
+            f"{_pct(eq['rms_relative_error'])} on them)."
+        )
     doc.figures([(root / "macro" / "shaft_summary.png", "shaft: convergence over time and stresses across the wall")])
 
 
@@ -574,39 +712,60 @@ def build_report(root: Path, config_text: str, config_source: str, run: dict) ->
     title = "icebond pipeline: micro agglomerate → material card → frozen shaft wall"
     doc.h(1, title)
     d = macro["design"]
-    doc.p(f"Micro virtual experiments on `{case_toml.get('name')}`, a `{card['law']}` card fitted to them "
-          f"(hold-out worst {_pct(card.get('holdout', {}).get('max_rms'))}), and a frozen shaft wall "
-          f"a = {_g(macro['model']['inner_radius'])} m, b = {_g(macro['model']['outer_radius'])} m under "
-          f"{_mpa(macro['model']['pressure'])} for {_g(macro['model']['duration'])} s: inner-wall convergence "
-          f"{_mm(macro['convergence_end_m'])} (FEM) against {_mm(d.get('estimate_convergence_m'))} (Vyalov "
-          "estimate).")
+    doc.p(
+        f"Micro virtual experiments on `{case_toml.get('name')}`, a `{card['law']}` card fitted to them "
+        f"(hold-out worst {_pct(card.get('holdout', {}).get('max_rms'))}), and a frozen shaft wall "
+        f"a = {_g(macro['model']['inner_radius'])} m, b = {_g(macro['model']['outer_radius'])} m under "
+        f"{_mpa(macro['model']['pressure'])} for {_g(macro['model']['duration'])} s: inner-wall convergence "
+        f"{_mm(macro['convergence_end_m'])} (FEM) against {_mm(d.get('estimate_convergence_m'))} (Vyalov "
+        "estimate)."
+    )
     doc.h(2, "Configuration")
-    doc.p(f"Read from: {config_source} (resolved; keys: `icebond pipeline --help` and the docstring of "
-          "`icebond.coupling.pipeline`).")
+    doc.p(
+        f"Read from: {config_source} (resolved; keys: `icebond pipeline --help` and the docstring of "
+        "`icebond.coupling.pipeline`)."
+    )
     doc.code(config_text, "toml")
     _micro_section(doc, root, case_toml)
     _experiments_section(doc, root, holdout)
     _fit_section(doc, root, card)
     _macro_section(doc, root, macro)
     doc.h(2, "5. Files")
-    pvds = sorted(p.relative_to(root).as_posix() for p in root.rglob("*.pvd")
-                  if not any(part.startswith(".") for part in p.relative_to(root).parts))
+    pvds = sorted(
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*.pvd")
+        if not any(part.startswith(".") for part in p.relative_to(root).parts)
+    )
     doc.p("Open in ParaView (File > Open, the .pvd series):")
     doc.items([f"`{p}`" for p in pvds])
-    doc.items(["`fit/card.toml`, `fit/card.json`: the material card; `fit/plots/report.txt`: the fit's numbers",
-               "`micro/`: the base case (`case.toml`) and its compression test (`curve.csv`, `summary.json`)",
-               "`experiments/experiments.json` and `experiments/runs/*/`: the virtual experiments",
-               "`macro/macro.json`, `macro/shaft/`: the shaft model, its curves, `design.json`",
-               "`stages.json`: the hash of each stage's inputs; `log.txt`: everything printed"])
+    doc.items(
+        [
+            "`fit/card.toml`, `fit/card.json`: the material card; `fit/plots/report.txt`: the fit's numbers",
+            "`micro/`: the base case (`case.toml`) and its compression test (`curve.csv`, `summary.json`)",
+            "`experiments/experiments.json` and `experiments/runs/*/`: the virtual experiments",
+            "`macro/macro.json`, `macro/shaft/`: the shaft model, its curves, `design.json`",
+            "`stages.json`: the hash of each stage's inputs; `log.txt`: everything printed",
+        ]
+    )
     doc.raw(RUN_MARKER)
     doc.h(2, "Run information (changes from run to run)")
-    rows = [[name, rec["inputs_sha256"][:12], "ran" if name in run["ran"] else "reused",
-             f"{rec.get('wall_seconds', float('nan')):.1f} s", rec.get("finished", "")]
-            for name, rec in run["stages"].items()]
+    rows = [
+        [
+            name,
+            rec["inputs_sha256"][:12],
+            "ran" if name in run["ran"] else "reused",
+            f"{rec.get('wall_seconds', float('nan')):.1f} s",
+            rec.get("finished", ""),
+        ]
+        for name, rec in run["stages"].items()
+    ]
     doc.table(["stage", "inputs hash", "this run", "wall time when it ran", "finished"], rows)
-    doc.p(f"This run: {run['wall_seconds']:.1f} s wall time, finished "
-          f"{_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')}"
-          + (f", forced from stage `{run['from']}`" if run.get("from") else "") + ".")
+    doc.p(
+        f"This run: {run['wall_seconds']:.1f} s wall time, finished "
+        f"{_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')}"
+        + (f", forced from stage `{run['from']}`" if run.get("from") else "")
+        + "."
+    )
     md = write_text(root / "report.md", render_md(doc, root))
     page = write_text(root / "report.html", render_html(doc, root, title))
     return md, page

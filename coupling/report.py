@@ -15,6 +15,7 @@
 
 Figures are built with ``matplotlib.figure.Figure`` (no pyplot state, no display needed).
 """
+
 from __future__ import annotations
 
 import re
@@ -24,16 +25,22 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from icebond.common.atomic import atomic_path, write_text
+from icebond.macro.laws import card_law
 
 from .data import group_label, level_name
 from .fit import FitResult, write_json
-from icebond.macro.laws import card_law
-
 from .fit_common import law_fit
 from .law import relaxation_modulus
 
-_PARAM_LABELS = {"youngs_modulus": "E", "poisson": "ν", "creep_rate_at_sigma_ref": "ε̇(σ_ref)",
-                 "n": "n", "hardening": "α", "sigma_0": "σ_0", "k": "k"}
+_PARAM_LABELS = {
+    "youngs_modulus": "E",
+    "poisson": "ν",
+    "creep_rate_at_sigma_ref": "ε̇(σ_ref)",
+    "n": "n",
+    "hardening": "α",
+    "sigma_0": "σ_0",
+    "k": "k",
+}
 
 
 def plot_fit(result: FitResult, folder, *, report_extra: dict | None = None, text_extra: str = "") -> list[Path]:
@@ -94,13 +101,26 @@ def _experiment_figure(result: FitResult, group, exps) -> Figure:
             ax.set_ylabel("axial stress / MPa")
         ax.plot(x[:k], y[:k], "-", color=colour, lw=1.2, label=f"micro seed {e.seed}")
         if k < x.size:
-            ax.plot(x[k - 1:], y[k - 1:], "-", color=colour, lw=0.8, alpha=0.35)
+            ax.plot(x[k - 1 :], y[k - 1 :], "-", color=colour, lw=0.8, alpha=0.35)
         ax.plot(xp, yp, "--", color="k", lw=1.0, zorder=3, label="law" if i == 0 else None)
         if confined and kind != "creep":
-            ax.plot(x[:k], e.lateral_stress[:k] / 1e6, ":", color=colour, lw=1.0,
-                    label="lateral stress (micro)" if i == 0 else None)
-            ax.plot(xp, pred.lateral_stress / 1e6, "-.", color="k", lw=1.0, zorder=3,
-                    label="lateral stress (law)" if i == 0 else None)
+            ax.plot(
+                x[:k],
+                e.lateral_stress[:k] / 1e6,
+                ":",
+                color=colour,
+                lw=1.0,
+                label="lateral stress (micro)" if i == 0 else None,
+            )
+            ax.plot(
+                xp,
+                pred.lateral_stress / 1e6,
+                "-.",
+                color="k",
+                lw=1.0,
+                zorder=3,
+                label="lateral stress (law)" if i == 0 else None,
+            )
         err = result.fit_errors.get(e.name)
         if err is None:
             err = result.holdout.get("results", {}).get(e.name, {}).get("rms_error")
@@ -133,8 +153,11 @@ def _spectrum_figure(result: FitResult) -> Figure:
     ax2.set_xscale("log")
     ax2.set_xlabel("time / s")
     ax2.set_ylabel("E(t) / E0")
-    ax2.set_title(f"relaxation modulus{' after a 1 % strain step (nonlinear law)' if nonlinear else ''}"
-                  f"\nE0 = {p.youngs_modulus / 1e6:.4g} MPa", fontsize=10)
+    ax2.set_title(
+        f"relaxation modulus{' after a 1 % strain step (nonlinear law)' if nonlinear else ''}"
+        f"\nE0 = {p.youngs_modulus / 1e6:.4g} MPa",
+        fontsize=10,
+    )
     ax2.grid(alpha=0.3)
     ax2.legend(fontsize=7)
     return fig
@@ -144,7 +167,7 @@ def _seeds_figure(result: FitResult) -> Figure:
     fig = Figure(figsize=(7.5, 4.2), layout="constrained")
     ax = fig.subplots()
     ref = result.params.flat()
-    keys = [k for k in _PARAM_LABELS if k in ref and ref[k] != 0]   # a ratio to 0 (α off, k = 0) says nothing
+    keys = [k for k in _PARAM_LABELS if k in ref and ref[k] != 0]  # a ratio to 0 (α off, k = 0) says nothing
     std = result.uncertainty.get("std", {})
     for j, key in enumerate(keys):
         vals = np.array([sp.flat()[key] for sp in result.seed_params.values()])
@@ -155,8 +178,7 @@ def _seeds_figure(result: FitResult) -> Figure:
     ax.axhline(1.0, color="k", lw=1)
     ax.set_xticks(range(len(keys)), [_PARAM_LABELS[k] for k in keys])
     ax.set_ylabel("seed fit / card value")
-    ax.set_title(f"parameters of each seed's own fit ({len(result.seed_params)} seeds), band: ±1 std",
-                 fontsize=10)
+    ax.set_title(f"parameters of each seed's own fit ({len(result.seed_params)} seeds), band: ±1 std", fontsize=10)
     ax.grid(alpha=0.3)
     return fig
 
@@ -169,12 +191,21 @@ def _strength_figure(result: FitResult) -> Figure:
     for e in result.experiments:
         if e.kind == "rate" and not e.confined and e.has_peak:
             rates.append(e.level)
-            ax.plot(e.level, e.peak_stress / 1e6, "o" if not e.holdout else "^",
-                    color="C0" if not e.holdout else "C3", alpha=0.7)
+            ax.plot(
+                e.level,
+                e.peak_stress / 1e6,
+                "o" if not e.holdout else "^",
+                color="C0" if not e.holdout else "C3",
+                alpha=0.7,
+            )
     if rates:
         r = np.geomspace(min(rates) / 2, max(rates) * 2, 100)
-        ax.plot(r, st.strength(r) / 1e6, "k-",
-                label=f"σ_0 = {st.sigma_0 / 1e6:.4g} MPa, rate_0 = {st.rate_0:g}/s, k = {st.k:.4g}")
+        ax.plot(
+            r,
+            st.strength(r) / 1e6,
+            "k-",
+            label=f"σ_0 = {st.sigma_0 / 1e6:.4g} MPa, rate_0 = {st.rate_0:g}/s, k = {st.k:.4g}",
+        )
     ax.plot([], [], "o", color="C0", label="micro peaks (fitted)")
     ax.plot([], [], "^", color="C3", label="micro peaks (held out)")
     ax.set_xscale("log")
@@ -186,28 +217,38 @@ def _strength_figure(result: FitResult) -> Figure:
 
 
 def report_dict(result: FitResult) -> dict:
-    return {"card": result.card.to_dict(),
-            "parameters": result.params.flat(),
-            "seed_parameters": {str(s): p.flat() for s, p in result.seed_params.items()},
-            "seed_spectra": {str(s): {"times": p.times, "shear_weights": p.weights}
-                             for s, p in result.seed_params.items()},
-            "tau_grid_s": result.tau_grid,
-            "fit_error": result.fit_errors, "holdout": result.holdout, "uncertainty": result.uncertainty,
-            "validity": result.validity, "provenance": result.provenance,
-            "diagnostics": result.diagnostics,
-            "metrics": {"fit_error": "rate, relaxation: RMS(stress_law - stress_micro) over the samples "
-                                     "before the peak / peak stress; creep: RMS(strain_law - strain_micro) "
-                                     "/ final strain",
-                        "holdout.time_error": "(t_law - t_micro) / t_micro, t = time from the start of "
-                                              "the hold to reach 80 % of the micro creep-strain increment"}}
+    return {
+        "card": result.card.to_dict(),
+        "parameters": result.params.flat(),
+        "seed_parameters": {str(s): p.flat() for s, p in result.seed_params.items()},
+        "seed_spectra": {str(s): {"times": p.times, "shear_weights": p.weights} for s, p in result.seed_params.items()},
+        "tau_grid_s": result.tau_grid,
+        "fit_error": result.fit_errors,
+        "holdout": result.holdout,
+        "uncertainty": result.uncertainty,
+        "validity": result.validity,
+        "provenance": result.provenance,
+        "diagnostics": result.diagnostics,
+        "metrics": {
+            "fit_error": "rate, relaxation: RMS(stress_law - stress_micro) over the samples "
+            "before the peak / peak stress; creep: RMS(strain_law - strain_micro) "
+            "/ final strain",
+            "holdout.time_error": "(t_law - t_micro) / t_micro, t = time from the start of "
+            "the hold to reach 80 % of the micro creep-strain increment",
+        },
+    }
 
 
 def summary_text(result: FitResult) -> str:
     c, p = result.card, result.params
     std = result.uncertainty.get("std", {})
-    lines = [f"icebond coupling fit of {result.provenance.get('case')} "
-             f"({len(result.seed_params)} seed fits, {len(result.experiments)} experiments)",
-             f"law = {c.law}", "", "parameter                 card value    seed std"]
+    lines = [
+        f"icebond coupling fit of {result.provenance.get('case')} "
+        f"({len(result.seed_params)} seed fits, {len(result.experiments)} experiments)",
+        f"law = {c.law}",
+        "",
+        "parameter                 card value    seed std",
+    ]
     for key, val in p.flat().items():
         sd = std.get(key)
         lines.append(f"  {key:<24}{val:>12.5g}  {'' if sd is None else f'{sd:10.3g}'}")
@@ -227,8 +268,7 @@ def summary_text(result: FitResult) -> str:
             extra += f"  creep time {100 * r['time_error']:+.2f} %"
         lines.append(f"  {name:<40}{100 * r['rms_error']:8.3f} %{extra}")
     if "within_target" in h:
-        lines.append(f"  worst {100 * h['max_rms']:.3f} %: {'within' if h['within_target'] else 'ABOVE'} "
-                     "the target")
+        lines.append(f"  worst {100 * h['max_rms']:.3f} %: {'within' if h['within_target'] else 'ABOVE'} the target")
     d = result.diagnostics
     lines.append("")
     for key in ("poisson_from_lateral_strain", "poisson_from_confined_tests"):

@@ -24,9 +24,8 @@ relaxation tests stays exact, as a punch displacement would be.  ``scatter`` giv
 (relative standard deviations per parameter), as packing realisations do; the true per-seed cards are
 returned and written to ``DIR/synthetic_truth.json``.
 """
-from __future__ import annotations
 
-from icebond.common.version import icebond_version
+from __future__ import annotations
 
 import hashlib
 import io
@@ -38,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from icebond.common.atomic import write_json, write_text
+from icebond.common.version import icebond_version
 from icebond.macro.card import MaterialCard
 
 from .data import HEADER, level_name
@@ -50,8 +50,8 @@ SCATTER_KEYS = ("youngs_modulus", "poisson", "shear_weights", "A", "n", "sigma_0
 @dataclass(frozen=True)
 class SyntheticSet:
     folder: Path
-    index: Path                          # experiments.json
-    cards: dict[int, MaterialCard]       # the true card of each seed
+    index: Path  # experiments.json
+    cards: dict[int, MaterialCard]  # the true card of each seed
 
 
 def seed_card(card: MaterialCard, seed: int, scatter: dict | None, sigma_ref: float = 1e6) -> MaterialCard:
@@ -66,7 +66,7 @@ def seed_card(card: MaterialCard, seed: int, scatter: dict | None, sigma_ref: fl
     if unknown:
         raise ValueError(f"scatter keys {sorted(unknown)}: expected some of {', '.join(SCATTER_KEYS)}")
     rng = np.random.default_rng([int(seed), 7919])
-    z = {k: rng.standard_normal() for k in SCATTER_KEYS}     # drawn for every key: streams stay aligned
+    z = {k: rng.standard_normal() for k in SCATTER_KEYS}  # drawn for every key: streams stay aligned
     s = {k: float(scatter.get(k, 0.0)) for k in SCATTER_KEYS}
     d = card.to_dict()
     # moduli, creep rate and strength are positive and vary by factors: log-normal scatter
@@ -89,12 +89,26 @@ def seed_card(card: MaterialCard, seed: int, scatter: dict | None, sigma_ref: fl
     return MaterialCard.from_dict(d, source=f"synthetic seed {seed}")
 
 
-def write_synthetic_experiments(folder, card: MaterialCard, seeds, rates, creep_stresses, relax_strains,
-                                noise: float = 0.0, confined=True, *, scatter: dict | None = None,
-                                points: int = 300, ramp_time_s: float = 1e-3, relax_duration_s: float = 1.0,
-                                creep_ramp_s: float = 1e-3, creep_duration_s: float = 1.0,
-                                max_strain: float = 0.2, substeps: int = 16,
-                                case: str = "synthetic") -> SyntheticSet:
+def write_synthetic_experiments(
+    folder,
+    card: MaterialCard,
+    seeds,
+    rates,
+    creep_stresses,
+    relax_strains,
+    noise: float = 0.0,
+    confined=True,
+    *,
+    scatter: dict | None = None,
+    points: int = 300,
+    ramp_time_s: float = 1e-3,
+    relax_duration_s: float = 1.0,
+    creep_ramp_s: float = 1e-3,
+    creep_duration_s: float = 1.0,
+    max_strain: float = 0.2,
+    substeps: int = 16,
+    case: str = "synthetic",
+) -> SyntheticSet:
     """Write the experiments of ``card`` for every seed (see the module docstring).
 
     ``confined``: True = one confined rate test at every rate, False = none, or a list of rates.
@@ -116,43 +130,78 @@ def write_synthetic_experiments(folder, card: MaterialCard, seeds, rates, creep_
         for r in rates:
             name = f"rate_{level_name(r)}_seed{seed}"
             cols, fail_strain[r] = _rate_curve(c, float(r), points, max_strain, substeps)
-            entries.append(({"name": name, "kind": "rate", "seed": seed, "strain_rate": float(r),
-                             "confined": False}, _noisy(cols, noise, rng, stress_control=False)))
+            entries.append(
+                (
+                    {"name": name, "kind": "rate", "seed": seed, "strain_rate": float(r), "confined": False},
+                    _noisy(cols, noise, rng, stress_control=False),
+                )
+            )
         for r in conf_rates:
             name = f"confined_rate_{level_name(r)}_seed{seed}"
             end = fail_strain.get(r) or _failure_strain(c, float(r), points, max_strain, substeps)
             t = np.linspace(0.0, end / r, points)
             res = simulate(c, t, strain=r * t, confined=True, substeps=substeps)
             cols = _columns(res, np.zeros(t.size))
-            entries.append(({"name": name, "kind": "rate", "seed": seed, "strain_rate": float(r),
-                             "confined": True}, _noisy(cols, noise, rng, stress_control=False, confined=True)))
+            entries.append(
+                (
+                    {"name": name, "kind": "rate", "seed": seed, "strain_rate": float(r), "confined": True},
+                    _noisy(cols, noise, rng, stress_control=False, confined=True),
+                )
+            )
         for s in creep_stresses:
             cols = _ramp_hold(c, "stress", float(s), creep_ramp_s, creep_duration_s, points, substeps)
-            entries.append(({"name": f"creep_{level_name(s)}_seed{seed}", "kind": "creep", "seed": seed,
-                             "stress_Pa": float(s), "confined": False},
-                            _noisy(cols, noise, rng, stress_control=True)))
+            entries.append(
+                (
+                    {
+                        "name": f"creep_{level_name(s)}_seed{seed}",
+                        "kind": "creep",
+                        "seed": seed,
+                        "stress_Pa": float(s),
+                        "confined": False,
+                    },
+                    _noisy(cols, noise, rng, stress_control=True),
+                )
+            )
         for e in relax_strains:
             cols = _ramp_hold(c, "strain", float(e), ramp_time_s, relax_duration_s, points, substeps)
-            entries.append(({"name": f"relax_{level_name(e)}_seed{seed}", "kind": "relaxation", "seed": seed,
-                             "strain": float(e), "ramp_time_s": float(ramp_time_s), "confined": False},
-                            _noisy(cols, noise, rng, stress_control=False)))
+            entries.append(
+                (
+                    {
+                        "name": f"relax_{level_name(e)}_seed{seed}",
+                        "kind": "relaxation",
+                        "seed": seed,
+                        "strain": float(e),
+                        "ramp_time_s": float(ramp_time_s),
+                        "confined": False,
+                    },
+                    _noisy(cols, noise, rng, stress_control=False),
+                )
+            )
     experiments = []
     for meta, cols in entries:
         meta["curve"] = f"{meta['name']}/curve.csv"
         write_text(folder / meta["curve"], _csv(cols))
         experiments.append(meta)
     card_text = json.dumps(card.to_dict(), sort_keys=True)
-    index = {"case": case, "case_sha256": hashlib.sha256(card_text.encode()).hexdigest(),
-             "icebond_version": icebond_version(), "seeds": seeds, "experiments": experiments}
+    index = {
+        "case": case,
+        "case_sha256": hashlib.sha256(card_text.encode()).hexdigest(),
+        "icebond_version": icebond_version(),
+        "seeds": seeds,
+        "experiments": experiments,
+    }
     path = write_json(folder / "experiments.json", index)
-    truth = {"note": "the true card of each seed (synthetic data)",
-             "cards": {str(s): c.to_dict() for s, c in cards.items()}}
+    truth = {
+        "note": "the true card of each seed (synthetic data)",
+        "cards": {str(s): c.to_dict() for s, c in cards.items()},
+    }
     write_json(folder / "synthetic_truth.json", truth)
     return SyntheticSet(folder, path, cards)
 
 
-def write_synthetic_temperature_set(folder, card, temperatures, shift, reference: float, *,
-                                    creep_factors=None, **kw) -> dict[float, SyntheticSet]:
+def write_synthetic_temperature_set(
+    folder, card, temperatures, shift, reference: float, *, creep_factors=None, **kw
+) -> dict[float, SyntheticSet]:
     """Synthetic experiments at several temperatures in the runner's layout
     (:mod:`coupling.temperature_set`: DIR/T<K>K/ and DIR/temperatures.json).
 
@@ -174,8 +223,14 @@ def write_synthetic_temperature_set(folder, card, temperatures, shift, reference
     for T, a in zip(temps, factors):
         c = card[T] if isinstance(card, dict) else card
         out[T] = write_synthetic_experiments(folder / folder_name(T), shift_rates(c, a), **kw)
-    write_index(folder, temps, reference, case=kw.get("case", "synthetic"), creep_factors=creep_factors,
-                extra={"synthetic_shift": factors})
+    write_index(
+        folder,
+        temps,
+        reference,
+        case=kw.get("case", "synthetic"),
+        creep_factors=creep_factors,
+        extra={"synthetic_shift": factors},
+    )
     return out
 
 
@@ -184,8 +239,9 @@ def simulate(card, t, substeps: int = 16, **kw) -> PathResponse:
     first order, so 2 y(2s) - y(s) is second order and the samples stand for the continuous law."""
     a = _simulate(card, t, substeps=substeps, **kw)
     b = _simulate(card, t, substeps=2 * substeps, **kw)
-    return PathResponse(*(2.0 * getattr(b, f) - getattr(a, f) if f != "time" else b.time
-                          for f in PathResponse.__dataclass_fields__))
+    return PathResponse(
+        *(2.0 * getattr(b, f) - getattr(a, f) if f != "time" else b.time for f in PathResponse.__dataclass_fields__)
+    )
 
 
 def _ramp_hold(card, control: str, level: float, ramp: float, duration: float, points: int, substeps: int):
@@ -216,8 +272,10 @@ def _failure_strain(card, rate, points, max_strain, substeps) -> float:
     s = simulate(card, t, strain=rate * t, substeps=substeps).axial_stress
     above = np.nonzero(s >= sf)[0]
     if above.size == 0:
-        raise ValueError(f"rate {rate:g}/s: the law's stress stays below the strength {sf:.4g} Pa up to "
-                         f"strain {max_strain} (max {s.max():.4g} Pa): raise max_strain or lower sigma_0")
+        raise ValueError(
+            f"rate {rate:g}/s: the law's stress stays below the strength {sf:.4g} Pa up to "
+            f"strain {max_strain} (max {s.max():.4g} Pa): raise max_strain or lower sigma_0"
+        )
     k = int(above[0])
     tf = t[k - 1] + (sf - s[k - 1]) / (s[k] - s[k - 1]) * (t[k] - t[k - 1])
     for _ in range(4):  # secant/Newton on the end time of the actual sample grid
@@ -240,20 +298,28 @@ def _rate_curve(card, rate, points, max_strain, substeps):
     t_post = t[-1] + de / rate
     s_post = sf * np.exp(-de / (0.1 * ef))
     lat_rate = (res.lateral_strain[-1] - res.lateral_strain[-2]) / (res.axial_strain[-1] - res.axial_strain[-2])
-    cols = {"time_s": np.concatenate([t, t_post]),
-            "axial_strain": np.concatenate([res.axial_strain, ef + de]),
-            "lateral_strain": np.concatenate([res.lateral_strain, res.lateral_strain[-1] + 2.0 * lat_rate * de]),
-            "axial_stress_Pa": np.concatenate([res.axial_stress, s_post]),
-            "lateral_stress_Pa": np.zeros(points),
-            "broken_bonds": np.concatenate([np.round(50 * (res.axial_stress / sf).clip(0) ** 8),
-                                            50 + np.round(1000 * (1 - np.exp(-de / (0.1 * ef)))) ])}
+    cols = {
+        "time_s": np.concatenate([t, t_post]),
+        "axial_strain": np.concatenate([res.axial_strain, ef + de]),
+        "lateral_strain": np.concatenate([res.lateral_strain, res.lateral_strain[-1] + 2.0 * lat_rate * de]),
+        "axial_stress_Pa": np.concatenate([res.axial_stress, s_post]),
+        "lateral_stress_Pa": np.zeros(points),
+        "broken_bonds": np.concatenate(
+            [np.round(50 * (res.axial_stress / sf).clip(0) ** 8), 50 + np.round(1000 * (1 - np.exp(-de / (0.1 * ef))))]
+        ),
+    }
     return cols, ef
 
 
 def _columns(res, broken) -> dict:
-    return {"time_s": res.time, "axial_strain": res.axial_strain, "lateral_strain": res.lateral_strain,
-            "axial_stress_Pa": res.axial_stress, "lateral_stress_Pa": res.lateral_stress,
-            "broken_bonds": broken}
+    return {
+        "time_s": res.time,
+        "axial_strain": res.axial_strain,
+        "lateral_strain": res.lateral_strain,
+        "axial_stress_Pa": res.axial_stress,
+        "lateral_stress_Pa": res.lateral_stress,
+        "broken_bonds": broken,
+    }
 
 
 def _noisy(cols: dict, noise: float, rng, stress_control: bool, confined: bool = False) -> dict:
@@ -265,8 +331,7 @@ def _noisy(cols: dict, noise: float, rng, stress_control: bool, confined: bool =
         measured = ["axial_stress_Pa", "lateral_stress_Pa"]
     for key in measured:
         x = np.asarray(cols[key], dtype=float)
-        scale = (np.max(np.abs(cols["axial_stress_Pa"])) if key == "lateral_stress_Pa"
-                 else np.max(np.abs(x)))
+        scale = np.max(np.abs(cols["axial_stress_Pa"])) if key == "lateral_stress_Pa" else np.max(np.abs(x))
         out[key] = x + noise * scale * rng.standard_normal(x.size)
     return out
 

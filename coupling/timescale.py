@@ -16,6 +16,7 @@ multiplies every rate by a shift factor a (the card at another temperature, in r
 the same scaling with a = 1/S, without the bookkeeping of a change of unit. Both use the one
 implementation of the scaling, :func:`icebond.macro.temperature.scale_rates`.
 """
+
 from __future__ import annotations
 
 import math
@@ -24,7 +25,7 @@ from dataclasses import replace
 from icebond.macro.card import MaterialCard
 from icebond.macro.temperature import scale_rates
 
-PAPER_TIME_SCALE = 200.0   # real s per micro s of the paper's cases (its punch speed-up, Sec. 3.2)
+PAPER_TIME_SCALE = 200.0  # real s per micro s of the paper's cases (its punch speed-up, Sec. 3.2)
 
 
 def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
@@ -39,14 +40,16 @@ def to_real_time(card: MaterialCard, factor: float) -> MaterialCard:
         return card
     scaled = scale_rates(card, 1.0 / factor)
     prov["time_scale"] = float(factor)
-    prov["time_scale_note"] = ("relaxation times x S, Norton A / S, branch rates / S, strength rate_0 / S: "
-                               "micro (accelerated) time converted to real time")
+    prov["time_scale_note"] = (
+        "relaxation times x S, Norton A / S, branch rates / S, strength rate_0 / S: "
+        "micro (accelerated) time converted to real time"
+    )
     extra = dict(card.extra, provenance=prov)
     validity = dict(extra.get("validity", {}))
     for key in ("time_s", "relaxation_times_s"):
         if key in validity:
             validity[key] = [v * factor for v in validity[key]]
-    for key in [k for k in validity if k.endswith("_per_s")]:   # strain rates, branch rates
+    for key in [k for k in validity if k.endswith("_per_s")]:  # strain rates, branch rates
         validity[key] = [v / factor for v in validity[key]]
     if validity:
         extra["validity"] = validity

@@ -6,6 +6,7 @@ Everything here is the same for every law: the card is integrated (:func:`coupli
 macro's 1D integrator) under each experiment's measured control history and compared to the curve; the
 law's own entries come from its :class:`coupling.fit_common.LawFit`.
 """
+
 from __future__ import annotations
 
 import datetime as _dt
@@ -20,8 +21,8 @@ from .data import LEVEL_KEY, Experiment, ExperimentSet, FitError, from_rest, res
 from .fit_common import PREDICTION_SUBSTEPS, LawFit
 from .law import PathResponse, relaxation_modulus, simulate
 
-HOLDOUT_TARGET = 0.10            # the issue's target for held-out curves (reported, not enforced)
-CREEP_TIME_FRACTION = 0.8        # hold-out creep: time to reach 80 % of the micro creep-strain increment
+HOLDOUT_TARGET = 0.10  # the issue's target for held-out curves (reported, not enforced)
+CREEP_TIME_FRACTION = 0.8  # hold-out creep: time to reach 80 % of the micro creep-strain increment
 
 
 # -- hold-out selection --------------------------------------------------------------------------------
@@ -47,8 +48,10 @@ def select_holdout(experiments: list[Experiment], holdout) -> tuple[list[str], l
                 lev = levels[len(levels) // 2]
                 chosen |= {e.name for e in family if e.level == lev}
             else:
-                notes.append(f"no {what} level held out: {len(levels)} unconfined {what} level(s), "
-                             f"at least {least} needed to keep {least - 1} for the fit")
+                notes.append(
+                    f"no {what} level held out: {len(levels)} unconfined {what} level(s), "
+                    f"at least {least} needed to keep {least - 1} for the fit"
+                )
     else:
         if isinstance(holdout, str):
             holdout = [holdout]
@@ -67,13 +70,20 @@ def select_holdout(experiments: list[Experiment], holdout) -> tuple[list[str], l
             except ValueError:
                 value = None
             if kind not in LEVEL_KEY or value is None:
-                raise FitError(f"holdout item {item!r}: expected an experiment name or 'kind:level' with "
-                               f"kind one of {', '.join(LEVEL_KEY)} (optionally confined_...)")
-            hits = {e.name for e in experiments if e.kind == kind and e.confined == confined
-                    and math.isclose(e.level, value, rel_tol=1e-9)}
+                raise FitError(
+                    f"holdout item {item!r}: expected an experiment name or 'kind:level' with "
+                    f"kind one of {', '.join(LEVEL_KEY)} (optionally confined_...)"
+                )
+            hits = {
+                e.name
+                for e in experiments
+                if e.kind == kind and e.confined == confined and math.isclose(e.level, value, rel_tol=1e-9)
+            }
             if not hits:
-                raise FitError(f"holdout item {item!r}: no {'confined ' if confined else ''}{kind} "
-                               f"experiment with {LEVEL_KEY[kind]} = {value:g}")
+                raise FitError(
+                    f"holdout item {item!r}: no {'confined ' if confined else ''}{kind} "
+                    f"experiment with {LEVEL_KEY[kind]} = {value:g}"
+                )
             chosen |= hits
     for e in experiments:
         e.holdout = e.name in chosen
@@ -81,15 +91,17 @@ def select_holdout(experiments: list[Experiment], holdout) -> tuple[list[str], l
 
 
 # -- predictions and errors ----------------------------------------------------------------------------
-def predict(card: MaterialCard, e: Experiment, end: int | None = None,
-            substeps: int = PREDICTION_SUBSTEPS) -> PathResponse:
+def predict(
+    card: MaterialCard, e: Experiment, end: int | None = None, substeps: int = PREDICTION_SUBSTEPS
+) -> PathResponse:
     """The card's response to the experiment's measured control history (first ``end`` samples),
     integrated from rest at t = 0 when the curve starts later (see :func:`from_rest`)."""
     end = e.fit_end if end is None else end
     name = "axial_strain" if e.control == "strain" else "axial_stress"
     skip, t, ctrl = from_rest(e.time[:end], getattr(e, name)[:end])
-    r = simulate(card, t, confined=e.confined, substeps=substeps,
-                 **{"strain" if e.control == "strain" else "stress": ctrl})
+    r = simulate(
+        card, t, confined=e.confined, substeps=substeps, **{"strain" if e.control == "strain" else "stress": ctrl}
+    )
     return PathResponse(*(getattr(r, f)[skip:] for f in PathResponse.__dataclass_fields__))
 
 
@@ -99,7 +111,7 @@ def experiment_error(e: Experiment, pred: PathResponse) -> float:
     if e.control == "strain":
         ref = float(np.max(np.abs(e.axial_stress[:k])))
         return float(np.sqrt(np.mean((pred.axial_stress - e.axial_stress[:k]) ** 2)) / ref)
-    ref = abs(float(np.median(e.axial_strain[max(0, k - 5):k])))
+    ref = abs(float(np.median(e.axial_strain[max(0, k - 5) : k])))
     return float(np.sqrt(np.mean((pred.axial_strain - e.axial_strain[:k]) ** 2)) / ref)
 
 
@@ -124,11 +136,11 @@ def creep_time_check(card: MaterialCard, e: Experiment, fraction: float = CREEP_
     out = {"target_strain": target, "hold_start_s": float(t[k0])}
     t_micro = _first_crossing(t[k0:], eps[k0:], target)
     dur = float(t[-1] - t[k0])
-    s_tail = float(np.mean(sig[int(0.9 * sig.size):]))
+    s_tail = float(np.mean(sig[int(0.9 * sig.size) :]))
     extra = t[-1] + np.geomspace(max(dur, 1e-300) * 1e-2, 100.0 * max(dur, 1e-300), 200)
     skip, tt, ss = from_rest(np.concatenate([t, extra]), np.concatenate([sig, np.full(extra.size, s_tail)]))
     r = simulate(card, tt, stress=ss, confined=e.confined, substeps=PREDICTION_SUBSTEPS)
-    t_law = _first_crossing(tt[skip + k0:], r.axial_strain[skip + k0:], target)
+    t_law = _first_crossing(tt[skip + k0 :], r.axial_strain[skip + k0 :], target)
     if t_micro is not None:
         out["time_micro_s"] = t_micro - float(t[k0])
     if t_law is not None:
@@ -136,8 +148,11 @@ def creep_time_check(card: MaterialCard, e: Experiment, fraction: float = CREEP_
     if t_micro is not None and t_law is not None and t_micro > t[k0]:
         out["time_error"] = (t_law - t_micro) / (t_micro - float(t[k0]))
     else:
-        out["time_error_note"] = "not reached by the law within 100x the hold" if t_law is None else \
-            "the micro curve does not reach the target strain after the hold starts"
+        out["time_error_note"] = (
+            "not reached by the law within 100x the hold"
+            if t_law is None
+            else "the micro curve does not reach the target strain after the hold starts"
+        )
     return out
 
 
@@ -162,12 +177,16 @@ def holdout_table(card, experiments, held, notes, predictions) -> dict:
     for e in experiments:
         if not e.holdout:
             continue
-        r: dict[str, Any] = {"kind": e.kind, "confined": e.confined, "rms_error": experiment_error(
-            e, predictions[e.name])}
+        r: dict[str, Any] = {
+            "kind": e.kind,
+            "confined": e.confined,
+            "rms_error": experiment_error(e, predictions[e.name]),
+        }
         if e.kind == "rate" and not e.confined and e.has_peak and card.strength is not None:
             pred = float(card.strength.strength(e.level))
-            r.update(peak_micro_Pa=e.peak_stress, strength_law_Pa=pred,
-                     strength_error=(pred - e.peak_stress) / e.peak_stress)
+            r.update(
+                peak_micro_Pa=e.peak_stress, strength_law_Pa=pred, strength_error=(pred - e.peak_stress) / e.peak_stress
+            )
         if e.kind == "creep":
             r.update(creep_time_check(card, e))
         results[e.name] = r
@@ -192,7 +211,8 @@ UNCERTAINTY_QUANTITY = (
     "fit's glassy modulus E(0+), which includes branches faster than the shortest fitted time; the data of "
     "one seed alone may leave those undetermined, so E(0+) can scatter far more than what the data fix: "
     "read E(t) over the fitted times (relaxation_modulus, youngs_modulus_fitted_times), which the data "
-    "constrain - least at the shortest fitted time, which only the first samples of the fastest test reach")
+    "constrain - least at the shortest fitted time, which only the first samples of the fastest test reach"
+)
 
 
 def uncertainty(pooled, seeds: dict, grid: np.ndarray, law_fit: LawFit, fitted_times=None) -> dict:
@@ -200,9 +220,12 @@ def uncertainty(pooled, seeds: dict, grid: np.ndarray, law_fit: LawFit, fitted_t
     card's on the grid and at the shortest and longest fitted times (``fitted_times``, validity time_s),
     and the law's own entries (:meth:`LawFit.uncertainty`)."""
     ps = list(seeds.values())
-    out: dict[str, Any] = {"method": "standard deviation (ddof = 1) over the fits of each seed alone; the "
-                                     "card holds the fit to all seeds together",
-                           "quantity": UNCERTAINTY_QUANTITY, "seeds": sorted(seeds)}
+    out: dict[str, Any] = {
+        "method": "standard deviation (ddof = 1) over the fits of each seed alone; the "
+        "card holds the fit to all seeds together",
+        "quantity": UNCERTAINTY_QUANTITY,
+        "seeds": sorted(seeds),
+    }
     if len(ps) < 2:
         out["note"] = "fewer than two seeds fitted: no seed-to-seed scatter"
         return out
@@ -214,14 +237,22 @@ def uncertainty(pooled, seeds: dict, grid: np.ndarray, law_fit: LawFit, fitted_t
     # the seeds' spectra may sit on different (refined) times: compare them through E(t) on the grid
     card = pooled.card()
     Et = np.array([relaxation_modulus(p.card(), grid) for p in ps])
-    out["relaxation_modulus"] = {"times": grid, "mean_Pa": Et.mean(axis=0), "std_Pa": Et.std(axis=0, ddof=1),
-                                 "card_Pa": relaxation_modulus(card, grid)}
+    out["relaxation_modulus"] = {
+        "times": grid,
+        "mean_Pa": Et.mean(axis=0),
+        "std_Pa": Et.std(axis=0, ddof=1),
+        "card_Pa": relaxation_modulus(card, grid),
+    }
     if fitted_times is not None:
         t = np.array([float(fitted_times[0]), float(fitted_times[1])])
         Ef = np.array([relaxation_modulus(p.card(), t) for p in ps])
-        out["youngs_modulus_fitted_times"] = {"times": t, "card_Pa": relaxation_modulus(card, t),
-                                              "mean_Pa": Ef.mean(axis=0), "std_Pa": Ef.std(axis=0, ddof=1),
-                                              "per_seed_Pa": Ef}
+        out["youngs_modulus_fitted_times"] = {
+            "times": t,
+            "card_Pa": relaxation_modulus(card, t),
+            "mean_Pa": Ef.mean(axis=0),
+            "std_Pa": Ef.std(axis=0, ddof=1),
+            "per_seed_Pa": Ef,
+        }
     out.update(law_fit.uncertainty(ps))
     return out
 
@@ -229,15 +260,20 @@ def uncertainty(pooled, seeds: dict, grid: np.ndarray, law_fit: LawFit, fitted_t
 def validity_ranges(fitted: list[Experiment], taus) -> dict:
     """[validity] as every law has it: the ranges of stress, strain, time and levels fitted (the law's
     own entries: :meth:`LawFit.validity`)."""
+
     def rng(vals):
         return [float(min(vals)), float(max(vals))]
+
     out: dict[str, Any] = {
         "stress_Pa": [0.0, float(max(np.max(np.abs(e.part("axial_stress"))) for e in fitted))],
         "strain": [0.0, float(max(np.max(np.abs(e.part("axial_strain"))) for e in fitted))],
-        "time_s": [float(min(resolution(e) for e in fitted)),
-                   float(max(e.time[e.fit_end - 1] - e.time[0] for e in fitted))],
+        "time_s": [
+            float(min(resolution(e) for e in fitted)),
+            float(max(e.time[e.fit_end - 1] - e.time[0] for e in fitted)),
+        ],
         "relaxation_times_s": rng(taus),
-        "confined_tests": any(e.confined for e in fitted)}
+        "confined_tests": any(e.confined for e in fitted),
+    }
     rates = [e.level for e in fitted if e.kind == "rate"]
     if rates:
         out["strain_rate_per_s"] = rng(rates)
@@ -259,12 +295,18 @@ def provenance(data: ExperimentSet, law_fit: LawFit) -> dict:
         fit_version = version("icebond")
     except Exception:  # not installed (running from a checkout): say so rather than guess
         fit_version = "unknown"
-    out = {"case": data.case, "case_sha256": data.case_sha256, "seeds": data.seeds,
-           "icebond_version": data.icebond_version, "fit_icebond_version": fit_version,
-           "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-           "experiments_folder": str(data.folder.resolve()), "experiments_sha256": data.sha256,
-           "n_experiments": len(data.experiments)}
-    if data.temperature_K is not None:   # the card holds at the experiments' temperature
+    out = {
+        "case": data.case,
+        "case_sha256": data.case_sha256,
+        "seeds": data.seeds,
+        "icebond_version": data.icebond_version,
+        "fit_icebond_version": fit_version,
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "experiments_folder": str(data.folder.resolve()),
+        "experiments_sha256": data.sha256,
+        "n_experiments": len(data.experiments),
+    }
+    if data.temperature_K is not None:  # the card holds at the experiments' temperature
         out["temperature_K"] = data.temperature_K
     out.update(law_fit.provenance())
     return out

@@ -1,4 +1,5 @@
 """Draws docs/chain.png, the figure of the chain in the README:  python docs/chain_figure.py"""
+
 from pathlib import Path
 
 import matplotlib
@@ -27,8 +28,14 @@ def main() -> None:
         ax.text(x + 0.9, 0.85, text, ha="center", va="center", fontsize=7.8)
         if k:
             ax.annotate("", xy=(x, 1.0), xytext=(x - 0.4, 1.0), arrowprops={"arrowstyle": "->", "lw": 1.5})
-    ax.text(len(STAGES) * 1.1, 0.02, "icebond pipeline: all five in one command; every stage writes VTK for "
-            "ParaView", ha="center", fontsize=8.5, style="italic")
+    ax.text(
+        len(STAGES) * 1.1,
+        0.02,
+        "icebond pipeline: all five in one command; every stage writes VTK for ParaView",
+        ha="center",
+        fontsize=8.5,
+        style="italic",
+    )
     fig.savefig(Path(__file__).with_name("chain.png"), dpi=110, bbox_inches="tight")
 
 

@@ -19,6 +19,7 @@ carries the load: low-rate curves are softer and ductile, high-rate curves stiff
 Writes one folder per configuration (curve.csv, summary.json, ParaView series), table.csv and
 curves.png, and prints the table.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,11 +54,20 @@ def main(argv=None) -> list[dict]:
             case.output.progress = not a.smoke
             res = run(case, out=out / case.name)
             s = res.summary
-            rows.append({"case": case.name, "particles": s["n_particles"], "bonds": s["n_bonds"],
-                         "youngs_modulus_MPa": s["youngs_modulus_Pa"] / 1e6,
-                         "peak_stress_MPa": s["peak_stress_Pa"] / 1e6, "peak_strain": s["peak_strain"],
-                         "failed": s["failed"], "behaviour": s["behaviour"], "broken_bonds": s["n_broken_bonds"],
-                         "wall_seconds": s["wall_seconds"]})
+            rows.append(
+                {
+                    "case": case.name,
+                    "particles": s["n_particles"],
+                    "bonds": s["n_bonds"],
+                    "youngs_modulus_MPa": s["youngs_modulus_Pa"] / 1e6,
+                    "peak_stress_MPa": s["peak_stress_Pa"] / 1e6,
+                    "peak_strain": s["peak_strain"],
+                    "failed": s["failed"],
+                    "behaviour": s["behaviour"],
+                    "broken_bonds": s["n_broken_bonds"],
+                    "wall_seconds": s["wall_seconds"],
+                }
+            )
             ax.plot(res.curve["strain"] * 100, res.curve["stress_Pa"] / 1e6, label=case.name)
             print(json.dumps(rows[-1]))
     ax.set_xlabel("strain (%)")

@@ -12,6 +12,7 @@ the curve below matches the closed form to round-off at any time step and never 
 
     python examples/02_bond_creep.py --out runs/ex02 [--smoke]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,14 +34,33 @@ def relaxation(E=3.5e8, nu=0.31, A=0.1, m=0.1, eps0=2e-3, steps=2000, L0=1e-3, d
     b = Bonds.create(np.array([[0.0, 0.0, 0.0], [L0, 0.0, 0.0]]), [[0, 1]], d)
     p = CreepBondParams(E, nu, creep_A=A, creep_m=m).packed()
     sigma0 = E * eps0
-    b.sigma_n[0] = sigma0   # stretched at t = 0: the jump is the bond's state before the first step
+    b.sigma_n[0] = sigma0  # stretched at t = 0: the jump is the bond's state before the first step
     t_star = sigma0 ** (1 - m) / ((1 - m) * E * A)
     dt = 1.2 * t_star / steps
     z = np.zeros_like(x)
     t, s, exact = [], [], []
     for k in range(1, steps + 1):
-        creep_bond_forces(x, z, z, z.copy(), z.copy(), b.pairs, b.L0, b.area, b.inertia, b.radius, b.eps_cr,
-                          b.sigma_n, b.ut, b.mt, b.mb, b.n_prev, b.broken, p, dt)
+        creep_bond_forces(
+            x,
+            z,
+            z,
+            z.copy(),
+            z.copy(),
+            b.pairs,
+            b.L0,
+            b.area,
+            b.inertia,
+            b.radius,
+            b.eps_cr,
+            b.sigma_n,
+            b.ut,
+            b.mt,
+            b.mb,
+            b.n_prev,
+            b.broken,
+            p,
+            dt,
+        )
         t.append(k * dt)
         s.append(b.sigma_n[0])
         q = sigma0 ** (1 - m) - (1 - m) * E * A * k * dt

@@ -22,6 +22,7 @@
     python examples/10_multiscale_chain.py --out runs/chain            # full experiment set (long)
     python examples/10_multiscale_chain.py --out runs/chain --smoke    # quick set, about a minute
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,15 +41,26 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/chain")
     ap.add_argument("--smoke", action="store_true", help="quick experiment set, short shaft history")
-    ap.add_argument("--seeds", type=int, default=None,
-                    help="packing seeds of the experiments (default: the set's, 2 quick or 5 full)")
+    ap.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="packing seeds of the experiments (default: the set's, 2 quick or 5 full)",
+    )
     ap.add_argument("--inner-radius", type=float, default=3.0)
     ap.add_argument("--outer-radius", type=float, default=5.0)
     ap.add_argument("--pressure", type=float, default=0.5e6, help="earth pressure on the frozen wall (Pa)")
-    ap.add_argument("--duration", type=float, default=None,
-                    help="unsupported period (s; default: the card's time_s range, the longest fitted time)")
-    ap.add_argument("--allow-extrapolation", action="store_true",
-                    help="run the shaft even outside the card's [validity] (the summary says what)")
+    ap.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="unsupported period (s; default: the card's time_s range, the longest fitted time)",
+    )
+    ap.add_argument(
+        "--allow-extrapolation",
+        action="store_true",
+        help="run the shaft even outside the card's [validity] (the summary says what)",
+    )
     a = ap.parse_args(argv)
     out = Path(a.out)
     quiet = (lambda s: None) if a.smoke else print
@@ -62,22 +74,33 @@ def main(argv=None) -> dict:
 
     covered = card.extra["validity"]["time_s"][1]
     duration = covered if a.duration is None else a.duration
-    model = ShaftModel(inner_radius=a.inner_radius, outer_radius=a.outer_radius, pressure=a.pressure,
-                       duration=duration, radial_elements=6 if a.smoke else 16,
-                       angular_elements=4 if a.smoke else 16, vtk_frames=3 if a.smoke else 8)
+    model = ShaftModel(
+        inner_radius=a.inner_radius,
+        outer_radius=a.outer_radius,
+        pressure=a.pressure,
+        duration=duration,
+        radial_elements=6 if a.smoke else 16,
+        angular_elements=4 if a.smoke else 16,
+        vtk_frames=3 if a.smoke else 8,
+    )
     shaft = run_shaft(card, model, out=out / "shaft", allow_extrapolation=a.allow_extrapolation)
     summary = {
-        "youngs_modulus_Pa": card.elastic.youngs_modulus, "poisson": card.elastic.poisson,
+        "youngs_modulus_Pa": card.elastic.youngs_modulus,
+        "poisson": card.elastic.poisson,
         "law": card.law,
         "branch_rates_per_s": list(card.branches.rates) if card.branches else [],
         "branch_weights": list(card.branches.weights) if card.branches else [],
         "branch_exponents": [list(v) for v in card.branches.exponents] if card.branches else [],
         "prony_weights": list(card.prony.shear_weights) if card.prony else [],
         "relaxation_times_s": list(card.prony.times) if card.prony else [],
-        "holdout_max_rms": result.holdout.get("max_rms"), "holdout_within_target": result.holdout.get("within_target"),
-        "final_convergence_m": float(shaft.convergence[-1]), "shaft_steps": shaft.steps,
-        "design": shaft.design, "experiments_cover_s": covered,
-        "extrapolated": bool(shaft.validity["warnings"]), "validity_warnings": shaft.validity["warnings"],
+        "holdout_max_rms": result.holdout.get("max_rms"),
+        "holdout_within_target": result.holdout.get("within_target"),
+        "final_convergence_m": float(shaft.convergence[-1]),
+        "shaft_steps": shaft.steps,
+        "design": shaft.design,
+        "experiments_cover_s": covered,
+        "extrapolated": bool(shaft.validity["warnings"]),
+        "validity_warnings": shaft.validity["warnings"],
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     print(json.dumps({k: v for k, v in summary.items() if k != "design"}, default=float))

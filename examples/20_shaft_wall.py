@@ -22,6 +22,7 @@ Frozen ground engineering (2004), ch. 9.
 Run:  python examples/20_shaft_wall.py --out out/shaft        (full size, about a minute)
       python examples/20_shaft_wall.py --out out/shaft --smoke (seconds)
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,8 +30,8 @@ import json
 import sys
 from pathlib import Path
 
-from icebond.macro import closed_forms as cf
 from icebond.common.atomic import write_text
+from icebond.macro import closed_forms as cf
 from icebond.macro.card import MaterialCard
 from icebond.macro.shaft import ShaftModel, run_shaft
 
@@ -42,7 +43,7 @@ CARD = {
     "strength": {"sigma_0": 8.0e6, "rate_0": 1.0e-3, "k": 0.12},
     "provenance": {"source": "hand-written example card for frozen sand at about -10 C"},
 }
-DEPTH, UNIT_WEIGHT, LATERAL_RATIO = 100.0, 2.0e4, 0.9      # p = K γ z = 1.8 MPa
+DEPTH, UNIT_WEIGHT, LATERAL_RATIO = 100.0, 2.0e4, 0.9  # p = K γ z = 1.8 MPa
 A_IN, B_OUT = 3.5, 6.5
 
 
@@ -56,9 +57,17 @@ def arguments(argv, description: str):
 def shaft_model(smoke: bool) -> ShaftModel:
     """The wall, its load and the unsupported period of this example (example 22 takes the same)."""
     n = 6 if smoke else 24
-    return ShaftModel(A_IN, B_OUT, LATERAL_RATIO * UNIT_WEIGHT * DEPTH,
-                      duration=86400.0 if smoke else 3 * 86400.0, radial_elements=n, angular_elements=n,
-                      allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
+    return ShaftModel(
+        A_IN,
+        B_OUT,
+        LATERAL_RATIO * UNIT_WEIGHT * DEPTH,
+        duration=86400.0 if smoke else 3 * 86400.0,
+        radial_elements=n,
+        angular_elements=n,
+        allowable_convergence=0.05,
+        design_rate=1e-5,
+        creep_increment=1e-4,
+    )
 
 
 def main(argv=None) -> dict:
@@ -73,15 +82,18 @@ def main(argv=None) -> dict:
     st_steady = cf.norton_tube_stresses(A_IN, B_OUT, p, n, A_IN)[1]
     rate_fem = (res.convergence[-1] - res.convergence[-2]) / (res.time[-1] - res.time[-2])
     summary = {
-        "pressure_Pa": p, "steps": res.steps,
+        "pressure_Pa": p,
+        "steps": res.steps,
         "convergence_t0_m": float(res.convergence[0]),
-        "convergence_lame_glassy_m": float(-cf.lame_displacement(A_IN, B_OUT, p, card.elastic.youngs_modulus,
-                                                                 card.elastic.poisson, A_IN)),
+        "convergence_lame_glassy_m": float(
+            -cf.lame_displacement(A_IN, B_OUT, p, card.elastic.youngs_modulus, card.elastic.poisson, A_IN)
+        ),
         "convergence_end_m": float(res.convergence[-1]),
         "rate_end_fem_m_per_s": float(rate_fem),
         "rate_steady_closed_form_m_per_s": float(cf.norton_tube_convergence_rate(A_IN, B_OUT, p, A, n)),
         "hoop_inner_end_Pa": float(res.profile["sigma_theta_Pa"][0]),
-        "hoop_inner_lame_Pa": float(st_lame), "hoop_inner_steady_Pa": float(st_steady),
+        "hoop_inner_lame_Pa": float(st_lame),
+        "hoop_inner_steady_Pa": float(st_steady),
         **{k: v for k, v in res.design.items() if k.endswith("thickness_m")},
     }
     write_text(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")

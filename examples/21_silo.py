@@ -19,6 +19,7 @@ materials (1992), ch. 3.
 Run:  python examples/21_silo.py --out out/silo          (full size: 90 days, fine mesh)
       python examples/21_silo.py --out out/silo --smoke  (seconds)
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from icebond.macro import closed_forms as cf
 from icebond.common.atomic import write_text
+from icebond.macro import closed_forms as cf
 from icebond.macro.card import MaterialCard
 from icebond.macro.silo import SiloModel, run_silo
 
@@ -51,9 +52,17 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     card = MaterialCard.from_dict(CARD, source="example card")
     card.write_toml(args.out / "card.toml")
-    model = SiloModel(RADIUS, HEIGHT, DENSITY, FRICTION, duration=(10 if args.smoke else 90) * 86400.0,
-                      radial_elements=4 if args.smoke else 12, vertical_elements=20 if args.smoke else 60,
-                      snapshots=3 if args.smoke else 6, creep_increment=1e-3)
+    model = SiloModel(
+        RADIUS,
+        HEIGHT,
+        DENSITY,
+        FRICTION,
+        duration=(10 if args.smoke else 90) * 86400.0,
+        radial_elements=4 if args.smoke else 12,
+        vertical_elements=20 if args.smoke else 60,
+        snapshots=3 if args.smoke else 6,
+        creep_increment=1e-3,
+    )
     res = run_silo(card, model, args.out)
     d = res.wall_depth
     K = card.elastic.poisson / (1 - card.elastic.poisson)
@@ -68,7 +77,8 @@ def main(argv=None) -> dict:
         "wall_pressure_mid_t0_Pa": float(np.interp(0.5 * HEIGHT, d, p0)),
         "wall_pressure_mid_end_Pa": float(np.interp(0.5 * HEIGHT, d, p1)),
         "janssen_mid_Pa": float(np.interp(0.5 * HEIGHT, d, jan)),
-        "settlement_t0_m": float(res.settlement[0]), "settlement_end_m": float(res.settlement[-1]),
+        "settlement_t0_m": float(res.settlement[0]),
+        "settlement_end_m": float(res.settlement[-1]),
         "lateral_ratio_fem_t0": res.lateral_ratio,
     }
     write_text(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")

@@ -40,6 +40,7 @@ conservative reading, and say so.)
 Run:  python examples/22_frozen_wall_temperature.py --out out/wall_t          (full size, 8 s here)
       python examples/22_frozen_wall_temperature.py --out out/wall_t --smoke  (seconds)
 """
+
 from __future__ import annotations
 
 import importlib
@@ -54,21 +55,27 @@ from icebond.macro.shaft import run_shaft
 from icebond.micro.laws.ice_temperature import creep_factor
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-shaft_wall = importlib.import_module("20_shaft_wall")   # the wall, load and card of example 20
+shaft_wall = importlib.import_module("20_shaft_wall")  # the wall, load and card of example 20
 
-T_STAR = 263.15                                            # -10 °C: the card's reference temperature
-T_INNER, T_OUTER = 248.15, 273.15                          # -25 °C at the freeze pipes, 0 °C at the edge
-ICE_Q = [6.0e4, 1.15e5]                                    # J/mol below / above -10 °C (Cuffey & Paterson)
+T_STAR = 263.15  # -10 °C: the card's reference temperature
+T_INNER, T_OUTER = 248.15, 273.15  # -25 °C at the freeze pipes, 0 °C at the edge
+ICE_Q = [6.0e4, 1.15e5]  # J/mol below / above -10 °C (Cuffey & Paterson)
 
 TABLE_T = [T_INNER, T_STAR, T_OUTER]
 CARD = {
     **shaft_wall.CARD,
-    "temperature": {"reference": T_STAR, "law": "table", "temperatures": TABLE_T,
-                    # the ice bond's own two-regime law (micro/laws/ice_temperature.py) at the table points
-                    "shift": [round(creep_factor(T, T_STAR, ICE_Q, T_STAR), 6) for T in TABLE_T],
-                    "range": [T_INNER, T_OUTER]},
-    "provenance": {"source": "example 20's hand-written frozen-sand card (-10 C) with the Arrhenius shift "
-                             "of Cuffey & Paterson (2010) as a table; to be replaced by a fitted card"},
+    "temperature": {
+        "reference": T_STAR,
+        "law": "table",
+        "temperatures": TABLE_T,
+        # the ice bond's own two-regime law (micro/laws/ice_temperature.py) at the table points
+        "shift": [round(creep_factor(T, T_STAR, ICE_Q, T_STAR), 6) for T in TABLE_T],
+        "range": [T_INNER, T_OUTER],
+    },
+    "provenance": {
+        "source": "example 20's hand-written frozen-sand card (-10 C) with the Arrhenius shift "
+        "of Cuffey & Paterson (2010) as a table; to be replaced by a fitted card"
+    },
 }
 
 
@@ -108,22 +115,26 @@ def main(argv=None) -> dict:
     base = shaft_wall.shaft_model(args.smoke)
     p = base.pressure
     uniform = run_shaft(card, replace(base, temperature=T_STAR), args.out / "uniform")
-    graded = run_shaft(card, replace(base, temperature_inner=T_INNER, temperature_outer=T_OUTER),
-                       args.out / "graded")
-    _figure(args.out / "convergence_temperature.png", [("uniform -10 °C", uniform, "C0-"),
-                                                       ("-25 °C → 0 °C", graded, "C1--")])
+    graded = run_shaft(card, replace(base, temperature_inner=T_INNER, temperature_outer=T_OUTER), args.out / "graded")
+    _figure(
+        args.out / "convergence_temperature.png",
+        [("uniform -10 °C", uniform, "C0-"), ("-25 °C → 0 °C", graded, "C1--")],
+    )
 
     def rate(res):
         return float((res.convergence[-1] - res.convergence[-2]) / (res.time[-1] - res.time[-2]))
 
     summary = {
-        "pressure_Pa": p, "shift_factors": dict(zip(("-25C", "-10C", "0C"), CARD["temperature"]["shift"])),
-        "steps_uniform": uniform.steps, "steps_graded": graded.steps,
+        "pressure_Pa": p,
+        "shift_factors": dict(zip(("-25C", "-10C", "0C"), CARD["temperature"]["shift"])),
+        "steps_uniform": uniform.steps,
+        "steps_graded": graded.steps,
         "convergence_t0_uniform_m": float(uniform.convergence[0]),
         "convergence_t0_graded_m": float(graded.convergence[0]),
         "convergence_end_uniform_m": float(uniform.convergence[-1]),
         "convergence_end_graded_m": float(graded.convergence[-1]),
-        "rate_end_uniform_m_per_s": rate(uniform), "rate_end_graded_m_per_s": rate(graded),
+        "rate_end_uniform_m_per_s": rate(uniform),
+        "rate_end_graded_m_per_s": rate(graded),
         "hoop_inner_end_uniform_Pa": float(uniform.profile["sigma_theta_Pa"][0]),
         "hoop_inner_end_graded_Pa": float(graded.profile["sigma_theta_Pa"][0]),
         "temperature_inner_graded_K": float(graded.temperature["temperature_K"][0]),

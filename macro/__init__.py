@@ -14,6 +14,7 @@ kernels), ``icebond.common`` and the card it is given, never ``icebond.micro`` n
 ``uniaxial`` on first use of the two names it still hands out to old callers; files go through
 ``icebond.common.atomic``, the bottom layer); neither imports FE code.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -21,24 +22,55 @@ from pathlib import Path
 
 from icebond.common.numba_cache import configure as _configure_numba_cache
 
-from .card import (CardError, ElasticParams, MaterialCard, NortonParams, PronyParams, StrengthParams,
-                   TemperatureParams, load_card)
+from .card import (
+    CardError,
+    ElasticParams,
+    MaterialCard,
+    NortonParams,
+    PronyParams,
+    StrengthParams,
+    TemperatureParams,
+    load_card,
+)
 
 # numba's cache (unless micro set it up first): keyed by macro's kernel module (icebond.common.numba_cache)
 _configure_numba_cache(Path(__file__).parent)
 
 _LAZY = {
-    "UniaxialResponse": "uniaxial", "uniaxial_response": "uniaxial",
-    "Discretisation": "discretisation", "FORMULATIONS": "discretisation",
-    "LoadSet": "loads", "Dirichlet": "loads", "Pressure": "loads", "Gravity": "loads", "Amplitude": "loads",
-    "CoulombWall": "wall", "WallInterface": "wall",
-    "Problem": "solver", "Simulation": "solver", "Controls": "solver", "Output": "solver",
+    "UniaxialResponse": "uniaxial",
+    "uniaxial_response": "uniaxial",
+    "Discretisation": "discretisation",
+    "FORMULATIONS": "discretisation",
+    "LoadSet": "loads",
+    "Dirichlet": "loads",
+    "Pressure": "loads",
+    "Gravity": "loads",
+    "Amplitude": "loads",
+    "CoulombWall": "wall",
+    "WallInterface": "wall",
+    "Problem": "solver",
+    "Simulation": "solver",
+    "Controls": "solver",
+    "Output": "solver",
     "ConvergenceError": "solver",
-    "VTKSeries": "output", "Projector": "output",
-    "law_from_card": "laws", "card_law": "laws", "register_card_law": "laws", "register_card_table": "laws",
-    "ShaftModel": "shaft", "run_shaft": "shaft", "SiloModel": "silo", "run_silo": "silo",
-    "load_model": "model", "run_model": "model", "ModelError": "model",
-    "meshes": None, "closed_forms": None, "design": None, "tensor": None, "thermal": None,
+    "VTKSeries": "output",
+    "Projector": "output",
+    "law_from_card": "laws",
+    "card_law": "laws",
+    "register_card_law": "laws",
+    "register_card_table": "laws",
+    "ShaftModel": "shaft",
+    "run_shaft": "shaft",
+    "SiloModel": "silo",
+    "run_silo": "silo",
+    "load_model": "model",
+    "run_model": "model",
+    "ModelError": "model",
+    "meshes": None,
+    "closed_forms": None,
+    "design": None,
+    "tensor": None,
+    "thermal": None,
 }
 
 
@@ -51,5 +83,14 @@ def __getattr__(name):
     return getattr(importlib.import_module(f".{mod}", __name__), name)
 
 
-__all__ = ["CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams", "StrengthParams",
-           "TemperatureParams", "load_card", *_LAZY]
+__all__ = [
+    "CardError",
+    "ElasticParams",
+    "MaterialCard",
+    "NortonParams",
+    "PronyParams",
+    "StrengthParams",
+    "TemperatureParams",
+    "load_card",
+    *_LAZY,
+]

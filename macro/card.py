@@ -85,6 +85,7 @@ name is close to a typed table's: a misspelt ``[validty]`` would leave the card 
 it is refused with a "did you mean".  Validation stops at the first problem with one line that names the table, the key, the
 value and what was expected (``CardError``).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -93,48 +94,91 @@ from typing import Any
 
 import numpy as np
 
-from icebond.common.schema import (Table, boolean, check_table, integer, list_of, number, read_json, read_toml,
-                                   string, toml_value, value_range)
-
 from icebond.common import atomic
+from icebond.common.schema import (
+    Table,
+    boolean,
+    check_table,
+    integer,
+    list_of,
+    number,
+    read_json,
+    read_toml,
+    string,
+    toml_value,
+    value_range,
+)
+
 from . import temperature as _temperature
 from .laws import TABLES, card_law, law_names
 from .laws.norton import NortonParams
 from .laws.norton_branches import BranchesParams, compact_per_branch, per_branch
 from .laws.prony import PronyParams
-from .laws.registry import CardError, fail, finite_positive, number as _number, numbers as _numbers, take as _take
+from .laws.registry import CardError, fail, finite_positive
+from .laws.registry import number as _number
+from .laws.registry import numbers as _numbers
+from .laws.registry import take as _take
 from .temperature import TemperatureParams
+
 
 def _law_tables() -> tuple[str, ...]:
     return ("elastic", *TABLES, "strength", "temperature")
 
 
-MAX_MODULUS = 1.0e13   # Pa: stiffer than any solid (diamond 1.2e12 Pa)
+MAX_MODULUS = 1.0e13  # Pa: stiffer than any solid (diamond 1.2e12 Pa)
 
 
-_RANGE_KEYS = {"time_s": "s", "stress_Pa": "Pa", "strain": "", "strain_rate_per_s": "1/s",
-               "creep_stress_Pa": "Pa", "relaxation_strain": "", "relaxation_times_s": "s",
-               "branch_rates_per_s": "1/s"}
+_RANGE_KEYS = {
+    "time_s": "s",
+    "stress_Pa": "Pa",
+    "strain": "",
+    "strain_rate_per_s": "1/s",
+    "creep_stress_Pa": "Pa",
+    "relaxation_strain": "",
+    "relaxation_times_s": "s",
+    "branch_rates_per_s": "1/s",
+}
 _REPORT_VALUE = toml_value()
 EXTRA_TABLES = {
     "validity": Table({**{k: value_range(unit=u) for k, u in _RANGE_KEYS.items()}, "confined_tests": boolean()}),
-    "provenance": Table({"time_scale": number(minimum=0.0, open_min=True),
-                         "seeds": list_of(integer(minimum=0), what="seeds (integers >= 0)", nonempty=False),
-                         "n_experiments": integer(minimum=0),
-                         "temperature_K": number(minimum=0.0, open_min=True, unit="K"),
-                         **{k: string() for k in ("case", "case_sha256", "icebond_version", "fit_icebond_version",
-                                                  "date", "experiments_folder", "experiments_sha256", "method",
-                                                  "time_scale_note")}},
-                        rest=_REPORT_VALUE),
-    "holdout": Table({"experiments": list_of(string(), what="experiment names", nonempty=False),
-                      "target_rms": number(minimum=0.0), "max_rms": number(minimum=0.0),
-                      "within_target": boolean()}, rest=_REPORT_VALUE),
+    "provenance": Table(
+        {
+            "time_scale": number(minimum=0.0, open_min=True),
+            "seeds": list_of(integer(minimum=0), what="seeds (integers >= 0)", nonempty=False),
+            "n_experiments": integer(minimum=0),
+            "temperature_K": number(minimum=0.0, open_min=True, unit="K"),
+            **{
+                k: string()
+                for k in (
+                    "case",
+                    "case_sha256",
+                    "icebond_version",
+                    "fit_icebond_version",
+                    "date",
+                    "experiments_folder",
+                    "experiments_sha256",
+                    "method",
+                    "time_scale_note",
+                )
+            },
+        },
+        rest=_REPORT_VALUE,
+    ),
+    "holdout": Table(
+        {
+            "experiments": list_of(string(), what="experiment names", nonempty=False),
+            "target_rms": number(minimum=0.0),
+            "max_rms": number(minimum=0.0),
+            "within_target": boolean(),
+        },
+        rest=_REPORT_VALUE,
+    ),
     "fit_error": Table({"metric": string(), "max": number(minimum=0.0)}, rest=_REPORT_VALUE),
     "uncertainty": Table({"method": string()}, rest=_REPORT_VALUE),
     "temperature_fit": Table(rest=_REPORT_VALUE),
     "notes": Table(rest=_REPORT_VALUE),
 }
-_FREE_TABLE = Table(rest=_REPORT_VALUE)   # any other table: carried along, free-form
+_FREE_TABLE = Table(rest=_REPORT_VALUE)  # any other table: carried along, free-form
 
 
 @dataclass(frozen=True)
@@ -167,7 +211,7 @@ class StrengthParams:
 class MaterialCard:
     law: str
     elastic: ElasticParams
-    tables: dict[str, Any] = field(default_factory=dict)   # the law's parameter tables by name (laws.TABLES)
+    tables: dict[str, Any] = field(default_factory=dict)  # the law's parameter tables by name (laws.TABLES)
     strength: StrengthParams | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     source: str = field(default="card", compare=False)
@@ -208,31 +252,36 @@ class MaterialCard:
         law_tables = _law_tables()
         for key, value in data.items():
             if key != "law" and key not in law_tables and not isinstance(value, dict):
-                raise CardError(f"{source}: top-level key {key!r} = {value!r}: expected only 'law' and "
-                                "tables (extra information belongs in a table such as [provenance])")
+                raise CardError(
+                    f"{source}: top-level key {key!r} = {value!r}: expected only 'law' and "
+                    "tables (extra information belongs in a table such as [provenance])"
+                )
         for table in law_tables:
             if table in data and not isinstance(data[table], dict):
                 raise CardError(f"{source}: {table} = {data[table]!r}: expected a table [{table}]")
         used = card_law(law).tables
         for table in TABLES:
             if table in data and table not in used:
-                raise CardError(f"{source}: table [{table}] is given but law = {law!r} does not use it "
-                                f"(remove it or choose a law that includes {table})")
+                raise CardError(
+                    f"{source}: table [{table}] is given but law = {law!r} does not use it "
+                    f"(remove it or choose a law that includes {table})"
+                )
             if table in used and table not in data:
                 raise CardError(f"{source}: table [{table}] is missing; law = {law!r} needs it")
         if "elastic" not in data:
             raise CardError(f"{source}: table [elastic] is missing (youngs_modulus, poisson)")
 
         el = _take(data["elastic"], "elastic", source, required=("youngs_modulus", "poisson"))
-        elastic = ElasticParams(_number(el, "elastic.youngs_modulus", source),
-                                _number(el, "elastic.poisson", source))
+        elastic = ElasticParams(_number(el, "elastic.youngs_modulus", source), _number(el, "elastic.poisson", source))
         tables = {name: t.read(data[name], source) for name, t in TABLES.items() if name in data}
         strength = None
         if "strength" in data:
             st = _take(data["strength"], "strength", source, required=("sigma_0", "rate_0", "k"))
-            strength = StrengthParams(_number(st, "strength.sigma_0", source),
-                                      _number(st, "strength.rate_0", source),
-                                      _number(st, "strength.k", source))
+            strength = StrengthParams(
+                _number(st, "strength.sigma_0", source),
+                _number(st, "strength.rate_0", source),
+                _number(st, "strength.k", source),
+            )
         temperature = _parse_temperature(data["temperature"], source) if "temperature" in data else None
         extra = {k: v for k, v in data.items() if k != "law" and k not in law_tables}
         return cls(law, elastic, tables, strength, extra, source, temperature)
@@ -243,28 +292,31 @@ class MaterialCard:
         out = {}
         for key, value in extra.items():
             if key == "law" or key in _law_tables():
-                raise CardError(f"{source}: extra entry {key!r}: expected a table whose name is not one of "
-                                "the law's tables")
+                raise CardError(
+                    f"{source}: extra entry {key!r}: expected a table whose name is not one of the law's tables"
+                )
             if key not in EXTRA_TABLES:
                 import difflib
 
                 near = difflib.get_close_matches(key, [*EXTRA_TABLES, *_law_tables()], n=1, cutoff=0.75)
-                if near:   # a misspelt [validity] would leave the card without its range: refuse it
-                    raise CardError(f"{source}: unknown table [{key}] (did you mean [{near[0]}]?); the typed "
-                                    f"tables are {', '.join((*_law_tables(), *EXTRA_TABLES))}")
+                if near:  # a misspelt [validity] would leave the card without its range: refuse it
+                    raise CardError(
+                        f"{source}: unknown table [{key}] (did you mean [{near[0]}]?); the typed "
+                        f"tables are {', '.join((*_law_tables(), *EXTRA_TABLES))}"
+                    )
             out[key] = check_table(value, EXTRA_TABLES.get(key, _FREE_TABLE), key, source, CardError)
         return out
 
     def to_dict(self) -> dict:
-        out: dict[str, Any] = {"law": self.law,
-                               "elastic": {"youngs_modulus": self.elastic.youngs_modulus,
-                                           "poisson": self.elastic.poisson}}
+        out: dict[str, Any] = {
+            "law": self.law,
+            "elastic": {"youngs_modulus": self.elastic.youngs_modulus, "poisson": self.elastic.poisson},
+        }
         for name, t in TABLES.items():
             if name in self.tables:
                 out[name] = t.write(self.tables[name])
         if self.strength is not None:
-            out["strength"] = {"sigma_0": self.strength.sigma_0, "rate_0": self.strength.rate_0,
-                               "k": self.strength.k}
+            out["strength"] = {"sigma_0": self.strength.sigma_0, "rate_0": self.strength.rate_0, "k": self.strength.k}
         if self.temperature is not None:
             out["temperature"] = _temperature.to_table(self.temperature)
         out.update(self.extra)
@@ -288,21 +340,28 @@ def load_card(path) -> MaterialCard:
 
 # -- validation ------------------------------------------------------------------------------------
 def _parse_temperature(table: dict, source: str) -> TemperatureParams:
-    te = _take(table, "temperature", source, required=("reference", "law"),
-               optional=("activation_energy", "temperatures", "shift", "range"))
+    te = _take(
+        table,
+        "temperature",
+        source,
+        required=("reference", "law"),
+        optional=("activation_energy", "temperatures", "shift", "range"),
+    )
     if not isinstance(te["law"], str):
-        raise CardError(f"{source}: temperature.law = {te['law']!r}: expected one of "
-                        f"{', '.join(_temperature.LAWS)}")
+        raise CardError(f"{source}: temperature.law = {te['law']!r}: expected one of {', '.join(_temperature.LAWS)}")
     needs = {"arrhenius": ("activation_energy",), "table": ("temperatures", "shift")}.get(te["law"], ())
     for key in needs:
         if key not in te:
             raise CardError(f"{source}: key temperature.{key} is missing; law = {te['law']!r} needs it")
     rng = _numbers(te, "temperature.range", source) if "range" in te else None
     return TemperatureParams(
-        _number(te, "temperature.reference", source), te["law"],
+        _number(te, "temperature.reference", source),
+        te["law"],
         _number(te, "temperature.activation_energy", source) if "activation_energy" in te else None,
         _numbers(te, "temperature.temperatures", source) if "temperatures" in te else None,
-        _numbers(te, "temperature.shift", source) if "shift" in te else None, rng)
+        _numbers(te, "temperature.shift", source) if "shift" in te else None,
+        rng,
+    )
 
 
 def _fail(card: MaterialCard, dotted: str, value, expected: str):
@@ -316,8 +375,12 @@ def _validate(card: MaterialCard) -> None:
     e = card.elastic
     finite_positive(card.source, "elastic.youngs_modulus", e.youngs_modulus)
     if e.youngs_modulus > MAX_MODULUS:
-        _fail(card, "elastic.youngs_modulus", e.youngs_modulus, f"a modulus <= {MAX_MODULUS:g} Pa (diamond's is "
-              "1.2e12 Pa: a larger one is a unit slip)")
+        _fail(
+            card,
+            "elastic.youngs_modulus",
+            e.youngs_modulus,
+            f"a modulus <= {MAX_MODULUS:g} Pa (diamond's is 1.2e12 Pa: a larger one is a unit slip)",
+        )
     if not (-1.0 < e.poisson < 0.5):
         _fail(card, "elastic.poisson", e.poisson, "a Poisson ratio with -1 < nu < 0.5")
     unknown = [name for name in card.tables if name not in TABLES]
@@ -350,7 +413,7 @@ def __getattr__(name):
     # The 1D integrator lives in macro.uniaxial (which knows cards only by their attributes and imports
     # nothing of this module); its two names stay importable from here for the callers that import them
     # with the card, loaded on first use so that the card API does not load numba.
-    if name == "LAWS":   # the registered law names (plug-ins included), as a tuple
+    if name == "LAWS":  # the registered law names (plug-ins included), as a tuple
         return law_names()
     if name in ("UniaxialResponse", "uniaxial_response"):
         from . import uniaxial
@@ -360,6 +423,19 @@ def __getattr__(name):
 
 
 # UniaxialResponse and uniaxial_response come from macro.uniaxial through __getattr__ above
-__all__ = ["BranchesParams", "CardError", "ElasticParams", "MaterialCard", "NortonParams", "PronyParams",  # noqa: F822
-           "StrengthParams", "TemperatureParams", "UniaxialResponse", "load_card", "uniaxial_response", "LAWS",
-           "compact_per_branch", "per_branch"]
+__all__ = [
+    "BranchesParams",
+    "CardError",
+    "ElasticParams",
+    "MaterialCard",
+    "NortonParams",
+    "PronyParams",
+    "StrengthParams",
+    "TemperatureParams",
+    "UniaxialResponse",  # noqa: F822 (module __getattr__)
+    "load_card",
+    "uniaxial_response",  # noqa: F822 (module __getattr__)
+    "LAWS",  # noqa: F822 (module __getattr__)
+    "compact_per_branch",
+    "per_branch",
+]

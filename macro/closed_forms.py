@@ -23,6 +23,7 @@ Silo (Janssen 1895): σ_v(z) = γ D/(4 μ K) (1 - e^(-4 μ K z / D)), wall press
 μ σ_h, with z the depth below the free surface, D the diameter, μ the wall friction coefficient and K
 the lateral pressure ratio.
 """
+
 from __future__ import annotations
 
 import numpy as np

@@ -25,6 +25,7 @@ ground (here from the card: σ_f = σ_0 (rate/rate_0)^k at a design strain rate)
   approximation of the equivalent law (and of J2 creep for branches that creep with the elastic ν) to
   the stationary-field one; the FEM has neither.
 """
+
 from __future__ import annotations
 
 import math
@@ -33,9 +34,8 @@ import numpy as np
 
 from .closed_forms import lame_displacement, norton_tube_creep_convergence
 
-
-EQUIVALENT_STRESSES = (0.5, 1.0, 2.0, 4.0, 8.0)   # x p: the tube's stationary q spans ~p .. several p
-EQUIVALENT_TIMES = 25                              # log-spaced samples over t/1000 .. t
+EQUIVALENT_STRESSES = (0.5, 1.0, 2.0, 4.0, 8.0)  # x p: the tube's stationary q spans ~p .. several p
+EQUIVALENT_TIMES = 25  # log-spaced samples over t/1000 .. t
 
 
 def equivalent_hardening_law(card, p: float, t: float) -> dict:
@@ -62,7 +62,7 @@ def equivalent_hardening_law(card, p: float, t: float) -> dict:
         raise ValueError("equivalent_hardening_law: the card does not creep at these stresses and times")
     X, y = np.array(rows), np.array(rhs)
     c = np.linalg.lstsq(X, y, rcond=None)[0]
-    if c[2] > 1.0:   # α < 0 is outside the law: refit with c2 = 1 (steady creep)
+    if c[2] > 1.0:  # α < 0 is outside the law: refit with c2 = 1 (steady creep)
         c01 = np.linalg.lstsq(X[:, :2], y - X[:, 2], rcond=None)[0]
         c = np.array([c01[0], c01[1], 1.0])
     c2 = float(c[2])
@@ -70,11 +70,16 @@ def equivalent_hardening_law(card, p: float, t: float) -> dict:
     n = float(c[1]) / c2
     A = math.exp(float(c[0]) / c2) / (1.0 + alpha)
     err = np.exp(X @ c - y) - 1.0
-    return {"A": A, "n": n, "hardening": alpha, "stresses_Pa": [f * p for f in EQUIVALENT_STRESSES],
-            "times_s": [float(times[1]), float(times[-1])],
-            "rms_relative_error": float(np.sqrt(np.mean(err ** 2))),
-            "note": "power-hardening law fitted to the card's uniaxial creep curves (Vyalov's procedure); "
-                    "the deformation criterion uses it in the stationary-field closed form"}
+    return {
+        "A": A,
+        "n": n,
+        "hardening": alpha,
+        "stresses_Pa": [f * p for f in EQUIVALENT_STRESSES],
+        "times_s": [float(times[1]), float(times[-1])],
+        "rms_relative_error": float(np.sqrt(np.mean(err**2))),
+        "note": "power-hardening law fitted to the card's uniaxial creep curves (Vyalov's procedure); "
+        "the deformation criterion uses it in the stationary-field closed form",
+    }
 
 
 def lame_clapeyron_thickness(a: float, p: float, sigma: float) -> float:

@@ -15,6 +15,7 @@ Formulations (Mandel components active in B):
 * ``axisymmetric``  (r, z):   ε_rr, ε_zz, ε_θθ = u_r/r, √2 ε_rz, dΩ = 2π r dr dz (whole ring)
 * ``3d``:                      all six
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -35,8 +36,12 @@ _ELEMENTS = {  # mesh type -> {order: (element, quadrature order plane, quadratu
     skfem.MeshTet1: {1: (skfem.ElementTetP1, 1, 1), 2: (skfem.ElementTetP2, 2, 2)},
     skfem.MeshHex1: {1: (skfem.ElementHex1, 2, 2), 2: (skfem.ElementHex2, 4, 4)},
 }
-_SCALAR_P1 = {skfem.MeshTri1: skfem.ElementTriP1, skfem.MeshQuad1: skfem.ElementQuad1,
-              skfem.MeshTet1: skfem.ElementTetP1, skfem.MeshHex1: skfem.ElementHex1}
+_SCALAR_P1 = {
+    skfem.MeshTri1: skfem.ElementTriP1,
+    skfem.MeshQuad1: skfem.ElementQuad1,
+    skfem.MeshTet1: skfem.ElementTetP1,
+    skfem.MeshHex1: skfem.ElementHex1,
+}
 
 
 class DiscretisationError(ValueError):
@@ -50,8 +55,10 @@ def element_for(mesh, order: int, formulation: str):
                 raise DiscretisationError(f"element order {order!r}: expected 1 or 2")
             elem, q_plane, q_axi = table[order]
             return elem(), (q_axi if formulation == "axisymmetric" else q_plane)
-    raise DiscretisationError(f"mesh type {type(mesh).__name__}: expected triangles, quadrilaterals "
-                              "(2D) or tetrahedra, hexahedra (3D) of first order")
+    raise DiscretisationError(
+        f"mesh type {type(mesh).__name__}: expected triangles, quadrilaterals "
+        "(2D) or tetrahedra, hexahedra (3D) of first order"
+    )
 
 
 @dataclass
@@ -63,15 +70,17 @@ class Discretisation:
 
     def __post_init__(self):
         if self.formulation not in FORMULATIONS:
-            raise DiscretisationError(f"formulation {self.formulation!r}: expected one of "
-                                      f"{', '.join(FORMULATIONS)}")
+            raise DiscretisationError(f"formulation {self.formulation!r}: expected one of {', '.join(FORMULATIONS)}")
         dim = self.mesh.dim()
         if (dim == 3) != (self.formulation == "3d"):
-            raise DiscretisationError(f"formulation {self.formulation!r} needs a "
-                                      f"{'3D' if self.formulation == '3d' else '2D'} mesh, got {dim}D")
+            raise DiscretisationError(
+                f"formulation {self.formulation!r} needs a "
+                f"{'3D' if self.formulation == '3d' else '2D'} mesh, got {dim}D"
+            )
         if self.formulation == "axisymmetric" and self.mesh.p[0].min() < -1e-12 * np.ptp(self.mesh.p[0]):
-            raise DiscretisationError("axisymmetric mesh has points with r = x < 0: the radius is the "
-                                      "first coordinate and must be >= 0")
+            raise DiscretisationError(
+                "axisymmetric mesh has points with r = x < 0: the radius is the first coordinate and must be >= 0"
+            )
         elem, self.intorder = element_for(self.mesh, self.order, self.formulation)
         self.dim = dim
         self.basis = skfem.Basis(self.mesh, skfem.ElementVector(elem, dim), intorder=self.intorder)
@@ -80,7 +89,7 @@ class Discretisation:
         self.nelems, self.nqp = self.basis.nelems, self.basis.X.shape[1]
         self.ndofs = self.basis.N
         self.element_dofs = np.ascontiguousarray(self.basis.element_dofs.T)  # (ne, nbf)
-        self.x = np.asarray(self.basis.global_coordinates())                    # (dim, ne, nq)
+        self.x = np.asarray(self.basis.global_coordinates())  # (dim, ne, nq)
         self.dx = self.basis.dx * (2.0 * np.pi * self.x[0] if self.formulation == "axisymmetric" else 1.0)
         self.B = self._strain_operator()
 
@@ -98,8 +107,14 @@ class Discretisation:
             phi = self.basis.basis[k][0]
             g, v = phi.grad, np.asarray(phi)
             if self.formulation == "3d":
-                rows = (g[0, 0], g[1, 1], g[2, 2], s * (g[1, 2] + g[2, 1]), s * (g[0, 2] + g[2, 0]),
-                        s * (g[0, 1] + g[1, 0]))
+                rows = (
+                    g[0, 0],
+                    g[1, 1],
+                    g[2, 2],
+                    s * (g[1, 2] + g[2, 1]),
+                    s * (g[0, 2] + g[2, 0]),
+                    s * (g[0, 1] + g[1, 0]),
+                )
             elif self.formulation == "axisymmetric":
                 rows = (g[0, 0], g[1, 1], v[0] / self.x[0], s * (g[0, 1] + g[1, 0]))
             else:
@@ -159,7 +174,7 @@ class Discretisation:
         act = list(self.active)
         c = np.ascontiguousarray(np.moveaxis(tangent[np.ix_(act, act)][:, :, elems], (0, 1), (2, 3)))
         B = self.B[elems]
-        cb = c @ B                                              # (e, q, a, j)
+        cb = c @ B  # (e, q, a, j)
         bw = B * self.dx[elems][:, :, None, None]
         ne, nq, na, nb = B.shape
         return np.transpose(bw.reshape(ne, nq * na, nb), (0, 2, 1)) @ cb.reshape(ne, nq * na, nb)
@@ -193,7 +208,7 @@ class FreeSystem:
         self.maps = []
         keys_all = []
         for start in range(0, disc.nelems, self.chunk):
-            ed = local[disc.element_dofs[start:start + self.chunk]]
+            ed = local[disc.element_dofs[start : start + self.chunk]]
             rows = np.repeat(ed, nb, axis=1).ravel()
             cols = np.tile(ed, (1, nb)).ravel()
             keys = np.where((rows >= 0) & (cols >= 0), rows * self.nfree + cols, -1)
@@ -201,7 +216,7 @@ class FreeSystem:
         self.keys = _unique(np.concatenate(keys_all)) if keys_all else np.zeros(0, dtype=np.int64)
         self.nnz = self.keys.size
         for start in range(0, disc.nelems, self.chunk):
-            ed = local[disc.element_dofs[start:start + self.chunk]]
+            ed = local[disc.element_dofs[start : start + self.chunk]]
             rows = np.repeat(ed, nb, axis=1).ravel()
             cols = np.tile(ed, (1, nb)).ravel()
             valid = (rows >= 0) & (cols >= 0)

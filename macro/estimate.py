@@ -1,5 +1,6 @@
 """How big and how long a macro run is, before it starts (common/plan.py): elements, unknowns, frames and
 an estimated wall time from the measured cost of this machine's solver."""
+
 from __future__ import annotations
 
 from icebond.common.plan import Plan
@@ -17,26 +18,49 @@ def _grid_dofs(nx: int, ny: int, order: int) -> int:
 
 
 def shaft_plan(model, command: str = "icebond macro shaft") -> Plan:
-    elements = model.radial_elements * model.angular_elements if model.axisymmetric_height is None else \
-        model.radial_elements * max(1, int(round(model.radial_elements * model.axisymmetric_height
-                                                     / (model.outer_radius - model.inner_radius) / 2)))
+    elements = (
+        model.radial_elements * model.angular_elements
+        if model.axisymmetric_height is None
+        else model.radial_elements
+        * max(
+            1,
+            int(
+                round(model.radial_elements * model.axisymmetric_height / (model.outer_radius - model.inner_radius) / 2)
+            ),
+        )
+    )
     dofs = _grid_dofs(model.radial_elements, elements // model.radial_elements, model.order)
-    return _plan(command, f"shaft a = {model.inner_radius:g} m, b = {model.outer_radius:g} m, p = {model.pressure:.4g} "
-                 f"Pa for {model.duration:.4g} s", elements, dofs, model.vtk_frames, model.duration)
+    return _plan(
+        command,
+        f"shaft a = {model.inner_radius:g} m, b = {model.outer_radius:g} m, p = {model.pressure:.4g} "
+        f"Pa for {model.duration:.4g} s",
+        elements,
+        dofs,
+        model.vtk_frames,
+        model.duration,
+    )
 
 
 def silo_plan(model, command: str = "icebond macro run") -> Plan:
     elements = model.radial_elements * model.vertical_elements
     dofs = _grid_dofs(model.radial_elements, model.vertical_elements, model.order)
-    return _plan(command, f"silo r = {model.radius:g} m, h = {model.height:g} m for {model.duration:.4g} s",
-                 elements, dofs, model.snapshots if model.vtk else 0, model.duration)
+    return _plan(
+        command,
+        f"silo r = {model.radius:g} m, h = {model.height:g} m for {model.duration:.4g} s",
+        elements,
+        dofs,
+        model.snapshots if model.vtk else 0,
+        model.duration,
+    )
 
 
 def _plan(command, what, elements, dofs, frames, duration) -> Plan:
     steps = STEPS_GUESS if duration > 0 else 1
     plan = Plan(command)
-    plan.add(f"{what}: {elements:,} elements, {dofs:,} unknowns, about {steps} implicit steps "
-             f"(adaptive), {frames} ParaView frames")
+    plan.add(
+        f"{what}: {elements:,} elements, {dofs:,} unknowns, about {steps} implicit steps "
+        f"(adaptive), {frames} ParaView frames"
+    )
     plan.seconds = SECONDS_PER_DOF_STEP * dofs * steps
     plan.limit("elements", elements, LIMITS["elements"])
     plan.limit("ParaView frames", frames, LIMITS["frames"])

@@ -37,6 +37,7 @@ method returns.  If a freshly built hierarchy does not
 reach the tolerance within ``max_iterations``, :class:`LinearSolverError` says so (it is not retried
 with a shorter time step: that would not change a preconditioner that does not work).
 """
+
 from __future__ import annotations
 
 import math
@@ -69,6 +70,7 @@ class LinearSolverOptions:
     method: "auto" (direct up to ``iterative_above`` free DOFs, iterative above), "direct" or
     "iterative"; iterative_above: the threshold for "auto" (default: 20,000 in 3D, 1,000,000 in 2D);
     max_iterations: Krylov iterations allowed per linear solve with a fresh AMG hierarchy."""
+
     method: str = "auto"
     iterative_above: int | None = None
     max_iterations: int = 500
@@ -76,8 +78,9 @@ class LinearSolverOptions:
     def __post_init__(self):
         if self.method not in METHODS:
             raise ValueError(f"method {self.method!r}: expected one of {', '.join(METHODS)}")
-        if self.iterative_above is not None and not (isinstance(self.iterative_above, (int, np.integer))
-                                                     and self.iterative_above >= 0):
+        if self.iterative_above is not None and not (
+            isinstance(self.iterative_above, (int, np.integer)) and self.iterative_above >= 0
+        ):
             raise ValueError(f"iterative_above {self.iterative_above!r}: expected a number of DOFs >= 0")
         if not (isinstance(self.max_iterations, (int, np.integer)) and self.max_iterations >= 1):
             raise ValueError(f"max_iterations {self.max_iterations!r}: expected an integer >= 1")
@@ -85,8 +88,7 @@ class LinearSolverOptions:
     def resolve(self, nfree: int, dim: int) -> str:
         if self.method != "auto":
             return self.method
-        limit = self.iterative_above if self.iterative_above is not None else AUTO_ITERATIVE_ABOVE[
-            3 if dim >= 3 else 2]
+        limit = self.iterative_above if self.iterative_above is not None else AUTO_ITERATIVE_ABOVE[3 if dim >= 3 else 2]
         return "iterative" if nfree > limit else "direct"
 
 
@@ -111,15 +113,22 @@ class LinearSolver:
     are unknowns of the system; ``blocksize`` is the number of DOFs per node in that full numbering.
     Without them the AMG works on the free system with its default (constant) near-null space."""
 
-    def __init__(self, symmetric: bool = True, rtol: float = 1e-6, max_krylov: int = 25,
-                 options=None, dim: int = 3,
-                 near_nullspace: np.ndarray | Callable[[], np.ndarray] | None = None,
-                 free: np.ndarray | None = None, blocksize: int = 1):
+    def __init__(
+        self,
+        symmetric: bool = True,
+        rtol: float = 1e-6,
+        max_krylov: int = 25,
+        options=None,
+        dim: int = 3,
+        near_nullspace: np.ndarray | Callable[[], np.ndarray] | None = None,
+        free: np.ndarray | None = None,
+        blocksize: int = 1,
+    ):
         self.symmetric, self.rtol, self.max_krylov = symmetric, rtol, max_krylov
         self.options = as_options(options)
         self.dim = dim
         self.near_nullspace, self.free, self.blocksize = near_nullspace, free, blocksize
-        self._amg_space = None    # what _setup needs of free and the near-null space, see _amg_inputs
+        self._amg_space = None  # what _setup needs of free and the near-null space, see _amg_inputs
         self.method = None if self.options.method == "auto" else self.options.method
         self.lu = None
         self.factorisations = 0
@@ -127,8 +136,8 @@ class LinearSolver:
         self.amg_setups = 0
         self.amg_levels, self.amg_complexity = 0, 0.0
         self.solves = 0
-        self._amg = None          # (preconditioner LinearOperator, use CG?)
-        self._per_decade = None   # Krylov iterations per decade of residual reduction, fresh hierarchy
+        self._amg = None  # (preconditioner LinearOperator, use CG?)
+        self._per_decade = None  # Krylov iterations per decade of residual reduction, fresh hierarchy
 
     @property
     def near_nullspace(self) -> np.ndarray | None:
@@ -183,19 +192,28 @@ class LinearSolver:
                 count[0] += 1
 
             if self.symmetric:
-                x, info = sla.cg(A, b, rtol=self.rtol, atol=0.0, maxiter=self.max_krylov, M=M,
-                                 callback=cb)
+                x, info = sla.cg(A, b, rtol=self.rtol, atol=0.0, maxiter=self.max_krylov, M=M, callback=cb)
             else:
-                x, info = sla.gmres(A, b, rtol=self.rtol, atol=0.0, restart=self.max_krylov,
-                                    maxiter=1, M=M, callback=cb, callback_type="pr_norm")
+                x, info = sla.gmres(
+                    A,
+                    b,
+                    rtol=self.rtol,
+                    atol=0.0,
+                    restart=self.max_krylov,
+                    maxiter=1,
+                    M=M,
+                    callback=cb,
+                    callback_type="pr_norm",
+                )
             self.krylov_iterations += count[0]
             if info == 0 and np.all(np.isfinite(x)):
                 return x
         self._factorise(A)
         x = self.lu.solve(b)
         if not np.all(np.isfinite(x)):
-            raise np.linalg.LinAlgError("the tangent matrix is singular (are rigid-body motions "
-                                        "constrained by the displacement conditions?)")
+            raise np.linalg.LinAlgError(
+                "the tangent matrix is singular (are rigid-body motions constrained by the displacement conditions?)"
+            )
         return x
 
     # -- iterative -----------------------------------------------------------------------------------
@@ -217,13 +235,18 @@ class LinearSolver:
             free = self.free
             coo = A.tocoo()
             d = float(np.abs(A.diagonal()).mean()) or 1.0
-            Af = sp.csr_matrix((np.concatenate([coo.data, np.full(constrained.size, d)]),
-                                (np.concatenate([free[coo.row], constrained]),
-                                 np.concatenate([free[coo.col], constrained]))), shape=(N, N))
+            Af = sp.csr_matrix(
+                (
+                    np.concatenate([coo.data, np.full(constrained.size, d)]),
+                    (np.concatenate([free[coo.row], constrained]), np.concatenate([free[coo.col], constrained])),
+                ),
+                shape=(N, N),
+            )
             bs = self.blocksize if N % self.blocksize == 0 else 1
             mat = Af.tobsr(blocksize=(bs, bs)) if bs > 1 else Af
-            ml = pyamg.smoothed_aggregation_solver(mat, B=B, symmetry="symmetric" if use_cg else
-                                                   "nonsymmetric", smooth="energy")
+            ml = pyamg.smoothed_aggregation_solver(
+                mat, B=B, symmetry="symmetric" if use_cg else "nonsymmetric", smooth="energy"
+            )
             cycle = _v_cycle(ml)
             work = np.zeros(N)
 
@@ -232,9 +255,9 @@ class LinearSolver:
                 work[free] = v
                 return cycle(work)[free]
         else:
-            ml = pyamg.smoothed_aggregation_solver(A.tocsr(), B=B,
-                                                   symmetry="symmetric" if use_cg else "nonsymmetric",
-                                                   smooth="energy")
+            ml = pyamg.smoothed_aggregation_solver(
+                A.tocsr(), B=B, symmetry="symmetric" if use_cg else "nonsymmetric", smooth="energy"
+            )
             apply = _v_cycle(ml)
         self._amg = (sla.LinearOperator((n, n), matvec=apply, dtype=float), use_cg)
         self.amg_levels = len(ml.levels)
@@ -269,8 +292,9 @@ class LinearSolver:
                 space = (None, B)
             else:
                 # without free, nothing says which n of the near-null space's rows are the unknowns
-                raise ValueError(f"a near-null space on {B.shape[0]} DOFs for a system of {n} unknowns "
-                                 "needs the free DOFs")
+                raise ValueError(
+                    f"a near-null space on {B.shape[0]} DOFs for a system of {n} unknowns needs the free DOFs"
+                )
             self._amg_space = space
         return self._amg_space
 
@@ -291,9 +315,18 @@ class LinearSolver:
                     count[0] += 1
 
                 restart = min(50, cap - its)
-                x, _ = sla.gmres(A, b, x0=x, rtol=tol_abs / vector_norm(b), atol=0.0, restart=restart,
-                                 maxiter=math.ceil((cap - its) / restart), M=M, callback=cb,
-                                 callback_type="pr_norm")
+                x, _ = sla.gmres(
+                    A,
+                    b,
+                    x0=x,
+                    rtol=tol_abs / vector_norm(b),
+                    atol=0.0,
+                    restart=restart,
+                    maxiter=math.ceil((cap - its) / restart),
+                    M=M,
+                    callback=cb,
+                    callback_type="pr_norm",
+                )
                 n_it = count[0]
             # the Krylov methods test a recursively updated (GMRES: preconditioned) residual; the true
             # one decides, and a round without iterations (that residual already small) would not
@@ -320,7 +353,7 @@ class LinearSolver:
             if r <= tol_abs:
                 rate = its / max(math.log10(r0 / max(r, 1e-300)), 1e-3)
                 if self._per_decade is not None and rate > REBUILD_SLOWDOWN * self._per_decade:
-                    self._amg = None   # worked, but slowly: rebuild before the next solve
+                    self._amg = None  # worked, but slowly: rebuild before the next solve
                 return x
             if not np.all(np.isfinite(x)):
                 x = np.zeros_like(b)
@@ -334,8 +367,9 @@ class LinearSolver:
                 f"the iterative linear solver ({kind} with smoothed-aggregation AMG) did not converge: "
                 f"relative residual {r / bnorm:.2e} after {its} iterations, needed {eta:.2e} "
                 f"(max_iterations = {self.options.max_iterations}); raise linear_solver.max_iterations "
-                "or use the direct solver (method = \"direct\")")
-        if its >= 5:   # the rate of very short solves says little about the preconditioner
+                'or use the direct solver (method = "direct")'
+            )
+        if its >= 5:  # the rate of very short solves says little about the preconditioner
             self._per_decade = its / max(math.log10(r0 / max(r, 1e-300)), 1e-3)
         return x
 
@@ -367,7 +401,7 @@ def _pcg(A, b, x, M, tol_abs, maxiter):
     for k in range(1, maxiter + 1):
         q = A @ p
         pq = _dot(p, q)
-        if not pq > 0.0:        # breakdown: the matrix (or preconditioner) is not positive definite
+        if not pq > 0.0:  # breakdown: the matrix (or preconditioner) is not positive definite
             return x, k
         alpha = rz / pq
         x += alpha * p

@@ -5,6 +5,7 @@ cell or facet basis) and scaled in time: f_ext(t) = Σ a_i(t) F_i.  Pressure act
 normal (small strain) and may vary linearly in space, p(x) = value + gradient · x, which is how earth
 pressure grows with depth.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -23,13 +24,13 @@ class LoadError(ValueError):
 @dataclass(frozen=True)
 class Amplitude:
     """Piecewise-linear factor a(t) through the points (t_k, a_k); constant outside; default 1."""
+
     points: tuple = ((0.0, 1.0),)
 
     def __post_init__(self):
         pts = np.asarray(self.points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1 or np.any(np.diff(pts[:, 0]) <= 0):
-            raise LoadError(f"amplitude {self.points!r}: expected [[t0, a0], [t1, a1], ...] with "
-                            "increasing times")
+            raise LoadError(f"amplitude {self.points!r}: expected [[t0, a0], [t1, a1], ...] with increasing times")
 
     def __call__(self, t: float) -> float:
         pts = np.asarray(self.points, dtype=float)
@@ -46,6 +47,7 @@ CONSTANT = Amplitude()
 @dataclass(frozen=True)
 class Dirichlet:
     """u_c = value · a(t) on a boundary for each listed component (names x, y, z; r = x)."""
+
     boundary: str
     components: tuple = ("x", "y")
     value: float = 0.0
@@ -55,6 +57,7 @@ class Dirichlet:
 @dataclass(frozen=True)
 class Pressure:
     """Normal pressure p(x) a(t) on a boundary (positive pushes on the body, compression)."""
+
     boundary: str
     value: float
     gradient: tuple | None = None
@@ -64,6 +67,7 @@ class Pressure:
 @dataclass(frozen=True)
 class Gravity:
     """Body force ρ g a(t)."""
+
     density: float
     acceleration: tuple = (0.0, -9.81)
     amplitude: Amplitude = CONSTANT
@@ -129,6 +133,7 @@ def gravity_vector(disc, load: Gravity) -> np.ndarray:
 @dataclass
 class LoadSet:
     """The assembled loads of a model: fixed DOFs and their values, and f_ext(t)."""
+
     disc: object
     dirichlet: list = field(default_factory=list)
     loads: list = field(default_factory=list)
@@ -165,6 +170,5 @@ class LoadSet:
         return f
 
     def breakpoints(self) -> np.ndarray:
-        pts = [bc.amplitude.breakpoints for bc in self.dirichlet] + \
-              [ld.amplitude.breakpoints for ld in self.loads]
+        pts = [bc.amplitude.breakpoints for bc in self.dirichlet] + [ld.amplitude.breakpoints for ld in self.loads]
         return np.unique(np.concatenate(pts)) if pts else np.zeros(0)

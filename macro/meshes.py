@@ -9,6 +9,7 @@ Generated meshes name their boundaries so that models refer to them by name:
 
 Files (Gmsh .msh and anything meshio reads) keep their physical groups as boundary names.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -37,9 +38,14 @@ def rectangle(x0, x1, y0, y1, nx, ny, grading_x=1.0, quads=False):
     cls = skfem.MeshQuad if quads else skfem.MeshTri
     m = cls.init_tensor(xs, ys)
     tol = 1e-9 * max(x1 - x0, y1 - y0)
-    return m.with_boundaries({
-        "left": lambda x: np.abs(x[0] - x0) < tol, "right": lambda x: np.abs(x[0] - x1) < tol,
-        "bottom": lambda x: np.abs(x[1] - y0) < tol, "top": lambda x: np.abs(x[1] - y1) < tol})
+    return m.with_boundaries(
+        {
+            "left": lambda x: np.abs(x[0] - x0) < tol,
+            "right": lambda x: np.abs(x[0] - x1) < tol,
+            "bottom": lambda x: np.abs(x[1] - y0) < tol,
+            "top": lambda x: np.abs(x[1] - y1) < tol,
+        }
+    )
 
 
 def quarter_annulus(a, b, nr, ntheta, grading=1.0):
@@ -56,9 +62,14 @@ def quarter_annulus(a, b, nr, ntheta, grading=1.0):
     # facet midpoints of the curved faces lie on chords, inside the circle: select by half a layer
     t_in, t_out = 0.5 * (rs[1] - rs[0]), 0.5 * (rs[-1] - rs[-2])
     rad = lambda x: np.sqrt(x[0] ** 2 + x[1] ** 2)  # noqa: E731
-    return m.with_boundaries({
-        "inner": lambda x: rad(x) < a + t_in, "outer": lambda x: rad(x) > b - t_out,
-        "x_axis": lambda x: np.abs(x[1]) < tol, "y_axis": lambda x: np.abs(x[0]) < tol})
+    return m.with_boundaries(
+        {
+            "inner": lambda x: rad(x) < a + t_in,
+            "outer": lambda x: rad(x) > b - t_out,
+            "x_axis": lambda x: np.abs(x[1]) < tol,
+            "y_axis": lambda x: np.abs(x[0]) < tol,
+        }
+    )
 
 
 def box(lengths, n, origin=(0.0, 0.0, 0.0)):
@@ -75,18 +86,25 @@ def box(lengths, n, origin=(0.0, 0.0, 0.0)):
 
 def annular_sector_3d(a, b, height, nr, ntheta, nz, grading=1.0):
     """Quarter thick cylinder, tetrahedra (6 per hexahedron of the (r, θ, z) grid)."""
-    m = skfem.MeshTet.init_tensor(_graded(a, b, nr, grading), np.linspace(0, np.pi / 2, ntheta + 1),
-                                  np.linspace(0, height, nz + 1))
+    m = skfem.MeshTet.init_tensor(
+        _graded(a, b, nr, grading), np.linspace(0, np.pi / 2, ntheta + 1), np.linspace(0, height, nz + 1)
+    )
     r, th, z = m.p
     m = skfem.MeshTet(np.vstack([r * np.cos(th), r * np.sin(th), z]), m.t)
     tol = 1e-9 * max(b, height)
     rs = _graded(a, b, nr, grading)
     t_in, t_out = 0.5 * (rs[1] - rs[0]), 0.5 * (rs[-1] - rs[-2])
     rad = lambda x: np.sqrt(x[0] ** 2 + x[1] ** 2)  # noqa: E731
-    return m.with_boundaries({
-        "inner": lambda x: rad(x) < a + t_in, "outer": lambda x: rad(x) > b - t_out,
-        "x_axis": lambda x: np.abs(x[1]) < tol, "y_axis": lambda x: np.abs(x[0]) < tol,
-        "bottom": lambda x: np.abs(x[2]) < tol, "top": lambda x: np.abs(x[2] - height) < tol})
+    return m.with_boundaries(
+        {
+            "inner": lambda x: rad(x) < a + t_in,
+            "outer": lambda x: rad(x) > b - t_out,
+            "x_axis": lambda x: np.abs(x[1]) < tol,
+            "y_axis": lambda x: np.abs(x[0]) < tol,
+            "bottom": lambda x: np.abs(x[2]) < tol,
+            "top": lambda x: np.abs(x[2] - height) < tol,
+        }
+    )
 
 
 def load_mesh(path):

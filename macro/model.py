@@ -34,19 +34,20 @@
 Every key is checked against the dataclass it fills; a wrong one stops with one line naming the key, its
 value and what was expected (``ModelError``).
 """
-from __future__ import annotations
 
-from icebond.common.schema import is_number as _is_number
+from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
+import tomllib
+
+from icebond.common.atomic import write_json
+from icebond.common.schema import is_number as _is_number
 
 from . import meshes, thermal
-from icebond.common.atomic import write_json
 from .discretisation import Discretisation, DiscretisationError
 from .laws import law_from_card
 from .linsolve import LinearSolverOptions
@@ -89,8 +90,11 @@ def _fill(cls, table, where: str, src: str, extra=()):
         elif typ.startswith("bool") and not isinstance(value, bool):
             raise ModelError(f"{src}: {where}.{key} = {value!r}: expected true or false")
         kwargs[key] = value
-    missing = [n for n, f in fields.items() if n not in kwargs and f.default is dataclasses.MISSING
-               and f.default_factory is dataclasses.MISSING]
+    missing = [
+        n
+        for n, f in fields.items()
+        if n not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
     if missing:
         raise ModelError(f"{src}: key {where}.{missing[0]} is missing")
     try:
@@ -128,8 +132,10 @@ def parse_model(data: dict, src: str = "model", base: Path = Path(".")):
         if given:
             if len(given) != 3:
                 missing = [k for k in depth_keys if k not in table][0]
-                raise ModelError(f"{src}: key shaft.{missing} is missing (earth pressure p = K γ z needs "
-                                 "depth, unit_weight and lateral_ratio)")
+                raise ModelError(
+                    f"{src}: key shaft.{missing} is missing (earth pressure p = K γ z needs "
+                    "depth, unit_weight and lateral_ratio)"
+                )
             for k in depth_keys:
                 if not _is_number(table[k]) or table[k] < 0:
                     raise ModelError(f"{src}: shaft.{k} = {table[k]!r}: expected a number >= 0")
@@ -151,7 +157,7 @@ class CustomModel:
     controls: Controls
     frames: int = 8
     linear_solver: LinearSolverOptions = dataclasses.field(default_factory=LinearSolverOptions)
-    temperature: object = None        # K, or thermal.SteadyConduction
+    temperature: object = None  # K, or thermal.SteadyConduction
 
 
 def _amplitude(spec, where, src):
@@ -182,8 +188,20 @@ def _keys(item, where, src, allowed, required):
 
 
 def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
-    allowed = ("formulation", "order", "duration", "mesh", "dirichlet", "pressure", "gravity", "wall",
-               "time", "frames", "linear_solver", "temperature")
+    allowed = (
+        "formulation",
+        "order",
+        "duration",
+        "mesh",
+        "dirichlet",
+        "pressure",
+        "gravity",
+        "wall",
+        "time",
+        "frames",
+        "linear_solver",
+        "temperature",
+    )
     _keys(t, "custom", src, allowed, ("formulation", "duration", "mesh"))
     if not _is_number(t["duration"]) or t["duration"] < 0:
         raise ModelError(f"{src}: custom.duration = {t['duration']!r}: expected a time >= 0 in s")
@@ -201,16 +219,24 @@ def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
                 _keys(args, "custom.mesh", src, ("x", "y", "n", "grading"), ("x", "y", "n"))
                 mesh = meshes.rectangle(*args["x"], *args["y"], *args["n"], grading_x=args.get("grading", 1.0))
             elif gen == "quarter_annulus":
-                _keys(args, "custom.mesh", src, ("inner_radius", "outer_radius", "n", "grading"),
-                      ("inner_radius", "outer_radius", "n"))
-                mesh = meshes.quarter_annulus(args["inner_radius"], args["outer_radius"], *args["n"],
-                                              args.get("grading", 1.0))
+                _keys(
+                    args,
+                    "custom.mesh",
+                    src,
+                    ("inner_radius", "outer_radius", "n", "grading"),
+                    ("inner_radius", "outer_radius", "n"),
+                )
+                mesh = meshes.quarter_annulus(
+                    args["inner_radius"], args["outer_radius"], *args["n"], args.get("grading", 1.0)
+                )
             elif gen == "box":
                 _keys(args, "custom.mesh", src, ("lengths", "n"), ("lengths", "n"))
                 mesh = meshes.box(args["lengths"], args["n"])
             else:
-                raise ModelError(f"{src}: custom.mesh.generator = {gen!r}: expected rectangle, "
-                                 "quarter_annulus or box (or give mesh.file)")
+                raise ModelError(
+                    f"{src}: custom.mesh.generator = {gen!r}: expected rectangle, "
+                    "quarter_annulus or box (or give mesh.file)"
+                )
     except meshes.MeshError as exc:
         raise ModelError(f"{src}: custom.mesh: {exc}") from None
     except TypeError as exc:
@@ -219,15 +245,26 @@ def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
     for i, d in enumerate(_items(t, "dirichlet", src)):
         w = f"custom.dirichlet[{i}]"
         _keys(d, w, src, ("boundary", "components", "value", "amplitude"), ("boundary", "components"))
-        dirichlet.append(Dirichlet(d["boundary"], tuple(d["components"]), float(d.get("value", 0.0)),
-                                   _amplitude(d.get("amplitude"), w, src)))
+        dirichlet.append(
+            Dirichlet(
+                d["boundary"],
+                tuple(d["components"]),
+                float(d.get("value", 0.0)),
+                _amplitude(d.get("amplitude"), w, src),
+            )
+        )
     loads = []
     for i, p in enumerate(_items(t, "pressure", src)):
         w = f"custom.pressure[{i}]"
         _keys(p, w, src, ("boundary", "value", "gradient", "amplitude"), ("boundary", "value"))
-        loads.append(Pressure(p["boundary"], float(p["value"]),
-                              tuple(p["gradient"]) if "gradient" in p else None,
-                              _amplitude(p.get("amplitude"), w, src)))
+        loads.append(
+            Pressure(
+                p["boundary"],
+                float(p["value"]),
+                tuple(p["gradient"]) if "gradient" in p else None,
+                _amplitude(p.get("amplitude"), w, src),
+            )
+        )
     if "gravity" in t:
         g = t["gravity"]
         _keys(g, "custom.gravity", src, ("density", "acceleration", "amplitude"), ("density",))
@@ -242,16 +279,28 @@ def _parse_custom(t: dict, src: str, base: Path) -> CustomModel:
     time["duration"] = float(t["duration"])
     controls = _fill(Controls, time, "custom.time", src)
     linear = _fill(LinearSolverOptions, t.get("linear_solver", {}), "custom.linear_solver", src)
-    return CustomModel(t["formulation"], int(t.get("order", 2)), mesh, dirichlet, loads, walls, controls,
-                       int(t.get("frames", 8)), linear, _temperature(t.get("temperature"), src))
+    return CustomModel(
+        t["formulation"],
+        int(t.get("order", 2)),
+        mesh,
+        dirichlet,
+        loads,
+        walls,
+        controls,
+        int(t.get("frames", 8)),
+        linear,
+        _temperature(t.get("temperature"), src),
+    )
 
 
 def _temperature(spec, src):
     """custom.temperature: a number (K, uniform) or a table boundary -> K (steady conduction)."""
     if spec is None:
         return None
-    expected = ("an absolute temperature > 0 in K, or a table of boundary temperatures such as "
-                "{ left = 248.15, right = 273.15 } (steady conduction)")
+    expected = (
+        "an absolute temperature > 0 in K, or a table of boundary temperatures such as "
+        "{ left = 248.15, right = 273.15 } (steady conduction)"
+    )
     if _is_number(spec):
         if not (math.isfinite(spec) and spec > 0):
             raise ModelError(f"{src}: custom.temperature = {spec!r}: expected {expected}")
@@ -260,36 +309,52 @@ def _temperature(spec, src):
         raise ModelError(f"{src}: custom.temperature = {spec!r}: expected {expected}")
     for name, value in spec.items():
         if not _is_number(value) or not (math.isfinite(value) and value > 0):
-            raise ModelError(f"{src}: custom.temperature.{name} = {value!r}: expected an absolute temperature "
-                             "> 0 in K")
+            raise ModelError(f"{src}: custom.temperature.{name} = {value!r}: expected an absolute temperature > 0 in K")
     return thermal.SteadyConduction({k: float(v) for k, v in spec.items()})
 
 
-def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation: bool = False,
-               progress: bool = False):
+def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation: bool = False, progress: bool = False):
     disc = Discretisation(model.mesh, model.formulation, model.order)
     loads = LoadSet(disc, model.dirichlet, model.loads)
     walls = [WallInterface(disc, w, card.elastic.youngs_modulus) for w in model.walls]
     temp = thermal.point_temperature(card, disc, model.temperature)
-    problem = Problem(disc, law_from_card(card), loads, walls, strength=card.strength,
-                      linear_solver=model.linear_solver, temperature=temp)
+    problem = Problem(
+        disc,
+        law_from_card(card),
+        loads,
+        walls,
+        strength=card.strength,
+        linear_solver=model.linear_solver,
+        temperature=temp,
+    )
     span = None
-    if isinstance(model.temperature, thermal.SteadyConduction):   # extremes on the boundaries
+    if isinstance(model.temperature, thermal.SteadyConduction):  # extremes on the boundaries
         span = (min(model.temperature.boundaries.values()), max(model.temperature.boundaries.values()))
     elif model.temperature is not None:
         span = (model.temperature, model.temperature)
-    validity = guard(card, model.controls.duration, None, allow_extrapolation, log,
-                     temperature_K=span)  # after the input checks
+    validity = guard(
+        card, model.controls.duration, None, allow_extrapolation, log, temperature_K=span
+    )  # after the input checks
     rows = []
 
     def record(prob, st):
         f = prob.fields(st)
-        rows.append((st.t, float(np.abs(st.u).max()), float(f["von_mises"].max()),
-                     float(f["eq_creep_strain"].max()), st.iterations))
+        rows.append(
+            (
+                st.t,
+                float(np.abs(st.u).max()),
+                float(f["von_mises"].max()),
+                float(f["eq_creep_strain"].max()),
+                st.iterations,
+            )
+        )
 
     c = model.controls
-    frames = tuple(np.geomspace(c.duration * 1e-3, c.duration, model.frames - 1)) \
-        if c.duration > 0 and model.frames > 1 else ()
+    frames = (
+        tuple(np.geomspace(c.duration * 1e-3, c.duration, model.frames - 1))
+        if c.duration > 0 and model.frames > 1
+        else ()
+    )
     outputs = [Output(record), Output(ValidityMonitor(validity, log))]
     if out is not None:
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
@@ -299,8 +364,9 @@ def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation
         header = ["time_s", "max_displacement_m", "max_von_mises_Pa", "max_eq_creep_strain", "newton_iterations"]
         write_csv(Path(out) / "history.csv", header, rows)
         r = np.array(rows)
-        plot_curves(Path(out) / "history.png", [(r[:, 0], r[:, 1] * 1e3, "", "-")], "time (s)",
-                    "max |u| (mm)", "Custom model")
+        plot_curves(
+            Path(out) / "history.png", [(r[:, 0], r[:, 1] * 1e3, "", "-")], "time (s)", "max |u| (mm)", "Custom model"
+        )
     return problem, state
 
 

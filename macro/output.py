@@ -6,6 +6,7 @@ factorised once).  The element average also filters the quadrature-point pressur
 displacement elements show when creep makes the material nearly incompressible (see macro/README.md).
 P2 meshes are written on their linear cells with vertex values.
 """
+
 from __future__ import annotations
 
 import json
@@ -15,9 +16,10 @@ import numpy as np
 import scipy.sparse.linalg as sla
 import skfem
 
-from . import tensor
 from icebond.common.atomic import atomic_path, write_text
 from icebond.common.atomic import write_csv as common_write_csv
+
+from . import tensor
 
 _VTK_CELL = {skfem.MeshTri1: 5, skfem.MeshQuad1: 9, skfem.MeshTet1: 10, skfem.MeshHex1: 12}
 
@@ -33,6 +35,7 @@ class Projector:
 
     def __init__(self, disc):
         from skfem.models.poisson import mass
+
         from .discretisation import _SCALAR_P1
 
         self.disc = disc
@@ -65,7 +68,7 @@ def vertex_displacement(disc, u: np.ndarray) -> np.ndarray:
     """(nvertices, 3) displacement at the mesh vertices (zero-padded to 3 components)."""
     nod = disc.basis.nodal_dofs  # (dim, nvertices)
     out = np.zeros((disc.mesh.nvertices, 3))
-    out[:, :disc.dim] = u[nod].T
+    out[:, : disc.dim] = u[nod].T
     return out
 
 
@@ -97,12 +100,12 @@ class VTKSeries:
         ncell = cells.shape[1]
         vtk_cells = np.hstack([np.full((cells.shape[0], 1), ncell), cells]).ravel()
         pts = np.zeros((mesh.nvertices, 3))
-        pts[:, :disc.dim] = mesh.p.T
+        pts[:, : disc.dim] = mesh.p.T
         grid = pv.UnstructuredGrid(vtk_cells, np.full(cells.shape[0], _VTK_CELL[type(mesh)], np.uint8), pts)
         grid.point_data["displacement"] = vertex_displacement(disc, state.u)
         for key, f in problem.fields(state).items():
             cell = element_average(disc, f)
-            node = self.projector(f)[..., :mesh.nvertices]
+            node = self.projector(f)[..., : mesh.nvertices]
             if f.ndim == 3:  # Mandel tensor field
                 grid.cell_data[key] = _tensor9(cell)
                 grid.point_data[key] = _tensor9(node)
@@ -125,10 +128,11 @@ class VTKSeries:
         self._write_pvd()
 
     def _write_pvd(self):
-        rows = "\n".join(f'    <DataSet timestep="{t:.12g}" group="" part="0" file="{f}"/>'
-                         for t, f in self.entries)
-        xml = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
-               f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+        rows = "\n".join(f'    <DataSet timestep="{t:.12g}" group="" part="0" file="{f}"/>' for t, f in self.entries)
+        xml = (
+            '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">\n'
+            f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n"
+        )
         write_text(self.dir / f"{self.name}.pvd", xml)
 
 

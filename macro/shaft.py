@@ -19,6 +19,7 @@ Temperature (the card needs [temperature]): ``temperature`` K uniform, or ``temp
 wall: they are evaluated with the card at the largest shift factor in the wall (its warmest part,
 which creeps fastest and is weakest for Q > 0), the conservative reading.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,9 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import closed_forms, design, meshes, temperature, thermal
 from icebond.common.atomic import write_json
 from icebond.common.constants import MELTING_POINT
+
+from . import closed_forms, design, meshes, temperature, thermal
 from .discretisation import Discretisation
 from .laws import card_law, law_from_card
 from .loads import Dirichlet, LoadSet, Pressure
@@ -48,24 +50,31 @@ class ShaftModel:
     order: int = 2
     radial_elements: int = 16
     angular_elements: int = 16
-    grading: float = 3.0                   # outer/inner radial element size
+    grading: float = 3.0  # outer/inner radial element size
     creep_increment: float = 2e-4
     dt_initial: float | None = None
-    allowable_convergence: float | None = None   # m; default 1 % of the inner radius
-    design_rate: float | None = None             # 1/s for the strength; default: card rate_0
+    allowable_convergence: float | None = None  # m; default 1 % of the inner radius
+    design_rate: float | None = None  # 1/s for the strength; default: card rate_0
     vtk_frames: int = 8
-    temperature: float | None = None             # K, uniform
-    temperature_inner: float | None = None       # K at r = a, with temperature_outer: conduction
-    temperature_outer: float | None = None       # K at r = b
+    temperature: float | None = None  # K, uniform
+    temperature_inner: float | None = None  # K at r = a, with temperature_outer: conduction
+    temperature_outer: float | None = None  # K at r = b
 
     def __post_init__(self):
-        checks = [("inner_radius", self.inner_radius > 0), ("outer_radius", self.outer_radius > self.inner_radius),
-                  ("pressure", self.pressure >= 0), ("duration", self.duration >= 0)]
+        checks = [
+            ("inner_radius", self.inner_radius > 0),
+            ("outer_radius", self.outer_radius > self.inner_radius),
+            ("pressure", self.pressure >= 0),
+            ("duration", self.duration >= 0),
+        ]
         for name, ok in checks:
             if not ok or not math.isfinite(getattr(self, name)):
-                expected = {"inner_radius": "a radius > 0 in m",
-                            "outer_radius": f"a radius > inner_radius = {self.inner_radius!r} m",
-                            "pressure": "a pressure >= 0 in Pa", "duration": "a time >= 0 in s"}[name]
+                expected = {
+                    "inner_radius": "a radius > 0 in m",
+                    "outer_radius": f"a radius > inner_radius = {self.inner_radius!r} m",
+                    "pressure": "a pressure >= 0 in Pa",
+                    "duration": "a time >= 0 in s",
+                }[name]
                 raise ValueError(f"shaft {name} = {getattr(self, name)!r}: expected {expected}")
         from .solver import duration_problem
 
@@ -78,8 +87,12 @@ class ShaftModel:
                 raise ValueError(f"shaft {name} = {v!r}: expected an integer >= {low}")
         if self.order not in (1, 2):
             raise ValueError(f"shaft order = {self.order!r}: expected 1 or 2")
-        for name, what in (("allowable_convergence", "a convergence > 0 in m"), ("design_rate", "a strain rate > 0 "
-                           "in 1/s"), ("creep_increment", "a strain > 0"), ("dt_initial", "a time step > 0 in s")):
+        for name, what in (
+            ("allowable_convergence", "a convergence > 0 in m"),
+            ("design_rate", "a strain rate > 0 in 1/s"),
+            ("creep_increment", "a strain > 0"),
+            ("dt_initial", "a time step > 0 in s"),
+        ):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f"shaft {name} = {v!r}: expected {what}")
@@ -87,26 +100,31 @@ class ShaftModel:
             # the stress profile is probed along 45 degrees, which must be a line of element edges
             raise ValueError(f"shaft angular_elements = {self.angular_elements!r}: expected an even number >= 2")
         if self.axisymmetric_height is not None and not self.axisymmetric_height > 0:
-            raise ValueError(f"shaft axisymmetric_height = {self.axisymmetric_height!r}: expected a "
-                             "height > 0 in m")
+            raise ValueError(f"shaft axisymmetric_height = {self.axisymmetric_height!r}: expected a height > 0 in m")
         if self.order not in (1, 2):
             raise ValueError(f"shaft order = {self.order!r}: expected 1 or 2")
         faces = (self.temperature_inner, self.temperature_outer)
         if (faces[0] is None) != (faces[1] is None):
             given = "temperature_inner" if faces[0] is not None else "temperature_outer"
             other = "temperature_outer" if faces[0] is not None else "temperature_inner"
-            raise ValueError(f"shaft {given} = {faces[0] if faces[0] is not None else faces[1]!r}: expected "
-                             f"{other} as well (the conduction profile needs both faces)")
+            raise ValueError(
+                f"shaft {given} = {faces[0] if faces[0] is not None else faces[1]!r}: expected "
+                f"{other} as well (the conduction profile needs both faces)"
+            )
         if self.temperature is not None and faces[0] is not None:
-            raise ValueError(f"shaft temperature = {self.temperature!r}: expected either a uniform "
-                             "temperature or temperature_inner/temperature_outer, not both")
+            raise ValueError(
+                f"shaft temperature = {self.temperature!r}: expected either a uniform "
+                "temperature or temperature_inner/temperature_outer, not both"
+            )
         for name in ("temperature", "temperature_inner", "temperature_outer"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise ValueError(f"shaft {name} = {v!r}: expected an absolute temperature > 0 in K")
             if v is not None and v > MELTING_POINT:
-                raise ValueError(f"shaft {name} = {v!r}: expected a frozen wall's temperature, <= {MELTING_POINT} K "
-                                 "(0 C): above it the ground has thawed and the card does not apply")
+                raise ValueError(
+                    f"shaft {name} = {v!r}: expected a frozen wall's temperature, <= {MELTING_POINT} K "
+                    "(0 C): above it the ground has thawed and the card does not apply"
+                )
 
     @property
     def temperature_span(self) -> tuple[float, float] | None:
@@ -123,7 +141,7 @@ class ShaftResult:
     design: dict
     steps: int
     out: Path | None
-    validity: dict | None = None    # macro/validity.py ValidityReport.as_dict()
+    validity: dict | None = None  # macro/validity.py ValidityReport.as_dict()
     temperature: dict | None = None  # r_m, temperature_K along the profile radius (with a temperature)
 
 
@@ -186,8 +204,7 @@ def radial_profile(problem, state, model: ShaftModel, npts: int = 41) -> dict:
     if problem.disc.formulation == "axisymmetric":
         pts = np.vstack([r, np.full_like(r, 0.5 * model.axisymmetric_height)])
         sv, pv = proj.probe(s, pts), proj.probe(p, pts)
-        return {"r_m": r, "sigma_r_Pa": sv[0], "sigma_theta_Pa": sv[2], "sigma_z_Pa": sv[1],
-                "eq_creep_strain": pv}
+        return {"r_m": r, "sigma_r_Pa": sv[0], "sigma_theta_Pa": sv[2], "sigma_z_Pa": sv[1], "eq_creep_strain": pv}
     th = np.pi / 4
     pts = np.vstack([r * np.cos(th), r * np.sin(th)])
     sv, pv = proj.probe(s, pts), proj.probe(p, pts)
@@ -202,12 +219,18 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
     a, b, p, t = model.inner_radius, model.outer_radius, model.pressure, model.duration
     E, nu = card.elastic.youngs_modulus, card.elastic.poisson
     law = card_law(card.law)
-    own = law.norton(card) if law.norton is not None else None    # the card's own dashpot: exact
+    own = law.norton(card) if law.norton is not None else None  # the card's own dashpot: exact
     A, n, alpha = own if own is not None else (0.0, 1.0, 0.0)
     u_allow = model.allowable_convergence or 0.01 * a
-    out = {"inner_radius_m": a, "outer_radius_m": b, "thickness_m": b - a, "pressure_Pa": p,
-           "duration_s": t, "allowable_convergence_m": u_allow,
-           "fem_convergence_m": fem_convergence}
+    out = {
+        "inner_radius_m": a,
+        "outer_radius_m": b,
+        "thickness_m": b - a,
+        "pressure_Pa": p,
+        "duration_s": t,
+        "allowable_convergence_m": u_allow,
+        "fem_convergence_m": fem_convergence,
+    }
     if own is None and law.creeps and p > 0 and t > 0:
         # no closed form for this law (norton-branches, a plug-in): Vyalov's procedure, an equivalent
         # power-hardening law fitted to the card's own creep curves
@@ -216,13 +239,19 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
         out["equivalent_creep_law"] = eq
     out["estimate_convergence_m"] = design.convergence_estimate(a, b, p, E, nu, A, n, t, alpha)
     out["deformation_criterion_thickness_m"] = design.deformation_criterion_thickness(
-        a, p, E, nu, A, n, t, u_allow, alpha)
+        a, p, E, nu, A, n, t, u_allow, alpha
+    )
     if card.strength is not None:
         rate = model.design_rate or card.strength.rate_0
         sigma = float(card.strength.strength(rate))
-        out.update({"design_rate_per_s": rate, "design_strength_Pa": sigma,
-                    "lame_clapeyron_thickness_m": design.lame_clapeyron_thickness(a, p, sigma),
-                    "domke_thickness_m": design.domke_thickness(a, p, sigma)})
+        out.update(
+            {
+                "design_rate_per_s": rate,
+                "design_strength_Pa": sigma,
+                "lame_clapeyron_thickness_m": design.lame_clapeyron_thickness(a, p, sigma),
+                "domke_thickness_m": design.domke_thickness(a, p, sigma),
+            }
+        )
     if own is not None and alpha == 0.0:
         out["steady_convergence_rate_m_per_s"] = closed_forms.norton_tube_convergence_rate(a, b, p, A, n)
     elif own is not None:
@@ -232,7 +261,7 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
         out["stationary_creep_convergence_m"] = u_cr
         out["stationary_convergence_rate_at_end_m_per_s"] = u_cr / ((1 + alpha) * t) if t > 0 else math.inf
     for key in [k for k, v in out.items() if isinstance(v, float) and not math.isfinite(v)]:
-        out[key] = None   # JSON has no infinity: null, and why beside it
+        out[key] = None  # JSON has no infinity: null, and why beside it
         out[f"{key.removesuffix('_m').removesuffix('_m_per_s')}_note"] = _WHY_NONE.get(key, "not defined")
     return out
 
@@ -240,10 +269,10 @@ def design_check(card, model: ShaftModel, fem_convergence: float) -> dict:
 # why a design number is null (infinite: no finite wall does it)
 _WHY_NONE = {
     "deformation_criterion_thickness_m": "no wall up to 50 x the inner radius keeps the convergence within the "
-                                         "allowable one in the duration: the allowable convergence is below what the "
-                                         "pressure causes at any thickness",
+    "allowable one in the duration: the allowable convergence is below what the "
+    "pressure causes at any thickness",
     "lame_clapeyron_thickness_m": "the design strength is at most twice the pressure: no thickness holds it elastically "
-                                  "(Lame-Clapeyron)",
+    "(Lame-Clapeyron)",
     "stationary_convergence_rate_at_end_m_per_s": "the duration is 0",
 }
 
@@ -256,14 +285,21 @@ def lame_inner_von_mises(card, model: ShaftModel) -> float:
     return st * math.sqrt(1.0 - nu + nu * nu)
 
 
-def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: bool = False,
-              progress: bool = False) -> ShaftResult:
+def run_shaft(
+    card, model: ShaftModel, out=None, log=None, allow_extrapolation: bool = False, progress: bool = False
+) -> ShaftResult:
     """Run the shaft wall; outside the card's [validity] it stops before starting unless
     allow_extrapolation (macro/validity.py)."""
-    problem, inner = build(card, model)   # bad inputs first, then the validity
+    problem, inner = build(card, model)  # bad inputs first, then the validity
     temp = problem.temperature
-    validity = guard(card, model.duration, lame_inner_von_mises(card, model), allow_extrapolation, log,
-                     temperature_K=model.temperature_span)
+    validity = guard(
+        card,
+        model.duration,
+        lame_inner_von_mises(card, model),
+        allow_extrapolation,
+        log,
+        temperature_K=model.temperature_span,
+    )
     conv = inner_wall_convergence(problem, inner)
     series = []
 
@@ -272,8 +308,11 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
 
     outputs = [Output(record), Output(ValidityMonitor(validity, log))]
     if out is not None:
-        frames = tuple(np.geomspace(model.duration * 1e-3, model.duration, model.vtk_frames - 1)) \
-            if model.duration > 0 and model.vtk_frames > 1 else ()
+        frames = (
+            tuple(np.geomspace(model.duration * 1e-3, model.duration, model.vtk_frames - 1))
+            if model.duration > 0 and model.vtk_frames > 1
+            else ()
+        )
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
     controls = Controls(model.duration, dt_initial=model.dt_initial, creep_increment=model.creep_increment)
     state = Simulation(problem, controls, outputs, log=log, progress=progress).run()
@@ -290,15 +329,23 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
         lo, hi = model.temperature_span
         check["temperature"] = {
             "field": "uniform" if model.temperature is not None else "steady radial conduction",
-            "inner_K": float(tprofile["temperature_K"][0]), "outer_K": float(tprofile["temperature_K"][-1]),
-            "min_K": lo, "max_K": hi, "reference_K": card.temperature.reference, "law": card.temperature.law,
-            "shift_factor_min": float(min(np.min(temp.shift), *np.atleast_1d(
-                card.temperature.shift_factor(model.temperature_span)))), "shift_factor_max": a_max,
+            "inner_K": float(tprofile["temperature_K"][0]),
+            "outer_K": float(tprofile["temperature_K"][-1]),
+            "min_K": lo,
+            "max_K": hi,
+            "reference_K": card.temperature.reference,
+            "law": card.temperature.law,
+            "shift_factor_min": float(
+                min(np.min(temp.shift), *np.atleast_1d(card.temperature.shift_factor(model.temperature_span)))
+            ),
+            "shift_factor_max": a_max,
             "design_formulas_shift_factor": a_max,
             "note": "the design formulas assume a uniform wall: evaluated with every rate of the card x the "
-                    "largest shift factor in the wall (its warmest part)"}
-    model_dict = {k: v for k, v in asdict(model).items()
-                  if not (k.startswith("temperature") and v is None)}   # as before without a temperature
+            "largest shift factor in the wall (its warmest part)",
+        }
+    model_dict = {
+        k: v for k, v in asdict(model).items() if not (k.startswith("temperature") and v is None)
+    }  # as before without a temperature
     if out is not None:
         out = Path(out)
         write_csv(out / "convergence.csv", ["time_s", "convergence_m"], zip(t, c))
@@ -306,14 +353,30 @@ def run_shaft(card, model: ShaftModel, out=None, log=None, allow_extrapolation: 
         write_csv(out / "profile.csv", keys, zip(*(profile[k] for k in keys)))
         write_json(out / "validity.json", validity.as_dict())
         if tprofile is not None:
-            write_csv(out / "temperature.csv", ["r_m", "temperature_K"],
-                      zip(tprofile["r_m"], tprofile["temperature_K"]))
-        write_json(out / "design.json", {"model": model_dict, "design": check,
-                                         "validity": validity.as_dict(), "card": card.to_dict()})
-        plot_curves(out / "convergence.png", [(t / 86400, c * 1e3, "FEM", "-")], "time (days)",
-                    "inner-wall convergence (mm)", "Frozen shaft wall: convergence")
-        plot_curves(out / "profile.png", [(profile["r_m"], profile[k] / 1e6, k.split("_")[1], "-")
-                                         for k in ("sigma_r_Pa", "sigma_theta_Pa", "sigma_z_Pa")],
-                    "r (m)", "stress (MPa)", f"Stresses at t = {model.duration:.3g} s")
-    return ShaftResult(t, c, profile, check, state.step, Path(out) if out is not None else None,
-                       validity.as_dict(), tprofile)
+            write_csv(
+                out / "temperature.csv", ["r_m", "temperature_K"], zip(tprofile["r_m"], tprofile["temperature_K"])
+            )
+        write_json(
+            out / "design.json",
+            {"model": model_dict, "design": check, "validity": validity.as_dict(), "card": card.to_dict()},
+        )
+        plot_curves(
+            out / "convergence.png",
+            [(t / 86400, c * 1e3, "FEM", "-")],
+            "time (days)",
+            "inner-wall convergence (mm)",
+            "Frozen shaft wall: convergence",
+        )
+        plot_curves(
+            out / "profile.png",
+            [
+                (profile["r_m"], profile[k] / 1e6, k.split("_")[1], "-")
+                for k in ("sigma_r_Pa", "sigma_theta_Pa", "sigma_z_Pa")
+            ],
+            "r (m)",
+            "stress (MPa)",
+            f"Stresses at t = {model.duration:.3g} s",
+        )
+    return ShaftResult(
+        t, c, profile, check, state.step, Path(out) if out is not None else None, validity.as_dict(), tprofile
+    )

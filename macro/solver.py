@@ -10,10 +10,10 @@ length then adapts to keep the largest equivalent creep-strain increment near ``
 (steps that exceed it by more than ``reject_factor`` are redone shorter).  When Newton fails the step
 is cut by ``cut_factor`` and retried, with a message saying where and why, until ``dt_min``.
 """
+
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -24,7 +24,7 @@ from .discretisation import FreeSystem
 from .laws import creep_strain, equivalent_creep_strain, init_history
 from .linsolve import LinearSolver, LinearSolverError, vector_norm
 
-FORCE_FLOOR = 1e-6      # of the largest force seen: the residual scale once every force has relaxed away
+FORCE_FLOOR = 1e-6  # of the largest force seen: the residual scale once every force has relaxed away
 
 
 class ConvergenceError(RuntimeError):
@@ -56,14 +56,14 @@ class Controls:
     dt_initial: float | None = None
     dt_min: float | None = None
     dt_max: float | None = None
-    creep_increment: float = 2e-4     # target largest equivalent creep strain increment per step
-    growth: float = 1.5               # largest ratio of consecutive steps
+    creep_increment: float = 2e-4  # target largest equivalent creep strain increment per step
+    growth: float = 1.5  # largest ratio of consecutive steps
     reject_factor: float = 2.0
     cut_factor: float = 0.25
-    tolerance: float = 1e-8           # relative residual
+    tolerance: float = 1e-8  # relative residual
     max_iterations: int = 20
     max_steps: int = 100000
-    fixed_steps: bool = False         # keep dt = dt_initial (benchmarks, convergence studies)
+    fixed_steps: bool = False  # keep dt = dt_initial (benchmarks, convergence studies)
 
     def __post_init__(self):
         bad = duration_problem(self.duration)
@@ -121,15 +121,29 @@ class Problem:
         self.force_scale = 0.0
         # the wall's friction makes the tangent non-symmetric; the laws' tangents are symmetric.  The
         # rigid-body modes are passed uncomputed: only an AMG set-up needs them, a direct solve never
-        self.solver = LinearSolver(symmetric=not self.walls, options=linear_solver, dim=disc.dim,
-                                   near_nullspace=disc.rigid_body_modes, free=self.free,
-                                   blocksize=disc.node_blocksize())
+        self.solver = LinearSolver(
+            symmetric=not self.walls,
+            options=linear_solver,
+            dim=disc.dim,
+            near_nullspace=disc.rigid_body_modes,
+            free=self.free,
+            blocksize=disc.node_blocksize(),
+        )
 
     def initial_state(self) -> State:
         pts = self.disc.point_shape
         z = tensor.zeros(pts)
-        return State(0.0, 0, np.zeros(self.disc.ndofs), init_history(self.law, pts),
-                     [w.init_history() for w in self.walls], z, z.copy(), np.zeros(pts), np.zeros(pts))
+        return State(
+            0.0,
+            0,
+            np.zeros(self.disc.ndofs),
+            init_history(self.law, pts),
+            [w.init_history() for w in self.walls],
+            z,
+            z.copy(),
+            np.zeros(pts),
+            np.zeros(pts),
+        )
 
     # -- one evaluation of the residual at a trial displacement ----------------------------------
     def evaluate(self, u, state: State, dt: float, f_ext: np.ndarray):
@@ -159,8 +173,9 @@ class Problem:
         return self.system.assemble(upd.tangent, extra)
 
     # -- Newton for one step --------------------------------------------------------------------
-    def solve_step(self, state: State, t_new: float, dt: float, controls: Controls,
-                   predictor: np.ndarray | None = None) -> State:
+    def solve_step(
+        self, state: State, t_new: float, dt: float, controls: Controls, predictor: np.ndarray | None = None
+    ) -> State:
         u = state.u.copy() if predictor is None else predictor.copy()
         dofs, vals = self.loads.prescribed(t_new)
         u[dofs] = vals
@@ -181,8 +196,9 @@ class Problem:
                 du_free = self.solver.solve(K, r[free], target=0.1 * controls.tolerance * ref)
             except LinearSolverError as exc:
                 # a preconditioner that does not converge is not helped by a shorter step: stop here
-                raise ConvergenceError(f"at t = {t_new:.6g} s (dt = {dt:.3g} s), Newton iteration "
-                                       f"{it}: {exc}") from None
+                raise ConvergenceError(
+                    f"at t = {t_new:.6g} s (dt = {dt:.3g} s), Newton iteration {it}: {exc}"
+                ) from None
             except (RuntimeError, np.linalg.LinAlgError) as exc:
                 raise _NewtonFailure(f"linear solve failed: {exc}") from None
             # backtracking line search on the residual norm
@@ -198,25 +214,40 @@ class Problem:
                     break
                 alpha *= 0.5
             rnorm, u, (eps, upd, walls, r, ref) = best
-        rate = (tensor.equivalent_strain(eps - state.strain) / dt if dt > 0
-                else np.full(self.disc.point_shape, np.nan))
+        rate = tensor.equivalent_strain(eps - state.strain) / dt if dt > 0 else np.full(self.disc.point_shape, np.nan)
         self.force_scale = max(self.force_scale, ref)
-        return State(t_new, state.step + 1, u, upd.history, [w[2] for w in walls], eps, upd.stress,
-                     upd.creep_increment, rate, dt, it, [w[0] for w in walls])
+        return State(
+            t_new,
+            state.step + 1,
+            u,
+            upd.history,
+            [w[2] for w in walls],
+            eps,
+            upd.stress,
+            upd.creep_increment,
+            rate,
+            dt,
+            it,
+            [w[0] for w in walls],
+        )
 
     # -- derived quadrature fields ---------------------------------------------------------------
     def fields(self, state: State) -> dict:
         pts = self.disc.point_shape
         s = state.stress
-        out = {"stress": s, "von_mises": tensor.von_mises(s), "mean_stress": tensor.mean_stress(s),
-               "creep_strain": creep_strain(state.history, pts),
-               "eq_creep_strain": equivalent_creep_strain(state.history, pts)}
+        out = {
+            "stress": s,
+            "von_mises": tensor.von_mises(s),
+            "mean_stress": tensor.mean_stress(s),
+            "creep_strain": creep_strain(state.history, pts),
+            "eq_creep_strain": equivalent_creep_strain(state.history, pts),
+        }
         if self.strength is not None:
             rate = np.where(np.isfinite(state.strain_rate), state.strain_rate, self.strength.rate_0)
             # the strength law is a power of the rate; a point at rest would have zero strength, so
             # rates are floored at 1e-6 rate_0 (documented in macro/README.md)
             if self.temperature is not None:
-                rate = rate / self.temperature.shift   # σ_f = σ_0 (rate/(a_T rate_0))^k
+                rate = rate / self.temperature.shift  # σ_f = σ_0 (rate/(a_T rate_0))^k
             rate = np.maximum(rate, 1e-6 * self.strength.rate_0)
             out["utilisation"] = out["von_mises"] / self.strength.strength(rate)
         if self.temperature is not None:
@@ -227,6 +258,7 @@ class Problem:
 @dataclass
 class Output:
     """An operation run after steps: ``every`` n-th step, at each time in ``times``, and at the end."""
+
     action: Callable
     every: int = 1
     times: tuple = ()
@@ -235,8 +267,9 @@ class Output:
 class Simulation:
     """Runs the time stepping of a problem and calls its outputs (in order) when triggered."""
 
-    def __init__(self, problem: Problem, controls: Controls, outputs=(), log: Callable | None = None,
-                 progress: bool = False):
+    def __init__(
+        self, problem: Problem, controls: Controls, outputs=(), log: Callable | None = None, progress: bool = False
+    ):
         """progress: a bar in per cent of the duration with an ETA on a terminal (tqdm); without a terminal
         (a log, a pipe) a line through ``log`` at every tenth of the duration. The steps grow as the creep
         slows down, so the ETA errs long."""
@@ -252,13 +285,19 @@ class Simulation:
         return np.unique([p for p in pts if 0 < p < c.duration] + [c.duration])
 
     def run(self) -> State:
-        self._reported = 0   # tenths of the duration reported without a terminal
+        self._reported = 0  # tenths of the duration reported without a terminal
         bar = None
         if self.progress and self.controls.duration > 0:
             from tqdm import tqdm
 
-            bar = tqdm(total=100.0, unit="%", dynamic_ncols=True, mininterval=0.5, disable=None,
-                       bar_format="{l_bar}{bar}| {n:.1f}/100 % of the duration [{elapsed}<{remaining}]")
+            bar = tqdm(
+                total=100.0,
+                unit="%",
+                dynamic_ncols=True,
+                mininterval=0.5,
+                disable=None,
+                bar_format="{l_bar}{bar}| {n:.1f}/100 % of the duration [{elapsed}<{remaining}]",
+            )
         try:
             return self._run(bar)
         finally:
@@ -272,16 +311,20 @@ class Simulation:
         try:
             state = replace(p.solve_step(state, 0.0, 0.0, c), step=0)
         except _NewtonFailure as exc:
-            raise ConvergenceError(f"Newton did not converge for the instantaneous load at t = 0: {exc}. "
-                                   "Check the loads and the displacement conditions") from None
+            raise ConvergenceError(
+                f"Newton did not converge for the instantaneous load at t = 0: {exc}. "
+                "Check the loads and the displacement conditions"
+            ) from None
         self._emit(state, final=c.duration == 0)
         stops = self._stops()
         dt = dt0
         previous_du = None
         while state.t < c.duration * (1 - 1e-12) and c.duration > 0:
             if state.step >= c.max_steps:
-                raise ConvergenceError(f"reached max_steps = {c.max_steps} at t = {state.t:.4g} s of "
-                                       f"{c.duration:.4g} s; raise max_steps or creep_increment")
+                raise ConvergenceError(
+                    f"reached max_steps = {c.max_steps} at t = {state.t:.4g} s of "
+                    f"{c.duration:.4g} s; raise max_steps or creep_increment"
+                )
             nxt = stops[stops > state.t * (1 + 1e-12) + 1e-300][0]
             step_dt = min(dt, dt_max, nxt - state.t)
             if nxt - state.t - step_dt < 1e-3 * step_dt:  # do not leave a sliver before a stop
@@ -296,17 +339,20 @@ class Simulation:
                 self.newton_failures += 1
                 smaller = step_dt * c.cut_factor
                 if smaller < dt_min or c.fixed_steps:
-                    raise ConvergenceError(f"Newton did not converge at t = {t_new:.6g} s with "
-                                           f"dt = {step_dt:.3g} s ({exc}); dt_min = {dt_min:.3g} s "
-                                           "reached") from None
-                self.log(f"Newton did not converge at t = {t_new:.6g} s, dt = {step_dt:.3g} s ({exc}); "
-                         f"retrying with dt = {smaller:.3g} s")
+                    raise ConvergenceError(
+                        f"Newton did not converge at t = {t_new:.6g} s with "
+                        f"dt = {step_dt:.3g} s ({exc}); dt_min = {dt_min:.3g} s "
+                        "reached"
+                    ) from None
+                self.log(
+                    f"Newton did not converge at t = {t_new:.6g} s, dt = {step_dt:.3g} s ({exc}); "
+                    f"retrying with dt = {smaller:.3g} s"
+                )
                 dt = smaller
                 p.solver.reset()
                 continue
             dp = float(new.creep_increment.max(initial=0.0))
-            if (not c.fixed_steps and dp > c.reject_factor * c.creep_increment
-                    and step_dt * 0.2 >= dt_min):
+            if not c.fixed_steps and dp > c.reject_factor * c.creep_increment and step_dt * 0.2 >= dt_min:
                 self.steps_rejected += 1
                 dt = step_dt * max(0.2, 0.8 * c.creep_increment / dp)
                 continue
@@ -315,13 +361,13 @@ class Simulation:
             if not c.fixed_steps:
                 factor = c.growth if dp == 0 else min(c.growth, max(0.5, 0.9 * c.creep_increment / dp))
                 proposal = step_dt * factor
-                truncated = step_dt < dt * (1 - 1e-9)   # shortened to land on a stop
+                truncated = step_dt < dt * (1 - 1e-9)  # shortened to land on a stop
                 dt = min(dt_max, (proposal if proposal < step_dt else dt) if truncated else proposal)
             final = state.t >= c.duration * (1 - 1e-12)
             self._emit(state, final=final)
             if bar is not None:
                 bar.update(min(100.0, 100.0 * state.t / c.duration) - bar.n)
-                if bar.disable and self.progress:   # no terminal (a log, a pipe): a line every tenth
+                if bar.disable and self.progress:  # no terminal (a log, a pipe): a line every tenth
                     tenth = int(10 * state.t / c.duration + 1e-9)
                     if tenth > self._reported:
                         self._reported = tenth
@@ -336,7 +382,11 @@ class Simulation:
 
     def _emit(self, state: State, final: bool):
         for out in self.outputs:
-            hit = final or state.step == 0 or (out.every and state.step % out.every == 0) or any(
-                abs(state.t - t) <= 1e-9 * max(1.0, abs(t)) for t in out.times)
+            hit = (
+                final
+                or state.step == 0
+                or (out.every and state.step % out.every == 0)
+                or any(abs(state.t - t) <= 1e-9 * max(1.0, abs(t)) for t in out.times)
+            )
             if hit:
                 out.action(self.problem, state)

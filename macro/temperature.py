@@ -18,6 +18,7 @@ by exactly 1).
 This module imports no FE code: the card validates with :func:`problems`, the FE side evaluates
 :meth:`TemperatureParams.shift_factor` at its quadrature points.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,12 +33,12 @@ LAWS = ("arrhenius", "table")
 
 @dataclass(frozen=True)
 class TemperatureParams:
-    reference: float                               # K
+    reference: float  # K
     law: str = "arrhenius"
-    activation_energy: float | None = None         # J/mol, law "arrhenius"
+    activation_energy: float | None = None  # J/mol, law "arrhenius"
     temperatures: tuple[float, ...] | None = None  # K, law "table"
-    shift: tuple[float, ...] | None = None         # law "table"
-    range: tuple[float, float] | None = None       # K, validity of the fit
+    shift: tuple[float, ...] | None = None  # law "table"
+    range: tuple[float, float] | None = None  # K, validity of the fit
 
     def shift_factor(self, T):
         """a_T at temperature(s) T (K, scalar or array); a float for a scalar T."""
@@ -84,8 +85,11 @@ def problems(t: TemperatureParams):
         if len(t.temperatures) < 2:
             return "temperature.temperatures", list(t.temperatures), "at least two temperatures"
         if len(t.shift) != len(t.temperatures):
-            return ("temperature.shift", list(t.shift),
-                    f"one shift per temperature ({len(t.temperatures)} temperatures)")
+            return (
+                "temperature.shift",
+                list(t.shift),
+                f"one shift per temperature ({len(t.temperatures)} temperatures)",
+            )
         for i, T in enumerate(t.temperatures):
             if not (math.isfinite(T) and T > 0):
                 return f"temperature.temperatures[{i}]", T, "an absolute temperature > 0 in K"

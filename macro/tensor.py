@@ -9,6 +9,7 @@ written once for all formulations this way.
 In plane strain and axisymmetry the out-of-plane normal component is index 2 (zz resp. θθ) and the
 transverse shears (indices 3, 4) stay zero by symmetry.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -65,8 +66,10 @@ def isotropic_tangent(bulk, shear, shape=()) -> np.ndarray:
     """3K 1⊗1/3 + 2G P as a field (6, 6, *shape); ``bulk``/``shear`` may be arrays of that shape."""
     bulk = np.asarray(bulk, dtype=float)
     shear = np.asarray(shear, dtype=float)
-    return (3.0 * VOLUMETRIC4.reshape(6, 6, *([1] * len(shape))) * bulk
-            + 2.0 * DEVIATORIC4.reshape(6, 6, *([1] * len(shape))) * shear) * np.ones(shape)
+    return (
+        3.0 * VOLUMETRIC4.reshape(6, 6, *([1] * len(shape))) * bulk
+        + 2.0 * DEVIATORIC4.reshape(6, 6, *([1] * len(shape))) * shear
+    ) * np.ones(shape)
 
 
 def contract(c: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -88,5 +91,6 @@ def to_matrix(t: np.ndarray) -> np.ndarray:
 def from_matrix(m: np.ndarray) -> np.ndarray:
     """3×3 matrices (..., 3, 3) -> Mandel vectors (6, ...)."""
     m = np.asarray(m)
-    return np.stack([m[..., 0, 0], m[..., 1, 1], m[..., 2, 2],
-                     SQRT2 * m[..., 1, 2], SQRT2 * m[..., 0, 2], SQRT2 * m[..., 0, 1]])
+    return np.stack(
+        [m[..., 0, 0], m[..., 1, 1], m[..., 2, 2], SQRT2 * m[..., 1, 2], SQRT2 * m[..., 0, 2], SQRT2 * m[..., 0, 1]]
+    )

@@ -13,6 +13,7 @@ A field is given as one of
 factor a_T at every quadrature point); :class:`macro.solver.Problem` then hands the laws the reduced
 time step a_T Δt.  A uniform field stays a number, so the laws take their scalar arithmetic.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from skfem.helpers import dot, grad
 @dataclass(frozen=True)
 class SteadyConduction:
     """Dirichlet temperatures (K) by boundary name, e.g. {"inner": 248.15, "outer": 273.15}."""
+
     boundaries: dict
 
     def __post_init__(self):
@@ -32,15 +34,14 @@ class SteadyConduction:
             raise ValueError("steady conduction: expected a temperature on at least one boundary")
         for name, T in self.boundaries.items():
             if not (np.isfinite(T) and T > 0):
-                raise ValueError(f"temperature on boundary {name!r} = {T!r}: expected an absolute "
-                                 "temperature > 0 in K")
+                raise ValueError(f"temperature on boundary {name!r} = {T!r}: expected an absolute temperature > 0 in K")
 
 
 @dataclass(frozen=True)
 class PointTemperature:
-    kelvin: float | np.ndarray    # a number (uniform) or (nelems, nqp)
-    shift: float | np.ndarray     # a_T at the same points
-    at: object = None             # points (dim, npts) -> K there (the field itself, for the outputs)
+    kelvin: float | np.ndarray  # a number (uniform) or (nelems, nqp)
+    shift: float | np.ndarray  # a_T at the same points
+    at: object = None  # points (dim, npts) -> K there (the field itself, for the outputs)
 
 
 def solve_conduction(disc, spec: SteadyConduction) -> np.ndarray:
@@ -82,8 +83,7 @@ def temperature_at_points(disc, field):
         T = np.asarray(field(disc.x), dtype=float)
         if T.shape != disc.point_shape:
             T = np.broadcast_to(T, disc.point_shape).copy()
-        return T, lambda pts: np.broadcast_to(np.asarray(field(np.asarray(pts)), dtype=float),
-                                              np.shape(pts)[1:]).copy()
+        return T, lambda pts: np.broadcast_to(np.asarray(field(np.asarray(pts)), dtype=float), np.shape(pts)[1:]).copy()
     raise ValueError(f"temperature field {field!r}: expected a number (K), a callable T(x) or SteadyConduction")
 
 
@@ -93,12 +93,15 @@ def point_temperature(card, disc, field) -> PointTemperature | None:
     if field is None:
         return None
     if card.temperature is None:
-        raise ValueError(f"{card.source}: a temperature field is given but the card has no [temperature] "
-                         "table (its rates hold at one unknown temperature): add [temperature] or run "
-                         "without a temperature")
+        raise ValueError(
+            f"{card.source}: a temperature field is given but the card has no [temperature] "
+            "table (its rates hold at one unknown temperature): add [temperature] or run "
+            "without a temperature"
+        )
     T, at = temperature_at_points(disc, field)
     if np.any(~np.isfinite(T) | (T <= 0)):
         bad = np.ravel(T)[np.flatnonzero(~np.isfinite(np.ravel(T)) | (np.ravel(T) <= 0))[0]]
-        raise ValueError(f"temperature field: {float(bad)!r} K at a quadrature point: expected absolute "
-                         "temperatures > 0 in K")
+        raise ValueError(
+            f"temperature field: {float(bad)!r} K at a quadrature point: expected absolute temperatures > 0 in K"
+        )
     return PointTemperature(T, card.temperature.shift_factor(T), at)

@@ -42,6 +42,7 @@ Sign convention: the law's own, tension positive (``uniaxial_response``); every 
 in the load, so ``coupling.law.simulate`` integrates a compression history as it is and only flips the
 lateral strain to "expansion positive".
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -53,10 +54,10 @@ from . import uniaxial_kernels as kernels
 
 @dataclass(frozen=True)
 class UniaxialResponse:
-    time: np.ndarray           # s
-    strain: np.ndarray         # axial strain
-    stress: np.ndarray         # axial stress, Pa (tension positive)
-    creep_strain: np.ndarray   # axial Norton creep strain (norton-branches: ε - Σ E_i s_i / Σ E_i)
+    time: np.ndarray  # s
+    strain: np.ndarray  # axial strain
+    stress: np.ndarray  # axial stress, Pa (tension positive)
+    creep_strain: np.ndarray  # axial Norton creep strain (norton-branches: ε - Σ E_i s_i / Σ E_i)
     lateral_strain: np.ndarray
 
 
@@ -79,8 +80,14 @@ def branch_arrays(card):
     br, el = card.branches, card.elastic
     w = np.asarray(br.weights, dtype=float)
     n, alpha = br.exponents
-    return (el.youngs_modulus * (1.0 - w.sum()), el.youngs_modulus * w, np.asarray(br.rates, dtype=float),
-            np.asarray(n, dtype=float), np.asarray(alpha, dtype=float), float(el.poisson))
+    return (
+        el.youngs_modulus * (1.0 - w.sum()),
+        el.youngs_modulus * w,
+        np.asarray(br.rates, dtype=float),
+        np.asarray(n, dtype=float),
+        np.asarray(alpha, dtype=float),
+        float(el.poisson),
+    )
 
 
 def control_history(caller: str, times, strain, stress, substeps):
@@ -92,8 +99,10 @@ def control_history(caller: str, times, strain, stress, substeps):
         raise ValueError(f"{caller}: give exactly one of strain= or stress=")
     ctrl = np.ascontiguousarray(strain if strain is not None else stress, dtype=float)
     if ctrl.shape != t.shape or not np.all(np.isfinite(ctrl)):
-        raise ValueError(f"{caller}: the {'strain' if strain is not None else 'stress'} history must be "
-                         f"finite and have the shape of times {t.shape}")
+        raise ValueError(
+            f"{caller}: the {'strain' if strain is not None else 'stress'} history must be "
+            f"finite and have the shape of times {t.shape}"
+        )
     if int(substeps) < 1:
         raise ValueError(f"{caller}: substeps must be >= 1")
     return t, ctrl, int(substeps)
@@ -109,7 +118,7 @@ def integrate_branches(card, t, ctrl, stress_control: bool, confined: bool, subs
     return kernels.integrate_branches(t, ctrl, stress_control, bool(confined), *branch_arrays(card), substeps)
 
 
-POINT_LAW_TOL = 1e-12      # Newton on the free strains of a path: relative to the card's modulus x strain
+POINT_LAW_TOL = 1e-12  # Newton on the free strains of a path: relative to the card's modulus x strain
 
 
 def integrate_point_law(card, t, ctrl, stress_control: bool, confined: bool, substeps: int) -> np.ndarray:
@@ -123,9 +132,9 @@ def integrate_point_law(card, t, ctrl, stress_control: bool, confined: bool, sub
     law = law_from_card(card)
     history = init_history(law, (1,))
     modulus = card.elastic.youngs_modulus
-    free = ([0] if stress_control else []) + ([] if confined else [1])   # 0: axial, 1: lateral strain
+    free = ([0] if stress_control else []) + ([] if confined else [1])  # 0: axial, 1: lateral strain
     out = np.zeros((5, t.size))
-    strain = [0.0, 0.0]                 # axial, lateral
+    strain = [0.0, 0.0]  # axial, lateral
     prev_t, prev_c = t[0], 0.0
 
     def at(x):
@@ -133,6 +142,7 @@ def integrate_point_law(card, t, ctrl, stress_control: bool, confined: bool, sub
         eps[0, 0] = x[0]
         eps[1, 0] = eps[2, 0] = x[1]
         return eps
+
     for k in range(t.size):
         n_sub = 1 if k == 0 else substeps
         for j in range(1, n_sub + 1):
@@ -149,13 +159,22 @@ def integrate_point_law(card, t, ctrl, stress_control: bool, confined: bool, sub
                 if np.max(np.abs(res)) <= POINT_LAW_TOL * modulus * size:
                     break
                 # d(σ_a, σ_r)/d(ε_a, ε_r): the lateral strain moves components 1 and 2 together
-                jac = np.array([[upd.tangent[row, 0, 0] if col == 0 else upd.tangent[row, 1, 0] + upd.tangent[row, 2, 0]
-                                 for col in free] for row in free])
+                jac = np.array(
+                    [
+                        [
+                            upd.tangent[row, 0, 0] if col == 0 else upd.tangent[row, 1, 0] + upd.tangent[row, 2, 0]
+                            for col in free
+                        ]
+                        for row in free
+                    ]
+                )
                 for i, d in zip(free, np.linalg.solve(jac, -res)):
                     strain[i] += d
             else:
-                raise RuntimeError(f"integrate_point_law: law {card.law!r}: Newton on the free strains did not "
-                                   f"converge at t = {prev_t + (t[k] - prev_t) * j / n_sub:g} s")
+                raise RuntimeError(
+                    f"integrate_point_law: law {card.law!r}: Newton on the free strains did not "
+                    f"converge at t = {prev_t + (t[k] - prev_t) * j / n_sub:g} s"
+                )
             history = upd.history
         prev_t, prev_c = t[k], ctrl[k]
         cr = history.get("eps_cr")

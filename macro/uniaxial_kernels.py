@@ -24,6 +24,7 @@ Each returns ``out`` with rows (axial strain, axial stress, radial strain, later
 strain) at the samples; norton-branches' creep strain is that of the branch ensemble,
 ε - Σ E_i s_i / Σ E_i.
 """
+
 from __future__ import annotations
 
 import math
@@ -76,7 +77,7 @@ def _creep_increment(y, d, n, alpha, p, h):
     The callers carry H next to p (H += ΔH) rather than recompute it from p with a power every step."""
     if y <= 0.0 or d == 0.0:
         return 0.0, 0.0, 0.0
-    r = d * y ** n
+    r = d * y**n
     if alpha == 0.0:
         return r, n * r / y, r
     if h > 0.0:
@@ -105,9 +106,9 @@ def _solve(a, d, b, n, alpha, p, h):
     if alpha == 0.0:
         dh = yb
     elif p > 0.0:
-        dh = p ** a1 / a1 * math.expm1(a1 * math.log1p(yb / p))
+        dh = p**a1 / a1 * math.expm1(a1 * math.log1p(yb / p))
     else:
-        dh = yb ** a1 / a1
+        dh = yb**a1 / a1
     top = (dh / d) ** (1.0 / n)
     if 0.0 < top < hi:
         hi = top
@@ -151,18 +152,18 @@ def _channel(m0, w, taus, beta, gamma, h, strain_old):
 
 @njit(cache=True)
 def integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, alpha, substeps):
-    out = np.zeros((5, t.size))           # axial strain, axial stress, radial strain, lateral stress, c
+    out = np.zeros((5, t.size))  # axial strain, axial stress, radial strain, lateral stress, c
     hs = np.zeros(gw.size)
     hb = np.zeros(bw.size)
     bs = np.empty(gw.size)
     cs = np.empty(gw.size)
     bb = np.empty(bw.size)
     cb = np.empty(bw.size)
-    es = 0.0      # shear-channel strain (viscoelastic axial deviator) at the end of the last step
-    th = 0.0      # volume strain
-    c = 0.0       # axial creep strain
-    p = 0.0       # accumulated equivalent creep strain (= ∫|ċ| dt on these axial paths)
-    hv = 0.0      # hardening variable H = p^(1+α)/(1+α)
+    es = 0.0  # shear-channel strain (viscoelastic axial deviator) at the end of the last step
+    th = 0.0  # volume strain
+    c = 0.0  # axial creep strain
+    p = 0.0  # accumulated equivalent creep strain (= ∫|ċ| dt on these axial paths)
+    hv = 0.0  # hardening variable H = p^(1+α)/(1+α)
     t_prev = t[0]
     c_prev = 0.0
     eps = 0.0
@@ -174,15 +175,16 @@ def integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, a
             val = c_prev + (ctrl[k] - c_prev) * j / substeps
             _coefficients(dt, gt, bs, cs)
             _coefficients(dt, bt, bb, cb)
-            ks, os_ = _channel(gm, gw, gt, bs, cs, hs, es)      # 2q/3 = ks * e_ve + os_
-            kb, ob = _channel(km, bw, bt, bb, cb, hb, th)       # p = kb * θ + ob
+            ks, os_ = _channel(gm, gw, gt, bs, cs, hs, es)  # 2q/3 = ks * e_ve + os_
+            kb, ob = _channel(km, bw, bt, bb, cb, hb, th)  # p = kb * θ + ob
             d = dt * A
             if not confined:
                 if stress_control:
                     sig = val
                 else:
-                    sig = _solve(2.0 / (3.0 * ks) + 1.0 / (9.0 * kb), d,
-                                 val + os_ / ks + ob / (3.0 * kb) - c, n, alpha, p, hv)
+                    sig = _solve(
+                        2.0 / (3.0 * ks) + 1.0 / (9.0 * kb), d, val + os_ / ks + ob / (3.0 * kb) - c, n, alpha, p, hv
+                    )
                 q = sig
                 c, p, hv = _advance_dashpot(q, d, n, alpha, c, p, hv)
                 e_new = (2.0 * sig / 3.0 - os_) / ks
@@ -193,8 +195,15 @@ def integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, a
             else:
                 if stress_control:
                     sig = val
-                    q = _solve(2.0 / (3.0 * ks) + 4.0 / (9.0 * kb), d,
-                               2.0 * (sig - ob) / (3.0 * kb) - c + os_ / ks, n, alpha, p, hv)
+                    q = _solve(
+                        2.0 / (3.0 * ks) + 4.0 / (9.0 * kb),
+                        d,
+                        2.0 * (sig - ob) / (3.0 * kb) - c + os_ / ks,
+                        n,
+                        alpha,
+                        p,
+                        hv,
+                    )
                     eps = (sig - ob - 2.0 * q / 3.0) / kb
                 else:
                     eps = val
@@ -202,7 +211,7 @@ def integrate(t, ctrl, stress_control, confined, gm, gw, gt, km, bw, bt, A, n, a
                 c, p, hv = _advance_dashpot(q, d, n, alpha, c, p, hv)
                 th_new = eps
                 e_new = 2.0 * eps / 3.0 - c
-                pm = kb * th_new + ob                           # mean stress
+                pm = kb * th_new + ob  # mean stress
                 sa = pm + 2.0 * q / 3.0
                 sl = pm - q / 3.0
             for i in range(gw.size):
@@ -258,8 +267,7 @@ def branch_responses(t, x, rates, n, alpha, substeps):
 def _branches_at(y_old, de, dt, rates, n, alpha, p, h, y_new, dp, slope, dh):
     """Every branch's step for the same (norm-scaled) strain increment de, into y_new, dp, slope, dh."""
     for i in range(rates.size):
-        y_new[i], dp[i], slope[i], dh[i] = _branch_step(y_old[i], de, dt, rates[i], n[i], alpha[i], p[i],
-                                                        h[i])
+        y_new[i], dp[i], slope[i], dh[i] = _branch_step(y_old[i], de, dt, rates[i], n[i], alpha[i], p[i], h[i])
 
 
 @njit(cache=True)
@@ -276,7 +284,7 @@ def _strain_at_stress(val, eps, bound, g, ka, einf, E, y, dt, rates, n, alpha, p
         df = ka * einf
         for i in range(rates.size):
             f += ka / g * E[i] * yn[i]
-            df += ka * E[i] * slope[i]      # dy_i/dε = g slope_i
+            df += ka * E[i] * slope[i]  # dy_i/dε = g slope_i
         if f > 0.0:
             hi = eps_new
         else:
@@ -299,9 +307,9 @@ def integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, alp
     out = np.zeros((5, t.size))
     mm = (1.0 - nu) / ((1.0 + nu) * (1.0 - 2.0 * nu))
     ll = nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-    g = math.sqrt(mm) if confined else 1.0             # branch norm per unit axial strain
-    ka = mm if confined else 1.0                         # axial modulus per unit E
-    kl = ll if confined else 0.0                         # lateral modulus per unit E
+    g = math.sqrt(mm) if confined else 1.0  # branch norm per unit axial strain
+    ka = mm if confined else 1.0  # axial modulus per unit E
+    kl = ll if confined else 0.0  # lateral modulus per unit E
     m = rates.size
     y = np.zeros(m)
     p = np.zeros(m)
@@ -326,12 +334,14 @@ def integrate_branches(t, ctrl, stress_control, confined, einf, E, rates, n, alp
                 # |ε| < 1, widened (x16) while the root is at its edge; the branches are committed at
                 # the last point evaluated (within 1e-15 of the root)
                 bound = 1.0
-                eps_new = _strain_at_stress(val, eps, bound, g, ka, einf, E, y, dt, rates, n, alpha, p, h, yn,
-                                            dpn, slope, dhn)
+                eps_new = _strain_at_stress(
+                    val, eps, bound, g, ka, einf, E, y, dt, rates, n, alpha, p, h, yn, dpn, slope, dhn
+                )
                 while abs(eps_new) >= (1.0 - 1e-12) * bound and bound < 1e300:
                     bound *= 16.0
-                    eps_new = _strain_at_stress(val, eps, bound, g, ka, einf, E, y, dt, rates, n, alpha, p, h,
-                                                yn, dpn, slope, dhn)
+                    eps_new = _strain_at_stress(
+                        val, eps, bound, g, ka, einf, E, y, dt, rates, n, alpha, p, h, yn, dpn, slope, dhn
+                    )
             for i in range(m):
                 y[i] = yn[i]
                 p[i] += dpn[i]

@@ -20,6 +20,7 @@ fitted there says nothing reliable far outside: a 3 m shaft "converged" by 25 m 
 The warnings go into the run's summary (``validity``), the design/report files and the VTK metadata.
 A card without [validity] (written by hand) is run with one warning saying its range is unknown.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,13 +44,18 @@ class ValidityReport:
     max_equivalent_strain: float = 0.0
 
     def as_dict(self) -> dict:
-        return {"card_validity": self.ranges, "extrapolation_allowed": self.extrapolation_allowed,
-                "within_validity": not self.warnings, "warnings": list(self.warnings),
-                "max_von_mises_Pa": self.max_von_mises_Pa, "max_equivalent_strain": self.max_equivalent_strain}
+        return {
+            "card_validity": self.ranges,
+            "extrapolation_allowed": self.extrapolation_allowed,
+            "within_validity": not self.warnings,
+            "warnings": list(self.warnings),
+            "max_von_mises_Pa": self.max_von_mises_Pa,
+            "max_equivalent_strain": self.max_equivalent_strain,
+        }
 
 
 def _upper(ranges: dict | None, key: str) -> float | None:
-    v = (ranges or {}).get(key)   # the card's schema made every range [low, high] of finite floats
+    v = (ranges or {}).get(key)  # the card's schema made every range [low, high] of finite floats
     return None if v is None else v[1]
 
 
@@ -58,12 +64,14 @@ def request_problems(ranges: dict | None, duration: float, stress_Pa: float | No
     out = []
     t_max = _upper(ranges, "time_s")
     if t_max is not None and duration > t_max * (1 + 1e-9):
-        out.append(f"duration {duration:.4g} s exceeds the card's time_s range (up to {t_max:.4g} s, "
-                   f"{duration / t_max:.3g} x)")
+        out.append(
+            f"duration {duration:.4g} s exceeds the card's time_s range (up to {t_max:.4g} s, {duration / t_max:.3g} x)"
+        )
     s_max = _upper(ranges, "stress_Pa")
     if stress_Pa is not None and s_max is not None and stress_Pa > s_max * (1 + 1e-9):
-        out.append(f"initial von Mises stress {stress_Pa:.4g} Pa exceeds the card's stress_Pa range "
-                   f"(up to {s_max:.4g} Pa)")
+        out.append(
+            f"initial von Mises stress {stress_Pa:.4g} Pa exceeds the card's stress_Pa range (up to {s_max:.4g} Pa)"
+        )
     return out
 
 
@@ -81,8 +89,14 @@ def temperature_problems(card, temperature_K) -> list[str]:
     return out
 
 
-def guard(card, duration: float, stress_Pa: float | None = None, allow_extrapolation: bool = False,
-          log=None, temperature_K: tuple[float, float] | None = None) -> ValidityReport:
+def guard(
+    card,
+    duration: float,
+    stress_Pa: float | None = None,
+    allow_extrapolation: bool = False,
+    log=None,
+    temperature_K: tuple[float, float] | None = None,
+) -> ValidityReport:
     """Check a run before it starts; raises ValidityError outside the card's range unless allowed.
     temperature_K: the lowest and highest temperature of the run (None: no temperature field)."""
     ranges = card.extra.get("validity")
@@ -90,14 +104,17 @@ def guard(card, duration: float, stress_Pa: float | None = None, allow_extrapola
     if report.ranges is None:
         report.warnings.append("the card has no [validity] table: the range its law was fitted on is unknown")
     if temperature_K is not None and card.temperature is not None and card.temperature.range is None:
-        report.warnings.append("the card's [temperature] has no range: the temperatures its law was fitted "
-                               "at are unknown")
+        report.warnings.append(
+            "the card's [temperature] has no range: the temperatures its law was fitted at are unknown"
+        )
     problems = request_problems(report.ranges, duration, stress_Pa) + temperature_problems(card, temperature_K)
     if problems and not allow_extrapolation:
-        raise ValidityError(f"{card.source}: outside the card's validity: {'; '.join(problems)}. "
-                            "Keep the run inside the card's ranges (shorter, or at the fitted stresses and "
-                            "temperatures) or fit the card on a wider set, or allow extrapolation "
-                            "(--allow-extrapolation; the results then carry the warning)")
+        raise ValidityError(
+            f"{card.source}: outside the card's validity: {'; '.join(problems)}. "
+            "Keep the run inside the card's ranges (shorter, or at the fitted stresses and "
+            "temperatures) or fit the card on a wider set, or allow extrapolation "
+            "(--allow-extrapolation; the results then carry the warning)"
+        )
     report.warnings += [f"extrapolated: {p}" for p in problems]
     for w in report.warnings:
         if log is not None:
@@ -120,12 +137,16 @@ class ValidityMonitor:
         eq = float(np.max(tensor.equivalent_strain(state.strain), initial=0.0))
         r.max_von_mises_Pa = max(r.max_von_mises_Pa, vm)
         r.max_equivalent_strain = max(r.max_equivalent_strain, eq)
-        for key, value, limit, what in (("stress", vm, self.s_max, "von Mises stress"),
-                                        ("strain", eq, self.e_max, "equivalent strain")):
+        for key, value, limit, what in (
+            ("stress", vm, self.s_max, "von Mises stress"),
+            ("strain", eq, self.e_max, "equivalent strain"),
+        ):
             if limit is not None and key not in self.said and value > limit * (1 + 1e-9) and math.isfinite(value):
                 self.said.add(key)
-                msg = (f"at t = {state.t:.4g} s the {what} reached {value:.4g}, beyond the card's "
-                       f"{'stress_Pa' if key == 'stress' else 'strain'} range (up to {limit:.4g})")
+                msg = (
+                    f"at t = {state.t:.4g} s the {what} reached {value:.4g}, beyond the card's "
+                    f"{'stress_Pa' if key == 'stress' else 'strain'} range (up to {limit:.4g})"
+                )
                 r.warnings.append(msg)
                 if self.log is not None:
                     self.log(f"warning: {msg}")

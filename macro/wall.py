@@ -13,6 +13,7 @@ closure), which is why a model with a wall is solved with a non-symmetric linear
 stiffnesses default to ``penalty`` × E / h (h: the element size along the wall): large enough that the
 penetration is a small fraction of the displacements, small enough to keep the conditioning moderate.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ from .loads import boundary_facets
 class CoulombWall:
     boundary: str
     friction: float
-    normal_stiffness: float | None = None      # Pa/m
+    normal_stiffness: float | None = None  # Pa/m
     tangential_stiffness: float | None = None  # Pa/m
     penalty: float = 100.0
 
@@ -41,9 +42,9 @@ class WallInterface:
         self.disc, self.wall = disc, wall
         facets = boundary_facets(disc.mesh, wall.boundary)
         fb = skfem.FacetBasis(disc.mesh, disc.basis.elem, facets=facets, intorder=disc.intorder + 1)
-        self.dofs = np.ascontiguousarray(fb.element_dofs.T)             # (nf, nb)
+        self.dofs = np.ascontiguousarray(fb.element_dofs.T)  # (nf, nb)
         self.phi = np.stack([np.asarray(fb.basis[k][0]) for k in range(fb.Nbfun)], axis=1)  # (dim, nb, nf, nq)
-        self.n = fb.normals                                                # (dim, nf, nq)
+        self.n = fb.normals  # (dim, nf, nq)
         x = np.asarray(fb.global_coordinates())
         ring = 2.0 * np.pi * x[0] if disc.formulation == "axisymmetric" else 1.0
         self.dA = fb.dx * ring
@@ -54,7 +55,7 @@ class WallInterface:
         self.shape = fb.dx.shape
 
     def init_history(self) -> np.ndarray:
-        return np.zeros((self.disc.dim, *self.shape))   # tangential slip vector s
+        return np.zeros((self.disc.dim, *self.shape))  # tangential slip vector s
 
     def displacement(self, u):
         return np.einsum("dkfq,fk->dfq", self.phi, u[self.dofs])
@@ -68,7 +69,7 @@ class WallInterface:
         tn = -self.kn * np.where(closed, g, 0.0)
         ut = uq - g * n
         t_trial = -self.kt * (ut - slip)
-        t_trial -= np.einsum("dfq,dfq->fq", t_trial, n) * n   # keep it tangential
+        t_trial -= np.einsum("dfq,dfq->fq", t_trial, n) * n  # keep it tangential
         tt_norm = np.sqrt(np.einsum("dfq,dfq->fq", t_trial, t_trial))
         limit = self.wall.friction * (-tn)
         sliding = tt_norm > limit
@@ -79,12 +80,13 @@ class WallInterface:
         eye = np.eye(dim)[:, :, None, None]
         nn = np.einsum("ifq,jfq->ijfq", n, n)
         proj = eye - nn
-        D = -self.kn * closed * nn                                # normal part
+        D = -self.kn * closed * nn  # normal part
         stick_t = -self.kt * proj
         mm = np.einsum("ifq,jfq->ijfq", m, m)
         ratio = limit / np.where(tt_norm > 0, tt_norm, 1.0)
-        slide_t = -self.kt * ratio * (proj - mm) \
-            + self.wall.friction * self.kn * closed * np.einsum("ifq,jfq->ijfq", m, n)
+        slide_t = -self.kt * ratio * (proj - mm) + self.wall.friction * self.kn * closed * np.einsum(
+            "ifq,jfq->ijfq", m, n
+        )
         D = D + np.where(sliding, slide_t, stick_t)
         traction = tn * n + tt
         return traction, D, new_slip

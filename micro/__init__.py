@@ -19,6 +19,7 @@ mpi4py) and ``parallel`` (the slab domain on it); ``jit`` (the numba options eve
 ``cli``.  micro imports neither ``icebond.macro`` nor ``icebond.coupling``; its kernels import no I/O,
 no MPI and no case parsing.
 """
+
 from __future__ import annotations
 
 from pathlib import Path

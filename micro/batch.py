@@ -34,6 +34,7 @@ DIR/creep_MPa/glass_low_75/seed0. A name may not be a folder of another one ("a"
 finished "a" would replace the folder holding "a/b". `run_items` runs a list of BatchItems made in
 Python (e.g. micro/campaign.py) on the same machinery.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -69,8 +70,11 @@ class BatchItem:
         rho = pm.density * ld.density_scaling
         t_r = math.pi * 0.5 * pk.particle_diameter * math.sqrt(rho / g) / (0.1631 * pm.poisson + 0.8766)
         dt = ld.time_step or 0.2 * t_r
-        t_end = min(t for t in (ld.end_time, (ld.end_strain or math.inf) * pk.specimen_height / ld.punch_velocity)
-                    if t is not None)
+        t_end = min(
+            t
+            for t in (ld.end_time, (ld.end_strain or math.inf) * pk.specimen_height / ld.punch_velocity)
+            if t is not None
+        )
         return n * t_end / dt
 
 
@@ -91,8 +95,11 @@ def _safe_name(name, path) -> str:
         return name
     for seg in segments:
         if not _SEGMENT.fullmatch(seg) or seg.startswith("."):
-            _fail(path, f"case name {name!r}: segment {seg!r}: expected '/'-separated segments of letters, "
-                        "digits, '_', '-', '.' (each non-empty, not starting with '.')")
+            _fail(
+                path,
+                f"case name {name!r}: segment {seg!r}: expected '/'-separated segments of letters, "
+                "digits, '_', '-', '.' (each non-empty, not starting with '.')",
+            )
     return name
 
 
@@ -107,8 +114,11 @@ def check_names(names: list[str], path) -> None:
     nested = sorted(n for n in names if n in folders)
     if nested:
         inner = sorted(m for m in names if any(m.startswith(n + "/") for n in nested))
-        _fail(path, f"case names {nested} are also folders of the cases {inner}: expected a name that is "
-                    "not the first segments of another")
+        _fail(
+            path,
+            f"case names {nested} are also folders of the cases {inner}: expected a name that is "
+            "not the first segments of another",
+        )
 
 
 def partial_folder(out: Path, name: str) -> Path:
@@ -185,17 +195,17 @@ def _paper(spec, path, where) -> Case:
 
 # --- running --------------------------------------------------------------------------------------
 
+
 def run_batch(batch_file, out, comm=None, progress=print) -> dict:
     """Run every case of a batch into out/NAME; returns the report (also written to out/batch.json)."""
     items, opts = load_batch(batch_file)
-    return run_items(items, out, ranks_per_case=opts["ranks_per_case"], comm=comm, progress=progress,
-                     source=batch_file)
+    return run_items(items, out, ranks_per_case=opts["ranks_per_case"], comm=comm, progress=progress, source=batch_file)
 
 
-def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, progress=print,
-              source="batch") -> dict:
+def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, progress=print, source="batch") -> dict:
     """Run BatchItems made in Python like the cases of a batch file (`source` names them in errors)."""
-    from .compression import build, run as run_case
+    from .compression import build
+    from .compression import run as run_case
     from .mpi import ranks
     from .parallel import make_domain
 
@@ -220,8 +230,10 @@ def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, p
     t0 = time.perf_counter()
     results = {}
     if skipped and rank == 0:
-        progress(f"[batch] {skipped} of {len(items)} cases finished in an earlier run: skipped"
-                 + ("" if todo else " (nothing left to run)"))
+        progress(
+            f"[batch] {skipped} of {len(items)} cases finished in an earlier run: skipped"
+            + ("" if todo else " (nothing left to run)")
+        )
     while True:
         idx = group.bcast(counter.fetch_add(0) if leader else None)
         if idx >= len(todo):
@@ -246,22 +258,30 @@ def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, p
                     shutil.rmtree(out / it.name)
                 partial.rename(out / it.name)
                 (out / f"{it.name}.error.txt").unlink(missing_ok=True)
-            results[it.name] = {"status": "done", "seconds": time.perf_counter() - started,
-                                "breakage_stress_Pa": res.summary["breakage_stress_Pa"],
-                                "youngs_modulus_Pa": res.summary["youngs_modulus_Pa"]}
+            results[it.name] = {
+                "status": "done",
+                "seconds": time.perf_counter() - started,
+                "breakage_stress_Pa": res.summary["breakage_stress_Pa"],
+                "youngs_modulus_Pa": res.summary["youngs_modulus_Pa"],
+            }
         except (CaseError, ArithmeticError, RuntimeError, ValueError, OSError) as exc:
             if leader:
                 msg = f"{type(exc).__name__}: {exc}\n\n{traceback.format_exc()}"
                 write_atomic(out / f"{it.name}.error.txt", msg)
-            results[it.name] = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                                "seconds": time.perf_counter() - started}
+            results[it.name] = {
+                "status": "failed",
+                "error": f"{type(exc).__name__}: {exc}",
+                "seconds": time.perf_counter() - started,
+            }
         if leader:
             done = counter.fetch_add(1) + 1
             if rank == 0:
                 taken = min(counter.fetch_add(0, 0), len(todo))
-                progress(f"[batch] {done + skipped} done, {taken - done} running, {len(todo) - taken} left "
-                         f"(of {len(items)}); {it.name}: {results[it.name]['status']} "
-                         f"in {results[it.name]['seconds']:.1f} s")
+                progress(
+                    f"[batch] {done + skipped} done, {taken - done} running, {len(todo) - taken} left "
+                    f"(of {len(items)}); {it.name}: {results[it.name]['status']} "
+                    f"in {results[it.name]['seconds']:.1f} s"
+                )
     counter.free()
     # gather every leader's results on rank 0 and write the report
     gathered = job.gather(results if leader else {})
@@ -273,10 +293,16 @@ def run_items(items: list[BatchItem], out, ranks_per_case: int = 1, comm=None, p
         for it in items:
             if it.name not in merged and (out / it.name).is_dir():
                 merged[it.name] = {"status": "done", "note": "finished in an earlier run"}
-        report = {"cases": len(items), "done": sum(v["status"] == "done" for v in merged.values()),
-                  "failed": sorted(k for k, v in merged.items() if v["status"] == "failed"),
-                  "skipped_as_finished": skipped, "ranks": size, "ranks_per_case": rpc,
-                  "wall_seconds": time.perf_counter() - t0, "results": merged}
+        report = {
+            "cases": len(items),
+            "done": sum(v["status"] == "done" for v in merged.values()),
+            "failed": sorted(k for k, v in merged.items() if v["status"] == "failed"),
+            "skipped_as_finished": skipped,
+            "ranks": size,
+            "ranks_per_case": rpc,
+            "wall_seconds": time.perf_counter() - t0,
+            "results": merged,
+        }
         write_json(out / "batch.json", report)
     report = job.bcast(report)
     group.free()

@@ -38,14 +38,14 @@ before that point is used (with the axial strain of the same point). ``dilatant`
 are None without lateral data. A DEM packing is always somewhat dilatant, so the sign does not choose
 the class; "dilatant" in the label is the paper's word for the softening class.
 """
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-__all__ = ["BEHAVIOURS", "classify", "FAILURE_DROP", "KNEE_RATIO", "SHARP_SPAN", "PLATEAU_DROP",
-           "ELASTIC_WINDOW"]
+__all__ = ["BEHAVIOURS", "classify", "FAILURE_DROP", "KNEE_RATIO", "SHARP_SPAN", "PLATEAU_DROP", "ELASTIC_WINDOW"]
 
 BEHAVIOURS = ("brittle", "brittle_after_yield", "ductile_hardening", "softening_dilatant")
 
@@ -111,7 +111,7 @@ def classify(strain, stress, lateral_strain=None, youngs_modulus=None) -> dict:
     if peak <= 0:
         raise ValueError(f"stress: expected a positive peak (compression positive), got max {peak!r} Pa")
     eps_pk = float(eps[ipk])
-    after = sig[ipk + 1:]
+    after = sig[ipk + 1 :]
     post_peak_drop = float((peak - after.min()) / peak) if len(after) else 0.0
     below = np.flatnonzero(after < (1 - FAILURE_DROP) * peak)
     failed = len(below) > 0
@@ -140,8 +140,10 @@ def classify(strain, stress, lateral_strain=None, youngs_modulus=None) -> dict:
             rule = f"no failure, last stress {ratio:.3g} x peak >= {1 - PLATEAU_DROP:g} (hardening or plateau)."
         else:
             behaviour = "softening_dilatant"
-            rule = (f"no failure, last stress {ratio:.3g} x peak < {1 - PLATEAU_DROP:g} "
-                    f"(softening by {1 - ratio:.3g} < {FAILURE_DROP}).")
+            rule = (
+                f"no failure, last stress {ratio:.3g} x peak < {1 - PLATEAU_DROP:g} "
+                f"(softening by {1 - ratio:.3g} < {FAILURE_DROP})."
+            )
 
     vol = dilatant = None
     if lat is not None:

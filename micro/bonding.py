@@ -6,6 +6,7 @@ is ``min(bond_diameter, 2 r_i, 2 r_j)`` so that a bond is never thicker than the
 ``lgen_min`` may be negative: the packing generator leaves tiny overlaps (<= its max_overlap),
 and a slightly negative lower limit makes sure such touching pairs are bonded too.
 """
+
 from __future__ import annotations
 
 import math

@@ -48,7 +48,8 @@ in each parameter's scale (log: uniform in log10).
 **Outputs** in DIR: ``calibration.json`` (per parameter ``mean``, ``std``, ``best``, ``ci95``; ``runs``,
 ``failed_runs``, ``iterations`` with ``ess``, ``sigma``, ``best_misfit``; ``best``), ``samples.csv`` (one
 row per sample: iteration, parameters, misfit, weight, status), ``best.toml`` (the best set as case
-overrides: ``icebond micro paper --overrides MATERIAL=DIR/best.toml``), ``report.md`` with figures, and
+overrides: the smallest misfit, among equal misfits the latest iteration's largest weight;
+``icebond micro paper --overrides MATERIAL=DIR/best.toml``), ``report.md`` with figures, and
 the runs under ``runs/iterNN/``. The calibration stops after ``max_iterations``, or earlier once the
 likelihood is untempered (sigma = 1) in two iterations running, the last with an effective sample size
 of at least ``ess_target``.
@@ -58,6 +59,7 @@ of at least ``ess_target``.
 (``runs/iterNN/NAME.error.txt``), its sample gets zero weight, and the calibration goes on. Parameters
 stay inside their bounds. One progress line per iteration. A bad config is one line, exit 2.
 """
+
 from __future__ import annotations
 
 import csv
@@ -71,22 +73,44 @@ from pathlib import Path
 
 import numpy as np
 
-from icebond.common.schema import (Expected, InputError, Table, check_table, integer, list_of, number, read_toml,
-                                   string, toml_value)
+from icebond.common.schema import (
+    Expected,
+    InputError,
+    Table,
+    check_table,
+    integer,
+    list_of,
+    number,
+    read_toml,
+    string,
+    toml_value,
+)
 
 from .case import CaseError, load_case, with_overrides
 from .output import write_atomic, write_json
 
-BEHAVIOUR_MISS = 3.0      # a run of the wrong class weighs as a 3-sigma miss
-UNDEFINED_MISS = 3.0      # a target the run leaves undefined (null in summary.json)
-BOUND_SOFTNESS = 0.05     # a bound's default std: this fraction of its magnitude
-CURVE_STD = 0.1           # a curve's default std: RMS difference / peak
-SIGMA_TOL = 1.0           # GrainLearning's sigma floor: 1 = the likelihood of the stated std, untempered
-SCALES = ("linear", "log")   # and { choices = [...] } for a categorical key
+BEHAVIOUR_MISS = 3.0  # a run of the wrong class weighs as a 3-sigma miss
+UNDEFINED_MISS = 3.0  # a target the run leaves undefined (null in summary.json)
+BOUND_SOFTNESS = 0.05  # a bound's default std: this fraction of its magnitude
+CURVE_STD = 0.1  # a curve's default std: RMS difference / peak
+SIGMA_TOL = 1.0  # GrainLearning's sigma floor: 1 = the likelihood of the stated std, untempered
+SCALES = ("linear", "log")  # and { choices = [...] } for a categorical key
 # summary.json numbers a test may target
-SUMMARY_TARGETS = ("youngs_modulus_Pa", "peak_stress_Pa", "peak_strain", "breakage_stress_Pa", "breakage_strain",
-                   "n_broken_bonds", "n_fragments", "largest_fragment_fraction", "loose_particles",
-                   "post_peak_drop", "inertial_number", "n_bonds", "n_particles")
+SUMMARY_TARGETS = (
+    "youngs_modulus_Pa",
+    "peak_stress_Pa",
+    "peak_strain",
+    "breakage_stress_Pa",
+    "breakage_strain",
+    "n_broken_bonds",
+    "n_fragments",
+    "largest_fragment_fraction",
+    "loose_particles",
+    "post_peak_drop",
+    "inertial_number",
+    "n_bonds",
+    "n_particles",
+)
 TEST_KEYS = ("name", "paper", "case", "scale", "end_strain", "set", "behaviour", "curve", "curve_std")
 
 
@@ -96,15 +120,16 @@ class CalibrationError(InputError):
 
 # --- the config ---------------------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Parameter:
     key: str
     low: float
     high: float
-    scale: str = "linear"   # "linear", "log", or "choice" (then low = 0, high = len(choices))
-    tests: tuple[str, ...] | None = None    # None: every test
-    choices: tuple | None = None            # scale "choice": the values, sampled as u in [0, n)
-    also: tuple[str, ...] = ()              # more case keys that take the same value (Table 4: shear = normal)
+    scale: str = "linear"  # "linear", "log", or "choice" (then low = 0, high = len(choices))
+    tests: tuple[str, ...] | None = None  # None: every test
+    choices: tuple | None = None  # scale "choice": the values, sampled as u in [0, n)
+    also: tuple[str, ...] = ()  # more case keys that take the same value (Table 4: shear = normal)
 
     def to_u(self, x):
         """The sampling coordinate: x itself, log10 x, or the middle of a choice's unit interval."""
@@ -116,7 +141,7 @@ class Parameter:
         if self.scale == "choice":
             return self.choices[min(int(math.floor(float(u))), len(self.choices) - 1)]
         x = 10.0 ** np.asarray(u, dtype=float) if self.scale == "log" else np.asarray(u, dtype=float)
-        return float(np.clip(x, self.low, self.high))   # bounds hold exactly (10**log10 x rounds)
+        return float(np.clip(x, self.low, self.high))  # bounds hold exactly (10**log10 x rounds)
 
     def u_bounds(self) -> tuple[float, float]:
         """The sampling coordinate's range."""
@@ -155,6 +180,7 @@ class Target:
 @dataclass(frozen=True)
 class Relation:
     """A target on the ratio of one summary number between two tests (E at the high over the low rate)."""
+
     name: str
     tests: tuple[str, str]
     key: str
@@ -199,7 +225,7 @@ class CalibrationConfig:
     ess_target: float = 0.3
     relations: list[Relation] = field(default_factory=list)
     source: str = "calibration"
-    text: str = ""      # the file's text: DIR/config.toml, what a restart is checked against
+    text: str = ""  # the file's text: DIR/config.toml, what a restart is checked against
 
     def digest(self) -> str:
         return hashlib.sha256(self.text.encode()).hexdigest()
@@ -207,25 +233,50 @@ class CalibrationConfig:
 
 def _bound_table(value):
     if not isinstance(value, dict):
-        raise Expected("a table { low = ..., high = ..., scale = \"linear\" | \"log\", tests = [...] }")
+        raise Expected('a table { low = ..., high = ..., scale = "linear" | "log", tests = [...] }')
     return value
 
 
-_CALIBRATION = Table({"runs_per_iteration": integer(minimum=2), "max_iterations": integer(minimum=1),
-                      "seeds": integer(minimum=1), "random_seed": integer(minimum=0),
-                      "ess_target": number(minimum=0.0, open_min=True, maximum=1.0, open_max=True)},
-                     required=("runs_per_iteration", "max_iterations", "seeds"))
-_PARAMETER = Table({"low": number(), "high": number(), "scale": string(SCALES),
-                    "tests": list_of(string(), what="test names"),
-                    "also": list_of(string(), what="dotted case keys")}, required=("low", "high"))
-_CHOICE = Table({"choices": list_of(toml_value(), what="values"), "tests": list_of(string(), what="test names")},
-                required=("choices",))
-_RELATION = Table({"name": string(), "ratio": list_of(string(), what="test names", length=2), "of": string(),
-                   "value": number(), "std": number(minimum=0.0, open_min=True), "min": number(), "max": number()},
-                  required=("ratio", "of"))
+_CALIBRATION = Table(
+    {
+        "runs_per_iteration": integer(minimum=2),
+        "max_iterations": integer(minimum=1),
+        "seeds": integer(minimum=1),
+        "random_seed": integer(minimum=0),
+        "ess_target": number(minimum=0.0, open_min=True, maximum=1.0, open_max=True),
+    },
+    required=("runs_per_iteration", "max_iterations", "seeds"),
+)
+_PARAMETER = Table(
+    {
+        "low": number(),
+        "high": number(),
+        "scale": string(SCALES),
+        "tests": list_of(string(), what="test names"),
+        "also": list_of(string(), what="dotted case keys"),
+    },
+    required=("low", "high"),
+)
+_CHOICE = Table(
+    {"choices": list_of(toml_value(), what="values"), "tests": list_of(string(), what="test names")},
+    required=("choices",),
+)
+_RELATION = Table(
+    {
+        "name": string(),
+        "ratio": list_of(string(), what="test names", length=2),
+        "of": string(),
+        "value": number(),
+        "std": number(minimum=0.0, open_min=True),
+        "min": number(),
+        "max": number(),
+    },
+    required=("ratio", "of"),
+)
 _TARGET = Table({"value": number(), "std": number(minimum=0.0, open_min=True), "min": number(), "max": number()})
-_PAPER = Table({"material": string(), "rate": string(), "saturation": integer()},
-               required=("material", "rate", "saturation"))
+_PAPER = Table(
+    {"material": string(), "rate": string(), "saturation": integer()}, required=("material", "rate", "saturation")
+)
 
 
 def _fail(source: str, msg: str):
@@ -266,25 +317,43 @@ def read_config(path) -> CalibrationConfig:
             for t in p.get("tests", []):
                 if t not in names:
                     _fail(src, f"{where}.tests: {t!r} is not a test; expected names from {names}")
-            params.append(Parameter(key, 0.0, float(len(choices)), "choice",
-                                    tuple(p["tests"]) if "tests" in p else None, choices))
+            params.append(
+                Parameter(key, 0.0, float(len(choices)), "choice", tuple(p["tests"]) if "tests" in p else None, choices)
+            )
             continue
         p = check_table(spec, _PARAMETER, where, src, CalibrationError)
         if not p["low"] < p["high"]:
             _fail(src, f"{where}: low = {p['low']:g}, high = {p['high']:g}: expected low < high")
         scale = p.get("scale", "linear")
         if scale == "log" and p["low"] <= 0:
-            _fail(src, f"{where}.low = {p['low']:g}: expected a number > 0 with scale = \"log\"")
+            _fail(src, f'{where}.low = {p["low"]:g}: expected a number > 0 with scale = "log"')
         for t in p.get("tests", []):
             if t not in names:
                 _fail(src, f"{where}.tests: {t!r} is not a test; expected names from {names}")
-        params.append(Parameter(key, p["low"], p["high"], scale, tuple(p["tests"]) if "tests" in p else None,
-                                also=tuple(p.get("also", ()))))
+        params.append(
+            Parameter(
+                key,
+                p["low"],
+                p["high"],
+                scale,
+                tuple(p["tests"]) if "tests" in p else None,
+                also=tuple(p.get("also", ())),
+            )
+        )
     relations = _read_relations(data.get("relations", []), names, src)
-    cfg = CalibrationConfig(cal["runs_per_iteration"], cal["max_iterations"], cal["seeds"], params, tests,
-                            cal.get("random_seed", 0), cal.get("ess_target", 0.3), relations, src,
-                            path.read_text(encoding="utf-8"))
-    for test in tests:   # every key the test is given must be a case key with a valid value
+    cfg = CalibrationConfig(
+        cal["runs_per_iteration"],
+        cal["max_iterations"],
+        cal["seeds"],
+        params,
+        tests,
+        cal.get("random_seed", 0),
+        cal.get("ess_target", 0.3),
+        relations,
+        src,
+        path.read_text(encoding="utf-8"),
+    )
+    for test in tests:  # every key the test is given must be a case key with a valid value
         mid = {k: case_value(p.mid()) for p in params if p.applies_to(test.name) for k in (p.key, *p.also)}
         try:
             with_overrides(base_case(cfg, test, 0), mid, source=f"{src}: [parameters] for test {test.name!r}")
@@ -306,8 +375,14 @@ def _read_relations(items, names: list[str], src: str) -> list[Relation]:
         if rel["of"] not in SUMMARY_TARGETS:
             _fail(src, f"{where}.of = {rel['of']!r}: expected a summary.json number ({', '.join(SUMMARY_TARGETS)})")
         target = _target(rel, where, r, src)
-        out.append(Relation(rel.get("name", f"{rel['of']} {rel['ratio'][0]} / {rel['ratio'][1]}"),
-                            tuple(rel["ratio"]), rel["of"], target))
+        out.append(
+            Relation(
+                rel.get("name", f"{rel['of']} {rel['ratio'][0]} / {rel['ratio'][1]}"),
+                tuple(rel["ratio"]),
+                rel["of"],
+                target,
+            )
+        )
     return out
 
 
@@ -338,7 +413,7 @@ def _read_test(t, i: int, path: Path) -> CalibrationTest:
         _fail(src, f"{where}.name = {name!r}: expected a name of letters, digits, '_' and '-'")
     where = f"tests[{name}]"
     if ("paper" in t) == ("case" in t):
-        _fail(src, f"{where}: expected either paper = {{ material, rate, saturation }} or case = \"file.toml\"")
+        _fail(src, f'{where}: expected either paper = {{ material, rate, saturation }} or case = "file.toml"')
     test = CalibrationTest(name)
     if "paper" in t:
         from .presets import MATERIALS, RATES, SATURATIONS
@@ -355,9 +430,11 @@ def _read_test(t, i: int, path: Path) -> CalibrationTest:
         if not case_path.is_file():
             _fail(src, f"{where}.case = {t['case']!r}: no such file ({case_path})")
         test.case = str(case_path.resolve())
-    for key, check in (("scale", number(minimum=0.0, open_min=True, maximum=1.0)),
-                       ("end_strain", number(minimum=0.0, open_min=True, maximum=1.0, open_max=True)),
-                       ("curve_std", number(minimum=0.0, open_min=True))):
+    for key, check in (
+        ("scale", number(minimum=0.0, open_min=True, maximum=1.0)),
+        ("end_strain", number(minimum=0.0, open_min=True, maximum=1.0, open_max=True)),
+        ("curve_std", number(minimum=0.0, open_min=True)),
+    ):
         if key in t:
             try:
                 setattr(test, key, check(t[key]))
@@ -373,7 +450,9 @@ def _read_test(t, i: int, path: Path) -> CalibrationTest:
         b = t["behaviour"]
         b = [b] if isinstance(b, str) else b
         if not isinstance(b, list) or not b or any(c not in CLASSES for c in b):
-            _fail(src, f"{where}.behaviour = {t['behaviour']!r}: expected a class or a list of classes of {list(CLASSES)}")
+            _fail(
+                src, f"{where}.behaviour = {t['behaviour']!r}: expected a class or a list of classes of {list(CLASSES)}"
+            )
         test.behaviour = tuple(b)
     if "curve" in t:
         test.curve = read_target_curve(path.parent / str(t["curve"]), f"{src}: {where}.curve")
@@ -384,8 +463,11 @@ def _read_test(t, i: int, path: Path) -> CalibrationTest:
             import difflib
 
             near = difflib.get_close_matches(key, [*TEST_KEYS, *SUMMARY_TARGETS], n=1)
-            _fail(src, f"unknown key {where}.{key}{f' (did you mean {near[0]!r}?)' if near else ''}; expected "
-                       f"{', '.join(TEST_KEYS)} or a summary.json number ({', '.join(SUMMARY_TARGETS)})")
+            _fail(
+                src,
+                f"unknown key {where}.{key}{f' (did you mean {near[0]!r}?)' if near else ''}; expected "
+                f"{', '.join(TEST_KEYS)} or a summary.json number ({', '.join(SUMMARY_TARGETS)})",
+            )
         tv = check_table(value, _TARGET, f"{where}.{key}", src, CalibrationError)
         test.targets.append(_target(tv, f"{where}.{key}", value, src, key))
     if not (test.targets or test.behaviour or test.curve is not None):
@@ -425,6 +507,7 @@ def curve_error(target, curve) -> float:
 
 # --- the runs -----------------------------------------------------------------------------------------------
 
+
 def base_case(cfg: CalibrationConfig, test: CalibrationTest, seed: int):
     """The test's case before the calibrated keys: the campaign's run of a paper configuration, or the
     case file; then the test's own `set` keys."""
@@ -433,14 +516,20 @@ def base_case(cfg: CalibrationConfig, test: CalibrationTest, seed: int):
         from .presets import DEFAULT_END_STRAIN
 
         p = test.paper
-        case = campaign_case(p["material"], p["rate"], p["saturation"], seed=seed, scale=test.scale,
-                             end_strain=test.end_strain or DEFAULT_END_STRAIN)
+        case = campaign_case(
+            p["material"],
+            p["rate"],
+            p["saturation"],
+            seed=seed,
+            scale=test.scale,
+            end_strain=test.end_strain or DEFAULT_END_STRAIN,
+        )
     else:
         case = load_case(test.case)
         case.packing.seed = seed
         if test.end_strain is not None:
             case.loading.end_strain = test.end_strain
-    case.output.vtk_frames = 0      # the calibration reads summary.json and curve.csv only
+    case.output.vtk_frames = 0  # the calibration reads summary.json and curve.csv only
     case.output.progress = False
     if test.settings:
         case = with_overrides(case, test.settings, source=f"{cfg.source}: tests[{test.name}].set")
@@ -458,8 +547,12 @@ def sample_items(cfg: CalibrationConfig, iteration: int, params: np.ndarray):
     items = []
     for s, row in enumerate(params):
         for test in cfg.tests:
-            keys = {k: case_value(v) for p, v in zip(cfg.parameters, row) if p.applies_to(test.name)
-                    for k in (p.key, *p.also)}
+            keys = {
+                k: case_value(v)
+                for p, v in zip(cfg.parameters, row)
+                if p.applies_to(test.name)
+                for k in (p.key, *p.also)
+            }
             for seed in range(cfg.seeds):
                 name = run_name(iteration, s, test.name, seed, cfg.seeds)
                 case = with_overrides(base_case(cfg, test, seed), keys, source=f"{cfg.source}: sample {s}")
@@ -496,6 +589,7 @@ def sample_residuals(cfg: CalibrationConfig, runs: Path, iteration: int, sample:
     def mean_of(test, key):
         v = [s.get(key) for s in summaries[test]]
         return None if any(x is None for x in v) else float(np.mean(v))
+
     for rel in cfg.relations:
         out.append(rel.residual(mean_of(rel.tests[0], rel.key), mean_of(rel.tests[1], rel.key)))
     return np.array(out, dtype=float)
@@ -503,14 +597,16 @@ def sample_residuals(cfg: CalibrationConfig, runs: Path, iteration: int, sample:
 
 # --- the filter (GrainLearning) -------------------------------------------------------------------------------
 
+
 def _grainlearning():
     try:
         from grainlearning.dynamic_systems import DynamicSystem
         from grainlearning.inference import SMC
         from grainlearning.sampling import GaussianMixtureModel, generate_params_qmc
     except ImportError:
-        raise CalibrationError("icebond micro calibrate needs GrainLearning: pip install -e \".[calibrate]\" "
-                               "(or pip install grainlearning)") from None
+        raise CalibrationError(
+            'icebond micro calibrate needs GrainLearning: pip install -e ".[calibrate]" (or pip install grainlearning)'
+        ) from None
     return DynamicSystem, SMC, GaussianMixtureModel, generate_params_qmc
 
 
@@ -518,9 +614,16 @@ def _system(cfg: CalibrationConfig, u: np.ndarray, residuals: np.ndarray | None,
     DynamicSystem, *_ = _grainlearning()
     lo, hi = (list(b) for b in zip(*(p.u_bounds() for p in cfg.parameters)))
     n_obs = 1 if residuals is None else residuals.shape[1]
-    system = DynamicSystem(obs_data=np.ones((n_obs, 1)), num_samples=len(u), param_min=lo, param_max=hi,
-                           param_data=np.array(u, dtype=float), param_names=[p.key for p in cfg.parameters],
-                           sigma_max=sigma, sigma_tol=SIGMA_TOL)
+    system = DynamicSystem(
+        obs_data=np.ones((n_obs, 1)),
+        num_samples=len(u),
+        param_min=lo,
+        param_max=hi,
+        param_data=np.array(u, dtype=float),
+        param_names=[p.key for p in cfg.parameters],
+        sigma_max=sigma,
+        sigma_tol=SIGMA_TOL,
+    )
     if residuals is not None:
         # GrainLearning compares sim with obs relative to obs: obs = 1, sim = 1 + r gives exp(-sum r^2 / (2 sigma))
         system.set_sim_data((1.0 + residuals)[:, :, None])
@@ -530,19 +633,26 @@ def _system(cfg: CalibrationConfig, u: np.ndarray, residuals: np.ndarray | None,
 def _mixture(cfg: CalibrationConfig, iteration: int):
     _, _, GaussianMixtureModel, _ = _grainlearning()
     k = min(3, max(1, cfg.runs_per_iteration // 8))
-    return GaussianMixtureModel(max_num_components=k, covariance_type="full", n_init=3,
-                                random_state=cfg.random_seed + iteration, expand_factor=100)
+    return GaussianMixtureModel(
+        max_num_components=k,
+        covariance_type="full",
+        n_init=3,
+        random_state=cfg.random_seed + iteration,
+        expand_factor=100,
+    )
 
 
 def first_samples(cfg: CalibrationConfig) -> np.ndarray:
     """Iteration 0: a Halton sequence over the bounds (in each parameter's scale), as GrainLearning starts."""
     *_, generate_params_qmc = _grainlearning()
-    return generate_params_qmc(_system(cfg, np.zeros((cfg.runs_per_iteration, len(cfg.parameters))), None, 1e6),
-                               cfg.runs_per_iteration)
+    return generate_params_qmc(
+        _system(cfg, np.zeros((cfg.runs_per_iteration, len(cfg.parameters))), None, 1e6), cfg.runs_per_iteration
+    )
 
 
-def infer(cfg: CalibrationConfig, iteration: int, u: np.ndarray, residuals: list, sigma: float,
-          proposal: np.ndarray | None) -> dict:
+def infer(
+    cfg: CalibrationConfig, iteration: int, u: np.ndarray, residuals: list, sigma: float, proposal: np.ndarray | None
+) -> dict:
     """Posterior weights of one iteration's samples (failed ones: weight 0) and the next samples.
 
     residuals: one vector per sample, None for a failed one. proposal: the density each sample was drawn
@@ -550,11 +660,13 @@ def infer(cfg: CalibrationConfig, iteration: int, u: np.ndarray, residuals: list
     _, SMC, _, _ = _grainlearning()
     ok = np.array([r is not None for r in residuals])
     n = len(u)
-    misfit = np.array([float(np.sum(r ** 2)) if r is not None else math.nan for r in residuals])
+    misfit = np.array([float(np.sum(r**2)) if r is not None else math.nan for r in residuals])
     weights = np.zeros(n)
     if ok.sum() < 2:
-        raise CalibrationError(f"iteration {iteration}: {int(ok.sum())} of {n} samples ran (the others failed: "
-                               "see runs/iterNN/*.error.txt); nothing to infer from")
+        raise CalibrationError(
+            f"iteration {iteration}: {int(ok.sum())} of {n} samples ran (the others failed: "
+            "see runs/iterNN/*.error.txt); nothing to infer from"
+        )
     R = np.array([r for r in residuals if r is not None])
     system = _system(cfg, u[ok], R, sigma)
     smc = SMC(ess_target=cfg.ess_target)
@@ -562,8 +674,13 @@ def infer(cfg: CalibrationConfig, iteration: int, u: np.ndarray, residuals: list
     from scipy import optimize
 
     # GrainLearning's inference step (IterativeBayesianFilter.run_inference), with the proposal density
-    res = optimize.minimize_scalar(smc.data_assimilation_loop, args=(system, q), method="bounded",
-                                   options={"xatol": 0.01}, bounds=(system.sigma_lower_bound, system.sigma_max))
+    res = optimize.minimize_scalar(
+        smc.data_assimilation_loop,
+        args=(system, q),
+        method="bounded",
+        options={"xatol": 0.01},
+        bounds=(system.sigma_lower_bound, system.sigma_max),
+    )
     sigma = max(float(np.ravel(res.x)[0]), SIGMA_TOL)
     smc.data_assimilation_loop(sigma, system, q)
     weights[ok] = smc.get_posterior_at_time(-1)
@@ -579,13 +696,20 @@ def infer(cfg: CalibrationConfig, iteration: int, u: np.ndarray, residuals: list
         n_draw *= 4
     if len(next_u) < cfg.runs_per_iteration:
         raise CalibrationError(f"iteration {iteration}: the fitted mixture puts its samples outside the bounds")
-    next_u = next_u[:cfg.runs_per_iteration]
+    next_u = next_u[: cfg.runs_per_iteration]
     density = np.exp(mix.gmm.score_samples(mix.normalize(next_u)))
-    return {"weights": weights, "sigma": sigma, "ess": ess, "misfit": misfit, "next_u": next_u,
-            "next_proposal": density}
+    return {
+        "weights": weights,
+        "sigma": sigma,
+        "ess": ess,
+        "misfit": misfit,
+        "next_u": next_u,
+        "next_proposal": density,
+    }
 
 
 # --- the command --------------------------------------------------------------------------------------------
+
 
 def _state_path(out: Path, k: int) -> Path:
     return out / "iterations" / f"iter{k:02d}.json"
@@ -595,11 +719,15 @@ def _check_folder(cfg: CalibrationConfig, out: Path) -> None:
     saved = out / "config.toml"
     if saved.is_file():
         if saved.read_text(encoding="utf-8") != cfg.text:
-            raise CalibrationError(f"{out}: holds a calibration of another config ({saved} differs from "
-                                   f"{cfg.source}): choose another --out, or remove it to start over")
+            raise CalibrationError(
+                f"{out}: holds a calibration of another config ({saved} differs from "
+                f"{cfg.source}): choose another --out, or remove it to start over"
+            )
     elif out.is_dir() and any(out.iterdir()):
-        raise CalibrationError(f"--out {out}: the folder exists and is not a calibration folder (no config.toml): "
-                               "choose a new or empty folder")
+        raise CalibrationError(
+            f"--out {out}: the folder exists and is not a calibration folder (no config.toml): "
+            "choose a new or empty folder"
+        )
 
 
 def calibrate(cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_case: int = 1) -> dict:
@@ -618,66 +746,94 @@ def calibrate(cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_
         if not (out / "config.toml").is_file():
             write_atomic(out / "config.toml", cfg.text)
         _grainlearning()
+
     job.on_root(prepare)
     names = [p.key for p in cfg.parameters]
-    say(f"[calibrate] {len(names)} parameter(s) ({', '.join(names)}), {len(cfg.tests)} test(s) x {cfg.seeds} seed(s), "
-        f"{cfg.runs_per_iteration} samples per iteration, up to {cfg.max_iterations} iterations -> {out}")
+    say(
+        f"[calibrate] {len(names)} parameter(s) ({', '.join(names)}), {len(cfg.tests)} test(s) x {cfg.seeds} seed(s), "
+        f"{cfg.runs_per_iteration} samples per iteration, up to {cfg.max_iterations} iterations -> {out}"
+    )
     history = []
     u = job.on_root(lambda: first_samples(cfg))
     proposal, sigma = None, 1.0e6
     for k in range(cfg.max_iterations):
-        state = job.on_root(lambda: json.loads(_state_path(out, k).read_text()) if _state_path(out, k).is_file()
-                            else None)
+        state = job.on_root(
+            lambda: json.loads(_state_path(out, k).read_text()) if _state_path(out, k).is_file() else None
+        )
         params = [[p.from_u(x) for p, x in zip(cfg.parameters, row)] for row in u]
         if state is None:
             items = sample_items(cfg, k, params)
             t_it = time.perf_counter()
-            run_items(items, out / "runs", ranks_per_case=ranks_per_case, comm=job, progress=lambda line: None,
-                      source=f"{out} (icebond micro calibrate)")
+            run_items(
+                items,
+                out / "runs",
+                ranks_per_case=ranks_per_case,
+                comm=job,
+                progress=lambda line: None,
+                source=f"{out} (icebond micro calibrate)",
+            )
 
             def inference():
                 residuals = [sample_residuals(cfg, out / "runs", k, s) for s in range(len(u))]
                 r = infer(cfg, k, np.asarray(u), residuals, sigma, proposal)
-                st = {"iteration": k, "u": np.asarray(u).tolist(), "params": [[case_value(v) for v in row] for row in params],
-                      "status": ["done" if x is not None else "failed" for x in residuals],
-                      "misfit": [None if not math.isfinite(m) else m for m in r["misfit"]],
-                      "weights": r["weights"].tolist(), "sigma": r["sigma"], "ess": r["ess"],
-                      "next_u": np.asarray(r["next_u"]).tolist(), "next_proposal": r["next_proposal"].tolist(),
-                      "wall_seconds": time.perf_counter() - t_it}
+                st = {
+                    "iteration": k,
+                    "u": np.asarray(u).tolist(),
+                    "params": [[case_value(v) for v in row] for row in params],
+                    "status": ["done" if x is not None else "failed" for x in residuals],
+                    "misfit": [None if not math.isfinite(m) else m for m in r["misfit"]],
+                    "weights": r["weights"].tolist(),
+                    "sigma": r["sigma"],
+                    "ess": r["ess"],
+                    "next_u": np.asarray(r["next_u"]).tolist(),
+                    "next_proposal": r["next_proposal"].tolist(),
+                    "wall_seconds": time.perf_counter() - t_it,
+                }
                 write_json(_state_path(out, k), st)
                 return st
+
             state = job.on_root(inference)
         history.append(state)
         say(_iteration_line(cfg, state))
         u, proposal, sigma = np.array(state["next_u"]), np.array(state["next_proposal"]), state["sigma"]
         if converged(cfg, history):
-            say(f"[calibrate] the likelihood is untempered (sigma = 1) in two iterations running, with an "
-                f"effective sample size of {state['ess']:.2f} >= {cfg.ess_target:g}: done after {k + 1} iterations")
+            say(
+                f"[calibrate] the likelihood is untempered (sigma = 1) in two iterations running, with an "
+                f"effective sample size of {state['ess']:.2f} >= {cfg.ess_target:g}: done after {k + 1} iterations"
+            )
             break
 
     def finish():
         result = summarise(cfg, history, out, time.perf_counter() - t0)
         write_outputs(cfg, result, history, out)
         return result
+
     return job.on_root(finish)
 
 
 def converged(cfg: CalibrationConfig, history: list) -> bool:
     """The likelihood untempered (sigma = 1) in the last two iterations, the last with the target effective
     sample size: its samples were drawn around a posterior that already was the untempered one."""
-    return (len(history) >= 2 and all(st["sigma"] <= SIGMA_TOL for st in history[-2:])
-            and history[-1]["ess"] >= cfg.ess_target)
+    return (
+        len(history) >= 2
+        and all(st["sigma"] <= SIGMA_TOL for st in history[-2:])
+        and history[-1]["ess"] >= cfg.ess_target
+    )
 
 
 def _iteration_line(cfg, st) -> str:
     w = np.array(st["weights"])
     failed = st["status"].count("failed")
     misfits = [m for m in st["misfit"] if m is not None]
-    est = "; ".join(f"{p.key.split('.')[-1]} {_estimate(p, [row[i] for row in st['params']], w)}"
-                    for i, p in enumerate(cfg.parameters))
-    return (f"[calibrate] iteration {st['iteration'] + 1}/{cfg.max_iterations}: {len(w)} samples "
-            f"({failed} failed), best misfit {min(misfits):.4g}, ESS {st['ess']:.2f}, sigma {st['sigma']:.4g}; "
-            f"posterior mean {est} ({st['wall_seconds']:.0f} s)")
+    est = "; ".join(
+        f"{p.key.split('.')[-1]} {_estimate(p, [row[i] for row in st['params']], w)}"
+        for i, p in enumerate(cfg.parameters)
+    )
+    return (
+        f"[calibrate] iteration {st['iteration'] + 1}/{cfg.max_iterations}: {len(w)} samples "
+        f"({failed} failed), best misfit {min(misfits):.4g}, ESS {st['ess']:.2f}, sigma {st['sigma']:.4g}; "
+        f"posterior mean {est} ({st['wall_seconds']:.0f} s)"
+    )
 
 
 def _weighted_mean(x, w) -> float:
@@ -710,45 +866,82 @@ def weighted_quantile(x, w, q) -> float:
     return float(np.interp(q, c, x))
 
 
+def best_key(row) -> tuple:
+    """The order of samples for ``best``: the smallest misfit; among equal misfits (bounds and classes
+    met exactly leave many samples at 0) the latest iteration's, drawn around the posterior, and there
+    the largest weight: a sample the posterior holds, not the first corner of the first design that met
+    every bound. ``row``: (iteration, sample, params, misfit, status, weight)."""
+    return (row[3], -row[0], -row[5])
+
+
 def summarise(cfg: CalibrationConfig, history: list, out: Path, seconds: float) -> dict:
     last = history[-1]
     w = np.array(last["weights"])
-    all_rows = [(st["iteration"], s, st["params"][s], st["misfit"][s], st["status"][s])
-                for st in history for s in range(len(st["params"]))]
+    all_rows = [
+        (st["iteration"], s, st["params"][s], st["misfit"][s], st["status"][s], st["weights"][s])
+        for st in history
+        for s in range(len(st["params"]))
+    ]
     done = [r for r in all_rows if r[4] == "done"]
-    best = min(done, key=lambda r: r[3])
+    best = min(done, key=best_key)
     params = {}
     for i, p in enumerate(cfg.parameters):
         values = [row[i] for row in last["params"]]
         tests = list(p.tests) if p.tests is not None else [t.name for t in cfg.tests]
         if p.scale == "choice":
-            params[p.key] = {"choices": [case_value(c) for c in p.choices], "probabilities":
-                             choice_probabilities(p, values, w), "best": best[2][i], "scale": "choice", "tests": tests}
+            params[p.key] = {
+                "choices": [case_value(c) for c in p.choices],
+                "probabilities": choice_probabilities(p, values, w),
+                "best": best[2][i],
+                "scale": "choice",
+                "tests": tests,
+            }
             continue
         x = np.asarray(values, dtype=float)
         mean = _weighted_mean(x, w)
-        params[p.key] = {"mean": mean, "std": float(np.sqrt(np.sum(w * (x - mean) ** 2) / np.sum(w))),
-                         "best": best[2][i],
-                         "ci95": [weighted_quantile(x, w, 0.025), weighted_quantile(x, w, 0.975)],
-                         "low": p.low, "high": p.high, "scale": p.scale, "tests": tests}
+        params[p.key] = {
+            "mean": mean,
+            "std": float(np.sqrt(np.sum(w * (x - mean) ** 2) / np.sum(w))),
+            "best": best[2][i],
+            "ci95": [weighted_quantile(x, w, 0.025), weighted_quantile(x, w, 0.975)],
+            "low": p.low,
+            "high": p.high,
+            "scale": p.scale,
+            "tests": tests,
+        }
     runs_per_sample = len(cfg.tests) * cfg.seeds
-    return {"parameters": params, "best": {p.key: best[2][i] for i, p in enumerate(cfg.parameters)},
-            "best_sample": {"iteration": best[0], "sample": best[1], "misfit": best[3]},
-            "runs": len(all_rows) * runs_per_sample, "samples": len(all_rows),
-            "failed_runs": sorted(str(f.relative_to(out / "runs")).removesuffix(".error.txt")
-                                  for f in (out / "runs").rglob("*.error.txt")),
-            "iterations": [{"iteration": st["iteration"], "ess": st["ess"], "sigma": st["sigma"],
-                            "best_misfit": min(m for m in st["misfit"] if m is not None),
-                            "samples": len(st["params"]), "failed": st["status"].count("failed"),
-                            "wall_seconds": st["wall_seconds"]} for st in history],
-            "converged": converged(cfg, history),
-            "method": "GrainLearning's iterative Bayesian filter: SMC with the likelihood exp(-misfit / (2 sigma)) "
-                      "tempered to the target effective sample size (sigma >= 1), weights / proposal density, "
-                      "Gaussian-mixture resampling; statistics of the last iteration's weighted samples",
-            "misfit": "sum of squared normalised residuals (micro/calibrate.py docstring)",
-            "config": cfg.source, "config_sha256": cfg.digest(),
-            # the iterations' own times, summed: a rerun on a finished calibration only rewrites the outputs
-            "wall_seconds": sum(st["wall_seconds"] for st in history), "wall_seconds_this_invocation": seconds}
+    return {
+        "parameters": params,
+        "best": {p.key: best[2][i] for i, p in enumerate(cfg.parameters)},
+        "best_sample": {"iteration": best[0], "sample": best[1], "misfit": best[3]},
+        "runs": len(all_rows) * runs_per_sample,
+        "samples": len(all_rows),
+        "failed_runs": sorted(
+            str(f.relative_to(out / "runs")).removesuffix(".error.txt") for f in (out / "runs").rglob("*.error.txt")
+        ),
+        "iterations": [
+            {
+                "iteration": st["iteration"],
+                "ess": st["ess"],
+                "sigma": st["sigma"],
+                "best_misfit": min(m for m in st["misfit"] if m is not None),
+                "samples": len(st["params"]),
+                "failed": st["status"].count("failed"),
+                "wall_seconds": st["wall_seconds"],
+            }
+            for st in history
+        ],
+        "converged": converged(cfg, history),
+        "method": "GrainLearning's iterative Bayesian filter: SMC with the likelihood exp(-misfit / (2 sigma)) "
+        "tempered to the target effective sample size (sigma >= 1), weights / proposal density, "
+        "Gaussian-mixture resampling; statistics of the last iteration's weighted samples",
+        "misfit": "sum of squared normalised residuals (micro/calibrate.py docstring)",
+        "config": cfg.source,
+        "config_sha256": cfg.digest(),
+        # the iterations' own times, summed: a rerun on a finished calibration only rewrites the outputs
+        "wall_seconds": sum(st["wall_seconds"] for st in history),
+        "wall_seconds_this_invocation": seconds,
+    }
 
 
 def write_outputs(cfg: CalibrationConfig, result: dict, history: list, out: Path) -> None:
@@ -763,12 +956,23 @@ def write_outputs(cfg: CalibrationConfig, result: dict, history: list, out: Path
     for st in history:
         for s, row in enumerate(st["params"]):
             m = st["misfit"][s]
-            wr.writerow([st["iteration"], s, *[json.dumps(v) if not isinstance(v, float) else repr(v) for v in row],
-                         "" if m is None else repr(m), repr(float(st["weights"][s])), st["status"][s]])
+            wr.writerow(
+                [
+                    st["iteration"],
+                    s,
+                    *[json.dumps(v) if not isinstance(v, float) else repr(v) for v in row],
+                    "" if m is None else repr(m),
+                    repr(float(st["weights"][s])),
+                    st["status"][s],
+                ]
+            )
     write_atomic(out / "samples.csv", buf.getvalue())
     best = {k: v for p in cfg.parameters for k in (p.key, *p.also) for v in [result["best"][p.key]]}
-    write_atomic(out / "best.toml", "# the best sample of icebond micro calibrate, as case overrides "
-                 f"(misfit {result['best_sample']['misfit']:.4g})\n" + tomli_w.dumps(best))
+    write_atomic(
+        out / "best.toml",
+        "# the best sample of icebond micro calibrate, as case overrides "
+        f"(misfit {result['best_sample']['misfit']:.4g})\n" + tomli_w.dumps(best),
+    )
     from .calibration_report import write_report
 
     write_report(cfg, result, history, out)
@@ -783,16 +987,24 @@ def main_calibrate(args) -> int:
 
     cfg = read_config(args.config)
     mid = [[p.mid() for p in cfg.parameters]]
-    plan = items_plan(sample_items(cfg, 0, mid), "icebond micro calibrate", world().size,
-                      repeat=cfg.runs_per_iteration * cfg.max_iterations,
-                      what=f" at most ({cfg.runs_per_iteration} samples x {cfg.max_iterations} iterations)")
+    plan = items_plan(
+        sample_items(cfg, 0, mid),
+        "icebond micro calibrate",
+        world().size,
+        repeat=cfg.runs_per_iteration * cfg.max_iterations,
+        what=f" at most ({cfg.runs_per_iteration} samples x {cfg.max_iterations} iterations)",
+    )
     log = (lambda line: print(line, file=sys.stderr, flush=True)) if world().is_root else (lambda line: None)
     if announce(plan, yes=args.yes, check=args.check, log=log):
         return 0
     res = calibrate(cfg, args.out, progress=lambda line: print(line, flush=True), comm=world())
     if world().is_root:
-        best = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {json.dumps(v)}" for k, v in res["best"].items())
-        print(f"icebond micro calibrate: {res['runs']} runs ({len(res['failed_runs'])} failed) in "
-              f"{res['wall_seconds']:.0f} s ({res['wall_seconds_this_invocation']:.0f} s in this invocation); "
-              f"best {best}; {Path(args.out) / 'calibration.json'}")
+        best = ", ".join(
+            f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {json.dumps(v)}" for k, v in res["best"].items()
+        )
+        print(
+            f"icebond micro calibrate: {res['runs']} runs ({len(res['failed_runs'])} failed) in "
+            f"{res['wall_seconds']:.0f} s ({res['wall_seconds_this_invocation']:.0f} s in this invocation); "
+            f"best {best}; {Path(args.out) / 'calibration.json'}"
+        )
     return 0

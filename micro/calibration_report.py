@@ -1,5 +1,6 @@
 """DIR/report.md of ``icebond micro calibrate``, with its figures in DIR/figures/: the posterior over the
 parameters (pairs), each test's best run against its targets, and the misfit per iteration."""
+
 from __future__ import annotations
 
 import json
@@ -51,8 +52,13 @@ def fig_posterior(cfg, history: list, result: dict, path: Path) -> Path:
             if i == j:
                 res = result["parameters"][pi.key]
                 if pi.scale == "choice":
-                    ax.bar([k + 0.5 for k in range(len(pi.choices))], list(res["probabilities"].values()),
-                           width=0.6, color="C0", alpha=0.8)
+                    ax.bar(
+                        [k + 0.5 for k in range(len(pi.choices))],
+                        list(res["probabilities"].values()),
+                        width=0.6,
+                        color="C0",
+                        alpha=0.8,
+                    )
                 else:
                     x = _coords(pi, last, i)
                     bins = np.geomspace(pi.low, pi.high, 21) if pi.scale == "log" else np.linspace(pi.low, pi.high, 21)
@@ -76,8 +82,10 @@ def fig_posterior(cfg, history: list, result: dict, path: Path) -> Path:
                 ax.set_xlabel(_label(pj.key))
             if j == 0 and i != j:
                 ax.set_ylabel(_label(pi.key))
-    fig.suptitle(f"posterior after {len(history)} iteration(s): samples (later iterations darker), "
-                 "last weights (area)", fontsize=9)
+    fig.suptitle(
+        f"posterior after {len(history)} iteration(s): samples (later iterations darker), last weights (area)",
+        fontsize=9,
+    )
     return save_figure(fig, path)
 
 
@@ -94,15 +102,21 @@ def fig_tests(cfg, result: dict, out: Path, path: Path) -> Path:
             got = read_run(out / "runs" / run_name(b["iteration"], b["sample"], test.name, seed, cfg.seeds))
             if got is not None:
                 summary, (strain, stress) = got
-                ax.plot(strain * 100, stress / 1e6, color="C0", lw=1.2,
-                        label=f"best run ({summary.get('behaviour')})" if seed == 0 else None)
+                ax.plot(
+                    strain * 100,
+                    stress / 1e6,
+                    color="C0",
+                    lw=1.2,
+                    label=f"best run ({summary.get('behaviour')})" if seed == 0 else None,
+                )
         if test.curve is not None:
             ax.plot(test.curve[0] * 100, test.curve[1] / 1e6, "k--", lw=1, label="target curve")
         for t in test.targets:
             if t.key in ("peak_stress_Pa", "breakage_stress_Pa"):
                 if t.value is not None:
-                    ax.axhspan((t.value - t.std) / 1e6, (t.value + t.std) / 1e6, color="C2", alpha=0.2,
-                               label=f"{t.key} target")
+                    ax.axhspan(
+                        (t.value - t.std) / 1e6, (t.value + t.std) / 1e6, color="C2", alpha=0.2, label=f"{t.key} target"
+                    )
                 for bound, style in ((t.max, "-"), (t.min, ":")):
                     if bound is not None:
                         ax.axhline(bound / 1e6, color="C3", ls=style, lw=1, label=f"{t.key} bound")
@@ -123,8 +137,13 @@ def fig_misfit(history: list, path: Path) -> Path:
         m = np.array([x for x in st["misfit"] if x is not None])
         k = st["iteration"] + 1
         ax.scatter(np.full(len(m), k), m, s=8, color="0.6", lw=0)
-    ax.plot([st["iteration"] + 1 for st in history],
-            [min(x for x in st["misfit"] if x is not None) for st in history], "o-", color="C3", label="best")
+    ax.plot(
+        [st["iteration"] + 1 for st in history],
+        [min(x for x in st["misfit"] if x is not None) for st in history],
+        "o-",
+        color="C3",
+        label="best",
+    )
     ax.set_yscale("log")
     ax.set_xlabel("iteration")
     ax.set_ylabel("misfit (sum of squared residuals)")
@@ -154,12 +173,15 @@ def best_against_targets(cfg, result: dict, out: Path) -> list[tuple[str, str, s
         return []
     runs = {}
     for test in cfg.tests:
-        runs[test.name] = [read_run(out / "runs" / run_name(b["iteration"], b["sample"], test.name, seed, cfg.seeds))
-                           for seed in range(cfg.seeds)]
+        runs[test.name] = [
+            read_run(out / "runs" / run_name(b["iteration"], b["sample"], test.name, seed, cfg.seeds))
+            for seed in range(cfg.seeds)
+        ]
 
     def mean_of(test: str, key: str):
         v = [got[0].get(key) for got in runs[test]]
         return None if any(x is None for x in v) else float(np.mean(v))
+
     rows = []
     for test in cfg.tests:
         for t in test.targets:
@@ -172,61 +194,96 @@ def best_against_targets(cfg, result: dict, out: Path) -> list[tuple[str, str, s
     for rel in cfg.relations:
         a, c = mean_of(rel.tests[0], rel.key), mean_of(rel.tests[1], rel.key)
         ratio = None if a is None or c is None or c == 0 else a / c
-        rows.append((f"relation `{rel.name}` ({rel.key} {rel.tests[0]} / {rel.tests[1]})", _bounds(rel.target),
-                     _number(ratio)))
-    total = float(np.sum(r ** 2))
-    return [(*row, float(ri), float(ri ** 2 / total) if total > 0 else 0.0) for row, ri in zip(rows, r)]
+        rows.append(
+            (f"relation `{rel.name}` ({rel.key} {rel.tests[0]} / {rel.tests[1]})", _bounds(rel.target), _number(ratio))
+        )
+    total = float(np.sum(r**2))
+    return [(*row, float(ri), float(ri**2 / total) if total > 0 else 0.0) for row, ri in zip(rows, r)]
 
 
 def write_report(cfg, result: dict, history: list, out: Path) -> Path:
     figs = out / "figures"
-    paths = [fig_posterior(cfg, history, result, figs / "posterior.png"),
-             fig_tests(cfg, result, out, figs / "tests.png"), fig_misfit(history, figs / "misfit.png")]
-    lines = [f"# Calibration: {Path(cfg.source).name}", "",
-             f"{result['samples']} samples in {len(history)} iteration(s), {result['runs']} micro runs "
-             f"({len(result['failed_runs'])} failed), {result['wall_seconds']:.0f} s. "
-             + ("The likelihood was untempered (sigma = 1) in the last two iterations, with the target effective "
-               "sample size."
-                if result["converged"] else "The calibration stopped at max_iterations before the likelihood "
-                "was untempered with the target effective sample size: widen the samples or the iterations."),
-             "", "| parameter | mean | std | best | ci95 | bounds |", "|---|---|---|---|---|---|"]
+    paths = [
+        fig_posterior(cfg, history, result, figs / "posterior.png"),
+        fig_tests(cfg, result, out, figs / "tests.png"),
+        fig_misfit(history, figs / "misfit.png"),
+    ]
+    lines = [
+        f"# Calibration: {Path(cfg.source).name}",
+        "",
+        f"{result['samples']} samples in {len(history)} iteration(s), {result['runs']} micro runs "
+        f"({len(result['failed_runs'])} failed), {result['wall_seconds']:.0f} s. "
+        + (
+            "The likelihood was untempered (sigma = 1) in the last two iterations, with the target effective "
+            "sample size."
+            if result["converged"]
+            else "The calibration stopped at max_iterations before the likelihood "
+            "was untempered with the target effective sample size: widen the samples or the iterations."
+        ),
+        "",
+        "| parameter | mean | std | best | ci95 | bounds |",
+        "|---|---|---|---|---|---|",
+    ]
     for key, p in result["parameters"].items():
         if p["scale"] == "choice":
             probs = ", ".join(f"{k}: {v:.2f}" for k, v in p["probabilities"].items())
             lines.append(f"| `{key}` | posterior mass {probs} | | {json.dumps(p['best'])} | | choice |")
             continue
-        lines.append(f"| `{key}` | {p['mean']:.4g} | {p['std']:.3g} | {p['best']:.4g} | "
-                     f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}] | [{p['low']:g}, {p['high']:g}] {p['scale']} |")
-    lines += ["", "| iteration | samples | failed | ESS | sigma | best misfit | wall s |", "|---|---|---|---|---|---|---|"]
+        lines.append(
+            f"| `{key}` | {p['mean']:.4g} | {p['std']:.3g} | {p['best']:.4g} | "
+            f"[{p['ci95'][0]:.4g}, {p['ci95'][1]:.4g}] | [{p['low']:g}, {p['high']:g}] {p['scale']} |"
+        )
+    lines += [
+        "",
+        "| iteration | samples | failed | ESS | sigma | best misfit | wall s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for it in result["iterations"]:
-        lines.append(f"| {it['iteration'] + 1} | {it['samples']} | {it['failed']} | {it['ess']:.2f} | "
-                     f"{it['sigma']:.3g} | {it['best_misfit']:.4g} | {it['wall_seconds']:.0f} |")
+        lines.append(
+            f"| {it['iteration'] + 1} | {it['samples']} | {it['failed']} | {it['ess']:.2f} | "
+            f"{it['sigma']:.3g} | {it['best_misfit']:.4g} | {it['wall_seconds']:.0f} |"
+        )
     against = best_against_targets(cfg, result, out)
     if against:
-        lines += ["", f"The best sample against every target (misfit {result['best_sample']['misfit']:.4g}; "
-                  "a residual of 0 meets its target, the misfit is the sum of the squares):", "",
-                  "| target | wanted | best sample | residual | misfit share |", "|---|---|---|---|---|"]
+        lines += [
+            "",
+            f"The best sample against every target (misfit {result['best_sample']['misfit']:.4g}; "
+            "a residual of 0 meets its target, the misfit is the sum of the squares):",
+            "",
+            "| target | wanted | best sample | residual | misfit share |",
+            "|---|---|---|---|---|",
+        ]
         lines += [f"| {what} | {want} | {got} | {ri:.3g} | {share:.0%} |" for what, want, got, ri, share in against]
-    lines += ["", "Tests (targets; the best sample's runs in `runs/iter"
-              f"{result['best_sample']['iteration']:02d}/s{result['best_sample']['sample']:03d}_*`):", ""]
+    lines += [
+        "",
+        "Tests (targets; the best sample's runs in `runs/iter"
+        f"{result['best_sample']['iteration']:02d}/s{result['best_sample']['sample']:03d}_*`):",
+        "",
+    ]
     for t in cfg.tests:
         if t.paper is not None:
             what = f"paper {t.paper['material']} {t.paper['rate']} {t.paper['saturation']} %"
             what += f" at scale {t.scale:g}" if t.scale != 1.0 else ""
         else:
             what = f"case {t.case}"
-        targets = [f"{g.key} = {g.value:.4g} ± {g.std:.3g}" if g.value is not None else
-                   f"{g.key} in [{'' if g.min is None else f'{g.min:.4g}'}, {'' if g.max is None else f'{g.max:.4g}'}]"
-                   for g in t.targets]
+        targets = [
+            f"{g.key} = {g.value:.4g} ± {g.std:.3g}"
+            if g.value is not None
+            else f"{g.key} in [{'' if g.min is None else f'{g.min:.4g}'}, {'' if g.max is None else f'{g.max:.4g}'}]"
+            for g in t.targets
+        ]
         if t.behaviour:
             targets.append(f"class {' or '.join(t.behaviour)}")
         if t.curve is not None:
             targets.append(f"curve ({len(t.curve[0])} points, std {t.curve_std:g} of its peak)")
         lines.append(f"- `{t.name}`: {what}; " + "; ".join(targets))
     for r in cfg.relations:
-        bound = (f"= {r.target.value:.4g} ± {r.target.std:.3g}" if r.target.value is not None else
-                 f"in [{'' if r.target.min is None else f'{r.target.min:.4g}'}, "
-                 f"{'' if r.target.max is None else f'{r.target.max:.4g}'}]")
+        bound = (
+            f"= {r.target.value:.4g} ± {r.target.std:.3g}"
+            if r.target.value is not None
+            else f"in [{'' if r.target.min is None else f'{r.target.min:.4g}'}, "
+            f"{'' if r.target.max is None else f'{r.target.max:.4g}'}]"
+        )
         lines.append(f"- relation `{r.name}`: {r.key} of `{r.tests[0]}` / `{r.tests[1]}` {bound}")
     lines += [""] + [f"![{p.stem}](figures/{p.name})" for p in paths] + [""]
     return write_text(out / "report.md", "\n".join(lines))

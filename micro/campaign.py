@@ -52,6 +52,7 @@ The MPa reading alone (``creep_stress_units=("MPa",)``) writes only DIR/creep_MP
 table and campaign.json as they are, so a Pa campaign and a later MPa one in the same DIR give the
 report with both readings.
 """
+
 from __future__ import annotations
 
 import json
@@ -67,8 +68,15 @@ from .case import TIME_STEP_CONTROLS, Case, CaseError, with_overrides
 from .output import write_csv, write_json
 from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS, paper_case, paper_data
 
-__all__ = ["run_campaign", "campaign_case", "campaign_items", "table_row", "table_header",
-           "QUICK_SAND_SCALE", "TABLE_HEADER"]
+__all__ = [
+    "run_campaign",
+    "campaign_case",
+    "campaign_items",
+    "table_row",
+    "table_header",
+    "QUICK_SAND_SCALE",
+    "TABLE_HEADER",
+]
 
 # A quick sand specimen of 3 x 4.8 mm: 6 grains of 0.5 mm across, ~265 particles (~1240 bonds at 100 %),
 # about the ~230 of the full-size spherical materials, so the quick table compares like with like. Its
@@ -82,9 +90,22 @@ CURVE_POINTS = 400
 CREEP_UNITS = ("Pa", "MPa")
 RATE_RATIO = 8.0  # high / low punch speed (32 / 4 mm/s)
 UNIT_FOLDER = {"Pa": "", "MPa": "creep_MPa"}
-TABLE_HEADER = ["material", "rate", "saturation", "n_particles", "n_bonds", "youngs_modulus_Pa",
-                "breakage_stress_Pa", "breakage_strain", "broken_bond_fraction", "n_fragments",
-                "largest_fragment_fraction", "behaviour", "steps", "wall_seconds"]
+TABLE_HEADER = [
+    "material",
+    "rate",
+    "saturation",
+    "n_particles",
+    "n_bonds",
+    "youngs_modulus_Pa",
+    "breakage_stress_Pa",
+    "breakage_strain",
+    "broken_bond_fraction",
+    "n_fragments",
+    "largest_fragment_fraction",
+    "behaviour",
+    "steps",
+    "wall_seconds",
+]
 NUMERIC = [h for h in TABLE_HEADER if h not in ("material", "rate", "saturation", "behaviour")]
 
 
@@ -104,9 +125,18 @@ def rate_density_scaling(density_scaling: float, rate: str) -> float:
     return density_scaling if rate == "low" else max(1.0, density_scaling / RATE_RATIO**2)
 
 
-def campaign_case(material: str, rate: str, saturation: int, seed: int = 0, scale: float = 1.0,
-                  unit: str = "Pa", end_strain: float = DEFAULT_END_STRAIN, density_scaling: float = 1.0,
-                  time_step_control: str = "adaptive", overrides: dict | None = None) -> Case:
+def campaign_case(
+    material: str,
+    rate: str,
+    saturation: int,
+    seed: int = 0,
+    scale: float = 1.0,
+    unit: str = "Pa",
+    end_strain: float = DEFAULT_END_STRAIN,
+    density_scaling: float = 1.0,
+    time_step_control: str = "adaptive",
+    overrides: dict | None = None,
+) -> Case:
     """One run of the campaign: the paper case with the campaign's overrides (module docstring);
     time_step_control="fixed" keeps the paper case's worst-case step (the reference the adaptive step
     is checked against, docs/paper/README.md). overrides: dotted case keys set last (a calibrated
@@ -130,9 +160,19 @@ def material_overrides(overrides: dict | None, material: str) -> dict:
     return {**overrides.get("*", {}), **overrides.get(material, {})}
 
 
-def campaign_items(materials, rates, saturations, seeds: int, units, scales: dict,
-                   end_strain: float, density_scaling: float = 1.0, density_scaled=MATERIALS,
-                   time_step_control: str = "adaptive", overrides: dict | None = None) -> list[BatchItem]:
+def campaign_items(
+    materials,
+    rates,
+    saturations,
+    seeds: int,
+    units,
+    scales: dict,
+    end_strain: float,
+    density_scaling: float = 1.0,
+    density_scaled=MATERIALS,
+    time_step_control: str = "adaptive",
+    overrides: dict | None = None,
+) -> list[BatchItem]:
     items = []
     for unit in units:
         for m in materials:
@@ -140,16 +180,25 @@ def campaign_items(materials, rates, saturations, seeds: int, units, scales: dic
                 for s in saturations:
                     for k in range(seeds):
                         name = run_name(m, r, s, k, seeds, unit)
-                        case = campaign_case(m, r, s, seed=k, scale=scales[m], unit=unit, end_strain=end_strain,
-                                             density_scaling=density_scaling if m in density_scaled else 1.0,
-                                             time_step_control=time_step_control,
-                                             overrides=material_overrides(overrides, m))
+                        case = campaign_case(
+                            m,
+                            r,
+                            s,
+                            seed=k,
+                            scale=scales[m],
+                            unit=unit,
+                            end_strain=end_strain,
+                            density_scaling=density_scaling if m in density_scaled else 1.0,
+                            time_step_control=time_step_control,
+                            overrides=material_overrides(overrides, m),
+                        )
                         case.name = name
                         items.append(BatchItem(name, case))
     return items
 
 
 # --- the table ----------------------------------------------------------------------------------------
+
 
 def table_header(seeds: int) -> list[str]:
     return TABLE_HEADER + ([f"{h}_std" for h in NUMERIC] if seeds > 1 else [])
@@ -197,6 +246,7 @@ def table_row(material: str, rate: str, saturation: int, summaries: list[dict]) 
 
 # --- helpers --------------------------------------------------------------------------------------------
 
+
 def _choose(name: str, values, allowed, convert=lambda v: v) -> list:
     if isinstance(values, (str, int)):
         values = [values]
@@ -215,14 +265,29 @@ def _units(creep_stress_units) -> list[str]:
     return _choose("creep_stress_units", creep_stress_units, CREEP_UNITS)
 
 
-def _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling=1.0,
-             density_scaled=MATERIALS, time_step_control="adaptive", ranks_per_case=1) -> str:
+def _command(
+    out,
+    quick,
+    seeds,
+    materials,
+    rates,
+    saturations,
+    units,
+    end_strain,
+    density_scaling=1.0,
+    density_scaled=MATERIALS,
+    time_step_control="adaptive",
+    ranks_per_case=1,
+) -> str:
     """The CLI command equivalent to a call from Python."""
     cmd = ["icebond", "micro", "paper", "--out", str(out)] + (["--quick"] if quick else [])
     if seeds != 1:
         cmd += ["--seeds", str(seeds)]
-    for flag, vals, every in (("--materials", materials, MATERIALS), ("--rates", rates, RATES),
-                              ("--saturations", saturations, SATURATIONS)):
+    for flag, vals, every in (
+        ("--materials", materials, MATERIALS),
+        ("--rates", rates, RATES),
+        ("--saturations", saturations, SATURATIONS),
+    ):
         if tuple(vals) != tuple(every):
             cmd += [flag] + [str(v) for v in vals]
     if len(units) == 1:
@@ -257,8 +322,9 @@ def _check_existing(out: Path, items: list[BatchItem], seeds: int) -> None:
         if seeds > 1:
             if (d / "summary.json").exists():
                 problems.append(f"{d}: a one-seed run where seed folders are expected (--seeds {seeds})")
-            extra = sorted(p.name for p in d.glob("seed*") if p.is_dir() and p.name[4:].isdigit()
-                           and int(p.name[4:]) >= seeds)
+            extra = sorted(
+                p.name for p in d.glob("seed*") if p.is_dir() and p.name[4:].isdigit() and int(p.name[4:]) >= seeds
+            )
             if extra:
                 problems.append(f"{d}: {', '.join(extra)} beyond --seeds {seeds} (a campaign with more seeds)")
     for name, it in by_name.items():
@@ -270,12 +336,16 @@ def _check_existing(out: Path, items: list[BatchItem], seeds: int) -> None:
             why = " (seed folders of a campaign with --seeds > 1?)" if seeds == 1 and any(d.glob("seed*")) else ""
             problems.append(f"{d}: a finished run's folder without summary.json{why}")
         elif s.get("case_sha256") != it.case.digest():
-            problems.append(f"{d}: finished with another case (its case_sha256 differs: another --quick, "
-                            "--end-strain or icebond version?)")
+            problems.append(
+                f"{d}: finished with another case (its case_sha256 differs: another --quick, "
+                "--end-strain or icebond version?)"
+            )
     if problems:
         more = f" (and {len(problems) - 1} more like it)" if len(problems) > 1 else ""
-        raise CaseError(f"{out} holds runs of another campaign: {problems[0]}{more}; expected this campaign's "
-                        "runs only: remove them or use another --out")
+        raise CaseError(
+            f"{out} holds runs of another campaign: {problems[0]}{more}; expected this campaign's "
+            "runs only: remove them or use another --out"
+        )
 
 
 def _write_reading(out: Path, unit: str, configs, seeds: int, meta: dict, progress) -> dict:
@@ -301,7 +371,7 @@ def _write_reading(out: Path, unit: str, configs, seeds: int, meta: dict, progre
 
 # --- the campaign ---------------------------------------------------------------------------------------
 
-WALL_STATE = ".campaign_wall.json"   # the wall seconds and count of a campaign's invocations so far
+WALL_STATE = ".campaign_wall.json"  # the wall seconds and count of a campaign's invocations so far
 
 
 def _earlier_wall(out: Path) -> tuple[float, int]:
@@ -318,12 +388,29 @@ def _record_wall(out: Path, seconds: float, invocations: int) -> None:
     write_json(out / WALL_STATE, {"wall_seconds": seconds, "invocations": invocations})
 
 
-def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, rates=RATES,
-                 saturations=SATURATIONS, creep_stress_units=CREEP_UNITS, end_strain: float = DEFAULT_END_STRAIN,
-                 progress=print, *, scale: float | None = None, report: bool = True, comm=None,
-                 command: str | None = None, density_scaling: float = 1.0, density_scaled=MATERIALS,
-                 time_step_control: str = "adaptive", ranks_per_case: int = 1, overrides: dict | None = None,
-                 check: bool = False, yes: bool = False) -> dict:
+def run_campaign(
+    out,
+    quick: bool = False,
+    seeds: int = 1,
+    materials=MATERIALS,
+    rates=RATES,
+    saturations=SATURATIONS,
+    creep_stress_units=CREEP_UNITS,
+    end_strain: float = DEFAULT_END_STRAIN,
+    progress=print,
+    *,
+    scale: float | None = None,
+    report: bool = True,
+    comm=None,
+    command: str | None = None,
+    density_scaling: float = 1.0,
+    density_scaled=MATERIALS,
+    time_step_control: str = "adaptive",
+    ranks_per_case: int = 1,
+    overrides: dict | None = None,
+    check: bool = False,
+    yes: bool = False,
+) -> dict:
     """Run the campaign into `out` (module docstring) and write its tables, campaign.json and report.
 
     creep_stress_units: ("Pa", "MPa") (or "both"), ("Pa",) or ("MPa",). scale: specimen scale of
@@ -356,38 +443,72 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
     if scale is not None and not (isinstance(scale, (int, float)) and 0.0 < scale <= 1.0):
         raise CaseError(f"scale = {scale!r}: expected None or a number in (0, 1]")
     end_strain = float(end_strain)
-    if isinstance(density_scaling, bool) or not isinstance(density_scaling, (int, float)) or not (
-            1.0 <= density_scaling < math.inf):
+    if (
+        isinstance(density_scaling, bool)
+        or not isinstance(density_scaling, (int, float))
+        or not (1.0 <= density_scaling < math.inf)
+    ):
         raise CaseError(f"density_scaling = {density_scaling!r}: expected a finite factor >= 1")
     density_scaled = _choose("density_scaled", density_scaled, MATERIALS)
     if time_step_control not in TIME_STEP_CONTROLS:
-        raise CaseError(f"time_step_control = {time_step_control!r}: expected one of {', '.join(sorted(TIME_STEP_CONTROLS))}")
+        raise CaseError(
+            f"time_step_control = {time_step_control!r}: expected one of {', '.join(sorted(TIME_STEP_CONTROLS))}"
+        )
     if isinstance(ranks_per_case, bool) or not isinstance(ranks_per_case, (int, np.integer)) or ranks_per_case < 1:
         raise CaseError(f"ranks_per_case = {ranks_per_case!r}: expected an integer >= 1")
     if job.size % min(int(ranks_per_case), job.size):
         raise CaseError(f"ranks_per_case = {ranks_per_case}: does not divide the {job.size} ranks")
-    scales = {m: float(scale) if scale is not None else (QUICK_SAND_SCALE if quick and m == "sand" else 1.0)
-              for m in MATERIALS}
+    scales = {
+        m: float(scale) if scale is not None else (QUICK_SAND_SCALE if quick and m == "sand" else 1.0)
+        for m in MATERIALS
+    }
     out = Path(out)
     if command is None:
-        command = _command(out, quick, seeds, materials, rates, saturations, units, end_strain, density_scaling,
-                           density_scaled, time_step_control, int(ranks_per_case))
+        command = _command(
+            out,
+            quick,
+            seeds,
+            materials,
+            rates,
+            saturations,
+            units,
+            end_strain,
+            density_scaling,
+            density_scaled,
+            time_step_control,
+            int(ranks_per_case),
+        )
     if job.parallel and not command.startswith("mpiexec"):
         command = f"mpiexec -n {job.size} {command}"
 
     for key in overrides or {}:
         if key != "*" and key not in MATERIALS:
             raise CaseError(f"overrides for {key!r}: expected '*' or one of {', '.join(MATERIALS)}")
-    items = campaign_items(materials, rates, saturations, seeds, units, scales, end_strain, float(density_scaling),
-                           density_scaled, time_step_control, overrides)
+    items = campaign_items(
+        materials,
+        rates,
+        saturations,
+        seeds,
+        units,
+        scales,
+        end_strain,
+        float(density_scaling),
+        density_scaled,
+        time_step_control,
+        overrides,
+    )
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
-    say(f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
-        f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}")
+    say(
+        f"[paper] {len(items)} runs: {len(configs)} configurations x {seeds} seed(s) x creep reading(s) "
+        f"{'/'.join(units)}, end strain {end_strain:g}{', quick' if quick else ''} -> {out}"
+    )
     if "sand" in materials and scales["sand"] != 1.0:
         p0 = paper_data()["materials"]["sand"]["porosity"]
         p1 = paper_case("sand", scale=scales["sand"]).packing.porosity  # the same for every rate, saturation
-        say(f"[paper] sand scaled {scales['sand']:g}: porosity {p0:g} -> {p1:.3f} (wall layer, "
-            "icebond.micro.presets.scaled_porosity)")
+        say(
+            f"[paper] sand scaled {scales['sand']:g}: porosity {p0:g} -> {p1:.3f} (wall layer, "
+            "icebond.micro.presets.scaled_porosity)"
+        )
     from icebond.common.plan import announce
 
     from .estimate import items_plan
@@ -399,25 +520,39 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
 
     earlier, invocations = _earlier_wall(out)
     try:
-        batch = run_items(items, out, ranks_per_case=int(ranks_per_case), comm=job, progress=say,
-                          source=f"{out} (icebond micro paper)")
-    finally:   # also on Ctrl-C: the restarted campaign's wall_seconds is the total of its invocations
-        if job.is_root:   # no collective here: the other ranks may be stopping on the same signal
+        batch = run_items(
+            items,
+            out,
+            ranks_per_case=int(ranks_per_case),
+            comm=job,
+            progress=say,
+            source=f"{out} (icebond micro paper)",
+        )
+    finally:  # also on Ctrl-C: the restarted campaign's wall_seconds is the total of its invocations
+        if job.is_root:  # no collective here: the other ranks may be stopping on the same signal
             _record_wall(out, earlier + time.perf_counter() - t0, invocations + 1)
 
     def finish():
         elapsed = time.perf_counter() - t0
-        meta = {"quick": bool(quick), "seeds": seeds, "creep_stress_unit": None, "command": command,
-                "sand_scale": scales["sand"], "end_strain": end_strain,
-                "wall_seconds": earlier + elapsed, "wall_seconds_this_invocation": elapsed,
-                "invocations": invocations + 1,
-                "time_step_control": time_step_control,
-                "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
-                "density_scaled_materials": [m for m in materials if m in density_scaled],
-                "specimen_scale": {m: scales[m] for m in materials},
-                "overrides": {m: material_overrides(overrides, m) for m in materials},
-                "ranks": job.size, "ranks_per_case": batch["ranks_per_case"],
-                "runs": [it.name for it in items]}
+        meta = {
+            "quick": bool(quick),
+            "seeds": seeds,
+            "creep_stress_unit": None,
+            "command": command,
+            "sand_scale": scales["sand"],
+            "end_strain": end_strain,
+            "wall_seconds": earlier + elapsed,
+            "wall_seconds_this_invocation": elapsed,
+            "invocations": invocations + 1,
+            "time_step_control": time_step_control,
+            "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
+            "density_scaled_materials": [m for m in materials if m in density_scaled],
+            "specimen_scale": {m: scales[m] for m in materials},
+            "overrides": {m: material_overrides(overrides, m) for m in materials},
+            "ranks": job.size,
+            "ranks_per_case": batch["ranks_per_case"],
+            "runs": [it.name for it in items],
+        }
         readings = {}
         for unit in units:
             mine = dict(meta, runs=[it.name for it in items if it.case.bond_material.creep_stress_unit == unit])
@@ -430,7 +565,13 @@ def run_campaign(out, quick: bool = False, seeds: int = 1, materials=MATERIALS, 
             folder = out if "Pa" in units or load_campaign(out) is not None else out / UNIT_FOLDER["MPa"]
             path = str(write_report(folder))
             say(f"report: {path}")
-        return {"out": str(out), "batch": batch, "failed": batch["failed"], "readings": readings,
-                "report": path, "wall_seconds": time.perf_counter() - t0}
+        return {
+            "out": str(out),
+            "batch": batch,
+            "failed": batch["failed"],
+            "readings": readings,
+            "report": path,
+            "wall_seconds": time.perf_counter() - t0,
+        }
 
     return job.on_root(finish)

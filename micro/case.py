@@ -3,6 +3,7 @@
 Every key is validated; a bad one raises `CaseError` with one line naming the table, key, value and
 what was expected (unknown keys get a "did you mean" from the known ones).
 """
+
 from __future__ import annotations
 
 import difflib
@@ -22,6 +23,7 @@ class CaseError(ValueError):
 
 
 # --- the tables --------------------------------------------------------------------------------
+
 
 @dataclass
 class ParticleMaterial:
@@ -120,12 +122,12 @@ class Loading:
     end_time: float | None = None
     gravity: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
     lateral_wall: bool = False  # a rigid cylinder around the specimen (confined test)
-    skin: float | None = None   # Verlet skin; None: 0.2 x mean radius
-    control: str = "velocity"   # "velocity": punch_velocity; "stress": servo to target_stress (creep)
+    skin: float | None = None  # Verlet skin; None: 0.2 x mean radius
+    control: str = "velocity"  # "velocity": punch_velocity; "stress": servo to target_stress (creep)
     target_stress: float | None = None  # Pa, compression positive (control = "stress")
-    ramp_time: float = 0.0      # s to ramp the target stress from zero (control = "stress")
-    hold_strain: float | None = None    # velocity control: stop the punch here and hold (relaxation)
-    time_step_control: str = "fixed"    # "adaptive": dt from the stiffness present (micro/timestep.py)
+    ramp_time: float = 0.0  # s to ramp the target stress from zero (control = "stress")
+    hold_strain: float | None = None  # velocity control: stop the punch here and hold (relaxation)
+    time_step_control: str = "fixed"  # "adaptive": dt from the stiffness present (micro/timestep.py)
     stop_after_peak: float | None = None  # stop once past the peak when the stress falls below this x peak
     density_scaling: float = 1.0  # particle masses and inertias x this (quasi-static runs only; see README)
     temperature: float | None = None  # K, constant for the run; None: the bond's reference_temperature
@@ -153,8 +155,11 @@ class Loading:
         if self.time_step is not None:
             t.positive("time_step")
             if self.time_step_control == "adaptive":
-                t.fail("time_step", self.time_step, "no time_step with time_step_control = 'adaptive' "
-                       "(the step follows the stiffness present)")
+                t.fail(
+                    "time_step",
+                    self.time_step,
+                    "no time_step with time_step_control = 'adaptive' (the step follows the stiffness present)",
+                )
         if not (self.density_scaling >= 1.0 and math.isfinite(self.density_scaling)):
             t.fail("density_scaling", self.density_scaling, "a finite factor >= 1 (1: the real density)")
         if self.stop_after_peak is not None:
@@ -173,25 +178,42 @@ class Loading:
             if not (self.temperature > 0 and math.isfinite(self.temperature)):
                 t.fail("temperature", self.temperature, "an absolute temperature > 0 in K (263.15 K is -10 C)")
             if self.temperature > MELTING_POINT:
-                t.fail("temperature", self.temperature, f"a temperature of ice, <= {MELTING_POINT} K (0 C): above it "
-                       "the bonds have melted")
+                t.fail(
+                    "temperature",
+                    self.temperature,
+                    f"a temperature of ice, <= {MELTING_POINT} K (0 C): above it the bonds have melted",
+                )
         H = t.case.packing.specimen_height
-        if (self.control == "velocity" and self.hold_strain is None and self.end_strain is None
-                and self.end_time is not None and H > 0 and self.punch_velocity * self.end_time >= H):
-            t.fail("end_time", self.end_time, f"an end_time below {H / self.punch_velocity:.4g} s, or an end_strain: "
-                   f"at punch_velocity = {self.punch_velocity:g} m/s the punch would travel "
-                   f"{self.punch_velocity * self.end_time:.4g} m, through the {H:g} m specimen")
+        if (
+            self.control == "velocity"
+            and self.hold_strain is None
+            and self.end_strain is None
+            and self.end_time is not None
+            and H > 0
+            and self.punch_velocity * self.end_time >= H
+        ):
+            t.fail(
+                "end_time",
+                self.end_time,
+                f"an end_time below {H / self.punch_velocity:.4g} s, or an end_strain: "
+                f"at punch_velocity = {self.punch_velocity:g} m/s the punch would travel "
+                f"{self.punch_velocity * self.end_time:.4g} m, through the {H:g} m specimen",
+            )
         if self.hold_strain is not None and self.end_strain is not None and self.end_strain < self.hold_strain:
-            t.fail("end_strain", self.end_strain, f"an end strain >= hold_strain = {self.hold_strain} (the punch "
-                   "stops at hold_strain, so a smaller end strain is never reached), or no end_strain")
+            t.fail(
+                "end_strain",
+                self.end_strain,
+                f"an end strain >= hold_strain = {self.hold_strain} (the punch "
+                "stops at hold_strain, so a smaller end strain is never reached), or no end_strain",
+            )
 
 
 @dataclass
 class Output:
     curve_points: int = 1000  # samples of the stress-strain curve over the run
-    vtk_frames: int = 20      # ParaView frames over the run (0: none)
+    vtk_frames: int = 20  # ParaView frames over the run (0: none)
     progress: bool = True
-    checkpoints: int = 10     # checkpoints over the run (0: none); also one on Ctrl-C
+    checkpoints: int = 10  # checkpoints over the run (0: none); also one on Ctrl-C
 
     def check(self, t):
         t.positive("curve_points")
@@ -205,7 +227,7 @@ class Output:
 class Case:
     particle_material: ParticleMaterial
     wall_material: WallMaterial
-    bond_material: typing.Any   # the table of its bond law (micro/laws: [bond_material] law selects it)
+    bond_material: typing.Any  # the table of its bond law (micro/laws: [bond_material] law selects it)
     packing: Packing
     bonding: Bonding
     loading: Loading
@@ -250,8 +272,10 @@ class Case:
 
         d = self.to_dict()
         for table, keys in DIGEST_NEUTRAL_KEYS.items():
-            defaults = {f.name: f.default if f.default_factory is MISSING else f.default_factory()
-                        for f in fields(getattr(self, table))}
+            defaults = {
+                f.name: f.default if f.default_factory is MISSING else f.default_factory()
+                for f in fields(getattr(self, table))
+            }
             for key in keys:
                 if key in d[table] and d[table][key] == defaults[key]:
                     del d[table][key]
@@ -261,7 +285,7 @@ class Case:
 TABLES = {
     "particle_material": ParticleMaterial,
     "wall_material": WallMaterial,
-    "bond_material": None,   # its bond law's table: bond_table(data)
+    "bond_material": None,  # its bond law's table: bond_table(data)
     "packing": Packing,
     "bonding": Bonding,
     "loading": Loading,
@@ -269,14 +293,22 @@ TABLES = {
 }
 # the keys added after case digests were first recorded (see Case.digest)
 DIGEST_NEUTRAL_KEYS = {
-    "bond_material": ("reference_temperature", "activation_energy", "activation_switch_temperature",
-                      "strength_temperature_coefficient", "tangential_yield", "stress_sign", "creep_integration"),
+    "bond_material": (
+        "reference_temperature",
+        "activation_energy",
+        "activation_switch_temperature",
+        "strength_temperature_coefficient",
+        "tangential_yield",
+        "stress_sign",
+        "creep_integration",
+    ),
     "loading": ("temperature",),
 }
 REQUIRED_TABLES = ("particle_material", "wall_material", "bond_material", "packing", "bonding", "loading")
 
 
 # --- validation helpers --------------------------------------------------------------------------
+
 
 class _Table:
     def __init__(self, source, name, obj, case):
@@ -396,8 +428,9 @@ def case_from_dict(data: dict, source: str = "case", base_dir: str = ".") -> Cas
             raise CaseError(f"{source}: table [{t}] is missing")
         if not isinstance(data[t], dict):
             raise CaseError(f"{source}: [{t}] must be a table, got {data[t]!r}")
-    kw = {t: table_from_dict(cls or bond_table(data[t], source), data.get(t, {}), source, t)
-          for t, cls in TABLES.items()}
+    kw = {
+        t: table_from_dict(cls or bond_table(data[t], source), data.get(t, {}), source, t) for t, cls in TABLES.items()
+    }
     name = data.get("name", Path(source).stem if source != "case" else "case")
     if not isinstance(name, str):
         raise CaseError(f"{source}: name = {name!r}: expected a string")
@@ -407,11 +440,16 @@ def case_from_dict(data: dict, source: str = "case", base_dir: str = ".") -> Cas
 def plausibility_warnings(case: Case) -> list[str]:
     """Lengths that look like millimetres given in metres (a specimen of metres, grains of centimetres)."""
     pk, out = case.packing, []
-    for key, value, limit in (("specimen_diameter", pk.specimen_diameter, 0.5), ("specimen_height", pk.specimen_height,
-                              0.5), ("particle_diameter", pk.particle_diameter, 0.05)):
+    for key, value, limit in (
+        ("specimen_diameter", pk.specimen_diameter, 0.5),
+        ("specimen_height", pk.specimen_height, 0.5),
+        ("particle_diameter", pk.particle_diameter, 0.05),
+    ):
         if value is not None and value > limit:
-            out.append(f"[packing] {key} = {value:g} m is larger than {limit:g} m: lengths are in metres "
-                       f"({value:g} mm would be {value * 1e-3:g})")
+            out.append(
+                f"[packing] {key} = {value:g} m is larger than {limit:g} m: lengths are in metres "
+                f"({value:g} mm would be {value * 1e-3:g})"
+            )
     return out
 
 
@@ -424,8 +462,9 @@ def with_overrides(case: Case, overrides: dict, source: str = "overrides") -> Ca
         if table not in TABLES or not key or "." in key:
             close = difflib.get_close_matches(table, list(TABLES), n=1)
             hint = f" (did you mean {close[0]}.{key}?)" if close and key else ""
-            raise CaseError(f"{source}: {dotted!r}{hint}: expected a case key 'table.key' with table one of "
-                            f"{', '.join(TABLES)}")
+            raise CaseError(
+                f"{source}: {dotted!r}{hint}: expected a case key 'table.key' with table one of {', '.join(TABLES)}"
+            )
         d[table][key] = value
     return case_from_dict(d, source=source, base_dir=case.base_dir)
 

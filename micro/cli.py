@@ -1,4 +1,5 @@
 """`icebond micro ...`: run a case, a batch, the paper's campaign; print a paper case."""
+
 from __future__ import annotations
 
 import argparse
@@ -12,8 +13,11 @@ from pathlib import Path
 def _plan_options(p) -> None:
     from icebond.common.plan import add_plan_options
 
-    add_plan_options(p, "micro/estimate.py LIMITS: 2e6 particles, 2e8 steps, 2000 ParaView frames, 7 days a run; "
-                        "a farm: 20,000 runs, 14 days")
+    add_plan_options(
+        p,
+        "micro/estimate.py LIMITS: 2e6 particles, 2e8 steps, 2000 ParaView frames, 7 days a run; "
+        "a farm: 20,000 runs, 14 days",
+    )
 
 
 def _stderr(line: str) -> None:
@@ -24,55 +28,97 @@ def _stderr(line: str) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="icebond micro", description="Bonded-particle DEM micro-solver",
-                                 epilog="examples:\n  icebond micro case --material glass > glass.toml\n"
-                                        "  icebond micro run glass.toml --out runs/glass\n"
-                                        "  mpiexec -n 2 icebond micro paper --out runs/paper --quick\n"
-                                        "Run 'icebond micro COMMAND --help' for a command's options.",
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="icebond micro",
+        description="Bonded-particle DEM micro-solver",
+        epilog="examples:\n  icebond micro case --material glass > glass.toml\n"
+        "  icebond micro run glass.toml --out runs/glass\n"
+        "  mpiexec -n 2 icebond micro paper --out runs/paper --quick\n"
+        "Run 'icebond micro COMMAND --help' for a command's options.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = ap.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run one case (uniaxial compression)",
-                       description="Run one uniaxial compression case; writes curve.csv, lateral.csv, "
-                                   "timestep.csv, walls.csv, summary.json and particles.pvd/bonds.pvd (VTK "
-                                   "for ParaView) into --out. Under mpiexec the specimen is cut into slabs.",
-                       epilog=RUN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    r = sub.add_parser(
+        "run",
+        help="run one case (uniaxial compression)",
+        description="Run one uniaxial compression case; writes curve.csv, lateral.csv, "
+        "timestep.csv, walls.csv, summary.json and particles.pvd/bonds.pvd (VTK "
+        "for ParaView) into --out. Under mpiexec the specimen is cut into slabs.",
+        epilog=RUN_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     r.add_argument("case", nargs="?", help="case TOML file (default: the built-in default case)")
     r.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--restart", action="store_true", help="go on from DIR/checkpoint.npz if it is there")
     _plan_options(r)
-    bt = sub.add_parser("batch", help="run a list or sweep of cases (task farm under mpiexec)",
-                        description="Run the cases of a batch file ([[cases]] and/or a [sweep] of paper "
-                                    "configurations); restartable: finished cases are skipped.",
-                        epilog=BATCH_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    bt = sub.add_parser(
+        "batch",
+        help="run a list or sweep of cases (task farm under mpiexec)",
+        description="Run the cases of a batch file ([[cases]] and/or a [sweep] of paper "
+        "configurations); restartable: finished cases are skipped.",
+        epilog=BATCH_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     bt.add_argument("batch", help="batch TOML file")
     bt.add_argument("--out", required=True, metavar="DIR", help="output folder: one sub-folder per case")
     _plan_options(bt)
     _paper_parser(sub)
     _calibrate_parser(sub)
-    c = sub.add_parser("case", help="print a complete case TOML for a configuration of the paper",
-                       description="Print the case file of one configuration of Chan et al. (2022) "
-                                   "(Tables 3-5), with the adaptive time step ([loading] time_step_control; "
-                                   "'fixed' gives the worst-case step of the whole run), to edit and run with "
-                                   "'icebond micro run'.",
-                       epilog=CASE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    c = sub.add_parser(
+        "case",
+        help="print a complete case TOML for a configuration of the paper",
+        description="Print the case file of one configuration of Chan et al. (2022) "
+        "(Tables 3-5), with the adaptive time step ([loading] time_step_control; "
+        "'fixed' gives the worst-case step of the whole run), to edit and run with "
+        "'icebond micro run'.",
+        epilog=CASE_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES
 
-    c.add_argument("--material", choices=MATERIALS, default="polyethylene",
-                   help="particle material (paper Table 3; default: polyethylene)")
-    c.add_argument("--rate", choices=RATES, default="high",
-                   help="punch speed: high (paper's fast test) or low (8x slower) (default: high)")
-    c.add_argument("--saturation", type=int, choices=(100, 75), default=100,
-                   help="water saturation in %%: sets bond diameter and strengths (Tables 4-5; default: 100)")
-    c.add_argument("--scale", type=float, default=1.0,
-                   help="shrink the specimen (not the particles) by this factor in (0, 1]; the porosity is "
-                        "corrected for the wall layer and the change printed (default: 1, the paper's size)")
+    c.add_argument(
+        "--material",
+        choices=MATERIALS,
+        default="polyethylene",
+        help="particle material (paper Table 3; default: polyethylene)",
+    )
+    c.add_argument(
+        "--rate",
+        choices=RATES,
+        default="high",
+        help="punch speed: high (paper's fast test) or low (8x slower) (default: high)",
+    )
+    c.add_argument(
+        "--saturation",
+        type=int,
+        choices=(100, 75),
+        default=100,
+        help="water saturation in %%: sets bond diameter and strengths (Tables 4-5; default: 100)",
+    )
+    c.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        help="shrink the specimen (not the particles) by this factor in (0, 1]; the porosity is "
+        "corrected for the wall layer and the change printed (default: 1, the paper's size)",
+    )
     c.add_argument("--seed", type=int, default=0, help="packing seed: another random agglomerate (default: 0)")
-    c.add_argument("--end-strain", type=float, default=None, metavar="X",
-                   help=f"strain at which the run ends (default: {DEFAULT_END_STRAIN:g})")
-    c.add_argument("--temperature", type=float, default=None, metavar="K",
-                   help="[loading] temperature in K: the bond creep's Arrhenius factor at it "
-                        "(micro/laws/ice_temperature.py; default: none, the paper's -10 C = 263.15 K)")
+    c.add_argument(
+        "--end-strain",
+        type=float,
+        default=None,
+        metavar="X",
+        help=f"strain at which the run ends (default: {DEFAULT_END_STRAIN:g})",
+    )
+    c.add_argument(
+        "--temperature",
+        type=float,
+        default=None,
+        metavar="K",
+        help="[loading] temperature in K: the bond creep's Arrhenius factor at it "
+        "(micro/laws/ice_temperature.py; default: none, the paper's -10 C = 263.15 K)",
+    )
     return ap
 
 
@@ -150,68 +196,139 @@ def _paper_parser(sub) -> None:
     from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS
 
     p = sub.add_parser(
-        "paper", help="run the paper's uniaxial campaign (task farm under mpiexec), write table and report",
+        "paper",
+        help="run the paper's uniaxial campaign (task farm under mpiexec), write table and report",
         description="Uniaxial compression campaign of Chan et al. (2022): material x rate x saturation "
-                    "(16 configurations by default), adaptive time step, each run stopped once the stress "
-                    "fell below half its peak; then table.csv, campaign.json and report.md. Restartable: "
-                    "the same command again skips finished cases and resumes the others.",
-        epilog=PAPER_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        "(16 configurations by default), adaptive time step, each run stopped once the stress "
+        "fell below half its peak; then table.csv, campaign.json and report.md. Restartable: "
+        "the same command again skips finished cases and resumes the others.",
+        epilog=PAPER_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="campaign folder (made if missing)")
-    p.add_argument("--quick", action="store_true",
-                   help=f"shrink the sand specimen by {QUICK_SAND_SCALE:g} (a few hundred particles instead "
-                        "of ~11,200; porosity corrected for the wall layer); the others stay full size")
-    p.add_argument("--seeds", type=_positive_int, default=1, metavar="N",
-                   help="packing seeds 0..N-1 per configuration; the table gives means and X_std columns "
-                        "(default: 1)")
-    p.add_argument("--materials", nargs="+", choices=MATERIALS, default=list(MATERIALS), metavar="M",
-                   help=f"materials to run, of {', '.join(MATERIALS)} (default: all)")
-    p.add_argument("--rates", nargs="+", choices=RATES, default=list(RATES), metavar="R",
-                   help=f"punch speeds, of {', '.join(RATES)} (default: both)")
-    p.add_argument("--saturations", nargs="+", type=int, choices=SATURATIONS, default=list(SATURATIONS),
-                   metavar="S", help=f"saturations in %%, of {', '.join(map(str, SATURATIONS))} (default: both)")
-    p.add_argument("--creep-stress-unit", choices=("Pa", "MPa", "both"), default="both",
-                   help="unit of sigma in the creep law A sigma^m: Pa (the reference code's), MPa "
-                        "(into DIR/creep_MPa/) or both in one farm (default: both)")
-    p.add_argument("--density-scaling", type=float, default=1.0, metavar="F",
-                   help="particle masses x F at the low rate, x F/64 at the high rate (the same inertial "
-                        "number): larger steps for quasi-static runs; default 1 (off). Checked: F = 100 "
-                        "changes the sand low-rate curve by 0.1 %% of its peak (summary: inertial_number)")
-    p.add_argument("--density-scaled", nargs="+", choices=MATERIALS, default=list(MATERIALS), metavar="M",
-                   help="the materials --density-scaling applies to; the others keep their masses "
-                        "(default: all). docs/paper/README.md shows where the scaling passes the 2 %% check")
-    p.add_argument("--end-strain", type=_open_unit_fraction, default=DEFAULT_END_STRAIN, metavar="X",
-                   help=f"strain at which a run ends if it has not failed before (default: {DEFAULT_END_STRAIN:g})")
-    p.add_argument("--time-step-control", choices=sorted(TIME_STEP_CONTROLS), default="adaptive",
-                   help="adaptive: the step follows the stiffness present (default); fixed: the paper case's "
-                        "worst-case step throughout, the reference to check the adaptive step against "
-                        "(benchmarks/compare_campaigns.py)")
-    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
-                   help="set a case key on every run (dotted, VALUE in TOML: --set "
-                        "bond_material.creep_integration=explicit --set bond_material.fracture_strain=0.02); "
-                        "repeatable; after --overrides")
-    p.add_argument("--overrides", action="append", default=[], metavar="[MATERIAL=]FILE",
-                   help="case keys from a TOML file (dotted keys; a table per material applies to that "
-                        "material, e.g. the best.toml of 'icebond micro calibrate'); MATERIAL= restricts a "
-                        "whole file to one material; repeatable")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"shrink the sand specimen by {QUICK_SAND_SCALE:g} (a few hundred particles instead "
+        "of ~11,200; porosity corrected for the wall layer); the others stay full size",
+    )
+    p.add_argument(
+        "--seeds",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="packing seeds 0..N-1 per configuration; the table gives means and X_std columns (default: 1)",
+    )
+    p.add_argument(
+        "--materials",
+        nargs="+",
+        choices=MATERIALS,
+        default=list(MATERIALS),
+        metavar="M",
+        help=f"materials to run, of {', '.join(MATERIALS)} (default: all)",
+    )
+    p.add_argument(
+        "--rates",
+        nargs="+",
+        choices=RATES,
+        default=list(RATES),
+        metavar="R",
+        help=f"punch speeds, of {', '.join(RATES)} (default: both)",
+    )
+    p.add_argument(
+        "--saturations",
+        nargs="+",
+        type=int,
+        choices=SATURATIONS,
+        default=list(SATURATIONS),
+        metavar="S",
+        help=f"saturations in %%, of {', '.join(map(str, SATURATIONS))} (default: both)",
+    )
+    p.add_argument(
+        "--creep-stress-unit",
+        choices=("Pa", "MPa", "both"),
+        default="both",
+        help="unit of sigma in the creep law A sigma^m: Pa (the reference code's), MPa "
+        "(into DIR/creep_MPa/) or both in one farm (default: both)",
+    )
+    p.add_argument(
+        "--density-scaling",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="particle masses x F at the low rate, x F/64 at the high rate (the same inertial "
+        "number): larger steps for quasi-static runs; default 1 (off). Checked: F = 100 "
+        "changes the sand low-rate curve by 0.1 %% of its peak (summary: inertial_number)",
+    )
+    p.add_argument(
+        "--density-scaled",
+        nargs="+",
+        choices=MATERIALS,
+        default=list(MATERIALS),
+        metavar="M",
+        help="the materials --density-scaling applies to; the others keep their masses "
+        "(default: all). docs/paper/README.md shows where the scaling passes the 2 %% check",
+    )
+    p.add_argument(
+        "--end-strain",
+        type=_open_unit_fraction,
+        default=DEFAULT_END_STRAIN,
+        metavar="X",
+        help=f"strain at which a run ends if it has not failed before (default: {DEFAULT_END_STRAIN:g})",
+    )
+    p.add_argument(
+        "--time-step-control",
+        choices=sorted(TIME_STEP_CONTROLS),
+        default="adaptive",
+        help="adaptive: the step follows the stiffness present (default); fixed: the paper case's "
+        "worst-case step throughout, the reference to check the adaptive step against "
+        "(benchmarks/compare_campaigns.py)",
+    )
+    p.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a case key on every run (dotted, VALUE in TOML: --set "
+        "bond_material.creep_integration=explicit --set bond_material.fracture_strain=0.02); "
+        "repeatable; after --overrides",
+    )
+    p.add_argument(
+        "--overrides",
+        action="append",
+        default=[],
+        metavar="[MATERIAL=]FILE",
+        help="case keys from a TOML file (dotted keys; a table per material applies to that "
+        "material, e.g. the best.toml of 'icebond micro calibrate'); MATERIAL= restricts a "
+        "whole file to one material; repeatable",
+    )
     _plan_options(p)
-    p.add_argument("--ranks-per-case", type=_positive_int, default=1, metavar="N",
-                   help="under mpiexec, groups of N ranks run each case domain-decomposed (the same "
-                        "answers): the cases finish one after another, each sooner, instead of all "
-                        "running at once (default: 1)")
+    p.add_argument(
+        "--ranks-per-case",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="under mpiexec, groups of N ranks run each case domain-decomposed (the same "
+        "answers): the cases finish one after another, each sooner, instead of all "
+        "running at once (default: 1)",
+    )
 
 
 def _calibrate_parser(sub) -> None:
     c = sub.add_parser(
-        "calibrate", help="Bayesian calibration of case keys against measured tests (task farm under mpiexec)",
+        "calibrate",
+        help="Bayesian calibration of case keys against measured tests (task farm under mpiexec)",
         description="Calibrate chosen case keys (dotted, with bounds) against tests (paper configurations or "
-                    "case files, with targets on summary.json numbers, the behaviour class and a curve) with "
-                    "GrainLearning's iterative Bayesian filter; restartable. Config format: python -m pydoc "
-                    "icebond.micro.calibrate.",
+        "case files, with targets on summary.json numbers, the behaviour class and a curve) with "
+        "GrainLearning's iterative Bayesian filter; restartable. Config format: python -m pydoc "
+        "icebond.micro.calibrate.",
         epilog="examples:\n  icebond micro calibrate cal.toml --out runs/cal\n"
-               "  mpiexec -n 2 icebond micro calibrate cal.toml --out runs/cal     # the runs over 2 ranks\n"
-               "  icebond micro paper --out runs/paper --overrides alpha_alumina=runs/cal/best.toml\n"
-               "exit status: 0 done, 2 bad config or folder, 130 interrupted (the same command goes on)",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        "  mpiexec -n 2 icebond micro calibrate cal.toml --out runs/cal     # the runs over 2 ranks\n"
+        "  icebond micro paper --out runs/paper --overrides alpha_alumina=runs/cal/best.toml\n"
+        "exit status: 0 done, 2 bad config or folder, 130 interrupted (the same command goes on)",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     c.add_argument("config", help="calibration config TOML ([calibration], [parameters], [[tests]])")
     c.add_argument("--out", required=True, metavar="DIR", help="calibration folder (made if missing; restartable)")
     _plan_options(c)
@@ -272,12 +389,16 @@ def _check_restart(out: Path, case) -> None:
         summary = None
     if summary is not None and summary.get("completed"):
         same = summary.get("case_sha256") == case.digest()
-        raise CaseError(f"--restart: {out} holds a completed run of {'this' if same else 'another'} case and no "
-                        f"checkpoint: nothing to go on from (remove {out / 'summary.json'} or choose another --out "
-                        "to run it again)")
+        raise CaseError(
+            f"--restart: {out} holds a completed run of {'this' if same else 'another'} case and no "
+            f"checkpoint: nothing to go on from (remove {out / 'summary.json'} or choose another --out "
+            "to run it again)"
+        )
     if world().is_root:
-        print(f"icebond micro run: note: --restart: no checkpoint in {out}: the run starts from the beginning",
-              file=sys.stderr)
+        print(
+            f"icebond micro run: note: --restart: no checkpoint in {out}: the run starts from the beginning",
+            file=sys.stderr,
+        )
 
 
 def _check_out(out: str) -> None:
@@ -295,22 +416,32 @@ def _case(args) -> int:
     from .case import case_to_toml
     from .presets import DEFAULT_END_STRAIN, paper_case, unreported_settings
 
-    case = paper_case(args.material, args.rate, args.saturation, scale=args.scale, seed=args.seed,
-                      end_strain=DEFAULT_END_STRAIN if args.end_strain is None else args.end_strain)
+    case = paper_case(
+        args.material,
+        args.rate,
+        args.saturation,
+        scale=args.scale,
+        seed=args.seed,
+        end_strain=DEFAULT_END_STRAIN if args.end_strain is None else args.end_strain,
+    )
     # a case to run, not a reference: the step follows the stiffness present (issue 10), as in micro paper
     case.loading.time_step_control, case.loading.time_step = "adaptive", None
     at = ""
     if args.temperature is not None:
         case.loading.temperature = args.temperature
-        case.validate()   # a bad temperature: the case's own message, naming the key
+        case.validate()  # a bad temperature: the case's own message, naming the key
         at = f" --temperature {args.temperature:g}"
-    sys.stdout.write(f"# icebond micro case --material {args.material} --rate {args.rate} "
-                     f"--saturation {args.saturation} --scale {args.scale:g} --seed {args.seed}{at}\n")
+    sys.stdout.write(
+        f"# icebond micro case --material {args.material} --rate {args.rate} "
+        f"--saturation {args.saturation} --scale {args.scale:g} --seed {args.seed}{at}\n"
+    )
     if args.scale != 1.0:
         p0 = paper_case(args.material, args.rate, args.saturation).packing.porosity
-        note = (f"--scale {args.scale:g} changes the porosity {p0:g} -> {case.packing.porosity:.4g}: a smaller "
-                "specimen has relatively more loosely packed wall layer, so the same bulk packing is more porous "
-                "(icebond.micro.presets.scaled_porosity)")
+        note = (
+            f"--scale {args.scale:g} changes the porosity {p0:g} -> {case.packing.porosity:.4g}: a smaller "
+            "specimen has relatively more loosely packed wall layer, so the same bulk packing is more porous "
+            "(icebond.micro.presets.scaled_porosity)"
+        )
         sys.stdout.write(f"# {note}\n")
         print(f"icebond micro case: note: {note}", file=sys.stderr)
     sys.stdout.write("# settings the paper does not report (micro/data/paper.toml [unreported]):\n")
@@ -344,9 +475,22 @@ def _run(args) -> int:
     s = res.summary
     if res.test.sim.domain.rank != 0:
         return 0
-    keys = ["n_particles", "n_bonds", "n_broken_bonds", "youngs_modulus_Pa", "peak_stress_Pa", "peak_strain",
-            "failed", "breakage_stress_Pa", "breakage_strain", "behaviour", "n_fragments", "steps", "dt_s",
-            "wall_seconds"]
+    keys = [
+        "n_particles",
+        "n_bonds",
+        "n_broken_bonds",
+        "youngs_modulus_Pa",
+        "peak_stress_Pa",
+        "peak_strain",
+        "failed",
+        "breakage_stress_Pa",
+        "breakage_strain",
+        "behaviour",
+        "n_fragments",
+        "steps",
+        "dt_s",
+        "wall_seconds",
+    ]
     from icebond.common.atomic import json_text
 
     print(json_text({k: s[k] for k in keys}))
@@ -354,13 +498,11 @@ def _run(args) -> int:
 
 
 def _batch(args) -> int:
-    from .batch import run_batch
-    from .mpi import world
-
     from icebond.common.plan import announce
 
-    from .batch import load_batch
+    from .batch import load_batch, run_batch
     from .estimate import items_plan
+    from .mpi import world
 
     items, _ = load_batch(args.batch)
     if announce(items_plan(items, "icebond micro batch", world().size), yes=args.yes, check=args.check, log=_stderr):
@@ -368,13 +510,18 @@ def _batch(args) -> int:
     report = run_batch(args.batch, args.out, progress=lambda line: print(line, flush=True))
     if world().is_root:
         earlier = report["skipped_as_finished"]
-        print(f"icebond micro batch: {report['done']} of {report['cases']} cases done"
-              f"{f' ({earlier} in an earlier run)' if earlier else ''}, {len(report['failed'])} failed, in "
-              f"{report['wall_seconds']:.1f} s on {report['ranks']} rank(s) -> {Path(args.out) / 'batch.json'}",
-              flush=True)
+        print(
+            f"icebond micro batch: {report['done']} of {report['cases']} cases done"
+            f"{f' ({earlier} in an earlier run)' if earlier else ''}, {len(report['failed'])} failed, in "
+            f"{report['wall_seconds']:.1f} s on {report['ranks']} rank(s) -> {Path(args.out) / 'batch.json'}",
+            flush=True,
+        )
     if report["failed"] and world().is_root:
-        print(f"icebond micro batch: {len(report['failed'])} case(s) failed: {', '.join(report['failed'])} "
-              f"(see {args.out}/NAME.error.txt)", file=sys.stderr)
+        print(
+            f"icebond micro batch: {len(report['failed'])} case(s) failed: {', '.join(report['failed'])} "
+            f"(see {args.out}/NAME.error.txt)",
+            file=sys.stderr,
+        )
     return 1 if report["failed"] else 0
 
 
@@ -455,21 +602,35 @@ def _paper(args, argv) -> int:
     units = ("Pa", "MPa") if args.creep_stress_unit == "both" else (args.creep_stress_unit,)
     try:
         overrides = campaign_overrides(args.overrides, args.settings)
-        result = run_campaign(args.out, quick=args.quick, seeds=args.seeds, materials=args.materials,
-                              rates=args.rates, saturations=args.saturations, creep_stress_units=units,
-                              end_strain=args.end_strain, density_scaling=args.density_scaling,
-                              density_scaled=args.density_scaled, time_step_control=args.time_step_control,
-                              ranks_per_case=args.ranks_per_case, overrides=overrides, check=args.check,
-                              yes=args.yes,
-                              progress=lambda line: print(line, flush=True),
-                              command="icebond micro " + shlex.join(argv))
+        result = run_campaign(
+            args.out,
+            quick=args.quick,
+            seeds=args.seeds,
+            materials=args.materials,
+            rates=args.rates,
+            saturations=args.saturations,
+            creep_stress_units=units,
+            end_strain=args.end_strain,
+            density_scaling=args.density_scaling,
+            density_scaled=args.density_scaled,
+            time_step_control=args.time_step_control,
+            ranks_per_case=args.ranks_per_case,
+            overrides=overrides,
+            check=args.check,
+            yes=args.yes,
+            progress=lambda line: print(line, flush=True),
+            command="icebond micro " + shlex.join(argv),
+        )
     except (CaseError, InputError) as exc:  # raised alike on every rank (decided on rank 0): one line
         if root:
             print(f"icebond micro paper: error: {exc}", file=sys.stderr)
         return 2
-    if "plan" in result:   # --check
+    if "plan" in result:  # --check
         return 0
     if result["failed"] and root:
-        print(f"icebond micro paper: {len(result['failed'])} case(s) failed: {', '.join(result['failed'])} "
-              f"(see {args.out}/NAME.error.txt)", file=sys.stderr)
+        print(
+            f"icebond micro paper: {len(result['failed'])} case(s) failed: {', '.join(result['failed'])} "
+            f"(see {args.out}/NAME.error.txt)",
+            file=sys.stderr,
+        )
     return 1 if result["failed"] else 0

@@ -8,6 +8,7 @@ Young's modulus: least-squares slope of the curve points before the peak whose s
 10 % and 50 % of the peak stress (YOUNGS_WINDOW): above the initial seating of the punch and below
 the onset of bond breakage and creep-softening near the peak.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,15 +18,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .behaviour import FAILURE_DROP, classify
 from .bonding import generate_bonds
 from .case import Case, CaseError
+from .drivers import SERVO_EVERY, LateralProbe, StrainHold, StressServo, WallForceMeter
+from .fragments import fragment_ids, fragment_stats
+from .interrupt import deferred_interrupts
 from .laws.hertz_mindlin import ContactMaterial, pair_table
 from .output import VTKSeries, write_csv, write_json
 from .packing import Box, Cylinder, generate_packing
-from .behaviour import FAILURE_DROP, classify
-from .fragments import fragment_ids, fragment_stats
-from .drivers import SERVO_EVERY, LateralProbe, StrainHold, StressServo, WallForceMeter
-from .interrupt import deferred_interrupts
 from .parallel import make_domain
 from .simulation import Simulation
 from .state import Bonds, Particles, Walls
@@ -36,7 +37,7 @@ CURVE_HEADER = ["time_s", "strain", "stress_Pa", "broken_bonds"]
 # (the creep diagnostic at the peak, summarize)
 DIAGNOSTIC_COLUMNS = ["wall_forces", "bond_stress_rms_Pa"]
 PLANE_FRACTIONS = tuple(k / 10 for k in range(1, 10))
-MIN_RUN_STEPS = 100   # a constant-speed run shorter than this resolves no curve (refused in build)   # the planes of plane_capacity, 10 % to 90 % height
+MIN_RUN_STEPS = 100  # a constant-speed run shorter than this resolves no curve (refused in build)   # the planes of plane_capacity, 10 % to 90 % height
 LATERAL_HEADER = ["time_s", "lateral_strain", "lateral_stress_Pa"]
 TIMESTEP_HEADER = ["time_s", "dt_s", "limited_by"]
 YOUNGS_WINDOW = (0.1, 0.5)
@@ -59,8 +60,8 @@ class CompressionTest:
     sim: Simulation
     specimen: Specimen
     time_step: dict
-    n_end: int      # steps to the end at the initial time step
-    t_end: float    # simulated time to the end
+    n_end: int  # steps to the end at the initial time step
+    t_end: float  # simulated time to the end
     n_particles: int
     n_bonds: int
     probe: LateralProbe
@@ -74,7 +75,7 @@ class CompressionTest:
     wall_before: float | None = 0.0
     segment_started: float = 0.0
     restarts: int = 0
-    plane_capacity: dict = field(default_factory=dict)   # plane_capacity() of the bonds as built
+    plane_capacity: dict = field(default_factory=dict)  # plane_capacity() of the bonds as built
 
     def wall_seconds(self) -> float | None:
         """Wall time of the whole run so far, over every restart (None if an old checkpoint lacked it)."""
@@ -139,8 +140,9 @@ def bond_stress_rms(sim: Simulation) -> float:
     return float(np.sqrt(np.mean(s * s))) if len(s) else 0.0
 
 
-def plane_capacity(x: np.ndarray, pairs: np.ndarray, diameters: np.ndarray, strength: float, area: float,
-                   z_base: float, z_top: float) -> dict:
+def plane_capacity(
+    x: np.ndarray, pairs: np.ndarray, diameters: np.ndarray, strength: float, area: float, z_base: float, z_top: float
+) -> dict:
     """An upper bound of the tensile strength from the bond strength, before anything runs: at each of
     the planes z = z_base + f (z_top - z_base), f in PLANE_FRACTIONS, the bonds whose ends lie on either
     side times their breaking force sigma_max A_b, over the specimen cross-section. A specimen pulled
@@ -200,11 +202,15 @@ def make_packing(case: Case) -> tuple[np.ndarray, np.ndarray]:
         if np.any(data[:, 3] <= 0):
             raise CaseError(f"{case.resolve(pk.file)}: packing radius r must be positive")
         return np.ascontiguousarray(data[:, :3]), np.ascontiguousarray(data[:, 3])
-    vol = (Cylinder(pk.specimen_diameter, pk.specimen_height) if pk.shape == "cylinder"
-           else Box(pk.specimen_diameter, pk.specimen_diameter, pk.specimen_height))
+    vol = (
+        Cylinder(pk.specimen_diameter, pk.specimen_height)
+        if pk.shape == "cylinder"
+        else Box(pk.specimen_diameter, pk.specimen_diameter, pk.specimen_height)
+    )
     try:
-        x, r = generate_packing(vol, pk.particle_diameter, pk.porosity, pk.seed, max_overlap=pk.max_overlap,
-                                size_spread=pk.size_spread)
+        x, r = generate_packing(
+            vol, pk.particle_diameter, pk.porosity, pk.seed, max_overlap=pk.max_overlap, size_spread=pk.size_spread
+        )
     except (ValueError, RuntimeError) as exc:
         raise CaseError(f"[packing]: {exc}") from None
     # an imported packing keeps its rows (bond files and users refer to them); a generated one is
@@ -246,14 +252,24 @@ def bond_params(case: Case):
 def contact_table(case: Case) -> np.ndarray:
     pm, wm = case.particle_material, case.wall_material
     part = ContactMaterial(pm.youngs_modulus, pm.poisson, pm.sliding_friction, pm.rolling_friction, pm.restitution)
-    wall = ContactMaterial(wm.youngs_modulus, wm.poisson, wm.sliding_friction, wm.rolling_friction,
-                           pm.restitution if wm.restitution is None else wm.restitution)
+    wall = ContactMaterial(
+        wm.youngs_modulus,
+        wm.poisson,
+        wm.sliding_friction,
+        wm.rolling_friction,
+        pm.restitution if wm.restitution is None else wm.restitution,
+    )
     return pair_table([part], [wall])
 
 
-def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
-          bond_pairs: np.ndarray | None = None, bond_diameters: np.ndarray | None = None,
-          domain=None) -> CompressionTest:
+def build(
+    case: Case,
+    x: np.ndarray | None = None,
+    r: np.ndarray | None = None,
+    bond_pairs: np.ndarray | None = None,
+    bond_diameters: np.ndarray | None = None,
+    domain=None,
+) -> CompressionTest:
     """The system of a case: packing and bonds generated (or read, or given) and walls in place.
 
     Under mpiexec the system is made on rank 0 and shared, and the run is decomposed over the ranks.
@@ -275,30 +291,42 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     particles = Particles.spheres(x, r, density)
     bonds = Bonds.create(particles.x, bond_pairs, bond_diameters, law=case.bond_material.law)
     pk = case.packing
-    area = (math.pi * 0.25 * pk.specimen_diameter**2 if pk.shape == "cylinder" else pk.specimen_diameter**2)
+    area = math.pi * 0.25 * pk.specimen_diameter**2 if pk.shape == "cylinder" else pk.specimen_diameter**2
     z_base = float(np.min(x[:, 2] - r))
     z_top = float(np.max(x[:, 2] + r))
     axis_xy = (0.0, 0.0) if pk.file is None else (float(np.mean(x[:, 0])), float(np.mean(x[:, 1])))
     ld = case.loading
     specs = [
         {"name": "base", "kind": "plane", "point": (0.0, 0.0, z_base), "normal": (0.0, 0.0, 1.0), "mat": 1},
-        {"name": "punch", "kind": "plane", "point": (0.0, 0.0, z_top), "normal": (0.0, 0.0, -1.0),
-         "velocity": (0.0, 0.0, -ld.punch_velocity), "mat": 1},
+        {
+            "name": "punch",
+            "kind": "plane",
+            "point": (0.0, 0.0, z_top),
+            "normal": (0.0, 0.0, -1.0),
+            "velocity": (0.0, 0.0, -ld.punch_velocity),
+            "mat": 1,
+        },
     ]
     if ld.lateral_wall:
         if pk.shape != "cylinder":
             raise CaseError("[loading] lateral_wall = true: expected [packing] shape = 'cylinder'")
-        specs.append({"name": "lateral", "kind": "cylinder", "radius": 0.5 * pk.specimen_diameter, "mat": 1,
-                      "center": axis_xy})
+        specs.append(
+            {"name": "lateral", "kind": "cylinder", "radius": 0.5 * pk.specimen_diameter, "mat": 1, "center": axis_xy}
+        )
     walls = Walls.build(specs)
     bp = bond_params(case)
     bm = case.bond_material
-    proposal = propose_time_step(particles, bonds, density, pm.youngs_modulus, pm.poisson,
-                                 bm.youngs_modulus, bm.poisson)
+    proposal = propose_time_step(
+        particles, bonds, density, pm.youngs_modulus, pm.poisson, bm.youngs_modulus, bm.poisson
+    )
     adaptive = None
     if ld.time_step_control == "adaptive":
-        adaptive = AdaptiveTimeStep(proposal["proposed_time_step_s"], bm.youngs_modulus,
-                                    bm.youngs_modulus / (2.0 * (1.0 + bm.poisson)), contact_table(case))
+        adaptive = AdaptiveTimeStep(
+            proposal["proposed_time_step_s"],
+            bm.youngs_modulus,
+            bm.youngs_modulus / (2.0 * (1.0 + bm.poisson)),
+            contact_table(case),
+        )
     if ld.time_step is None:
         dt = proposal["proposed_time_step_s"]
     else:
@@ -307,10 +335,22 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
         except ValueError as exc:
             raise CaseError(f"{case.name}: {exc}") from None
         dt = ld.time_step
-    sim = Simulation(particles, bonds, walls, contact_table(case), bp.packed(), dt, gravity=ld.gravity,
-                     contact_bonded=case.bonding.contact_between_bonded, skin=ld.skin,
-                     dt_proposed=proposal["proposed_time_step_s"], domain=domain, adaptive=adaptive,
-                     bond_law=case.bond_material.law, contact_law=case.particle_material.law)
+    sim = Simulation(
+        particles,
+        bonds,
+        walls,
+        contact_table(case),
+        bp.packed(),
+        dt,
+        gravity=ld.gravity,
+        contact_bonded=case.bonding.contact_between_bonded,
+        skin=ld.skin,
+        dt_proposed=proposal["proposed_time_step_s"],
+        domain=domain,
+        adaptive=adaptive,
+        bond_law=case.bond_material.law,
+        contact_law=case.particle_material.law,
+    )
 
     def time_to(strain):  # at punch_velocity
         return strain * pk.specimen_height / ld.punch_velocity
@@ -326,18 +366,33 @@ def build(case: Case, x: np.ndarray | None = None, r: np.ndarray | None = None,
     if ld.end_time is not None:
         ends.append(math.ceil(ld.end_time / dt - 1e-9))
         t_ends.append(ld.end_time)
-    if ld.control == "velocity" and ld.end_strain is not None and ld.hold_strain is None and \
-            steps_to(ld.end_strain) < MIN_RUN_STEPS:
-        raise CaseError(f"{case.name}: [loading] end_strain = {ld.end_strain!r}: the run would end after "
-                        f"{steps_to(ld.end_strain)} steps, too short to resolve a curve and its modulus: expected an "
-                        f"end strain of at least {MIN_RUN_STEPS * dt * ld.punch_velocity / pk.specimen_height:.3g}")
+    if (
+        ld.control == "velocity"
+        and ld.end_strain is not None
+        and ld.hold_strain is None
+        and steps_to(ld.end_strain) < MIN_RUN_STEPS
+    ):
+        raise CaseError(
+            f"{case.name}: [loading] end_strain = {ld.end_strain!r}: the run would end after "
+            f"{steps_to(ld.end_strain)} steps, too short to resolve a curve and its modulus: expected an "
+            f"end strain of at least {MIN_RUN_STEPS * dt * ld.punch_velocity / pk.specimen_height:.3g}"
+        )
     specimen = Specimen(area, pk.specimen_height, z_base, z_top, axis_xy)
-    test = CompressionTest(case=case, sim=sim, specimen=specimen, time_step=proposal | {"time_step_s": dt},
-                           n_end=max(1, min(ends)), t_end=min(t_ends), n_particles=len(r),
-                           n_bonds=len(bond_pairs), probe=LateralProbe(x, specimen),
-                           mean_diameter=2.0 * float(np.mean(r)),
-                           plane_capacity=plane_capacity(x, bonds.pairs, bonds.diameter,
-                                                         getattr(bp, "normal_strength", math.inf), area, z_base, z_top))
+    test = CompressionTest(
+        case=case,
+        sim=sim,
+        specimen=specimen,
+        time_step=proposal | {"time_step_s": dt},
+        n_end=max(1, min(ends)),
+        t_end=min(t_ends),
+        n_particles=len(r),
+        n_bonds=len(bond_pairs),
+        probe=LateralProbe(x, specimen),
+        mean_diameter=2.0 * float(np.mean(r)),
+        plane_capacity=plane_capacity(
+            x, bonds.pairs, bonds.diameter, getattr(bp, "normal_strength", math.inf), area, z_base, z_top
+        ),
+    )
     if ld.control == "stress":
         sim.walls.vel[test.punch] = 0.0
         test.servo = StressServo(test, ld.target_stress, ld.ramp_time, ld.punch_velocity)
@@ -411,8 +466,7 @@ def curve_judgement(c: dict, youngs: float) -> dict:
     if len(c["stress_Pa"]) < 3 or not np.max(c["stress_Pa"]) > 0:
         return {"behaviour": None, "failed": False}
     try:
-        return classify(c["strain"], c["stress_Pa"], c["lateral_strain"],
-                        youngs_modulus=youngs if youngs > 0 else None)
+        return classify(c["strain"], c["stress_Pa"], c["lateral_strain"], youngs_modulus=youngs if youngs > 0 else None)
     except ValueError as exc:  # e.g. no elastic part to fit on a very short run
         return {"behaviour": None, "failed": False, "rule": f"not classified: {exc}"}
 
@@ -483,13 +537,17 @@ def creep_diagnostics(test: CompressionTest, c: dict, ip: int) -> dict:
     ld = test.case.loading
     rate = ld.punch_velocity / test.case.packing.specimen_height
     rms = c["bond_stress_rms_Pa"][ip] if len(c["bond_stress_rms_Pa"]) > ip else math.nan
-    creep_rate = (bm.creep_rate(rms, test.case.temperature) if math.isfinite(rms) and hasattr(bm, "creep_rate")
-                  else math.nan)
+    creep_rate = (
+        bm.creep_rate(rms, test.case.temperature) if math.isfinite(rms) and hasattr(bm, "creep_rate") else math.nan
+    )
     ratio = creep_rate / rate if ld.control == "velocity" else math.nan
-    return {"bond_stress_rms_at_peak_Pa": rms, "bond_creep_rate_at_peak_per_s": creep_rate,
-            "loading_rate_per_s": rate if ld.control == "velocity" else None,
-            "creep_to_loading_rate_at_peak": ratio,
-            "bonds_relaxed": bool(ratio > 1.0) if math.isfinite(ratio) else None}
+    return {
+        "bond_stress_rms_at_peak_Pa": rms,
+        "bond_creep_rate_at_peak_per_s": creep_rate,
+        "loading_rate_per_s": rate if ld.control == "velocity" else None,
+        "creep_to_loading_rate_at_peak": ratio,
+        "bonds_relaxed": bool(ratio > 1.0) if math.isfinite(ratio) else None,
+    }
 
 
 # why a summary number is null (NaN: not defined for this run)
@@ -519,8 +577,13 @@ def _nan_to_none(d: dict) -> dict:
 CHECKPOINT = "checkpoint.npz"
 
 
-def run(case: Case, out: str | Path | None = None, progress: bool | None = None,
-        test: CompressionTest | None = None, restart: bool = False) -> CompressionResult:
+def run(
+    case: Case,
+    out: str | Path | None = None,
+    progress: bool | None = None,
+    test: CompressionTest | None = None,
+    restart: bool = False,
+) -> CompressionResult:
     """Run a case to its end strain/time. With out, write curve.csv, summary.json and VTK series.
 
     With out, a checkpoint is kept in out/checkpoint.npz ([output] checkpoints over the run, and on
@@ -653,16 +716,19 @@ def _restore(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
                 data = {k: f[k] for k in f.files}
             data["case_sha256"]
         except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as exc:
-            raise CaseError(f"{path}: the checkpoint cannot be read ({type(exc).__name__}: {exc}; truncated or "
-                            "damaged): remove it to run the case from the start") from None
+            raise CaseError(
+                f"{path}: the checkpoint cannot be read ({type(exc).__name__}: {exc}; truncated or "
+                "damaged): remove it to run the case from the start"
+            ) from None
         if str(data["case_sha256"]) != test.case.digest():
-            raise CaseError(f"{path}: checkpoint of another case (its sha256 differs): remove it or use "
-                            "another --out folder")
+            raise CaseError(
+                f"{path}: checkpoint of another case (its sha256 differs): remove it or use another --out folder"
+            )
         return data
 
     data = test.sim.domain.on_root(load)
     test.sim.load_state_arrays(data)
-    n = len(data["curve.time_s"])   # a column added since the checkpoint was written starts unknown
+    n = len(data["curve.time_s"])  # a column added since the checkpoint was written starts unknown
     test.curve = {k: data[f"curve.{k}"].tolist() if f"curve.{k}" in data else [math.nan] * n for k in test.curve}
     wall = float(data["wall_seconds"]) if "wall_seconds" in data else math.nan
     test.wall_before = wall if math.isfinite(wall) else None
@@ -700,8 +766,17 @@ def _frame_writer(vtk: VTKSeries | None):
             return
         n = len(parts["r"])
         intact = np.bincount(bonds["pairs"][~bonds["broken"]].ravel(), minlength=n)
-        vtk.write(sim.time, parts["x"], parts["r"], parts["v"], parts["f"], intact,
-                  fragment_ids(n, bonds["pairs"], bonds["broken"]), bonds["pairs"],
-                  {k: bonds[k] for k in shown}, bonds["broken"])
+        vtk.write(
+            sim.time,
+            parts["x"],
+            parts["r"],
+            parts["v"],
+            parts["f"],
+            intact,
+            fragment_ids(n, bonds["pairs"], bonds["broken"]),
+            bonds["pairs"],
+            {k: bonds[k] for k in shown},
+            bonds["broken"],
+        )
 
     return write

@@ -25,6 +25,7 @@
   scale factor rho = (1 + eps_lat) rho_0 of the particles that started in the middle third of the
   height (away from the friction-constrained ends) — and the confining stress on a lateral wall.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,7 +35,7 @@ import numpy as np
 BAND = 0.1
 INTEGRAL_TIMES = 5.0
 SERVO_EVERY = 10  # steps between servo updates (the force is averaged over them)
-TAU_WAVES = 1.0   # the loop's time constant at least this many wave transits of the specimen
+TAU_WAVES = 1.0  # the loop's time constant at least this many wave transits of the specimen
 
 
 class WallForceMeter:
@@ -70,7 +71,7 @@ class StressServo:
         self.target = target_stress
         self.ramp = ramp_time
         self.v_max = v_max
-        self.band = BAND   # the proportional band (of the target force), wider where the loop would cycle
+        self.band = BAND  # the proportional band (of the target force), wider where the loop would cycle
         # built on the whole system (before the domain splits it): the same sum on every rank
         self.mass = float(np.sum(test.sim.p.mass))
         self.meter = WallForceMeter(test.sim)
@@ -108,9 +109,11 @@ class StressServo:
         return sp.height * math.sqrt(self.mass / (sp.area * sp.height) / modulus)
 
     def state(self) -> dict:
-        return {"servo.integral": np.float64(self.integral),
-                "servo.t_i": np.float64(np.nan if self.t_i is None else self.t_i),
-                "servo.band": np.float64(self.band)}
+        return {
+            "servo.integral": np.float64(self.integral),
+            "servo.t_i": np.float64(np.nan if self.t_i is None else self.t_i),
+            "servo.band": np.float64(self.band),
+        }
 
     def restore(self, data) -> None:
         self.integral = float(data["servo.integral"])

@@ -9,6 +9,7 @@ Labels are deterministic so that two runs (or 1 rank and N ranks) can be compare
 are numbered 0, 1, 2, ... by size, largest first, ties broken by the smallest particle index in the
 fragment; loose particles get -1.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -52,8 +53,7 @@ def fragment_ids(n_particles: int, bond_pairs, broken) -> np.ndarray:
         raise ValueError(f"broken: expected shape ({pairs.shape[0]},) to match bond_pairs, got {brk.shape}")
     if pairs.size and (pairs.min() < 0 or pairs.max() >= n):
         raise ValueError(
-            f"bond_pairs: expected particle indices in [0, {n - 1}], "
-            f"got values in [{pairs.min()}, {pairs.max()}]"
+            f"bond_pairs: expected particle indices in [0, {n - 1}], got values in [{pairs.min()}, {pairs.max()}]"
         )
     if np.any(pairs[:, 0] == pairs[:, 1]):
         raise ValueError("bond_pairs: expected each bond to join two different particles, got a pair (i, i)")

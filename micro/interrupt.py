@@ -8,6 +8,7 @@ active the signal is only recorded; the loop asks `pending()` at points where th
 raises `Interrupted` there. A signal still pending when the block ends is raised then, so Ctrl-C is
 never lost.
 """
+
 from __future__ import annotations
 
 import signal

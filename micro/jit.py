@@ -6,6 +6,7 @@ from every division in the hot loops (the loop checks for NaN/inf itself and sto
 No fastmath: results must not depend on how the compiler reorders sums, so that 1 and K ranks agree
 to the last bit and NaN checks stay valid.
 """
+
 from numba import njit
 
 LAW_OPTIONS = {"error_model": "numpy"}

@@ -16,6 +16,7 @@ callers never branch on whether MPI is there. What the layers need, and nothing 
 mpi4py is imported only when the process was launched by mpiexec with several ranks, or when the
 caller already imported it (the MPI test pass), so serial runs never pay for MPI_Init.
 """
+
 from __future__ import annotations
 
 import os
@@ -24,7 +25,7 @@ import time
 
 import numpy as np
 
-ABORT_GRACE_S = 0.5   # seconds between a rank's last words and MPI_Abort (mpiexec may drop them otherwise)
+ABORT_GRACE_S = 0.5  # seconds between a rank's last words and MPI_Abort (mpiexec may drop them otherwise)
 
 
 def _launched_with_several_ranks() -> bool:

@@ -31,9 +31,11 @@ particles of similar size; a few very large particles make ``h`` large and the s
 (still correct). Measured on the 11,136-particle sand packing: about 2 ms with a Verlet skin
 (see benchmarks/bench_generation.py).
 """
+
 from __future__ import annotations
 
 import numpy as np
+
 from .jit import kernel
 
 __all__ = ["find_pairs"]
@@ -186,8 +188,8 @@ def _find_pairs_kernel(x, r, margin):
                 hi[k] = v
     ext = max(hi[0] - lo[0], max(hi[1] - lo[1], hi[2] - lo[2]))
     # Keep integer cell coordinates far from int64 overflow (and from hash degeneracy).
-    if ext / h > 2.0 ** 40:
-        h = ext / 2.0 ** 40
+    if ext / h > 2.0**40:
+        h = ext / 2.0**40
     inv_h = 1.0 / h
 
     nx = np.int64((hi[0] - lo[0]) * inv_h) + 1

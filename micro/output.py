@@ -1,14 +1,15 @@
 """Result files, each written atomically (temporary file in the same folder, then os.replace):
 curve CSV, summary JSON, and ParaView time series (.vtp frames + a .pvd collection)."""
-from __future__ import annotations
 
-from icebond.common.atomic import atomic_path, write_bytes
-from icebond.common.atomic import write_csv as common_write_csv
+from __future__ import annotations
 
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+
+from icebond.common.atomic import atomic_path, write_bytes
+from icebond.common.atomic import write_csv as common_write_csv
 
 
 def write_atomic(path, data: str | bytes) -> None:
@@ -29,8 +30,11 @@ def write_json(path, data: dict) -> None:
 
 def write_pvd(path, entries: list[tuple[float, str]]) -> None:
     """ParaView collection: (time, file name relative to the .pvd) per frame."""
-    lines = ['<?xml version="1.0"?>',
-             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "  <Collection>"]
+    lines = [
+        '<?xml version="1.0"?>',
+        '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+        "  <Collection>",
+    ]
     lines += [f'    <DataSet timestep="{t!r}" group="" part="0" file={quoteattr(f)}/>' for t, f in entries]
     lines += ["  </Collection>", "</VTKFile>", ""]
     write_atomic(path, "\n".join(lines))
@@ -86,5 +90,7 @@ class VTKSeries:
         write_pvd(self.folder / "particles.pvd", [(t, p) for t, p, _ in self.frames])
         write_pvd(self.folder / "bonds.pvd", [(t, b) for t, _, b in self.frames])
         # frames restored from a checkpoint of an older version may have no broken-bond file
-        write_pvd(self.folder / "broken_bonds.pvd", [(t, self.broken_file(b)) for t, _, b in self.frames
-                                                     if (self.folder / self.broken_file(b)).exists()])
+        write_pvd(
+            self.folder / "broken_bonds.pvd",
+            [(t, self.broken_file(b)) for t, _, b in self.frames if (self.folder / self.broken_file(b)).exists()],
+        )

@@ -44,6 +44,7 @@ the paper says: "in most cases, minimum distance is set to a negative value"). W
 Kernels take arrays only; the container is passed as an integer code and three numbers.
 tests/reference/packing_reference.py ``relax_step_reference`` is the NumPy twin of one iteration (forces + FIRE move).
 """
+
 from __future__ import annotations
 
 import math
@@ -51,8 +52,8 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-from .jit import kernel
 
+from .jit import kernel
 from .neighbours import find_pairs
 
 __all__ = ["Box", "Cylinder", "Sphere", "fire_state", "generate_packing"]
@@ -84,7 +85,7 @@ class Cylinder:
 
     @property
     def volume(self) -> float:
-        return math.pi * 0.25 * self.diameter ** 2 * self.height
+        return math.pi * 0.25 * self.diameter**2 * self.height
 
     @property
     def inscribed_diameter(self) -> float:
@@ -164,7 +165,7 @@ class Sphere:
 
     @property
     def volume(self) -> float:
-        return math.pi / 6.0 * self.diameter ** 3
+        return math.pi / 6.0 * self.diameter**3
 
     @property
     def inscribed_diameter(self) -> float:
@@ -191,6 +192,7 @@ class Sphere:
 # --------------------------------------------------------------------------------------------
 # Relaxation kernels
 # --------------------------------------------------------------------------------------------
+
 
 @kernel
 def _wall_push(kind, gp, x0, x1, x2, ri, out):
@@ -248,8 +250,9 @@ _FIRE_ALPHA0 = 0.1
 _FIRE_F_ALPHA = 0.99
 # Largest move per iteration, as a fraction of the particle radius (MUSEN uses the same 0.1).
 _STEP_CAP = 0.1
-_FIRE = np.array([_FIRE_DT_MAX, _FIRE_N_MIN, _FIRE_F_INC, _FIRE_F_DEC, _FIRE_ALPHA0, _FIRE_F_ALPHA, _STEP_CAP,
-                  _FIRE_DT0])
+_FIRE = np.array(
+    [_FIRE_DT_MAX, _FIRE_N_MIN, _FIRE_F_INC, _FIRE_F_DEC, _FIRE_ALPHA0, _FIRE_F_ALPHA, _STEP_CAP, _FIRE_DT0]
+)
 # A relaxation whose largest net force is below this fraction of its largest overlap sits in a
 # mechanically stable (jammed) state: more iterations will not remove the overlaps.
 _JAM_RATIO = 1e-6
@@ -427,15 +430,17 @@ def _relax(x, r, kind, gp, skin, tol, max_iterations):
     while True:
         pairs = find_pairs(x, r, skin)
         xb = x.copy()
-        status, its, max_ov, max_w = _relax_chunk(x, v, f, r, pairs, xb, kind, gp, state, _FIRE, skin, tol,
-                                                  _JAM_RATIO, max_iterations - used)
+        status, its, max_ov, max_w = _relax_chunk(
+            x, v, f, r, pairs, xb, kind, gp, state, _FIRE, skin, tol, _JAM_RATIO, max_iterations - used
+        )
         used += its
         if status != _REBUILD:
             return status, used, max_ov, max_w
 
 
-def generate_packing(volume, particle_diameter, porosity, seed, max_overlap=1e-7, size_spread=0.0,
-                     max_iterations=200_000):
+def generate_packing(
+    volume, particle_diameter, porosity, seed, max_overlap=1e-7, size_spread=0.0, max_iterations=200_000
+):
     """Random dense packing of spheres in ``volume`` (:class:`Cylinder`, :class:`Box`, :class:`Sphere`).
 
     Returns positions ``x`` (N, 3) and radii ``r`` (N,), N = round((1 - porosity) V / V_p) with
@@ -463,11 +468,13 @@ def generate_packing(volume, particle_diameter, porosity, seed, max_overlap=1e-7
         raise ValueError(f"max_iterations: expected a positive integer, got {max_iterations!r}")
     d_max = d * (1.0 + spread)
     if d_max >= volume.inscribed_diameter:
-        raise ValueError(f"particle_diameter: largest particle ({d_max!r} m) does not fit into the volume "
-                         f"(smallest extent {volume.inscribed_diameter!r} m)")
+        raise ValueError(
+            f"particle_diameter: largest particle ({d_max!r} m) does not fit into the volume "
+            f"(smallest extent {volume.inscribed_diameter!r} m)"
+        )
 
     # E[d^3] for d uniform in d (1 +- s) is d^3 (1 + s^2).
-    vp = math.pi / 6.0 * d ** 3 * (1.0 + spread * spread)
+    vp = math.pi / 6.0 * d**3 * (1.0 + spread * spread)
     n = int(round((1.0 - phi) * volume.volume / vp))
     if n < 1:
         raise ValueError(f"porosity: {porosity!r} with particle_diameter {d!r} m leaves no particle in the volume")
@@ -502,14 +509,17 @@ def _generate(volume, d, spread, n, seed, tol, max_iterations, porosity):
                 f"packing did not converge in {max_iterations} iterations ({jammed} random placements relaxed "
                 f"into jammed states; last max overlap {max_ov:.3g} m, max protrusion {max_w:.3g} m, target "
                 f"{tol:.3g} m): porosity {porosity!r} is "
-                f"probably too low for a random packing of these particles in this volume")
+                f"probably too low for a random packing of these particles in this volume"
+            )
     # Independent check with a fresh pair search (the loop used a Verlet list).
     pairs = find_pairs(x, r, 0.0)
     dist = np.sqrt(np.sum((x[pairs[:, 1]] - x[pairs[:, 0]]) ** 2, axis=1))
     final_ov = float(np.max(r[pairs[:, 0]] + r[pairs[:, 1]] - dist, initial=0.0))
     final_w = float(volume.protrusion(x, r).max())
     if not (final_ov < tol and final_w < tol):
-        raise RuntimeError(f"internal error: relaxed packing has overlap {final_ov:.3g} m / protrusion "
-                           f"{final_w:.3g} m above max_overlap {tol:.3g} m")
+        raise RuntimeError(
+            f"internal error: relaxed packing has overlap {final_ov:.3g} m / protrusion "
+            f"{final_w:.3g} m above max_overlap {tol:.3g} m"
+        )
     info.update(attempts=jammed + 1, jammed=jammed, iterations=used, max_overlap=final_ov, max_protrusion=final_w)
     return x, r, info

@@ -13,6 +13,7 @@ to the end strain (a lower bound, marked "n.f."). Several seeds: numbers are the
 columns for error bars), the behaviour class is the most common one over the seeds, fragment proxies are
 seed means.
 """
+
 from __future__ import annotations
 
 import csv
@@ -55,9 +56,9 @@ class CaseResult:
     material: str
     rate: str
     saturation: int
-    row: dict                      # table.csv row (strings), or one built from the summaries
-    summaries: list[dict] = field(default_factory=list)   # one per seed
-    folders: list[Path] = field(default_factory=list)     # run folder per seed
+    row: dict  # table.csv row (strings), or one built from the summaries
+    summaries: list[dict] = field(default_factory=list)  # one per seed
+    folders: list[Path] = field(default_factory=list)  # run folder per seed
 
     @property
     def name(self) -> str:
@@ -129,8 +130,10 @@ def _run_folders(d: Path) -> list[Path]:
 
 
 def _row_from_summaries(summaries: list[dict]) -> dict:
-    row = {k: _mean(s.get(k) for s in summaries) for k in ("n_particles", "n_bonds", "youngs_modulus_Pa",
-                                                         "breakage_stress_Pa", "largest_fragment_fraction")}
+    row = {
+        k: _mean(s.get(k) for s in summaries)
+        for k in ("n_particles", "n_bonds", "youngs_modulus_Pa", "breakage_stress_Pa", "largest_fragment_fraction")
+    }
     row["behaviour"] = summaries[0].get("behaviour", "")
     return row
 
@@ -153,11 +156,13 @@ def load_campaign(folder) -> Campaign | None:
             for s in SATURATIONS:
                 name = f"{m}_{r}_{s}"
                 folders = _run_folders(folder / name)
-                summaries = [json.loads((f / "summary.json").read_text()) for f in folders
-                             if (f / "summary.json").exists()]
+                summaries = [
+                    json.loads((f / "summary.json").read_text()) for f in folders if (f / "summary.json").exists()
+                ]
                 if name in by_name or summaries:
-                    cases[name] = CaseResult(m, r, s, by_name.get(name) or _row_from_summaries(summaries),
-                                       summaries, folders)
+                    cases[name] = CaseResult(
+                        m, r, s, by_name.get(name) or _row_from_summaries(summaries), summaries, folders
+                    )
     if not (meta or rows or cases):
         return None
     return Campaign(folder, meta, header, rows, cases)
@@ -209,8 +214,7 @@ def _rate_pairs(c, q, saturation, materials):
 def _rate_check(c, q, saturation, materials, ok, paper):
     found, missing = _rate_pairs(c, q, saturation, materials)
     oks = [ok(h.value(q) / l.value(q)) for _, h, l in found]
-    text = "; ".join(f"{m}: HS {_show(h, q)} / LS {_show(l, q)} = x{h.value(q) / l.value(q):.2f}"
-                     for m, h, l in found)
+    text = "; ".join(f"{m}: HS {_show(h, q)} / LS {_show(l, q)} = x{h.value(q) / l.value(q):.2f}" for m, h, l in found)
     return paper, _with_missing(text, missing), _verdict(oks)
 
 
@@ -221,29 +225,32 @@ def check_rate_increase(c, quantity, saturation, materials):
 
 @_check
 def check_rate_insensitive(c, quantity, saturation, materials, band):
-    return _rate_check(c, quantity, saturation, materials, lambda x: abs(x - 1.0) <= band,
-                       f"HS/LS within 1 ± {band:g}")
+    return _rate_check(c, quantity, saturation, materials, lambda x: abs(x - 1.0) <= band, f"HS/LS within 1 ± {band:g}")
 
 
 @_check
 def check_rate_not_increase(c, quantity, saturation, materials, band):
-    return _rate_check(c, quantity, saturation, materials, lambda x: x <= 1.0 + band,
-                       f"HS/LS <= {1 + band:g}")
+    return _rate_check(c, quantity, saturation, materials, lambda x: x <= 1.0 + band, f"HS/LS <= {1 + band:g}")
 
 
 @_check
 def check_extreme(c, material, saturation, lowest):
     parts, oks, missing = [], [], []
     for r in RATES:
-        vals = {m: k.value("strength") for m in MATERIALS if (k := c.get(m, r, saturation))
-                and math.isfinite(k.value("strength"))}
+        vals = {
+            m: k.value("strength")
+            for m in MATERIALS
+            if (k := c.get(m, r, saturation)) and math.isfinite(k.value("strength"))
+        }
         if material not in vals or len(vals) < 2:
             missing.append(f"{material}_{r}_{saturation}")
             continue
         pick = (min if lowest else max)(vals, key=vals.get)
         oks.append(pick == material)
-        parts.append(f"{RATE_LABEL[r]}: {pick} {_mpa(vals[pick])}"
-                     + ("" if pick == material else f" ({material} {_mpa(vals[material])})"))
+        parts.append(
+            f"{RATE_LABEL[r]}: {pick} {_mpa(vals[pick])}"
+            + ("" if pick == material else f" ({material} {_mpa(vals[material])})")
+        )
     word = "lowest" if lowest else "highest"
     return f"{material} {word} at HS and LS", _with_missing(f"{word}: " + "; ".join(parts), missing), _verdict(oks)
 
@@ -271,8 +278,7 @@ def check_saturation_weaker(c):
             bad.append(f"{k[0]} {RATE_LABEL[k[1]]}: E x{re_[-1]:.2f}, strength x{rs_[-1]:.2f}")
     text = f"75/100 over {len(oks)} pairs: E x{_range(re_)}, strength x{_range(rs_)}"
     text += ("; not weaker: " + "; ".join(bad)) if bad else ""
-    return ("E75 < E100 and strength75 < strength100", _with_missing(text, sorted(set(miss_e + miss_s))),
-            _verdict(oks))
+    return ("E75 < E100 and strength75 < strength100", _with_missing(text, sorted(set(miss_e + miss_s))), _verdict(oks))
 
 
 @_check
@@ -320,8 +326,10 @@ def check_counts(c, what, band):
             bad.append(f"{name} {n:.0f} vs {ref:.0f} ({100 * (n / ref - 1):+.0f} %)")
     text = f"{sum(oks)}/{len(oks)} within ±{100 * band:g} %" + ("; " + "; ".join(bad) if bad else "")
     d = _paper()["counts"]
-    paper = (f"≈{d['polyethylene'][what]['100']}/{d['polyethylene'][what]['75']} (100/75 %), sand "
-             f"≈{d['sand'][what]['100']}/{d['sand'][what]['75']}")
+    paper = (
+        f"≈{d['polyethylene'][what]['100']}/{d['polyethylene'][what]['75']} (100/75 %), sand "
+        f"≈{d['sand'][what]['100']}/{d['sand'][what]['75']}"
+    )
     if c.sand_scale != 1.0:
         paper += f" (sand x{c.sand_scale:g}: scaled)"
     return paper, text, _verdict(oks)
@@ -358,16 +366,22 @@ def check_fracture(c, saturation, large_piece, main_body):
         else:
             oks.append(largest >= main_body and second < large_piece and detached > 0)
         parts.append(f"{m}: largest {largest:.2f}, 2nd {second:.3f}, {detached:.0f} detached")
-    paper = (f"2nd-largest fragment >= {large_piece:g} of particles" if saturation == 100 else
-             f"largest >= {main_body:g}, 2nd-largest < {large_piece:g}, pieces detached")
+    paper = (
+        f"2nd-largest fragment >= {large_piece:g} of particles"
+        if saturation == 100
+        else f"largest >= {main_body:g}, 2nd-largest < {large_piece:g}, pieces detached"
+    )
     return paper, _with_missing("; ".join(parts), missing), _verdict(oks)
 
 
 def load_cell_flags(c: Campaign) -> list[tuple[str, float, bool]]:
     """(case, strength, above the 8 mm mould's limit too) for each strength above the 10 mm limit."""
     lc = _paper()["load_cell"]
-    return [(name, k.value("strength"), k.value("strength") > lc["max_stress_8mm_Pa"])
-            for name, k in c.cases.items() if k.value("strength") > lc["max_stress_10mm_Pa"]]
+    return [
+        (name, k.value("strength"), k.value("strength") > lc["max_stress_8mm_Pa"])
+        for name, k in c.cases.items()
+        if k.value("strength") > lc["max_stress_10mm_Pa"]
+    ]
 
 
 @_check
@@ -379,8 +393,11 @@ def check_load_cell(c):
         text = f"{len(flags)} above: " + "; ".join(f"{n} {_mpa(v)}" for n, v, _ in flags)
     else:
         text = f"none above (max {_mpa(max(vals))})" if vals else ""
-    return (f"<= {_mpa(lc['max_stress_10mm_Pa'])} (500 N, 10 mm)", text,
-            _verdict([v <= lc["max_stress_10mm_Pa"] for v in vals]))
+    return (
+        f"<= {_mpa(lc['max_stress_10mm_Pa'])} (500 N, 10 mm)",
+        text,
+        _verdict([v <= lc["max_stress_10mm_Pa"] for v in vals]),
+    )
 
 
 def statement_basis(statement: dict) -> str:
@@ -390,7 +407,7 @@ def statement_basis(statement: dict) -> str:
     args = statement.get("args", {})
     if statement["check"] == "check_counts":
         return "inputs"
-    if statement["check"] == "check_load_cell":   # every case: the 100 % ones calibrated, the 75 % predicted
+    if statement["check"] == "check_load_cell":  # every case: the 100 % ones calibrated, the 75 % predicted
         return "both"
     return "calibrated" if args.get("saturation") == 100 else "predicted"
 
@@ -398,11 +415,21 @@ def statement_basis(statement: dict) -> str:
 def _evaluate(c: Campaign | None) -> list[dict]:
     out = []
     for st in _paper()["statements"]:
-        paper, icebond, verdict = ("", "no campaign", "not run") if c is None else \
-            CHECKS[st["check"]](c, **st.get("args", {}))
-        out.append({"id": st["id"], "section": st["section"], "text": st["text"], "paper": paper,
-                    "icebond": icebond, "verdict": verdict, "basis": statement_basis(st),
-                    "why": st["why_if_differs"] if verdict == "differs" else ""})
+        paper, icebond, verdict = (
+            ("", "no campaign", "not run") if c is None else CHECKS[st["check"]](c, **st.get("args", {}))
+        )
+        out.append(
+            {
+                "id": st["id"],
+                "section": st["section"],
+                "text": st["text"],
+                "paper": paper,
+                "icebond": icebond,
+                "verdict": verdict,
+                "basis": statement_basis(st),
+                "why": st["why_if_differs"] if verdict == "differs" else "",
+            }
+        )
     return out
 
 
@@ -422,14 +449,22 @@ def compare_readings(campaign_dir) -> dict:
         row = {"case": name}
         for label, c in (("Pa", pa), ("MPa", mpa)):
             k = c.cases.get(name) if c else None
-            row[label] = None if k is None else {
-                "E": k.value("E"), "peak": k.peak if k.summaries else k.value("strength"), "behaviour": k.behaviour}
+            row[label] = (
+                None
+                if k is None
+                else {
+                    "E": k.value("E"),
+                    "peak": k.peak if k.summaries else k.value("strength"),
+                    "behaviour": k.behaviour,
+                }
+            )
         cases.append(row)
     agree = {u: sum(s[u] == "agrees" for s in statements) for u in ("Pa", "MPa")}
     return {"mpa_run": mpa is not None, "statements": statements, "cases": cases, "agreements": agree}
 
 
 # ---- figures --------------------------------------------------------------------------------------
+
 
 def _read_csv(path: Path) -> dict:
     with open(path, newline="") as fh:
@@ -453,8 +488,14 @@ def fig_curves(c: Campaign, saturation: int, path: Path) -> Path:
             for i, f in enumerate(k.folders if k else []):
                 if (f / "curve.csv").exists():
                     d = _read_csv(f / "curve.csv")
-                    ax.plot(100 * np.array(d["strain"], float), np.array(d["stress_Pa"], float) / 1e6, color=colour,
-                            alpha=1.0 if i == 0 else 0.35, lw=1.2, label=RATE_LABEL[r] if i == 0 else None)
+                    ax.plot(
+                        100 * np.array(d["strain"], float),
+                        np.array(d["stress_Pa"], float) / 1e6,
+                        color=colour,
+                        alpha=1.0 if i == 0 else 0.35,
+                        lw=1.2,
+                        label=RATE_LABEL[r] if i == 0 else None,
+                    )
         ax.set(title=f"{m.replace('_', '-')} {saturation} %", xlabel="strain (%)", ylabel="stress (MPa)")
         if ax.lines:
             ax.legend()
@@ -477,20 +518,33 @@ def fig_bars(c: Campaign, q: str, path: Path) -> Path:
             err = k.std(q)
             x = i + (j - 1.5) * w
             nf = q == "strength" and not k.failed
-            ax.bar(x, v / 1e6, w, color=colour, hatch="//" if nf else None, edgecolor="k", lw=0.5,
-                   yerr=err / 1e6 if math.isfinite(err) else None, capsize=2)
+            ax.bar(
+                x,
+                v / 1e6,
+                w,
+                color=colour,
+                hatch="//" if nf else None,
+                edgecolor="k",
+                lw=0.5,
+                yerr=err / 1e6 if math.isfinite(err) else None,
+                capsize=2,
+            )
             if nf:
                 top = v + (err if math.isfinite(err) else 0.0)
                 ax.text(x, top / 1e6, "n.f.", ha="center", va="bottom", fontsize=7)
     # the legend names the groups by colour alone; hatching marks a specimen that did not fail
     from matplotlib.patches import Patch
 
-    handles = [Patch(facecolor=colour, edgecolor="k", lw=0.5, label=f"{s} % {RATE_LABEL[r]}")
-               for s, r, colour in groups]
+    handles = [
+        Patch(facecolor=colour, edgecolor="k", lw=0.5, label=f"{s} % {RATE_LABEL[r]}") for s, r, colour in groups
+    ]
     if q == "strength":
         handles.append(Patch(facecolor="white", edgecolor="k", hatch="//", lw=0.5, label="did not fail (peak)"))
-        handles.append(ax.axhline(_paper()["load_cell"]["max_stress_10mm_Pa"] / 1e6, color="k", ls="--", lw=0.8,
-                                  label="load cell (10 mm)"))
+        handles.append(
+            ax.axhline(
+                _paper()["load_cell"]["max_stress_10mm_Pa"] / 1e6, color="k", ls="--", lw=0.8, label="load cell (10 mm)"
+            )
+        )
     ax.set_xticks(range(len(MATERIALS)), [m.replace("_", "-") for m in MATERIALS])
     ax.set_ylabel("Young's modulus (MPa)" if q == "E" else "breakage stress (MPa)   (n.f.: peak, did not fail)")
     ax.legend(handles=handles, fontsize=8)
@@ -542,8 +596,10 @@ def render_fragments(case: CaseResult, path: Path) -> Path:
     sphere = pv.Sphere(radius=1.0, theta_resolution=10, phi_resolution=10)
     p = pv.Plotter(off_screen=True, window_size=(400, 500))
     try:
-        for sel, kw in ((frag >= 0, {"scalars": "colour", "cmap": palette, "clim": [-0.5, palette.N - 0.5]}),
-                        (frag < 0, {"color": "lightgrey", "opacity": 0.5})):
+        for sel, kw in (
+            (frag >= 0, {"scalars": "colour", "cmap": palette, "clim": [-0.5, palette.N - 0.5]}),
+            (frag < 0, {"color": "lightgrey", "opacity": 0.5}),
+        ):
             if sel.any():
                 part = pv.PolyData(np.asarray(cloud.points)[sel])
                 part.point_data["radius"] = radius[sel]
@@ -562,8 +618,11 @@ def render_fragments(case: CaseResult, path: Path) -> Path:
 
 def _render_choice(c: Campaign, saturation: int) -> CaseResult | None:
     """The high-rate case with frames and the most fragments at this saturation (seed 0's frames)."""
-    ks = [k for m in MATERIALS if (k := c.get(m, "high", saturation)) and k.summaries
-          and (k.folders[0] / "particles.pvd").exists()]
+    ks = [
+        k
+        for m in MATERIALS
+        if (k := c.get(m, "high", saturation)) and k.summaries and (k.folders[0] / "particles.pvd").exists()
+    ]
     return max(ks, key=lambda k: k.summaries[0].get("n_fragments", 0), default=None)
 
 
@@ -584,8 +643,10 @@ def make_figures(c: Campaign, folder: Path) -> tuple[dict, list[str]]:
             notes.append(f"No high-rate case at {s} % with particles.pvd frames: no fracture rendering.")
             continue
         try:
-            figs[f"fragments_{s}"] = (render_fragments(k, folder / f"fragments_{s}.png"),
-                                      f"fracture pattern of {k.name}, last frame (colour: fragment, grey: loose)")
+            figs[f"fragments_{s}"] = (
+                render_fragments(k, folder / f"fragments_{s}.png"),
+                f"fracture pattern of {k.name}, last frame (colour: fragment, grey: loose)",
+            )
         except Exception as e:  # no OpenGL or unreadable frames: the report is still written
             notes.append(f"Fracture rendering of {k.name} failed ({type(e).__name__}: {e}).")
     return figs, notes
@@ -593,13 +654,15 @@ def make_figures(c: Campaign, folder: Path) -> tuple[dict, list[str]]:
 
 # ---- report ---------------------------------------------------------------------------------------
 
+
 def _cell(v) -> str:
     return str(v).replace("|", "\\|").replace("\n", " ")
 
 
 def _md_table(header: list[str], rows: list[list]) -> list[str]:
-    return ["| " + " | ".join(map(_cell, header)) + " |", "|" + "---|" * len(header)] + \
-        ["| " + " | ".join(map(_cell, r)) + " |" for r in rows]
+    return ["| " + " | ".join(map(_cell, header)) + " |", "|" + "---|" * len(header)] + [
+        "| " + " | ".join(map(_cell, r)) + " |" for r in rows
+    ]
 
 
 def _fmt_number(v: str) -> str:
@@ -629,20 +692,34 @@ def _readings_section(cmp: dict) -> list[str]:
     lines = ["## Creep law read with sigma in Pa against sigma in MPa", ""]
     if not cmp["mpa_run"]:
         return lines + [f"The MPa reading was not run (no `{MPA_FOLDER}/` folder); only the Pa reading is shown.", ""]
-    rows = [[r["case"]] + [_case_cell(r[u], k) for k in ("E", "peak", "behaviour") for u in ("Pa", "MPa")]
-            for r in cmp["cases"]]
-    lines += _md_table(["case", "E, σ in Pa", "E, σ in MPa", "peak, σ in Pa", "peak, σ in MPa", "class, σ in Pa",
-                        "class, σ in MPa"], rows)
+    rows = [
+        [r["case"]] + [_case_cell(r[u], k) for k in ("E", "peak", "behaviour") for u in ("Pa", "MPa")]
+        for r in cmp["cases"]
+    ]
+    lines += _md_table(
+        ["case", "E, σ in Pa", "E, σ in MPa", "peak, σ in Pa", "peak, σ in MPa", "class, σ in Pa", "class, σ in MPa"],
+        rows,
+    )
     groups = {}
     for s in cmp["statements"]:
-        key = {(True, True): "both", (True, False): "only the Pa reading", (False, True): "only the MPa reading",
-               (False, False): "neither"}[(s["Pa"] == "agrees", s["MPa"] == "agrees")]
+        key = {
+            (True, True): "both",
+            (True, False): "only the Pa reading",
+            (False, True): "only the MPa reading",
+            (False, False): "neither",
+        }[(s["Pa"] == "agrees", s["MPa"] == "agrees")]
         groups.setdefault(key, []).append(s["id"])
     a = cmp["agreements"]
-    lines += ["", f"Statements reproduced: {a['Pa']} with sigma in Pa, {a['MPa']} with sigma in MPa "
-                  f"(of {len(cmp['statements'])})."]
-    lines += [f"- {k}: {', '.join(groups[k])}" for k in ("both", "only the Pa reading", "only the MPa reading",
-                                                        "neither") if k in groups]
+    lines += [
+        "",
+        f"Statements reproduced: {a['Pa']} with sigma in Pa, {a['MPa']} with sigma in MPa "
+        f"(of {len(cmp['statements'])}).",
+    ]
+    lines += [
+        f"- {k}: {', '.join(groups[k])}"
+        for k in ("both", "only the Pa reading", "only the MPa reading", "neither")
+        if k in groups
+    ]
     return lines + [""]
 
 
@@ -653,13 +730,17 @@ def _quick_notes(c: Campaign) -> list[str]:
     sp, d = _paper()["specimen"], _paper()["materials"]["sand"]["particle_diameter"]
     k = c.get("sand", "high", 100)
     n = f"{k.num('n_particles'):.0f}" if k else "?"
-    return ["## Quick campaign", "",
-            f"The sand specimen is shrunk by sand_scale = {s:g} ({1e3 * s * sp['diameter']:.3g} x "
-            f"{1e3 * s * sp['height']:.3g} mm, {s * sp['diameter'] / d:.0f} grains across, {n} particles instead of "
-            "≈11,200). Size effects: the loosely packed wall layer (fewer bonds per particle) is a larger share, "
-            "fewer flaws and fewer grains per fragment make strength and fracture pattern scatter more, and the "
-            "counts are compared with the paper's scaled by volume and solid fraction. The sand statements "
-            "are judged on this small specimen.", ""]
+    return [
+        "## Quick campaign",
+        "",
+        f"The sand specimen is shrunk by sand_scale = {s:g} ({1e3 * s * sp['diameter']:.3g} x "
+        f"{1e3 * s * sp['height']:.3g} mm, {s * sp['diameter'] / d:.0f} grains across, {n} particles instead of "
+        "≈11,200). Size effects: the loosely packed wall layer (fewer bonds per particle) is a larger share, "
+        "fewer flaws and fewer grains per fragment make strength and fracture pattern scatter more, and the "
+        "counts are compared with the paper's scaled by volume and solid fraction. The sand statements "
+        "are judged on this small specimen.",
+        "",
+    ]
 
 
 def _invocations(meta: dict) -> str:
@@ -689,21 +770,36 @@ def _diagnostics_section(c: Campaign) -> list[str]:
         if "plane_capacity_Pa" not in s and "creep_to_loading_rate_at_peak" not in s:
             continue
         cap, ratio = s.get("plane_capacity_Pa"), s.get("creep_to_loading_rate_at_peak")
-        strength = _float(k.row.get("breakage_stress_Pa")) if k.row.get("breakage_stress_Pa") not in (None, "") else \
-            _float(s.get("peak_stress_Pa"))
-        rows.append([name, "—" if ratio is None else f"{ratio:.3g}", {True: "**yes**", False: "no"}.get(
-            s.get("bonds_relaxed"), "—"), "—" if cap is None else _mpa(cap),
-            "—" if cap is None or not strength else f"{strength / cap:.2f}"])
+        strength = (
+            _float(k.row.get("breakage_stress_Pa"))
+            if k.row.get("breakage_stress_Pa") not in (None, "")
+            else _float(s.get("peak_stress_Pa"))
+        )
+        rows.append(
+            [
+                name,
+                "—" if ratio is None else f"{ratio:.3g}",
+                {True: "**yes**", False: "no"}.get(s.get("bonds_relaxed"), "—"),
+                "—" if cap is None else _mpa(cap),
+                "—" if cap is None or not strength else f"{strength / cap:.2f}",
+            ]
+        )
     if not rows:
         return []
-    return (["## Diagnostics", "",
-             "Bond creep against loading at the peak: the creep rate A σ^m of the RMS bond stress there over the "
-             "specimen's strain rate; above 1 the bonds relax within the loading and the particle skeleton "
-             "carries the load. Plane capacity: the bonds crossing the weakest of nine horizontal planes times "
-             "their breaking force, over the cross-section (contacts carry no tension, so a specimen pulled "
-             "apart cannot carry more; in compression the strength is that times a factor of order one).", ""]
-            + _md_table(["case", "creep / loading rate", "bonds relaxed", "plane capacity", "strength / capacity"],
-                        rows) + [""])
+    return (
+        [
+            "## Diagnostics",
+            "",
+            "Bond creep against loading at the peak: the creep rate A σ^m of the RMS bond stress there over the "
+            "specimen's strain rate; above 1 the bonds relax within the loading and the particle skeleton "
+            "carries the load. Plane capacity: the bonds crossing the weakest of nine horizontal planes times "
+            "their breaking force, over the cross-section (contacts carry no tension, so a specimen pulled "
+            "apart cannot carry more; in compression the strength is that times a factor of order one).",
+            "",
+        ]
+        + _md_table(["case", "creep / loading rate", "bonds relaxed", "plane capacity", "strength / capacity"], rows)
+        + [""]
+    )
 
 
 def write_report(campaign_dir) -> Path:
@@ -711,41 +807,67 @@ def write_report(campaign_dir) -> Path:
     folder = Path(campaign_dir)
     c = load_campaign(folder)
     if c is None:
-        raise FileNotFoundError(f"campaign_dir: expected a campaign folder (table.csv, campaign.json, case "
-                                f"folders), got {str(folder)!r}")
+        raise FileNotFoundError(
+            f"campaign_dir: expected a campaign folder (table.csv, campaign.json, case folders), got {str(folder)!r}"
+        )
     statements = _evaluate(c)
     figs, notes = make_figures(c, folder / "figures")
     meta = c.meta
     counts = {v: sum(s["verdict"] == v for s in statements) for v in ("agrees", "differs", "not run")}
-    lines = ["# icebond against Chan et al. (2022): uniaxial compression campaign", "",
-             f"- command: `{meta.get('command', '?')}`",
-             f"- wall time: {_float(meta.get('wall_seconds')):.0f} s{_invocations(meta)}; seeds: {meta.get('seeds', 1)}; "
-             f"creep stress unit: {meta.get('creep_stress_unit', 'Pa')}; quick: {bool(meta.get('quick'))}",
-             f"- density scaling: {_scaling_line(meta)}; time step: {meta.get('time_step_control', 'adaptive')}", "",
-             "## Results (table.csv)", ""]
+    lines = [
+        "# icebond against Chan et al. (2022): uniaxial compression campaign",
+        "",
+        f"- command: `{meta.get('command', '?')}`",
+        f"- wall time: {_float(meta.get('wall_seconds')):.0f} s{_invocations(meta)}; seeds: {meta.get('seeds', 1)}; "
+        f"creep stress unit: {meta.get('creep_stress_unit', 'Pa')}; quick: {bool(meta.get('quick'))}",
+        f"- density scaling: {_scaling_line(meta)}; time step: {meta.get('time_step_control', 'adaptive')}",
+        "",
+        "## Results (table.csv)",
+        "",
+    ]
     lines += _md_table(*_table_rows(c)) if c.rows else ["No table.csv."]
-    lines += ["", "## The paper's statements", "",
-              f"{counts['agrees']} agree, {counts['differs']} differ, {counts['not run']} not run. "
-              "Bands and proxies: `micro/data/paper.toml` ([[statements]]). Strength = breakage stress, or "
-              "the peak stress for a specimen that did not fail (n.f.).", ""]
+    lines += [
+        "",
+        "## The paper's statements",
+        "",
+        f"{counts['agrees']} agree, {counts['differs']} differ, {counts['not run']} not run. "
+        "Bands and proxies: `micro/data/paper.toml` ([[statements]]). Strength = breakage stress, or "
+        "the peak stress for a specimen that did not fail (n.f.).",
+        "",
+    ]
     calibrated = any(meta.get("overrides", {}).values())
-    if calibrated:   # the paper's protocol: what the calibration saw (100 %) and what it predicts (75 %)
+    if calibrated:  # the paper's protocol: what the calibration saw (100 %) and what it predicts (75 %)
         by = {b: [s for s in statements if s["basis"] in (b, "both")] for b in ("calibrated", "predicted", "inputs")}
-        lines += [f"Campaign with case overrides (`campaign.json` overrides: the calibrated sets). Calibrated "
-                  f"(100 % cases, which the calibration targets saw): {sum(s['verdict'] == 'agrees' for s in by['calibrated'])}"
-                  f" of {len(by['calibrated'])} agree; predicted (a 75 % case enters, nothing was tuned on it): "
-                  f"{sum(s['verdict'] == 'agrees' for s in by['predicted'])} of {len(by['predicted'])} agree; "
-                  f"inputs (the counts of Tables 3 and 5): {sum(s['verdict'] == 'agrees' for s in by['inputs'])} of "
-                  f"{len(by['inputs'])}.", ""]
+        lines += [
+            f"Campaign with case overrides (`campaign.json` overrides: the calibrated sets). Calibrated "
+            f"(100 % cases, which the calibration targets saw): {sum(s['verdict'] == 'agrees' for s in by['calibrated'])}"
+            f" of {len(by['calibrated'])} agree; predicted (a 75 % case enters, nothing was tuned on it): "
+            f"{sum(s['verdict'] == 'agrees' for s in by['predicted'])} of {len(by['predicted'])} agree; "
+            f"inputs (the counts of Tables 3 and 5): {sum(s['verdict'] == 'agrees' for s in by['inputs'])} of "
+            f"{len(by['inputs'])}.",
+            "",
+        ]
     head = ["statement", "section"] + (["basis"] if calibrated else []) + ["paper", "icebond", "verdict", "why"]
-    lines += _md_table(head, [[f"`{s['id']}`: {s['text']}", s["section"]] + ([s["basis"]] if calibrated else [])
-                              + [s["paper"], s["icebond"], s["verdict"], s["why"]] for s in statements])
+    lines += _md_table(
+        head,
+        [
+            [f"`{s['id']}`: {s['text']}", s["section"]]
+            + ([s["basis"]] if calibrated else [])
+            + [s["paper"], s["icebond"], s["verdict"], s["why"]]
+            for s in statements
+        ],
+    )
     lc = _paper()["load_cell"]
     flags = load_cell_flags(c)
-    lines += ["", "## Load-cell limit", "",
-              f"The rig's 500 N load cell measures up to {_mpa(lc['max_stress_10mm_Pa'])} on a 10 mm specimen "
-              f"({_mpa(lc['max_stress_8mm_Pa'])} with the 8 mm mould). Simulated strengths the rig could not have "
-              "measured:", ""]
+    lines += [
+        "",
+        "## Load-cell limit",
+        "",
+        f"The rig's 500 N load cell measures up to {_mpa(lc['max_stress_10mm_Pa'])} on a 10 mm specimen "
+        f"({_mpa(lc['max_stress_8mm_Pa'])} with the 8 mm mould). Simulated strengths the rig could not have "
+        "measured:",
+        "",
+    ]
     lines += [f"- {n}: {_mpa(v)}" + (" (above the 8 mm limit too)" if hi else "") for n, v, hi in flags] or ["- none"]
     lines += [""] + _diagnostics_section(c)
     lines += _readings_section(compare_readings(folder)) + _quick_notes(c)

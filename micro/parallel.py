@@ -18,6 +18,7 @@ Verlet skin, so that none can have moved the half that keeps the list complete b
 to their slab's owner with their wall history, the bonds and contact histories attached to them, and
 re-balance the slab boundaries by particle count when the imbalance exceeds IMBALANCE_LIMIT.
 """
+
 from __future__ import annotations
 
 import time
@@ -100,7 +101,7 @@ class SlabDomain:
         self.bounds = None  # inner slab boundaries, size - 1 values
         self.bytes_per_step = 0
         self.rebuild_seconds = 0.0  # rebuilds: migration, balancing, ghost set-up
-        self.comm_seconds = 0.0      # ghost refresh and every collective (global decisions and sums)
+        self.comm_seconds = 0.0  # ghost refresh and every collective (global decisions and sums)
         self.n_rebalances = 0
         self.n_migrated = 0
 
@@ -178,7 +179,9 @@ class SlabDomain:
             found = (sorted_gid[pos] == g) if len(sorted_gid) else np.zeros(len(g), bool)
             return np.where(found, dest[order[pos]] if len(order) else -1, -1)
 
-        bond_dest = np.stack([dest_of(ends[:, 0]), dest_of(ends[:, 1])], axis=1) if len(ends) else np.zeros((0, 2), np.int64)
+        bond_dest = (
+            np.stack([dest_of(ends[:, 0]), dest_of(ends[:, 1])], axis=1) if len(ends) else np.zeros((0, 2), np.int64)
+        )
         pair_dest = np.stack([dest_of(lo), dest_of(hi)], axis=1) if len(keys) else np.zeros((0, 2), np.int64)
         outgoing = []
         for q in range(self.size):
@@ -188,12 +191,16 @@ class SlabDomain:
             sel = dest == q
             bsel = np.any(bond_dest == q, axis=1)
             psel = np.any(pair_dest == q, axis=1)
-            outgoing.append({
-                "p": {k: getattr(p, k)[sel] for k in ("x", "v", "w", "r", "mass", "inertia", "mat", "gid")},
-                "whist": whist[sel],
-                "b": _bond_fields(b, np.nonzero(bsel)[0]), "ends": ends[bsel],
-                "keys": keys[psel], "hist": hist[psel],
-            })
+            outgoing.append(
+                {
+                    "p": {k: getattr(p, k)[sel] for k in ("x", "v", "w", "r", "mass", "inertia", "mat", "gid")},
+                    "whist": whist[sel],
+                    "b": _bond_fields(b, np.nonzero(bsel)[0]),
+                    "ends": ends[bsel],
+                    "keys": keys[psel],
+                    "hist": hist[psel],
+                }
+            )
         incoming = self.ranks.alltoall(outgoing)
         stay = dest == self.rank
         self.n_migrated += int((~stay).sum())
@@ -340,10 +347,15 @@ class SlabDomain:
         return int(self.allreduce_sum(int(np.sum(sim.b.broken & self._first_end_owned(sim)))))
 
     def stats(self) -> dict:
-        return {"ranks": self.size, "slab_bounds_m": list(map(float, self.bounds)),
-                "rebalances": self.n_rebalances, "migrated_particles": self.n_migrated,
-                "ghost_bytes_per_step": self.bytes_per_step, "comm_seconds": self.comm_seconds,
-                "rebuild_seconds": self.rebuild_seconds}
+        return {
+            "ranks": self.size,
+            "slab_bounds_m": list(map(float, self.bounds)),
+            "rebalances": self.n_rebalances,
+            "migrated_particles": self.n_migrated,
+            "ghost_bytes_per_step": self.bytes_per_step,
+            "comm_seconds": self.comm_seconds,
+            "rebuild_seconds": self.rebuild_seconds,
+        }
 
 
 def _bond_fields(b: Bonds, idx) -> dict:
@@ -363,15 +375,21 @@ def _bonds_local(bf: dict, ends: np.ndarray, gid: np.ndarray) -> Bonds:
     order = np.argsort(gid, kind="stable")
     sg = gid[order]
     if len(ends) == 0:
-        return Bonds.from_arrays(np.zeros((0, 2), np.int64), {k: np.ascontiguousarray(v) for k, v in bf.items()},
-                                 ends=ends.reshape(0, 2))
+        return Bonds.from_arrays(
+            np.zeros((0, 2), np.int64), {k: np.ascontiguousarray(v) for k, v in bf.items()}, ends=ends.reshape(0, 2)
+        )
     pos = np.minimum(np.searchsorted(sg, ends), len(sg) - 1)
     found = sg[pos] == ends
     rows = order[pos]
     missing = ~found.all(axis=1)
     if np.any(missing & ~bf["broken"]):
-        raise RuntimeError("domain decomposition: an intact bond's partner is missing from the ghost layer "
-                           "(ghost width too small); please report this with the case file")
+        raise RuntimeError(
+            "domain decomposition: an intact bond's partner is missing from the ghost layer "
+            "(ghost width too small); please report this with the case file"
+        )
     rows[missing] = np.where(found[missing], rows[missing], rows[missing][:, ::-1])
-    return Bonds.from_arrays(np.ascontiguousarray(rows, dtype=np.int64),
-                             {k: np.ascontiguousarray(v) for k, v in bf.items()}, ends=np.ascontiguousarray(ends))
+    return Bonds.from_arrays(
+        np.ascontiguousarray(rows, dtype=np.int64),
+        {k: np.ascontiguousarray(v) for k, v in bf.items()},
+        ends=np.ascontiguousarray(ends),
+    )

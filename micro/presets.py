@@ -1,9 +1,11 @@
 """The reference paper's configurations as complete cases (`icebond micro case`)."""
+
 from __future__ import annotations
 
 import math
-import tomllib
 from importlib import resources
+
+import tomllib
 
 from .case import Bonding, Case, CaseError, Loading, Output, Packing, ParticleMaterial, WallMaterial
 from .laws.creep_bond import CreepBondMaterial
@@ -40,8 +42,14 @@ def paper_data() -> dict:
     return tomllib.loads(resources.files(__package__).joinpath("data/paper.toml").read_text())
 
 
-def paper_case(material: str = "polyethylene", rate: str = "high", saturation: int = 100,
-               scale: float = 1.0, seed: int = 0, end_strain: float = DEFAULT_END_STRAIN) -> Case:
+def paper_case(
+    material: str = "polyethylene",
+    rate: str = "high",
+    saturation: int = 100,
+    scale: float = 1.0,
+    seed: int = 0,
+    end_strain: float = DEFAULT_END_STRAIN,
+) -> Case:
     """Case for one paper configuration; scale < 1 shrinks the specimen (not the particles; the
     porosity is corrected for the larger share of loosely packed wall layer, see scaled_porosity)."""
     if material not in MATERIALS:
@@ -58,35 +66,57 @@ def paper_case(material: str = "polyethylene", rate: str = "high", saturation: i
     # a random packing needs room: below ~3 particles across it jams against the walls
     min_scale = MIN_PARTICLES_ACROSS * m["particle_diameter"] / sp["diameter"]
     if scale < min_scale:
-        raise CaseError(f"scale {scale!r}: the {material} specimen would be {scale * sp['diameter'] * 1e3:.2g} mm "
-                        f"across, fewer than {MIN_PARTICLES_ACROSS} particles of {m['particle_diameter'] * 1e3:g} mm; "
-                        f"expected a scale >= {math.ceil(min_scale * 100) / 100:g}")
-    porosity = m["porosity"] if scale == 1.0 else scaled_porosity(
-        m["porosity"], m["particle_diameter"], sp["diameter"], sp["height"], scale)
+        raise CaseError(
+            f"scale {scale!r}: the {material} specimen would be {scale * sp['diameter'] * 1e3:.2g} mm "
+            f"across, fewer than {MIN_PARTICLES_ACROSS} particles of {m['particle_diameter'] * 1e3:g} mm; "
+            f"expected a scale >= {math.ceil(min_scale * 100) / 100:g}"
+        )
+    porosity = (
+        m["porosity"]
+        if scale == 1.0
+        else scaled_porosity(m["porosity"], m["particle_diameter"], sp["diameter"], sp["height"], scale)
+    )
     sat = str(int(saturation))
     e = d["restitution"]["value"]
     case = Case(
         name=f"{material}_{rate}_{sat}" + (f"_scale{scale:g}" if scale != 1.0 else ""),
         particle_material=ParticleMaterial(
-            youngs_modulus=m["youngs_modulus"], poisson=m["poisson"], density=m["density"],
-            sliding_friction=m["sliding_friction"], rolling_friction=m["rolling_friction"], restitution=e),
+            youngs_modulus=m["youngs_modulus"],
+            poisson=m["poisson"],
+            density=m["density"],
+            sliding_friction=m["sliding_friction"],
+            rolling_friction=m["rolling_friction"],
+            restitution=e,
+        ),
         wall_material=WallMaterial(
-            youngs_modulus=d["wall"]["youngs_modulus"], poisson=d["wall"]["poisson"],
-            sliding_friction=m["wall_sliding_friction"], rolling_friction=m["wall_rolling_friction"],
-            restitution=e),
+            youngs_modulus=d["wall"]["youngs_modulus"],
+            poisson=d["wall"]["poisson"],
+            sliding_friction=m["wall_sliding_friction"],
+            rolling_friction=m["wall_rolling_friction"],
+            restitution=e,
+        ),
         bond_material=CreepBondMaterial(
-            youngs_modulus=d["bond"]["youngs_modulus"], poisson=d["bond"]["poisson"],
-            diameter=m["bond_diameter"][sat], creep_A=m["creep_A"], creep_m=m["creep_m"],
-            normal_strength=m["strength"][rate], shear_strength=m["strength"][rate]),
+            youngs_modulus=d["bond"]["youngs_modulus"],
+            poisson=d["bond"]["poisson"],
+            diameter=m["bond_diameter"][sat],
+            creep_A=m["creep_A"],
+            creep_m=m["creep_m"],
+            normal_strength=m["strength"][rate],
+            shear_strength=m["strength"][rate],
+        ),
         packing=Packing(
-            specimen_diameter=d["specimen"]["diameter"] * scale, specimen_height=d["specimen"]["height"] * scale,
-            particle_diameter=m["particle_diameter"], porosity=porosity, seed=seed),
+            specimen_diameter=d["specimen"]["diameter"] * scale,
+            specimen_height=d["specimen"]["height"] * scale,
+            particle_diameter=m["particle_diameter"],
+            porosity=porosity,
+            seed=seed,
+        ),
         # lgen_min defaults to -max_overlap: the pairs the generator left touching are bonded too
         bonding=Bonding(lgen_max=m["lgen_max"][sat]),
         loading=Loading(punch_velocity=d["punch_velocity"][rate], end_strain=end_strain),
         output=Output(),
     )
-    for dotted, entry in d["unreported"].items():   # what the paper leaves out, explicitly (paper.toml)
+    for dotted, entry in d["unreported"].items():  # what the paper leaves out, explicitly (paper.toml)
         if "value" not in entry:
             continue
         table, key = dotted.split(".")

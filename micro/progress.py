@@ -6,6 +6,7 @@ So the bar starts counting at the first update (tqdm's `initial`: the rate leave
 before), and when stderr is not a terminal a line is printed at most every LINE_SECONDS, with the
 same ETA, plus one at the end.
 """
+
 from __future__ import annotations
 
 import sys
@@ -29,8 +30,8 @@ class Progress:
         self.stream = stream if stream is not None else sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.bar = None
-        self.t0 = None       # when the first update came (the compile is before it)
-        self.n0 = 0.0        # what was done by then
+        self.t0 = None  # when the first update came (the compile is before it)
+        self.n0 = 0.0  # what was done by then
         self.n = 0.0
         self.last_line = 0.0
 
@@ -42,9 +43,16 @@ class Progress:
             if self.tty:
                 from tqdm import tqdm
 
-                fmt = ("{l_bar}{bar}| {n:.1f}/100 % [{elapsed}<{remaining}]" if self.unit == "%" else None)
-                self.bar = tqdm(total=self.total, initial=done, unit=self.unit, dynamic_ncols=True,
-                                mininterval=0.5, file=self.stream, bar_format=fmt)
+                fmt = "{l_bar}{bar}| {n:.1f}/100 % [{elapsed}<{remaining}]" if self.unit == "%" else None
+                self.bar = tqdm(
+                    total=self.total,
+                    initial=done,
+                    unit=self.unit,
+                    dynamic_ncols=True,
+                    mininterval=0.5,
+                    file=self.stream,
+                    bar_format=fmt,
+                )
         elif self.bar is not None:
             self.bar.update(done - self.n)
         elif now - self.last_line >= LINE_SECONDS:

@@ -1,4 +1,5 @@
 """A `Simulation` runs the time loop and an ordered list of operations, each on its own trigger."""
+
 from __future__ import annotations
 
 import math
@@ -9,13 +10,12 @@ from typing import Callable
 import numpy as np
 
 from . import laws, stepper
-from .laws.interface import ParticleArrays
 from .interrupt import Interrupted, deferred_interrupts, pending, raise_if_pending
+from .laws.interface import ParticleArrays
 from .neighbours import find_pairs
 from .parallel import SerialDomain
 from .state import BOND_GEOMETRY, Bonds, Particles, Walls
 from .timestep import ADAPT_EVERY
-
 
 # under MPI the global rebuild/blow-up check runs at most this many steps apart
 MAX_CHECK_EVERY = 50
@@ -83,10 +83,23 @@ def remap_rows(old_keys: np.ndarray, new_keys: np.ndarray) -> tuple[np.ndarray, 
 
 
 class Simulation:
-    def __init__(self, particles: Particles, bonds: Bonds, walls: Walls, contact_table: np.ndarray,
-                 bond_params: np.ndarray, dt: float, gravity=(0.0, 0.0, 0.0), contact_bonded: bool = True,
-                 skin: float | None = None, dt_proposed: float | None = None, domain=None,
-                 adaptive=None, bond_law: str = "creep", contact_law: str = "hertz_mindlin"):
+    def __init__(
+        self,
+        particles: Particles,
+        bonds: Bonds,
+        walls: Walls,
+        contact_table: np.ndarray,
+        bond_params: np.ndarray,
+        dt: float,
+        gravity=(0.0, 0.0, 0.0),
+        contact_bonded: bool = True,
+        skin: float | None = None,
+        dt_proposed: float | None = None,
+        domain=None,
+        adaptive=None,
+        bond_law: str = "creep",
+        contact_law: str = "hertz_mindlin",
+    ):
         """particles, bonds, walls: the whole system (on every rank under MPI: the domain keeps its part).
 
         adaptive: a timestep.AdaptiveTimeStep to re-evaluate dt from the stiffness present (None: dt fixed).
@@ -116,7 +129,7 @@ class Simulation:
         self._interrupt_agreed = False
         self.between_calls = None  # called after each numba call (about every CALL_SECONDS of wall time)
         self._restored_fired: dict[str, int] = {}  # timed operations' counts from a checkpoint
-        self._restored_last: dict[str, int] = {}   # the step each operation last ran at, from a checkpoint
+        self._restored_last: dict[str, int] = {}  # the step each operation last ran at, from a checkpoint
         self.interrupted_cleanly = False  # the last run stopped on a signal at a consistent step
         self.whist = np.zeros((particles.n, len(walls.names), 3))
         self.pairs = np.zeros((0, 2), dtype=np.int64)
@@ -155,8 +168,11 @@ class Simulation:
         picks up the count where its checkpoint left it)."""
         if not interval > 0:
             raise ValueError(f"operation {name!r}: interval = {interval}: expected a positive time")
-        self.operations.append(Operation(name, None, action, float(interval), self._restored_fired.get(name, 0),
-                                         self._restored_last.get(name)))
+        self.operations.append(
+            Operation(
+                name, None, action, float(interval), self._restored_fired.get(name, 0), self._restored_last.get(name)
+            )
+        )
         return self
 
     def _steps_to(self, t: float) -> int:
@@ -203,13 +219,26 @@ class Simulation:
     def bundles(self) -> tuple:
         """The arrays of this step as the laws' bundles (particles, bonds, pairs, walls): views of the
         state, rebuilt at each call because neighbour rebuilds and restarts replace arrays."""
-        return (ParticleArrays.of(self.p), self.bond_law.arrays.of(self), self.contact_law.pairs.of(self),
-                self.contact_law.walls.of(self))
+        return (
+            ParticleArrays.of(self.p),
+            self.bond_law.arrays.of(self),
+            self.contact_law.pairs.of(self),
+            self.contact_law.walls.of(self),
+        )
 
     def _kernel(self, n, half_skin2, vlimit2):
         loop = stepper.loop_for(self.bond_law)
-        return loop(n, self.dt, self.gravity, half_skin2, vlimit2, self.n_local, self.x_ref, *self.bundles(),
-                    self.walls.force_sum)
+        return loop(
+            n,
+            self.dt,
+            self.gravity,
+            half_skin2,
+            vlimit2,
+            self.n_local,
+            self.x_ref,
+            *self.bundles(),
+            self.walls.force_sum,
+        )
 
     def _advance(self, n: int) -> int:
         if not self.domain.parallel:
@@ -236,8 +265,13 @@ class Simulation:
                 self._interrupt_agreed = stop > 0
                 step_len = math.sqrt(vmax) * self.dt if vmax < inf else inf
                 self._check_every = int(max(1, min(MAX_CHECK_EVERY, early / max(2.0 * step_len, 1e-300))))
-                status = (stepper.STATUS_BLOWUP if not vmax < self.vlimit**2 else
-                          stepper.STATUS_REBUILD if dmax > early**2 else stepper.STATUS_DONE)
+                status = (
+                    stepper.STATUS_BLOWUP
+                    if not vmax < self.vlimit**2
+                    else stepper.STATUS_REBUILD
+                    if dmax > early**2
+                    else stepper.STATUS_DONE
+                )
                 if status != stepper.STATUS_DONE or self._interrupt_agreed:
                     break
                 vmax = dmax = 0.0
@@ -265,8 +299,9 @@ class Simulation:
         if self.domain.parallel:
             self.domain.exchange_ghosts(self.p)  # the ghosts' overlaps as of now
         nl = self.n_local
-        v_max = math.sqrt(self.domain.allreduce_max(np.array([float(np.max(np.sum(self.p.v[:nl] ** 2, axis=1),
-                                                                            initial=0.0))]))[0])
+        v_max = math.sqrt(
+            self.domain.allreduce_max(np.array([float(np.max(np.sum(self.p.v[:nl] ** 2, axis=1), initial=0.0))]))[0]
+        )
         dt_est, limit = ad.estimate(self, v_max)
         if self.domain.parallel:
             # the smallest estimate and its limit travel together: encode the limit in the rung order
@@ -288,16 +323,25 @@ class Simulation:
 
     def _blown_up(self):
         nl = self.n_local
-        bad = self.domain.allreduce_max(int(not (np.all(np.isfinite(self.p.x[:nl])) and np.all(np.isfinite(self.p.v[:nl])))))
-        what = "positions or velocities became NaN/inf" if bad else (
-            f"a particle reached {self.vmax:.3g} m/s, more than 5 % of the smallest radius per step")
+        bad = self.domain.allreduce_max(
+            int(not (np.all(np.isfinite(self.p.x[:nl])) and np.all(np.isfinite(self.p.v[:nl]))))
+        )
+        what = (
+            "positions or velocities became NaN/inf"
+            if bad
+            else (f"a particle reached {self.vmax:.3g} m/s, more than 5 % of the smallest radius per step")
+        )
         hint = ""
         if self.dt_proposed is not None and self.dt > self.dt_proposed:
-            hint = (f"; the time step {self.dt:.3g} s is above the proposed stable step "
-                    f"{self.dt_proposed:.3g} s: lower [loading] time_step")
+            hint = (
+                f"; the time step {self.dt:.3g} s is above the proposed stable step "
+                f"{self.dt_proposed:.3g} s: lower [loading] time_step"
+            )
         else:
-            hint = ("; likely causes: time step too large for the stiffest bond or contact, large initial "
-                    "overlaps, or a wall moving into the particles too fast")
+            hint = (
+                "; likely causes: time step too large for the stiffest bond or contact, large initial "
+                "overlaps, or a wall moving into the particles too fast"
+            )
         raise SimulationError(f"simulation blew up at step {self.step} (t = {self.time:.6g} s): {what}{hint}")
 
     def run(self, n_steps: int | None = None, progress: bool = False, end_time: float | None = None) -> "Simulation":
@@ -329,8 +373,9 @@ class Simulation:
             return min(ks)
 
         def finished() -> bool:
-            return ((end is not None and self.step >= end)
-                    or (end_time is not None and self.time >= end_time - TIME_TOLERANCE * self.dt))
+            return (end is not None and self.step >= end) or (
+                end_time is not None and self.time >= end_time - TIME_TOLERANCE * self.dt
+            )
 
         try:
             with deferred_interrupts():
@@ -381,8 +426,11 @@ class Simulation:
         """Operations a restored run owes its present step: timed ones whose moment came, and step ones due
         now that had not run at it when the checkpoint was taken (an exception in an earlier operation of
         that step ended the run before them)."""
-        return [op for op in self.operations if op.interval is not None or
-                (op.last_step is not None and op.last_step != self.step and self._due(op))]
+        return [
+            op
+            for op in self.operations
+            if op.interval is not None or (op.last_step is not None and op.last_step != self.step and self._due(op))
+        ]
 
     def _interrupt_point(self) -> None:
         if self.domain.parallel:
@@ -428,15 +476,23 @@ class Simulation:
         keys = np.concatenate([h[0] for h in hist])
         uh = np.concatenate([h[1] for h in hist])
         keys, first = np.unique(keys, return_index=True)
-        out = {"step": np.int64(self.step), "time": np.float64(self.time), "dt": np.float64(self.dt),
-               "t_seg": np.float64(self.t_seg), "step_seg": np.int64(self.step_seg),
-               "next_adapt": np.int64(self._next_adapt),
-               "pairs_gid": np.stack([keys >> 31, keys & ((np.int64(1) << 31) - 1)], axis=1),
-               "uhist": uh[first], "walls.geom": self.walls.geom, "walls.vel": self.walls.vel,
-               "walls.force_sum": force_sum}
+        out = {
+            "step": np.int64(self.step),
+            "time": np.float64(self.time),
+            "dt": np.float64(self.dt),
+            "t_seg": np.float64(self.t_seg),
+            "step_seg": np.int64(self.step_seg),
+            "next_adapt": np.int64(self._next_adapt),
+            "pairs_gid": np.stack([keys >> 31, keys & ((np.int64(1) << 31) - 1)], axis=1),
+            "uhist": uh[first],
+            "walls.geom": self.walls.geom,
+            "walls.vel": self.walls.vel,
+            "walls.force_sum": force_sum,
+        }
         out |= {f"op.{op.name}.fired": np.int64(op.fired) for op in self.operations if op.interval is not None}
-        out |= {f"op.{op.name}.last_step": np.int64(-1 if op.last_step is None else op.last_step)
-                for op in self.operations}
+        out |= {
+            f"op.{op.name}.last_step": np.int64(-1 if op.last_step is None else op.last_step) for op in self.operations
+        }
         if self.adaptive is not None:
             out |= self.adaptive.state()
         out |= {f"p.{k}": v for k, v in parts.items()}
@@ -462,16 +518,20 @@ class Simulation:
             op.last_step = self._restored_last.get(op.name)
         if self.adaptive is not None:
             self.adaptive.restore(data)
-        self.p = Particles(**{k: np.ascontiguousarray(data[f"p.{k}"]) for k in self.P_FIELDS},
-                           gid=np.ascontiguousarray(data["p.gid"]))
+        self.p = Particles(
+            **{k: np.ascontiguousarray(data[f"p.{k}"]) for k in self.P_FIELDS}, gid=np.ascontiguousarray(data["p.gid"])
+        )
         self.whist = np.ascontiguousarray(data["p.whist_flat"]).reshape(n, len(self.walls.names), 3)
         missing = [k for k in self.bond_fields if f"b.{k}" not in data]
         if missing:
-            raise ValueError(f"checkpoint: no bond arrays {missing}: it was written by another bond law than "
-                             f"this case's (its history is {list(self.bond_law.history_names)})")
+            raise ValueError(
+                f"checkpoint: no bond arrays {missing}: it was written by another bond law than "
+                f"this case's (its history is {list(self.bond_law.history_names)})"
+            )
         arrays = {k: np.ascontiguousarray(data[f"b.{k}"]) for k in self.bond_fields}
-        self.b = Bonds.from_arrays(np.ascontiguousarray(data["b.pairs"], dtype=np.int64),
-                                   arrays | {"gid": np.ascontiguousarray(data["b.gid"])})
+        self.b = Bonds.from_arrays(
+            np.ascontiguousarray(data["b.pairs"], dtype=np.int64), arrays | {"gid": np.ascontiguousarray(data["b.gid"])}
+        )
         self.walls.geom[:] = data["walls.geom"]
         self.walls.vel[:] = data["walls.vel"]
         self.walls.force_sum[:] = data["walls.force_sum"] if self.domain.is_root else 0.0
@@ -481,6 +541,9 @@ class Simulation:
     def kinetic_energy(self) -> float:
         p = self.p
         n = self.n_local
-        return float(self.domain.allreduce_sum(
-            0.5 * np.sum(p.mass[:n] * np.sum(p.v[:n] ** 2, axis=1))
-            + 0.5 * np.sum(p.inertia[:n] * np.sum(p.w[:n] ** 2, axis=1))))
+        return float(
+            self.domain.allreduce_sum(
+                0.5 * np.sum(p.mass[:n] * np.sum(p.v[:n] ** 2, axis=1))
+                + 0.5 * np.sum(p.inertia[:n] * np.sum(p.w[:n] ** 2, axis=1))
+            )
+        )

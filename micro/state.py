@@ -1,4 +1,5 @@
 """Struct-of-arrays state of a bonded-particle system: particles, bonds, walls."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
@@ -45,10 +46,16 @@ class Particles:
         r = np.ascontiguousarray(r, dtype=float)
         n = len(r)
         mass = density * 4.0 / 3.0 * np.pi * r**3
-        return cls(x=x, v=np.zeros((n, 3)), w=np.zeros((n, 3)), r=r, mass=mass,
-                   inertia=0.4 * mass * r**2,
-                   mat=np.zeros(n, dtype=np.int64) if mat is None else np.asarray(mat, dtype=np.int64),
-                   gid=np.arange(n, dtype=np.int64))
+        return cls(
+            x=x,
+            v=np.zeros((n, 3)),
+            w=np.zeros((n, 3)),
+            r=r,
+            mass=mass,
+            inertia=0.4 * mass * r**2,
+            mat=np.zeros(n, dtype=np.int64) if mat is None else np.asarray(mat, dtype=np.int64),
+            gid=np.arange(n, dtype=np.int64),
+        )
 
     @property
     def n(self) -> int:
@@ -114,16 +121,23 @@ class Bonds:
             raise ValueError("bonding: two bonded particles sit at the same position")
         area, inertia, _ = bond_section(d)
         unit = b / np.where(L0 > 0, L0, 1.0)[:, None]
-        return cls(pairs=pairs, L0=L0, diameter=d, area=area, inertia=inertia, radius=0.5 * d,
-                   broken=np.zeros(nb, dtype=np.bool_), history={k: init(nb, unit) for k, init in law.history.items()},
-                   gid=np.arange(nb, dtype=np.int64))
+        return cls(
+            pairs=pairs,
+            L0=L0,
+            diameter=d,
+            area=area,
+            inertia=inertia,
+            radius=0.5 * d,
+            broken=np.zeros(nb, dtype=np.bool_),
+            history={k: init(nb, unit) for k, init in law.history.items()},
+            gid=np.arange(nb, dtype=np.int64),
+        )
 
     @classmethod
     def from_arrays(cls, pairs, arrays: dict, ends=None) -> "Bonds":
         """Bonds from per-bond arrays by name (BOND_GEOMETRY, gid, and the rest as the history)."""
         hist = {k: v for k, v in arrays.items() if k not in BOND_GEOMETRY and k != "gid"}
-        return cls(pairs=pairs, **{k: arrays[k] for k in BOND_GEOMETRY}, history=hist, gid=arrays.get("gid"),
-                   ends=ends)
+        return cls(pairs=pairs, **{k: arrays[k] for k in BOND_GEOMETRY}, history=hist, gid=arrays.get("gid"), ends=ends)
 
     @property
     def n(self) -> int:
@@ -134,9 +148,13 @@ class Bonds:
         return {**{k: getattr(self, k) for k in BOND_GEOMETRY}, **self.history}
 
     def take(self, idx) -> "Bonds":
-        return type(self)(pairs=self.pairs[idx], **{k: getattr(self, k)[idx] for k in BOND_GEOMETRY},
-                          history={k: v[idx] for k, v in self.history.items()}, gid=self.gid[idx],
-                          ends=self.ends[idx])
+        return type(self)(
+            pairs=self.pairs[idx],
+            **{k: getattr(self, k)[idx] for k in BOND_GEOMETRY},
+            history={k: v[idx] for k, v in self.history.items()},
+            gid=self.gid[idx],
+            ends=self.ends[idx],
+        )
 
 
 @dataclass

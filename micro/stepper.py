@@ -7,6 +7,7 @@ Several steps run inside one numba call so the Python layer only wakes up for ou
 Verlet-list rebuilds. The loop returns early when the list must be rebuilt (some particle moved more
 than half the skin since the last build) or when the state blew up.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,7 +16,6 @@ import types
 from numba import njit
 
 from .jit import LAW_OPTIONS, kernel
-
 from .laws.hertz_mindlin import WALL_PLANE
 from .laws.interface import bond_forces, pair_forces, wall_forces
 
@@ -105,7 +105,8 @@ def _uncached(dispatcher, **calls):
     """A copy of a kernel compiled outside numba's cache, with the kernels it calls by name replaced."""
     f = dispatcher.py_func
     return njit(cache=False, **LAW_OPTIONS)(
-        types.FunctionType(f.__code__, dict(f.__globals__, **calls), f.__name__, f.__defaults__, f.__closure__))
+        types.FunctionType(f.__code__, dict(f.__globals__, **calls), f.__name__, f.__defaults__, f.__closure__)
+    )
 
 
 _OUTSIDE: dict = {}

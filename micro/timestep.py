@@ -16,6 +16,7 @@
 
 The proposal is the smaller of the two; a user time step more than SAFETY_FACTOR above it is refused.
 """
+
 from __future__ import annotations
 
 import math
@@ -35,8 +36,9 @@ def rayleigh_time(radius, density, youngs_modulus, poisson) -> float:
     return float(np.min(math.pi * np.asarray(radius) * math.sqrt(density / g) / (0.1631 * poisson + 0.8766)))
 
 
-def bond_frequency_rows(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus,
-                        bond_shear_modulus) -> tuple[np.ndarray, np.ndarray]:
+def bond_frequency_rows(
+    mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus, bond_shear_modulus
+) -> tuple[np.ndarray, np.ndarray]:
     """Per particle row: the translation and rotation rows of the block-Gershgorin bound on omega^2
     from its intact bonds (module docstring); zero for a particle without bonds."""
     n = len(mass)
@@ -53,10 +55,19 @@ def bond_frequency_rows(mass, inertia, pairs, L0, area, inertia_b, broken, bond_
     rows_t = np.zeros(n)
     rows_r = np.zeros(n)
     for a, b in ((i, j), (j, i)):  # each bond adds to both of its particles' rows
-        np.add.at(rows_t, a, kx * (1.0 / m[a] + 1.0 / np.sqrt(m[a] * m[b]))
-                  + c * (1.0 / np.sqrt(m[a] * I[a]) + 1.0 / np.sqrt(m[a] * I[b])))
-        np.add.at(rows_r, a, self_r / I[a] + cross_r / np.sqrt(I[a] * I[b])
-                  + c * (1.0 / np.sqrt(I[a] * m[a]) + 1.0 / np.sqrt(I[a] * m[b])))
+        np.add.at(
+            rows_t,
+            a,
+            kx * (1.0 / m[a] + 1.0 / np.sqrt(m[a] * m[b]))
+            + c * (1.0 / np.sqrt(m[a] * I[a]) + 1.0 / np.sqrt(m[a] * I[b])),
+        )
+        np.add.at(
+            rows_r,
+            a,
+            self_r / I[a]
+            + cross_r / np.sqrt(I[a] * I[b])
+            + c * (1.0 / np.sqrt(I[a] * m[a]) + 1.0 / np.sqrt(I[a] * m[b])),
+        )
     return rows_t, rows_r
 
 
@@ -65,18 +76,30 @@ def bond_critical_time(particles, bonds, bond_youngs_modulus, bond_poisson) -> f
     if not (~bonds.broken).any():
         return math.inf
     G = bond_youngs_modulus / (2.0 * (1.0 + bond_poisson))
-    rt, rr = bond_frequency_rows(particles.mass, particles.inertia, bonds.pairs, bonds.L0, bonds.area,
-                                 bonds.inertia, bonds.broken, bond_youngs_modulus, G)
+    rt, rr = bond_frequency_rows(
+        particles.mass,
+        particles.inertia,
+        bonds.pairs,
+        bonds.L0,
+        bonds.area,
+        bonds.inertia,
+        bonds.broken,
+        bond_youngs_modulus,
+        G,
+    )
     return float(2.0 / math.sqrt(max(rt.max(), rr.max())))
 
 
-def propose_time_step(particles, bonds, density, youngs_modulus, poisson, bond_youngs_modulus,
-                      bond_poisson) -> dict:
+def propose_time_step(particles, bonds, density, youngs_modulus, poisson, bond_youngs_modulus, bond_poisson) -> dict:
     t_r = rayleigh_time(particles.r, density, youngs_modulus, poisson)
     t_b = bond_critical_time(particles, bonds, bond_youngs_modulus, bond_poisson)
     dt = min(RAYLEIGH_FRACTION * t_r, BOND_FRACTION * t_b)
-    return {"rayleigh_time_s": t_r, "bond_critical_time_s": t_b, "proposed_time_step_s": dt,
-            "limited_by": "rayleigh" if RAYLEIGH_FRACTION * t_r <= BOND_FRACTION * t_b else "bonds"}
+    return {
+        "rayleigh_time_s": t_r,
+        "bond_critical_time_s": t_b,
+        "proposed_time_step_s": dt,
+        "limited_by": "rayleigh" if RAYLEIGH_FRACTION * t_r <= BOND_FRACTION * t_b else "bonds",
+    }
 
 
 def check_time_step(dt: float, proposal: dict) -> None:
@@ -88,7 +111,8 @@ def check_time_step(dt: float, proposal: dict) -> None:
         raise ValueError(
             f"[loading] time_step = {dt:.4g} s: expected at most {SAFETY_FACTOR:g} x the proposed stable "
             f"step {dtp:.4g} s (limited by {proposal['limited_by']}: Rayleigh time "
-            f"{proposal['rayleigh_time_s']:.4g} s, bond critical time {proposal['bond_critical_time_s']:.4g} s)")
+            f"{proposal['rayleigh_time_s']:.4g} s, bond critical time {proposal['bond_critical_time_s']:.4g} s)"
+        )
 
 
 # --- adaptive time step ---------------------------------------------------------------------------
@@ -115,15 +139,29 @@ def check_time_step(dt: float, proposal: dict) -> None:
 # K ranks stay bit-identical), and only rung changes make a new step. It grows by at most
 # MAX_RUNGS_UP rungs per evaluation and falls at once.
 ADAPTIVE_SAFETY = 0.5
-ADAPT_EVERY = 20       # steps between evaluations (a multiple of the servo's period, see drivers)
+ADAPT_EVERY = 20  # steps between evaluations (a multiple of the servo's period, see drivers)
 LADDER_STEPS = 16
 MAX_RUNGS_UP = 2
 LIMITS = ("rayleigh", "bonds", "contacts", "impact")
 
 
 @kernel
-def contact_stiffness_sums(x, r, mat, n_local, pairs, pair_bond, bond_broken, table, contact_bonded,
-                           wall_kind, wall_geom, wall_mat, k_trans, k_rot):
+def contact_stiffness_sums(
+    x,
+    r,
+    mat,
+    n_local,
+    pairs,
+    pair_bond,
+    bond_broken,
+    table,
+    contact_bonded,
+    wall_kind,
+    wall_geom,
+    wall_mat,
+    k_trans,
+    k_rot,
+):
     """Add the current Hertz-Mindlin stiffness of every touching pair and wall contact to the rows of
     its particles: S_n to k_trans, S_t r_i^2 to k_rot (the tangential spring acts at lever arm r_i)."""
     for p in range(pairs.shape[0]):
@@ -147,10 +185,17 @@ def contact_stiffness_sums(x, r, mat, n_local, pairs, pair_bond, bond_broken, ta
     for k in range(wall_kind.shape[0]):
         for i in range(n_local):
             if wall_kind[k] == WALL_PLANE:
-                dn = r[i] - ((x[i, 0] - wall_geom[k, 0]) * wall_geom[k, 3] + (x[i, 1] - wall_geom[k, 1])
-                             * wall_geom[k, 4] + (x[i, 2] - wall_geom[k, 2]) * wall_geom[k, 5])
+                dn = r[i] - (
+                    (x[i, 0] - wall_geom[k, 0]) * wall_geom[k, 3]
+                    + (x[i, 1] - wall_geom[k, 1]) * wall_geom[k, 4]
+                    + (x[i, 2] - wall_geom[k, 2]) * wall_geom[k, 5]
+                )
             else:
-                dn = r[i] + math.sqrt((x[i, 0] - wall_geom[k, 0]) ** 2 + (x[i, 1] - wall_geom[k, 1]) ** 2) - wall_geom[k, 2]
+                dn = (
+                    r[i]
+                    + math.sqrt((x[i, 0] - wall_geom[k, 0]) ** 2 + (x[i, 1] - wall_geom[k, 1]) ** 2)
+                    - wall_geom[k, 2]
+                )
             if dn <= 0.0:
                 continue
             srd = math.sqrt(r[i] * dn)
@@ -158,13 +203,13 @@ def contact_stiffness_sums(x, r, mat, n_local, pairs, pair_bond, bond_broken, ta
             k_rot[i] += 8.0 * table[mat[i], wall_mat[k], C_GSTAR] * srd * r[i] * r[i]
 
 
-def bond_stiffness_sums(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus,
-                        bond_shear_modulus):
+def bond_stiffness_sums(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus, bond_shear_modulus):
     """Per particle row: the bonds' translational and rotational stiffness as the adaptive step's sums
     take it, k = m_i row_t / 2 and I_i row_r / 2 (so sqrt(2 m_i / k) is 2 / sqrt(row): the bonds' block-
     Gershgorin bound of bond_frequency_rows, coupling of shear and rotation included)."""
-    rt, rr = bond_frequency_rows(mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus,
-                                 bond_shear_modulus)
+    rt, rr = bond_frequency_rows(
+        mass, inertia, pairs, L0, area, inertia_b, broken, bond_youngs_modulus, bond_shear_modulus
+    )
     return 0.5 * np.asarray(mass) * rt, 0.5 * np.asarray(inertia) * rr
 
 
@@ -197,7 +242,7 @@ class AdaptiveTimeStep:
         self.estar_max = float(np.max(table[:, :, C_ESTAR]))
         self.rung = None
         self.history: list[tuple[float, float, str]] = []
-        self._bond_sums = None   # (the arrays they came from, broken count, (kb_t, kb_r))
+        self._bond_sums = None  # (the arrays they came from, broken count, (kb_t, kb_r))
 
     def rung_of(self, dt: float) -> int:
         return math.floor(LADDER_STEPS * math.log2(dt / self.dt_ref) + 1e-9)
@@ -212,12 +257,25 @@ class AdaptiveTimeStep:
         n = sim.n_local
         kc_t = np.zeros(p.n)
         kc_r = np.zeros(p.n)
-        contact_stiffness_sums(p.x, p.r, p.mat, n, sim.pairs, sim.pair_bond, b.broken, sim.table,
-                               sim.contact_bonded, wl.kind, wl.geom, wl.mat, kc_t, kc_r)
+        contact_stiffness_sums(
+            p.x,
+            p.r,
+            p.mat,
+            n,
+            sim.pairs,
+            sim.pair_bond,
+            b.broken,
+            sim.table,
+            sim.contact_bonded,
+            wl.kind,
+            wl.geom,
+            wl.mat,
+            kc_t,
+            kc_r,
+        )
         kb_t, kb_r = self.bond_sums(p, b)
         k_imp = impact_stiffness(p.mass[:n], p.r[:n], self.estar_max, v_max)
-        return stiffness_time_step(p.mass[:n], p.inertia[:n], p.r[:n], kb_t[:n], kb_r[:n], kc_t[:n],
-                                   kc_r[:n], k_imp)
+        return stiffness_time_step(p.mass[:n], p.inertia[:n], p.r[:n], kb_t[:n], kb_r[:n], kc_t[:n], kc_r[:n], k_imp)
 
     def bond_sums(self, p, b) -> tuple[np.ndarray, np.ndarray]:
         """bond_stiffness_sums of these arrays, kept while they stay the same objects and no bond breaks:
@@ -241,12 +299,17 @@ class AdaptiveTimeStep:
 
     def state(self) -> dict:
         h = self.history
-        return {"adapt.rung": np.int64(self.rung if self.rung is not None else np.iinfo(np.int64).min),
-                "adapt.time": np.array([t for t, _, _ in h]), "adapt.dt": np.array([d for _, d, _ in h]),
-                "adapt.limit": np.array([LIMITS.index(w) for _, _, w in h], dtype=np.int64)}
+        return {
+            "adapt.rung": np.int64(self.rung if self.rung is not None else np.iinfo(np.int64).min),
+            "adapt.time": np.array([t for t, _, _ in h]),
+            "adapt.dt": np.array([d for _, d, _ in h]),
+            "adapt.limit": np.array([LIMITS.index(w) for _, _, w in h], dtype=np.int64),
+        }
 
     def restore(self, data) -> None:
         rung = int(data["adapt.rung"])
         self.rung = None if rung == np.iinfo(np.int64).min else rung
-        self.history = [(float(t), float(d), LIMITS[int(w)]) for t, d, w in
-                        zip(data["adapt.time"], data["adapt.dt"], data["adapt.limit"])]
+        self.history = [
+            (float(t), float(d), LIMITS[int(w)])
+            for t, d, w in zip(data["adapt.time"], data["adapt.dt"], data["adapt.limit"])
+        ]

@@ -4,6 +4,7 @@ Without this the 2-rank pass printed its whole report, summary line included, on
 other than 0 writes its report into a buffer, shown on stderr only when that rank's session failed
 (python -m mpi4py then aborts the job, so the failure is never lost).
 """
+
 from __future__ import annotations
 
 import io

@@ -1,6 +1,7 @@
 """A random system of bonds with a random history and motion (some bonds broken): the input on which the
 creep bond's numba kernel and its NumPy twin are compared (tests/micro/test_creep_bond.py,
 tests/micro/test_musen_semantics.py)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,7 +19,7 @@ def random_bonds(seed: int, n: int = 40, n_pairs: int = 120):
     b1.ut[:] = rng.normal(0, 1e-7, (b1.n, 3))
     b1.mb[:] = rng.normal(0, 1e-7, (b1.n, 3))
     b1.mt[:] = rng.normal(0, 1e-7, b1.n)
-    b1.sigma_n[:] = rng.normal(0, 3e4, b1.n)   # a stress history: both creep updates, both signs
+    b1.sigma_n[:] = rng.normal(0, 3e4, b1.n)  # a stress history: both creep updates, both signs
     b1.broken[:5] = True
     b2 = b1.take(np.arange(b1.n))
     xs = x + rng.normal(0, 2e-5, x.shape)

@@ -5,6 +5,7 @@ E A_b (L - L0) / L0, nothing else (no shear, bending or breakage). Its history i
 has been carried (`age`, s): checkpoints and the migration between ranks must keep it with its bond.
 Importing this module registers the law as "spring" (the one registry line, at the bottom).
 """
+
 from __future__ import annotations
 
 import math
@@ -68,8 +69,10 @@ def spring_step(P, B, n_local, dt):
     return 0
 
 
-laws.register_bond_law("spring", laws.BondLaw(SpringMaterial, SpringArrays, history={"age": lambda n, unit: np.zeros(n)},
-                                              outputs={"age_s": "age"}))
+laws.register_bond_law(
+    "spring",
+    laws.BondLaw(SpringMaterial, SpringArrays, history={"age": lambda n, unit: np.zeros(n)}, outputs={"age_s": "age"}),
+)
 
 
 # --- the case the tests run it with -----------------------------------------------------------------

@@ -8,6 +8,7 @@ Its card table is ``[maxwell] viscosity = ...`` (Pa s, a time-like number: in re
 uniaxial paths, the fit of E, ν and η to virtual experiments and its report panel; importing it
 registers them (the three registry lines at the bottom).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,7 +24,7 @@ from icebond.macro.laws.registry import finite_positive, number, take
 
 @dataclass(frozen=True)
 class MaxwellParams:
-    viscosity: float     # Pa s
+    viscosity: float  # Pa s
 
 
 def _read(table: dict, source: str) -> MaxwellParams:
@@ -35,14 +36,22 @@ def _check(p: MaxwellParams, source: str) -> None:
     finite_positive(source, "maxwell.viscosity", p.viscosity)
 
 
-TABLE = CardTable("maxwell", MaxwellParams, _read, lambda p: {"viscosity": p.viscosity}, _check,
-                  lambda p, a: MaxwellParams(p.viscosity / a), rates=("viscosity",),
-                  doc="viscosity (Pa s) of the deviatoric dashpot")
+TABLE = CardTable(
+    "maxwell",
+    MaxwellParams,
+    _read,
+    lambda p: {"viscosity": p.viscosity},
+    _check,
+    lambda p, a: MaxwellParams(p.viscosity / a),
+    rates=("viscosity",),
+    doc="viscosity (Pa s) of the deviatoric dashpot",
+)
 
 
 @dataclass(frozen=True)
 class Maxwell:
     """The point law: backward Euler, which is exact for the dashpot at constant stress."""
+
     bulk_modulus: float
     shear_modulus: float
     viscosity: float
@@ -63,8 +72,12 @@ class Maxwell:
         stress = s.copy()
         stress[:3] += K * tensor.trace(eps)
         dp = np.sqrt(2.0 / 3.0) * tensor.norm(deps_cr)
-        return LawUpdate(stress, tensor.isotropic_tangent(K, G * r, eps.shape[1:]),
-                         {"eps_cr": history["eps_cr"] + deps_cr, "p_cr": history["p_cr"] + dp}, dp)
+        return LawUpdate(
+            stress,
+            tensor.isotropic_tangent(K, G * r, eps.shape[1:]),
+            {"eps_cr": history["eps_cr"] + deps_cr, "p_cr": history["p_cr"] + dp},
+            dp,
+        )
 
 
 def integrate(card, t, ctrl, stress_control: bool, confined: bool, substeps: int) -> np.ndarray:
@@ -78,7 +91,7 @@ def integrate(card, t, ctrl, stress_control: bool, confined: bool, substeps: int
         for j in range(1, n_sub + 1):
             x = prev_x + (ctrl[k] - prev_x) * j / n_sub
             dt = 0.0 if k == 0 else (t[k] - prev_t) / n_sub
-            if not confined:          # σ = E (ε - c), ċ = σ / (3η)
+            if not confined:  # σ = E (ε - c), ċ = σ / (3η)
                 if stress_control:
                     sa, c = x, c + dt * x / (3.0 * eta)
                     ea = x / E + c
@@ -87,7 +100,7 @@ def integrate(card, t, ctrl, stress_control: bool, confined: bool, substeps: int
                     sa = E * (ea - c) / (1.0 + E * dt / (3.0 * eta))
                     c += dt * sa / (3.0 * eta)
                 er, sl = -nu * sa / E - 0.5 * c, 0.0
-            else:                     # s_a = 2G (2ε/3 - c), ċ = s_a / (2η), σ_a = K ε + s_a
+            else:  # s_a = 2G (2ε/3 - c), ċ = s_a / (2η), σ_a = K ε + s_a
                 g = 1.0 / (1.0 + G * dt / eta)
                 if stress_control:
                     ea = (x + 2.0 * G * g * c) / (K + 4.0 * G * g / 3.0)
@@ -101,9 +114,14 @@ def integrate(card, t, ctrl, stress_control: bool, confined: bool, substeps: int
     return out
 
 
-LAW = CardLaw("maxwell", ("maxwell",), Maxwell.from_card, integrate=integrate,
-              norton=lambda card: (1.0 / (3.0 * card.maxwell.viscosity), 1.0, 0.0),
-              doc="a Maxwell solid: elastic bulk, a shear spring in series with a linear dashpot")
+LAW = CardLaw(
+    "maxwell",
+    ("maxwell",),
+    Maxwell.from_card,
+    integrate=integrate,
+    norton=lambda card: (1.0 / (3.0 * card.maxwell.viscosity), 1.0, 0.0),
+    doc="a Maxwell solid: elastic bulk, a shear spring in series with a linear dashpot",
+)
 
 
 @dataclass
@@ -120,16 +138,23 @@ class MaxwellFitParams:
 
     @property
     def weights(self) -> np.ndarray:
-        return np.array([1.0])        # the shear relaxes fully
+        return np.array([1.0])  # the shear relaxes fully
 
     @property
     def times(self) -> np.ndarray:
         return np.array([self.viscosity / (self.youngs_modulus / (2.0 * (1.0 + self.poisson)))])
 
     def card(self, extra: dict | None = None, source: str = "fit"):
-        return finish_card({"law": "maxwell", "maxwell": {"viscosity": self.viscosity},
-                            "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson}},
-                           self, extra, source)
+        return finish_card(
+            {
+                "law": "maxwell",
+                "maxwell": {"viscosity": self.viscosity},
+                "elastic": {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson},
+            },
+            self,
+            extra,
+            source,
+        )
 
     def flat(self) -> dict:
         out = {"youngs_modulus": self.youngs_modulus, "poisson": self.poisson, "viscosity": self.viscosity}
@@ -141,6 +166,7 @@ class MaxwellFitParams:
 class MaxwellFit(LawFit):
     """E, ν and η by least squares on the curves up to their fitted end (stress of strain-controlled
     tests over their peak, strain of creep tests over their final strain, the lateral strain for ν)."""
+
     law = "maxwell"
 
     def fit(self, experiments) -> MaxwellFitParams:
@@ -159,14 +185,24 @@ class MaxwellFit(LawFit):
                 else:
                     out.append((p.axial_strain[:n] - e.axial_strain[:n]) / np.max(np.abs(e.axial_strain[:n])))
                 if not e.confined:
-                    out.append((p.lateral_strain[:n] - e.lateral_strain[:n])
-                               / max(np.max(np.abs(e.lateral_strain[:n])), 1e-300))
+                    out.append(
+                        (p.lateral_strain[:n] - e.lateral_strain[:n])
+                        / max(np.max(np.abs(e.lateral_strain[:n])), 1e-300)
+                    )
             return np.concatenate(out)
+
         rate = [e for e in experiments if e.kind == "rate" and not e.confined]
         e0 = max(float(e.axial_stress[2] / e.axial_strain[2]) for e in rate) if rate else 1e8
         x0 = [np.log(e0), initial_nu(experiments), np.log(e0 * 0.1)]
-        sol = least_squares(residuals, x0, bounds=([-np.inf, -0.9, -np.inf], [np.inf, 0.499, np.inf]),
-                            x_scale=[1.0, 0.1, 1.0], xtol=1e-12, ftol=1e-12, gtol=1e-12)
+        sol = least_squares(
+            residuals,
+            x0,
+            bounds=([-np.inf, -0.9, -np.inf], [np.inf, 0.499, np.inf]),
+            x_scale=[1.0, 0.1, 1.0],
+            xtol=1e-12,
+            ftol=1e-12,
+            gtol=1e-12,
+        )
         p = params(sol.x)
         p.cost, p.status = float(sol.cost), sol.message
         return p

@@ -14,6 +14,7 @@ A law is a frozen dataclass of its parameters with
 
 All arrays follow :mod:`macro.tensor`: components first, then the point axes ``(nelems, nqp)``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -25,10 +26,10 @@ from .. import tensor
 
 @dataclass
 class LawUpdate:
-    stress: np.ndarray            # (6, *pts)
-    tangent: np.ndarray           # (6, 6, *pts), d stress / d eps
-    history: dict                 # new history (same keys and shapes as the input)
-    creep_increment: np.ndarray   # (*pts,) equivalent creep strain increment of the step
+    stress: np.ndarray  # (6, *pts)
+    tangent: np.ndarray  # (6, 6, *pts), d stress / d eps
+    history: dict  # new history (same keys and shapes as the input)
+    creep_increment: np.ndarray  # (*pts,) equivalent creep strain increment of the step
 
 
 def init_history(law, point_shape) -> dict:
@@ -54,8 +55,7 @@ def relaxation_modulus(card, t) -> np.ndarray:
         return np.full_like(t, card.elastic.youngs_modulus)
     g = np.asarray(pr.shear_weights)
     tau = np.asarray(pr.times)
-    return card.elastic.youngs_modulus * (1.0 - g.sum() + (g[:, None] * np.exp(-t[None, :] / tau[:, None]))
-                                          .sum(axis=0))
+    return card.elastic.youngs_modulus * (1.0 - g.sum() + (g[:, None] * np.exp(-t[None, :] / tau[:, None])).sum(axis=0))
 
 
 def hardening_increment(dH, p_old, alpha: float):
@@ -67,9 +67,9 @@ def hardening_increment(dH, p_old, alpha: float):
     if alpha == 0.0:
         return dH, 1.0
     a1 = 1.0 + alpha
-    h_old = p_old ** a1 / a1
+    h_old = p_old**a1 / a1
     with np.errstate(divide="ignore", invalid="ignore"):
-        x = dH / h_old                                    # inf/nan where H_old = 0: direct form
+        x = dH / h_old  # inf/nan where H_old = 0: direct form
         small = p_old * np.expm1(np.log1p(x) / a1)
         direct = (a1 * (h_old + dH)) ** (1.0 / a1) - p_old
         dp = np.where(x < 1.0, small, direct)
@@ -110,8 +110,7 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
     p_old = np.broadcast_to(np.asarray(p_old, dtype=float), q_trial.shape)
     # Δt A and G may be fields (one reduced time step per point, the algorithmic modulus of a Prony
     # solid over it); numbers stay numbers, so that path keeps its arithmetic bit for bit
-    dtA, shear = (np.broadcast_to(np.asarray(v, dtype=float), q_trial.shape) if np.ndim(v) else v
-                  for v in (dtA, shear))
+    dtA, shear = (np.broadcast_to(np.asarray(v, dtype=float), q_trial.shape) if np.ndim(v) else v for v in (dtA, shear))
     c3 = 3.0 * shear
     q, dq = q_trial.copy(), np.ones_like(q_trial)
     if np.all(dtA <= 0.0):
@@ -129,9 +128,9 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
             dh_c = d
         else:
             with np.errstate(divide="ignore", invalid="ignore"):
-                dh_c = np.where(po > 0, po ** a1 / a1 * np.expm1(a1 * np.log1p(d / po)), d ** a1 / a1)
+                dh_c = np.where(po > 0, po**a1 / a1 * np.expm1(a1 * np.log1p(d / po)), d**a1 / a1)
         q_c = (dh_c / dtA_a) ** (1.0 / n)
-        x = np.where(q_c > 0, np.minimum(qt, q_c), qt)     # q_c underflows for tiny q_trial, n < 1
+        x = np.where(q_c > 0, np.minimum(qt, q_c), qt)  # q_c underflows for tiny q_trial, n < 1
         lo, hi = np.zeros_like(qt), qt.copy()
         tol = 1e-14 * qt
         for _ in range(200):
@@ -153,7 +152,8 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
         else:
             raise RuntimeError(
                 f"Norton return mapping (A dt = {np.max(dtA):.3g}, n = {n:g}, hardening = {alpha:g}) did not "
-                f"converge in 200 iterations at {np.count_nonzero(~converged)} points")
+                f"converge in 200 iterations at {np.count_nonzero(~converged)} points"
+            )
         q[active] = x
         dq[active] = 1.0 / (1.0 + _creep_term(x, po, c3_a, dtA_a, n, alpha)[1])
     # q_trial = 0: Δp ~ C q^e near q = 0, so g'(0) = 1 + 3G C [e = 1] (+inf for e < 1, 1 for e > 1)
@@ -163,7 +163,7 @@ def j2_return(q_trial, shear: float, dtA: float, n: float, p_old=0.0, alpha: flo
         e = np.where(virgin, n / a1, n)
         with np.errstate(divide="ignore"):
             dtA_r = _at(dtA, rest)
-            C = np.where(virgin, (a1 * dtA_r) ** (1.0 / a1), dtA_r * po ** -alpha)
+            C = np.where(virgin, (a1 * dtA_r) ** (1.0 / a1), dtA_r * po**-alpha)
         slope = np.where(e > 1, 0.0, np.where(e < 1, np.inf, _at(c3, rest) * C))
         dq[rest] = np.where(np.isinf(slope), 1.0, 1.0 / (1.0 + slope))
     return q, dq

@@ -1,4 +1,5 @@
 """Linear isotropic elasticity (Hooke) with the card's instantaneous moduli: σ = K tr ε 1 + 2G dev ε."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -7,7 +8,7 @@ import numpy as np
 
 from .. import tensor
 from .base import LawUpdate, relaxation_modulus
-from .registry import CardLaw, kernel, register_card_law
+from .registry import CardLaw, kernel
 
 
 @dataclass(frozen=True)
@@ -27,10 +28,16 @@ class Elastic:
         pts = eps.shape[1:]
         c = tensor.isotropic_tangent(self.bulk_modulus, self.shear_modulus)
         stress = np.einsum("ij,j...->i...", c, eps)
-        return LawUpdate(stress, np.broadcast_to(c.reshape(6, 6, *([1] * len(pts))), (6, 6, *pts)),
-                         {}, np.zeros(pts))
+        return LawUpdate(stress, np.broadcast_to(c.reshape(6, 6, *([1] * len(pts))), (6, 6, *pts)), {}, np.zeros(pts))
 
 
-LAW = register_card_law(CardLaw("elastic", (), Elastic.from_card, integrate=kernel("integrate_prony_norton"),
-                                relaxation_modulus=relaxation_modulus, creeps=False, in_package=True,
-                                doc="isotropic linear elasticity"))
+LAW = CardLaw(
+    "elastic",
+    (),
+    Elastic.from_card,
+    integrate=kernel("integrate_prony_norton"),
+    relaxation_modulus=relaxation_modulus,
+    creeps=False,
+    in_package=True,
+    doc="isotropic linear elasticity",
+)

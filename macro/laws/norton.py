@@ -11,32 +11,43 @@ q + 3 G Δt A q^n = q_trial).  The consistent tangent is the standard radial-ret
 
 History: ``eps_cr`` creep strain (6,), ``p_cr`` accumulated equivalent creep strain.
 """
+
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import tensor
 from .base import LawUpdate, j2_stress_and_tangent, relaxation_modulus
-from .registry import (CardLaw, CardTable, fail, finite_positive, kernel, number, register_card_law,
-                       register_card_table, take)
+from .registry import (
+    CardLaw,
+    CardTable,
+    fail,
+    finite_positive,
+    kernel,
+    number,
+    take,
+)
 
 
 @dataclass(frozen=True)
 class NortonParams:
     """[norton]: the strain-hardening J2 dashpot ṗ = A q^n p^(-α)."""
-    A: float                  # Pa^-n s^-1
-    n: float                  # stress exponent, > 0
-    hardening: float = 0.0    # α in ṗ = A q^n p^(-α), >= 0
+
+    A: float  # Pa^-n s^-1
+    n: float  # stress exponent, > 0
+    hardening: float = 0.0  # α in ṗ = A q^n p^(-α), >= 0
 
 
 def _read(no: dict, source: str) -> NortonParams:
     take(no, "norton", source, required=("A", "n"), optional=("hardening",))
-    return NortonParams(number(no, "norton.A", source), number(no, "norton.n", source),
-                        number(no, "norton.hardening", source) if "hardening" in no else 0.0)
+    return NortonParams(
+        number(no, "norton.A", source),
+        number(no, "norton.n", source),
+        number(no, "norton.hardening", source) if "hardening" in no else 0.0,
+    )
 
 
 def _write(p: NortonParams) -> dict:
@@ -53,9 +64,16 @@ def _check(p: NortonParams, source: str) -> None:
     finite_positive(source, "norton.hardening", p.hardening, strict=False)
 
 
-TABLE = register_card_table(CardTable(
-    "norton", NortonParams, _read, _write, _check, lambda p, a: replace(p, A=p.A * a), rates=("A",),
-    doc="A (Pa^-n/s), n [, hardening]: the J2 dashpot p' = A q^n p^-hardening"))
+TABLE = CardTable(
+    "norton",
+    NortonParams,
+    _read,
+    _write,
+    _check,
+    lambda p, a: replace(p, A=p.A * a),
+    rates=("A",),
+    doc="A (Pa^-n/s), n [, hardening]: the J2 dashpot p' = A q^n p^-hardening",
+)
 
 
 def own_dashpot(card) -> tuple[float, float, float]:
@@ -74,8 +92,9 @@ class Norton:
 
     @classmethod
     def from_card(cls, card) -> "Norton":
-        return cls(card.elastic.bulk_modulus, card.elastic.shear_modulus, card.norton.A, card.norton.n,
-                   card.norton.hardening)
+        return cls(
+            card.elastic.bulk_modulus, card.elastic.shear_modulus, card.norton.A, card.norton.n, card.norton.hardening
+        )
 
     def history_fields(self) -> dict:
         return {"eps_cr": (6,), "p_cr": ()}
@@ -84,11 +103,19 @@ class Norton:
         G, K = self.shear_modulus, self.bulk_modulus
         s_trial = 2.0 * G * (tensor.deviator(eps) - history["eps_cr"])
         stress, tangent, dp, deps_cr = j2_stress_and_tangent(
-            K, G, eps, s_trial, 0.0, dt * self.A, self.n, history["p_cr"], self.hardening)
+            K, G, eps, s_trial, 0.0, dt * self.A, self.n, history["p_cr"], self.hardening
+        )
         new = {"eps_cr": history["eps_cr"] + deps_cr, "p_cr": history["p_cr"] + dp}
         return LawUpdate(stress, tangent, new, dp)
 
 
-LAW = register_card_law(CardLaw("norton", ("norton",), Norton.from_card, integrate=kernel("integrate_prony_norton"),
-                                relaxation_modulus=relaxation_modulus, norton=own_dashpot, in_package=True,
-                                doc="elasticity in series with a strain-hardening J2 Norton dashpot"))
+LAW = CardLaw(
+    "norton",
+    ("norton",),
+    Norton.from_card,
+    integrate=kernel("integrate_prony_norton"),
+    relaxation_modulus=relaxation_modulus,
+    norton=own_dashpot,
+    in_package=True,
+    doc="elasticity in series with a strain-hardening J2 Norton dashpot",
+)

@@ -36,6 +36,7 @@ History: ``eps`` total strain (6,), ``s`` branch elastic strains (m, 6), ``p`` b
 for the outputs ``p_cr`` = Σ E_i p_i / Σ E_i and ``eps_cr`` = ε - Σ E_i s_i / Σ E_i (the creep strain of
 the branch ensemble; both 0 without branch stiffness).  ``creep_increment`` is the E_i-weighted mean Δp.
 """
+
 from __future__ import annotations
 
 import math
@@ -45,8 +46,18 @@ import numpy as np
 
 from .. import tensor
 from .base import LawUpdate, hardening_increment, j2_return
-from .registry import (CardError, CardLaw, CardTable, check_series, fail, finite_positive, kernel,
-                       number_or_numbers, numbers, register_card_law, register_card_table, take)
+from .registry import (
+    CardError,
+    CardLaw,
+    CardTable,
+    check_series,
+    fail,
+    finite_positive,
+    kernel,
+    number_or_numbers,
+    numbers,
+    take,
+)
 
 
 def per_branch(value, m: int, what: str = "value") -> tuple[float, ...]:
@@ -72,9 +83,10 @@ class BranchesParams:
     """Maxwell branches of the ``norton-branches`` law: branch i is a spring E_i = weights[i]·E in
     series with the dashpot ṗ_i = rates[i] |s_i|^n_i p_i^(-α_i) (s_i the branch's elastic strain).
     ``n`` and ``hardening`` are one number for every branch or a tuple with one per weight."""
+
     weights: tuple[float, ...]
     rates: tuple[float, ...]  # a_i, 1/s
-    n: float | tuple[float, ...]                # exponent(s), > 0
+    n: float | tuple[float, ...]  # exponent(s), > 0
     hardening: float | tuple[float, ...] = 0.0  # α >= 0
 
     @property
@@ -92,9 +104,11 @@ class BranchesParams:
 def _read(br: dict, source: str) -> BranchesParams:
     take(br, "branches", source, required=("weights", "rates", "n"), optional=("hardening",))
     return BranchesParams(
-        numbers(br, "branches.weights", source), numbers(br, "branches.rates", source),
+        numbers(br, "branches.weights", source),
+        numbers(br, "branches.rates", source),
         number_or_numbers(br, "branches.n", source),
-        number_or_numbers(br, "branches.hardening", source) if "hardening" in br else 0.0)
+        number_or_numbers(br, "branches.hardening", source) if "hardening" in br else 0.0,
+    )
 
 
 def _write(b: BranchesParams) -> dict:
@@ -109,21 +123,30 @@ def _check(b: BranchesParams, source: str) -> None:
     for key in ("n", "hardening"):
         value = getattr(b, key)
         if isinstance(value, tuple) and len(value) != len(b.weights):
-            raise CardError(f"{source}: branches.{key} has {len(value)} entries but branches.weights "
-                            f"has {len(b.weights)}: expected one number, or one per weight")
+            raise CardError(
+                f"{source}: branches.{key} has {len(value)} entries but branches.weights "
+                f"has {len(b.weights)}: expected one number, or one per weight"
+            )
     ns, alphas = b.exponents
     for i, n in enumerate(ns):
         if not math.isfinite(n) or n <= 0.0:
             fail(source, "branches.n" + (f"[{i}]" if isinstance(b.n, tuple) else ""), n, "a finite exponent n > 0")
     for i, a in enumerate(alphas):
-        finite_positive(source, "branches.hardening" + (f"[{i}]" if isinstance(b.hardening, tuple) else ""),
-                        a, strict=False)
+        finite_positive(
+            source, "branches.hardening" + (f"[{i}]" if isinstance(b.hardening, tuple) else ""), a, strict=False
+        )
 
 
-TABLE = register_card_table(CardTable(
-    "branches", BranchesParams, _read, _write, _check,
-    lambda b, a: replace(b, rates=tuple(r * a for r in b.rates)), rates=("rates",),
-    doc="weights, rates (1/s), n [, hardening]: Maxwell branches with power-law dashpots"))
+TABLE = CardTable(
+    "branches",
+    BranchesParams,
+    _read,
+    _write,
+    _check,
+    lambda b, a: replace(b, rates=tuple(r * a for r in b.rates)),
+    rates=("rates",),
+    doc="weights, rates (1/s), n [, hardening]: Maxwell branches with power-law dashpots",
+)
 
 
 @dataclass(frozen=True)
@@ -132,8 +155,8 @@ class NortonBranches:
     poisson: float
     weights: tuple
     rates: tuple
-    n: tuple                  # n_i; a number given here is every branch's
-    hardening: tuple = 0.0    # α_i; likewise
+    n: tuple  # n_i; a number given here is every branch's
+    hardening: tuple = 0.0  # α_i; likewise
     name = "norton-branches"
 
     def __post_init__(self):
@@ -149,8 +172,7 @@ class NortonBranches:
     def from_card(cls, card) -> "NortonBranches":
         b = card.branches
         n, alpha = b.exponents
-        return cls(card.elastic.youngs_modulus, card.elastic.poisson, tuple(b.weights), tuple(b.rates),
-                   n, alpha)
+        return cls(card.elastic.youngs_modulus, card.elastic.poisson, tuple(b.weights), tuple(b.rates), n, alpha)
 
     # unit-modulus elasticity C~ (E = 1, the card's ν)
     @property
@@ -173,7 +195,7 @@ class NortonBranches:
         e_sum = e_i.sum()
         c_unit = tensor.isotropic_tangent(self.unit_bulk, self.unit_shear, pts)
         de = eps - history["eps"]
-        total = e_inf * eps                               # E_inf ε + Σ E_i s_i (strain-like)
+        total = e_inf * eps  # E_inf ε + Σ E_i s_i (strain-like)
         tangent = e_inf * c_unit
         s_new = np.empty_like(history["s"])
         p_new = np.empty_like(history["p"])
@@ -188,13 +210,11 @@ class NortonBranches:
             ratio = np.where(safe, x / np.where(safe, x_t, 1.0), dx)
             s_new[i] = ratio * s_t
             # Δp from the converged x (accurate where Δp << x_t, unlike x_t - x); 0 for dt = 0
-            dp = hardening_increment(dt * a * x ** n, p_old, alpha)[0] if np.any(np.asarray(dt) > 0) \
-                else np.zeros(pts)
+            dp = hardening_increment(dt * a * x**n, p_old, alpha)[0] if np.any(np.asarray(dt) > 0) else np.zeros(pts)
             p_new[i] = p_old + dp
             total = total + ei * s_new[i]
             cn = cs / np.where(safe, x_t, 1.0)
-            tangent = tangent + ei * (ratio * c_unit
-                                      + (dx - ratio) * np.einsum("i...,j...->ij...", cn, cn))
+            tangent = tangent + ei * (ratio * c_unit + (dx - ratio) * np.einsum("i...,j...->ij...", cn, cn))
             if e_sum > 0:
                 dp_mean = dp_mean + (ei / e_sum) * dp
         stress = tensor.contract(c_unit, total)
@@ -207,7 +227,11 @@ class NortonBranches:
         return LawUpdate(stress, tangent, new, dp_mean)
 
 
-LAW = register_card_law(CardLaw("norton-branches", ("branches",), NortonBranches.from_card,
-                                integrate=kernel("integrate_branches"), in_package=True,
-                                doc="a spring in parallel with Maxwell branches whose dashpots are "
-                                    "strain-hardening power laws"))
+LAW = CardLaw(
+    "norton-branches",
+    ("branches",),
+    NortonBranches.from_card,
+    integrate=kernel("integrate_branches"),
+    in_package=True,
+    doc="a spring in parallel with Maxwell branches whose dashpots are strain-hardening power laws",
+)

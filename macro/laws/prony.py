@@ -13,6 +13,7 @@ to round-off.  The algorithmic shear modulus is G0 (g∞ + Σ g_i γ_i).
 History: ``eps`` (total strain at the end of the last step), ``h`` (m, 6) deviatoric and ``hb`` (mk,)
 volumetric internal variables.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
@@ -21,13 +22,21 @@ import numpy as np
 
 from .. import tensor
 from .base import LawUpdate, relaxation_modulus
-from .registry import (CardError, CardLaw, CardTable, check_series, kernel, numbers, register_card_law,
-                       register_card_table, take)
+from .registry import (
+    CardError,
+    CardLaw,
+    CardTable,
+    check_series,
+    kernel,
+    numbers,
+    take,
+)
 
 
 @dataclass(frozen=True)
 class PronyParams:
     """[prony]: G(t)/G0 = g_inf + Σ g_i exp(-t/τ_i), the bulk modulus likewise when bulk_* are given."""
+
     shear_weights: tuple[float, ...]
     times: tuple[float, ...]
     bulk_weights: tuple[float, ...] | None = None
@@ -47,9 +56,12 @@ def _read(pr: dict, source: str) -> PronyParams:
     if ("bulk_weights" in pr) != ("bulk_times" in pr):
         missing = "bulk_times" if "bulk_weights" in pr else "bulk_weights"
         raise CardError(f"{source}: prony.{missing} is missing; bulk_weights and bulk_times come together")
-    return PronyParams(numbers(pr, "prony.shear_weights", source), numbers(pr, "prony.times", source),
-                       numbers(pr, "prony.bulk_weights", source) if "bulk_weights" in pr else None,
-                       numbers(pr, "prony.bulk_times", source) if "bulk_times" in pr else None)
+    return PronyParams(
+        numbers(pr, "prony.shear_weights", source),
+        numbers(pr, "prony.times", source),
+        numbers(pr, "prony.bulk_weights", source) if "bulk_weights" in pr else None,
+        numbers(pr, "prony.bulk_times", source) if "bulk_times" in pr else None,
+    )
 
 
 def _write(p: PronyParams) -> dict:
@@ -69,15 +81,23 @@ def _check(p: PronyParams, source: str) -> None:
 
 
 def _scale_rates(p: PronyParams, a: float) -> PronyParams:
-    return replace(p, times=tuple(t / a for t in p.times),
-                   bulk_times=None if p.bulk_times is None else tuple(t / a for t in p.bulk_times))
+    return replace(
+        p,
+        times=tuple(t / a for t in p.times),
+        bulk_times=None if p.bulk_times is None else tuple(t / a for t in p.bulk_times),
+    )
 
 
-TABLE = register_card_table(CardTable(
-    "prony", PronyParams, _read, _write, _check, _scale_rates, rates=("times", "bulk_times"),
-    doc="shear_weights, times (s) [, bulk_weights, bulk_times]: G(t)/G0 = g_inf + sum g_i exp(-t/tau_i)"))
-
-
+TABLE = CardTable(
+    "prony",
+    PronyParams,
+    _read,
+    _write,
+    _check,
+    _scale_rates,
+    rates=("times", "bulk_times"),
+    doc="shear_weights, times (s) [, bulk_weights, bulk_times]: G(t)/G0 = g_inf + sum g_i exp(-t/tau_i)",
+)
 
 
 def relaxation_coefficients(times: np.ndarray, dt):
@@ -110,6 +130,7 @@ def _per_component(c, strain, dt):
 @dataclass(frozen=True)
 class RelaxingModulus:
     """M(t) = M0 (m∞ + Σ m_i e^(-t/τ_i)) and its one-step recursion (used for shear and for bulk)."""
+
     modulus: float
     weights: tuple = ()
     times: tuple = ()
@@ -128,8 +149,9 @@ class RelaxingModulus:
         wg = _weighted(self.weights, gamma, dt)
         total = np.sum(wg, axis=0)
         m_alg = self.modulus * (self.infinity + (float(total) if np.ndim(dt) == 0 else total))
-        offset = self.modulus * np.sum(_per_component(beta, strain_old, dt) * h
-                                       - _per_component(wg, strain_old, dt) * strain_old, axis=0)
+        offset = self.modulus * np.sum(
+            _per_component(beta, strain_old, dt) * h - _per_component(wg, strain_old, dt) * strain_old, axis=0
+        )
         return m_alg, offset
 
     def advance(self, dt, h: np.ndarray, strain_old: np.ndarray, strain_new: np.ndarray):
@@ -137,8 +159,7 @@ class RelaxingModulus:
             return h
         beta, gamma = relaxation_coefficients(self.times, dt)
         wg = _weighted(self.weights, gamma, dt)
-        return (_per_component(beta, strain_old, dt) * h
-                + _per_component(wg, strain_old, dt) * (strain_new - strain_old))
+        return _per_component(beta, strain_old, dt) * h + _per_component(wg, strain_old, dt) * (strain_new - strain_old)
 
 
 def shear_and_bulk(card):
@@ -172,12 +193,21 @@ class Prony:
         k_alg, p_off = self.bulk.step(dt, history["hb"], th_old)
         stress = 2.0 * (g_alg * e_new + s_off)
         stress[:3] += k_alg * th_new + p_off
-        new = {"eps": eps.copy(),
-               "h": self.shear.advance(dt, history["h"], e_old, e_new),
-               "hb": self.bulk.advance(dt, history["hb"], th_old, th_new)}
+        new = {
+            "eps": eps.copy(),
+            "h": self.shear.advance(dt, history["h"], e_old, e_new),
+            "hb": self.bulk.advance(dt, history["hb"], th_old, th_new),
+        }
         return LawUpdate(stress, tensor.isotropic_tangent(k_alg, g_alg, pts), new, np.zeros(pts))
 
 
-LAW = register_card_law(CardLaw("prony", ("prony",), Prony.from_card, integrate=kernel("integrate_prony_norton"),
-                                relaxation_modulus=relaxation_modulus, creeps=False, in_package=True,
-                                doc="generalised Maxwell solid (Prony series), linear viscoelastic"))
+LAW = CardLaw(
+    "prony",
+    ("prony",),
+    Prony.from_card,
+    integrate=kernel("integrate_prony_norton"),
+    relaxation_modulus=relaxation_modulus,
+    creeps=False,
+    in_package=True,
+    doc="generalised Maxwell solid (Prony series), linear viscoelastic",
+)

@@ -13,6 +13,7 @@ tangent is the radial-return tangent with (K_alg, G_alg).
 History: ``eps`` total strain, ``eps_cr``, ``p_cr``, ``h`` (m, 6), ``hb`` (mk,) (Prony variables act on
 the viscoelastic strain).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,7 +24,7 @@ from .. import tensor
 from .base import LawUpdate, j2_stress_and_tangent, relaxation_modulus
 from .norton import own_dashpot
 from .prony import RelaxingModulus, shear_and_bulk
-from .registry import CardLaw, kernel, register_card_law
+from .registry import CardLaw, kernel
 
 
 @dataclass(frozen=True)
@@ -40,8 +41,13 @@ class PronyNorton:
         return cls(*shear_and_bulk(card), card.norton.A, card.norton.n, card.norton.hardening)
 
     def history_fields(self) -> dict:
-        return {"eps": (6,), "eps_cr": (6,), "p_cr": (),
-                "h": (len(self.shear.weights), 6), "hb": (len(self.bulk.weights),)}
+        return {
+            "eps": (6,),
+            "eps_cr": (6,),
+            "p_cr": (),
+            "h": (len(self.shear.weights), 6),
+            "hb": (len(self.bulk.weights),),
+        }
 
     def update(self, eps: np.ndarray, history: dict, dt) -> LawUpdate:
         e_ve_old = tensor.deviator(history["eps"]) - history["eps_cr"]
@@ -50,16 +56,27 @@ class PronyNorton:
         k_alg, p_off = self.bulk.step(dt, history["hb"], th_old)
         s_trial = 2.0 * (g_alg * (tensor.deviator(eps) - history["eps_cr"]) + s_off)
         stress, tangent, dp, deps_cr = j2_stress_and_tangent(
-            k_alg, g_alg, eps, s_trial, p_off, dt * self.A, self.n, history["p_cr"], self.hardening)
+            k_alg, g_alg, eps, s_trial, p_off, dt * self.A, self.n, history["p_cr"], self.hardening
+        )
         eps_cr = history["eps_cr"] + deps_cr
         e_ve_new = tensor.deviator(eps) - eps_cr
-        new = {"eps": eps.copy(), "eps_cr": eps_cr, "p_cr": history["p_cr"] + dp,
-               "h": self.shear.advance(dt, history["h"], e_ve_old, e_ve_new),
-               "hb": self.bulk.advance(dt, history["hb"], th_old, th_new)}
+        new = {
+            "eps": eps.copy(),
+            "eps_cr": eps_cr,
+            "p_cr": history["p_cr"] + dp,
+            "h": self.shear.advance(dt, history["h"], e_ve_old, e_ve_new),
+            "hb": self.bulk.advance(dt, history["hb"], th_old, th_new),
+        }
         return LawUpdate(stress, tangent, new, dp)
 
 
-LAW = register_card_law(CardLaw("prony-norton", ("prony", "norton"), PronyNorton.from_card,
-                                integrate=kernel("integrate_prony_norton"), relaxation_modulus=relaxation_modulus,
-                                norton=own_dashpot, in_package=True,
-                                doc="a Prony series in series with a strain-hardening J2 Norton dashpot"))
+LAW = CardLaw(
+    "prony-norton",
+    ("prony", "norton"),
+    PronyNorton.from_card,
+    integrate=kernel("integrate_prony_norton"),
+    relaxation_modulus=relaxation_modulus,
+    norton=own_dashpot,
+    in_package=True,
+    doc="a Prony series in series with a strain-hardening J2 Norton dashpot",
+)

@@ -20,6 +20,7 @@ The coupling level adds the law's fit and its report panel (:func:`icebond.coupl
 The table readers below give one line naming the table, the key, the value and what was expected
 (:class:`CardError`), as every card error does.
 """
+
 from __future__ import annotations
 
 import math
@@ -38,28 +39,30 @@ class CardError(InputError):
 @dataclass(frozen=True)
 class CardTable:
     """One parameter table of the card, ``[name]``."""
+
     name: str
-    params: type                                  # the frozen dataclass the card holds
-    read: Callable[[dict, str], Any]              # (the TOML table, source) -> params; CardError
-    write: Callable[[Any], dict]                  # params -> the TOML table (read(write(p)) == p)
-    check: Callable[[Any, str], None]             # (params, source): CardError on an inconsistent one
-    scale_rates: Callable[[Any, float], Any]      # (params, a) -> the params in reduced time (rates × a)
-    rates: tuple[str, ...] = ()                   # the keys that are rates or times (what scale_rates scales)
-    doc: str = ""                                 # one line: what the table holds
+    params: type  # the frozen dataclass the card holds
+    read: Callable[[dict, str], Any]  # (the TOML table, source) -> params; CardError
+    write: Callable[[Any], dict]  # params -> the TOML table (read(write(p)) == p)
+    check: Callable[[Any, str], None]  # (params, source): CardError on an inconsistent one
+    scale_rates: Callable[[Any, float], Any]  # (params, a) -> the params in reduced time (rates × a)
+    rates: tuple[str, ...] = ()  # the keys that are rates or times (what scale_rates scales)
+    doc: str = ""  # one line: what the table holds
 
 
 @dataclass(frozen=True)
 class CardLaw:
     """A constitutive law of the card, ``law = "name"``."""
+
     name: str
-    tables: tuple[str, ...]                       # the parameter tables it uses (besides [elastic])
-    point_law: Callable[[Any], Any]               # card -> the 3D law at quadrature points (from_card)
+    tables: tuple[str, ...]  # the parameter tables it uses (besides [elastic])
+    point_law: Callable[[Any], Any]  # card -> the 3D law at quadrature points (from_card)
     # (card, times, control, stress_control, confined, substeps) -> rows axial strain, axial stress,
     # radial strain, lateral stress, axial creep strain; None: the point law driven along the path
     integrate: Callable | None = None
-    relaxation_modulus: Callable | None = None    # (card, t) -> E(t), closed form; None: a strain step
-    norton: Callable | None = None                # card -> (A, n, α) of its own dashpot, exact; None: no
-    creeps: bool = True                           # False: no creep at all (elastic, prony)
+    relaxation_modulus: Callable | None = None  # (card, t) -> E(t), closed form; None: a strain step
+    norton: Callable | None = None  # card -> (A, n, α) of its own dashpot, exact; None: no
+    creeps: bool = True  # False: no creep at all (elastic, prony)
     doc: str = ""
     in_package: bool = False
 
@@ -74,7 +77,8 @@ def register_card_table(table: CardTable) -> CardTable:
     if not isinstance(table, CardTable):
         raise TypeError(f"register_card_table: expected a CardTable, got {type(table).__name__}")
     if table.name in ("law", "elastic", "strength", "temperature") or (
-            table.name in TABLES and TABLES[table.name] is not table):
+        table.name in TABLES and TABLES[table.name] is not table
+    ):
         raise ValueError(f"card table [{table.name}] is already defined: choose another name")
     TABLES[table.name] = table
     return table
@@ -88,8 +92,9 @@ def register_card_law(law: CardLaw) -> CardLaw:
         raise ValueError(f"card law {law.name!r} is already registered: choose another name")
     missing = [t for t in law.tables if t not in TABLES]
     if missing:
-        raise ValueError(f"card law {law.name!r} uses the table(s) {missing}, which are not registered "
-                         "(register_card_table first)")
+        raise ValueError(
+            f"card law {law.name!r} uses the table(s) {missing}, which are not registered (register_card_table first)"
+        )
     LAWS[law.name] = law
     return law
 
@@ -102,7 +107,7 @@ def _load_entry_points() -> None:
     from importlib.metadata import entry_points
 
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        ep.load()      # the module registers its tables and law (and its fit) when imported
+        ep.load()  # the module registers its tables and law (and its fit) when imported
 
 
 def law_names() -> tuple[str, ...]:
@@ -123,10 +128,12 @@ def card_law(name: str) -> CardLaw:
 def kernel(name: str) -> Callable:
     """A 1D integrator of :mod:`macro.uniaxial` by name, bound on first use (the card is read without
     loading numba)."""
+
     def integrate(card, *path):
         from .. import uniaxial
 
         return getattr(uniaxial, name)(card, *path)
+
     integrate.__name__ = name
     return integrate
 
@@ -152,8 +159,11 @@ def number(table: dict, dotted: str, source: str) -> float:
 
 def numbers(table: dict, dotted: str, source: str) -> tuple[float, ...]:
     value = table[dotted.split(".")[-1]]
-    if not isinstance(value, (list, tuple)) or not value or any(
-            isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+    if (
+        not isinstance(value, (list, tuple))
+        or not value
+        or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)
+    ):
         raise CardError(f"{source}: {dotted} = {value!r}: expected a non-empty list of numbers")
     return tuple(float(v) for v in value)
 
@@ -163,8 +173,9 @@ def number_or_numbers(table: dict, dotted: str, source: str) -> float | tuple[fl
     if isinstance(value, (list, tuple)):
         return numbers(table, dotted, source)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise CardError(f"{source}: {dotted} = {value!r}: expected a number or a non-empty list of numbers "
-                        "(one per weight)")
+        raise CardError(
+            f"{source}: {dotted} = {value!r}: expected a number or a non-empty list of numbers (one per weight)"
+        )
     return float(value)
 
 
@@ -179,13 +190,18 @@ def finite_positive(source: str, dotted: str, value, strict: bool = True) -> Non
 
 def check_series(source: str, wname: str, weights, tname: str, times, per: str = "relaxation time") -> None:
     if len(weights) != len(times):
-        raise CardError(f"{source}: {wname} has {len(weights)} entries but {tname} has "
-                        f"{len(times)}: expected one {per} per weight")
+        raise CardError(
+            f"{source}: {wname} has {len(weights)} entries but {tname} has {len(times)}: expected one {per} per weight"
+        )
     for i, g in enumerate(weights):
         if not math.isfinite(g) or g < 0:
             fail(source, f"{wname}[{i}]", g, "a weight >= 0")
     for i, tau in enumerate(times):
         finite_positive(source, f"{tname}[{i}]", tau)
     if sum(weights) > 1.0 + 1e-12:
-        fail(source, wname, list(weights),
-             f"weights with sum <= 1 (the long-term fraction 1 - sum = {1 - sum(weights):.4g} < 0)")
+        fail(
+            source,
+            wname,
+            list(weights),
+            f"weights with sum <= 1 (the long-term fraction 1 - sum = {1 - sum(weights):.4g} < 0)",
+        )

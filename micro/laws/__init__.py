@@ -20,6 +20,7 @@ A bond law owns its data:
 * ``outputs``: which history a ParaView frame shows per bond, by the name it has there; the name
   ``normal_stress_Pa`` is also the curve's RMS bond stress.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -30,11 +31,11 @@ from .hertz_mindlin import ContactMaterial, HertzMindlinPairs, HertzMindlinWalls
 
 @dataclass(frozen=True)
 class BondLaw:
-    table: type       # its [bond_material] table (see above)
-    arrays: type      # bundle; .of(simulation) gives a Simulation's bonds as one
-    history: dict     # name -> initial(n_bonds, unit_vectors)
-    outputs: dict = field(default_factory=dict)   # ParaView name -> history name
-    in_package: bool = False   # its kernels may enter the shared numba cache (micro/stepper.py)
+    table: type  # its [bond_material] table (see above)
+    arrays: type  # bundle; .of(simulation) gives a Simulation's bonds as one
+    history: dict  # name -> initial(n_bonds, unit_vectors)
+    outputs: dict = field(default_factory=dict)  # ParaView name -> history name
+    in_package: bool = False  # its kernels may enter the shared numba cache (micro/stepper.py)
 
     @property
     def history_names(self) -> tuple:
@@ -44,12 +45,13 @@ class BondLaw:
 @dataclass(frozen=True)
 class ContactLaw:
     params: type
-    pairs: type    # bundle of the particle pairs; .of(simulation)
-    walls: type    # bundle of the walls; .of(simulation)
+    pairs: type  # bundle of the particle pairs; .of(simulation)
+    walls: type  # bundle of the walls; .of(simulation)
 
 
-_CREEP = BondLaw(creep_bond.CreepBondMaterial, creep_bond.CreepBondArrays, creep_bond.HISTORY, creep_bond.OUTPUTS,
-                 in_package=True)
+_CREEP = BondLaw(
+    creep_bond.CreepBondMaterial, creep_bond.CreepBondArrays, creep_bond.HISTORY, creep_bond.OUTPUTS, in_package=True
+)
 # A bond law with A = 0 is the purely elastic bond; "elastic" is that case under its own name.
 BOND_LAWS = {"creep": _CREEP, "elastic": _CREEP}
 CONTACT_LAWS = {"hertz_mindlin": ContactLaw(ContactMaterial, HertzMindlinPairs, HertzMindlinWalls)}
@@ -62,8 +64,10 @@ def register_bond_law(name: str, law: BondLaw) -> None:
         raise ValueError(f"bond law {name!r} is registered already")
     for key in ("youngs_modulus", "poisson", "diameter", "law"):
         if key not in getattr(law.table, "__dataclass_fields__", {}):
-            raise ValueError(f"bond law {name!r}: its table {law.table.__name__} has no key {key!r} (every bond "
-                             f"table has youngs_modulus, poisson, diameter and law)")
+            raise ValueError(
+                f"bond law {name!r}: its table {law.table.__name__} has no key {key!r} (every bond "
+                f"table has youngs_modulus, poisson, diameter and law)"
+            )
     BOND_LAWS[name] = law
 
 

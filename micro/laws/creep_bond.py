@@ -43,6 +43,7 @@ there. What it removes is the step-proportional stress of steady flow, which the
 step (benchmarks/step_sensitivity.py: the fixed steps x 0.8 and x 0.6 of the creeping alpha-alumina
 low 100 % Pa run now agree with x 1 to 0.5 %, 1.3-2 % before).
 """
+
 from __future__ import annotations
 
 import math
@@ -60,8 +61,9 @@ from .interface import bond_forces, implements
 from .scatter import add_pair_force
 
 # Indices into the packed parameter vector the kernel takes (numba treats module ints as constants).
-(P_E, P_G, P_A, P_M, P_SY, P_SY_C, P_SMAX, P_TMAX, P_EMAX, P_EMAX_C, P_TY, P_TY_C, P_SIGN_STRAIN,
- P_EXPLICIT) = range(14)
+(P_E, P_G, P_A, P_M, P_SY, P_SY_C, P_SMAX, P_TMAX, P_EMAX, P_EMAX_C, P_TY, P_TY_C, P_SIGN_STRAIN, P_EXPLICIT) = range(
+    14
+)
 N_PARAMS = 14
 
 
@@ -121,7 +123,7 @@ def bond_section(diameter):
 
 
 SPREAD_X = 1e-3  # relative creep of one step above which the step's loading is spread over the step
-ROUNDOFF = 4.0 * 2.220446049250313e-16   # an increment below this x the size of its terms is no loading
+ROUNDOFF = 4.0 * 2.220446049250313e-16  # an increment below this x the size of its terms is no loading
 
 
 @kernel
@@ -153,7 +155,7 @@ def _psi_given_rho(y, m, rho, one_rho):
     then carries rho's round-off over y, below 1e-12 of psi), without a transcendental function. With
     rho' = -rho / (1 - (1-m) y): psi' = (rho y / inner - (1 - rho)) / y^2 and
     psi'' = -m rho / (y inner^2) - 2 psi' / y."""
-    if rho == 0.0:   # fully relaxed within the step: psi = 1/y
+    if rho == 0.0:  # fully relaxed within the step: psi = 1/y
         return 1.0 / y, -1.0 / (y * y), 2.0 / (y * y * y)
     inner = 1.0 - (1.0 - m) * y
     dp = (rho * y / inner - one_rho) / (y * y)
@@ -198,7 +200,7 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0, rho0):
     |s| = q solves |r + d psi(y)| = q with y = k_dt q^(m-1): Newton on log q, kept inside a bracket
     (the root lies below log(|r| + |d|), and the function is positive far enough below it), to about
     1e-8 of |s| (module docstring: a step's first-order error in a transient is far larger)."""
-    if e == 0.0:   # no increment: s = r whatever psi is
+    if e == 0.0:  # no increment: s = r whatever psi is
         return 1.0
     if m == 1.0:
         return _psi(k_dt, 1.0)[0]
@@ -206,7 +208,7 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0, rho0):
         # old stress fully relaxed: in stiff flow (1 - m) y >= 1, psi = 1/y and |s| = (|d| / k_dt)^(1/m)
         d_abs = math.sqrt(e)
         q = (d_abs / k_dt) ** (1.0 / m)
-        if (1.0 - m) * d_abs >= q:   # y = k_dt q^(m-1) = |d| / q
+        if (1.0 - m) * d_abs >= q:  # y = k_dt q^(m-1) = |d| / q
             return q / d_abs
     # Newton from the old stress (in steady flow the root itself), else from the trial |r + d|; the
     # bracket [lo, hi] is tightened by every evaluation, its ends computed only if a step leaves it.
@@ -216,7 +218,7 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0, rho0):
         y = y0 if y0 == y0 else k_dt * q0 ** (m - 1.0)
         p, dp, d2p = _psi(y, m) if y < 1e-3 else _psi_given_rho(y, m, rho0, 1.0 - rho0)
         L2 = a + 2.0 * b * p + e * p * p
-        H = _half_log1p(L2 / (q0 * q0) - 1.0) if L2 > 0.0 else math.inf   # s through 0: below the root
+        H = _half_log1p(L2 / (q0 * q0) - 1.0) if L2 > 0.0 else math.inf  # s through 0: below the root
         w = math.nan
     else:
         t2 = a + 2.0 * b + e
@@ -228,7 +230,7 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0, rho0):
     for _ in range(100):
         if H == 0.0:
             return p
-        dy = (m - 1.0) * y   # d y / d w
+        dy = (m - 1.0) * y  # d y / d w
         dH = (b + e * p) / L2 * dp * dy - 1.0 if L2 > 0.0 else 0.0
         step = -H / dH if dH < 0.0 else math.nan
         if dH < 0.0 and abs(step) < 0.1:
@@ -369,8 +371,10 @@ def _cos_sin(phi):
     """cos and sin; the series is exact to double precision for the tiny angles of one step."""
     if abs(phi) < 1e-2:
         p2 = phi * phi
-        return (1.0 - p2 * (0.5 - p2 * (1.0 / 24.0 - p2 / 720.0)),
-                phi * (1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 / 5040.0))))
+        return (
+            1.0 - p2 * (0.5 - p2 * (1.0 / 24.0 - p2 / 720.0)),
+            phi * (1.0 - p2 * (1.0 / 6.0 - p2 * (1.0 / 120.0 - p2 / 5040.0))),
+        )
     return math.cos(phi), math.sin(phi)
 
 
@@ -394,8 +398,9 @@ def _carry(ax, ay, az, wx, wy, wz, s, nx, ny, nz, c, sn):
 
 
 @kernel
-def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr, sigma_n, ut, mt, mb,
-                      n_prev, broken, params, dt):
+def creep_bond_forces(
+    x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr, sigma_n, ut, mt, mb, n_prev, broken, params, dt
+):
     """Add the forces and moments of every intact bond to f and t; update its history in place.
 
     Every bond given is evaluated (under MPI: every bond with an owned end, on both sides). Returns the
@@ -512,8 +517,8 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
             umag *= scale
             tau = cap
         if explicit:
-            if umag > 0.0:   # not clamped: a step that creeps more than |u_t| reverses it, as in MUSEN
-                scale = 1.0 - a_dt * tau ** m * l0 / umag
+            if umag > 0.0:  # not clamped: a step that creeps more than |u_t| reverses it, as in MUSEN
+                scale = 1.0 - a_dt * tau**m * l0 / umag
                 ux = tx * scale
                 uy = ty_ * scale
                 uz = tz * scale
@@ -530,7 +535,7 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
                 uy = ty_ * scale
                 uz = tz * scale
                 tau = tau_new
-            else:   # loaded step on the shear displacement: r = the carried old one, relaxed
+            else:  # loaded step on the shear displacement: r = the carried old one, relaxed
                 uo = math.sqrt(ux * ux + uy * uy + uz * uz)
                 tau_old = uo * G * il0
                 x_old, r_old = relaxed_old(tau_old, kt_dt, m, st_gone)
@@ -539,8 +544,16 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
                 uy *= scale
                 uz *= scale
                 g2 = (G * il0) ** 2
-                psi = loaded_weight((ux * ux + uy * uy + uz * uz) * g2, (ux * dux + uy * duy + uz * duz) * g2,
-                                    (dux * dux + duy * duy + duz * duz) * g2, kt_dt, m, tau_old, x_old, scale)
+                psi = loaded_weight(
+                    (ux * ux + uy * uy + uz * uz) * g2,
+                    (ux * dux + uy * duy + uz * duz) * g2,
+                    (dux * dux + duy * duy + duz * duz) * g2,
+                    kt_dt,
+                    m,
+                    tau_old,
+                    x_old,
+                    scale,
+                )
                 ux += dux * psi
                 uy += duy * psi
                 uz += duz * psi
@@ -554,10 +567,14 @@ def creep_bond_forces(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr,
         mbmag = math.sqrt(gx * gx + gy * gy + gz * gz)
         iI = 1.0 / I
         sig_n = sig
-        if sign_by_strain:   # tension or compression by the total strain (MUSEN)
+        if sign_by_strain:  # tension or compression by the total strain (MUSEN)
             sig_n = abs(sig) if eps > 0.0 else -abs(sig)
-        if (sig_n + mbmag * rb * iI >= smax or tau + abs(torsion) * rb * 0.5 * iI >= tmax
-                or eps >= emax or eps <= -emax_c):
+        if (
+            sig_n + mbmag * rb * iI >= smax
+            or tau + abs(torsion) * rb * 0.5 * iI >= tmax
+            or eps >= emax
+            or eps <= -emax_c
+        ):
             broken[k] = True
             n_broke += 1
             continue
@@ -616,8 +633,27 @@ class CreepBondArrays(NamedTuple("CreepBondFields", [(n, np.ndarray) for n in BO
 @implements(bond_forces, CreepBondArrays)
 @kernel
 def creep_bond_step(P, B, n_local, dt):
-    return creep_bond_forces(P.x, P.v, P.w, P.f, P.t, B.pairs, B.L0, B.area, B.inertia, B.radius, B.eps_cr,
-                             B.sigma_n, B.ut, B.mt, B.mb, B.n_prev, B.broken, B.params, dt)
+    return creep_bond_forces(
+        P.x,
+        P.v,
+        P.w,
+        P.f,
+        P.t,
+        B.pairs,
+        B.L0,
+        B.area,
+        B.inertia,
+        B.radius,
+        B.eps_cr,
+        B.sigma_n,
+        B.ut,
+        B.mt,
+        B.mb,
+        B.n_prev,
+        B.broken,
+        B.params,
+        dt,
+    )
 
 
 def bond_energy(x, bonds, L0, area, inertia, eps_cr, ut, mt, mb, broken, params):
@@ -627,13 +663,18 @@ def bond_energy(x, bonds, L0, area, inertia, eps_cr, ut, mt, mb, broken, params)
     L = np.linalg.norm(x[bonds[k, 1]] - x[bonds[k, 0]], axis=1)
     l0, ab, I = L0[k], area[k], inertia[k]
     eps_el = (L - l0) / l0 - eps_cr[k]
-    return float(np.sum(0.5 * E * ab * l0 * eps_el**2
-                        + 0.5 * (G * ab / l0) * np.einsum("ij,ij->i", ut[k], ut[k])
-                        + 0.5 * mt[k] ** 2 / (G * 2 * I / l0)
-                        + 0.5 * np.einsum("ij,ij->i", mb[k], mb[k]) / (E * I / l0)))
+    return float(
+        np.sum(
+            0.5 * E * ab * l0 * eps_el**2
+            + 0.5 * (G * ab / l0) * np.einsum("ij,ij->i", ut[k], ut[k])
+            + 0.5 * mt[k] ** 2 / (G * 2 * I / l0)
+            + 0.5 * np.einsum("ij,ij->i", mb[k], mb[k]) / (E * I / l0)
+        )
+    )
 
 
 # --- what the law keeps per bond, and its table in a case file ------------------------------------
+
 
 def _zeros(shape):
     return lambda n, unit: np.zeros((n,) + shape)
@@ -641,8 +682,14 @@ def _zeros(shape):
 
 # per-bond history: name -> its value at bonding, from (number of bonds, unit vectors i -> j).
 # micro/state.py Bonds carries these; checkpoints and the migration between ranks take their names from here.
-HISTORY = {"eps_cr": _zeros(()), "sigma_n": _zeros(()), "ut": _zeros((3,)), "mt": _zeros(()),
-           "mb": _zeros((3,)), "n_prev": lambda n, unit: np.array(unit, dtype=float).reshape(n, 3)}
+HISTORY = {
+    "eps_cr": _zeros(()),
+    "sigma_n": _zeros(()),
+    "ut": _zeros((3,)),
+    "mt": _zeros(()),
+    "mb": _zeros((3,)),
+    "n_prev": lambda n, unit: np.array(unit, dtype=float).reshape(n, 3),
+}
 # the history a ParaView frame shows per bond, by the name it has there (Pa, -)
 OUTPUTS = {"normal_stress_Pa": "sigma_n", "creep_strain": "eps_cr"}
 
@@ -682,9 +729,9 @@ class CreepBondMaterial:
     activation_switch_temperature: float = 263.15
     strength_temperature_coefficient: float = 0.0  # 1/K; strengths x (1 + c (T_ref - T)); 0: off
     # where the paper is silent, what its code (MUSEN's ModelSBCreep) can do (docs/musen_parity.md):
-    tangential_yield: bool = False      # cap tau at yield_strength as well (MUSEN's TANGENTIAL_YIELD)
-    stress_sign: str = "stress"         # Eq. 13's tension/compression: by the stress, or "total_strain" (MUSEN)
-    creep_integration: str = "exact"    # "exact" within each step, or MUSEN's "explicit" update
+    tangential_yield: bool = False  # cap tau at yield_strength as well (MUSEN's TANGENTIAL_YIELD)
+    stress_sign: str = "stress"  # Eq. 13's tension/compression: by the stress, or "total_strain" (MUSEN)
+    creep_integration: str = "exact"  # "exact" within each step, or MUSEN's "explicit" update
 
     def check(self, t):
         t.positive("youngs_modulus")
@@ -706,14 +753,19 @@ class CreepBondMaterial:
             t.fail("creep_A", self.creep_A, "0 for law = 'elastic' (or law = 'creep')")
         t.positive("reference_temperature")
         if self.reference_temperature > MELTING_POINT:
-            t.fail("reference_temperature", self.reference_temperature, f"a temperature of ice, <= {MELTING_POINT} K "
-                   "(0 C)")
+            t.fail(
+                "reference_temperature", self.reference_temperature, f"a temperature of ice, <= {MELTING_POINT} K (0 C)"
+            )
         t.positive("activation_switch_temperature")
         q = self.activation_energy
         pair = isinstance(q, list) and len(q) == 2 and all(is_finite_number(v) for v in q)
         if not ((is_finite_number(q) and q >= 0) or (pair and min(q) >= 0)):
-            t.fail("activation_energy", q, "an activation energy >= 0 in J/mol, or a pair [Q_cold, Q_warm] "
-                   "(below / above activation_switch_temperature)")
+            t.fail(
+                "activation_energy",
+                q,
+                "an activation energy >= 0 in J/mol, or a pair [Q_cold, Q_warm] "
+                "(below / above activation_switch_temperature)",
+            )
         t.choice("stress_sign", list(STRESS_SIGNS))
         t.choice("creep_integration", list(CREEP_INTEGRATIONS))
         if not math.isfinite(self.strength_temperature_coefficient):
@@ -723,9 +775,12 @@ class CreepBondMaterial:
         """What needs the rest of the case (after every table passed its own check)."""
         temperature = t.case.temperature
         if 1.0 + self.strength_temperature_coefficient * (self.reference_temperature - temperature) <= 0.0:
-            t.fail("strength_temperature_coefficient", self.strength_temperature_coefficient,
-                   f"a coefficient that keeps the strengths positive at [loading] temperature = {temperature} K "
-                   f"(1 + c (T_ref - T) > 0)")
+            t.fail(
+                "strength_temperature_coefficient",
+                self.strength_temperature_coefficient,
+                f"a coefficient that keeps the strengths positive at [loading] temperature = {temperature} K "
+                f"(1 + c (T_ref - T) > 0)",
+            )
 
     @property
     def creep_A_pa(self) -> float:
@@ -738,10 +793,12 @@ class CreepBondMaterial:
 
     def temperature_factors(self, temperature: float) -> tuple[float, float]:
         """(creep, strength) factors at `temperature` (K; both exactly 1 at the reference)."""
-        creep = ice_temperature.creep_factor(temperature, self.reference_temperature, self.activation_energy,
-                                             self.activation_switch_temperature)
-        strength = ice_temperature.strength_factor(temperature, self.reference_temperature,
-                                                   self.strength_temperature_coefficient)
+        creep = ice_temperature.creep_factor(
+            temperature, self.reference_temperature, self.activation_energy, self.activation_switch_temperature
+        )
+        strength = ice_temperature.strength_factor(
+            temperature, self.reference_temperature, self.strength_temperature_coefficient
+        )
         return creep, strength
 
     def kernel_params(self, temperature: float) -> CreepBondParams:
@@ -749,15 +806,20 @@ class CreepBondMaterial:
         on = set(self.breakage)
         creep, strength = self.temperature_factors(temperature)
         return CreepBondParams(
-            youngs_modulus=self.youngs_modulus, poisson=self.poisson,
-            creep_A=0.0 if self.law == "elastic" else self.creep_A_pa * creep, creep_m=self.creep_m,
-            yield_strength=self.yield_strength * strength, yield_compression_ratio=self.yield_compression_ratio,
+            youngs_modulus=self.youngs_modulus,
+            poisson=self.poisson,
+            creep_A=0.0 if self.law == "elastic" else self.creep_A_pa * creep,
+            creep_m=self.creep_m,
+            yield_strength=self.yield_strength * strength,
+            yield_compression_ratio=self.yield_compression_ratio,
             normal_strength=self.normal_strength * strength if "normal" in on else math.inf,
             shear_strength=self.shear_strength * strength if "shear" in on else math.inf,
             fracture_strain=self.fracture_strain if "strain" in on else math.inf,
             fracture_strain_compressive=self.fracture_strain_compressive if "strain" in on else math.inf,
-            tangential_yield=self.tangential_yield, stress_sign_by_strain=self.stress_sign == "total_strain",
-            explicit_creep=self.creep_integration == "explicit")
+            tangential_yield=self.tangential_yield,
+            stress_sign_by_strain=self.stress_sign == "total_strain",
+            explicit_creep=self.creep_integration == "explicit",
+        )
 
     def creep_rate(self, stress: float, temperature: float) -> float:
         """The bond's creep rate A |sigma|^m (1/s) at a normal stress (Pa) and temperature (K)."""
@@ -768,5 +830,8 @@ class CreepBondMaterial:
     def summary(self, temperature: float) -> dict:
         """What a run's summary.json records of the bond law."""
         creep, strength = self.temperature_factors(temperature)
-        return {"creep_stress_unit": self.creep_stress_unit, "creep_temperature_factor": creep,
-                "strength_temperature_factor": strength}
+        return {
+            "creep_stress_unit": self.creep_stress_unit,
+            "creep_temperature_factor": creep,
+            "strength_temperature_factor": strength,
+        }

@@ -23,6 +23,7 @@ chatter) let such a particle creep-roll at a rate proportional to dt, which made
 agglomerates depend on the step to first order (glass, high rate: peak stress +13 % for dt/2, +20 % in
 the limit); with M_r applied in the integrator they agree to 0.1 %.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
 from ..jit import kernel
 from .interface import implements, pair_forces, wall_forces
 from .scatter import add_pair_force
@@ -73,7 +75,9 @@ def pair_table(particle_materials: list[ContactMaterial], wall_materials: list[C
     tab = np.zeros((len(mats), len(mats), N_COLS))
     for a, ma in enumerate(mats):
         for b, mb in enumerate(mats):
-            tab[a, b, C_ESTAR] = 1.0 / ((1 - ma.poisson**2) / ma.youngs_modulus + (1 - mb.poisson**2) / mb.youngs_modulus)
+            tab[a, b, C_ESTAR] = 1.0 / (
+                (1 - ma.poisson**2) / ma.youngs_modulus + (1 - mb.poisson**2) / mb.youngs_modulus
+            )
             tab[a, b, C_GSTAR] = 1.0 / ((2 - ma.poisson) / ma.shear_modulus + (2 - mb.poisson) / mb.shear_modulus)
             if a >= npm or b >= npm:
                 src = ma if a >= npm else mb
@@ -137,8 +141,9 @@ def _hertz_mindlin(nx, ny, nz, dn, rstar, mstar, vrx, vry, vrz, ux, uy, uz, esta
 
 
 @kernel
-def pair_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, bond_broken, uhist,
-                        table, contact_bonded, dt):
+def pair_contact_forces(
+    x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, bond_broken, uhist, table, contact_bonded, dt
+):
     """Hertz-Mindlin forces of every overlapping pair of the Verlet list (pairs i < j).
 
     pair_bond[p] is the bond joining the pair (or -1); unless contact_bonded, intact bonded pairs feel
@@ -180,8 +185,24 @@ def pair_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_
         rstar = r[i] * r[j] / (r[i] + r[j])
         mstar = mass[i] * mass[j] / (mass[i] + mass[j])
         fx, fy, fz, fn, ux, uy, uz = _hertz_mindlin(
-            nx, ny, nz, dn, rstar, mstar, vrx, vry, vrz, uhist[p, 0], uhist[p, 1], uhist[p, 2],
-            table[a, c, C_ESTAR], table[a, c, C_GSTAR], table[a, c, C_BETA], table[a, c, C_MU], dt)
+            nx,
+            ny,
+            nz,
+            dn,
+            rstar,
+            mstar,
+            vrx,
+            vry,
+            vrz,
+            uhist[p, 0],
+            uhist[p, 1],
+            uhist[p, 2],
+            table[a, c, C_ESTAR],
+            table[a, c, C_GSTAR],
+            table[a, c, C_BETA],
+            table[a, c, C_MU],
+            dt,
+        )
         uhist[p, 0] = ux
         uhist[p, 1] = uy
         uhist[p, 2] = uz
@@ -207,8 +228,27 @@ WALL_PLANE, WALL_CYLINDER = 0, 1
 
 
 @kernel
-def wall_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wall_kind, wall_geom, wall_vel,
-                        wall_mat, whist, wall_force, table, dt):
+def wall_contact_forces(
+    x,
+    v,
+    w,
+    f,
+    t,
+    roll,
+    r,
+    mass,
+    inertia,
+    mat,
+    n_local,
+    wall_kind,
+    wall_geom,
+    wall_vel,
+    wall_mat,
+    whist,
+    wall_force,
+    table,
+    dt,
+):
     """Hertz-Mindlin forces between the first n_local particles and every wall; adds to wall_force.
 
     wall_force (nwalls, 4): the force on the wall (x, y, z) and, in column 3, the sum of the normal
@@ -226,8 +266,11 @@ def wall_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wal
                 nx = wall_geom[k, 3]
                 ny = wall_geom[k, 4]
                 nz = wall_geom[k, 5]
-                dist = ((x[i, 0] - wall_geom[k, 0]) * nx + (x[i, 1] - wall_geom[k, 1]) * ny
-                        + (x[i, 2] - wall_geom[k, 2]) * nz)
+                dist = (
+                    (x[i, 0] - wall_geom[k, 0]) * nx
+                    + (x[i, 1] - wall_geom[k, 1]) * ny
+                    + (x[i, 2] - wall_geom[k, 2]) * nz
+                )
                 dn = r[i] - dist
             else:
                 dx = x[i, 0] - wall_geom[k, 0]
@@ -250,9 +293,24 @@ def wall_contact_forces(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wal
             vrz = v[i, 2] - ai * (w[i, 0] * ny - w[i, 1] * nx) - wall_vel[k, 2]
             a = mat[i]
             fx, fy, fz, fn, ux, uy, uz = _hertz_mindlin(
-                nx, ny, nz, dn, r[i], mass[i], vrx, vry, vrz, whist[i, k, 0], whist[i, k, 1],
-                whist[i, k, 2], table[a, wm, C_ESTAR], table[a, wm, C_GSTAR], table[a, wm, C_BETA],
-                table[a, wm, C_MU], dt)
+                nx,
+                ny,
+                nz,
+                dn,
+                r[i],
+                mass[i],
+                vrx,
+                vry,
+                vrz,
+                whist[i, k, 0],
+                whist[i, k, 1],
+                whist[i, k, 2],
+                table[a, wm, C_ESTAR],
+                table[a, wm, C_GSTAR],
+                table[a, wm, C_BETA],
+                table[a, wm, C_MU],
+                dt,
+            )
             whist[i, k, 0] = ux
             whist[i, k, 1] = uy
             whist[i, k, 2] = uz
@@ -303,14 +361,48 @@ class HertzMindlinWalls(NamedTuple):
 @implements(pair_forces, HertzMindlinPairs)
 @kernel
 def hertz_mindlin_pair_step(P, C, n_local, dt):
-    return pair_contact_forces(P.x, P.v, P.w, P.f, P.t, P.roll, P.r, P.mass, P.inertia, P.mat, C.pairs,
-                               C.pair_bond, C.bond_broken, C.uhist, C.table, C.contact_bonded, dt)
+    return pair_contact_forces(
+        P.x,
+        P.v,
+        P.w,
+        P.f,
+        P.t,
+        P.roll,
+        P.r,
+        P.mass,
+        P.inertia,
+        P.mat,
+        C.pairs,
+        C.pair_bond,
+        C.bond_broken,
+        C.uhist,
+        C.table,
+        C.contact_bonded,
+        dt,
+    )
 
 
 @implements(wall_forces, HertzMindlinWalls)
 @kernel
 def hertz_mindlin_wall_step(P, W, n_local, dt):
-    return wall_contact_forces(P.x, P.v, P.w, P.f, P.t, P.roll, P.r, P.mass, P.inertia, P.mat, n_local,
-                               W.kind, W.geom, W.vel, W.mat, W.whist, W.force, W.table, dt)
-
-
+    return wall_contact_forces(
+        P.x,
+        P.v,
+        P.w,
+        P.f,
+        P.t,
+        P.roll,
+        P.r,
+        P.mass,
+        P.inertia,
+        P.mat,
+        n_local,
+        W.kind,
+        W.geom,
+        W.vel,
+        W.mat,
+        W.whist,
+        W.force,
+        W.table,
+        dt,
+    )

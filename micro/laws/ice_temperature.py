@@ -22,6 +22,7 @@ Petrovic 2003 for ice). We use
 with `strength_temperature_coefficient` c in 1/K (0: strengths independent of T). At T = T_ref both
 factors are exactly 1, so results are bit for bit those of a run without temperature.
 """
+
 from __future__ import annotations
 
 import math

@@ -15,6 +15,7 @@ particles (a ParticleArrays; the first n_local are owned by this rank, the rest 
 `state` the law's bundle, updated in place. bond_forces returns the number of bonds broken in this
 call (the loop counts them); what the contact generics return is not used.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple

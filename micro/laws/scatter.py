@@ -1,5 +1,6 @@
 """Accumulation shared by the contact and bond laws: a pair force F adds to the second body and
 subtracts from the first (rows i of fa, j of fb; fa is fb for particle pairs, the wall forces for walls)."""
+
 from ..jit import kernel
 
 

@@ -1,17 +1,28 @@
 """Every command's --help explains every option and shows examples; `micro case --scale` says what the
 scale does to the porosity, on stderr and in the case file it writes."""
+
 from __future__ import annotations
 
 import argparse
-import tomllib
 
 import pytest
+import tomllib
 
 from icebond.coupling.cli import main as icebond
 from icebond.micro.presets import paper_case
 
-COMMANDS = [["micro", "run"], ["micro", "batch"], ["micro", "paper"], ["micro", "case"], ["micro", "calibrate"],
-            ["macro", "run"], ["macro", "shaft"], ["coupling", "experiments"], ["coupling", "fit"], ["pipeline"]]
+COMMANDS = [
+    ["micro", "run"],
+    ["micro", "batch"],
+    ["micro", "paper"],
+    ["micro", "case"],
+    ["micro", "calibrate"],
+    ["macro", "run"],
+    ["macro", "shaft"],
+    ["coupling", "experiments"],
+    ["coupling", "fit"],
+    ["pipeline"],
+]
 
 
 def _parser_of(cmd):
@@ -34,8 +45,11 @@ def test_help_has_examples_and_every_option_a_text(cmd, capsys):
     assert exc.value.code == 0
     text = capsys.readouterr().out
     assert "example" in text.lower() and "icebond " + " ".join(cmd) in text
-    bare = [a.option_strings or [a.dest] for a in _parser_of(cmd)._actions
-            if not isinstance(a, argparse._HelpAction) and not a.help]
+    bare = [
+        a.option_strings or [a.dest]
+        for a in _parser_of(cmd)._actions
+        if not isinstance(a, argparse._HelpAction) and not a.help
+    ]
     assert bare == []
     assert "exit status: 0 " in text and " 2 " in text.split("exit status:")[1]
     # an example that goes on over the next line ends with a backslash
@@ -50,7 +64,9 @@ def test_help_has_examples_and_every_option_a_text(cmd, capsys):
     assert all(a.metavar in ("DIR", "CARD.toml") for a in outs), [a.metavar for a in outs]
 
 
-@pytest.mark.parametrize("level", [[], ["micro"], ["macro"], ["coupling"]], ids=["icebond", "micro", "macro", "coupling"])
+@pytest.mark.parametrize(
+    "level", [[], ["micro"], ["macro"], ["coupling"]], ids=["icebond", "micro", "macro", "coupling"]
+)
 def test_every_level_shows_an_example(level, capsys):
     if level:
         with pytest.raises(SystemExit) as exc:
@@ -63,8 +79,27 @@ def test_every_level_shows_an_example(level, capsys):
 
 
 def test_the_error_prefix_names_the_command(tmp_path, capsys):
-    assert icebond(["macro", "shaft", "--card", str(tmp_path / "none.toml"), "--inner-radius", "3", "--outer-radius",
-                    "5", "--pressure", "1e5", "--duration", "10", "--out", str(tmp_path / "o")]) == 2
+    assert (
+        icebond(
+            [
+                "macro",
+                "shaft",
+                "--card",
+                str(tmp_path / "none.toml"),
+                "--inner-radius",
+                "3",
+                "--outer-radius",
+                "5",
+                "--pressure",
+                "1e5",
+                "--duration",
+                "10",
+                "--out",
+                str(tmp_path / "o"),
+            ]
+        )
+        == 2
+    )
     assert capsys.readouterr().err.startswith("icebond macro shaft: error: ")
 
 

@@ -1,4 +1,5 @@
 """The examples are the manual: each runs at smoke size and its numbers are checked."""
+
 import importlib.util
 from pathlib import Path
 
@@ -28,6 +29,7 @@ def test_01_uniaxial_compression(tmp_path):
     # bonded grains (polyethylene, 2.3x stiffer than the ice).  Measured E/E_aff = 0.938, 0.986, 1.078
     # and, brittle = linear to the peak, peak/(E_aff * peak strain) = 0.963, 0.866, 1.072 (seeds 0-2).
     from affine_modulus import affine_youngs_modulus
+
     from icebond.micro import compression, paper_case
 
     built = compression.build(paper_case("polyethylene", "high", 100, scale=0.6))
@@ -49,8 +51,9 @@ def test_10_multiscale_chain(tmp_path, quick_set):
     # its experiments are the session's quick set (tests/conftest.py), finished there: the example's run
     # of the set finds them and goes on to the fit and the shaft
     quick_set.copy_to(tmp_path / "experiments", index=False)
-    s = load("10_multiscale_chain").main(["--out", str(tmp_path), "--smoke", "--seeds", "1", "--duration", "60",
-                                          "--allow-extrapolation"])
+    s = load("10_multiscale_chain").main(
+        ["--out", str(tmp_path), "--smoke", "--seeds", "1", "--duration", "60", "--allow-extrapolation"]
+    )
     assert s["holdout_within_target"] and s["holdout_max_rms"] < 0.1
     assert (tmp_path / "card.toml").is_file() and (tmp_path / "shaft" / "convergence.csv").is_file()
     import tomllib
@@ -71,5 +74,6 @@ def test_10_multiscale_chain(tmp_path, quick_set):
     assert np.all(np.diff(u) > 0) and u[-1] > 2 * u[0]
     assert s["final_convergence_m"] == pytest.approx(u[-1], rel=1e-9)
     # a minute is beyond the micro experiments' time range: allowed here, and the summary says so
-    assert s["extrapolated"] and any("duration 60 s exceeds the card's time_s range" in w
-                                     for w in s["validity_warnings"])
+    assert s["extrapolated"] and any(
+        "duration 60 s exceeds the card's time_s range" in w for w in s["validity_warnings"]
+    )

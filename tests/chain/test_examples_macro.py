@@ -1,5 +1,6 @@
 """The macro examples at smoke size, with their numbers checked against the closed forms they quote and,
 where no closed form exists (the shaft wall part-way through its stress redistribution), an independent model."""
+
 import importlib.util
 from pathlib import Path
 
@@ -35,13 +36,22 @@ def test_shaft_wall_example(tmp_path):
     # above Lamé and its creep increment adds 0.13 %: measured 1.27 % above the reference, asserted 1.6 %
     assert s["hoop_inner_lame_Pa"] < s["hoop_inner_end_Pa"] < s["hoop_inner_steady_Pa"]
     ex = _example("20_shaft_wall")
-    ref = run_shaft(MaterialCard.from_dict(ex.CARD), ShaftModel(ex.A_IN, ex.B_OUT, s["pressure_Pa"], 86400.0,
-                    axisymmetric_height=0.25, radial_elements=12, creep_increment=2.5e-5))
+    ref = run_shaft(
+        MaterialCard.from_dict(ex.CARD),
+        ShaftModel(
+            ex.A_IN,
+            ex.B_OUT,
+            s["pressure_Pa"],
+            86400.0,
+            axisymmetric_height=0.25,
+            radial_elements=12,
+            creep_increment=2.5e-5,
+        ),
+    )
     assert s["hoop_inner_end_Pa"] == pytest.approx(ref.profile["sigma_theta_Pa"][0], rel=0.016)
     # after one day the wall still creeps faster than the steady rate (delayed elasticity, primary creep)
     assert s["rate_end_fem_m_per_s"] > s["rate_steady_closed_form_m_per_s"]
-    assert s["domke_thickness_m"] == pytest.approx(3.5 * (0.29 * 1.8e6 / 4.6e6 + 2.3 * (1.8e6 / 4.6e6) ** 2),
-                                                   rel=0.02)
+    assert s["domke_thickness_m"] == pytest.approx(3.5 * (0.29 * 1.8e6 / 4.6e6 + 2.3 * (1.8e6 / 4.6e6) ** 2), rel=0.02)
     assert s["lame_clapeyron_thickness_m"] > s["domke_thickness_m"]
     for name in ("convergence.csv", "profile.csv", "fields.pvd", "convergence.png", "card.toml"):
         assert (tmp_path / name).exists()
@@ -51,7 +61,7 @@ def test_silo_example(tmp_path):
     s = _run("21_silo", tmp_path)
     assert s["janssen_max_deviation_t0"] < 0.12 and abs(s["janssen_mean_deviation_t0"]) < 0.04
     assert s["wall_pressure_mid_t0_Pa"] == pytest.approx(s["janssen_mid_Pa"], rel=0.1)
-    assert s["wall_pressure_mid_end_Pa"] > s["wall_pressure_mid_t0_Pa"]   # creep raises wall pressure
+    assert s["wall_pressure_mid_end_Pa"] > s["wall_pressure_mid_t0_Pa"]  # creep raises wall pressure
     assert s["settlement_end_m"] > 1.1 * s["settlement_t0_m"]
     for name in ("wall_pressure.csv", "settlement.csv", "wall_pressure.png", "fields.pvd"):
         assert (tmp_path / name).exists()
@@ -69,18 +79,27 @@ def test_frozen_wall_temperature_example(tmp_path):
     6 x 6 chords put it ~1 % high, see the shaft example) while the uniform wall relaxes toward -3.55 MPa."""
     import json
 
+    from radial_creep_reference import log_profile, stationary_tube
 
     from icebond.macro import closed_forms as cf
-    from radial_creep_reference import log_profile, stationary_tube
 
     s = _run("22_frozen_wall_temperature", tmp_path)
     ex = _example("22_frozen_wall_temperature")
-    assert s["shift_factors"]["-25C"] == pytest.approx(0.19059, rel=1e-4)   # e^-1.65762, by hand
+    assert s["shift_factors"]["-25C"] == pytest.approx(0.19059, rel=1e-4)  # e^-1.65762, by hand
     assert s["convergence_t0_graded_m"] == s["convergence_t0_uniform_m"]
     plain = MaterialCard.from_dict({k: v for k, v in ex.CARD.items() if k != "temperature"})
-    model = ShaftModel(ex.shaft_wall.A_IN, ex.shaft_wall.B_OUT, s["pressure_Pa"], 86400.0, radial_elements=6,
-                       angular_elements=6, allowable_convergence=0.05, design_rate=1e-5, creep_increment=1e-4)
-    ref = run_shaft(plain, model, tmp_path / "plain")   # with out: the same VTK frames, so the same steps
+    model = ShaftModel(
+        ex.shaft_wall.A_IN,
+        ex.shaft_wall.B_OUT,
+        s["pressure_Pa"],
+        86400.0,
+        radial_elements=6,
+        angular_elements=6,
+        allowable_convergence=0.05,
+        design_rate=1e-5,
+        creep_increment=1e-4,
+    )
+    ref = run_shaft(plain, model, tmp_path / "plain")  # with out: the same VTK frames, so the same steps
     assert ref.steps == s["steps_uniform"] and ref.convergence[-1] == s["convergence_end_uniform_m"]
     a, b, p = ex.shaft_wall.A_IN, ex.shaft_wall.B_OUT, s["pressure_Pa"]
     A, n = ex.CARD["norton"]["A"], ex.CARD["norton"]["n"]

@@ -4,27 +4,35 @@ file it did not write, and every table of a card is typed, so that [validity] ca
 Each test runs the real command-line entry in-process on files written here and checks the one error
 line, the exit code, and that the files that were there are byte for byte as before.
 """
+
 from __future__ import annotations
 
 import hashlib
 from pathlib import Path
 
 import pytest
-
 from cards import NORTON_CARD  # tests/cards.py
+
 from icebond.coupling.cli import main as icebond
 from icebond.coupling.synthetic import write_synthetic_experiments
 from icebond.macro.card import MaterialCard
 
-TRUE = MaterialCard.from_dict({
-    "law": "norton-branches", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
-    "branches": {"weights": [0.4, 0.3], "rates": [1.0, 30.0], "n": 1.0},
-    "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
+TRUE = MaterialCard.from_dict(
+    {
+        "law": "norton-branches",
+        "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
+        "branches": {"weights": [0.4, 0.3], "rates": [1.0, 30.0], "n": 1.0},
+        "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1},
+    }
+)
 
 
 def digests(folder) -> dict:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def one_error_line(capsys, *fragments) -> str:
@@ -47,7 +55,7 @@ def test_fit_refuses_to_overwrite_the_experiment_index(experiments, capsys):
     before = digests(experiments)
     assert icebond(["coupling", "fit", str(experiments), "--out", str(experiments / "experiments.toml")]) == 2
     one_error_line(capsys, "experiments.json", "is an input")
-    assert digests(experiments) == before          # nothing replaced, nothing added
+    assert digests(experiments) == before  # nothing replaced, nothing added
 
 
 def test_fit_refuses_to_overwrite_a_file_it_did_not_write(experiments, tmp_path, capsys):
@@ -69,7 +77,7 @@ def test_fit_overwrites_its_own_card(experiments, tmp_path, capsys):
     out = tmp_path / "card.toml"
     assert icebond(["coupling", "fit", str(experiments), "--out", str(out)]) == 0
     first = out.read_text()
-    assert icebond(["coupling", "fit", str(experiments), "--out", str(out)]) == 0   # a rerun replaces it
+    assert icebond(["coupling", "fit", str(experiments), "--out", str(out)]) == 0  # a rerun replaces it
     assert out.with_suffix(".json").is_file() and out.read_text().split("date")[0] == first.split("date")[0]
 
 
@@ -100,8 +108,24 @@ def test_every_card_table_is_typed(name, table, fragments, tmp_path, capsys):
     card = tmp_path / "card.toml"
     card.write_text(NORTON_CARD + table)
     out = tmp_path / "out"
-    code = icebond(["macro", "shaft", "--card", str(card), "--inner-radius", "3", "--outer-radius", "5",
-                    "--pressure", "1e5", "--duration", "1.5", "--out", str(out)])
+    code = icebond(
+        [
+            "macro",
+            "shaft",
+            "--card",
+            str(card),
+            "--inner-radius",
+            "3",
+            "--outer-radius",
+            "5",
+            "--pressure",
+            "1e5",
+            "--duration",
+            "1.5",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 2
     one_error_line(capsys, str(card), *fragments)
     assert not out.exists() or not any(out.iterdir())
@@ -111,8 +135,20 @@ def test_a_valid_range_is_the_guard(tmp_path, capsys):
     """The typed range is what the run is checked against: 1.5 s inside [0, 12] runs, 15 s is refused."""
     card = tmp_path / "card.toml"
     card.write_text(NORTON_CARD + "[validity]\ntime_s = [0, 12]\n[notes]\nwho = 'me'\n")
-    args = ["macro", "shaft", "--card", str(card), "--inner-radius", "3", "--outer-radius", "5",
-            "--pressure", "1e5", "--radial-elements", "2"]
+    args = [
+        "macro",
+        "shaft",
+        "--card",
+        str(card),
+        "--inner-radius",
+        "3",
+        "--outer-radius",
+        "5",
+        "--pressure",
+        "1e5",
+        "--radial-elements",
+        "2",
+    ]
     assert icebond(args + ["--duration", "15", "--out", str(tmp_path / "long")]) == 2
     one_error_line(capsys, "duration 15 s exceeds the card's time_s range (up to 12 s")
     assert icebond(args + ["--duration", "1.5", "--out", str(tmp_path / "short")]) == 0
@@ -151,8 +187,7 @@ def test_numba_cache_is_keyed_by_the_kernel_modules_only(tmp_path):
     from icebond.common import numba_cache
 
     pkg = tmp_path / "micro"
-    shutil.copytree(Path(numba_cache.__file__).parents[1] / "micro", pkg,
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(Path(numba_cache.__file__).parents[1] / "micro", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     names = {p.relative_to(pkg).as_posix() for p in numba_cache.kernel_sources(pkg)}
     assert {"jit.py", "stepper.py", "laws/creep_bond.py", "laws/hertz_mindlin.py", "laws/interface.py"} <= names
     assert "paper_report.py" not in names and "cli.py" not in names

@@ -1,5 +1,6 @@
 """micro/mpi.py, the one MPI module: the serial stand-in behaves like a job of one rank, and no other
 file of icebond imports mpi4py. (Its MPI side runs in every 2-rank test: farm, slabs, interrupts.)"""
+
 from __future__ import annotations
 
 import ast
@@ -53,8 +54,13 @@ def test_no_other_file_imports_mpi4py():
     for d in ("micro", "macro", "coupling"):
         for f in (ROOT / d).rglob("*.py"):
             for node in ast.walk(ast.parse(f.read_text())):
-                mods = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                        [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+                mods = (
+                    [a.name for a in node.names]
+                    if isinstance(node, ast.Import)
+                    else [node.module or ""]
+                    if isinstance(node, ast.ImportFrom)
+                    else []
+                )
                 if any(m.split(".")[0] == "mpi4py" for m in mods):
                     offenders.append(str(f.relative_to(ROOT)))
     assert sorted(set(offenders)) == ["micro/mpi.py"]

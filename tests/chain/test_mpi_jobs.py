@@ -1,4 +1,5 @@
 """Whole MPI jobs started from the serial pass: a failure on one rank ends the job, never a hang."""
+
 import os
 import subprocess
 import sys
@@ -23,13 +24,38 @@ def _case(tmp_path):
 
 def test_two_rank_cli_run_writes_one_set_of_outputs(tmp_path):
     out = tmp_path / "out"
-    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "run",
-                        str(_case(tmp_path)), "--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            MPIEXEC,
+            "-n",
+            "2",
+            sys.executable,
+            "-m",
+            "icebond.coupling.cli",
+            "micro",
+            "run",
+            str(_case(tmp_path)),
+            "--out",
+            str(out),
+        ],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout.count("n_particles") == 1  # the summary line is printed once
-    assert sorted(p.name for p in out.iterdir()) == ["bonds.pvd", "broken_bonds.pvd", "curve.csv", "lateral.csv", "particles.pvd",
-                                                         "summary.json",
-                                                         "timestep.csv", "vtk", "walls.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "bonds.pvd",
+        "broken_bonds.pvd",
+        "curve.csv",
+        "lateral.csv",
+        "particles.pvd",
+        "summary.json",
+        "timestep.csv",
+        "vtk",
+        "walls.csv",
+    ]
 
 
 def test_an_error_on_one_rank_aborts_the_whole_job(tmp_path):
@@ -38,9 +64,25 @@ def test_an_error_on_one_rank_aborts_the_whole_job(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "vtk").write_text("")
-    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "run",
-                        str(_case(tmp_path)), "--out", str(out)], env=ENV, capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            MPIEXEC,
+            "-n",
+            "2",
+            sys.executable,
+            "-m",
+            "icebond.coupling.cli",
+            "micro",
+            "run",
+            str(_case(tmp_path)),
+            "--out",
+            str(out),
+        ],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode != 0
     assert "rank 0 of 2 failed" in r.stderr and "aborting all ranks" in r.stderr
 
@@ -48,9 +90,25 @@ def test_an_error_on_one_rank_aborts_the_whole_job(tmp_path):
 def test_an_existing_file_as_out_is_refused_on_every_rank_in_one_line(tmp_path):
     blocker = tmp_path / "not_a_folder"
     blocker.write_text("keep me")
-    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "run",
-                        str(_case(tmp_path)), "--out", str(blocker)], env=ENV, capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            MPIEXEC,
+            "-n",
+            "2",
+            sys.executable,
+            "-m",
+            "icebond.coupling.cli",
+            "micro",
+            "run",
+            str(_case(tmp_path)),
+            "--out",
+            str(blocker),
+        ],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.count(f"--out {blocker}: expected a folder (made if missing), got an existing file") == 1
     assert blocker.read_text() == "keep me"
@@ -65,10 +123,24 @@ def test_ctrl_c_on_a_two_rank_task_farm_ends_the_job_and_the_restart_finishes(tm
     import time
 
     batch = tmp_path / "batch.toml"
-    batch.write_text('[sweep]\nmaterial = "sand"\nrate = "high"\nsaturation = [100, 75]\nseed = [0, 1, 2]\n'
-                     'scale = 0.25\n[overrides]\n"loading.end_strain" = 0.004\n"output.vtk_frames" = 2\n')
+    batch.write_text(
+        '[sweep]\nmaterial = "sand"\nrate = "high"\nsaturation = [100, 75]\nseed = [0, 1, 2]\n'
+        'scale = 0.25\n[overrides]\n"loading.end_strain" = 0.004\n"output.vtk_frames" = 2\n'
+    )
     out = tmp_path / "out"
-    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "micro", "batch", str(batch), "--out", str(out)]
+    cmd = [
+        MPIEXEC,
+        "-n",
+        "2",
+        sys.executable,
+        "-m",
+        "icebond.coupling.cli",
+        "micro",
+        "batch",
+        str(batch),
+        "--out",
+        str(out),
+    ]
     p = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not list(out.glob(".*.partial/vtk/particles_00000.vtp")) and time.monotonic() < deadline:
@@ -89,8 +161,28 @@ def test_ctrl_c_on_a_two_rank_task_farm_ends_the_job_and_the_restart_finishes(tm
 def test_the_two_rank_pytest_pass_reports_once(tmp_path):
     # tests/conftest.py: rank 0 reports for the job; another rank only if it failed
     root = Path(__file__).resolve().parents[2]
-    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "mpi4py", "-m", "pytest", "-q", "-p",
-                        "no:cacheprovider", "-m", "mpi", str(root / "tests" / "chain" / "test_mpi_setup.py")],
-                       env=ENV, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    r = subprocess.run(
+        [
+            MPIEXEC,
+            "-n",
+            "2",
+            sys.executable,
+            "-m",
+            "mpi4py",
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "-m",
+            "mpi",
+            str(root / "tests" / "chain" / "test_mpi_setup.py"),
+        ],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert (r.stdout + r.stderr).count("1 passed") == 1

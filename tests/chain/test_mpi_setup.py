@@ -1,4 +1,5 @@
 """The MPI pass really runs on 2 ranks (the README's test command starts it under mpiexec -n 2)."""
+
 import pytest
 
 pytestmark = pytest.mark.mpi

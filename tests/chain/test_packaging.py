@@ -4,6 +4,7 @@ The folders micro/, macro/ and coupling/ sit at the top of the checkout, where `
 from the checkout itself (the current folder is on sys.path); so the import checks run in a fresh
 interpreter in another folder, as a user's script would.
 """
+
 from __future__ import annotations
 
 import ast
@@ -20,8 +21,7 @@ LEVELS = ("micro", "macro", "coupling")
 
 def python_elsewhere(code: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run([sys.executable, "-c", code], cwd=cwd, env=env, capture_output=True, text=True, timeout=120)
 
 
 @pytest.mark.parametrize("level", LEVELS)
@@ -35,7 +35,9 @@ def test_the_three_levels_import_under_icebond_with_their_data(tmp_path):
         "import icebond.micro, icebond.macro, icebond.coupling\n"
         "from icebond.micro.presets import paper_data\n"
         "print(icebond.micro.__file__); print(icebond.macro.__file__); print(icebond.coupling.__file__)\n"
-        "print(sorted(paper_data()['materials']))", tmp_path)
+        "print(sorted(paper_data()['materials']))",
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     files = r.stdout.split()
     for level, f in zip(LEVELS, files):

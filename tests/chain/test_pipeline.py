@@ -8,6 +8,7 @@ invocation, as an interrupted pipeline leaves them; the report is the same as a 
 measured byte for byte), so the set runs once per session; the SIGINT and 2-rank tests run some of
 its runs again.
 """
+
 from __future__ import annotations
 
 import json
@@ -17,10 +18,10 @@ import signal
 import subprocess
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 from icebond.coupling import pipeline
 from icebond.coupling.pipeline_config import read_config, stage_hashes
@@ -62,8 +63,10 @@ def interrupted_experiments(quick_set, config: Path, out: Path, drop=()) -> None
     from icebond.common.atomic import write_json
 
     folder = quick_set.copy_to(out / ".experiments.partial", drop=drop, index=False)
-    write_json(folder / "stage_inputs.json",
-               {"stage": "experiments", "inputs_sha256": stage_hashes(read_config(config))["experiments"]})
+    write_json(
+        folder / "stage_inputs.json",
+        {"stage": "experiments", "inputs_sha256": stage_hashes(read_config(config))["experiments"]},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -81,8 +84,9 @@ def copy_of(base: Path, tmp_path: Path) -> Path:
 
 
 def with_macro(config: Path, tmp_path: Path, **keys) -> Path:
-    text = config.read_text().replace("[macro]\n", "[macro]\n" + "".join(
-        f"{k} = {json.dumps(v)}\n" for k, v in keys.items()))
+    text = config.read_text().replace(
+        "[macro]\n", "[macro]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in keys.items())
+    )
     p = tmp_path / "changed.toml"
     p.write_text(text)
     return p
@@ -90,17 +94,38 @@ def with_macro(config: Path, tmp_path: Path, **keys) -> Path:
 
 # --- end to end ---------------------------------------------------------------------------------------------
 
+
 def test_the_pipeline_runs_end_to_end_and_writes_the_report(base, config):
-    for f in ("report.md", "report.html", "log.txt", "stages.json", "fit/card.toml", "fit/card.json",
-              "micro/case.toml", "micro/particles.pvd", "micro/bonds.pvd", "experiments/experiments.json",
-              "macro/macro.json", "macro/shaft/fields.pvd", "macro/shaft/design.json"):
+    for f in (
+        "report.md",
+        "report.html",
+        "log.txt",
+        "stages.json",
+        "fit/card.toml",
+        "fit/card.json",
+        "micro/case.toml",
+        "micro/particles.pvd",
+        "micro/bonds.pvd",
+        "experiments/experiments.json",
+        "macro/macro.json",
+        "macro/shaft/fields.pvd",
+        "macro/shaft/design.json",
+    ):
         assert (base / f).is_file(), f
     assert not list(base.glob(".*.partial"))
     md, page = (base / "report.md").read_text(), (base / "report.html").read_text()
     for text in (md, page):
-        for needle in ("Lamé–Clapeyron", "Domke", "deformation criterion", "Hold-out errors", "Fit errors",
-                       "Uncertainty (seed to seed)",
-                       "macro/shaft/fields.pvd", "micro/particles.pvd", "norton-branches"):
+        for needle in (
+            "Lamé–Clapeyron",
+            "Domke",
+            "deformation criterion",
+            "Hold-out errors",
+            "Fit errors",
+            "Uncertainty (seed to seed)",
+            "macro/shaft/fields.pvd",
+            "micro/particles.pvd",
+            "norton-branches",
+        ):
             assert needle in text, needle
     # every figure of the Markdown report is a file in the folder; the HTML page embeds them all
     figs = [line.split("](")[1].rstrip(")") for line in md.splitlines() if line.startswith("![")]
@@ -128,7 +153,8 @@ def test_the_pipeline_runs_end_to_end_and_writes_the_report(base, config):
     assert need is not None and 0 < need < 50 * a
     verdict = next(line for line in md.splitlines() if line.startswith("**Verdict:**"))
     assert f"asks for at least {need:.4g} m" in verdict and ("within" in verdict) == (
-        macro["convergence_end_m"] <= 0.05 * a)
+        macro["convergence_end_m"] <= 0.05 * a
+    )
     # the hashes on record are those of the config's stages
     stages = json.loads((base / "stages.json").read_text())
     expected = stage_hashes(read_config(config))
@@ -163,8 +189,9 @@ def test_changing_a_macro_parameter_reruns_the_shaft_only(base, config, tmp_path
     assert "ran: macro; reused: micro, experiments, fit" in printed
     assert "[macro] running: its inputs changed" in printed
     assert json.loads((out / "macro" / "macro.json").read_text())["model"]["pressure"] == 3.0e5
-    assert (out / "experiments" / "experiments.json").read_bytes() == \
-        (base / "experiments" / "experiments.json").read_bytes()
+    assert (out / "experiments" / "experiments.json").read_bytes() == (
+        base / "experiments" / "experiments.json"
+    ).read_bytes()
     assert "earth pressure p | 0.3 MPa | [macro] pressure" in (out / "report.md").read_text()
 
 
@@ -196,12 +223,14 @@ def test_an_edited_stage_output_is_refused_not_mixed(edit, base, config, tmp_pat
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "[fit] fit/card.toml changed after the stage wrote it" in err[0], err
     assert "--from fit" in err[0]
-    assert result_part(out / "report.md") == result_part(base / "report.md")   # the old report stays
+    assert result_part(out / "report.md") == result_part(base / "report.md")  # the old report stays
     assert (out / "macro" / "macro.json").read_bytes() == (base / "macro" / "macro.json").read_bytes()
 
 
-@pytest.mark.parametrize("gone,ran", [("macro/shaft/fields.pvd", "macro"), ("micro/curve.csv", "micro"),
-                                      ("fit/plots/report.txt", "fit, macro")])
+@pytest.mark.parametrize(
+    "gone,ran",
+    [("macro/shaft/fields.pvd", "macro"), ("micro/curve.csv", "micro"), ("fit/plots/report.txt", "fit, macro")],
+)
 def test_a_missing_stage_output_reruns_that_stage_and_what_reads_it(gone, ran, base, config, tmp_path, capsys):
     out = copy_of(base, tmp_path)
     (out / gone).unlink()
@@ -210,7 +239,7 @@ def test_a_missing_stage_output_reruns_that_stage_and_what_reads_it(gone, ran, b
     stage = gone.split("/")[0]
     assert f"[{stage}] running: 1 of its output files are missing ({gone})" in printed
     assert printed.rstrip().splitlines()[-1].split("ran: ")[1].startswith(f"{ran};")
-    if ran == "fit, macro":   # the shaft read the card the fit replaced
+    if ran == "fit, macro":  # the shaft read the card the fit replaced
         assert "[macro] running: the fit stage it reads ran again since" in printed
     assert (out / gone).is_file()
     assert result_part(out / "report.md") == result_part(base / "report.md")
@@ -262,7 +291,7 @@ def test_a_malformed_config_stops_with_one_line_naming_the_key(text, expected, t
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and captured.out == "", captured
     assert lines[0].startswith(f"icebond pipeline: error: {cfg}: ") and expected in lines[0], lines[0]
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["log.txt"]   # nothing ran
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["log.txt"]  # nothing ran
     assert lines[0] in (tmp_path / "out" / "log.txt").read_text()
 
 
@@ -282,7 +311,7 @@ def test_the_default_config_is_the_quick_set_and_its_scale_reaches_the_experimen
     t = cfg.tables
     assert (t["micro"]["material"], t["micro"]["scale"], t["experiments"]["seeds"]) == ("polyethylene", 0.6, 2)
     assert t["experiments"]["quick"] and t["fit"] == {"law": "norton-branches", "time_scale": 200.0}
-    assert t["macro"]["pressure"] is None and t["macro"]["duration"] is None   # derived from the card
+    assert t["macro"]["pressure"] is None and t["macro"]["duration"] is None  # derived from the card
     # run_experiments shrinks a case file by the quick set's scale: the pipeline hands it one that
     # comes out as the micro stage's agglomerate
     pre = pipeline.experiments_base_case(cfg.case, quick=True)
@@ -307,11 +336,13 @@ def test_the_default_config_is_the_quick_set_and_its_scale_reaches_the_experimen
 
 # --- the command as a user runs it -----------------------------------------------------------------------------
 
+
 def test_quiet_prints_only_the_final_line(base, config, tmp_path):
     out = copy_of(base, tmp_path)
-    cfg = with_macro(config, tmp_path, pressure=4.0e5)    # the shaft runs again and would talk
-    r = subprocess.run(CLI + [str(cfg), "--out", str(out), "--quiet"], env=ENV, capture_output=True, text=True,
-                       timeout=300)
+    cfg = with_macro(config, tmp_path, pressure=4.0e5)  # the shaft runs again and would talk
+    r = subprocess.run(
+        CLI + [str(cfg), "--out", str(out), "--quiet"], env=ENV, capture_output=True, text=True, timeout=300
+    )
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""
     lines = r.stdout.splitlines()
@@ -320,12 +351,16 @@ def test_quiet_prints_only_the_final_line(base, config, tmp_path):
     assert "[macro] running: its inputs changed" in log and log.rstrip().endswith(lines[0])
 
 
-def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_report(base, config, tmp_path,
-                                                                                   quick_set):
+def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_report(base, config, tmp_path, quick_set):
     out = tmp_path / "run"
-    interrupted_experiments(quick_set, config, out, drop=quick_set.SLOW_RATE_RUNS)   # two rate tests to run
-    p = subprocess.Popen(CLI + [str(config), "--out", str(out), "--quiet"], env=ENV, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    interrupted_experiments(quick_set, config, out, drop=quick_set.SLOW_RATE_RUNS)  # two rate tests to run
+    p = subprocess.Popen(
+        CLI + [str(config), "--out", str(out), "--quiet"],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     log = out / "log.txt"
     t_end = time.monotonic() + 240
     # the first of the two has finished (with the one an earlier run finished: 2 done), the second is under way
@@ -341,7 +376,7 @@ def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_repo
     # quiet: nothing on stdout, the one error line on stderr (the log has the stages' lines)
     assert stdout == "" and stderr.count("\n") == 1 and "interrupted; run the same command again" in stderr
     assert "[micro] done" in log.read_text() and stderr.strip() in log.read_text()
-    assert (out / "micro" / "stage.json").is_file()          # the micro stage had finished
+    assert (out / "micro" / "stage.json").is_file()  # the micro stage had finished
     assert not (out / "experiments").exists() and (out / ".experiments.partial").is_dir()
     r = subprocess.run(CLI + [str(config), "--out", str(out)], env=ENV, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
@@ -362,10 +397,15 @@ def test_two_ranks_farm_the_experiments_to_the_same_report(base, config, tmp_pat
     mpiexec = str(Path(sys.executable).parent / "mpiexec")
     if not Path(mpiexec).is_file():
         pytest.skip("no mpiexec next to the interpreter")
-    r = subprocess.run([mpiexec, "-n", "2"] + CLI + [str(config), "--out", str(out)],
-                       env=ENV, capture_output=True, text=True, timeout=400)
+    r = subprocess.run(
+        [mpiexec, "-n", "2"] + CLI + [str(config), "--out", str(out)],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=400,
+    )
     assert r.returncode == 0, r.stderr
-    assert r.stdout.count("icebond pipeline: ") == 1                # rank 0 alone prints
+    assert r.stdout.count("icebond pipeline: ") == 1  # rank 0 alone prints
     assert "ran: experiments, fit, macro; reused: micro" in r.stdout
     batch = json.loads((out / "experiments" / "runs" / "batch.json").read_text())
     # runs/batch.json is the second phase's: the 3 creep tests run, the relaxation and confined tests kept
@@ -375,6 +415,7 @@ def test_two_ranks_farm_the_experiments_to_the_same_report(base, config, tmp_pat
 
 # --- the report as a person sees it ------------------------------------------------------------------------------
 
+
 def _chromium() -> str | None:
     for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
         if path := shutil.which(name):
@@ -382,9 +423,11 @@ def _chromium() -> str | None:
     return None
 
 
-NEEDS_BROWSER = pytest.mark.skipif(_chromium() is None and not os.environ.get("ICEBOND_REQUIRE_BROWSER"),
-                                   reason="no Chromium (chromium, chromium-browser, google-chrome); .ci/run installs "
-                                          "it and sets ICEBOND_REQUIRE_BROWSER, so there the test runs")
+NEEDS_BROWSER = pytest.mark.skipif(
+    _chromium() is None and not os.environ.get("ICEBOND_REQUIRE_BROWSER"),
+    reason="no Chromium (chromium, chromium-browser, google-chrome); .ci/run installs "
+    "it and sets ICEBOND_REQUIRE_BROWSER, so there the test runs",
+)
 
 # appended to a copy of report.html: once the page has loaded, every figure's state and the page's
 # width against the window's go into the DOM, which --dump-dom prints
@@ -406,9 +449,22 @@ def test_the_html_report_loads_every_figure_without_horizontal_overflow(base, tm
     assert _chromium() is not None, "ICEBOND_REQUIRE_BROWSER is set but no Chromium is installed"
     page = tmp_path / "probe.html"
     page.write_text((base / "report.html").read_text(encoding="utf-8").replace("</body>", _PROBE, 1), encoding="utf-8")
-    r = subprocess.run([_chromium(), "--headless", "--no-sandbox", "--disable-gpu", f"--user-data-dir={tmp_path / 'p'}",
-                        "--window-size=1200,900", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
-                       capture_output=True, text=True, timeout=180)
+    r = subprocess.run(
+        [
+            _chromium(),
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            f"--user-data-dir={tmp_path / 'p'}",
+            "--window-size=1200,900",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            page.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     m = re.search(r'data-probe="images=(\d+)/(\d+) scroll=(\d+) client=(\d+)"', r.stdout)
     assert m, (r.stdout[-500:], r.stderr[-2000:])
     ok, n, scroll, client = map(int, m.groups())
@@ -423,20 +479,34 @@ def test_the_html_report_renders_in_headless_chromium(base, tmp_path):
     from PIL import Image
 
     png = tmp_path / "report.png"
-    r = subprocess.run([_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,9000",
-                        f"--screenshot={png}", (base / "report.html").resolve().as_uri()],
-                       capture_output=True, text=True, timeout=180)
+    r = subprocess.run(
+        [
+            _chromium(),
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--window-size=1200,9000",
+            f"--screenshot={png}",
+            (base / "report.html").resolve().as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert png.is_file(), r.stderr
     if os.environ.get("ICEBOND_KEEP_RENDER"):
         shutil.copy(png, os.environ["ICEBOND_KEEP_RENDER"])
     img = np.asarray(Image.open(png).convert("RGB")).astype(int)
     assert img.shape[:2] == (9000, 1200)
     inked = np.flatnonzero((img < 235).any(axis=2).any(axis=1))
-    assert inked.size and inked.max() > 4000           # the page is long: figures are shown, not broken
+    assert inked.size and inked.max() > 4000  # the page is long: figures are shown, not broken
+
     # the section headings' blue and the figures' colours (matplotlib's C0 blue, C1 orange) are there
     def share(rgb, tol=12):
         return np.mean(np.all(np.abs(img - np.array(rgb)) <= tol, axis=2))
-    assert share((44, 93, 143)) > 1e-5                   # h2 headings #2c5d8f
-    assert share((31, 119, 180)) > 1e-4                  # C0 lines and markers in the embedded PNGs
-    assert share((255, 127, 14)) > 1e-5                  # C1
+
+    assert share((44, 93, 143)) > 1e-5  # h2 headings #2c5d8f
+    assert share((31, 119, 180)) > 1e-4  # C0 lines and markers in the embedded PNGs
+    assert share((255, 127, 14)) > 1e-5  # C1

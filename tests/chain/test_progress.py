@@ -1,4 +1,5 @@
 """micro/progress.py: the ETA leaves out the first update (numba's compile), and a log gets lines."""
+
 from __future__ import annotations
 
 import io

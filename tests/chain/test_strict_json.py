@@ -1,6 +1,7 @@
 """Every JSON file the test suite wrote is strict JSON: no bare NaN or Infinity (Python writes them, strict
 parsers such as browsers' JSON.parse and jq refuse them). It runs after the others (tests/conftest.py
 puts it last) and reads every *.json under the session's temporary folder."""
+
 from __future__ import annotations
 
 import json
@@ -22,7 +23,7 @@ def test_every_json_file_the_suite_wrote_is_strict(tmp_path_factory):
         try:
             text = p.read_text(encoding="utf-8")
             json.loads(text)
-        except ValueError:   # not JSON at all: a broken file a test wrote on purpose to be refused
+        except ValueError:  # not JSON at all: a broken file a test wrote on purpose to be refused
             continue
         try:
             json.loads(text, parse_constant=_refuse)

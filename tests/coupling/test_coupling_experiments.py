@@ -1,4 +1,5 @@
 """Virtual experiments: the quick set runs end to end and writes the format coupling.fit reads."""
+
 import json
 
 import numpy as np
@@ -7,10 +8,10 @@ from icebond.coupling.experiments import EXPERIMENT_HEADER, run_experiments
 
 
 def test_quick_experiment_set(quick_set, tmp_path):
-    folder = quick_set.folder     # run_experiments(None, folder, quick=True, seeds=1): tests/conftest.py
+    folder = quick_set.folder  # run_experiments(None, folder, quick=True, seeds=1): tests/conftest.py
     data = json.loads((folder / "experiments.json").read_text())
     assert data["failed"] == [] and data["seeds"] == [0]
-    assert data["temperature_K"] == 263.15      # the default case: the bond's reference, the paper's -10 C
+    assert data["temperature_K"] == 263.15  # the default case: the bond's reference, the paper's -10 C
     kinds = [(e["kind"], e["confined"]) for e in data["experiments"]]
     assert kinds.count(("rate", False)) == 3 and kinds.count(("creep", False)) == 3
     assert kinds.count(("relaxation", False)) == 1 and kinds.count(("rate", True)) == 1
@@ -38,7 +39,7 @@ def test_quick_experiment_set(quick_set, tmp_path):
     copy = quick_set.copy_to(tmp_path / "again", index=False)
     lines = []
     again = json.loads(run_experiments(None, copy, quick=True, seeds=1, progress=lines.append).read_text())
-    for n in (3, 5):   # phase 1 (the rate tests), phase 2 (the rest)
+    for n in (3, 5):  # phase 1 (the rate tests), phase 2 (the rest)
         assert any(f"{n} of {n} cases finished in an earlier run: skipped" in line for line in lines), lines
     assert again["experiments"] == data["experiments"]
 
@@ -55,16 +56,26 @@ def test_ctrl_c_ends_the_experiments_with_one_line_and_a_rerun_goes_on(quick_set
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA_", "MPI"))}
     env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     out = quick_set.copy_to(tmp_path / "exp", drop=quick_set.SLOW_RATE_RUNS, index=False)
-    cmd = [sys.executable, "-m", "icebond.coupling.cli", "coupling", "experiments", "--quick", "--seeds", "1",
-           "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "icebond.coupling.cli",
+        "coupling",
+        "experiments",
+        "--quick",
+        "--seeds",
+        "1",
+        "--out",
+        str(out),
+    ]
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines, t_end = [], time.monotonic() + 240
-    while time.monotonic() < t_end:       # the first rate test left has finished, the next is under way
+    while time.monotonic() < t_end:  # the first rate test left has finished, the next is under way
         line = p.stdout.readline()
         if not line:
             break
         lines.append(line)
-        if line.startswith("[batch] 2 done"):   # the one finished before, and the first of this run
+        if line.startswith("[batch] 2 done"):  # the one finished before, and the first of this run
             break
     time.sleep(0.5)
     assert p.poll() is None, lines

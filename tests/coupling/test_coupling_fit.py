@@ -1,22 +1,28 @@
 """coupling.fit on synthetic experiments written by the law itself: recovery, hold-out, seeds, card, report.
 (Recovery from data no integrator of the code wrote: tests/coupling/test_coupling_fit_closed_form.py.)"""
+
 import json
 
 import numpy as np
 import pytest
+from uniaxial_reference import reference_response  # tests/reference/uniaxial_reference.py
 
-from icebond.macro.card import MaterialCard, load_card
 from icebond.coupling.fit import FitError, fit_experiments, load_experiments, predict, write_card
 from icebond.coupling.law import relaxation_modulus
 from icebond.coupling.report import plot_fit
 from icebond.coupling.synthetic import write_synthetic_experiments
-from uniaxial_reference import reference_response  # tests/reference/uniaxial_reference.py
+from icebond.macro.card import MaterialCard, load_card
 
-G, TAU = [0.25, 0.15, 0.2], [4e-4, 7e-3, 0.3]          # true times between the default grid's points
-TRUE = MaterialCard.from_dict({
-    "law": "prony-norton", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
-    "prony": {"shear_weights": G, "times": TAU, "bulk_weights": G, "bulk_times": TAU},
-    "norton": {"A": 5e-22, "n": 3.0}, "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
+G, TAU = [0.25, 0.15, 0.2], [4e-4, 7e-3, 0.3]  # true times between the default grid's points
+TRUE = MaterialCard.from_dict(
+    {
+        "law": "prony-norton",
+        "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
+        "prony": {"shear_weights": G, "times": TAU, "bulk_weights": G, "bulk_times": TAU},
+        "norton": {"A": 5e-22, "n": 3.0},
+        "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1},
+    }
+)
 RATES, CREEP, RELAX = [0.01, 0.1, 1.0], [1e6, 2e6, 3e6], [0.004]
 
 
@@ -49,12 +55,12 @@ def test_recovers_the_law_that_made_the_data(clean):
     assert rel(p.A, 5e-22) < 1e-2
     assert rel(p.n, 3.0) < 1e-3
     s = r.card.strength
-    assert s.rate_0 == 0.1     # power of ten nearest the geometric mean of the fitted rates 0.01 and 1
+    assert s.rate_0 == 0.1  # power of ten nearest the geometric mean of the fitted rates 0.01 and 1
     assert rel(s.sigma_0, 3e6) < 1e-4 and rel(s.k, 0.1) < 1e-4
     # ν from each source alone agrees (lateral strain of unconfined tests, confined tests)
     assert rel(r.diagnostics["poisson_from_lateral_strain"], 0.3) < 1e-4
     assert rel(r.diagnostics["poisson_from_confined_tests"], 0.3) < 1e-3
-    assert "notes" not in r.diagnostics       # nothing at a bound, the dashpot is seen
+    assert "notes" not in r.diagnostics  # nothing at a bound, the dashpot is seen
 
 
 def test_fit_and_holdout_errors_are_tiny_on_the_law_itself(clean):
@@ -96,7 +102,7 @@ def test_grid_containing_the_true_times_gives_the_weights(clean):
     r = fit_experiments(folder, times=grid, law="prony-norton")
     # the other grid terms get (almost) nothing: the sampling's discretisation error is all they fit
     assert np.allclose(r.params.weights, [0, G[0], 0, G[1], 0, G[2], 0], atol=2e-4)
-    assert r.params.weights[-1] == 0       # terms NNLS set to zero are left off the card
+    assert r.params.weights[-1] == 0  # terms NNLS set to zero are left off the card
     assert list(r.card.prony.times) == [t for t, w in zip(r.tau_grid, r.params.weights) if w > 0]
     # an explicit grid is not refined: the card's times are grid points, the true ones among them
     assert set(TAU) <= set(r.card.prony.times) <= set(grid)
@@ -112,7 +118,7 @@ def test_holdout_selection(clean):
     r = fit_experiments(folder, holdout=["rate:1", "relax_0.004_seed0"], n_prony=6, law="prony-norton")
     assert r.holdout["experiments"] == ["rate_1_seed0", "relax_0.004_seed0"]
     assert r.tau_grid.size == 6
-    assert r.holdout["max_rms"] < 5e-3                  # extrapolated to the fastest rate: still close
+    assert r.holdout["max_rms"] < 5e-3  # extrapolated to the fastest rate: still close
     r = fit_experiments(folder, holdout=[], law="prony-norton")
     assert r.holdout["experiments"] == [] and "rate_0.1_seed0" in r.fit_errors
     with pytest.raises(FitError, match="no rate experiment with strain_rate = 0.5"):
@@ -146,17 +152,39 @@ def test_noise_and_seed_scatter_give_the_injected_uncertainty(tmp_path):
     """Three packings with 4 % parameter scatter and 0.5 % noise: every seed's own fit finds its own
     parameters, so the reported standard deviation is the injected scatter's (same seeds)."""
     sc = 0.04
-    syn = write_synthetic_experiments(tmp_path, TRUE, [0, 1, 2], RATES, CREEP, RELAX, points=150,
-                                      confined=[0.1], noise=0.005,
-                                      scatter={k: sc for k in ("youngs_modulus", "poisson", "A", "n",
-                                                               "sigma_0", "k")})
+    syn = write_synthetic_experiments(
+        tmp_path,
+        TRUE,
+        [0, 1, 2],
+        RATES,
+        CREEP,
+        RELAX,
+        points=150,
+        confined=[0.1],
+        noise=0.005,
+        scatter={k: sc for k in ("youngs_modulus", "poisson", "A", "n", "sigma_0", "k")},
+    )
     r = fit_experiments(tmp_path, law="prony-norton")
     s_ref = r.params.sigma_ref
-    truth = {s: {"youngs_modulus": c.elastic.youngs_modulus, "poisson": c.elastic.poisson, "n": c.norton.n,
-                 "creep_rate_at_sigma_ref": c.norton.A * s_ref ** c.norton.n,
-                 "sigma_0": c.strength.sigma_0, "k": c.strength.k} for s, c in syn.cards.items()}
-    tol = {"youngs_modulus": 0.04, "poisson": 0.002, "n": 0.02, "creep_rate_at_sigma_ref": 0.03,
-           "sigma_0": 0.01, "k": 0.05}
+    truth = {
+        s: {
+            "youngs_modulus": c.elastic.youngs_modulus,
+            "poisson": c.elastic.poisson,
+            "n": c.norton.n,
+            "creep_rate_at_sigma_ref": c.norton.A * s_ref**c.norton.n,
+            "sigma_0": c.strength.sigma_0,
+            "k": c.strength.k,
+        }
+        for s, c in syn.cards.items()
+    }
+    tol = {
+        "youngs_modulus": 0.04,
+        "poisson": 0.002,
+        "n": 0.02,
+        "creep_rate_at_sigma_ref": 0.03,
+        "sigma_0": 0.01,
+        "k": 0.05,
+    }
     for key, t in tol.items():
         true = np.array([truth[s][key] for s in (0, 1, 2)])
         fitted = np.array([r.seed_params[s].flat()[key] for s in (0, 1, 2)])
@@ -179,12 +207,13 @@ def test_noise_and_seed_scatter_give_the_injected_uncertainty(tmp_path):
     for j in range(2):
         assert abs(ef["card_Pa"][j] - ef["mean_Pa"][j]) < 2.5 * ef["std_Pa"][j] + 1e-9 * ef["card_Pa"][j]
         assert ef["std_Pa"][j] / ef["mean_Pa"][j] < 0.08
-    assert np.allclose(E_t["card_Pa"], [relaxation_modulus(r.card, np.array([t]))[0] for t in E_t["times"]],
-                       rtol=1e-12)
-    r = fit_experiments(tmp_path, times=[4e-4, 7e-3, 0.3], law="prony-norton")        # one grid for all seeds: weights compare
+    assert np.allclose(E_t["card_Pa"], [relaxation_modulus(r.card, np.array([t]))[0] for t in E_t["times"]], rtol=1e-12)
+    r = fit_experiments(
+        tmp_path, times=[4e-4, 7e-3, 0.3], law="prony-norton"
+    )  # one grid for all seeds: weights compare
     assert np.allclose(r.uncertainty["prony"]["shear_weights_mean"], G, atol=0.02)
     assert max(r.uncertainty["prony"]["shear_weights_std"]) < 0.02
-    assert r.holdout["max_rms"] < 0.05          # the pooled card on each seed's held-out curves
+    assert r.holdout["max_rms"] < 0.05  # the pooled card on each seed's held-out curves
     assert max(r.fit_errors.values()) < 0.05
 
 
@@ -192,29 +221,38 @@ def test_plot_fit_writes_figures_and_report(clean, tmp_path):
     _, r = clean
     paths = plot_fit(r, tmp_path / "report")
     names = {p.name for p in paths}
-    assert {"spectrum.png", "strength.png", "report.json", "report.txt", "exp_rate_0.1.png",
-            "exp_creep_2e6.png", "exp_rate_0.1_confined.png", "exp_relaxation_0.004.png"} <= names
+    assert {
+        "spectrum.png",
+        "strength.png",
+        "report.json",
+        "report.txt",
+        "exp_rate_0.1.png",
+        "exp_creep_2e6.png",
+        "exp_rate_0.1_confined.png",
+        "exp_relaxation_0.004.png",
+    } <= names
     for p in paths:
         assert p.stat().st_size > 0
         if p.suffix == ".png":
             assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rep = json.loads((tmp_path / "report" / "report.json").read_text())
     assert rep["parameters"]["n"] == pytest.approx(r.params.n)
-    assert rep["holdout"]["results"]["creep_2e6_seed0"]["time_error"] == r.holdout["results"][
-        "creep_2e6_seed0"]["time_error"]
+    assert (
+        rep["holdout"]["results"]["creep_2e6_seed0"]["time_error"]
+        == r.holdout["results"]["creep_2e6_seed0"]["time_error"]
+    )
     text = (tmp_path / "report" / "report.txt").read_text()
     assert "rate_0.1_seed0" in text and "within the target" in text
 
 
 def test_without_creep_tests_the_law_is_prony_and_no_peak_no_strength(tmp_path):
-    c = MaterialCard.from_dict({**{k: v for k, v in TRUE.to_dict().items() if k != "norton"},
-                                "law": "prony"})
+    c = MaterialCard.from_dict({**{k: v for k, v in TRUE.to_dict().items() if k != "norton"}, "law": "prony"})
     write_synthetic_experiments(tmp_path, c, [3], [0.01, 1.0], [], RELAX, points=120, confined=False)
     # cut the post-peak part of one rate curve: that test ended before failure
     data = load_experiments(tmp_path)
     e = next(x for x in data.experiments if x.name == "rate_1_seed3")
     lines = e.curve_path.read_text().splitlines()
-    e.curve_path.write_text("\n".join(lines[:e.fit_end - 10]) + "\n")
+    e.curve_path.write_text("\n".join(lines[: e.fit_end - 10]) + "\n")
     r = fit_experiments(tmp_path, law="prony-norton")
     assert r.card.law == "prony" and r.card.norton is None
     assert rel(r.params.poisson, 0.3) < 1e-3 and rel(r.params.youngs_modulus, 3e8) < 1e-2
@@ -225,12 +263,11 @@ def test_without_creep_tests_the_law_is_prony_and_no_peak_no_strength(tmp_path):
 
 
 def test_creep_failure_is_cut_from_the_fit(tmp_path):
-    write_synthetic_experiments(tmp_path, TRUE, [0], [0.01, 1.0], [1e6, 3e6], [], points=120,
-                                confined=[1.0])
+    write_synthetic_experiments(tmp_path, TRUE, [0], [0.01, 1.0], [1e6, 3e6], [], points=120, confined=[1.0])
     data = load_experiments(tmp_path)
     e = next(x for x in data.experiments if x.name == "creep_3e6_seed0")
     rows = [line.split(",") for line in e.curve_path.read_text().splitlines()]
-    for row in rows[-10:]:          # the servo loses the load: the specimen failed
+    for row in rows[-10:]:  # the servo loses the load: the specimen failed
         row[3] = str(0.3 * float(row[3]))
     e.curve_path.write_text("\n".join(",".join(r) for r in rows) + "\n")
     data = load_experiments(tmp_path)
@@ -238,7 +275,7 @@ def test_creep_failure_is_cut_from_the_fit(tmp_path):
     assert e.fit_end == e.time.size - 10
     r = fit_experiments(tmp_path, law="prony-norton")
     assert r.fit_errors["creep_3e6_seed0"] < 2e-3 and rel(r.params.n, 3.0) < 1e-2
-    assert r.predictions["creep_3e6_seed0"].time[-1] == e.time[e.fit_end - 1]   # compared up to the cut
+    assert r.predictions["creep_3e6_seed0"].time[-1] == e.time[e.fit_end - 1]  # compared up to the cut
 
 
 def test_dilatancy_before_the_peak_is_flagged_and_can_be_left_out(tmp_path):
@@ -249,13 +286,13 @@ def test_dilatancy_before_the_peak_is_flagged_and_can_be_left_out(tmp_path):
     for e in load_experiments(tmp_path).experiments:
         if e.kind == "rate" and not e.confined:
             rows = [line.split(",") for line in e.curve_path.read_text().splitlines()]
-            for row in rows[1:e.fit_end + 1]:
+            for row in rows[1 : e.fit_end + 1]:
                 row[2] = repr(float(row[2]) + 0.5 * float(row[1]) * (float(row[3]) / e.peak_stress) ** 6)
             e.curve_path.write_text("\n".join(",".join(r) for r in rows) + "\n")
     for lateral_range, tol in ((1.0, 2e-2), (0.6, 2e-3)):
         r = fit_experiments(tmp_path, lateral_range=lateral_range, law="prony-norton")
         p = r.params
-        rate_ref = 5e-22 * p.sigma_ref ** 3
+        rate_ref = 5e-22 * p.sigma_ref**3
         assert rel(p.flat()["creep_rate_at_sigma_ref"], rate_ref) < tol and rel(p.n, 3.0) < tol
         assert rel(p.poisson, 0.3) < 1e-3
         lat = r.diagnostics["lateral_strain_error"]
@@ -269,18 +306,23 @@ def test_creep_too_slow_to_see_is_reported(tmp_path):
     """A dashpot a million times slower than the holds: the fit cannot identify it and says so."""
     d = TRUE.to_dict()
     d["norton"]["A"] = 5e-28
-    write_synthetic_experiments(tmp_path, MaterialCard.from_dict(d), [0], [0.01, 1.0], [1e6, 3e6], [],
-                                points=120, confined=[1.0])
+    write_synthetic_experiments(
+        tmp_path, MaterialCard.from_dict(d), [0], [0.01, 1.0], [1e6, 3e6], [], points=120, confined=[1.0]
+    )
     r = fit_experiments(tmp_path, law="prony-norton")
     assert any("creep seen is viscoelastic" in n for n in r.diagnostics["notes"])
-    assert max(r.fit_errors.values()) < 1e-3        # the rest of the law is still found
+    assert max(r.fit_errors.values()) < 1e-3  # the rest of the law is still found
 
 
-HARD = MaterialCard.from_dict({
-    "law": "prony-norton", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
-    "prony": {"shear_weights": G, "times": TAU, "bulk_weights": G, "bulk_times": TAU},
-    "norton": {"A": 7e-7, "n": 0.4, "hardening": 0.5},
-    "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
+HARD = MaterialCard.from_dict(
+    {
+        "law": "prony-norton",
+        "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
+        "prony": {"shear_weights": G, "times": TAU, "bulk_weights": G, "bulk_times": TAU},
+        "norton": {"A": 7e-7, "n": 0.4, "hardening": 0.5},
+        "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1},
+    }
+)
 
 
 def test_recovers_a_strain_hardening_dashpot_with_n_below_one(tmp_path):
@@ -292,17 +334,21 @@ def test_recovers_a_strain_hardening_dashpot_with_n_below_one(tmp_path):
     p, c = r.params, r.card
     assert c.law == "prony-norton" and c.norton.hardening == p.alpha
     assert rel(p.n, 0.4) < 2e-3 and rel(p.alpha, 0.5) < 2e-3
-    assert rel(p.A * p.sigma_ref ** p.n, 7e-7 * p.sigma_ref ** 0.4) < 5e-3
+    assert rel(p.A * p.sigma_ref**p.n, 7e-7 * p.sigma_ref**0.4) < 5e-3
     assert rel(p.youngs_modulus, 3e8) < 1e-3 and rel(p.poisson, 0.3) < 1e-3
     assert max(r.fit_errors.values()) < 2e-3
     assert r.holdout["within_target"] and r.holdout["max_rms"] < 2e-3
     assert abs(r.holdout["results"]["creep_2e6_seed0"]["time_error"]) < 1e-2
 
 
-BR = MaterialCard.from_dict({   # two mechanisms: a fast bond-like branch and a slow hardening one
-    "law": "norton-branches", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
-    "branches": {"weights": [0.4, 0.3], "rates": [10.0, 0.1], "n": [0.1, 0.4], "hardening": [0.0, 1.0]},
-    "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
+BR = MaterialCard.from_dict(
+    {  # two mechanisms: a fast bond-like branch and a slow hardening one
+        "law": "norton-branches",
+        "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
+        "branches": {"weights": [0.4, 0.3], "rates": [10.0, 0.1], "n": [0.1, 0.4], "hardening": [0.0, 1.0]},
+        "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1},
+    }
+)
 
 
 def test_recovers_a_norton_branches_card_with_two_mechanisms(tmp_path):
@@ -320,8 +366,10 @@ def test_recovers_a_norton_branches_card_with_two_mechanisms(tmp_path):
     assert rel(c.elastic.poisson, 0.3) < 1e-3
     E = c.elastic.youngs_modulus
     assert rel(E * (1 - sum(c.branches.weights)), 0.3 * 3e8) < 2e-3
-    found = {(round(float(np.log10(a)), 6), n, al): E * w
-             for w, a, n, al in zip(c.branches.weights, c.branches.rates, *c.branches.exponents)}
+    found = {
+        (round(float(np.log10(a)), 6), n, al): E * w
+        for w, a, n, al in zip(c.branches.weights, c.branches.rates, *c.branches.exponents)
+    }
     assert rel(found.pop((1.0, 0.1, 0.0)), 0.4 * 3e8) < 2e-2
     assert rel(found.pop((-1.0, 0.4, 1.0)), 0.3 * 3e8) < 2e-2
     assert sum(v for (lg, *_), v in found.items() if lg <= 3) < 1e-2 * 3e8
@@ -341,16 +389,19 @@ def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tm
     from icebond.coupling.cli import main
 
     write_synthetic_experiments(tmp_path / "exp", BR, [0], RATES, CREEP, RELAX, points=80, confined=[0.1])
-    assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "b.toml"),
-                 "--time-scale", "10"]) == 0
+    assert (
+        main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "b.toml"), "--time-scale", "10"]) == 0
+    )
     assert "law norton-branches" in capsys.readouterr().out
     b = load_card(tmp_path / "b.toml")
     assert b.law == "norton-branches" and (tmp_path / "b.json").is_file()
     assert (tmp_path / "b_report" / "report.txt").is_file() and (tmp_path / "b_report" / "spectrum.png").is_file()
     micro = fit_experiments(tmp_path / "exp").card.branches.rates
     assert np.allclose(np.array(b.branches.rates) * 10, micro, rtol=1e-12)
-    assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "p.toml"),
-                 "--law", "prony-norton"]) == 0
+    assert (
+        main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "p.toml"), "--law", "prony-norton"])
+        == 0
+    )
     assert load_card(tmp_path / "p.toml").law == "prony-norton"
 
 
@@ -363,7 +414,7 @@ def test_nnls_gives_no_modulus_to_a_column_of_negligible_norm():
     rng = np.random.default_rng(3)
     good = rng.uniform(0.5, 1.0, size=(40, 2))
     tiny = rng.normal(size=40)
-    tiny -= good @ np.linalg.lstsq(good, tiny, rcond=None)[0]      # orthogonal to the good columns
+    tiny -= good @ np.linalg.lstsq(good, tiny, rcond=None)[0]  # orthogonal to the good columns
     tiny /= np.linalg.norm(tiny)
     Phi = np.column_stack([good, 1e-46 * tiny])
     y = good @ [2.0, 0.5] + 1e-6 * tiny

@@ -16,6 +16,7 @@ modulus has the same normalised spectrum):
 and every rate test ends at the strength sigma_0 (rate/rate_0)^k (found by root finding on the closed
 form), followed by a softening branch so that it goes past its peak like a DEM curve.
 """
+
 import hashlib
 import json
 import math
@@ -27,7 +28,7 @@ from scipy.optimize import brentq
 from icebond.coupling.fit import HEADER, fit_experiments
 
 E0, NU = 3.0e8, 0.3
-G, TAU = np.array([0.25, 0.15, 0.2]), np.array([4e-4, 7e-3, 0.3])   # between the default grid's points
+G, TAU = np.array([0.25, 0.15, 0.2]), np.array([4e-4, 7e-3, 0.3])  # between the default grid's points
 SIGMA_0, RATE_0, K = 3.0e6, 0.1, 0.1
 RATES, RELAX, RAMP, HOLD = [0.01, 0.1, 1.0], 0.004, 1e-3, 1.0
 G_INF = 1.0 - G.sum()
@@ -47,8 +48,9 @@ def rate_stress(t, rate, modulus=E0):
 def ramp_hold_stress(t, eps0, t_r):
     t = np.asarray(t, float)
     late = np.maximum(t - t_r, 0.0)[:, None]
-    return eps0 / t_r * E0 * (G_INF * np.minimum(t, t_r)
-                              + (TAU * (np.exp(-late / TAU) - np.exp(-t[:, None] / TAU))) @ G)
+    return (
+        eps0 / t_r * E0 * (G_INF * np.minimum(t, t_r) + (TAU * (np.exp(-late / TAU) - np.exp(-t[:, None] / TAU))) @ G)
+    )
 
 
 def failure_time(rate):
@@ -58,8 +60,10 @@ def failure_time(rate):
 
 def curve(t, eps, lat, sa, sl, broken):
     rows = [",".join(HEADER)]
-    rows += [",".join(repr(float(v)) for v in row[:5]) + f",{int(row[5])}"
-             for row in np.column_stack([t, eps, lat, sa, sl, broken])]
+    rows += [
+        ",".join(repr(float(v)) for v in row[:5]) + f",{int(row[5])}"
+        for row in np.column_stack([t, eps, lat, sa, sl, broken])
+    ]
     return "\n".join(rows) + "\n"
 
 
@@ -71,7 +75,7 @@ def write_closed_form_experiments(folder, points=150):
         t = np.linspace(0.0, tf, n_pre)
         eps = rate * t
         sa = rate_stress(t, rate)
-        de = np.linspace(0.0, 0.3 * eps[-1], 21)[1:]         # softening past the peak (not fitted)
+        de = np.linspace(0.0, 0.3 * eps[-1], 21)[1:]  # softening past the peak (not fitted)
         t_all = np.concatenate([t, tf + de / rate])
         eps_all = np.concatenate([eps, eps[-1] + de])
         sa_all = np.concatenate([sa, sa[-1] * np.exp(-de / (0.1 * eps[-1]))])
@@ -83,27 +87,51 @@ def write_closed_form_experiments(folder, points=150):
     # confined rate test at 0.1 1/s up to the unconfined failure strain
     rate = 0.1
     t = np.linspace(0.0, failure_time(rate), points)
-    files["confined_rate_0.1_seed0"] = curve(t, rate * t, np.zeros_like(t), rate_stress(t, rate, E0 * M_RATIO),
-                                             rate_stress(t, rate, E0 * L_RATIO), np.zeros_like(t))
-    experiments.append({"name": "confined_rate_0.1_seed0", "kind": "rate", "seed": 0, "strain_rate": rate,
-                        "confined": True})
+    files["confined_rate_0.1_seed0"] = curve(
+        t,
+        rate * t,
+        np.zeros_like(t),
+        rate_stress(t, rate, E0 * M_RATIO),
+        rate_stress(t, rate, E0 * L_RATIO),
+        np.zeros_like(t),
+    )
+    experiments.append(
+        {"name": "confined_rate_0.1_seed0", "kind": "rate", "seed": 0, "strain_rate": rate, "confined": True}
+    )
     # relaxation: uniform samples over the ramp (its end is a sample), log-spaced over the hold
     n_ramp = points // 10
-    t = np.concatenate([np.linspace(0.0, RAMP, n_ramp),
-                        RAMP + np.geomspace(RAMP / (n_ramp - 1), HOLD - RAMP, points - n_ramp)])
+    t = np.concatenate(
+        [np.linspace(0.0, RAMP, n_ramp), RAMP + np.geomspace(RAMP / (n_ramp - 1), HOLD - RAMP, points - n_ramp)]
+    )
     eps = RELAX * np.minimum(t / RAMP, 1.0)
-    files["relax_0.004_seed0"] = curve(t, eps, NU * eps, ramp_hold_stress(t, RELAX, RAMP), np.zeros_like(t),
-                                       np.zeros_like(t))
-    experiments.append({"name": "relax_0.004_seed0", "kind": "relaxation", "seed": 0, "strain": RELAX,
-                        "ramp_time_s": RAMP, "confined": False})
+    files["relax_0.004_seed0"] = curve(
+        t, eps, NU * eps, ramp_hold_stress(t, RELAX, RAMP), np.zeros_like(t), np.zeros_like(t)
+    )
+    experiments.append(
+        {
+            "name": "relax_0.004_seed0",
+            "kind": "relaxation",
+            "seed": 0,
+            "strain": RELAX,
+            "ramp_time_s": RAMP,
+            "confined": False,
+        }
+    )
     for e in experiments:
         e["curve"] = f"{e['name']}/curve.csv"
         (folder / e["name"]).mkdir()
         (folder / e["curve"]).write_text(files[e["name"]])
-    (folder / "experiments.json").write_text(json.dumps({
-        "case": "closed-form Prony series (tests/coupling/test_coupling_fit_closed_form.py)",
-        "case_sha256": hashlib.sha256(b"closed form").hexdigest(), "icebond_version": "test",
-        "seeds": [0], "experiments": experiments}))
+    (folder / "experiments.json").write_text(
+        json.dumps(
+            {
+                "case": "closed-form Prony series (tests/coupling/test_coupling_fit_closed_form.py)",
+                "case_sha256": hashlib.sha256(b"closed form").hexdigest(),
+                "icebond_version": "test",
+                "seeds": [0],
+                "experiments": experiments,
+            }
+        )
+    )
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,11 @@
 """coupling.law: the card's law on the experiments' two paths, against macro's 1D integrator and closed forms."""
+
 import numpy as np
 import pytest
-
-from icebond.macro.card import MaterialCard, uniaxial_response
-from icebond.coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
 from uniaxial_reference import reference_response  # the plain-Python integrator (tests/reference/uniaxial_reference.py)
+
+from icebond.coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
+from icebond.macro.card import MaterialCard, uniaxial_response
 
 E, NU = 3.0e8, 0.3
 G0, K0 = E / (2 * (1 + NU)), E / (3 * (1 - 2 * NU))
@@ -14,8 +15,7 @@ M0 = K0 + 4 * G0 / 3
 def card(law="prony-norton", **tables):
     base = {"law": law, "elastic": {"youngs_modulus": E, "poisson": NU}}
     if law in ("prony", "prony-norton"):
-        base["prony"] = {"shear_weights": [0.3, 0.2], "times": [0.01, 0.3],
-                         "bulk_weights": [0.1], "bulk_times": [0.05]}
+        base["prony"] = {"shear_weights": [0.3, 0.2], "times": [0.01, 0.3], "bulk_weights": [0.1], "bulk_times": [0.05]}
     if law in ("norton", "prony-norton"):
         base["norton"] = {"A": 1e-20, "n": 3.0}
     base.update(tables)
@@ -27,7 +27,7 @@ def history():
     return t, np.minimum(t / 0.01, 1.0)
 
 
-HARDENING = {"A": 1e-7, "n": 0.4, "hardening": 0.5}     # n < 1 with strain hardening, as the micro data need
+HARDENING = {"A": 1e-7, "n": 0.4, "hardening": 0.5}  # n < 1 with strain hardening, as the micro data need
 
 
 @pytest.mark.parametrize("norton, tol", [({"A": 1e-20, "n": 3.0}, 1e-12), (HARDENING, 1e-10)])
@@ -46,7 +46,7 @@ def test_unconfined_path_equals_macro_uniaxial(substeps, norton, tol):
     assert np.abs(r.lateral_strain + m.lateral_strain).max() < tol * np.abs(m.lateral_strain).max()
     assert np.all(r.lateral_strain[1:] > 0)
     assert np.abs(r.creep_strain - m.creep_strain).max() < tol * np.abs(m.creep_strain).max()
-    assert m.creep_strain[-1] > 0.05 * 2e-3       # the dashpot matters in this history
+    assert m.creep_strain[-1] > 0.05 * 2e-3  # the dashpot matters in this history
     r = simulate(c, t, stress=6e5 * ramp, substeps=substeps)
     m = reference_response(c, t, stress=6e5 * ramp, substeps=substeps)
     assert np.abs(r.axial_strain - m.strain).max() < tol * np.abs(m.strain).max()
@@ -79,15 +79,25 @@ def test_confined_elastic_is_uniaxial_strain_modulus():
 def test_confined_proportional_spectrum_ramp_hold_exact():
     """Equal bulk and shear spectra: σ_a(t) = (M0/E0) x the uniaxial ramp-and-hold closed form."""
     g, tau = np.array([0.3, 0.2]), np.array([0.05, 2.0])
-    c = MaterialCard.from_dict({"law": "prony", "elastic": {"youngs_modulus": E, "poisson": NU},
-                                "prony": {"shear_weights": list(g), "times": list(tau),
-                                          "bulk_weights": list(g), "bulk_times": list(tau)}})
+    c = MaterialCard.from_dict(
+        {
+            "law": "prony",
+            "elastic": {"youngs_modulus": E, "poisson": NU},
+            "prony": {"shear_weights": list(g), "times": list(tau), "bulk_weights": list(g), "bulk_times": list(tau)},
+        }
+    )
     t_r, rate = 0.4, 5e-3
     t = np.concatenate([np.linspace(0, t_r, 7), t_r + np.geomspace(1e-3, 20.0, 40)])
     m = np.minimum(t, t_r)
     r = simulate(c, t, strain=rate * m, confined=True)
-    exact = rate * M0 * ((1 - g.sum()) * m + np.sum(
-        g[:, None] * tau[:, None] * (np.exp(-(t - m) / tau[:, None]) - np.exp(-t / tau[:, None])), axis=0))
+    exact = (
+        rate
+        * M0
+        * (
+            (1 - g.sum()) * m
+            + np.sum(g[:, None] * tau[:, None] * (np.exp(-(t - m) / tau[:, None]) - np.exp(-t / tau[:, None])), axis=0)
+        )
+    )
     assert np.abs(r.axial_stress - exact).max() < 1e-12 * np.abs(exact).max()
     # and the closed-form E(t) the fit reports is what the integrator does after a step
     step = simulate(c, t, strain=np.full_like(t, 1e-3))
@@ -98,8 +108,9 @@ def test_confined_norton_stress_relaxation_closed_form():
     """Elastic + Norton held at constant axial strain on the confined path: p = K ε stays, q relaxes by
     q̇ = -3 G A q^n, q(t) = (q0^(1-n) + (n-1) 3 G A t)^(1/(1-n)); backward Euler converges to it (1st order)."""
     A, n, eps = 1e-20, 3.0, 2e-3
-    c = MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": E, "poisson": NU},
-                                "norton": {"A": A, "n": n}})
+    c = MaterialCard.from_dict(
+        {"law": "norton", "elastic": {"youngs_modulus": E, "poisson": NU}, "norton": {"A": A, "n": n}}
+    )
     q0 = 2 * G0 * eps
     t = np.linspace(0, 2.0, 201)
     errs = []
@@ -109,7 +120,7 @@ def test_confined_norton_stress_relaxation_closed_form():
         exact = (q0 ** (1 - n) + (n - 1) * 3 * G0 * A * t) ** (1 / (1 - n))
         assert np.allclose((r.axial_stress + 2 * r.lateral_stress) / 3, K0 * eps, rtol=1e-12)
         errs.append(np.abs(q - exact).max() / q0)
-    assert exact[-1] < 0.6 * q0          # the test does relax a lot
+    assert exact[-1] < 0.6 * q0  # the test does relax a lot
     assert errs[0] < 2e-3 and 1.8 < errs[0] / errs[1] < 2.2
 
 
@@ -133,7 +144,7 @@ def test_unit_responses_closed_form_ramp_and_jump():
     t = np.linspace(0, 1, 101)
     R = unit_responses(t, 0.5 * t, tau)
     assert np.allclose(R, 0.5 * tau * (1 - np.exp(-t[:, None] / tau)), rtol=1e-12, atol=1e-16)
-    R = unit_responses(t, np.ones_like(t), tau)          # jump at t[0] from rest
+    R = unit_responses(t, np.ones_like(t), tau)  # jump at t[0] from rest
     assert np.allclose(R, np.exp(-t[:, None] / tau), rtol=1e-12)
 
 
@@ -144,31 +155,40 @@ def test_the_fits_linear_model_is_the_integrated_law():
     from icebond.coupling.fit import elastic_ratios
 
     g, tau = np.array([0.3, 0.2]), np.array([0.02, 0.4])
-    c = MaterialCard.from_dict({"law": "prony-norton", "elastic": {"youngs_modulus": E, "poisson": NU},
-                                "prony": {"shear_weights": list(g), "times": list(tau),
-                                          "bulk_weights": list(g), "bulk_times": list(tau)},
-                                "norton": {"A": 1e-20, "n": 3.0}})
+    c = MaterialCard.from_dict(
+        {
+            "law": "prony-norton",
+            "elastic": {"youngs_modulus": E, "poisson": NU},
+            "prony": {"shear_weights": list(g), "times": list(tau), "bulk_weights": list(g), "bulk_times": list(tau)},
+            "norton": {"A": 1e-20, "n": 3.0},
+        }
+    )
     Ej = E * np.concatenate([[1 - g.sum()], g])
     t, ramp = history()
     eps = 3e-3 * ramp
 
     def model(x):
         return Ej[0] * x + unit_responses(t, x, tau) @ Ej[1:]
+
     m = uniaxial_response(c, t, strain=eps)
     assert np.abs(model(eps - m.creep_strain) - m.stress).max() < 1e-12 * np.abs(m.stress).max()
     r = simulate(c, t, strain=eps, confined=True)
     mm, ll, uu = elastic_ratios(NU)
     assert mm == pytest.approx(M0 / E) and ll == pytest.approx((K0 - 2 * G0 / 3) / E)
     cc = r.creep_strain
-    assert cc[-1] > 1e-2 * eps[-1]       # creep matters in this history
+    assert cc[-1] > 1e-2 * eps[-1]  # creep matters in this history
     assert np.abs(model(mm * eps - 2 * uu * cc) - r.axial_stress).max() < 1e-12 * r.axial_stress.max()
     assert np.abs(model(ll * eps + uu * cc) - r.lateral_stress).max() < 1e-12 * r.axial_stress.max()
 
 
 def branches_card(weights=(0.5, 0.3), rates=(50.0, 0.5), n=0.4, hardening=0.4):
-    return MaterialCard.from_dict({"law": "norton-branches", "elastic": {"youngs_modulus": E, "poisson": NU},
-                                   "branches": {"weights": list(weights), "rates": list(rates), "n": n,
-                                                "hardening": hardening}})
+    return MaterialCard.from_dict(
+        {
+            "law": "norton-branches",
+            "elastic": {"youngs_modulus": E, "poisson": NU},
+            "branches": {"weights": list(weights), "rates": list(rates), "n": n, "hardening": hardening},
+        }
+    )
 
 
 def test_branches_single_branch_creep_is_exact_and_paths_keep_their_shape():
@@ -204,7 +224,7 @@ def test_branches_with_their_own_exponents():
     rates, n, al = np.array([50.0, 0.5, 5.0]), np.array([0.1, 0.4, 1.0]), np.array([0.0, 1.0, 0.4])
     S = branch_responses(t, x, rates, n, al, 2)
     for i in range(3):
-        assert np.array_equal(S[:, i], branch_responses(t, x, rates[i:i + 1], n[i], al[i], 2)[:, 0])
+        assert np.array_equal(S[:, i], branch_responses(t, x, rates[i : i + 1], n[i], al[i], 2)[:, 0])
         # the NumPy reference: a one-branch card without spring under the same strain, σ / E = s; on the
         # strain's scale (the fast n = 0.1 branch sits at (ẋ/a)^10 ~ 6e-30, below the reference's
         # Newton tolerance of 1e-14 of the trial strain)

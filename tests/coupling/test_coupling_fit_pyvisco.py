@@ -1,6 +1,7 @@
 """Cross-check of the Prony fit against pyvisco on the same relaxation data (skipped without pyvisco).
 
 The numbers of the full comparison are printed by benchmarks/bench_prony_vs_pyvisco.py."""
+
 import importlib.util
 from pathlib import Path
 
@@ -12,14 +13,19 @@ from icebond.macro.card import MaterialCard
 pytest.importorskip("pyvisco")
 
 _spec = importlib.util.spec_from_file_location(
-    "bench_prony_vs_pyvisco", Path(__file__).parents[2] / "benchmarks" / "bench_prony_vs_pyvisco.py")
+    "bench_prony_vs_pyvisco", Path(__file__).parents[2] / "benchmarks" / "bench_prony_vs_pyvisco.py"
+)
 bench = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(bench)
 
-G, TAU = [0.2, 0.2, 0.2], [1e-3, 1e-2, 1e-1]      # on pyvisco's decade grid (1/decade, τ <= t_max/2π)
-DECADES = MaterialCard.from_dict({"law": "prony", "elastic": {"youngs_modulus": 3e8, "poisson": 0.3},
-                                  "prony": {"shear_weights": G, "times": TAU, "bulk_weights": G,
-                                            "bulk_times": TAU}})
+G, TAU = [0.2, 0.2, 0.2], [1e-3, 1e-2, 1e-1]  # on pyvisco's decade grid (1/decade, τ <= t_max/2π)
+DECADES = MaterialCard.from_dict(
+    {
+        "law": "prony",
+        "elastic": {"youngs_modulus": 3e8, "poisson": 0.3},
+        "prony": {"shear_weights": G, "times": TAU, "bulk_weights": G, "bulk_times": TAU},
+    }
+)
 
 
 def test_pyvisco_and_icebond_agree_on_a_step_relaxation(tmp_path):

@@ -1,6 +1,7 @@
 """Long creep holds of the virtual experiments (``icebond coupling experiments --long``): the
 density-scaling check that decides their masses, their reach and cost in experiments.json, and how
 the fit reads them."""
+
 from __future__ import annotations
 
 import json
@@ -10,16 +11,34 @@ import numpy as np
 import pytest
 
 from icebond.coupling.data import load_experiments
-from icebond.coupling.experiments import (LONG_DENSITY_TOLERANCE, Plan, choose_density_scaling, density_check,
-                                          run_experiments)
+from icebond.coupling.experiments import (
+    LONG_DENSITY_TOLERANCE,
+    Plan,
+    choose_density_scaling,
+    density_check,
+    run_experiments,
+)
 from icebond.micro.case import load_case
 
 
 def _plan(**kw) -> Plan:
     # 1 seed, 2 rates, 3 creep levels held 0.004 s, long holds of 4 s real = 0.02 s micro: ~10 small runs
-    return Plan(rate_factors=[1.0, 0.25], seeds=[0], creep_fractions=[0.3, 0.5, 0.7], hold_time=0.004,
-                scale=0.54, end_strain=0.02, relaxation=False, confined=False, long=True, long_hold_real=4.0,
-                time_scale=200.0, long_density_scalings=[3.0, 100.0], long_creep_fractions=[0.2, 0.4, 0.6], **kw)
+    return Plan(
+        rate_factors=[1.0, 0.25],
+        seeds=[0],
+        creep_fractions=[0.3, 0.5, 0.7],
+        hold_time=0.004,
+        scale=0.54,
+        end_strain=0.02,
+        relaxation=False,
+        confined=False,
+        long=True,
+        long_hold_real=4.0,
+        time_scale=200.0,
+        long_density_scalings=[3.0, 100.0],
+        long_creep_fractions=[0.2, 0.4, 0.6],
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -37,14 +56,14 @@ def test_long_holds_layout_reach_and_cost(long_set):
     long = data["long"]
     assert long["hold_real_s"] == 4.0 and long["time_scale"] == 200.0 and long["hold_time_s"] == 0.02
     checks = long["density_checks"]
-    assert [c["density_scaling"] for c in checks] == [100.0, 3.0]      # largest first, each once
+    assert [c["density_scaling"] for c in checks] == [100.0, 3.0]  # largest first, each once
     for c in checks:
         assert math.isfinite(c["difference"]) and c["passed"] == (c["difference"] < LONG_DENSITY_TOLERANCE)
         assert c["reference"] == checks[0]["reference"] and c["reference"].endswith("_density1")
-    assert checks[0]["inertial_number"] > checks[1]["inertial_number"] > 0   # heavier: more inertial
+    assert checks[0]["inertial_number"] > checks[1]["inertial_number"] > 0  # heavier: more inertial
     assert long["density_check"] in checks
     names = {e["name"]: e for e in data["experiments"]}
-    assert not any(n.startswith("check_") for n in names)           # the check is not fitted
+    assert not any(n.startswith("check_") for n in names)  # the check is not fitted
     longs = [e for e in data["experiments"] if e.get("long")]
     assert len(longs) == 3 and [r["name"] for r in long["runs"]] == [e["name"] for e in longs]
     # the long levels are their own fractions of the slowest rate test's peak, and the density check
@@ -85,7 +104,7 @@ def test_the_largest_passing_density_scaling_is_chosen():
 
     ladder = [check(100.0, False), check(30.0, True), check(10.0, True), check(3.0, True)]
     assert choose_density_scaling(ladder) == (30.0, ladder[1])
-    assert choose_density_scaling(ladder[::-1]) == (30.0, ladder[1])       # whatever the order
+    assert choose_density_scaling(ladder[::-1]) == (30.0, ladder[1])  # whatever the order
     # none passed: the real masses, reported with the nearest miss (the smallest factor)
     failed = [check(100.0, False), check(10.0, False)]
     assert choose_density_scaling(failed) == (1.0, failed[1])
@@ -112,14 +131,16 @@ def test_density_scaling_ladder_rejects_factors_not_above_one(tmp_path):
 
 def test_density_check_measures_the_curve_difference(tmp_path):
     """The check against curves written by hand: a scaled run 1 % off at the end passes, 3 % fails."""
+
     def run(name, strain, scaling):
         d = tmp_path / name
         d.mkdir()
         t = np.linspace(0.0, 1.0, 11)
         with open(d / "curve.csv", "w") as fh:
             fh.write("time_s,strain,stress_Pa\n" + "".join(f"{a},{b},1.0\n" for a, b in zip(t, strain(t))))
-        (d / "summary.json").write_text(json.dumps({"density_scaling": scaling, "inertial_number": 1e-5,
-                                                    "steps": 10, "wall_seconds": 1.0}))
+        (d / "summary.json").write_text(
+            json.dumps({"density_scaling": scaling, "inertial_number": 1e-5, "steps": 10, "wall_seconds": 1.0})
+        )
         return d
 
     ref = run("ref", lambda t: 0.01 * t, 1.0)
@@ -133,10 +154,12 @@ def test_density_check_measures_the_curve_difference(tmp_path):
 def test_long_options_reject_bad_values(tmp_path, capsys):
     from icebond.coupling import commands
 
-    for argv, words in ((["--long-hold", "0"], "--long-hold = 0.0: expected a finite number > 0"),
-                        (["--time-scale", "-1"], "--time-scale = -1.0: expected a finite number > 0"),
-                        (["--long-levels", "0.05", "1.5"], "--long-levels = 0.05 1.5: expected distinct fractions"),
-                        (["--long-levels", "0.1", "0.1"], "--long-levels = 0.1 0.1: expected distinct fractions")):
+    for argv, words in (
+        (["--long-hold", "0"], "--long-hold = 0.0: expected a finite number > 0"),
+        (["--time-scale", "-1"], "--time-scale = -1.0: expected a finite number > 0"),
+        (["--long-levels", "0.05", "1.5"], "--long-levels = 0.05 1.5: expected distinct fractions"),
+        (["--long-levels", "0.1", "0.1"], "--long-levels = 0.1 0.1: expected distinct fractions"),
+    ):
         assert commands.main(["experiments", "--out", str(tmp_path / "x"), "--long"] + argv) == 2
         assert words in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
@@ -178,7 +201,7 @@ def test_fit_with_long_holds_compares_the_short_time_card(long_set, tmp_path, ca
     assert (tmp_path / "card_report" / "long_creep.png").stat().st_size > 5000
     md = (tmp_path / "card_report" / "long_creep.md").read_text()
     assert "| stress (MPa) |" in md and "## What the long holds cost" in md
-    for c in data["long"]["density_checks"]:   # every factor tried, with its verdict
+    for c in data["long"]["density_checks"]:  # every factor tried, with its verdict
         assert f"| x{c['density_scaling']:g} | {c['difference']:.2%} |" in md
     assert f"The long holds ran with x{data['long']['density_scaling']:g} " in md
     assert all(r["name"] in md for r in data["long"]["runs"])

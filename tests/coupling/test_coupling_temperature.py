@@ -12,6 +12,7 @@ curves: the shifts come out within 0.03-0.56 % (measured) and Q within 0.02 % (7
 curves and misses by 31 % where the reference's rates do not show a mechanism that another
 temperature's do (the narrow-span test below, on 40 samples: 20 leave that fit 1.7 % off).
 """
+
 import json
 import math
 
@@ -26,13 +27,16 @@ from icebond.coupling.temperature_set import INDEX, folder_name, is_temperature_
 from icebond.coupling.timescale import shift_rates, to_real_time
 from icebond.macro.card import MaterialCard, load_card
 
-TRUE = MaterialCard.from_dict({   # a fast bond-like branch and a slow hardening one, on the dictionary grid
-    "law": "norton-branches", "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
-    "branches": {"weights": [0.4, 0.3], "rates": [10.0, 0.1], "n": [0.1, 0.4], "hardening": [0.0, 1.0]},
-    "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1}})
+TRUE = MaterialCard.from_dict(
+    {  # a fast bond-like branch and a slow hardening one, on the dictionary grid
+        "law": "norton-branches",
+        "elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3},
+        "branches": {"weights": [0.4, 0.3], "rates": [10.0, 0.1], "n": [0.1, 0.4], "hardening": [0.0, 1.0]},
+        "strength": {"sigma_0": 3.0e6, "rate_0": 0.1, "k": 0.1},
+    }
+)
 TEMPS, T_REF, Q_TRUE = [248.15, 263.15, 273.15], 263.15, 7.8e4
-SET = dict(seeds=[0], rates=[0.01, 0.1, 1.0], creep_stresses=[2e6], relax_strains=[0.004], points=20,
-           confined=False)
+SET = dict(seeds=[0], rates=[0.01, 0.1, 1.0], creep_stresses=[2e6], relax_strains=[0.004], points=20, confined=False)
 
 
 def arrhenius(Q, T_ref=T_REF):
@@ -52,8 +56,7 @@ def rel(a, b):
 def arrhenius_fit(tmp_path_factory):
     folder = tmp_path_factory.mktemp("arrhenius")
     shift = arrhenius(Q_TRUE)
-    write_synthetic_temperature_set(folder, TRUE, TEMPS, shift, T_REF, creep_factors=[shift(T) for T in TEMPS],
-                                    **SET)
+    write_synthetic_temperature_set(folder, TRUE, TEMPS, shift, T_REF, creep_factors=[shift(T) for T in TEMPS], **SET)
     return folder, fit_temperatures(folder)
 
 
@@ -118,7 +121,7 @@ def test_two_regimes_choose_the_table_and_reproduce_the_shifts(two_regime_fit):
     assert table["temperatures"] == TEMPS and table["shift"][1] == 1.0
     for T, s in zip(TEMPS, table["shift"]):
         assert rel(s, two_regimes(T)) < 0.02
-    assert "bond_shift" not in r.table          # a set without micro runs has no bond factors
+    assert "bond_shift" not in r.table  # a set without micro runs has no bond factors
 
 
 def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
@@ -133,11 +136,18 @@ def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
     and the middle temperature is predicted within the 10 % target (measured 6.0 %)."""
     from icebond.coupling.fit_temperature import fit_shifts
 
-    card = MaterialCard.from_dict(TRUE.to_dict() | {"branches": {
-        "weights": [0.4, 0.3], "rates": [1.0, 0.01], "n": [0.1, 0.4], "hardening": [0.0, 1.0]}})
-    write_synthetic_temperature_set(tmp_path, card, TEMPS, two_regimes, T_REF,
-                                    **dict(SET, rates=[0.03, 0.1, 0.3], creep_stresses=[], relax_strains=[],
-                                           points=40))
+    card = MaterialCard.from_dict(
+        TRUE.to_dict()
+        | {"branches": {"weights": [0.4, 0.3], "rates": [1.0, 0.01], "n": [0.1, 0.4], "hardening": [0.0, 1.0]}}
+    )
+    write_synthetic_temperature_set(
+        tmp_path,
+        card,
+        TEMPS,
+        two_regimes,
+        T_REF,
+        **dict(SET, rates=[0.03, 0.1, 0.3], creep_stresses=[], relax_strains=[], points=40),
+    )
     data = {T: load_experiments(tmp_path / folder_name(T)).experiments for T in TEMPS}
     old = fit_shifts(fit_experiments(tmp_path / folder_name(T_REF), holdout=[]).card, data, T_REF)
     assert rel(old[248.15].a, two_regimes(248.15)) > 0.15
@@ -145,15 +155,17 @@ def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
     assert r.table["method"] == "master-curve" and r.table["converged"]
     for T in TEMPS:
         assert rel(r.shifts[T].a, two_regimes(T)) < 0.02
-    lo, hi = r.table["reduced_strain_rate_per_s"]       # the union of the three windows: 0.0044-1.6 1/s
+    lo, hi = r.table["reduced_strain_rate_per_s"]  # the union of the three windows: 0.0044-1.6 1/s
     assert math.isclose(lo, 0.03 / two_regimes(273.15), rel_tol=0.03)
     assert math.isclose(hi, 0.3 / two_regimes(248.15), rel_tol=0.03)
     assert r.holdout["within_target"]
     # neighbours' reduced windows overlap (1 decade of rate, shifts 0.72 and 0.84 decades apart): no note;
     # the hold-out's 248 and 273 K (1.56 decades apart) do not, and its notes say so
     assert not r.table.get("notes")
-    assert len(r.holdout["notes"]) == 1 and "248.15 K and 273.15 K: the reduced-rate windows do not overlap" \
-        in r.holdout["notes"][0]
+    assert (
+        len(r.holdout["notes"]) == 1
+        and "248.15 K and 273.15 K: the reduced-rate windows do not overlap" in r.holdout["notes"][0]
+    )
 
 
 def test_a_shift_beyond_the_search_limit_gets_the_note(arrhenius_fit, monkeypatch):
@@ -187,8 +199,11 @@ def test_card_round_trip_and_the_macro_level_reads_the_same_shifts(arrhenius_fit
             assert d["temperature"] == r.law.table()
             assert d["temperature_fit"]["holdout"]["within_target"] == r.holdout["within_target"]
             assert b.branches == r.base.card.branches and b.elastic == r.base.card.elastic
-        assert list(r.law.table()) == (["reference", "law", "activation_energy", "range"] if name == "arr" else
-                                       ["reference", "law", "temperatures", "shift", "range"])
+        assert list(r.law.table()) == (
+            ["reference", "law", "activation_energy", "range"]
+            if name == "arr"
+            else ["reference", "law", "temperatures", "shift", "range"]
+        )
         assert "temperature" not in r.base.card.to_dict()
         # --time-scale: the rates go to real time, the dimensionless shifts stay
         real = to_real_time(back[0], 200.0)
@@ -196,8 +211,7 @@ def test_card_round_trip_and_the_macro_level_reads_the_same_shifts(arrhenius_fit
         assert np.allclose(np.array(real.branches.rates) * 200.0, back[0].branches.rates, rtol=1e-12)
         if getattr(back[0], "temperature", None) is not None:
             for T in TEMPS:
-                assert math.isclose(back[0].temperature.shift_factor(T), math.exp(float(r.law.ln_a(T))),
-                                    rel_tol=1e-12)
+                assert math.isclose(back[0].temperature.shift_factor(T), math.exp(float(r.law.ln_a(T))), rel_tol=1e-12)
 
 
 def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsys, monkeypatch):
@@ -212,10 +226,17 @@ def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsy
     # after the first; the second only refines shifts that fit nothing
     monkeypatch.setattr(fit_temperature, "MAX_ITERATIONS", 1)
     stiff = MaterialCard.from_dict(TRUE.to_dict() | {"elastic": {"youngs_modulus": 4.5e8, "poisson": 0.3}})
-    write_synthetic_temperature_set(tmp_path / "exp", {248.15: TRUE, 263.15: stiff, 273.15: TRUE}, TEMPS,
-                                    arrhenius(Q_TRUE), T_REF, **dict(SET, points=16))
-    assert main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "c.toml"),
-                 "--time-scale", "10"]) == 0
+    write_synthetic_temperature_set(
+        tmp_path / "exp",
+        {248.15: TRUE, 263.15: stiff, 273.15: TRUE},
+        TEMPS,
+        arrhenius(Q_TRUE),
+        T_REF,
+        **dict(SET, points=16),
+    )
+    assert (
+        main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "c.toml"), "--time-scale", "10"]) == 0
+    )
     out = capsys.readouterr().out
     assert "at 263.15 K from the other temperatures" in out and "ABOVE" in out
     card = load_card(tmp_path / "c.toml")
@@ -232,7 +253,7 @@ def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsy
     # the report: the base fit's figures, the shift plot, the held-out temperature's curves, the entries
     names = {p.name for p in (tmp_path / "c_report").iterdir()}
     assert {"temperature_shift.png", "spectrum.png", "report.json", "report.txt"} <= names
-    assert sum(n.startswith("temperature_holdout_T263.15K_") for n in names) == 5   # 3 rates, creep, relaxation
+    assert sum(n.startswith("temperature_holdout_T263.15K_") for n in names) == 5  # 3 rates, creep, relaxation
     rep = json.loads((tmp_path / "c_report" / "report.json").read_text())
     assert rep["temperature"]["temperature_fit"]["holdout"]["max_rms"] == hold["max_rms"]
     assert set(rep["temperature"]["shift_fits"]) == {"248.15", "263.15", "273.15"}
@@ -246,20 +267,36 @@ def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsy
 
 def _index(folder, temps):
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / INDEX).write_text(json.dumps({
-        "case": "x", "reference_temperature_K": 263.15,
-        "temperatures": [{"temperature_K": T, "folder": folder_name(T) if isinstance(T, float) else "x"}
-                         for T in temps]}))
+    (folder / INDEX).write_text(
+        json.dumps(
+            {
+                "case": "x",
+                "reference_temperature_K": 263.15,
+                "temperatures": [
+                    {"temperature_K": T, "folder": folder_name(T) if isinstance(T, float) else "x"} for T in temps
+                ],
+            }
+        )
+    )
     return folder
 
 
-@pytest.mark.parametrize("temps, message", [
-    ([263.15, 273.15], r"temperature_K = \[263.15, 273.15\]: 2 temperature\(s\): expected at least 3 distinct "
-                       r"temperatures \(the temperature fit holds the middle one out"),
-    ([248.15, 263.15, 263.15], r"temperature_K = \[248.15, 263.15, 263.15\]: 263.15 K given twice: expected "
-                               r"distinct temperatures"),
-    ([-5.0, 263.15, 273.15], r"-5.0 K: expected absolute temperatures > 0 K"),
-])
+@pytest.mark.parametrize(
+    "temps, message",
+    [
+        (
+            [263.15, 273.15],
+            r"temperature_K = \[263.15, 273.15\]: 2 temperature\(s\): expected at least 3 distinct "
+            r"temperatures \(the temperature fit holds the middle one out",
+        ),
+        (
+            [248.15, 263.15, 263.15],
+            r"temperature_K = \[248.15, 263.15, 263.15\]: 263.15 K given twice: expected "
+            r"distinct temperatures",
+        ),
+        ([-5.0, 263.15, 273.15], r"-5.0 K: expected absolute temperatures > 0 K"),
+    ],
+)
 def test_bad_temperature_sets_give_one_line(tmp_path, temps, message):
     with pytest.raises(FitError, match=message) as exc:
         fit_temperatures(_index(tmp_path / "set", temps))
@@ -271,10 +308,11 @@ def test_bad_temperatures_of_the_experiments_command_give_one_line(tmp_path, cap
     from icebond.coupling.cli import main
     from icebond.coupling.experiments import run_experiments
 
-    for args, message in ((["263.15", "0"], "--temperatures = [263.15, 0.0]: 0.0 K: expected absolute "
-                                            "temperatures > 0 K"),
-                          (["263.15", "263.15"], "--temperatures = [263.15, 263.15]: 263.15 K given twice"),
-                          (["263.15"], "--temperatures = [263.15]: 1 temperature(s): expected at least 2")):
+    for args, message in (
+        (["263.15", "0"], "--temperatures = [263.15, 0.0]: 0.0 K: expected absolute temperatures > 0 K"),
+        (["263.15", "263.15"], "--temperatures = [263.15, 263.15]: 263.15 K given twice"),
+        (["263.15"], "--temperatures = [263.15]: 1 temperature(s): expected at least 2"),
+    ):
         assert main(["coupling", "experiments", "--out", str(tmp_path / "e"), "--temperatures", *args]) == 2
         err = capsys.readouterr().err.strip()
         assert message in err and "\n" not in err
@@ -292,8 +330,16 @@ def test_experiments_at_two_temperatures_one_farm(tmp_path):
     from icebond.coupling.experiments import Plan, run_experiments
     from icebond.micro.laws.ice_temperature import creep_factor
 
-    plan = Plan(rate_factors=[1.0, 0.25], seeds=[0], creep_fractions=[0.5], hold_time=0.005, scale=0.54,
-                end_strain=0.02, relaxation=False, confined=False)
+    plan = Plan(
+        rate_factors=[1.0, 0.25],
+        seeds=[0],
+        creep_fractions=[0.5],
+        hold_time=0.005,
+        scale=0.54,
+        end_strain=0.02,
+        relaxation=False,
+        confined=False,
+    )
     temps = [273.15, 253.15]
     path = run_experiments(None, tmp_path, plan=plan, temperatures=temps, progress=lambda s: None)
     assert path == tmp_path / "temperatures.json"
@@ -310,12 +356,19 @@ def test_experiments_at_two_temperatures_one_farm(tmp_path):
             s = json.loads((sub / e["curve"]).parent.joinpath("summary.json").read_text())
             assert s["temperature_K"] == T and s["creep_temperature_factor"] == entry["creep_temperature_factor"]
         bond = index["bond"]
-        assert math.isclose(entry["creep_temperature_factor"],
-                            creep_factor(T, bond["reference_temperature_K"], bond["activation_energy_J_per_mol"],
-                                         bond["activation_switch_temperature_K"]), rel_tol=1e-12)
+        assert math.isclose(
+            entry["creep_temperature_factor"],
+            creep_factor(
+                T,
+                bond["reference_temperature_K"],
+                bond["activation_energy_J_per_mol"],
+                bond["activation_switch_temperature_K"],
+            ),
+            rel_tol=1e-12,
+        )
         creep = [e for e in data["experiments"] if e["kind"] == "creep"]
         assert math.isclose(creep[0]["stress_Pa"], 0.5 * data["peak_stress_slowest_Pa"], rel_tol=1e-12)
-        exps = load_experiments(sub).experiments            # the format the fit reads
+        exps = load_experiments(sub).experiments  # the format the fit reads
         slow = min((e for e in exps if e.kind == "rate"), key=lambda e: e.level)
         stress_at[T] = float(np.interp(0.015, slow.axial_strain, slow.axial_stress))
     assert stress_at[273.15] < stress_at[253.15] / 3

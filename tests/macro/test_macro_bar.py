@@ -4,6 +4,7 @@ The stress field of the bar is homogeneous, so any element reproduces it and the
 1D integrator only by the Newton tolerance (1e-8 relative); the closed forms differ by the time
 discretisation, with the tolerance stated per case.
 """
+
 import numpy as np
 import pytest
 
@@ -24,8 +25,11 @@ NO = {"A": 1.0e-20, "n": 3.0}
 NO_H = {"A": 1.0e-7, "n": 0.4, "hardening": 0.5}
 CARDS = {
     "elastic": {"law": "elastic", "elastic": EL},
-    "prony": {"law": "prony", "elastic": EL, "prony": {**PR, "bulk_weights": PR["shear_weights"],
-                                                       "bulk_times": PR["times"]}},
+    "prony": {
+        "law": "prony",
+        "elastic": EL,
+        "prony": {**PR, "bulk_weights": PR["shear_weights"], "bulk_times": PR["times"]},
+    },
     "norton": {"law": "norton", "elastic": EL, "norton": NO},
     "prony-norton": {"law": "prony-norton", "elastic": EL, "prony": PR, "norton": NO},
     "norton-hardening": {"law": "norton", "elastic": EL, "norton": NO_H},
@@ -56,8 +60,15 @@ def bar(card, formulation, load, amplitude, duration, dt):
     side_dofs = disc.basis.get_dofs(mesh.boundaries[side]).all(f"u^{lat + 1}")
 
     def rec(_, st):
-        out.append((st.t, st.u[end_dofs].mean() / L, st.stress[comp].mean(),
-                    st.u[side_dofs].mean() / width, np.ptp(st.stress[comp])))
+        out.append(
+            (
+                st.t,
+                st.u[end_dofs].mean() / L,
+                st.stress[comp].mean(),
+                st.u[side_dofs].mean() / width,
+                np.ptp(st.stress[comp]),
+            )
+        )
 
     Simulation(prob, Controls(duration, dt_initial=dt, fixed_steps=True), [Output(rec)]).run()
     return np.array(out).T
@@ -70,7 +81,7 @@ def test_relaxation_matches_1d_integrator(name, formulation):
     amp = Amplitude(((0.0, 0.0), (0.2, 1.0)))
     t, eps, sig, _, spread = bar(card, formulation, "strain", amp, 3.0, 0.05)
     ref = uniaxial_response(card, t, strain=eps)
-    assert np.abs(spread).max() < 1e-8 * np.abs(sig).max()           # homogeneous
+    assert np.abs(spread).max() < 1e-8 * np.abs(sig).max()  # homogeneous
     assert np.abs(sig - ref.stress).max() < 1e-7 * np.abs(ref.stress).max()
     if name == "elastic":
         assert np.allclose(sig, E * eps, rtol=1e-9, atol=1e-6)
@@ -78,11 +89,19 @@ def test_relaxation_matches_1d_integrator(name, formulation):
         # equal bulk/shear spectra: E(t) = E0 (g_inf + sum g_i e^-t/tau_i), ramp-and-hold, exact
         g, tau = np.array(PR["shear_weights"]), np.array(PR["times"])
         rate, m = 2e-3 / 0.2, np.minimum(t, 0.2)
-        exact = rate * E * ((1 - g.sum()) * m + np.sum(g[:, None] * tau[:, None] * (
-            np.exp(-(t - m) / tau[:, None]) - np.exp(-t / tau[:, None])), axis=0))
+        exact = (
+            rate
+            * E
+            * (
+                (1 - g.sum()) * m
+                + np.sum(
+                    g[:, None] * tau[:, None] * (np.exp(-(t - m) / tau[:, None]) - np.exp(-t / tau[:, None])), axis=0
+                )
+            )
+        )
         assert np.abs(sig - exact).max() < 1e-8 * exact.max()
     if name != "elastic" and name != "prony":
-        assert sig[-1] < 0.5 * sig.max()                                 # it does relax
+        assert sig[-1] < 0.5 * sig.max()  # it does relax
 
 
 @pytest.mark.parametrize("formulation", ["3d", "axisymmetric"])
@@ -108,8 +127,11 @@ def test_norton_relaxation_closed_form_fem():
     bcs = [Dirichlet("left", ("r",)), Dirichlet("bottom", ("z",)), Dirichlet("top", ("z",), 2e-3)]
     prob = Problem(disc, law_from_card(card), LoadSet(disc, bcs, []))
     out = []
-    Simulation(prob, Controls(3.0, dt_initial=1e-3, dt_max=0.02, creep_increment=2e-5),
-               [Output(lambda _, s: out.append((s.t, s.stress[1].mean())))]).run()
+    Simulation(
+        prob,
+        Controls(3.0, dt_initial=1e-3, dt_max=0.02, creep_increment=2e-5),
+        [Output(lambda _, s: out.append((s.t, s.stress[1].mean())))],
+    ).run()
     t, sig = np.array(out).T
     s0, A, n = E * 2e-3, NO["A"], NO["n"]
     exact = (s0 ** (1 - n) + (n - 1) * E * A * t) ** (1 / (1 - n))
@@ -122,13 +144,20 @@ def _long_bar_strain_step(card):
     step with the interior nodes at rest, so the elements away from the loaded end are at exactly zero
     stress in the first iteration."""
     mesh = meshes.box((L, 0.2, 0.2), (8, 1, 1))
-    bcs = [Dirichlet("xmin", ("x",)), Dirichlet("ymin", ("y",)), Dirichlet("zmin", ("z",)),
-           Dirichlet("xmax", ("x",), 2e-3 * L, Amplitude(((0.0, 0.0), (0.1, 1.0))))]
+    bcs = [
+        Dirichlet("xmin", ("x",)),
+        Dirichlet("ymin", ("y",)),
+        Dirichlet("zmin", ("z",)),
+        Dirichlet("xmax", ("x",), 2e-3 * L, Amplitude(((0.0, 0.0), (0.1, 1.0)))),
+    ]
     disc = Discretisation(mesh, "3d", 1)
     prob = Problem(disc, law_from_card(card), LoadSet(disc, bcs, []), linear_solver="direct")
     out = []
-    Simulation(prob, Controls(1.0, dt_initial=0.1, fixed_steps=True),
-               [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))]).run()
+    Simulation(
+        prob,
+        Controls(1.0, dt_initial=0.1, fixed_steps=True),
+        [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))],
+    ).run()
     return np.array(out).T
 
 
@@ -143,6 +172,7 @@ def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
 
     from icebond.macro.laws import base
     from icebond.macro.solver import ConvergenceError
+
     card = MaterialCard.from_dict(CARDS["norton-hardening"])
     splu, ratios = sla.splu, []
 
@@ -151,6 +181,7 @@ def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
         d = np.abs(lu.U.diagonal())
         ratios.append(d.min() / d.max())
         return lu
+
     monkeypatch.setattr(sla, "splu", recording)
     t, sig = _long_bar_strain_step(card)
     ref = uniaxial_response(card, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress
@@ -162,6 +193,7 @@ def test_strain_step_from_rest_with_sublinear_creep(monkeypatch):
     def consistent_limit(q_trial, shear, dtA, n, p_old=0.0, alpha=0.0):
         q, dq = solve(q_trial, shear, dtA, n, p_old, alpha)
         return q, np.where((q_trial == 0) & (dtA > 0), 0.0, dq)
+
     monkeypatch.setattr(base, "j2_return", consistent_limit)
     ratios.clear()
     try:

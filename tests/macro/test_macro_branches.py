@@ -4,10 +4,13 @@ Card checks (per-branch exponents included), closed forms (linear Maxwell relaxa
 constant stress, branches with their own exponents relaxing side by side), the consistent tangent, the 3D
 point law against the 1D integrator, FEM bars, a confined point and the shaft model.
 """
+
 import json
 
 import numpy as np
 import pytest
+from fd_tangent import central_difference_tangent
+from test_macro_bar import bar  # uniaxial FEM bar: t, axial strain, stress, lateral strain, spread
 
 from icebond.macro import closed_forms as cf
 from icebond.macro import meshes, tensor
@@ -17,8 +20,6 @@ from icebond.macro.laws import card_law, init_history, law_from_card
 from icebond.macro.laws.norton_branches import NortonBranches
 from icebond.macro.loads import Amplitude, Dirichlet, LoadSet
 from icebond.macro.solver import Controls, Output, Problem, Simulation
-from fd_tangent import central_difference_tangent
-from test_macro_bar import bar   # uniaxial FEM bar: t, axial strain, stress, lateral strain, spread
 
 E, NU = 1.4e8, 0.1
 CARD_TEXT = """law = "norton-branches"
@@ -42,10 +43,13 @@ fit = "micro"
 # rates for n = 0.4 such that the branches relax over ~0.1-2 s at strains ~1e-3 (relaxation time
 # ~ s^(1-n)/a; the card's example rates 10 and 0.3 relax within milliseconds there)
 def card(weights=(0.5, 0.3), rates=(0.02, 0.003), n=0.4, alpha=0.4, e=E, nu=NU):
-    return MaterialCard.from_dict({"law": "norton-branches",
-                                   "elastic": {"youngs_modulus": e, "poisson": nu},
-                                   "branches": {"weights": list(weights), "rates": list(rates), "n": n,
-                                                "hardening": alpha}})
+    return MaterialCard.from_dict(
+        {
+            "law": "norton-branches",
+            "elastic": {"youngs_modulus": e, "poisson": nu},
+            "branches": {"weights": list(weights), "rates": list(rates), "n": n, "hardening": alpha},
+        }
+    )
 
 
 # -- card -------------------------------------------------------------------------------------------
@@ -63,10 +67,12 @@ def test_card_loads_and_round_trips(tmp_path):
     c0 = MaterialCard("norton-branches", ElasticParams(E, NU), tables={"branches": BranchesParams((1.0,), (2.0,), 1.0)})
     assert c0.to_dict()["branches"] == {"weights": [1.0], "rates": [2.0], "n": 1.0}
     assert MaterialCard.from_dict(c0.to_dict()) == c0
-    assert isinstance(law_from_card(c), NortonBranches) and card_law("norton-branches").point_law == NortonBranches.from_card
+    assert (
+        isinstance(law_from_card(c), NortonBranches)
+        and card_law("norton-branches").point_law == NortonBranches.from_card
+    )
     # the other laws have no branches
-    assert MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E,
-                                                                 "poisson": NU}}).branches is None
+    assert MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E, "poisson": NU}}).branches is None
 
 
 PER_BRANCH_TEXT = CARD_TEXT.replace("n = 0.4\nhardening = 0.4", "n = [0.3, 1.0]\nhardening = [0.5, 0.0]")
@@ -119,8 +125,11 @@ def test_law_built_in_python_takes_a_number_or_one_per_branch():
 
 
 def _variant(**changes):
-    data = {"law": "norton-branches", "elastic": {"youngs_modulus": E, "poisson": NU},
-            "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.3], "n": 0.4, "hardening": 0.4}}
+    data = {
+        "law": "norton-branches",
+        "elastic": {"youngs_modulus": E, "poisson": NU},
+        "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.3], "n": 0.4, "hardening": 0.4},
+    }
     for key, value in changes.items():
         if "." in key:
             table, k = key.split(".")
@@ -135,42 +144,53 @@ def _variant(**changes):
     return data
 
 
-@pytest.mark.parametrize("changes, fragment", [
-    ({"branches.weights": [0.5, -0.1]}, "branches.weights[1] = -0.1: expected a weight >= 0"),
-    ({"branches.weights": [0.8, 0.3]}, "branches.weights = [0.8, 0.3]: expected weights with sum <= 1"),
-    ({"branches.weights": [0.5, float("nan")]}, "branches.weights[1] = nan"),
-    ({"branches.weights": []}, "branches.weights = []: expected a non-empty list of numbers"),
-    ({"branches.rates": [10.0, 0.0]}, "branches.rates[1] = 0.0: expected a finite number > 0"),
-    ({"branches.rates": [10.0, float("inf")]}, "branches.rates[1] = inf: expected a finite number > 0"),
-    ({"branches.rates": [10.0]}, "branches.weights has 2 entries but branches.rates has 1: "
-                                 "expected one rate per weight"),
-    ({"branches.n": 0.0}, "branches.n = 0.0: expected a finite exponent n > 0"),
-    ({"branches.n": float("inf")}, "branches.n = inf: expected a finite exponent n > 0"),
-    ({"branches.n": "0.4"}, "branches.n = '0.4': expected a number"),
-    ({"branches.hardening": -0.1}, "branches.hardening = -0.1: expected a finite number >= 0"),
-    ({"branches.hardening": float("nan")}, "branches.hardening = nan: expected a finite number >= 0"),
-    # per-branch exponents
-    ({"branches.n": [0.4, 0.4, 0.4]}, "branches.n has 3 entries but branches.weights has 2: "
-                                      "expected one number, or one per weight"),
-    ({"branches.hardening": [0.4]}, "branches.hardening has 1 entries but branches.weights has 2"),
-    ({"branches.hardening": [0.4, -0.1]}, "branches.hardening[1] = -0.1: expected a finite number >= 0"),
-    ({"branches.hardening": [0.4, float("nan")]}, "branches.hardening[1] = nan: expected a finite number"),
-    ({"branches.n": [0.4, 0.0]}, "branches.n[1] = 0.0: expected a finite exponent n > 0"),
-    ({"branches.n": [float("inf"), 0.4]}, "branches.n[0] = inf: expected a finite exponent n > 0"),
-    ({"branches.n": [0.4, "x"]}, "branches.n = [0.4, 'x']: expected a non-empty list of numbers"),
-    ({"branches.hardening": [0.4, True]}, "branches.hardening = [0.4, True]: expected a non-empty list"),
-    ({"branches.n": []}, "branches.n = []: expected a non-empty list of numbers"),
-    ({"branches.hardening": "0.4"}, "branches.hardening = '0.4': expected a number or a non-empty list of "
-                                    "numbers (one per weight)"),
-    ({"branches.n": None}, "key branches.n is missing"),
-    ({"branches.tau": 1.0}, "unknown key branches.tau = 1.0; expected weights, rates, n, hardening"),
-    ({"branches": None}, "table [branches] is missing; law = 'norton-branches' needs it"),
-    ({"prony": {"shear_weights": [0.3], "times": [1.0]}},
-     "table [prony] is given but law = 'norton-branches' does not use it"),
-    ({"norton": {"A": 1e-20, "n": 3.0}}, "table [norton] is given but law = 'norton-branches'"),
-    ({"law": "elastic"}, "table [branches] is given but law = 'elastic' does not use it"),
-    ({"branches": [1, 2]}, "branches = [1, 2]: expected a table [branches]"),
-])
+@pytest.mark.parametrize(
+    "changes, fragment",
+    [
+        ({"branches.weights": [0.5, -0.1]}, "branches.weights[1] = -0.1: expected a weight >= 0"),
+        ({"branches.weights": [0.8, 0.3]}, "branches.weights = [0.8, 0.3]: expected weights with sum <= 1"),
+        ({"branches.weights": [0.5, float("nan")]}, "branches.weights[1] = nan"),
+        ({"branches.weights": []}, "branches.weights = []: expected a non-empty list of numbers"),
+        ({"branches.rates": [10.0, 0.0]}, "branches.rates[1] = 0.0: expected a finite number > 0"),
+        ({"branches.rates": [10.0, float("inf")]}, "branches.rates[1] = inf: expected a finite number > 0"),
+        (
+            {"branches.rates": [10.0]},
+            "branches.weights has 2 entries but branches.rates has 1: expected one rate per weight",
+        ),
+        ({"branches.n": 0.0}, "branches.n = 0.0: expected a finite exponent n > 0"),
+        ({"branches.n": float("inf")}, "branches.n = inf: expected a finite exponent n > 0"),
+        ({"branches.n": "0.4"}, "branches.n = '0.4': expected a number"),
+        ({"branches.hardening": -0.1}, "branches.hardening = -0.1: expected a finite number >= 0"),
+        ({"branches.hardening": float("nan")}, "branches.hardening = nan: expected a finite number >= 0"),
+        # per-branch exponents
+        (
+            {"branches.n": [0.4, 0.4, 0.4]},
+            "branches.n has 3 entries but branches.weights has 2: expected one number, or one per weight",
+        ),
+        ({"branches.hardening": [0.4]}, "branches.hardening has 1 entries but branches.weights has 2"),
+        ({"branches.hardening": [0.4, -0.1]}, "branches.hardening[1] = -0.1: expected a finite number >= 0"),
+        ({"branches.hardening": [0.4, float("nan")]}, "branches.hardening[1] = nan: expected a finite number"),
+        ({"branches.n": [0.4, 0.0]}, "branches.n[1] = 0.0: expected a finite exponent n > 0"),
+        ({"branches.n": [float("inf"), 0.4]}, "branches.n[0] = inf: expected a finite exponent n > 0"),
+        ({"branches.n": [0.4, "x"]}, "branches.n = [0.4, 'x']: expected a non-empty list of numbers"),
+        ({"branches.hardening": [0.4, True]}, "branches.hardening = [0.4, True]: expected a non-empty list"),
+        ({"branches.n": []}, "branches.n = []: expected a non-empty list of numbers"),
+        (
+            {"branches.hardening": "0.4"},
+            "branches.hardening = '0.4': expected a number or a non-empty list of numbers (one per weight)",
+        ),
+        ({"branches.n": None}, "key branches.n is missing"),
+        ({"branches.tau": 1.0}, "unknown key branches.tau = 1.0; expected weights, rates, n, hardening"),
+        ({"branches": None}, "table [branches] is missing; law = 'norton-branches' needs it"),
+        (
+            {"prony": {"shear_weights": [0.3], "times": [1.0]}},
+            "table [prony] is given but law = 'norton-branches' does not use it",
+        ),
+        ({"norton": {"A": 1e-20, "n": 3.0}}, "table [norton] is given but law = 'norton-branches'"),
+        ({"law": "elastic"}, "table [branches] is given but law = 'elastic' does not use it"),
+        ({"branches": [1, 2]}, "branches = [1, 2]: expected a table [branches]"),
+    ],
+)
 def test_bad_branch_cards_give_one_clear_line(changes, fragment):
     with pytest.raises(CardError) as exc:
         MaterialCard.from_dict(_variant(**changes), source="c.toml")
@@ -180,13 +200,17 @@ def test_bad_branch_cards_give_one_clear_line(changes, fragment):
 
 def test_python_construction_is_validated():
     with pytest.raises(CardError, match="branches.rates has 1: expected one rate per weight"):
-        MaterialCard("norton-branches", ElasticParams(E, NU),
-                     tables={"branches": BranchesParams((0.5, 0.2), (1.0,), 1.0)})
+        MaterialCard(
+            "norton-branches", ElasticParams(E, NU), tables={"branches": BranchesParams((0.5, 0.2), (1.0,), 1.0)}
+        )
     with pytest.raises(CardError, match=r"\[branches\] is missing"):
         MaterialCard("norton-branches", ElasticParams(E, NU))
     with pytest.raises(CardError, match=r"branches.hardening\[1\] = -0.5: expected a finite number >= 0"):
-        MaterialCard("norton-branches", ElasticParams(E, NU),
-                     tables={"branches": BranchesParams((0.5, 0.2), (1.0, 2.0), (0.4, 1.0), (0.0, -0.5))})
+        MaterialCard(
+            "norton-branches",
+            ElasticParams(E, NU),
+            tables={"branches": BranchesParams((0.5, 0.2), (1.0, 2.0), (0.4, 1.0), (0.0, -0.5))},
+        )
 
 
 # -- closed forms -----------------------------------------------------------------------------------
@@ -197,8 +221,10 @@ def test_linear_branch_relaxation_first_order_and_small_steps():
     c = card(weights=(1.0,), rates=(10.0,), n=1.0, alpha=0.0)
     t = np.linspace(0.0, 0.5, 101)
     exact = E * 1e-3 * np.exp(-10.0 * t)
-    errs = [np.abs(uniaxial_response(c, t, strain=np.full_like(t, 1e-3), substeps=s).stress - exact).max()
-            / (E * 1e-3) for s in (1, 2, 4, 8)]
+    errs = [
+        np.abs(uniaxial_response(c, t, strain=np.full_like(t, 1e-3), substeps=s).stress - exact).max() / (E * 1e-3)
+        for s in (1, 2, 4, 8)
+    ]
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     assert np.all(np.abs(ratios - 2.0) < 0.1), ratios
     fine = uniaxial_response(c, t, strain=np.full_like(t, 1e-3), substeps=40)
@@ -272,8 +298,7 @@ def test_tangent_matches_finite_differences_per_branch_exponents(dt):
     superlinear (rates for creep over the same times at strains ~1e-3).  The branch part stays >= 35 %
     of the tangent here, so both bounds apply (measured <= 9.1e-10 of the max entry, 2.6e-9 of the
     branch part)."""
-    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 1e4), n=[0.3, 1.0, 2.0],
-                             alpha=[0.5, 0.0, 0.2]))
+    law = law_from_card(card(weights=(0.4, 0.3, 0.2), rates=(3.0, 0.1, 1e4), n=[0.3, 1.0, 2.0], alpha=[0.5, 0.0, 0.2]))
     assert law.n == (0.3, 1.0, 2.0) and law.hardening == (0.5, 0.0, 0.2)
     check_tangent(law, dt)
 
@@ -302,10 +327,16 @@ def _point_uniaxial(law, times, axial):
     return out
 
 
-@pytest.mark.parametrize("n, alpha, rates", [(0.4, 0.4, (0.02, 0.003)), (1.0, 0.0, (10.0, 0.3)),
-                                              (3.0, 0.5, (1e6, 3e4)),
-                                              ([0.3, 1.0], [0.5, 0.0], (10.0, 3.0)),
-                                              ([3.0, 0.4], [0.0, 0.4], (1e6, 0.003))])
+@pytest.mark.parametrize(
+    "n, alpha, rates",
+    [
+        (0.4, 0.4, (0.02, 0.003)),
+        (1.0, 0.0, (10.0, 0.3)),
+        (3.0, 0.5, (1e6, 3e4)),
+        ([0.3, 1.0], [0.5, 0.0], (10.0, 3.0)),
+        ([3.0, 0.4], [0.0, 0.4], (1e6, 0.003)),
+    ],
+)
 def test_3d_point_under_uniaxial_stress_equals_1d_integrator(n, alpha, rates):
     """Lateral strain -ν ε is exact (every branch stays uniaxial), so the 3D law under that strain has
     zero lateral stress (< 1e-9 of σ, round-off of C~:s) and the 1D integrator's stress (< 1e-8: both
@@ -321,7 +352,7 @@ def test_3d_point_under_uniaxial_stress_equals_1d_integrator(n, alpha, rates):
     assert np.abs(sig[:, 1:]).max() < 1e-9 * scale
     assert np.abs(sig[:, 0] - ref.stress).max() < 1e-8 * scale
     assert np.abs(np.array([p[1] for p in pts]) - ref.creep_strain).max() < 1e-8 * np.abs(e).max()
-    assert ref.stress[-1] < 0 < ref.stress[30] < 0.8 * ref.stress.max()   # relaxes, then reversed
+    assert ref.stress[-1] < 0 < ref.stress[30] < 0.8 * ref.stress.max()  # relaxes, then reversed
 
 
 def test_equal_per_branch_exponents_are_the_scalar_card():
@@ -404,7 +435,7 @@ def test_fem_bar_matches_1d_integrator(formulation, load):
         assert np.abs(sig - ref.stress).max() < 1e-7 * np.abs(ref.stress).max()
         assert sig[-1] < 0.5 * sig.max()
     else:
-        assert np.allclose(sig, 1e6, rtol=5e-8, atol=0)     # Newton at 1e-8 of the forces (7.9e-9)
+        assert np.allclose(sig, 1e6, rtol=5e-8, atol=0)  # Newton at 1e-8 of the forces (7.9e-9)
         ref = uniaxial_response(c, t, stress=sig)
         assert np.abs(eps - ref.strain).max() < 1e-7 * np.abs(ref.strain).max()
         assert eps[-1] > 1.5 * eps[0]
@@ -416,12 +447,19 @@ def test_fem_bar_strain_step_from_rest_sublinear():
     c = card()
     mesh = meshes.box((1.0, 0.2, 0.2), (8, 1, 1))
     disc = Discretisation(mesh, "3d", 1)
-    bcs = [Dirichlet("xmin", ("x",)), Dirichlet("ymin", ("y",)), Dirichlet("zmin", ("z",)),
-           Dirichlet("xmax", ("x",), 2e-3, Amplitude(((0.0, 0.0), (0.1, 1.0))))]
+    bcs = [
+        Dirichlet("xmin", ("x",)),
+        Dirichlet("ymin", ("y",)),
+        Dirichlet("zmin", ("z",)),
+        Dirichlet("xmax", ("x",), 2e-3, Amplitude(((0.0, 0.0), (0.1, 1.0)))),
+    ]
     prob = Problem(disc, law_from_card(c), LoadSet(disc, bcs, []))
     out = []
-    Simulation(prob, Controls(1.0, dt_initial=0.1, fixed_steps=True),
-               [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))]).run()
+    Simulation(
+        prob,
+        Controls(1.0, dt_initial=0.1, fixed_steps=True),
+        [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))],
+    ).run()
     t, sig = np.array(out).T
     ref = uniaxial_response(c, t, strain=2e-3 * np.minimum(t / 0.1, 1.0)).stress
     assert np.abs(sig - ref).max() < 1e-7 * np.abs(ref).max()
@@ -435,6 +473,7 @@ def test_shaft_runs_with_branches_card_and_starts_at_glassy_lame(tmp_path, capsy
     creep curves (reported with its fit error) and the command prints its thickness."""
     from icebond.macro.cli import main
     from icebond.macro.shaft import ShaftModel, run_shaft
+
     c = card()
     model = ShaftModel(1.0, 2.0, 1e6, 100.0, radial_elements=6, angular_elements=6)
     res = run_shaft(c, model)
@@ -454,19 +493,37 @@ def test_shaft_runs_with_branches_card_and_starts_at_glassy_lame(tmp_path, capsy
     # the command line: same files and headers, the strength formulas printed
     (tmp_path / "c.toml").write_text(CARD_TEXT)
     out = tmp_path / "o"
-    rc = main(["shaft", "--card", str(tmp_path / "c.toml"), "--inner-radius", "1", "--outer-radius", "2",
-               "--pressure", "1e6", "--duration", "100", "--out", str(out), "--radial-elements", "4"])
+    rc = main(
+        [
+            "shaft",
+            "--card",
+            str(tmp_path / "c.toml"),
+            "--inner-radius",
+            "1",
+            "--outer-radius",
+            "2",
+            "--pressure",
+            "1e6",
+            "--duration",
+            "100",
+            "--out",
+            str(out),
+            "--radial-elements",
+            "4",
+        ]
+    )
     text = capsys.readouterr().out
     assert rc == 0 and "lame clapeyron thickness" in text and "deformation criterion thickness" in text
     assert (out / "convergence.csv").read_text().splitlines()[0] == "time_s,convergence_m"
-    assert (out / "profile.csv").read_text().splitlines()[0] == \
-        "r_m,sigma_r_Pa,sigma_theta_Pa,sigma_z_Pa,eq_creep_strain"
+    assert (out / "profile.csv").read_text().splitlines()[
+        0
+    ] == "r_m,sigma_r_Pa,sigma_theta_Pa,sigma_z_Pa,eq_creep_strain"
     d = json.loads((out / "design.json").read_text())["design"]
     assert "steady_convergence_rate_m_per_s" not in d
     assert d["equivalent_creep_law"]["stresses_Pa"][0] == pytest.approx(0.5e6)
     assert d["fem_convergence_m"] > 0
     prof = np.array([r.split(",") for r in (out / "profile.csv").read_text().splitlines()[1:]], dtype=float)
-    assert np.all(prof[:, 4] > 0)                       # eq_creep_strain: the branches' mean creep
+    assert np.all(prof[:, 4] > 0)  # eq_creep_strain: the branches' mean creep
 
 
 @pytest.mark.parametrize("n, alpha", [(0.4, 0.4), (0.2, 1.0), (1.0, 0.0)])
@@ -475,9 +532,10 @@ def test_equivalent_hardening_law_is_exact_for_one_branch_without_spring(n, alph
     ((1+α) a (σ/E)^n t)^(1/(1+α)) exactly (H form, any step), so the fitted equivalent law is
     A = a / E^n with the branch's n and α, to round-off."""
     from icebond.macro import design
+
     c = card(weights=(1.0,), rates=(0.05,), n=n, alpha=alpha)
     eq = design.equivalent_hardening_law(c, 1e6, 1e4)
     assert eq["n"] == pytest.approx(n, rel=1e-9) and eq["hardening"] == pytest.approx(alpha, abs=1e-9)
-    assert eq["A"] == pytest.approx(0.05 / E ** n, rel=1e-7) and eq["rms_relative_error"] < 1e-9
+    assert eq["A"] == pytest.approx(0.05 / E**n, rel=1e-7) and eq["rms_relative_error"] < 1e-9
     with pytest.raises(ValueError, match="p > 0"):
         design.equivalent_hardening_law(c, 0.0, 1e4)

@@ -1,4 +1,5 @@
 """Material card: round trips, extra tables carried along, one-line errors naming key and value."""
+
 import json
 
 import pytest
@@ -35,7 +36,7 @@ def test_load_round_trip_toml_and_json(tmp_path):
     assert card.elastic.shear_modulus == pytest.approx(3e8 / 2.6)
     assert card.extra["provenance"]["seed"] == 7
     assert card.strength.strength(1e-3) == pytest.approx(5e6)
-    assert card.strength.strength(1e-5) == pytest.approx(5e6 * 0.01 ** 0.1)
+    assert card.strength.strength(1e-5) == pytest.approx(5e6 * 0.01**0.1)
     for name, writer in (("a.toml", card.write_toml), ("a.json", card.write_json)):
         writer(tmp_path / name)
         again = load_card(tmp_path / name)
@@ -47,6 +48,7 @@ def test_load_round_trip_toml_and_json(tmp_path):
 
 def test_python_construction_matches_dict():
     from icebond.macro.card import ElasticParams, NortonParams
+
     card = MaterialCard("norton", ElasticParams(1e8, 0.25), tables={"norton": NortonParams(2e-18, 2.0)})
     assert MaterialCard.from_dict(card.to_dict()) == card
 
@@ -55,6 +57,7 @@ def test_hardening_and_exponent_below_one_round_trip(tmp_path):
     """n < 1 with strain hardening (what the micro fits need) loads, survives TOML and JSON, and
     reaches the laws."""
     from icebond.macro.laws import law_from_card
+
     text = CARD.replace("n = 3.0", "n = 0.4\nhardening = 0.5")
     (tmp_path / "h.toml").write_text(text)
     card = load_card(tmp_path / "h.toml")
@@ -69,6 +72,7 @@ def test_hardening_and_exponent_below_one_round_trip(tmp_path):
 def test_card_without_hardening_round_trips_unchanged(tmp_path):
     """An old card (no hardening key) means α = 0 and is written back without the key."""
     import tomllib
+
     (tmp_path / "c.toml").write_text(CARD)
     card = load_card(tmp_path / "c.toml")
     assert card.norton.hardening == 0.0
@@ -79,6 +83,7 @@ def test_card_without_hardening_round_trips_unchanged(tmp_path):
 
 def _variant(**changes):
     import tomllib
+
     data = tomllib.loads(CARD)
     for dotted, value in changes.items():
         keys = dotted.split("__")
@@ -92,30 +97,33 @@ def _variant(**changes):
     return data
 
 
-@pytest.mark.parametrize("changes, fragment", [
-    ({"law": "kelvin"}, "law = 'kelvin': expected one of elastic, prony, norton, prony-norton"),
-    ({"elastic__youngs_modulus": -1.0}, "elastic.youngs_modulus = -1.0: expected a finite number > 0"),
-    ({"elastic__poisson": 0.5}, "elastic.poisson = 0.5: expected a Poisson ratio"),
-    ({"elastic__poisson": None}, "key elastic.poisson is missing"),
-    ({"elastic__youngs": 1.0}, "unknown key elastic.youngs = 1.0"),
-    ({"prony__shear_weights": [0.7, 0.5]}, "prony.shear_weights = [0.7, 0.5]: expected weights with sum <= 1"),
-    ({"prony__times": [0.05]}, "prony.shear_weights has 2 entries but prony.times has 1"),
-    ({"prony__times": [0.05, -2.0]}, "prony.times[1] = -2.0: expected a finite number > 0"),
-    ({"prony__bulk_weights": [0.1]}, "prony.bulk_times is missing"),
-    ({"prony__shear_weights": "0.3"}, "prony.shear_weights = '0.3': expected a non-empty list of numbers"),
-    ({"norton__n": 0.0}, "norton.n = 0.0: expected a finite stress exponent n > 0"),
-    ({"norton__n": -0.4}, "norton.n = -0.4: expected a finite stress exponent n > 0"),
-    ({"norton__n": float("nan")}, "norton.n = nan: expected a finite stress exponent n > 0"),
-    ({"norton__hardening": -0.1}, "norton.hardening = -0.1: expected a finite number >= 0"),
-    ({"norton__hardening": float("inf")}, "norton.hardening = inf: expected a finite number >= 0"),
-    ({"norton__hardening": "0.4"}, "norton.hardening = '0.4': expected a number"),
-    ({"norton__alpha": 0.4}, "unknown key norton.alpha = 0.4; expected A, n, hardening"),
-    ({"norton__A": "1e-20"}, "norton.A = '1e-20': expected a number"),
-    ({"norton": None}, "table [norton] is missing; law = 'prony-norton' needs it"),
-    ({"law": "elastic"}, "table [prony] is given but law = 'elastic' does not use it"),
-    ({"strength__k": None}, "key strength.k is missing"),
-    ({"units": "SI"}, "top-level key 'units' = 'SI': expected only 'law' and tables"),
-])
+@pytest.mark.parametrize(
+    "changes, fragment",
+    [
+        ({"law": "kelvin"}, "law = 'kelvin': expected one of elastic, prony, norton, prony-norton"),
+        ({"elastic__youngs_modulus": -1.0}, "elastic.youngs_modulus = -1.0: expected a finite number > 0"),
+        ({"elastic__poisson": 0.5}, "elastic.poisson = 0.5: expected a Poisson ratio"),
+        ({"elastic__poisson": None}, "key elastic.poisson is missing"),
+        ({"elastic__youngs": 1.0}, "unknown key elastic.youngs = 1.0"),
+        ({"prony__shear_weights": [0.7, 0.5]}, "prony.shear_weights = [0.7, 0.5]: expected weights with sum <= 1"),
+        ({"prony__times": [0.05]}, "prony.shear_weights has 2 entries but prony.times has 1"),
+        ({"prony__times": [0.05, -2.0]}, "prony.times[1] = -2.0: expected a finite number > 0"),
+        ({"prony__bulk_weights": [0.1]}, "prony.bulk_times is missing"),
+        ({"prony__shear_weights": "0.3"}, "prony.shear_weights = '0.3': expected a non-empty list of numbers"),
+        ({"norton__n": 0.0}, "norton.n = 0.0: expected a finite stress exponent n > 0"),
+        ({"norton__n": -0.4}, "norton.n = -0.4: expected a finite stress exponent n > 0"),
+        ({"norton__n": float("nan")}, "norton.n = nan: expected a finite stress exponent n > 0"),
+        ({"norton__hardening": -0.1}, "norton.hardening = -0.1: expected a finite number >= 0"),
+        ({"norton__hardening": float("inf")}, "norton.hardening = inf: expected a finite number >= 0"),
+        ({"norton__hardening": "0.4"}, "norton.hardening = '0.4': expected a number"),
+        ({"norton__alpha": 0.4}, "unknown key norton.alpha = 0.4; expected A, n, hardening"),
+        ({"norton__A": "1e-20"}, "norton.A = '1e-20': expected a number"),
+        ({"norton": None}, "table [norton] is missing; law = 'prony-norton' needs it"),
+        ({"law": "elastic"}, "table [prony] is given but law = 'elastic' does not use it"),
+        ({"strength__k": None}, "key strength.k is missing"),
+        ({"units": "SI"}, "top-level key 'units' = 'SI': expected only 'law' and tables"),
+    ],
+)
 def test_bad_cards_give_one_clear_line(tmp_path, changes, fragment):
     with pytest.raises(CardError) as err:
         MaterialCard.from_dict(_variant(**changes), source="c.toml")

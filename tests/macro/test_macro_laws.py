@@ -1,12 +1,13 @@
 """Quadrature-point laws: consistent tangents by finite differences, and the uniaxial reduction."""
+
 import numpy as np
 import pytest
+from fd_tangent import central_difference_tangent
 
 from icebond.macro import tensor
 from icebond.macro.card import MaterialCard, uniaxial_response
 from icebond.macro.laws import init_history, law_from_card
 from icebond.macro.laws.base import j2_return
-from fd_tangent import central_difference_tangent
 
 BASE = {"elastic": {"youngs_modulus": 3.0e8, "poisson": 0.3}}
 PRONY = {"shear_weights": [0.3, 0.2], "times": [0.05, 2.0]}
@@ -25,15 +26,16 @@ for _n, _A in A_FOR_N.items():
     for _alpha in (0.0, 0.5):
         _no = {"A": _A, "n": _n, "hardening": _alpha}
         CARDS[f"norton n={_n} a={_alpha}"] = {"law": "norton", **BASE, "norton": _no}
-        CARDS[f"prony-norton n={_n} a={_alpha}"] = {"law": "prony-norton", **BASE, "prony": PRONY,
-                                                    "norton": _no}
+        CARDS[f"prony-norton n={_n} a={_alpha}"] = {"law": "prony-norton", **BASE, "prony": PRONY, "norton": _no}
 
 # norton-branches (tests/macro/test_macro_branches.py has its own checks): relaxation times ~ s^(1-n)/a,
 # about 0.06 s and 6 s at strains ~1e-2, so Δt = 0.1 and 50 s span partial to complete relaxation
 for _n, _alpha in ((0.4, 0.4), (1.0, 0.0)):
     CARDS[f"norton-branches n={_n} a={_alpha}"] = {
-        "law": "norton-branches", **BASE,
-        "branches": {"weights": [0.5, 0.3], "rates": [1.0, 0.01], "n": _n, "hardening": _alpha}}
+        "law": "norton-branches",
+        **BASE,
+        "branches": {"weights": [0.5, 0.3], "rates": [1.0, 0.01], "n": _n, "hardening": _alpha},
+    }
 
 
 def _history_after_a_step(law, rng, pts):
@@ -76,23 +78,34 @@ def test_return_solves_the_scalar_equation(n, alpha):
     times the elastic strain q/3G), virgin and hardened points.  Tolerance 1e-12 of q_trial: the
     solver stops at 1e-14; evaluating p_new - p_old here cancels to ~3G·eps·p_old <= 1e-13 q_trial."""
     G = 3.0e8 / 2.6
-    qt, p_old, r = (a.ravel() for a in np.meshgrid(np.geomspace(1e3, 1e7, 9), [0.0, 1e-6, 1e-3],
-                                                    np.geomspace(1e-4, 1e4, 9), indexing="ij"))
+    qt, p_old, r = (
+        a.ravel()
+        for a in np.meshgrid(np.geomspace(1e3, 1e7, 9), [0.0, 1e-6, 1e-3], np.geomspace(1e-4, 1e4, 9), indexing="ij")
+    )
     for dtA_scale in np.unique(r):
         pick = r == dtA_scale
-        dtA = dtA_scale * 1e5 ** (1 - n) / (3 * G)          # creep/elastic ratio r at q = 100 kPa
+        dtA = dtA_scale * 1e5 ** (1 - n) / (3 * G)  # creep/elastic ratio r at q = 100 kPa
         q, dq = j2_return(qt[pick], G, dtA, n, p_old[pick], alpha)
         a1 = 1 + alpha
-        p_new = (a1 * (p_old[pick] ** a1 / a1 + dtA * q ** n)) ** (1 / a1)
+        p_new = (a1 * (p_old[pick] ** a1 / a1 + dtA * q**n)) ** (1 / a1)
         assert np.all((q > 0) & (q <= qt[pick]))
         assert np.abs(q + 3 * G * (p_new - p_old[pick]) - qt[pick]).max() <= 1e-12 * qt[pick].max()
-        gprime = 1 + 3 * G * dtA * n * q ** (n - 1) * p_new ** -alpha
+        gprime = 1 + 3 * G * dtA * n * q ** (n - 1) * p_new**-alpha
         assert np.allclose(dq, 1 / gprime, rtol=1e-12, atol=0)
 
 
-@pytest.mark.parametrize("n, alpha, p_old, expected", [
-    (0.4, 0.5, 0.0, "predictor"), (0.4, 0.0, 1e-3, "predictor"), (1.0, 0.5, 0.0, "predictor"),
-    (3.0, 0.5, 0.0, 1.0), (1.5, 0.5, 0.0, "finite"), (1.0, 0.0, 0.0, "finite"), (1.0, 0.5, 1e-3, "finite")])
+@pytest.mark.parametrize(
+    "n, alpha, p_old, expected",
+    [
+        (0.4, 0.5, 0.0, "predictor"),
+        (0.4, 0.0, 1e-3, "predictor"),
+        (1.0, 0.5, 0.0, "predictor"),
+        (3.0, 0.5, 0.0, 1.0),
+        (1.5, 0.5, 0.0, "finite"),
+        (1.0, 0.0, 0.0, "finite"),
+        (1.0, 0.5, 1e-3, "finite"),
+    ],
+)
 def test_tangent_at_exactly_zero_stress(n, alpha, p_old, expected):
     """At q_trial = 0: 1/g'(0) where g'(0) is finite (n = 1: 1/(1 + 3GΔtA p_old^(-α)); n = 1 + α from
     rest: 1/(1 + 3G ((1+α)ΔtA)^(1/(1+α)))), else the elastic predictor 1, never the singular 0."""
@@ -101,8 +114,7 @@ def test_tangent_at_exactly_zero_stress(n, alpha, p_old, expected):
     if expected == "predictor":
         assert dq[0] == 1.0
     elif expected == "finite":
-        slope = 3 * G * (dtA * p_old ** -alpha if p_old > 0 or alpha == 0 else
-                         ((1 + alpha) * dtA) ** (1 / (1 + alpha)))
+        slope = 3 * G * (dtA * p_old**-alpha if p_old > 0 or alpha == 0 else ((1 + alpha) * dtA) ** (1 / (1 + alpha)))
         assert dq[0] == pytest.approx(1 / (1 + slope), rel=1e-14) and dq[0] < 1
     else:
         assert dq[0] == expected

@@ -4,6 +4,7 @@ Both paths solve the same Newton iterations to the same nonlinear tolerance (rel
 the iterative one stops each linear solve at a tenth of that, so the two displacement histories differ
 by the Newton tolerance times the conditioning, not by the linear solver.
 """
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -15,8 +16,9 @@ from icebond.macro.laws import law_from_card
 from icebond.macro.linsolve import LinearSolver, LinearSolverOptions
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
 from icebond.macro.model import ModelError, parse_model
-from icebond.macro.silo import SiloModel, build as build_silo
-from icebond.macro.solver import ConvergenceError, Controls, Output, Problem, Simulation
+from icebond.macro.silo import SiloModel
+from icebond.macro.silo import build as build_silo
+from icebond.macro.solver import Controls, ConvergenceError, Output, Problem, Simulation
 
 EL = {"youngs_modulus": 8.0e8, "poisson": 0.3}
 PR = {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0]}
@@ -28,9 +30,11 @@ CARDS = {
     "prony-norton": {"law": "prony-norton", "elastic": EL, "prony": PR, "norton": NO},
     # creep that relaxes the stress within one step: the tangent moves far from the glassy one at t = 0
     "fast-norton": {"law": "norton", "elastic": EL, "norton": {"A": 1.0e-25, "n": 3.0}},
-    "norton-branches": {"law": "norton-branches", "elastic": EL,
-                        "branches": {"weights": [0.4, 0.3], "rates": [1e-3, 1e-5], "n": 0.4,
-                                     "hardening": 0.4}},
+    "norton-branches": {
+        "law": "norton-branches",
+        "elastic": EL,
+        "branches": {"weights": [0.4, 0.3], "rates": [1e-3, 1e-5], "n": 0.4, "hardening": 0.4},
+    },
 }
 
 
@@ -46,8 +50,11 @@ def quarter_ring(linear_solver, law="prony-norton", n=5):
 
 def history(prob, steps=4, dt=3600.0):
     out = []
-    Simulation(prob, Controls(steps * dt, dt_initial=dt, dt_max=dt, fixed_steps=True),
-               [Output(lambda _, s: out.append((s.u.copy(), s.stress.copy())))]).run()
+    Simulation(
+        prob,
+        Controls(steps * dt, dt_initial=dt, dt_max=dt, fixed_steps=True),
+        [Output(lambda _, s: out.append((s.u.copy(), s.stress.copy())))],
+    ).run()
     return out
 
 
@@ -66,7 +73,7 @@ def test_iterative_matches_direct_on_a_3d_creep_history():
     ds = max(np.abs(s1 - s0).max() for (_, s0), (_, s1) in zip(ref, got))
     assert du < 1e-6 * umax, du / umax
     assert ds < 1e-5 * smax, ds / smax
-    assert np.abs(ref[-1][0] - ref[1][0]).max() > 1e-3 * umax   # it did creep
+    assert np.abs(ref[-1][0] - ref[1][0]).max() > 1e-3 * umax  # it did creep
 
 
 def test_hierarchy_is_rebuilt_when_the_tangent_changes():
@@ -94,9 +101,12 @@ def test_assembled_tangent_is_symmetric(law):
 
 def test_non_convergent_iterative_solve_is_a_clear_error():
     prob = quarter_ring(LinearSolverOptions("iterative", max_iterations=2), "elastic", n=3)
-    with pytest.raises(ConvergenceError, match=r"at t = 0 s .*iterative linear solver \(CG with "
-                       r"smoothed-aggregation AMG\) did not converge: relative residual .* after 2 "
-                       r"iterations, needed .*max_iterations = 2"):
+    with pytest.raises(
+        ConvergenceError,
+        match=r"at t = 0 s .*iterative linear solver \(CG with "
+        r"smoothed-aggregation AMG\) did not converge: relative residual .* after 2 "
+        r"iterations, needed .*max_iterations = 2",
+    ):
         Simulation(prob, Controls(3600.0, dt_initial=3600.0)).run()
 
 
@@ -118,16 +128,26 @@ def test_auto_choice_and_model_file_option():
     prob = quarter_ring(None, "elastic", n=2)
     Simulation(prob, Controls(0.0)).run()
     assert prob.solver.method == "direct"
-    base = {"model": "custom", "custom": {"formulation": "3d", "duration": 1.0, "order": 1,
-                                          "mesh": {"generator": "box", "lengths": [1, 1, 1], "n": [2, 2, 2]}}}
+    base = {
+        "model": "custom",
+        "custom": {
+            "formulation": "3d",
+            "duration": 1.0,
+            "order": 1,
+            "mesh": {"generator": "box", "lengths": [1, 1, 1], "n": [2, 2, 2]},
+        },
+    }
     _, m = parse_model(base)
     assert m.linear_solver == LinearSolverOptions()
     base["custom"]["linear_solver"] = {"method": "iterative", "max_iterations": 50}
     _, m = parse_model(base)
     assert m.linear_solver == LinearSolverOptions("iterative", max_iterations=50)
     base["custom"]["linear_solver"] = {"method": "amg"}
-    with pytest.raises(ModelError, match=r"custom.linear_solver.*method 'amg': expected one of auto, "
-                                         "direct, iterative"):
+    with pytest.raises(
+        ModelError,
+        match=r"custom.linear_solver.*method 'amg': expected one of auto, "
+        "direct, iterative",
+    ):
         parse_model(base)
 
 
@@ -146,7 +166,7 @@ def counted_modes(monkeypatch):
 
 @pytest.mark.parametrize("method", [None, "direct"])
 def test_direct_path_never_builds_the_near_null_space(monkeypatch, method):
-    """"auto" below the threshold and "direct": the rigid-body modes are never computed."""
+    """ "auto" below the threshold and "direct": the rigid-body modes are never computed."""
     calls = counted_modes(monkeypatch)
     prob = quarter_ring(method, "prony-norton", n=2)
     history(prob, steps=2)
@@ -172,8 +192,14 @@ def tangent_system(law="prony-norton", n=2):
 
 
 def iterative_solver(prob, **kw):
-    kw = {"options": "iterative", "dim": 3, "near_nullspace": prob.disc.rigid_body_modes,
-          "free": prob.free, "blocksize": prob.disc.node_blocksize(), **kw}
+    kw = {
+        "options": "iterative",
+        "dim": 3,
+        "near_nullspace": prob.disc.rigid_body_modes,
+        "free": prob.free,
+        "blocksize": prob.disc.node_blocksize(),
+        **kw,
+    }
     return LinearSolver(**kw)
 
 
@@ -189,7 +215,7 @@ def test_repeated_amg_setups_reuse_the_constrained_set():
     constrained, B = solver._amg_space
     assert np.array_equal(constrained, prob.system.constrained)
     for _ in range(2):
-        solver.reset()    # drops the hierarchy: the next solve sets it up again
+        solver.reset()  # drops the hierarchy: the next solve sets it up again
         x = solver.solve(K, b, target=target)
         assert solver._amg_space[0] is constrained and solver._amg_space[1] is B
         assert np.array_equal(x, x0)
@@ -200,6 +226,7 @@ def test_repeated_amg_setups_reuse_the_constrained_set():
 def captured_amg_input(monkeypatch):
     """The matrix and near-null space the AMG hierarchy is built from."""
     import pyamg
+
     seen = {}
     original = pyamg.smoothed_aggregation_solver
 
@@ -223,7 +250,7 @@ def test_near_null_space_rows_follow_the_free_dofs(monkeypatch):
     free, con = prob.free, prob.system.constrained
     assert seen["B"].shape == modes.shape
     assert np.array_equal(seen["B"][free], modes[free]) and not seen["B"][con].any()
-    full = seen["A"].tocsr()     # node blocks (BSR) store zeros: compare values, not structure
+    full = seen["A"].tocsr()  # node blocks (BSR) store zeros: compare values, not structure
     assert np.array_equal(full[free][:, free].toarray(), K.toarray())
     assert not full[con][:, free].count_nonzero() and not full[free][:, con].count_nonzero()
     off = full[con][:, con].toarray()
@@ -246,8 +273,11 @@ def test_near_null_space_rows_follow_the_free_dofs(monkeypatch):
 
 def test_near_null_space_without_free_dofs_must_match_the_system():
     prob, K, b = tangent_system("elastic")
-    with pytest.raises(ValueError, match=r"near-null space on \d+ DOFs for a system of \d+ unknowns "
-                                         "needs the free DOFs"):
+    with pytest.raises(
+        ValueError,
+        match=r"near-null space on \d+ DOFs for a system of \d+ unknowns "
+        "needs the free DOFs",
+    ):
         iterative_solver(prob, free=None).solve(K, b)
     modes = prob.disc.rigid_body_modes()[prob.free]
     x = LinearSolver(options="iterative", near_nullspace=modes).solve(K, b, target=1e-10 * np.linalg.norm(b))

@@ -1,4 +1,5 @@
 """Silo with a Coulomb wall: wall tangent by finite differences, Janssen trend at t = 0, creep."""
+
 import numpy as np
 
 from icebond.macro import closed_forms as cf
@@ -23,7 +24,7 @@ def test_wall_tangent_matches_finite_differences():
     g = np.einsum("dfq,dfq->fq", wall.displacement(u), wall.n)
     assert (g > 0).any() and (g < 0).any()
     dofs = np.unique(wall.dofs)
-    K = -wall.element_matrices(D)   # d f_wall / d u per facet
+    K = -wall.element_matrices(D)  # d f_wall / d u per facet
     Kg = np.zeros((n, n))
     for f in range(wall.dofs.shape[0]):
         Kg[np.ix_(wall.dofs[f], wall.dofs[f])] += K[f]
@@ -58,8 +59,21 @@ def test_creep_settlement_grows_and_wall_pressure_rises():
     """Norton creep of the fill: settlement grows monotonically; creep is isochoric and deviatoric
     stresses relax, so the wall pressure increases toward the hydrostatic limit."""
     card = MaterialCard.from_dict({"law": "norton", "elastic": EL, "norton": {"A": 1e-17, "n": 2.0}})
-    res = run_silo(card, SiloModel(R, H, RHO, MU, 30 * 86400.0, radial_elements=4, vertical_elements=16,
-                                   order=2, snapshots=3, creep_increment=2e-3))
+    res = run_silo(
+        card,
+        SiloModel(
+            R,
+            H,
+            RHO,
+            MU,
+            30 * 86400.0,
+            radial_elements=4,
+            vertical_elements=16,
+            order=2,
+            snapshots=3,
+            creep_increment=2e-3,
+        ),
+    )
     assert np.all(np.diff(res.settlement) >= -1e-12)
     assert res.settlement[-1] > 1.3 * res.settlement[0]
     times = sorted(res.wall_pressure)

@@ -1,4 +1,5 @@
 """Step control: Newton failure cuts the step with a message, and gives up with a clear error."""
+
 import pytest
 
 from icebond.macro import meshes
@@ -6,11 +7,13 @@ from icebond.macro.card import MaterialCard
 from icebond.macro.discretisation import Discretisation
 from icebond.macro.laws import law_from_card
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
-from icebond.macro.solver import ConvergenceError, Controls, Problem, Simulation
+from icebond.macro.solver import Controls, ConvergenceError, Problem, Simulation
+
 
 def card(A):
-    return MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": 3e8, "poisson": 0.3},
-                                   "norton": {"A": A, "n": 5.0}})
+    return MaterialCard.from_dict(
+        {"law": "norton", "elastic": {"youngs_modulus": 3e8, "poisson": 0.3}, "norton": {"A": A, "n": 5.0}}
+    )
 
 
 def tube(A):
@@ -31,9 +34,12 @@ def test_newton_failure_is_retried_then_reported():
 def test_adaptive_steps_follow_the_creep_increment():
     sim = Simulation(tube(1e-36), Controls(1000.0, dt_initial=1e-3, creep_increment=1e-3))
     incs = []
-    sim.outputs.append(__import__("icebond.macro.solver", fromlist=["Output"]).Output(
-        lambda _, s: incs.append((s.dt, float(s.creep_increment.max())))))
+    sim.outputs.append(
+        __import__("icebond.macro.solver", fromlist=["Output"]).Output(
+            lambda _, s: incs.append((s.dt, float(s.creep_increment.max())))
+        )
+    )
     state = sim.run()
     assert state.t == pytest.approx(1000.0)
-    assert max(d for _, d in incs) <= 2e-3 + 1e-12          # reject_factor x target
-    assert incs[-1][0] > 100 * incs[1][0]                    # steps grew as creep slowed
+    assert max(d for _, d in incs) <= 2e-3 + 1e-12  # reject_factor x target
+    assert incs[-1][0] > 100 * incs[1][0]  # steps grew as creep slowed

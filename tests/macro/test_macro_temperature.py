@@ -6,6 +6,7 @@ cylinder against T(r) = T_a + (T_b - T_a) ln(r/a)/ln(b/a), a uniform temperature
 rates were multiplied by a_T by hand, and Norton creep in a temperature gradient against the stationary
 radial solution of tests/reference/radial_creep_reference.py (a 1-D quadrature, no FEM).
 """
+
 import csv
 import dataclasses
 import json
@@ -13,21 +14,20 @@ import json
 import numpy as np
 import pytest
 import skfem
+from cards import NORTON_CARD  # tests/cards.py
+from radial_creep_reference import log_profile, stationary_tube
 
 from icebond.macro import closed_forms as cf
 from icebond.macro import meshes, thermal
 from icebond.macro.card import CardError, MaterialCard, load_card
 from icebond.macro.cli import main
 from icebond.macro.discretisation import Discretisation
-from icebond.macro.laws import law_from_card, init_history
+from icebond.macro.laws import init_history, law_from_card
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
 from icebond.macro.output import element_average
 from icebond.macro.shaft import ShaftModel, build, inner_wall_convergence
 from icebond.macro.solver import Controls, Output, Problem, Simulation
 from icebond.macro.temperature import R_GAS, TemperatureParams
-
-from cards import NORTON_CARD  # tests/cards.py
-from radial_creep_reference import log_profile, stationary_tube
 
 T_REF, T_COLD, T_WARM = 263.15, 248.15, 273.15
 ARRHENIUS = """[temperature]
@@ -45,13 +45,11 @@ shift = [0.19, 1.0, 6.9]
 PRONY_NORTON = {
     "law": "prony-norton",
     "elastic": {"youngs_modulus": 8.0e8, "poisson": 0.3},
-    "prony": {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0],
-              "bulk_weights": [0.1], "bulk_times": [7200.0]},
+    "prony": {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0], "bulk_weights": [0.1], "bulk_times": [7200.0]},
     "norton": {"A": 5.0e-28, "n": 3.0},
     "strength": {"sigma_0": 8.0e6, "rate_0": 1.0e-3, "k": 0.12},
 }
-ARRHENIUS_TABLE = {"reference": T_REF, "law": "arrhenius", "activation_energy": 7.8e4,
-                   "range": [T_COLD, T_WARM]}
+ARRHENIUS_TABLE = {"reference": T_REF, "law": "arrhenius", "activation_energy": 7.8e4, "range": [T_COLD, T_WARM]}
 
 
 # -- the card's table --------------------------------------------------------------------------------
@@ -64,6 +62,7 @@ def test_temperature_table_round_trips_toml_and_json(tmp_path):
             writer(tmp_path / name)
             assert load_card(tmp_path / name) == card
         import tomllib
+
         assert card.to_dict()["temperature"] == tomllib.loads(extra)["temperature"]
         assert "temperature" not in card.extra
 
@@ -73,19 +72,25 @@ def test_card_without_temperature_is_written_without_it():
     assert card.temperature is None and "temperature" not in card.to_dict()
 
 
-@pytest.mark.parametrize("change, fragment", [
-    ({"law": "wlf"}, "temperature.law = 'wlf': expected one of arrhenius, table"),
-    ({"law": 3}, "temperature.law = 3: expected one of arrhenius, table"),
-    ({"reference": -5.0}, "temperature.reference = -5.0: expected an absolute temperature > 0 in K"),
-    ({"reference": "cold"}, "temperature.reference = 'cold': expected a number"),
-    ({"activation_energy": None}, "key temperature.activation_energy is missing; law = 'arrhenius' needs it"),
-    ({"activation_energy": -1.0}, "temperature.activation_energy = -1.0: expected a finite activation energy >= 0"),
-    ({"range": [273.15, 248.15]}, "temperature.range = [273.15, 248.15]: expected two increasing absolute"),
-    ({"range": [250.0]}, "temperature.range = [250.0]: expected two increasing"),
-    ({"range": [0.0, 250.0]}, "temperature.range = [0.0, 250.0]: expected two increasing absolute"),
-    ({"reference_K": 263.15}, "unknown key temperature.reference_K = 263.15"),
-    ({"temperatures": [250.0, 260.0]}, "temperature.temperatures = [250.0, 260.0]: expected no table with law = 'arrhenius'"),
-])
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        ({"law": "wlf"}, "temperature.law = 'wlf': expected one of arrhenius, table"),
+        ({"law": 3}, "temperature.law = 3: expected one of arrhenius, table"),
+        ({"reference": -5.0}, "temperature.reference = -5.0: expected an absolute temperature > 0 in K"),
+        ({"reference": "cold"}, "temperature.reference = 'cold': expected a number"),
+        ({"activation_energy": None}, "key temperature.activation_energy is missing; law = 'arrhenius' needs it"),
+        ({"activation_energy": -1.0}, "temperature.activation_energy = -1.0: expected a finite activation energy >= 0"),
+        ({"range": [273.15, 248.15]}, "temperature.range = [273.15, 248.15]: expected two increasing absolute"),
+        ({"range": [250.0]}, "temperature.range = [250.0]: expected two increasing"),
+        ({"range": [0.0, 250.0]}, "temperature.range = [0.0, 250.0]: expected two increasing absolute"),
+        ({"reference_K": 263.15}, "unknown key temperature.reference_K = 263.15"),
+        (
+            {"temperatures": [250.0, 260.0]},
+            "temperature.temperatures = [250.0, 260.0]: expected no table with law = 'arrhenius'",
+        ),
+    ],
+)
 def test_bad_arrhenius_table_one_line(change, fragment):
     table = dict(ARRHENIUS_TABLE)
     for k, v in change.items():
@@ -96,16 +101,31 @@ def test_bad_arrhenius_table_one_line(change, fragment):
     assert msg.startswith("c.toml: ") and fragment in msg and "\n" not in msg
 
 
-@pytest.mark.parametrize("change, fragment", [
-    ({"temperatures": [248.15, 248.15, 273.15]}, "temperature.temperatures = [248.15, 248.15, 273.15]: expected strictly increasing"),
-    ({"temperatures": [273.15, 263.15, 248.15]}, "expected strictly increasing temperatures"),
-    ({"temperatures": [-1.0, 263.15, 273.15]}, "temperature.temperatures[0] = -1.0: expected an absolute temperature > 0"),
-    ({"temperatures": [263.15], "shift": [1.0]}, "temperature.temperatures = [263.15]: expected at least two"),
-    ({"shift": [0.19, 0.0, 6.9]}, "temperature.shift[1] = 0.0: expected a finite shift factor > 0"),
-    ({"shift": [0.19, 1.0]}, "temperature.shift = [0.19, 1.0]: expected one shift per temperature (3 temperatures)"),
-    ({"shift": None}, "key temperature.shift is missing; law = 'table' needs it"),
-    ({"activation_energy": 6e4}, "temperature.activation_energy = 60000.0: expected no activation energy with law = 'table'"),
-])
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        (
+            {"temperatures": [248.15, 248.15, 273.15]},
+            "temperature.temperatures = [248.15, 248.15, 273.15]: expected strictly increasing",
+        ),
+        ({"temperatures": [273.15, 263.15, 248.15]}, "expected strictly increasing temperatures"),
+        (
+            {"temperatures": [-1.0, 263.15, 273.15]},
+            "temperature.temperatures[0] = -1.0: expected an absolute temperature > 0",
+        ),
+        ({"temperatures": [263.15], "shift": [1.0]}, "temperature.temperatures = [263.15]: expected at least two"),
+        ({"shift": [0.19, 0.0, 6.9]}, "temperature.shift[1] = 0.0: expected a finite shift factor > 0"),
+        (
+            {"shift": [0.19, 1.0]},
+            "temperature.shift = [0.19, 1.0]: expected one shift per temperature (3 temperatures)",
+        ),
+        ({"shift": None}, "key temperature.shift is missing; law = 'table' needs it"),
+        (
+            {"activation_energy": 6e4},
+            "temperature.activation_energy = 60000.0: expected no activation energy with law = 'table'",
+        ),
+    ],
+)
 def test_bad_shift_table_one_line(change, fragment):
     table = {"reference": T_REF, "law": "table", "temperatures": [T_COLD, T_REF, T_WARM], "shift": [0.19, 1.0, 6.9]}
     for k, v in change.items():
@@ -119,6 +139,7 @@ def test_to_real_time_keeps_the_temperature_law():
     """coupling.timescale rescales the rates by S; a_T is a ratio of rates and the temperatures carry no
     time, so [temperature] must come through unchanged (dataclasses.replace keeps it)."""
     from icebond.coupling.timescale import to_real_time
+
     card = MaterialCard.from_dict({**PRONY_NORTON, "temperature": ARRHENIUS_TABLE})
     real = to_real_time(card, 200.0)
     assert real.temperature == card.temperature and real.norton.A == card.norton.A / 200.0
@@ -132,17 +153,18 @@ def test_arrhenius_shift_against_hand_numbers_and_its_defining_property():
     table value 0.19).  ln a_T is linear in 1/T through (1/T_ref, 0): the ratio of two shifts does not
     depend on the reference."""
     law = TemperatureParams(T_REF, "arrhenius", 6.0e4)
-    assert law.shift_factor(T_REF) == 1.0                           # exactly: exp(-0.0)
+    assert law.shift_factor(T_REF) == 1.0  # exactly: exp(-0.0)
     assert law.shift_factor(T_COLD) == pytest.approx(0.19059, rel=2e-5)
     other = TemperatureParams(T_WARM, "arrhenius", 6.0e4)
     assert law.shift_factor(T_COLD) / law.shift_factor(258.0) == pytest.approx(
-        other.shift_factor(T_COLD) / other.shift_factor(258.0), rel=1e-13)
+        other.shift_factor(T_COLD) / other.shift_factor(258.0), rel=1e-13
+    )
     assert R_GAS == 8.314462618
     T = np.array([230.0, 250.0, 270.0, 290.0])
     y = np.log(law.shift_factor(T))
     slope = np.diff(y) / np.diff(1 / T)
     assert np.allclose(slope, -6.0e4 / R_GAS, rtol=1e-12)
-    assert TemperatureParams(T_REF, "arrhenius", 0.0).shift_factor(200.0) == 1.0   # Q = 0: no dependence
+    assert TemperatureParams(T_REF, "arrhenius", 0.0).shift_factor(200.0) == 1.0  # Q = 0: no dependence
 
 
 def test_table_interpolates_ln_shift_linearly_in_inverse_temperature():
@@ -166,14 +188,23 @@ def test_table_interpolates_ln_shift_linearly_in_inverse_temperature():
 
 # -- laws with one reduced time step per point ------------------------------------------------------
 def _laws():
-    branches = {"law": "norton-branches", "elastic": {"youngs_modulus": 1.4e8, "poisson": 0.1},
-                "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.3], "n": [0.4, 1.0],
-                             "hardening": [0.4, 0.0]}}
+    branches = {
+        "law": "norton-branches",
+        "elastic": {"youngs_modulus": 1.4e8, "poisson": 0.1},
+        "branches": {"weights": [0.5, 0.3], "rates": [10.0, 0.3], "n": [0.4, 1.0], "hardening": [0.4, 0.0]},
+    }
     hard = dict(PRONY_NORTON, norton={"A": 2e-12, "n": 0.4, "hardening": 0.5})
-    return [law_from_card(MaterialCard.from_dict(c)) for c in (
-        PRONY_NORTON, hard, {k: v for k, v in PRONY_NORTON.items() if k != "norton"} | {"law": "prony"},
-        {"law": "norton", "elastic": PRONY_NORTON["elastic"], "norton": {"A": 1e-20, "n": 3.0}},
-        {"law": "elastic", "elastic": PRONY_NORTON["elastic"]}, branches)]
+    return [
+        law_from_card(MaterialCard.from_dict(c))
+        for c in (
+            PRONY_NORTON,
+            hard,
+            {k: v for k, v in PRONY_NORTON.items() if k != "norton"} | {"law": "prony"},
+            {"law": "norton", "elastic": PRONY_NORTON["elastic"], "norton": {"A": 1e-20, "n": 3.0}},
+            {"law": "elastic", "elastic": PRONY_NORTON["elastic"]},
+            branches,
+        )
+    ]
 
 
 def _state(law, pts, rng):
@@ -201,12 +232,16 @@ def test_a_field_of_time_steps_is_each_point_with_its_own_step(law):
     field = law.update(eps, hist, dt)
     for i in range(pts[0]):
         for j in range(pts[1]):
-            one = law.update(eps[:, i:i + 1, j:j + 1], {k: v[..., i:i + 1, j:j + 1] for k, v in hist.items()},
-                             float(dt[i, j]))
+            one = law.update(
+                eps[:, i : i + 1, j : j + 1],
+                {k: v[..., i : i + 1, j : j + 1] for k, v in hist.items()},
+                float(dt[i, j]),
+            )
             scale = np.abs(one.stress).max()
             assert np.allclose(field.stress[:, i, j], one.stress[:, 0, 0], rtol=0, atol=1e-13 * scale)
-            assert np.allclose(field.tangent[:, :, i, j], one.tangent[:, :, 0, 0], rtol=1e-13,
-                               atol=1e-13 * np.abs(one.tangent).max())
+            assert np.allclose(
+                field.tangent[:, :, i, j], one.tangent[:, :, 0, 0], rtol=1e-13, atol=1e-13 * np.abs(one.tangent).max()
+            )
             assert np.allclose(field.creep_increment[i, j], one.creep_increment[0, 0], rtol=1e-13, atol=0)
 
 
@@ -255,14 +290,16 @@ def test_point_temperature_uniform_callable_and_errors():
     card = MaterialCard.from_dict({**PRONY_NORTON, "temperature": ARRHENIUS_TABLE}, source="t.toml")
     disc = Discretisation(meshes.rectangle(1.0, 2.0, 0.0, 1.0, 2, 2), "axisymmetric", 2)
     uni = thermal.point_temperature(card, disc, T_COLD)
-    assert uni.kelvin == T_COLD and uni.shift == card.temperature.shift_factor(T_COLD)   # stays a number
+    assert uni.kelvin == T_COLD and uni.shift == card.temperature.shift_factor(T_COLD)  # stays a number
     f = thermal.point_temperature(card, disc, lambda x: 250.0 + 10.0 * x[0])
     assert f.kelvin.shape == disc.point_shape
     assert np.allclose(f.kelvin, 250.0 + 10.0 * disc.x[0], rtol=0, atol=1e-12)
     assert np.array_equal(f.shift, card.temperature.shift_factor(f.kelvin))
     assert thermal.point_temperature(card, disc, None) is None
     plain = MaterialCard.from_dict(PRONY_NORTON, source="plain.toml")
-    with pytest.raises(ValueError, match=r"^plain.toml: a temperature field is given but the card has no \[temperature\]"):
+    with pytest.raises(
+        ValueError, match=r"^plain.toml: a temperature field is given but the card has no \[temperature\]"
+    ):
         thermal.point_temperature(plain, disc, T_COLD)
     with pytest.raises(ValueError, match="temperature boundary 'inner': expected one of the mesh's boundaries"):
         thermal.point_temperature(card, disc, thermal.SteadyConduction({"inner": 250.0}))
@@ -275,18 +312,26 @@ def _by_hand(card_dict, a):
     """The card without [temperature] at shift a, built here from the card's own dataclasses."""
     c = MaterialCard.from_dict(card_dict)
     return dataclasses.replace(
-        c, tables={"prony": dataclasses.replace(c.prony, times=tuple(t / a for t in c.prony.times),
-                                                bulk_times=tuple(t / a for t in c.prony.bulk_times)),
-                   "norton": dataclasses.replace(c.norton, A=c.norton.A * a)},
-        strength=dataclasses.replace(c.strength, rate_0=c.strength.rate_0 * a))
+        c,
+        tables={
+            "prony": dataclasses.replace(
+                c.prony, times=tuple(t / a for t in c.prony.times), bulk_times=tuple(t / a for t in c.prony.bulk_times)
+            ),
+            "norton": dataclasses.replace(c.norton, A=c.norton.A * a),
+        },
+        strength=dataclasses.replace(c.strength, rate_0=c.strength.rate_0 * a),
+    )
 
 
 def _shaft_history(card, model):
     problem, inner = build(card, model)
     conv = inner_wall_convergence(problem, inner)
     hist = []
-    st = Simulation(problem, Controls(model.duration, creep_increment=model.creep_increment),
-                    [Output(lambda _, s: hist.append((s.t, conv(s.u))))]).run()
+    st = Simulation(
+        problem,
+        Controls(model.duration, creep_increment=model.creep_increment),
+        [Output(lambda _, s: hist.append((s.t, conv(s.u))))],
+    ).run()
     return np.array(hist), problem.fields(st)
 
 
@@ -300,8 +345,7 @@ def test_uniform_temperature_is_the_card_at_shifted_rates():
     a difference of two strains that agree to ~1e-14 but differ from each other by only ~1e-3 of
     themselves.  At the reference temperature a_T = exp(-0.0) = 1 exactly and the run is the card
     without [temperature] bit for bit."""
-    model = ShaftModel(3.5, 6.5, 1.8e6, 3 * 86400.0, radial_elements=4, angular_elements=4,
-                       creep_increment=4e-4)
+    model = ShaftModel(3.5, 6.5, 1.8e6, 3 * 86400.0, radial_elements=4, angular_elements=4, creep_increment=4e-4)
     with_t = {**PRONY_NORTON, "temperature": ARRHENIUS_TABLE}
     card = MaterialCard.from_dict(with_t)
     for T in (T_COLD, T_WARM):
@@ -331,13 +375,20 @@ def test_norton_tube_in_a_temperature_gradient_against_the_stationary_radial_sol
     tube of test_macro_tube gives 0.26 % at 8), the rest of the transient is below it.  Asserted with
     about 1.5x margin: 8: < 1.5 %, < 0.3 %; 16: < 0.25 %, < 0.03 %; both falling >= 4x."""
     E, nu, p, a, b, n, A = 3.0e8, 0.3, 1.0e6, 1.0, 2.0, 3.0, 1.0e-26
-    card = MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": E, "poisson": nu},
-                                   "norton": {"A": A, "n": n}, "temperature": ARRHENIUS_TABLE})
+    card = MaterialCard.from_dict(
+        {
+            "law": "norton",
+            "elastic": {"youngs_modulus": E, "poisson": nu},
+            "norton": {"A": A, "n": n},
+            "temperature": ARRHENIUS_TABLE,
+        }
+    )
     shift = card.temperature.shift_factor
     T_of_r = log_profile(a, b, T_COLD, T_WARM)
     rate_ref, stresses = stationary_tube(a, b, p, n, lambda r: A * shift(T_of_r(r)))
     assert stationary_tube(a, b, p, n, lambda r: A)[0] == pytest.approx(
-        cf.norton_tube_convergence_rate(a, b, p, A, n), rel=1e-12)
+        cf.norton_tube_convergence_rate(a, b, p, A, n), rel=1e-12
+    )
     assert shift(T_WARM) / shift(T_COLD) > 30
     t_r = 1.0 / (E * A * shift(T_COLD) * p ** (n - 1))
     errors = []
@@ -348,12 +399,17 @@ def test_norton_tube_in_a_temperature_gradient_against_the_stationary_radial_sol
         prob = Problem(disc, law_from_card(card), loads, temperature=temp)
         inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
         hist = []
-        st = Simulation(prob, Controls(40 * t_r, dt_initial=1e-3 * t_r, creep_increment=2e-3),
-                        [Output(lambda _, s: hist.append((s.t, -s.u[inner].mean())))]).run()
+        st = Simulation(
+            prob,
+            Controls(40 * t_r, dt_initial=1e-3 * t_r, creep_increment=2e-3),
+            [Output(lambda _, s: hist.append((s.t, -s.u[inner].mean())))],
+        ).run()
         (t0, u0), (t1, u1) = hist[-2:]
         sr, sth, sz = stresses(disc.x[0])
-        e_s = max(np.abs(element_average(disc, st.stress[k]) - element_average(disc, ex)).max() / p
-                  for k, ex in ((0, sr), (2, sth), (1, sz)))
+        e_s = max(
+            np.abs(element_average(disc, st.stress[k]) - element_average(disc, ex)).max() / p
+            for k, ex in ((0, sr), (2, sth), (1, sz))
+        )
         errors.append((e_s, abs((u1 - u0) / (t1 - t0) / rate_ref - 1)))
     assert errors[0][0] < 0.015 and errors[0][1] < 3e-3
     assert errors[1][0] < 2.5e-3 and errors[1][1] < 3e-4
@@ -361,8 +417,18 @@ def test_norton_tube_in_a_temperature_gradient_against_the_stationary_radial_sol
 
 
 # -- the shaft command -------------------------------------------------------------------------------
-SHAFT = ["--inner-radius", "1", "--outer-radius", "2", "--pressure", "1e6", "--duration", "1e4",
-         "--radial-elements", "4"]
+SHAFT = [
+    "--inner-radius",
+    "1",
+    "--outer-radius",
+    "2",
+    "--pressure",
+    "1e6",
+    "--duration",
+    "1e4",
+    "--radial-elements",
+    "4",
+]
 
 
 @pytest.fixture
@@ -379,8 +445,23 @@ def _rows(path):
 
 def test_shaft_with_a_temperature_profile_writes_it_everywhere(tmp_path, tcard):
     out = tmp_path / "warm"
-    assert main(["shaft", "--card", str(tcard), *SHAFT, "--temperature-inner", "248.15",
-                 "--temperature-outer", "273.15", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "shaft",
+                "--card",
+                str(tcard),
+                *SHAFT,
+                "--temperature-inner",
+                "248.15",
+                "--temperature-outer",
+                "273.15",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     rows = _rows(out / "temperature.csv")
     assert rows[0] == ["r_m", "temperature_K"]
     r, T = np.array(rows[1:], dtype=float).T
@@ -394,6 +475,7 @@ def test_shaft_with_a_temperature_profile_writes_it_everywhere(tmp_path, tcard):
     assert t["shift_factor_max"] == pytest.approx(card.temperature.shift_factor(T_WARM), rel=1e-12)
     assert d["model"]["temperature_inner"] == T_COLD and d["card"]["temperature"]["law"] == "arrhenius"
     import pyvista as pv
+
     files = sorted(out.glob("fields_*.vtu"))
     grid = pv.read(files[-1])
     assert grid.point_data["temperature"].min() == pytest.approx(T_COLD, abs=0.1)
@@ -417,15 +499,23 @@ def test_shaft_without_temperature_writes_what_it_wrote_before(tmp_path, tcard):
     assert "temperature" not in d["design"] and not [k for k in d["model"] if k.startswith("temperature")]
 
 
-@pytest.mark.parametrize("argv, fragment", [
-    (["--temperature-inner", "250"], "--temperature-inner = 250.0: expected --temperature-outer as well"),
-    (["--temperature-outer", "250"], "--temperature-outer = 250.0: expected --temperature-inner as well"),
-    (["--temperature", "260", "--temperature-inner", "250", "--temperature-outer", "270"],
-     "--temperature = 260.0: expected either a uniform --temperature or --temperature-inner"),
-    (["--temperature", "-3"], "shaft temperature = -3.0: expected an absolute temperature > 0 in K"),
-    (["--temperature", "300"], "shaft temperature = 300.0: expected a frozen wall's temperature, <= 273.15 K"),
-    (["--temperature-inner", "230", "--temperature-outer", "270"], "temperature 230 K is below the card's temperature range"),
-])
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["--temperature-inner", "250"], "--temperature-inner = 250.0: expected --temperature-outer as well"),
+        (["--temperature-outer", "250"], "--temperature-outer = 250.0: expected --temperature-inner as well"),
+        (
+            ["--temperature", "260", "--temperature-inner", "250", "--temperature-outer", "270"],
+            "--temperature = 260.0: expected either a uniform --temperature or --temperature-inner",
+        ),
+        (["--temperature", "-3"], "shaft temperature = -3.0: expected an absolute temperature > 0 in K"),
+        (["--temperature", "300"], "shaft temperature = 300.0: expected a frozen wall's temperature, <= 273.15 K"),
+        (
+            ["--temperature-inner", "230", "--temperature-outer", "270"],
+            "temperature 230 K is below the card's temperature range",
+        ),
+    ],
+)
 def test_shaft_temperature_errors_one_line(tmp_path, tcard, capsys, argv, fragment):
     rc = main(["shaft", "--card", str(tcard), *SHAFT, *argv, "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err.strip().splitlines()[-1]
@@ -444,8 +534,12 @@ def test_shaft_temperature_with_a_card_without_a_temperature_law_is_refused(tmp_
 
 def test_shaft_outside_the_temperature_range_runs_when_allowed_and_says_so(tmp_path, tcard):
     out = tmp_path / "cold"
-    assert main(["shaft", "--card", str(tcard), *SHAFT, "--temperature", "240", "--allow-extrapolation",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            ["shaft", "--card", str(tcard), *SHAFT, "--temperature", "240", "--allow-extrapolation", "--out", str(out)]
+        )
+        == 0
+    )
     v = json.loads((out / "validity.json").read_text())
     assert not v["within_validity"]
     assert any("temperature 240 K is below the card's temperature range" in w for w in v["warnings"])
@@ -466,6 +560,7 @@ pressure = [ {{ boundary = "right", value = 1.0e6 }} ]
 
 def _custom(tmp_path, card_path, temperature, name):
     from icebond.macro.model import load_model, run_model
+
     (tmp_path / f"{name}.toml").write_text(CUSTOM.format(temperature=temperature))
     kind, model = load_model(tmp_path / f"{name}.toml")
     return run_model(kind, model, load_card(card_path))[1]
@@ -479,15 +574,18 @@ def test_custom_model_temperature_uniform_and_conduction(tmp_path, tcard):
     assert np.array_equal(ref.u, plain.u)
     grad = _custom(tmp_path, tcard, "temperature = { left = 248.15, right = 273.15 }", "grad")
     ends = [_custom(tmp_path, tcard, f"temperature = {T}", f"u{T}").u.min() for T in (248.15, 273.15)]
-    assert ends[1] < grad.u.min() < ends[0]         # u_r < 0: inward; warmer creeps more
+    assert ends[1] < grad.u.min() < ends[0]  # u_r < 0: inward; warmer creeps more
 
 
-@pytest.mark.parametrize("temperature, fragment", [
-    ("temperature = -4.0", "custom.temperature = -4.0: expected an absolute temperature > 0 in K, or a table"),
-    ("temperature = \"cold\"", "custom.temperature = 'cold': expected an absolute temperature"),
-    ("temperature = { left = 0.0 }", "custom.temperature.left = 0.0: expected an absolute temperature > 0"),
-    ("temperature = { inner = 250.0 }", "temperature boundary 'inner': expected one of the mesh's boundaries"),
-])
+@pytest.mark.parametrize(
+    "temperature, fragment",
+    [
+        ("temperature = -4.0", "custom.temperature = -4.0: expected an absolute temperature > 0 in K, or a table"),
+        ('temperature = "cold"', "custom.temperature = 'cold': expected an absolute temperature"),
+        ("temperature = { left = 0.0 }", "custom.temperature.left = 0.0: expected an absolute temperature > 0"),
+        ("temperature = { inner = 250.0 }", "temperature boundary 'inner': expected one of the mesh's boundaries"),
+    ],
+)
 def test_custom_model_temperature_errors_one_line(tmp_path, tcard, capsys, temperature, fragment):
     (tmp_path / "m.toml").write_text(CUSTOM.format(temperature=temperature))
     rc = main(["run", str(tmp_path / "m.toml"), "--card", str(tcard), "--out", str(tmp_path / "o")])

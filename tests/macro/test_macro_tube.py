@@ -1,4 +1,5 @@
 """Thick-walled cylinder under external pressure: Lamé, mesh convergence, steady Norton creep field."""
+
 import numpy as np
 import pytest
 
@@ -23,8 +24,12 @@ def ring(order, nr, card=ELASTIC, formulation="axisymmetric"):
         bcs, outer = [Dirichlet("bottom", ("z",)), Dirichlet("top", ("z",))], "right"
     else:
         mesh = meshes.annular_sector_3d(A_IN, B_OUT, 0.25, nr, 2 * nr, 1)
-        bcs = [Dirichlet("bottom", ("z",)), Dirichlet("top", ("z",)), Dirichlet("x_axis", ("y",)),
-               Dirichlet("y_axis", ("x",))]
+        bcs = [
+            Dirichlet("bottom", ("z",)),
+            Dirichlet("top", ("z",)),
+            Dirichlet("x_axis", ("y",)),
+            Dirichlet("y_axis", ("x",)),
+        ]
         outer = "outer"
     disc = Discretisation(mesh, formulation, order)
     return disc, Problem(disc, law_from_card(card), LoadSet(disc, bcs, [Pressure(outer, P)]))
@@ -34,7 +39,7 @@ def displacement_error(disc, u):
     uq = np.asarray(disc.basis.interpolate(u))
     r = disc.x[0]
     exact = cf.lame_displacement(A_IN, B_OUT, P, E, NU, r)
-    return np.sqrt(np.sum((uq[0] - exact) ** 2 * disc.dx) / np.sum(exact ** 2 * disc.dx))
+    return np.sqrt(np.sum((uq[0] - exact) ** 2 * disc.dx) / np.sum(exact**2 * disc.dx))
 
 
 @pytest.mark.parametrize("order, expected", [(1, 2.0), (2, 3.0)])
@@ -58,12 +63,12 @@ def test_lame_stresses_plane_strain_quarter_annulus():
     u_exact = -cf.lame_displacement(A_IN, B_OUT, P, E, NU, A_IN)
     errs, conv = [], []
     for n in (8, 16, 32):
-        res = run_shaft(ELASTIC, ShaftModel(A_IN, B_OUT, P, 0.0, radial_elements=n, angular_elements=n,
-                                            grading=1.0))
+        res = run_shaft(ELASTIC, ShaftModel(A_IN, B_OUT, P, 0.0, radial_elements=n, angular_elements=n, grading=1.0))
         r = res.profile["r_m"]
         sr, st = cf.lame_external(A_IN, B_OUT, P, r)
-        errs.append(max(np.abs(res.profile["sigma_r_Pa"] - sr).max(),
-                        np.abs(res.profile["sigma_theta_Pa"] - st).max()) / P)
+        errs.append(
+            max(np.abs(res.profile["sigma_r_Pa"] - sr).max(), np.abs(res.profile["sigma_theta_Pa"] - st).max()) / P
+        )
         conv.append(abs(res.convergence[0] / u_exact - 1))
         if n == 16:
             assert errs[-1] < 0.006 and conv[-1] < 1e-3
@@ -87,18 +92,25 @@ def test_lame_3d_tetrahedra():
 
 
 N, A_CREEP = 3.0, 1.0e-26
-NORTON = MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": E, "poisson": NU},
-                                 "norton": {"A": A_CREEP, "n": N}})
-T_R = 1.0 / (E * A_CREEP * P ** (N - 1))   # stress-redistribution time scale
+NORTON = MaterialCard.from_dict(
+    {"law": "norton", "elastic": {"youngs_modulus": E, "poisson": NU}, "norton": {"A": A_CREEP, "n": N}}
+)
+T_R = 1.0 / (E * A_CREEP * P ** (N - 1))  # stress-redistribution time scale
 
 
 def steady_tube(nr):
     disc, prob = ring(2, nr, NORTON)
     inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
     hist = []
-    sim = Simulation(prob, Controls(40 * T_R, dt_initial=1e-3 * T_R, creep_increment=2e-3),
-                     [__import__("icebond.macro.solver", fromlist=["Output"]).Output(
-                         lambda _, s: hist.append((s.t, -s.u[inner].mean())))])
+    sim = Simulation(
+        prob,
+        Controls(40 * T_R, dt_initial=1e-3 * T_R, creep_increment=2e-3),
+        [
+            __import__("icebond.macro.solver", fromlist=["Output"]).Output(
+                lambda _, s: hist.append((s.t, -s.u[inner].mean()))
+            )
+        ],
+    )
     st = sim.run()
     (t0, u0), (t1, u1) = hist[-2], hist[-1]
     return disc, st, (u1 - u0) / (t1 - t0)
@@ -113,8 +125,10 @@ def test_norton_tube_reaches_odqvist_steady_state_and_converges_with_mesh():
     for nr in (8, 16):
         disc, st, rate = steady_tube(nr)
         sr, sth, sz = cf.norton_tube_stresses(A_IN, B_OUT, P, N, disc.x[0])
-        e = max(np.abs(element_average(disc, st.stress[k]) - element_average(disc, ex)).max() / P
-                for k, ex in ((0, sr), (2, sth), (1, sz)))
+        e = max(
+            np.abs(element_average(disc, st.stress[k]) - element_average(disc, ex)).max() / P
+            for k, ex in ((0, sr), (2, sth), (1, sz))
+        )
         rate_err = abs(rate / cf.norton_tube_convergence_rate(A_IN, B_OUT, P, A_CREEP, N) - 1)
         errors.append((e, rate_err))
     assert errors[0][0] < 0.004 and errors[0][1] < 1e-3
@@ -141,21 +155,31 @@ def test_hardening_tube_approaches_the_stationary_solution():
     Lamé + stationary creep (measured 0.43 %) and the last step's rate within 0.5 % of the closed-form
     rate (measured 0.05 %); after 4000 T on 16 elements the stresses are within 0.3 % (measured 0.13 %)."""
     n, alpha, A = 3.0, 0.5, 1.0e-26
-    card = MaterialCard.from_dict({"law": "norton", "elastic": {"youngs_modulus": E, "poisson": NU},
-                                   "norton": {"A": A, "n": n, "hardening": alpha}})
+    card = MaterialCard.from_dict(
+        {
+            "law": "norton",
+            "elastic": {"youngs_modulus": E, "poisson": NU},
+            "norton": {"A": A, "n": n, "hardening": alpha},
+        }
+    )
     N = n / (1 + alpha)
     q_a = np.sqrt(3) / 2 * (2 * P / N) / (1 - (A_IN / B_OUT) ** (2 / N))
-    T = (P / E) ** (1 + alpha) / ((1 + alpha) * A * q_a ** n)
+    T = (P / E) ** (1 + alpha) / ((1 + alpha) * A * q_a**n)
     u_el = -cf.lame_displacement(A_IN, B_OUT, P, E, NU, A_IN)
     for nr, t_end, tol in ((8, 250 * T, 0.01), (16, 4000 * T, 0.003)):
         disc, prob = ring(2, nr, card)
         inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
         hist = []
-        st = Simulation(prob, Controls(t_end, dt_initial=1e-4 * T, creep_increment=2e-3),
-                        [Output(lambda _, s: hist.append((s.t, -s.u[inner].mean())))]).run()
+        st = Simulation(
+            prob,
+            Controls(t_end, dt_initial=1e-4 * T, creep_increment=2e-3),
+            [Output(lambda _, s: hist.append((s.t, -s.u[inner].mean())))],
+        ).run()
         sr, sth, sz = cf.norton_tube_stresses(A_IN, B_OUT, P, N, disc.x[0])
-        err = max(np.abs(element_average(disc, st.stress[k]) - element_average(disc, ex)).max() / P
-                  for k, ex in ((0, sr), (2, sth), (1, sz)))
+        err = max(
+            np.abs(element_average(disc, st.stress[k]) - element_average(disc, ex)).max() / P
+            for k, ex in ((0, sr), (2, sth), (1, sz))
+        )
         assert err < tol
         (t0, u0), (t1, u1) = hist[-2:]
         u_cr = cf.norton_tube_creep_convergence(A_IN, B_OUT, P, A, n, t1, alpha)
@@ -167,6 +191,7 @@ def test_stationary_creep_closed_form_and_design_with_hardening():
     """α = 0 is the steady rate times t; the hardening convergence grows as t^(1/(1+α)); the
     deformation criterion's thickness meets u_allow with the hardening law."""
     from icebond.macro import design
+
     rate = cf.norton_tube_convergence_rate(A_IN, B_OUT, P, A_CREEP, N)
     assert cf.norton_tube_creep_convergence(A_IN, B_OUT, P, A_CREEP, N, 7.0) == rate * 7.0
     u1, u2 = (cf.norton_tube_creep_convergence(A_IN, B_OUT, P, 2e-10, 0.4, t, 0.5) for t in (1e3, 8e3))
@@ -174,7 +199,6 @@ def test_stationary_creep_closed_form_and_design_with_hardening():
     args = (A_IN, P, E, NU, 2e-10, 0.4, 1e4)
     thick = design.deformation_criterion_thickness(*args, 0.02, hardening=0.5)
     assert 0.1 < thick < 10
-    assert design.convergence_estimate(A_IN, A_IN + thick, *args[1:], hardening=0.5) == pytest.approx(
-        0.02, rel=1e-6)
+    assert design.convergence_estimate(A_IN, A_IN + thick, *args[1:], hardening=0.5) == pytest.approx(0.02, rel=1e-6)
     # the steady formula would answer differently (here: p < 1, so p^(-α) > 1 creeps faster)
     assert design.deformation_criterion_thickness(*args, 0.02) < 0.8 * thick

@@ -1,4 +1,5 @@
 """The 1D uniaxial integrator of the card against closed-form creep and relaxation of every law."""
+
 import numpy as np
 import pytest
 
@@ -24,14 +25,21 @@ def test_prony_ramp_and_hold_relaxation_exact_to_round_off():
     """Equal bulk and shear spectra keep nu constant, so E(t) = E0 (g_inf + sum g_i e^(-t/tau_i)) and
     every strain component is piecewise linear: the recursive update is exact, whatever the step."""
     g, tau = np.array([0.3, 0.2]), np.array([0.05, 2.0])
-    c = card("prony", prony={"shear_weights": list(g), "times": list(tau),
-                             "bulk_weights": list(g), "bulk_times": list(tau)})
+    c = card(
+        "prony", prony={"shear_weights": list(g), "times": list(tau), "bulk_weights": list(g), "bulk_times": list(tau)}
+    )
     t_r, rate = 0.4, 5e-3
     t = np.concatenate([np.linspace(0, t_r, 7), t_r + np.geomspace(1e-3, 20.0, 40)])
     r = uniaxial_response(c, t, strain=rate * np.minimum(t, t_r))
     m = np.minimum(t, t_r)
-    exact = rate * E * ((1 - g.sum()) * m + np.sum(
-        g[:, None] * tau[:, None] * (np.exp(-(t - m) / tau[:, None]) - np.exp(-t / tau[:, None])), axis=0))
+    exact = (
+        rate
+        * E
+        * (
+            (1 - g.sum()) * m
+            + np.sum(g[:, None] * tau[:, None] * (np.exp(-(t - m) / tau[:, None]) - np.exp(-t / tau[:, None])), axis=0)
+        )
+    )
     assert np.abs(r.stress - exact).max() < 1e-12 * np.abs(exact).max()
 
 
@@ -77,8 +85,8 @@ def test_norton_creep_exact():
     A, n, sig = 1e-20, 3.0, 2e6
     t = np.concatenate([[0.0], np.geomspace(1.0, 1e5, 25)])
     r = uniaxial_response(card("norton", norton={"A": A, "n": n}), t, stress=np.full_like(t, sig))
-    assert np.allclose(r.strain, sig / E + A * sig ** n * t, rtol=1e-13, atol=0)
-    assert np.allclose(r.creep_strain, A * sig ** n * t, rtol=1e-13, atol=0)
+    assert np.allclose(r.strain, sig / E + A * sig**n * t, rtol=1e-13, atol=0)
+    assert np.allclose(r.creep_strain, A * sig**n * t, rtol=1e-13, atol=0)
 
 
 @pytest.mark.parametrize("n", [1.0, 3.0, 5.0])
@@ -92,12 +100,14 @@ def test_norton_relaxation_closed_form(n):
     t_end = (6.0 if n == 1 else 30.0) / (E * A * s0 ** (n - 1))
     errs = []
     for sub in (2, 4):
-        t = (np.linspace(0, t_end, 2001) if n == 1 else  # exponential decay: uniform steps
-             np.concatenate([[0.0], np.geomspace(1e-4 * t_end, t_end, 2000)]))
-        r = uniaxial_response(card("norton", norton={"A": A, "n": n}), t, strain=np.full_like(t, eps),
-                              substeps=sub)
-        exact = (s0 * np.exp(-E * A * t) if n == 1 else
-                 (s0 ** (1 - n) + (n - 1) * E * A * t) ** (1 / (1 - n)))
+        t = (
+            np.linspace(0, t_end, 2001)
+            if n == 1
+            # exponential decay: uniform steps
+            else np.concatenate([[0.0], np.geomspace(1e-4 * t_end, t_end, 2000)])
+        )
+        r = uniaxial_response(card("norton", norton={"A": A, "n": n}), t, strain=np.full_like(t, eps), substeps=sub)
+        exact = s0 * np.exp(-E * A * t) if n == 1 else (s0 ** (1 - n) + (n - 1) * E * A * t) ** (1 / (1 - n))
         errs.append(np.max(np.abs(r.stress / exact - 1)))
     assert errs[0] < 5e-3
     assert 1.7 < errs[0] / errs[1] < 2.3
@@ -109,9 +119,9 @@ def test_prony_norton_creep_closed_form():
     c = card("prony-norton", prony={"shear_weights": [g1], "times": [tau]}, norton={"A": A, "n": n})
     t = np.linspace(0, 8 * tau, 801)
     r = uniaxial_response(c, t, stress=np.full_like(t, sig))
-    exact = sig / (9 * K) + sig * _shear_creep_compliance(t, g1, tau) / 3 + A * sig ** n * t
+    exact = sig / (9 * K) + sig * _shear_creep_compliance(t, g1, tau) / 3 + A * sig**n * t
     assert np.abs(r.strain - exact).max() < 1e-4 * exact.max()
-    assert np.allclose(r.creep_strain, A * sig ** n * t, rtol=1e-13)
+    assert np.allclose(r.creep_strain, A * sig**n * t, rtol=1e-13)
 
 
 @pytest.mark.parametrize("law", ["norton", "prony-norton"])
@@ -121,7 +131,7 @@ def test_hardening_creep_at_constant_stress_is_exact_for_any_step(law, n, alpha)
     H = p^(1+α)/(1+α) advances H by Δt A σ^n, exact at constant stress whatever the step: one step per
     interval (steps growing from 1e-3 s to ~1e4 s) and 50 substeps agree with it to round-off (the
     sums of Δt round at ~1e-15; 1e-10 leaves room), in tension and compression."""
-    A = {0.4: 2e-10, 3.0: 1e-26, 0.1: 1e-10}[n]    # creep strain ~0.05 at 1e5 s
+    A = {0.4: 2e-10, 3.0: 1e-26, 0.1: 1e-10}[n]  # creep strain ~0.05 at 1e5 s
     tables = {"norton": {"A": A, "n": n, "hardening": alpha}}
     if law == "prony-norton":
         tables["prony"] = {"shear_weights": [0.6], "times": [1.0]}
@@ -132,7 +142,7 @@ def test_hardening_creep_at_constant_stress_is_exact_for_any_step(law, n, alpha)
         for substeps in (1, 50):
             r = uniaxial_response(c, t, stress=np.full_like(t, sig), substeps=substeps)
             assert np.allclose(r.creep_strain, exact, rtol=1e-10, atol=0)
-    assert 1e-3 < abs(exact[-1]) < 1.0        # the creep is large, not negligible
+    assert 1e-3 < abs(exact[-1]) < 1.0  # the creep is large, not negligible
 
 
 def _hardening_relaxation(n, alpha, A, eps):
@@ -140,14 +150,17 @@ def _hardening_relaxation(n, alpha, A, eps):
     t(p) = ∫_0^p x^α (E (ε - x))^(-n) dx / A = t_full I_(p/ε)(1+α, 1-n) (regularised incomplete beta,
     n < 1), and the stress reaches 0 in the finite time t_full = ε^(1+α-n) B(1+α, 1-n) / (A E^n)."""
     from scipy import optimize, special
-    t_full = eps ** (1 + alpha - n) * special.beta(1 + alpha, 1 - n) / (A * E ** n)
+
+    t_full = eps ** (1 + alpha - n) * special.beta(1 + alpha, 1 - n) / (A * E**n)
 
     def stress(t):
         if t >= t_full:
             return 0.0
-        p = optimize.brentq(lambda x: t_full * special.betainc(1 + alpha, 1 - n, x / eps) - t, 0.0, eps,
-                            xtol=1e-22, rtol=1e-15)
+        p = optimize.brentq(
+            lambda x: t_full * special.betainc(1 + alpha, 1 - n, x / eps) - t, 0.0, eps, xtol=1e-22, rtol=1e-15
+        )
         return E * (eps - p)
+
     return t_full, stress
 
 
@@ -173,7 +186,7 @@ def test_hardening_relaxation_sublinear_converges_at_first_order():
     for errs, (lo, hi) in ((self_errs, (1.8, 2.2)), (exact_errs, (1.9, 2.1))):
         assert lo < errs[0] / errs[1] < hi and lo < errs[1] / errs[2] < hi, errs
     assert exact_errs[-1] < 5e-3
-    assert np.abs(ref - exact).max() / s0 < 1.5e-4        # the reference itself, ~1/16 of 16 substeps
+    assert np.abs(ref - exact).max() / s0 < 1.5e-4  # the reference itself, ~1/16 of 16 substeps
     assert exact[-1] < 0.02 * s0 and np.all(np.diff(ref) <= 0)
 
 

@@ -1,29 +1,43 @@
 """macro.uniaxial (numba kernels, the one 1D integrator of a card) against its slow NumPy twin
 tests/reference/uniaxial_reference.py, and coupling.law.simulate as the same integrator in the curves' convention."""
+
 import numpy as np
 import pytest
+from uniaxial_reference import reference_response
 
 from icebond.coupling.law import simulate
 from icebond.macro.card import MaterialCard
 from icebond.macro.uniaxial import uniaxial_response
-from uniaxial_reference import reference_response
 
 E = 3.0e8
 PRONY = {"shear_weights": [0.3, 0.2], "times": [0.01, 0.3], "bulk_weights": [0.1], "bulk_times": [0.05]}
-CARDS = {   # name: (tables, tolerance relative to the largest value)
+CARDS = {  # name: (tables, tolerance relative to the largest value)
     "elastic": ({"law": "elastic"}, 1e-13),
     "prony": ({"law": "prony", "prony": PRONY}, 1e-12),
     "norton": ({"law": "norton", "norton": {"A": 1e-20, "n": 3.0}}, 1e-12),
     "prony-norton": ({"law": "prony-norton", "prony": PRONY, "norton": {"A": 1e-20, "n": 3.0}}, 1e-12),
     # n < 1 with strain hardening: the two codes form Δp = p[(1 + ΔH/H)^(1/(1+α)) - 1] with different
     # branches, a few ulps apart per step
-    "hardening": ({"law": "prony-norton", "prony": PRONY, "norton": {"A": 1e-7, "n": 0.4, "hardening": 0.5}},
-                  1e-10),
-    "branches": ({"law": "norton-branches", "branches": {"weights": [0.5, 0.3], "rates": [50.0, 0.5], "n": 0.4,
-                                                         "hardening": 0.4}}, 1e-10),
-    "branches-own-exponents": ({"law": "norton-branches",
-                                "branches": {"weights": [0.4, 0.3, 0.1], "rates": [10.0, 0.1, 3.0],
-                                             "n": [0.1, 0.4, 1.0], "hardening": [0.0, 1.0, 0.4]}}, 1e-10),
+    "hardening": ({"law": "prony-norton", "prony": PRONY, "norton": {"A": 1e-7, "n": 0.4, "hardening": 0.5}}, 1e-10),
+    "branches": (
+        {
+            "law": "norton-branches",
+            "branches": {"weights": [0.5, 0.3], "rates": [50.0, 0.5], "n": 0.4, "hardening": 0.4},
+        },
+        1e-10,
+    ),
+    "branches-own-exponents": (
+        {
+            "law": "norton-branches",
+            "branches": {
+                "weights": [0.4, 0.3, 0.1],
+                "rates": [10.0, 0.1, 3.0],
+                "n": [0.1, 0.4, 1.0],
+                "hardening": [0.0, 1.0, 0.4],
+            },
+        },
+        1e-10,
+    ),
 }
 
 
@@ -58,7 +72,7 @@ def test_kernels_equal_the_numpy_reference(name, substeps):
             else:
                 assert close(a, b, tol), (control, field, np.abs(a - b).max() / np.abs(b).max())
     if name not in ("elastic", "prony"):
-        assert ref.creep_strain[-1] > 0.05 * ref.strain[-1]       # the dashpots matter in this history
+        assert ref.creep_strain[-1] > 0.05 * ref.strain[-1]  # the dashpots matter in this history
 
 
 @pytest.mark.parametrize("name", list(CARDS))

@@ -4,10 +4,12 @@ The stiffness the adaptive step sums is checked against the Hertz contact's own 
 difference of the force kernel, not the formula retyped); the adaptive run against the fixed step on
 a small specimen; the restart under adaptive stepping bit for bit.
 """
+
 import math
 
 import numpy as np
 import pytest
+from timestep_reference import contact_stiffness_sums_reference
 
 from icebond.micro import compression
 from icebond.micro.compression import bond_params
@@ -17,7 +19,6 @@ from icebond.micro.neighbours import find_pairs
 from icebond.micro.presets import paper_case
 from icebond.micro.state import Bonds, Particles, Walls
 from icebond.micro.timestep import ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums, stiffness_time_step
-from timestep_reference import contact_stiffness_sums_reference
 
 GLASS = ContactMaterial(7.23e10, 0.22, 0.4, 0.05, 0.1)
 STEEL = ContactMaterial(2.1e11, 0.3, 0.45, 0.05, 0.1)
@@ -38,19 +39,50 @@ def test_contact_stiffness_is_the_slope_of_the_hertz_force():
     r = 0.85e-3
     table = pair_table([GLASS], [STEEL])
     for dn in (1e-8, 1e-7, 3e-6):
+
         def force(d):
             p = Particles.spheres(np.array([[0, 0, 0], [2 * r - d, 0, 0]]), np.array([r, r]), 2500.0)
-            pair_contact_forces(p.x, p.v, p.w, p.f, p.t, p.roll, p.r, p.mass, p.inertia, p.mat, np.array([[0, 1]]),
-                                np.array([-1]), np.zeros(0, dtype=np.bool_), np.zeros((1, 3)), table, True, 1e-9)
+            pair_contact_forces(
+                p.x,
+                p.v,
+                p.w,
+                p.f,
+                p.t,
+                p.roll,
+                p.r,
+                p.mass,
+                p.inertia,
+                p.mat,
+                np.array([[0, 1]]),
+                np.array([-1]),
+                np.zeros(0, dtype=np.bool_),
+                np.zeros((1, 3)),
+                table,
+                True,
+                1e-9,
+            )
             return p.f[1, 0]
 
         h = 1e-4 * dn
         slope = (force(dn + h) - force(dn - h)) / (2 * h)
         p = Particles.spheres(np.array([[0, 0, 0], [2 * r - dn, 0, 0]]), np.array([r, r]), 2500.0)
         kt, kr = np.zeros(2), np.zeros(2)
-        contact_stiffness_sums(p.x, p.r, p.mat, 2, np.array([[0, 1]]), np.array([-1]), np.zeros(0, dtype=np.bool_),
-                               table, True, np.zeros(0, dtype=np.int64), np.zeros((0, 6)), np.zeros(0, dtype=np.int64),
-                               kt, kr)
+        contact_stiffness_sums(
+            p.x,
+            p.r,
+            p.mat,
+            2,
+            np.array([[0, 1]]),
+            np.array([-1]),
+            np.zeros(0, dtype=np.bool_),
+            table,
+            True,
+            np.zeros(0, dtype=np.int64),
+            np.zeros((0, 6)),
+            np.zeros(0, dtype=np.int64),
+            kt,
+            kr,
+        )
         assert kt[0] == kt[1] == pytest.approx(slope, rel=1e-6)
 
 
@@ -64,9 +96,12 @@ def test_stiffness_kernel_equals_numpy_reference():
     nb = 12
     broken = rng.random(nb) < 0.5
     pair_bond = np.where(rng.random(len(pairs)) < 0.3, rng.integers(0, nb, len(pairs)), -1)
-    walls = Walls.build([
-        {"name": "base", "kind": "plane", "point": (0, 0, 0.4e-3), "normal": (0, 0, 1), "mat": 2},
-        {"name": "lateral", "kind": "cylinder", "center": (1.5e-3, 1.5e-3), "radius": 1.4e-3, "mat": 2}])
+    walls = Walls.build(
+        [
+            {"name": "base", "kind": "plane", "point": (0, 0, 0.4e-3), "normal": (0, 0, 1), "mat": 2},
+            {"name": "lateral", "kind": "cylinder", "center": (1.5e-3, 1.5e-3), "radius": 1.4e-3, "mat": 2},
+        ]
+    )
     table = pair_table([GLASS, ContactMaterial(1e9, 0.36, 0.45, 0.1, 0.1)], [STEEL])
     out = []
     for kern in (contact_stiffness_sums, contact_stiffness_sums_reference):
@@ -82,8 +117,16 @@ def test_time_step_of_a_mass_on_springs_is_the_leapfrog_limit():
     # two free particles of mass m joined by one spring k: the relative motion has omega^2 = 2 k / m
     # (reduced mass m / 2), and leapfrog is stable for omega dt < 2
     m, inertia, k = 2.0e-6, 1.0e-12, 3.0e5
-    dt, limit = stiffness_time_step(np.array([m, m]), np.array([inertia] * 2), np.array([1e-3] * 2),
-                                    np.array([k, k]), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
+    dt, limit = stiffness_time_step(
+        np.array([m, m]),
+        np.array([inertia] * 2),
+        np.array([1e-3] * 2),
+        np.array([k, k]),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros(2),
+        np.zeros(2),
+    )
     assert limit == "bonds"
     assert dt == pytest.approx(ADAPTIVE_SAFETY * 2 / math.sqrt(2 * k / m), rel=1e-12)
 
@@ -136,14 +179,14 @@ def test_bond_sums_are_kept_until_a_bond_breaks_or_the_arrays_change():
         return bond_stiffness_sums(p.mass, p.inertia, b.pairs, b.L0, b.area, b.inertia, b.broken, ad.E, ad.G)
 
     first = ad.bond_sums(p, b)
-    assert ad.bond_sums(p, b) is first                     # nothing changed: the same rows
+    assert ad.bond_sums(p, b) is first  # nothing changed: the same rows
     k = int(b.pairs[0, 0])
-    b.broken[0] = True                                     # breaks in place, as the kernel does it
+    b.broken[0] = True  # breaks in place, as the kernel does it
     after = ad.bond_sums(p, b)
     assert after is not first and after[0][k] < first[0][k]
     for got, want in zip(after, fresh(b)):
         np.testing.assert_array_equal(got, want)
-    b2 = replace(b, L0=b.L0 * 2.0)                         # a new array, the same broken count
+    b2 = replace(b, L0=b.L0 * 2.0)  # a new array, the same broken count
     for got, want in zip(ad.bond_sums(p, b2), fresh(b2)):
         np.testing.assert_array_equal(got, want)
     assert ad.bond_sums(p, b2)[0][k] < after[0][k]
@@ -152,8 +195,11 @@ def test_bond_sums_are_kept_until_a_bond_breaks_or_the_arrays_change():
 def test_adaptive_refuses_a_fixed_time_step():
     from icebond.micro.case import CaseError
 
-    with pytest.raises(CaseError, match=r"\[loading\] time_step = 1e-08: expected no time_step with "
-                                        r"time_step_control = 'adaptive'"):
+    with pytest.raises(
+        CaseError,
+        match=r"\[loading\] time_step = 1e-08: expected no time_step with "
+        r"time_step_control = 'adaptive'",
+    ):
         small(time_step=1e-8).validate("case")
 
 
@@ -186,8 +232,27 @@ def test_creep_stress_unit_sets_the_rate_at_one_megapascal(unit, rate):
     for k in range(1, n + 1):
         # the strain along the constant-stress solution: the bond holds sigma and creeps at its rate
         x[1, 0] = L0 * (1 + sigma / E + rate * k * dt)
-        creep_bond_forces(x, zeros, zeros, np.zeros_like(x), np.zeros_like(x), b.pairs, b.L0, b.area, b.inertia,
-                          b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb, b.n_prev, b.broken, params.packed(), dt)
+        creep_bond_forces(
+            x,
+            zeros,
+            zeros,
+            np.zeros_like(x),
+            np.zeros_like(x),
+            b.pairs,
+            b.L0,
+            b.area,
+            b.inertia,
+            b.radius,
+            b.eps_cr,
+            b.sigma_n,
+            b.ut,
+            b.mt,
+            b.mb,
+            b.n_prev,
+            b.broken,
+            params.packed(),
+            dt,
+        )
     assert b.sigma_n[0] == pytest.approx(sigma, rel=1e-3)
     assert b.eps_cr[0] / (n * dt) == pytest.approx(rate, rel=1e-3)
 
@@ -215,7 +280,10 @@ def test_campaign_density_scaling_keeps_the_inertial_number_across_rates():
     low = campaign_case("sand", "low", 100, scale=0.3, density_scaling=100.0)
     high = campaign_case("sand", "high", 100, scale=0.3, density_scaling=100.0)
     # I ~ punch speed x sqrt(density): 8x the speed at 1/64 the density scaling
-    ratio = (high.loading.punch_velocity / low.loading.punch_velocity
-             * math.sqrt(high.loading.density_scaling / low.loading.density_scaling))
+    ratio = (
+        high.loading.punch_velocity
+        / low.loading.punch_velocity
+        * math.sqrt(high.loading.density_scaling / low.loading.density_scaling)
+    )
     assert low.loading.density_scaling == 100.0 and ratio == pytest.approx(1.0)
     assert campaign_case("sand", "high", 100, scale=0.3, density_scaling=10.0).loading.density_scaling == 1.0

@@ -6,23 +6,35 @@ KNEE_RATIO * 0.01 = 0.005. Piecewise-linear curves hold their vertices exactly; 
 grid step is STEP, so a crossing between vertices is found to within one STEP (TOL allows for
 round-off when the crossing falls on a grid point).
 """
+
 import json
 import math
 
 import numpy as np
 import pytest
 
-from icebond.micro.behaviour import (BEHAVIOURS, FAILURE_DROP, KNEE_RATIO, PLATEAU_DROP, SHARP_SPAN,
-                             classify)
+from icebond.micro.behaviour import BEHAVIOURS, FAILURE_DROP, KNEE_RATIO, PLATEAU_DROP, SHARP_SPAN, classify
 
 E = 1e8
 PEAK = 1e6
 EPS_EL = PEAK / E  # 0.01
 STEP = 1e-5
 TOL = 1.01 * STEP
-KEYS = {"behaviour", "failed", "peak_stress_Pa", "peak_strain", "breakage_stress_Pa", "breakage_strain",
-        "post_peak_drop", "failure_strain_span", "yield_knee", "plastic_strain_at_peak", "dilatant",
-        "volumetric_strain", "rule"}
+KEYS = {
+    "behaviour",
+    "failed",
+    "peak_stress_Pa",
+    "peak_strain",
+    "breakage_stress_Pa",
+    "breakage_strain",
+    "post_peak_drop",
+    "failure_strain_span",
+    "yield_knee",
+    "plastic_strain_at_peak",
+    "dilatant",
+    "volumetric_strain",
+    "rule",
+}
 
 
 def piecewise(*vertices):
@@ -69,8 +81,7 @@ def test_brittle():
 def test_brittle_after_yield():
     # linear to 0.8 MPa, bilinear hardening to the peak at 0.018, sharp drop
     eps_pk = 0.018
-    eps, sig = piecewise((0, 0), (0.008, 0.8 * PEAK), (eps_pk, PEAK), (eps_pk + 0.001, 0.2 * PEAK),
-                         (0.025, 0.2 * PEAK))
+    eps, sig = piecewise((0, 0), (0.008, 0.8 * PEAK), (eps_pk, PEAK), (eps_pk + 0.001, 0.2 * PEAK), (0.025, 0.2 * PEAK))
     r = classify(eps, sig)
     assert r["behaviour"] == "brittle_after_yield"
     assert r["yield_knee"] is True
@@ -94,8 +105,9 @@ def test_seating_offset_is_not_a_knee():
     # a toe up to 0.05 MPa at 0.0065, then the elastic line sigma = E (eps - 0.006) to the peak:
     # eps_peak - peak/E = 0.006 > 0.005 would be a knee if the seating offset were not removed
     eps0 = 0.006
-    eps, sig = piecewise((0, 0), (eps0 + 0.0005, 0.05 * PEAK), (eps0 + EPS_EL, PEAK),
-                         (eps0 + EPS_EL + 0.001, 0.1 * PEAK))
+    eps, sig = piecewise(
+        (0, 0), (eps0 + 0.0005, 0.05 * PEAK), (eps0 + EPS_EL, PEAK), (eps0 + EPS_EL + 0.001, 0.1 * PEAK)
+    )
     r = classify(eps, sig)
     assert r["peak_strain"] == pytest.approx(eps0 + EPS_EL)
     assert r["plastic_strain_at_peak"] == pytest.approx(0.0, abs=1e-12)
@@ -155,8 +167,7 @@ def test_slight_softening():
     assert r["post_peak_drop"] == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("final, failed, label", [(0.81, False, "softening_dilatant"),
-                                                  (0.79, True, "brittle")])
+@pytest.mark.parametrize("final, failed, label", [(0.81, False, "softening_dilatant"), (0.79, True, "brittle")])
 def test_failure_threshold(final, failed, label):
     r = classify(*brittle_curve(drop_to=final * PEAK))
     assert r["failed"] is failed
@@ -203,7 +214,7 @@ def test_lateral_after_failure_point_not_used():
     ipk = int(np.argmax(sig))
     i_fail = ipk + int(np.flatnonzero(sig[ipk:] < 0.8 * PEAK)[0])
     lat[i_fail:] = np.nan
-    lat[i_fail + 1:] = 1.0  # ... hugely dilatant afterwards: must be ignored
+    lat[i_fail + 1 :] = 1.0  # ... hugely dilatant afterwards: must be ignored
     r = classify(eps, sig, lateral_strain=lat)
     assert r["volumetric_strain"] == pytest.approx(-0.4 * eps[i_fail - 1])
     assert r["dilatant"] is False
@@ -232,13 +243,13 @@ def test_fallback_fit_with_few_points():
 @pytest.mark.parametrize(
     "strain, stress, kwargs, arg",
     [
-        ([0.0, 0.01], [0.0, 1e6], {}, "strain"),                         # fewer than 3 points
-        ([0.0, 0.01, 0.02], [0.0, 1e6], {}, "stress"),                   # length mismatch
-        ([0.0, 0.01, 0.02], [0.0, np.nan, 1e6], {}, "stress"),           # NaN stress
-        ([0.0, np.nan, 0.02], [0.0, 0.5e6, 1e6], {}, "strain"),          # NaN strain
-        ([0.0, 0.01, 0.02], [0.0, -1e6, -2e6], {}, "stress"),            # non-positive peak
-        ([0.0, 0.01, 0.02], [1e6, 0.5e6, 0.0], {}, "stress"),            # peak first: no elastic line
-        ([[0.0, 0.01, 0.02]], [[0.0, 1e6, 0.5e6]], {}, "strain"),        # 2-D
+        ([0.0, 0.01], [0.0, 1e6], {}, "strain"),  # fewer than 3 points
+        ([0.0, 0.01, 0.02], [0.0, 1e6], {}, "stress"),  # length mismatch
+        ([0.0, 0.01, 0.02], [0.0, np.nan, 1e6], {}, "stress"),  # NaN stress
+        ([0.0, np.nan, 0.02], [0.0, 0.5e6, 1e6], {}, "strain"),  # NaN strain
+        ([0.0, 0.01, 0.02], [0.0, -1e6, -2e6], {}, "stress"),  # non-positive peak
+        ([0.0, 0.01, 0.02], [1e6, 0.5e6, 0.0], {}, "stress"),  # peak first: no elastic line
+        ([[0.0, 0.01, 0.02]], [[0.0, 1e6, 0.5e6]], {}, "strain"),  # 2-D
         ([0.0, 0.01, 0.02], [0.0, 1e6, 0.5e6], {"lateral_strain": [0.0, 0.1]}, "lateral_strain"),
         ([0.0, 0.01, 0.02], [0.0, 1e6, 0.5e6], {"youngs_modulus": -1.0}, "youngs_modulus"),
         ([0.0, 0.01, 0.02], [0.0, 1e6, 0.5e6], {"youngs_modulus": "x"}, "youngs_modulus"),

@@ -1,11 +1,11 @@
 """Temperature in the ice bond: the Arrhenius creep factor against the ice-flow literature, closed-form
 relaxation at two temperatures, the strength law, and bit-for-bit identity at the reference temperature."""
+
 import json
 import math
 
 import numpy as np
 import pytest
-
 from test_case import base_dict
 from test_compression import small_case
 
@@ -19,8 +19,19 @@ from icebond.micro.state import Bonds
 
 # Cuffey & Paterson (2010), Table 3.4: recommended A (Pa^-3 s^-1) against temperature (C); -10 C: 3.5e-25.
 # Independent data: the table is what glaciologists use, our factor is computed from Q alone.
-CUFFEY_PATERSON_A = {0: 2.4e-24, -2: 1.7e-24, -5: 9.3e-25, -15: 2.1e-25, -20: 1.2e-25, -25: 6.8e-26,
-                     -30: 3.7e-26, -35: 2.0e-26, -40: 1.0e-26, -45: 5.3e-27, -50: 2.6e-27}
+CUFFEY_PATERSON_A = {
+    0: 2.4e-24,
+    -2: 1.7e-24,
+    -5: 9.3e-25,
+    -15: 2.1e-25,
+    -20: 1.2e-25,
+    -25: 6.8e-26,
+    -30: 3.7e-26,
+    -35: 2.0e-26,
+    -40: 1.0e-26,
+    -45: 5.3e-27,
+    -50: 2.6e-27,
+}
 A_MINUS_10 = 3.5e-25
 
 
@@ -51,8 +62,9 @@ def _table_tolerance(*entries) -> float:
 def test_default_creep_factor_reproduces_cuffey_paterson_table(celsius):
     # a wrong regime (Q = 60 kJ/mol above -10 C) would miss 0 C by a factor 2.5
     table = CUFFEY_PATERSON_A[celsius]
-    assert default_factor(273.15 + celsius) == pytest.approx(table / A_MINUS_10,
-                                                             rel=_table_tolerance(table, A_MINUS_10))
+    assert default_factor(273.15 + celsius) == pytest.approx(
+        table / A_MINUS_10, rel=_table_tolerance(table, A_MINUS_10)
+    )
 
 
 def test_factor_is_exactly_one_at_the_reference_and_continuous_at_the_switch():
@@ -64,7 +76,8 @@ def test_factor_is_exactly_one_at_the_reference_and_continuous_at_the_switch():
     # moving the reference: the factor is a ratio, so references chain
     q, switch = [6.0e4, 1.15e5], 263.15
     assert creep_factor(273.15, 248.15, q, switch) == pytest.approx(
-        creep_factor(273.15, 263.15, q, switch) / creep_factor(248.15, 263.15, q, switch), rel=1e-13)
+        creep_factor(273.15, 263.15, q, switch) / creep_factor(248.15, 263.15, q, switch), rel=1e-13
+    )
 
 
 def _held_pair(params, eps0, dt, n):
@@ -74,8 +87,27 @@ def _held_pair(params, eps0, dt, n):
     z = np.zeros_like(x)
     out = []
     for _ in range(n):
-        creep_bond_forces(x, z, z, np.zeros_like(x), np.zeros_like(x), b.pairs, b.L0, b.area, b.inertia,
-                          b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb, b.n_prev, b.broken, params.packed(), dt)
+        creep_bond_forces(
+            x,
+            z,
+            z,
+            np.zeros_like(x),
+            np.zeros_like(x),
+            b.pairs,
+            b.L0,
+            b.area,
+            b.inertia,
+            b.radius,
+            b.eps_cr,
+            b.sigma_n,
+            b.ut,
+            b.mt,
+            b.mb,
+            b.n_prev,
+            b.broken,
+            params.packed(),
+            dt,
+        )
         out.append(b.sigma_n[0])
     return np.array(out)
 
@@ -126,9 +158,27 @@ def _stress_at_breakage(params):
     best = 0.0
     for k in range(1, 5000):
         x[1, 0] = 1e-3 * (1 + 1e-6 * k)
-        nb = creep_bond_forces(x, z, z, np.zeros_like(x), np.zeros_like(x), b.pairs, b.L0, b.area, b.inertia,
-                               b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt, b.mb, b.n_prev, b.broken,
-                               params.packed(), 1e-9)
+        nb = creep_bond_forces(
+            x,
+            z,
+            z,
+            np.zeros_like(x),
+            np.zeros_like(x),
+            b.pairs,
+            b.L0,
+            b.area,
+            b.inertia,
+            b.radius,
+            b.eps_cr,
+            b.sigma_n,
+            b.ut,
+            b.mt,
+            b.mb,
+            b.n_prev,
+            b.broken,
+            params.packed(),
+            1e-9,
+        )
         if nb:
             return best
         best = b.sigma_n[0]
@@ -137,11 +187,18 @@ def _stress_at_breakage(params):
 
 def test_linear_strength_law_makes_a_colder_bond_stronger():
     # E eps steps of 1e-6 strain (E = 1e9 Pa): the stress at breakage is known to 1 kPa
-    bond = dict(youngs_modulus=1e9, creep_A=0.0, law="elastic", normal_strength=1.0e6, shear_strength=1e9,
-                yield_strength=math.inf, strength_temperature_coefficient=0.02)
+    bond = dict(
+        youngs_modulus=1e9,
+        creep_A=0.0,
+        law="elastic",
+        normal_strength=1.0e6,
+        shear_strength=1e9,
+        yield_strength=math.inf,
+        strength_temperature_coefficient=0.02,
+    )
     at_ref = _stress_at_breakage(compression.bond_params(_case_at(None, **bond)))
-    colder = _stress_at_breakage(compression.bond_params(_case_at(253.15, **bond)))   # 10 K colder: x 1.2
-    warmer = _stress_at_breakage(compression.bond_params(_case_at(268.15, **bond)))   # 5 K warmer: x 0.9
+    colder = _stress_at_breakage(compression.bond_params(_case_at(253.15, **bond)))  # 10 K colder: x 1.2
+    warmer = _stress_at_breakage(compression.bond_params(_case_at(268.15, **bond)))  # 5 K warmer: x 0.9
     assert at_ref == pytest.approx(1.0e6, abs=1.01e3)
     assert colder == pytest.approx(1.2e6, abs=1.01e3)
     assert warmer == pytest.approx(0.9e6, abs=1.01e3)
@@ -170,18 +227,21 @@ def test_temperature_keys_at_their_defaults_keep_the_digest_of_older_cases():
     # finished campaign runs are matched by this digest and must stay valid
     case = paper_case("alpha_alumina", "high", 100)
     assert case.digest() == "4dba5d7cbee95eb38631dfbce7fcc05c0e1ffd5ae0799cf20f82f38ba038d38d"
-    case.loading.temperature = 263.15   # same physics, but stated: another case file, another digest
+    case.loading.temperature = 263.15  # same physics, but stated: another case file, another digest
     assert case.digest() != "4dba5d7cbee95eb38631dfbce7fcc05c0e1ffd5ae0799cf20f82f38ba038d38d"
 
 
 def test_strength_law_that_would_turn_negative_is_refused():
     d = base_dict()
     d["bond_material"]["strength_temperature_coefficient"] = -0.05
-    d["loading"]["temperature"] = 240.0   # 1 - 0.05 (263.15 - 240) < 0
-    with pytest.raises(CaseError, match=r"strength_temperature_coefficient = -0.05: expected a coefficient that "
-                                        r"keeps the strengths positive at \[loading\] temperature = 240.0 K"):
+    d["loading"]["temperature"] = 240.0  # 1 - 0.05 (263.15 - 240) < 0
+    with pytest.raises(
+        CaseError,
+        match=r"strength_temperature_coefficient = -0.05: expected a coefficient that "
+        r"keeps the strengths positive at \[loading\] temperature = 240.0 K",
+    ):
         case_from_dict(d, source="c.toml")
     d["bond_material"]["strength_temperature_coefficient"] = 0.0
-    d["loading"]["temperature"] = 290.0   # above the melting point: no ice bond at all
+    d["loading"]["temperature"] = 290.0  # above the melting point: no ice bond at all
     with pytest.raises(CaseError, match=r"temperature = 290.0: expected a temperature of ice, <= 273.15 K"):
         case_from_dict(d, source="c.toml")

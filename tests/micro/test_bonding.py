@@ -11,6 +11,7 @@ is about +-0.02, so 0.35-0.65 leaves room for protocol details but fails on the 
 matter: losing the touching contacts (lgen_min = 0 gives 0.04-0.12) or a relaxation that leaves the
 particles apart instead of touching (a slowly shrinking force-bias schedule gave 0.24-0.29).
 """
+
 from functools import lru_cache
 
 import numpy as np
@@ -38,6 +39,7 @@ def bonds_reference(x, r, lo, hi, db):
 
 
 # ---- correctness ------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("lo, hi", [(-1e-4, 0.2e-3), (0.0, 0.05e-3), (-0.3e-3, -0.1e-3), (0.1e-3, 0.1e-3)])
 def test_matches_brute_force_on_random_polydisperse_spheres(lo, hi):
@@ -100,6 +102,7 @@ def test_bad_arguments_raise_value_error_naming_argument(args, name):
 
 
 # ---- paper counts ----------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_polyethylene_bond_counts(seed):

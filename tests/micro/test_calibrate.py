@@ -5,6 +5,7 @@ The specimen is the paper's polyethylene at scale 0.6 (44 particles, high rate, 
 0.7 s a run); the normal strength is set far above the shear one, so that the shear strength alone
 decides the peak, which rises with it (1.65, 2.29, 2.79 MPa at 1.5, 2, 2.5 MPa; brittle at 2 MPa).
 """
+
 from __future__ import annotations
 
 import csv
@@ -19,10 +20,12 @@ from icebond.micro.campaign import campaign_case
 from icebond.micro.compression import run
 
 # icebond[calibrate]; the test command installs it (the config checks need no GrainLearning)
-needs_grainlearning = pytest.mark.skipif(importlib.util.find_spec("grainlearning") is None,
-                                         reason="GrainLearning is not installed (pip install -e '.[calibrate]')")
+needs_grainlearning = pytest.mark.skipif(
+    importlib.util.find_spec("grainlearning") is None,
+    reason="GrainLearning is not installed (pip install -e '.[calibrate]')",
+)
 
-TRUTH = 2.0e6   # the shear strength of the truth
+TRUTH = 2.0e6  # the shear strength of the truth
 TEST = """[[tests]]
 name = "pe"
 paper = {{ material = "polyethylene", rate = "high", saturation = 100 }}
@@ -45,9 +48,11 @@ def truth(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cal")
     peak = truth_peak()
     cfg = folder / "cal.toml"
-    cfg.write_text('[calibration]\nruns_per_iteration = 8\nmax_iterations = 3\nseeds = 1\n[parameters]\n'
-                   '"bond_material.shear_strength" = { low = 5e5, high = 1e7, scale = "log" }\n'
-                   + TEST.format(peak=peak, std=0.05 * peak))
+    cfg.write_text(
+        "[calibration]\nruns_per_iteration = 8\nmax_iterations = 3\nseeds = 1\n[parameters]\n"
+        '"bond_material.shear_strength" = { low = 5e5, high = 1e7, scale = "log" }\n'
+        + TEST.format(peak=peak, std=0.05 * peak)
+    )
     out = folder / "out"
     assert icebond(["micro", "calibrate", str(cfg), "--out", str(out)]) == 0
     return cfg, out, peak
@@ -88,9 +93,29 @@ def test_outputs_samples_within_bounds_and_best_overrides(truth):
     for fig in ("posterior", "tests", "misfit"):
         assert f"figures/{fig}.png" in report and (out / "figures" / f"{fig}.png").stat().st_size > 1000
     # the best set runs as a campaign override
-    assert icebond(["micro", "paper", "--out", str(out.parent / "camp"), "--materials", "polyethylene",
-                    "--rates", "high", "--saturations", "100", "--creep-stress-unit", "Pa", "--end-strain",
-                    "0.001", "--overrides", f"polyethylene={out / 'best.toml'}"]) == 0
+    assert (
+        icebond(
+            [
+                "micro",
+                "paper",
+                "--out",
+                str(out.parent / "camp"),
+                "--materials",
+                "polyethylene",
+                "--rates",
+                "high",
+                "--saturations",
+                "100",
+                "--creep-stress-unit",
+                "Pa",
+                "--end-strain",
+                "0.001",
+                "--overrides",
+                f"polyethylene={out / 'best.toml'}",
+            ]
+        )
+        == 0
+    )
     meta = json.loads((out.parent / "camp" / "campaign.json").read_text())
     assert meta["overrides"]["polyethylene"] == res["best"]
 
@@ -101,8 +126,8 @@ def test_a_restart_keeps_finished_runs_and_gives_the_same_result(truth, tmp_path
     again = tmp_path / "again"
     shutil.copytree(out, again)
     last = len(json.loads((out / "calibration.json").read_text())["iterations"]) - 1
-    (again / "iterations" / f"iter{last:02d}.json").unlink()          # interrupted in the last iteration,
-    for run_dir in sorted((again / "runs" / f"iter{last:02d}").iterdir())[:3]:   # 3 of its runs unfinished
+    (again / "iterations" / f"iter{last:02d}.json").unlink()  # interrupted in the last iteration,
+    for run_dir in sorted((again / "runs" / f"iter{last:02d}").iterdir())[:3]:  # 3 of its runs unfinished
         shutil.rmtree(run_dir)
     kept = {p: p.stat().st_mtime_ns for p in (again / "runs" / "iter00").rglob("summary.json")}
     assert icebond(["micro", "calibrate", str(cfg), "--out", str(again)]) == 0
@@ -146,13 +171,15 @@ def test_failed_runs_get_zero_weight_and_the_calibration_goes_on(tmp_path, capsy
     """A fixed step far beyond the stable one blows the run up: those samples are recorded as failed,
     weigh nothing, and the stable ones carry the posterior."""
     cfg = tmp_path / "cal.toml"
-    cfg.write_text('[calibration]\nruns_per_iteration = 6\nmax_iterations = 1\nseeds = 1\n[parameters]\n'
-                   '"loading.time_step" = { low = 1e-7, high = 1e-4, scale = "log" }\n'
-                   '"bond_material.creep_integration" = { choices = ["exact", "explicit"] }\n'
-                   '[[tests]]\nname = "pe"\n'
-                   'paper = { material = "polyethylene", rate = "high", saturation = 100 }\n'
-                   'scale = 0.6\nend_strain = 0.002\nset = { "loading.time_step_control" = "fixed" }\n'
-                   'peak_stress_Pa = { value = 1.0e5, std = 1.0e4 }\n')
+    cfg.write_text(
+        "[calibration]\nruns_per_iteration = 6\nmax_iterations = 1\nseeds = 1\n[parameters]\n"
+        '"loading.time_step" = { low = 1e-7, high = 1e-4, scale = "log" }\n'
+        '"bond_material.creep_integration" = { choices = ["exact", "explicit"] }\n'
+        '[[tests]]\nname = "pe"\n'
+        'paper = { material = "polyethylene", rate = "high", saturation = 100 }\n'
+        'scale = 0.6\nend_strain = 0.002\nset = { "loading.time_step_control" = "fixed" }\n'
+        "peak_stress_Pa = { value = 1.0e5, std = 1.0e4 }\n"
+    )
     out = tmp_path / "out"
     assert icebond(["micro", "calibrate", str(cfg), "--out", str(out)]) == 0
     with open(out / "samples.csv", newline="") as fh:
@@ -172,39 +199,95 @@ BAD = [
     ("[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\n", "calibration.seeds is missing"),
     ("[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\nseeds = 1\nsamples = 3\n", "calibration.samples"),
     ('[parameters]\n"bond_material.normal_strength" = { low = 3e7, high = 1e6 }\n', "expected low < high"),
-    ('[parameters]\n"bond_material.normal_strength" = { low = 0.0, high = 1e6, scale = "log" }\n', "scale = \"log\""),
+    ('[parameters]\n"bond_material.normal_strength" = { low = 0.0, high = 1e6, scale = "log" }\n', 'scale = "log"'),
     ('[parameters]\n"bond_material.normal_strength" = { low = 1e5, high = 1e6, scale = "ln" }\n', "scale"),
     ('[parameters]\n"bond_material.normal_strenght" = { low = 1e5, high = 1e6 }\n', "normal_strenght"),
     ('[parameters]\n"bond_material.normal_strength" = { low = 1e5, high = 1e6, tests = ["x"] }\n', "'x' is not a test"),
-    ("[[tests]]\nname = \"t\"\npaper = { material = \"steel\", rate = \"high\", saturation = 100 }\npeak_stress_Pa = { max = 1e7 }\n",
-     "paper.material"),
-    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\n", "no target"),
-    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\npeak_stres_Pa = { max = 1e7 }\n",
-     "peak_stres_Pa"),
-    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\npeak_stress_Pa = { value = 1e7 }\n",
-     "std"),
-    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\nbehaviour = \"crumbly\"\n",
-     "behaviour"),
-    ("[[tests]]\nname = \"t\"\ncase = \"missing.toml\"\npeak_stress_Pa = { max = 1e7 }\n", "no such file"),
-    ("[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\ncurve = \"c.csv\"\n",
-     "cannot read"),
+    (
+        '[[tests]]\nname = "t"\npaper = { material = "steel", rate = "high", saturation = 100 }\npeak_stress_Pa = { max = 1e7 }\n',
+        "paper.material",
+    ),
+    ('[[tests]]\nname = "t"\npaper = { material = "glass", rate = "high", saturation = 100 }\n', "no target"),
+    (
+        '[[tests]]\nname = "t"\npaper = { material = "glass", rate = "high", saturation = 100 }\npeak_stres_Pa = { max = 1e7 }\n',
+        "peak_stres_Pa",
+    ),
+    (
+        '[[tests]]\nname = "t"\npaper = { material = "glass", rate = "high", saturation = 100 }\npeak_stress_Pa = { value = 1e7 }\n',
+        "std",
+    ),
+    (
+        '[[tests]]\nname = "t"\npaper = { material = "glass", rate = "high", saturation = 100 }\nbehaviour = "crumbly"\n',
+        "behaviour",
+    ),
+    ('[[tests]]\nname = "t"\ncase = "missing.toml"\npeak_stress_Pa = { max = 1e7 }\n', "no such file"),
+    (
+        '[[tests]]\nname = "t"\npaper = { material = "glass", rate = "high", saturation = 100 }\ncurve = "c.csv"\n',
+        "cannot read",
+    ),
 ]
-GOOD = {"calibration": "[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\nseeds = 1\n",
-        "parameters": '[parameters]\n"bond_material.normal_strength" = { low = 1e6, high = 2e7, scale = "log" }\n',
-        "tests": "[[tests]]\nname = \"t\"\npaper = { material = \"glass\", rate = \"high\", saturation = 100 }\n"
-                 "peak_stress_Pa = { max = 9.95e6 }\n"}
+GOOD = {
+    "calibration": "[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\nseeds = 1\n",
+    "parameters": '[parameters]\n"bond_material.normal_strength" = { low = 1e6, high = 2e7, scale = "log" }\n',
+    "tests": '[[tests]]\nname = "t"\npaper = { material = "glass", rate = "high", saturation = 100 }\n'
+    "peak_stress_Pa = { max = 9.95e6 }\n",
+}
 
 
 @pytest.mark.parametrize("text,fragment", BAD, ids=[f"bad{i}" for i in range(len(BAD))])
 def test_a_bad_config_is_one_line_and_exit_2(text, fragment, tmp_path, capsys):
-    part = "calibration" if text.startswith("[calibration]") else "parameters" if text.startswith("[parameters]") \
+    part = (
+        "calibration"
+        if text.startswith("[calibration]")
+        else "parameters"
+        if text.startswith("[parameters]")
         else "tests"
+    )
     cfg = tmp_path / "cal.toml"
     cfg.write_text("".join(text if k == part else v for k, v in GOOD.items()))
     assert icebond(["micro", "calibrate", str(cfg), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("icebond micro calibrate: error: ") and fragment in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_among_equal_misfits_the_best_is_the_latest_iterations_heaviest_sample(tmp_path):
+    """Bounds and classes met exactly leave many samples at misfit 0: the best is then one the posterior
+    holds (the last iteration's largest weight), not the first corner of the first design."""
+    from icebond.micro.calibrate import read_config, summarise
+
+    cfg_path = tmp_path / "cal.toml"
+    cfg_path.write_text(
+        "[calibration]\nruns_per_iteration = 3\nmax_iterations = 2\nseeds = 1\n[parameters]\n"
+        '"bond_material.shear_strength" = { low = 5e5, high = 1e7, scale = "log" }\n' + TEST.format(peak=1e6, std=1e5)
+    )
+    cfg = read_config(cfg_path)
+    (tmp_path / "runs").mkdir()
+
+    def it(k, x, misfit, w):
+        return {
+            "iteration": k,
+            "u": [[0.0]] * 3,
+            "params": [[v] for v in x],
+            "status": ["done"] * 3,
+            "misfit": misfit,
+            "weights": w,
+            "sigma": 1.0,
+            "ess": 0.5,
+            "wall_seconds": 1.0,
+        }
+
+    history = [
+        it(0, [5e5, 1e6, 2e6], [0.0, 0.0, 4.0], [0.5, 0.5, 0.0]),
+        it(1, [1.1e6, 1.3e6, 9e5], [0.0, 0.0, 0.5], [0.2, 0.7, 0.1]),
+    ]
+    res = summarise(cfg, history, tmp_path, 2.0)
+    assert res["best_sample"] == {"iteration": 1, "sample": 1, "misfit": 0.0}
+    assert res["best"]["bond_material.shear_strength"] == 1.3e6
+    # a smaller misfit still wins over any weight
+    history[1]["misfit"] = [0.1, 0.2, 0.3]
+    res = summarise(cfg, history, tmp_path, 2.0)
+    assert res["best_sample"]["iteration"] == 0 and res["best_sample"]["sample"] == 0
 
 
 def test_a_choice_parameter_and_a_relation_from_the_config(tmp_path):
@@ -214,15 +297,16 @@ def test_a_choice_parameter_and_a_relation_from_the_config(tmp_path):
 
     cfg_path = tmp_path / "cal.toml"
     cfg_path.write_text(
-        '[calibration]\nruns_per_iteration = 4\nmax_iterations = 1\nseeds = 1\n[parameters]\n'
+        "[calibration]\nruns_per_iteration = 4\nmax_iterations = 1\nseeds = 1\n[parameters]\n"
         '"bond_material.creep_stress_unit" = { choices = ["Pa", "MPa"] }\n'
         '"bond_material.breakage" = { choices = [["normal", "shear", "strain"], ["strain"]] }\n'
         '"bond_material.normal_strength" = { low = 1e6, high = 1e7, scale = "log", also = ["bond_material.shear_strength"] }\n'
         '[[tests]]\nname = "hi"\npaper = { material = "glass", rate = "high", saturation = 100 }\n'
-        'peak_stress_Pa = { max = 9.95e6 }\n'
+        "peak_stress_Pa = { max = 9.95e6 }\n"
         '[[tests]]\nname = "lo"\npaper = { material = "glass", rate = "low", saturation = 100 }\n'
-        'peak_stress_Pa = { max = 9.95e6 }\n'
-        '[[relations]]\nratio = ["hi", "lo"]\nof = "youngs_modulus_Pa"\nmin = 0.75\nmax = 1.25\n')
+        "peak_stress_Pa = { max = 9.95e6 }\n"
+        '[[relations]]\nratio = ["hi", "lo"]\nof = "youngs_modulus_Pa"\nmin = 0.75\nmax = 1.25\n'
+    )
     cfg = read_config(cfg_path)
     unit, breakage = cfg.parameters[:2]
     strength = cfg.parameters[2]
@@ -231,21 +315,38 @@ def test_a_choice_parameter_and_a_relation_from_the_config(tmp_path):
     assert breakage.from_u(1.5) == ("strain",) and unit.to_u("MPa") == 1.5
     items = sample_items(cfg, 0, [["MPa", ("strain",), 2.5e6]])
     assert {it.name for it in items} == {"iter00/s000_hi", "iter00/s000_lo"}
-    assert all(it.case.bond_material.creep_stress_unit == "MPa" and it.case.bond_material.breakage == ["strain"]
-               and it.case.bond_material.normal_strength == it.case.bond_material.shear_strength == 2.5e6
-               for it in items)
+    assert all(
+        it.case.bond_material.creep_stress_unit == "MPa"
+        and it.case.bond_material.breakage == ["strain"]
+        and it.case.bond_material.normal_strength == it.case.bond_material.shear_strength == 2.5e6
+        for it in items
+    )
     rel = cfg.relations[0]
     assert rel.residual(1.0e8, 1.0e8) == 0.0
     assert rel.residual(2.0e8, 1.0e8) == pytest.approx((2.0 - 1.25) / (0.05 * 1.25))
     assert rel.residual(None, 1.0e8) == 3.0
-    history = [{"iteration": 0, "params": [["Pa", ["strain"], 2e6], ["MPa", ["strain"], 3e6],
-                                           ["MPa", ["normal", "shear", "strain"], 4e6]],
-                "u": [[0.5, 1.5, 6.3], [1.5, 1.5, 6.5], [1.5, 0.5, 6.6]], "misfit": [2.0, 1.0, None], "status": ["done", "done", "failed"],
-                "weights": [0.25, 0.75, 0.0], "sigma": 1.0, "ess": 0.6, "wall_seconds": 1.0}]
+    history = [
+        {
+            "iteration": 0,
+            "params": [["Pa", ["strain"], 2e6], ["MPa", ["strain"], 3e6], ["MPa", ["normal", "shear", "strain"], 4e6]],
+            "u": [[0.5, 1.5, 6.3], [1.5, 1.5, 6.5], [1.5, 0.5, 6.6]],
+            "misfit": [2.0, 1.0, None],
+            "status": ["done", "done", "failed"],
+            "weights": [0.25, 0.75, 0.0],
+            "sigma": 1.0,
+            "ess": 0.6,
+            "wall_seconds": 1.0,
+        }
+    ]
     (tmp_path / "runs").mkdir()
     res = summarise(cfg, history, tmp_path, 1.0)
     assert res["parameters"]["bond_material.creep_stress_unit"]["probabilities"] == {'"Pa"': 0.25, '"MPa"': 0.75}
-    assert res["parameters"]["bond_material.breakage"]["probabilities"] == {'["normal", "shear", "strain"]': 0.0,
-                                                                            '["strain"]': 1.0}
-    assert res["best"] == {"bond_material.creep_stress_unit": "MPa", "bond_material.breakage": ["strain"],
-                           "bond_material.normal_strength": 3e6}
+    assert res["parameters"]["bond_material.breakage"]["probabilities"] == {
+        '["normal", "shear", "strain"]': 0.0,
+        '["strain"]': 1.0,
+    }
+    assert res["best"] == {
+        "bond_material.creep_stress_unit": "MPa",
+        "bond_material.breakage": ["strain"],
+        "bond_material.normal_strength": 3e6,
+    }

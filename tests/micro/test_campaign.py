@@ -1,6 +1,7 @@
 """`icebond micro paper` (micro/campaign.py): layout, table, restart, seeds, both creep readings, report,
 nested batch names and the CLI. Small subsets: polyethylene at the high rate, mostly at scale 0.7
 (73 particles, ~1-3 s a run once the kernels are cached)."""
+
 from __future__ import annotations
 
 import csv
@@ -15,8 +16,10 @@ from icebond.micro.batch import BatchItem, check_names, load_batch, partial_fold
 from icebond.micro.case import CaseError
 from icebond.micro.presets import paper_case
 
-HEADER = ("material,rate,saturation,n_particles,n_bonds,youngs_modulus_Pa,breakage_stress_Pa,breakage_strain,"
-          "broken_bond_fraction,n_fragments,largest_fragment_fraction,behaviour,steps,wall_seconds").split(",")
+HEADER = (
+    "material,rate,saturation,n_particles,n_bonds,youngs_modulus_Pa,breakage_stress_Pa,breakage_strain,"
+    "broken_bond_fraction,n_fragments,largest_fragment_fraction,behaviour,steps,wall_seconds"
+).split(",")
 NUMERIC = [h for h in HEADER if h not in ("material", "rate", "saturation", "behaviour")]
 CLASSES = {"brittle", "brittle_after_yield", "ductile_hardening", "softening_dilatant"}
 SMALL = dict(materials=["polyethylene"], rates=["high"], scale=0.7)
@@ -41,8 +44,9 @@ def pa(tmp_path_factory):
     """The two saturations, sigma in Pa, to 3 % strain: the 75 % specimen fails, the 100 % one not yet."""
     out = tmp_path_factory.mktemp("paper")
     lines = []
-    result = campaign.run_campaign(out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.03,
-                                   progress=lines.append, **SMALL)
+    result = campaign.run_campaign(
+        out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.03, progress=lines.append, **SMALL
+    )
     return out, result, lines
 
 
@@ -59,8 +63,10 @@ def test_layout_table_and_report(pa):
     assert not list(out.glob(".*.partial")) and not (out / "creep_MPa").exists()
     header, rows = read_table(out / "table.csv")
     assert header == HEADER
-    assert [(r["material"], r["rate"], r["saturation"]) for r in rows] == \
-        [("polyethylene", "high", "100"), ("polyethylene", "high", "75")]
+    assert [(r["material"], r["rate"], r["saturation"]) for r in rows] == [
+        ("polyethylene", "high", "100"),
+        ("polyethylene", "high", "75"),
+    ]
     by_sat = {r["saturation"]: r for r in rows}
     for sat, r in by_sat.items():
         s = summary(out / f"polyethylene_high_{sat}")
@@ -78,8 +84,15 @@ def test_layout_table_and_report(pa):
     assert 0.35 < int(by_sat["75"]["n_bonds"]) / int(by_sat["100"]["n_bonds"]) < 0.65
     assert by_sat["75"]["breakage_stress_Pa"] != ""  # it failed: stopped after the peak
     meta = json.loads((out / "campaign.json").read_text())
-    assert list(meta)[:7] == ["quick", "seeds", "creep_stress_unit", "command", "sand_scale", "end_strain",
-                              "wall_seconds"]
+    assert list(meta)[:7] == [
+        "quick",
+        "seeds",
+        "creep_stress_unit",
+        "command",
+        "sand_scale",
+        "end_strain",
+        "wall_seconds",
+    ]
     assert meta["creep_stress_unit"] == "Pa" and meta["seeds"] == 1 and meta["end_strain"] == 0.03
     assert meta["command"].startswith("icebond micro paper --out ") and "--end-strain 0.03" in meta["command"]
     assert meta["cases"]["polyethylene_high_75"] == summary(out / "polyethylene_high_75")
@@ -91,8 +104,11 @@ def test_layout_table_and_report(pa):
     for sat in ("100", "75"):
         s = summary(out / f"polyethylene_high_{sat}")
         assert s["plane_capacity_Pa"] > 0 and isinstance(s["bonds_relaxed"], bool)
-        row = next(line for line in report.splitlines() if line.startswith(f"| polyethylene_high_{sat} |")
-                   and "MPa" in line and ("no" in line or "yes" in line))
+        row = next(
+            line
+            for line in report.splitlines()
+            if line.startswith(f"| polyethylene_high_{sat} |") and "MPa" in line and ("no" in line or "yes" in line)
+        )
         assert f"{s['creep_to_loading_rate_at_peak']:.3g}" in row
     assert lines[-1] == f"report: {out / 'report.md'}"
     assert any(line.startswith("[batch] 2 done") for line in lines)
@@ -102,8 +118,15 @@ def test_restart_skips_every_case_and_gives_the_same_table(pa):
     out, _, _ = pa
     before = (out / "table.csv").read_bytes()
     lines = []
-    result = campaign.run_campaign(out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.03,
-                                   progress=lines.append, report=False, **SMALL)
+    result = campaign.run_campaign(
+        out,
+        saturations=[100, 75],
+        creep_stress_units=("Pa",),
+        end_strain=0.03,
+        progress=lines.append,
+        report=False,
+        **SMALL,
+    )
     assert result["batch"]["skipped_as_finished"] == 2 and result["failed"] == []
     assert any("2 of 2 cases finished in an earlier run: skipped" in line for line in lines)
     assert not any(" done in " in line for line in lines)
@@ -113,31 +136,80 @@ def test_restart_skips_every_case_and_gives_the_same_table(pa):
 def test_finished_runs_of_another_campaign_stop_it_before_it_runs(pa, capsys):
     out, _, _ = pa
     with pytest.raises(CaseError, match="another campaign.*polyethylene_high_100.*case_sha256"):
-        campaign.run_campaign(out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.02,
-                              report=False, **SMALL)
+        campaign.run_campaign(
+            out, saturations=[100, 75], creep_stress_units=("Pa",), end_strain=0.02, report=False, **SMALL
+        )
     with pytest.raises(CaseError, match="one-seed run where seed folders are expected"):
-        campaign.run_campaign(out, seeds=2, saturations=[100], creep_stress_units=("Pa",), end_strain=0.03,
-                              report=False, **SMALL)
+        campaign.run_campaign(
+            out, seeds=2, saturations=[100], creep_stress_units=("Pa",), end_strain=0.03, report=False, **SMALL
+        )
     # the CLI: exit 2 with one line (full size is another case than these scale-0.7 runs)
-    assert cli.main(["paper", "--out", str(out), "--materials", "polyethylene", "--rates", "high",
-                     "--creep-stress-unit", "Pa", "--end-strain", "0.03"]) == 2
+    assert (
+        cli.main(
+            [
+                "paper",
+                "--out",
+                str(out),
+                "--materials",
+                "polyethylene",
+                "--rates",
+                "high",
+                "--creep-stress-unit",
+                "Pa",
+                "--end-strain",
+                "0.03",
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("icebond micro paper: error: ") and "--out" in err[0]
 
 
 def test_table_row_of_several_seeds():
-    base = dict(n_particles=10, n_bonds=40, n_fragments=1, largest_fragment_fraction=1.0, steps=100,
-                wall_seconds=1.0, youngs_modulus_Pa=1e7)
-    s = [dict(base, n_broken_bonds=0, failed=False, breakage_stress_Pa=None, breakage_strain=None,
-              behaviour="ductile_hardening"),
-         dict(base, n_broken_bonds=20, failed=True, breakage_stress_Pa=3e6, breakage_strain=0.02,
-              behaviour="brittle", youngs_modulus_Pa=3e7, n_bonds=50),
-         dict(base, n_broken_bonds=10, failed=False, breakage_stress_Pa=None, breakage_strain=None,
-              behaviour="brittle", youngs_modulus_Pa=None)]
+    base = dict(
+        n_particles=10,
+        n_bonds=40,
+        n_fragments=1,
+        largest_fragment_fraction=1.0,
+        steps=100,
+        wall_seconds=1.0,
+        youngs_modulus_Pa=1e7,
+    )
+    s = [
+        dict(
+            base,
+            n_broken_bonds=0,
+            failed=False,
+            breakage_stress_Pa=None,
+            breakage_strain=None,
+            behaviour="ductile_hardening",
+        ),
+        dict(
+            base,
+            n_broken_bonds=20,
+            failed=True,
+            breakage_stress_Pa=3e6,
+            breakage_strain=0.02,
+            behaviour="brittle",
+            youngs_modulus_Pa=3e7,
+            n_bonds=50,
+        ),
+        dict(
+            base,
+            n_broken_bonds=10,
+            failed=False,
+            breakage_stress_Pa=None,
+            breakage_strain=None,
+            behaviour="brittle",
+            youngs_modulus_Pa=None,
+        ),
+    ]
     row = dict(zip(campaign.table_header(3), campaign.table_row("glass", "low", 75, s)))
     assert row["breakage_stress_Pa"] == 3e6 and row["breakage_stress_Pa_std"] == ""  # the one seed that failed
     assert row["youngs_modulus_Pa"] == pytest.approx(2e7) and row["youngs_modulus_Pa_std"] == pytest.approx(
-        np.std([1e7, 3e7], ddof=1))
+        np.std([1e7, 3e7], ddof=1)
+    )
     assert row["broken_bond_fraction"] == pytest.approx(np.mean([0, 0.4, 0.25]))
     assert row["n_bonds_std"] == pytest.approx(np.std([40, 50, 40], ddof=1))
     assert row["behaviour"] == "brittle"
@@ -147,8 +219,16 @@ def test_table_row_of_several_seeds():
 
 
 def test_two_seeds_give_means_and_std_columns(tmp_path):
-    result = campaign.run_campaign(tmp_path, seeds=2, saturations=[75], creep_stress_units=("Pa",),
-                                   end_strain=0.01, progress=lambda s: None, report=False, **SMALL)
+    result = campaign.run_campaign(
+        tmp_path,
+        seeds=2,
+        saturations=[75],
+        creep_stress_units=("Pa",),
+        end_strain=0.01,
+        progress=lambda s: None,
+        report=False,
+        **SMALL,
+    )
     assert result["failed"] == []
     cfg = tmp_path / "polyethylene_high_75"
     assert sorted(p.name for p in cfg.iterdir()) == ["seed0", "seed1"]
@@ -205,8 +285,21 @@ def test_a_failing_case_is_reported_and_left_out_of_the_table(tmp_path, monkeypa
         return case
 
     monkeypatch.setattr(campaign, "campaign_case", small_and_broken)
-    code = cli.main(["paper", "--out", str(tmp_path), "--materials", "polyethylene", "--rates", "high",
-                     "--creep-stress-unit", "Pa", "--end-strain", "0.005"])
+    code = cli.main(
+        [
+            "paper",
+            "--out",
+            str(tmp_path),
+            "--materials",
+            "polyethylene",
+            "--rates",
+            "high",
+            "--creep-stress-unit",
+            "Pa",
+            "--end-strain",
+            "0.005",
+        ]
+    )
     assert code == 1
     io = capsys.readouterr()
     assert "1 case(s) failed: polyethylene_high_100" in io.err
@@ -219,8 +312,22 @@ def test_a_failing_case_is_reported_and_left_out_of_the_table(tmp_path, monkeypa
 
 
 def test_cli_runs_a_quick_campaign(tmp_path, capsys):
-    argv = ["paper", "--out", str(tmp_path), "--quick", "--materials", "polyethylene", "--rates", "high",
-            "--saturations", "75", "--creep-stress-unit", "Pa", "--end-strain", "0.003"]
+    argv = [
+        "paper",
+        "--out",
+        str(tmp_path),
+        "--quick",
+        "--materials",
+        "polyethylene",
+        "--rates",
+        "high",
+        "--saturations",
+        "75",
+        "--creep-stress-unit",
+        "Pa",
+        "--end-strain",
+        "0.003",
+    ]
     assert cli.main(argv) == 0
     out = capsys.readouterr().out.strip().splitlines()
     assert out[-1] == f"report: {tmp_path / 'report.md'}" and (tmp_path / "report.md").is_file()
@@ -235,21 +342,52 @@ def test_set_and_overrides_reach_every_case_and_the_record(tmp_path, capsys):
     """--overrides FILE (a table per material) and --set KEY=VALUE (every material, last) are in each
     run's case and in campaign.json; the run differs from the campaign without them."""
     over = tmp_path / "over.toml"
-    over.write_text('[polyethylene]\n"bond_material.fracture_strain" = 0.001\n'
-                    '[glass]\n"bond_material.fracture_strain" = 0.5\n')
+    over.write_text(
+        '[polyethylene]\n"bond_material.fracture_strain" = 0.001\n[glass]\n"bond_material.fracture_strain" = 0.5\n'
+    )
     out = tmp_path / "camp"
-    argv = ["paper", "--out", str(out), "--materials", "polyethylene", "--rates", "high", "--saturations", "75",
-            "--creep-stress-unit", "Pa", "--end-strain", "0.004", "--overrides", str(over),
-            "--set", "bond_material.creep_integration=explicit", "--set", "bond_material.stress_sign=total_strain"]
+    argv = [
+        "paper",
+        "--out",
+        str(out),
+        "--materials",
+        "polyethylene",
+        "--rates",
+        "high",
+        "--saturations",
+        "75",
+        "--creep-stress-unit",
+        "Pa",
+        "--end-strain",
+        "0.004",
+        "--overrides",
+        str(over),
+        "--set",
+        "bond_material.creep_integration=explicit",
+        "--set",
+        "bond_material.stress_sign=total_strain",
+    ]
     assert cli.main(argv) == 0
     meta = json.loads((out / "campaign.json").read_text())
-    assert meta["overrides"] == {"polyethylene": {"bond_material.fracture_strain": 0.001,
-                                                  "bond_material.creep_integration": "explicit",
-                                                  "bond_material.stress_sign": "total_strain"}}
+    assert meta["overrides"] == {
+        "polyethylene": {
+            "bond_material.fracture_strain": 0.001,
+            "bond_material.creep_integration": "explicit",
+            "bond_material.stress_sign": "total_strain",
+        }
+    }
     s = summary(out / "polyethylene_high_75")
-    assert s["n_broken_bonds"] > 0     # 0.1 % fracture strain: bonds go long before the 0.4 % end strain
+    assert s["n_broken_bonds"] > 0  # 0.1 % fracture strain: bonds go long before the 0.4 % end strain
     # a wrong key is one line naming it, before anything runs
-    bad = ["paper", "--out", str(tmp_path / "bad"), "--materials", "polyethylene", "--set", "bond_material.fracture_strian=1"]
+    bad = [
+        "paper",
+        "--out",
+        str(tmp_path / "bad"),
+        "--materials",
+        "polyethylene",
+        "--set",
+        "bond_material.fracture_strian=1",
+    ]
     assert cli.main(bad) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "fracture_strian" in err[0] and "did you mean 'fracture_strain'" in err[0]
@@ -273,17 +411,20 @@ def test_quick_prints_the_sand_porosity_correction_once(tmp_path, monkeypatch):
     assert lines[0].startswith("[paper] 8 runs: 4 configurations")  # 2 rates x 2 saturations x Pa, MPa
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["--materials", "steel"], ["--materials", "steel", "polyethylene"]),
-    (["--rates", "medium"], ["--rates", "medium", "high"]),
-    (["--saturations", "50"], ["--saturations", "50", "100"]),
-    (["--seeds", "0"], ["--seeds", "'0'", "integer >= 1"]),
-    (["--seeds", "two"], ["--seeds", "'two'", "integer >= 1"]),
-    (["--end-strain", "1.5"], ["--end-strain", "'1.5'", "(0, 1)"]),
-    (["--end-strain", "0"], ["--end-strain", "'0'", "(0, 1)"]),
-    (["--creep-stress-unit", "kPa"], ["--creep-stress-unit", "kPa", "both"]),
-    (["--time-step-control", "rayleigh"], ["--time-step-control", "rayleigh", "adaptive", "fixed"]),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--materials", "steel"], ["--materials", "steel", "polyethylene"]),
+        (["--rates", "medium"], ["--rates", "medium", "high"]),
+        (["--saturations", "50"], ["--saturations", "50", "100"]),
+        (["--seeds", "0"], ["--seeds", "'0'", "integer >= 1"]),
+        (["--seeds", "two"], ["--seeds", "'two'", "integer >= 1"]),
+        (["--end-strain", "1.5"], ["--end-strain", "'1.5'", "(0, 1)"]),
+        (["--end-strain", "0"], ["--end-strain", "'0'", "(0, 1)"]),
+        (["--creep-stress-unit", "kPa"], ["--creep-stress-unit", "kPa", "both"]),
+        (["--time-step-control", "rayleigh"], ["--time-step-control", "rayleigh", "adaptive", "fixed"]),
+    ],
+)
 def test_cli_bad_values_exit_2_naming_option_value_and_expectation(tmp_path, capsys, argv, words):
     with pytest.raises(SystemExit) as exc:
         cli.main(["paper", "--out", str(tmp_path)] + argv)
@@ -295,9 +436,18 @@ def test_cli_bad_values_exit_2_naming_option_value_and_expectation(tmp_path, cap
 
 
 def test_density_scaling_for_the_named_materials_only(tmp_path):
-    result = campaign.run_campaign(tmp_path, materials=["polyethylene", "glass"], rates=["low"], saturations=[75],
-                                   creep_stress_units=("Pa",), end_strain=0.002, scale=0.7, progress=lambda s: None,
-                                   density_scaling=100.0, density_scaled=["glass"])
+    result = campaign.run_campaign(
+        tmp_path,
+        materials=["polyethylene", "glass"],
+        rates=["low"],
+        saturations=[75],
+        creep_stress_units=("Pa",),
+        end_strain=0.002,
+        scale=0.7,
+        progress=lambda s: None,
+        density_scaling=100.0,
+        density_scaled=["glass"],
+    )
     assert result["failed"] == []
     assert summary(tmp_path / "glass_low_75")["density_scaling"] == 100.0
     assert summary(tmp_path / "polyethylene_low_75")["density_scaling"] == 1.0
@@ -308,9 +458,17 @@ def test_density_scaling_for_the_named_materials_only(tmp_path):
 
 
 def test_fixed_time_step_campaign_is_the_reference_twin(tmp_path):
-    result = campaign.run_campaign(tmp_path, materials=["glass"], rates=["high"], saturations=[75],
-                                   creep_stress_units=("Pa",), end_strain=0.002, scale=0.7, progress=lambda s: None,
-                                   time_step_control="fixed")
+    result = campaign.run_campaign(
+        tmp_path,
+        materials=["glass"],
+        rates=["high"],
+        saturations=[75],
+        creep_stress_units=("Pa",),
+        end_strain=0.002,
+        scale=0.7,
+        progress=lambda s: None,
+        time_step_control="fixed",
+    )
     assert result["failed"] == []
     s = summary(tmp_path / "glass_high_75")
     assert s["time_step_control"] == "fixed" and s["dt_min_s"] == s["dt_max_s"]
@@ -322,12 +480,17 @@ def test_fixed_time_step_campaign_is_the_reference_twin(tmp_path):
 
 
 def test_python_bad_values():
-    for kw, msg in ((dict(materials=["steel"]), "materials"), (dict(seeds=0), "seeds"),
-                    (dict(end_strain=1.0), "end_strain"), (dict(creep_stress_units=("kPa",)), "creep_stress_units"),
-                    (dict(saturations=[50]), "saturations"), (dict(density_scaled=["ice"]), "density_scaled"),
-                    (dict(time_step_control="rayleigh"), "time_step_control = 'rayleigh': expected one of adaptive, fixed"),
-                    (dict(ranks_per_case=0), "ranks_per_case = 0: expected an integer >= 1"),
-                    (dict(ranks_per_case=True), "ranks_per_case = True")):
+    for kw, msg in (
+        (dict(materials=["steel"]), "materials"),
+        (dict(seeds=0), "seeds"),
+        (dict(end_strain=1.0), "end_strain"),
+        (dict(creep_stress_units=("kPa",)), "creep_stress_units"),
+        (dict(saturations=[50]), "saturations"),
+        (dict(density_scaled=["ice"]), "density_scaled"),
+        (dict(time_step_control="rayleigh"), "time_step_control = 'rayleigh': expected one of adaptive, fixed"),
+        (dict(ranks_per_case=0), "ranks_per_case = 0: expected an integer >= 1"),
+        (dict(ranks_per_case=True), "ranks_per_case = True"),
+    ):
         with pytest.raises(CaseError, match=msg):
             campaign.run_campaign("unused", **kw)
 
@@ -337,20 +500,39 @@ def test_help_has_every_option_and_an_example(capsys):
         cli.main(["paper", "--help"])
     assert exc.value.code == 0
     text = capsys.readouterr().out
-    for opt in ("--out", "--quick", "--seeds", "--materials", "--rates", "--saturations", "--creep-stress-unit",
-                "--end-strain", "--density-scaling", "--density-scaled", "--time-step-control", "--ranks-per-case"):
+    for opt in (
+        "--out",
+        "--quick",
+        "--seeds",
+        "--materials",
+        "--rates",
+        "--saturations",
+        "--creep-stress-unit",
+        "--end-strain",
+        "--density-scaling",
+        "--density-scaled",
+        "--time-step-control",
+        "--ranks-per-case",
+    ):
         assert opt in text
     assert "icebond micro paper --out runs/paper --quick" in text and "mpiexec -n 2 icebond micro paper" in text
 
 
 # --- nested batch names (micro/batch.py) ------------------------------------------------------------------
 
+
 def test_batch_name_rules():
     check_names(["a", "b/c", "creep_MPa/glass_low_75/seed0", "x.y-z/w_1"], "t")
-    for bad, msg in (("bad name", "expected letters, digits, '_', '-', '.' (not starting with '.')"),
-                     (".hidden", "expected letters, digits, '_', '-', '.' (not starting with '.')"),
-                     ("a/.b", "segment '.b'"), ("a//b", "segment ''"), ("/a", "segment ''"), ("a/", "segment ''"),
-                     ("a/b c", "segment 'b c'"), ("../a", "segment '..'")):
+    for bad, msg in (
+        ("bad name", "expected letters, digits, '_', '-', '.' (not starting with '.')"),
+        (".hidden", "expected letters, digits, '_', '-', '.' (not starting with '.')"),
+        ("a/.b", "segment '.b'"),
+        ("a//b", "segment ''"),
+        ("/a", "segment ''"),
+        ("a/", "segment ''"),
+        ("a/b c", "segment 'b c'"),
+        ("../a", "segment '..'"),
+    ):
         with pytest.raises(CaseError, match="t: case name") as exc:
             check_names([bad], "t")
         assert msg in str(exc.value), bad
@@ -368,11 +550,16 @@ def test_batch_file_accepts_nested_names_and_keeps_its_errors(tmp_path):
     items, _ = load_batch(f)
     assert [it.name for it in items] == ["grp/pe"] and items[0].case.name == "grp/pe"
     f.write_text('[[cases]]\nname = "bad name"\npaper = { material = "polyethylene" }\n')
-    with pytest.raises(CaseError, match=r"b.toml: case name 'bad name': expected letters, digits, '_', '-', '.' "
-                                        r"\(not starting with '.'\)$"):
+    with pytest.raises(
+        CaseError,
+        match=r"b.toml: case name 'bad name': expected letters, digits, '_', '-', '.' "
+        r"\(not starting with '.'\)$",
+    ):
         load_batch(f)
-    f.write_text('[[cases]]\nname = "x"\npaper = { material = "polyethylene" }\n'
-                 '[[cases]]\nname = "x"\npaper = { material = "glass" }\n')
+    f.write_text(
+        '[[cases]]\nname = "x"\npaper = { material = "polyethylene" }\n'
+        '[[cases]]\nname = "x"\npaper = { material = "glass" }\n'
+    )
     with pytest.raises(CaseError, match=r"case names must be unique, repeated: \['x'\]"):
         load_batch(f)
 
@@ -409,8 +596,9 @@ def test_campaign_on_two_ranks(tmp_path_factory):
     rank = comm.Get_rank()
     out = Path(comm.bcast(str(tmp_path_factory.mktemp("paper_mpi")) if rank == 0 else None, root=0))
     lines = []
-    kw = dict(saturations=[100, 75], creep_stress_units=("Pa",), progress=lines.append, report=False, comm=comm,
-              **SMALL)
+    kw = dict(
+        saturations=[100, 75], creep_stress_units=("Pa",), progress=lines.append, report=False, comm=comm, **SMALL
+    )
     result = campaign.run_campaign(out, end_strain=0.01, **kw)
     assert result["failed"] == [] and result["batch"]["ranks"] == 2 and result["batch"]["done"] == 2
     assert len(set(comm.allgather(json.dumps(result, sort_keys=True)))) == 1
@@ -434,7 +622,9 @@ def test_campaign_on_two_ranks(tmp_path_factory):
         header2, rows2 = read_table(grouped / "table.csv")
         assert header2 == header and len(rows2) == len(rows) == 2
         for r, r2 in zip(rows, rows2):
-            assert {k: v for k, v in r2.items() if k != "wall_seconds"} == {k: v for k, v in r.items() if k != "wall_seconds"}
+            assert {k: v for k, v in r2.items() if k != "wall_seconds"} == {
+                k: v for k, v in r.items() if k != "wall_seconds"
+            }
         meta = json.loads((grouped / "campaign.json").read_text())
         assert meta["ranks"] == 2 and meta["ranks_per_case"] == 2
         assert summary(grouped / "polyethylene_high_100")["ranks"] == 2
@@ -452,12 +642,15 @@ def test_a_restarted_campaign_reports_the_wall_time_of_all_its_invocations(tmp_p
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA_", "MPI"))}
     env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     out = tmp_path / "paper"
-    script = ("import sys\nfrom icebond.micro import campaign\n"
-              "campaign.run_campaign(sys.argv[1], saturations=[100, 75], creep_stress_units=('Pa',), end_strain=0.1,"
-              " materials=['polyethylene'], rates=['high'], scale=0.7, report=True,"
-              " progress=lambda s: print(s, flush=True))\n")
-    p = subprocess.Popen([sys.executable, "-c", script, str(out)], env=env, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    script = (
+        "import sys\nfrom icebond.micro import campaign\n"
+        "campaign.run_campaign(sys.argv[1], saturations=[100, 75], creep_stress_units=('Pa',), end_strain=0.1,"
+        " materials=['polyethylene'], rates=['high'], scale=0.7, report=True,"
+        " progress=lambda s: print(s, flush=True))\n"
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-c", script, str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     first = p.stdout.readline()
     assert first.startswith("[paper] 2 runs"), (first, p.stderr.read() if p.poll() is not None else "")
     # into the first case (its .partial folder is there), then 0.6 s more: the signal must come while it runs
@@ -471,12 +664,12 @@ def test_a_restarted_campaign_reports_the_wall_time_of_all_its_invocations(tmp_p
     assert p.returncode != 0 and not (out / "campaign.json").exists()
     state = json.loads((out / campaign.WALL_STATE).read_text())
     assert state["invocations"] == 1 and state["wall_seconds"] >= 0.6
-    r = subprocess.run([sys.executable, "-c", script, str(out)], env=env, capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run([sys.executable, "-c", script, str(out)], env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     meta = json.loads((out / "campaign.json").read_text())
     assert meta["invocations"] == 2
-    assert meta["wall_seconds"] == pytest.approx(state["wall_seconds"] + meta["wall_seconds_this_invocation"],
-                                                 rel=1e-12)
+    assert meta["wall_seconds"] == pytest.approx(
+        state["wall_seconds"] + meta["wall_seconds_this_invocation"], rel=1e-12
+    )
     assert meta["wall_seconds"] >= meta["wall_seconds_this_invocation"] + 0.6
     assert f"- wall time: {meta['wall_seconds']:.0f} s over 2 invocations" in (out / "report.md").read_text()

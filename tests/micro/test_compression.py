@@ -1,6 +1,7 @@
 """Uniaxial compression end to end: force-free start, CLI outputs (and the API's curve bit for bit), the
 modulus against the bond network's affine estimate, external files, time-step guard, blow-up detection,
 interrupted runs."""
+
 import json
 import math
 import time
@@ -63,13 +64,23 @@ def test_cli_run_writes_curve_summary_and_paraview_series(tmp_path):
     header, data = _read_curve(out / "curve.csv")
     assert header == "time_s,strain,stress_Pa,broken_bonds"
     # strain is the punch displacement over the initial height: v t / H0
-    np.testing.assert_allclose(data[:, 1], data[:, 0] * case.loading.punch_velocity / case.packing.specimen_height,
-                               rtol=1e-9)
+    np.testing.assert_allclose(
+        data[:, 1], data[:, 0] * case.loading.punch_velocity / case.packing.specimen_height, rtol=1e-9
+    )
     assert data[-1, 1] == pytest.approx(case.loading.end_strain, rel=0.01)
     assert data[-1, 2] > 0  # compression positive
     s = json.loads((out / "summary.json").read_text())
-    for k in ("n_particles", "n_bonds", "n_broken_bonds", "youngs_modulus_Pa", "breakage_stress_Pa",
-              "breakage_strain", "steps", "dt_s", "wall_seconds"):
+    for k in (
+        "n_particles",
+        "n_bonds",
+        "n_broken_bonds",
+        "youngs_modulus_Pa",
+        "breakage_stress_Pa",
+        "breakage_strain",
+        "steps",
+        "dt_s",
+        "wall_seconds",
+    ):
         assert k in s
     assert s["peak_stress_Pa"] == pytest.approx(data[:, 2].max())
     # 0.4 % strain, still rising, no bond broken: it has not failed, so there is no breakage stress
@@ -85,13 +96,21 @@ def test_cli_run_writes_curve_summary_and_paraview_series(tmp_path):
         mesh = pv.read(out / sets[-1].get("file"))
         assert field in mesh.array_names
     walls = np.genfromtxt(out / "walls.csv", delimiter=",", names=True)
-    assert walls.dtype.names == ("time_s", "base_fx_N", "base_fy_N", "base_fz_N", "punch_fx_N", "punch_fy_N",
-                                 "punch_fz_N")
+    assert walls.dtype.names == (
+        "time_s",
+        "base_fx_N",
+        "base_fy_N",
+        "base_fz_N",
+        "punch_fx_N",
+        "punch_fy_N",
+        "punch_fz_N",
+    )
     # quasi-static: the base carries what the punch pushes (inertia is small), once loaded
     late = slice(len(walls) // 2, None)
     assert np.mean(walls["punch_fz_N"][late] + walls["base_fz_N"][late]) < 0.05 * np.mean(walls["punch_fz_N"][late])
-    np.testing.assert_allclose(walls["punch_fz_N"] / (math.pi * case.packing.specimen_diameter**2 / 4), data[:, 2],
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        walls["punch_fz_N"] / (math.pi * case.packing.specimen_diameter**2 / 4), data[:, 2], rtol=1e-12
+    )
     bonds = pv.read(out / sets[-1].get("file"))
     assert s["n_broken_bonds"] == 0 and bonds.n_cells == s["n_bonds"]
     assert {"creep_strain", "bond_id"} <= set(bonds.array_names)
@@ -151,8 +170,9 @@ def test_external_packing_and_bond_files(tmp_path):
     x = np.array([[i, j, k] for k in range(4) for j in range(2) for i in range(2)], float) * 2 * r + r
     x[:, :2] -= 2 * r
     x += rng.normal(0, 1e-9, x.shape)
-    np.savetxt(tmp_path / "p.csv", np.column_stack([x, np.full(len(x), r)]), delimiter=",", header="x,y,z,r",
-               comments="")
+    np.savetxt(
+        tmp_path / "p.csv", np.column_stack([x, np.full(len(x), r)]), delimiter=",", header="x,y,z,r", comments=""
+    )
     bonds = np.array([[a, a + 4] for a in range(12)])
     np.savetxt(tmp_path / "b.csv", bonds, delimiter=",", header="i,j", comments="", fmt="%d")
     case = small_case()
@@ -192,8 +212,15 @@ def test_blow_up_stops_with_a_message():
     p = Particles.spheres(x, np.array([0.5e-3, 0.5e-3]), 1000.0)
     b = Bonds.create(p.x, [[0, 1]], 0.5e-3)
     p.x[1, 0] *= 1.05  # stretched bond, and a time step far above its critical step
-    sim = Simulation(p, b, Walls.build([]), pair_table([ContactMaterial(1e9, 0.3, 0.3, 0.0, 0.5)], []),
-                     CreepBondParams(3.5e8, 0.31).packed(), dt=1e-4, dt_proposed=1e-7)
+    sim = Simulation(
+        p,
+        b,
+        Walls.build([]),
+        pair_table([ContactMaterial(1e9, 0.3, 0.3, 0.0, 0.5)], []),
+        CreepBondParams(3.5e8, 0.31).packed(),
+        dt=1e-4,
+        dt_proposed=1e-7,
+    )
     with pytest.raises(SimulationError, match=r"blew up at step \d+ .*time step 0.0001 s is above the proposed"):
         sim.run(1000)
 
@@ -264,12 +291,18 @@ def test_lateral_strain_is_undefined_once_the_specimen_has_come_apart(tmp_path):
     # the VTK bonds of the last frame: the intact network in bonds.pvd, the broken bonds apart, stress-free
     import pyvista as pv
 
-    last = {name: pv.read(tmp_path / ET.parse(tmp_path / f"{name}.pvd").getroot().findall("./Collection/DataSet")[-1]
-                          .get("file")) for name in ("bonds", "broken_bonds")}
+    last = {
+        name: pv.read(
+            tmp_path / ET.parse(tmp_path / f"{name}.pvd").getroot().findall("./Collection/DataSet")[-1].get("file")
+        )
+        for name in ("bonds", "broken_bonds")
+    }
     n_broken = res.summary["n_broken_bonds"]
     assert n_broken > 0 and last["broken_bonds"].n_cells == n_broken
     assert last["bonds"].n_cells == res.summary["n_bonds"] - n_broken
-    assert "normal_stress_Pa" in last["bonds"].array_names and "normal_stress_Pa" not in last["broken_bonds"].array_names
+    assert (
+        "normal_stress_Pa" in last["bonds"].array_names and "normal_stress_Pa" not in last["broken_bonds"].array_names
+    )
     ids = np.concatenate([last["bonds"]["bond_id"], last["broken_bonds"]["bond_id"]])
     assert np.array_equal(np.sort(ids), np.arange(res.summary["n_bonds"]))
 
@@ -284,10 +317,10 @@ def test_plane_capacity_counts_the_bonds_across_the_weakest_plane():
     x = np.vstack([np.c_[xy, np.zeros(9)], np.c_[xy, np.full(9, 1e-3)], np.c_[xy[:4], np.full(4, 2e-3)]])
     pairs = np.array([(k, k + 9) for k in range(9)] + [(9 + k, 18 + k) for k in range(4)])
     d, sigma, area = np.full(len(pairs), 0.5e-3), 3.5e6, 1.0e-5
-    got = plane_capacity(x, pairs, d, sigma, area, 0.0, 1e-3)      # planes inside the first gap only
+    got = plane_capacity(x, pairs, d, sigma, area, 0.0, 1e-3)  # planes inside the first gap only
     assert got["plane_capacity_bonds"] == 9
     assert got["plane_capacity_Pa"] == pytest.approx(9 * sigma * np.pi * 0.25e-6 / 4 / area, rel=1e-12)
-    got = plane_capacity(x, pairs, d, sigma, area, 0.0, 2.1e-3)    # planes across both gaps
+    got = plane_capacity(x, pairs, d, sigma, area, 0.0, 2.1e-3)  # planes across both gaps
     assert got["plane_capacity_bonds"] == 4
     assert plane_capacity(x, pairs, d, np.inf, area, 0.0, 1e-3)["plane_capacity_Pa"] is None
 

@@ -1,14 +1,15 @@
 """The creep solid bond against closed forms (Maxwell-Norton relaxation, constant-stress creep,
 yield, breakage, beam stiffnesses, objectivity) and against its NumPy twin."""
+
 import math
 
 import numpy as np
 import pytest
-
 from creep_bond_reference import creep_bond_forces_reference
+from random_bonds import random_bonds  # tests/random_bonds.py
+
 from icebond.micro.laws.creep_bond import CreepBondParams, bond_energy, creep_bond_forces, creep_relax
 from icebond.micro.state import Bonds
-from random_bonds import random_bonds  # tests/random_bonds.py
 
 E, NU = 3.5e8, 0.31
 G = E / (2 * (1 + NU))
@@ -26,8 +27,27 @@ def step(x, b, params, dt, v=None, w=None, kernel=creep_bond_forces):
     w = np.zeros_like(x) if w is None else w
     f = np.zeros_like(x)
     t = np.zeros_like(x)
-    nb = kernel(x, v, w, f, t, b.pairs, b.L0, b.area, b.inertia, b.radius, b.eps_cr, b.sigma_n, b.ut, b.mt,
-                b.mb, b.n_prev, b.broken, params.packed(), dt)
+    nb = kernel(
+        x,
+        v,
+        w,
+        f,
+        t,
+        b.pairs,
+        b.L0,
+        b.area,
+        b.inertia,
+        b.radius,
+        b.eps_cr,
+        b.sigma_n,
+        b.ut,
+        b.mt,
+        b.mb,
+        b.n_prev,
+        b.broken,
+        params.packed(),
+        dt,
+    )
     return f, t, nb
 
 
@@ -38,7 +58,7 @@ def test_relaxation_at_fixed_strain_follows_maxwell_norton(A, m):
     sigma0 = E * eps0
     params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
     x, b = pair(L0 * (1 + eps0))
-    b.sigma_n[0] = sigma0   # the strain jump is there at t = 0 (a step's own increment is spread over it)
+    b.sigma_n[0] = sigma0  # the strain jump is there at t = 0 (a step's own increment is spread over it)
     if m == 1.0:
         t_end = 3.0 / (E * A)
     else:
@@ -69,12 +89,12 @@ def test_coarse_steps_follow_the_closed_form_where_explicit_creep_would_chatter(
     at that time, s(t)^(1-m) = s0^(1-m) - (1-m) K A t, and stay at exactly zero once it is reached.
     Tolerance 1e-12 of s0: round-off only (measured <= 2.3e-14); any time-stepping error at 7.5 steps
     per t* would be of the order of s itself."""
-    eps0, u0 = 2e-3, 1e-6                      # sigma0 = 0.7 MPa, tau0 = 0.13 MPa
+    eps0, u0 = 2e-3, 1e-6  # sigma0 = 0.7 MPa, tau0 = 0.13 MPa
     params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
     x, b = pair(L0 * (1 + eps0))
     b.ut[0] = [0.0, u0, 0.0]
     s0, tau0 = E * eps0, G * u0 / L0
-    b.sigma_n[0] = s0       # held from t = 0 on, as the shear displacement is
+    b.sigma_n[0] = s0  # held from t = 0 on, as the shear displacement is
     dt = s0 ** (1 - m) / ((1 - m) * E * A) / 7.5
     area = math.pi * D**2 / 4
 
@@ -92,8 +112,8 @@ def test_coarse_steps_follow_the_closed_form_where_explicit_creep_would_chatter(
         assert b.sigma_n[0] >= 0.0 and b.ut[0, 1] >= 0.0 and b.ut[0, 0] == b.ut[0, 2] == 0.0
         zero_sigma += b.sigma_n[0] == 0.0
         zero_tau += tau == 0.0
-    assert zero_sigma == 5                     # from step 8 on (t* = 7.5 dt)
-    assert zero_tau == (8 if m == 0.1 else 4 if m == 0.5 else 0)   # shear's own t*: 4.4, 8.6, 16.7 dt
+    assert zero_sigma == 5  # from step 8 on (t* = 7.5 dt)
+    assert zero_tau == (8 if m == 0.1 else 4 if m == 0.5 else 0)  # shear's own t*: 4.4, 8.6, 16.7 dt
 
 
 def test_a_bond_near_zero_stress_relaxes_fully_in_one_step():
@@ -183,6 +203,7 @@ def test_breakage_by_shear_only():
     def shear(x, v, w, k):
         v[1, 1] = vy
         x[1, 1] = vy * dt * k  # position follows the velocity
+
     k, _ = _break_when(params, shear, n=10000)
     # relative tangential velocity at the centre is vy (no spin): u_t grows by vy dt per step
     expected = tmax * L0 / G / (vy * dt)
@@ -194,14 +215,16 @@ def test_breakage_by_bending_and_torsion_only():
     I = math.pi * D**4 / 64
     dt = 1e-6
     wz = 1.0  # bending: rotation of j about z; M_b = E I theta / L0, breaks at M_b R / I = smax
-    k, _ = _break_when(CreepBondParams(E, NU, normal_strength=smax),
-                       lambda x, v, w, k: w.__setitem__((1, 2), wz), n=10000)
+    k, _ = _break_when(
+        CreepBondParams(E, NU, normal_strength=smax), lambda x, v, w, k: w.__setitem__((1, 2), wz), n=10000
+    )
     theta = smax * I / (D / 2) * L0 / (E * I)
     # bending rotation also shears the bond centre (w x h n), which Eq. 13 ignores: only M_b counts
     assert k * wz * dt == pytest.approx(theta, rel=0.01)
     tmax = 1.0e5  # torsion: M_t = G J theta / L0, breaks at M_t R / J = tmax
-    k, _ = _break_when(CreepBondParams(E, NU, shear_strength=tmax),
-                       lambda x, v, w, k: w.__setitem__((1, 0), wz), n=10000)
+    k, _ = _break_when(
+        CreepBondParams(E, NU, shear_strength=tmax), lambda x, v, w, k: w.__setitem__((1, 0), wz), n=10000
+    )
     assert k * wz * dt == pytest.approx(tmax / (D / 2) * L0 / G, rel=0.01)
 
 
@@ -312,21 +335,37 @@ def test_creep_relax_closed_forms():
     assert creep_relax(3.0, 0.0, 0.1) == 3.0
     # the small-step series branch (k dt s^(m-1) < 1e-3) against the same closed forms
     assert creep_relax(4.0, 1e-5, 0.5) == pytest.approx((2.0 - 0.5e-5) ** 2, rel=1e-14)
-    assert creep_relax(2.0e6, 1.0e-3, 0.1) == pytest.approx((2.0e6 ** 0.9 - 0.9e-3) ** (1 / 0.9), rel=1e-14)
+    assert creep_relax(2.0e6, 1.0e-3, 0.1) == pytest.approx((2.0e6**0.9 - 0.9e-3) ** (1 / 0.9), rel=1e-14)
     assert creep_relax(2.0, 1e-5, 2.0) == pytest.approx(1.0 / (0.5 + 1e-5), rel=1e-14)
 
 
-@pytest.mark.parametrize("A,m", [(0.1, 0.1), (0.3, 0.16)])   # mostly split; mostly loaded steps
+@pytest.mark.parametrize("A,m", [(0.1, 0.1), (0.3, 0.16)])  # mostly split; mostly loaded steps
 def test_kernel_equals_numpy_reference_on_random_bonds(A, m):
-    xs, b1, b2, v, w = random_bonds(7)   # random history, random motion, some bonds already broken
-    params = CreepBondParams(E, NU, creep_A=A, creep_m=m, yield_strength=3e5, normal_strength=1.5e6,
-                             shear_strength=1.5e6, fracture_strain=0.02)
+    xs, b1, b2, v, w = random_bonds(7)  # random history, random motion, some bonds already broken
+    params = CreepBondParams(
+        E,
+        NU,
+        creep_A=A,
+        creep_m=m,
+        yield_strength=3e5,
+        normal_strength=1.5e6,
+        shear_strength=1.5e6,
+        fracture_strain=0.02,
+    )
     f1, t1, nb1 = step(xs, b1, params, 1e-6, v=v, w=w)
     f2, t2, nb2 = step(xs, b2, params, 1e-6, v=v, w=w, kernel=creep_bond_forces_reference)
     assert nb1 == nb2 and nb1 > 0 and (~b1.broken).sum() > 50
     np.testing.assert_array_equal(b1.broken, b2.broken)
-    for a, c in [(f1, f2), (t1, t2), (b1.ut, b2.ut), (b1.mb, b2.mb), (b1.mt, b2.mt), (b1.eps_cr, b2.eps_cr),
-                 (b1.sigma_n, b2.sigma_n), (b1.n_prev, b2.n_prev)]:
+    for a, c in [
+        (f1, f2),
+        (t1, t2),
+        (b1.ut, b2.ut),
+        (b1.mb, b2.mb),
+        (b1.mt, b2.mt),
+        (b1.eps_cr, b2.eps_cr),
+        (b1.sigma_n, b2.sigma_n),
+        (b1.n_prev, b2.n_prev),
+    ]:
         # 2e-6: the kernel's Newton stops within about 1e-8 of |s| on a loaded step (a vector's small
         # components take a larger relative share), the twin's bracketing goes to round-off; split bonds
         # agree to round-off
@@ -335,7 +374,7 @@ def test_kernel_equals_numpy_reference_on_random_bonds(A, m):
 
 # (A, m, stretch rate): alpha-alumina's bond (Table 4, sigma in Pa) at half the low punch rate, and three
 # exponents with A set so that the flow stress (rate / A)^(1/m) is 35 Pa, built up within 1e-7 s
-FLOWS = [(0.3, 0.16, 0.5)] + [(35.0 ** -m, m, 1.0) for m in (0.1, 0.5, 3.0)]
+FLOWS = [(0.3, 0.16, 0.5)] + [(35.0**-m, m, 1.0) for m in (0.1, 0.5, 3.0)]
 
 
 @pytest.mark.parametrize("A,m,rate", FLOWS)
@@ -351,8 +390,8 @@ def test_steady_flow_stress_is_the_laws_at_any_step(A, m, rate, n):
     params = CreepBondParams(E, NU, creep_A=A, creep_m=m)
     flow = (rate / A) ** (1.0 / m)
     dt = 1e-4 / n
-    assert E * A * dt * flow ** (m - 1.0) > 1e-3      # the loaded step is what is tested
-    settled = max(40 * flow / (min(m, 1.0) * E * rate), 3 * dt)   # and from the third step on: the
+    assert E * A * dt * flow ** (m - 1.0) > 1e-3  # the loaded step is what is tested
+    settled = max(40 * flow / (min(m, 1.0) * E * rate), 3 * dt)  # and from the third step on: the
     # first step from rest lands within 3 % of the flow stress, then each step takes R'(s) of what is left
     x, b = pair()
     checked = 0
@@ -452,6 +491,7 @@ def test_loaded_step_newton_within_its_stated_accuracy(m):
     expm1 / log1p: where the step ends in a near-cancellation, |s| << |d|, a psi off by round-off over y
     moved the twin's |s| by 4e-8)."""
     from creep_bond_reference import _creep_step_py
+
     from icebond.micro.laws.creep_bond import creep_normal, creep_thresholds
 
     rng = np.random.default_rng(11)
@@ -459,7 +499,7 @@ def test_loaded_step_newton_within_its_stated_accuracy(m):
     for _ in range(2000):
         s_old = 10.0 ** rng.uniform(-3, 7) * rng.choice([-1.0, 1.0])
         d = abs(s_old) * 10.0 ** rng.uniform(-4, 0.5) * rng.choice([-1.0, 1.0])
-        k_dt = 10.0 ** rng.uniform(-4, 4) * abs(s_old) ** (1.0 - m)   # x at the old stress
+        k_dt = 10.0 ** rng.uniform(-4, 4) * abs(s_old) ** (1.0 - m)  # x at the old stress
         split, gone = creep_thresholds(k_dt, m)
         got = creep_normal(s_old + d, s_old, k_dt, m, abs(s_old) + abs(d), split, gone)
         want = float(_creep_step_py(np.array([s_old]), np.array([d]), k_dt, m)[0])

@@ -1,4 +1,5 @@
 """Punch drivers and probes: stress servo (creep), strain hold (relaxation), lateral strain, confinement."""
+
 import numpy as np
 import pytest
 
@@ -72,9 +73,12 @@ def test_a_widened_servo_band_survives_a_restart(tmp_path):
     test.sim.add_timed("ctrl-c", 0.5 * test.t_end, lambda sim: (_ for _ in ()).throw(KeyboardInterrupt))
     with pytest.raises(KeyboardInterrupt):
         compression.run(c, out=tmp_path / "cut", test=test)
-    assert test.servo.band > 2.0 * BAND          # widened before the cut
-    res = compression.run(small(control="stress", target_stress=1.0e5, ramp_time=1e-3, end_time=6e-3,
-                                density_scaling=100.0), out=tmp_path / "cut", restart=True)
+    assert test.servo.band > 2.0 * BAND  # widened before the cut
+    res = compression.run(
+        small(control="stress", target_stress=1.0e5, ramp_time=1e-3, end_time=6e-3, density_scaling=100.0),
+        out=tmp_path / "cut",
+        restart=True,
+    )
     assert res.test.servo.band == test.servo.band
 
 
@@ -93,8 +97,9 @@ def test_restart_of_a_density_scaled_run_is_bit_identical(tmp_path):
 
 
 def test_end_strain_stops_a_creep_test():
-    res = compression.run(small(control="stress", target_stress=1.0e6, ramp_time=4e-3, end_time=50e-3,
-                                end_strain=0.012))
+    res = compression.run(
+        small(control="stress", target_stress=1.0e6, ramp_time=4e-3, end_time=50e-3, end_strain=0.012)
+    )
     assert res.curve["strain"][-1] == pytest.approx(0.012, abs=5e-4)
     assert res.curve["time_s"][-1] < 49e-3
 
@@ -130,7 +135,7 @@ def test_confined_compression_has_lateral_stress_and_no_lateral_strain(tmp_path)
     # the wall holds the specimen through Hertz contacts, which start with zero stiffness: at small
     # strains the confinement is compliant, so the lateral strain is reduced, not suppressed
     ls = conf["lateral_stress_Pa"]
-    assert ls[-1] > 0.01 * conf["stress_Pa"][-1] and np.all(np.diff(ls[len(ls) // 4:]) > -0.05 * ls[-1])
+    assert ls[-1] > 0.01 * conf["stress_Pa"][-1] and np.all(np.diff(ls[len(ls) // 4 :]) > -0.05 * ls[-1])
     assert abs(conf["lateral_strain"][-1]) < 0.95 * abs(free["lateral_strain"][-1])
     assert conf["stress_Pa"][-1] > free["stress_Pa"][-1]  # confinement stiffens
     header = (tmp_path / "lateral.csv").read_text().splitlines()[0]

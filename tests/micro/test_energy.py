@@ -1,4 +1,5 @@
 """Conservation: an undamped elastic bonded cluster keeps its energy and momentum over 1e5 steps."""
+
 import numpy as np
 
 from icebond.micro.laws.creep_bond import CreepBondParams, bond_energy
@@ -26,8 +27,9 @@ def test_elastic_bonded_cluster_conserves_energy_and_momentum():
     pk = params.packed()
 
     def energy():
-        return sim.kinetic_energy() + bond_energy(p.x, b.pairs, b.L0, b.area, b.inertia, b.eps_cr, b.ut, b.mt,
-                                                  b.mb, b.broken, pk)
+        return sim.kinetic_energy() + bond_energy(
+            p.x, b.pairs, b.L0, b.area, b.inertia, b.eps_cr, b.ut, b.mt, b.mb, b.broken, pk
+        )
 
     sim.run(1)
     e0 = energy()

@@ -1,4 +1,5 @@
 """Fragments: hand-built graphs with known components, edge cases, and a union-find twin."""
+
 import json
 
 import numpy as np
@@ -42,18 +43,34 @@ def test_hand_built_graph():
     #   triangle 5-6-7                    -> {5,6,7}
     #   chain 8-9-10-11, 9-10 duplicated: one copy broken, the other intact -> {8,9,10,11}
     #   pair 12-0 broken twice (duplicate)  -> 12 loose
-    pairs = [(0, 1), (1, 2), (2, 3), (3, 4), (5, 6), (6, 7), (7, 5),
-             (8, 9), (9, 10), (10, 9), (10, 11), (12, 0), (0, 12)]
-    broken = [False, False, True, False, False, False, False,
-              False, True, False, False, True, True]
+    pairs = [
+        (0, 1),
+        (1, 2),
+        (2, 3),
+        (3, 4),
+        (5, 6),
+        (6, 7),
+        (7, 5),
+        (8, 9),
+        (9, 10),
+        (10, 9),
+        (10, 11),
+        (12, 0),
+        (0, 12),
+    ]
+    broken = [False, False, True, False, False, False, False, False, True, False, False, True, True]
     ids = fragment_ids(13, np.array(pairs), np.array(broken))
     assert ids.dtype == np.int64 and ids.shape == (13,)
     # size 4 first, then the two size-3 fragments ordered by smallest index (0 before 5), then size 2
     expected = [1, 1, 1, 3, 3, 2, 2, 2, 0, 0, 0, 0, -1]
     assert ids.tolist() == expected
     stats = fragment_stats(ids)
-    assert stats == {"n_fragments": 4, "largest_fragment_fraction": 4 / 13,
-                     "loose_particles": 1, "fragment_sizes": [4, 3, 3, 2]}
+    assert stats == {
+        "n_fragments": 4,
+        "largest_fragment_fraction": 4 / 13,
+        "loose_particles": 1,
+        "fragment_sizes": [4, 3, 3, 2],
+    }
     json.dumps(stats)
 
 
@@ -70,8 +87,12 @@ def test_isolated_particle_without_any_bond():
 def test_empty_graph():
     ids = fragment_ids(5, np.zeros((0, 2), dtype=int), np.zeros(0, dtype=bool))
     assert ids.tolist() == [-1] * 5
-    assert fragment_stats(ids) == {"n_fragments": 0, "largest_fragment_fraction": 0.0,
-                                   "loose_particles": 5, "fragment_sizes": []}
+    assert fragment_stats(ids) == {
+        "n_fragments": 0,
+        "largest_fragment_fraction": 0.0,
+        "loose_particles": 5,
+        "fragment_sizes": [],
+    }
     assert fragment_ids(3, [], []).tolist() == [-1, -1, -1]
     assert fragment_ids(0, [], []).shape == (0,)
     assert fragment_stats(np.zeros(0, dtype=np.int64))["largest_fragment_fraction"] == 0.0
@@ -121,14 +142,14 @@ def test_random_graph_matches_union_find():
 @pytest.mark.parametrize(
     "n, pairs, broken, arg",
     [
-        (3, [(0, 3)], [False], "bond_pairs"),          # index out of range
-        (3, [(-1, 2)], [False], "bond_pairs"),         # negative index
-        (3, [(0, 1, 2)], [False], "bond_pairs"),       # not (nb, 2)
-        (3, [0, 1], [False], "bond_pairs"),            # 1-D
-        (3, [(1, 1)], [False], "bond_pairs"),          # self bond
-        (3, [(0.0, 1.0)], [False], "bond_pairs"),      # float indices
-        (3, [(0, 1)], [False, True], "broken"),        # length mismatch
-        (3, [(0, 1)], [0], "broken"),                  # not bool
+        (3, [(0, 3)], [False], "bond_pairs"),  # index out of range
+        (3, [(-1, 2)], [False], "bond_pairs"),  # negative index
+        (3, [(0, 1, 2)], [False], "bond_pairs"),  # not (nb, 2)
+        (3, [0, 1], [False], "bond_pairs"),  # 1-D
+        (3, [(1, 1)], [False], "bond_pairs"),  # self bond
+        (3, [(0.0, 1.0)], [False], "bond_pairs"),  # float indices
+        (3, [(0, 1)], [False, True], "broken"),  # length mismatch
+        (3, [(0, 1)], [0], "broken"),  # not bool
         (-1, [], [], "n_particles"),
         (2.0, [(0, 1)], [False], "n_particles"),
     ],

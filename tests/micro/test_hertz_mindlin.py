@@ -1,11 +1,12 @@
 """Hertz-Mindlin contacts: Hertz force, restitution, Coulomb, rolling friction, objectivity, twins."""
+
 import math
 
 import numpy as np
 import pytest
+from hertz_mindlin_reference import pair_contact_forces_reference, wall_contact_forces_reference
 
 from icebond.micro.laws.creep_bond import CreepBondParams
-from hertz_mindlin_reference import pair_contact_forces_reference, wall_contact_forces_reference
 from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_contact_forces, pair_table, wall_contact_forces
 from icebond.micro.simulation import Simulation
 from icebond.micro.state import Bonds, Particles, Walls
@@ -27,8 +28,25 @@ def contact(p, table, uhist=None, dt=1e-8, kernel=pair_contact_forces):
     p.f[:] = 0
     p.t[:] = 0
     p.roll[:] = 0
-    kernel(p.x, p.v, p.w, p.f, p.t, p.roll, p.r, p.mass, p.inertia, p.mat, pairs, np.array([-1]),
-           np.zeros(0, dtype=np.bool_), uhist, table, True, dt)
+    kernel(
+        p.x,
+        p.v,
+        p.w,
+        p.f,
+        p.t,
+        p.roll,
+        p.r,
+        p.mass,
+        p.inertia,
+        p.mat,
+        pairs,
+        np.array([-1]),
+        np.zeros(0, dtype=np.bool_),
+        uhist,
+        table,
+        True,
+        dt,
+    )
     return uhist
 
 
@@ -52,8 +70,14 @@ def _collide(e, wall=False, v0=0.5):
         p = Particles.spheres(np.array([[0.0, 0.0, 0.0], [2 * R * (1 + 1e-9), 0.0, 0.0]]), np.array([R, R]), RHO)
         p.v[0, 0], p.v[1, 0] = v0 / 2, -v0 / 2
         walls = Walls.build([])
-    sim = Simulation(p, Bonds.create(p.x, np.zeros((0, 2), int), 1e-3), walls, pair_table([mat], [wmat]),
-                     CreepBondParams(3.5e8, 0.31).packed(), dt=2e-9)
+    sim = Simulation(
+        p,
+        Bonds.create(p.x, np.zeros((0, 2), int), 1e-3),
+        walls,
+        pair_table([mat], [wmat]),
+        CreepBondParams(3.5e8, 0.31).packed(),
+        dt=2e-9,
+    )
     sim.run(20000)
     return (p.v[0, 2] / v0) if wall else (p.v[1, 0] - p.v[0, 0]) / v0
 
@@ -120,8 +144,27 @@ def _spinning_on_a_wall(dt, w0, torque):
         q.f[:] = 0
         q.t[:] = 0
         q.roll[:] = 0
-        wall_contact_forces(q.x, q.v, q.w, q.f, q.t, q.roll, q.r, q.mass, q.inertia, q.mat, 1, walls.kind, walls.geom,
-                            walls.vel, walls.mat, h, np.zeros((1, 4)), table, dt)
+        wall_contact_forces(
+            q.x,
+            q.v,
+            q.w,
+            q.f,
+            q.t,
+            q.roll,
+            q.r,
+            q.mass,
+            q.inertia,
+            q.mat,
+            1,
+            walls.kind,
+            walls.geom,
+            walls.vel,
+            walls.mat,
+            h,
+            np.zeros((1, 4)),
+            table,
+            dt,
+        )
         q.f[:] = 0
         q.t[:] = 0  # only the rolling friction and the applied torque act
         q.t[0, 0] = torque
@@ -201,8 +244,25 @@ def test_pair_kernel_equals_numpy_reference():
         q.f[:] = 0
         q.t[:] = 0
         q.roll[:] = 0
-        kern(q.x, q.v, q.w, q.f, q.t, q.roll, q.r, q.mass, q.inertia, q.mat, pairs, pair_bond, bonds_broken, u,
-             table, False, 1e-7)
+        kern(
+            q.x,
+            q.v,
+            q.w,
+            q.f,
+            q.t,
+            q.roll,
+            q.r,
+            q.mass,
+            q.inertia,
+            q.mat,
+            pairs,
+            pair_bond,
+            bonds_broken,
+            u,
+            table,
+            False,
+            1e-7,
+        )
         outs.append((q.f, q.t, q.roll, u))
     assert np.abs(outs[0][0]).max() > 0
     for a, b in zip(*outs):
@@ -212,11 +272,20 @@ def test_pair_kernel_equals_numpy_reference():
 def test_wall_kernel_equals_numpy_reference():
     rng = np.random.default_rng(5)
     p, _ = _random_system(rng)
-    walls = Walls.build([
-        {"name": "base", "kind": "plane", "point": (0, 0, 0.4e-3), "normal": (0, 0, 1), "mat": 2},
-        {"name": "punch", "kind": "plane", "point": (0, 0, 2.6e-3), "normal": (0, 0.1, -1), "mat": 2,
-         "velocity": (0, 0, -0.1)},
-        {"name": "lateral", "kind": "cylinder", "center": (1.5e-3, 1.5e-3), "radius": 1.4e-3, "mat": 2}])
+    walls = Walls.build(
+        [
+            {"name": "base", "kind": "plane", "point": (0, 0, 0.4e-3), "normal": (0, 0, 1), "mat": 2},
+            {
+                "name": "punch",
+                "kind": "plane",
+                "point": (0, 0, 2.6e-3),
+                "normal": (0, 0.1, -1),
+                "mat": 2,
+                "velocity": (0, 0, -0.1),
+            },
+            {"name": "lateral", "kind": "cylinder", "center": (1.5e-3, 1.5e-3), "radius": 1.4e-3, "mat": 2},
+        ]
+    )
     table = pair_table([GLASS, ContactMaterial(1e9, 0.36, 0.45, 0.1, 0.1)], [STEEL])
     h0 = rng.normal(0, 1e-7, (p.n, 3, 3))
     outs = []
@@ -227,8 +296,27 @@ def test_wall_kernel_equals_numpy_reference():
         q.f[:] = 0
         q.t[:] = 0
         q.roll[:] = 0
-        kern(q.x, q.v, q.w, q.f, q.t, q.roll, q.r, q.mass, q.inertia, q.mat, q.n, walls.kind, walls.geom, walls.vel,
-             walls.mat, h, wf, table, 1e-7)
+        kern(
+            q.x,
+            q.v,
+            q.w,
+            q.f,
+            q.t,
+            q.roll,
+            q.r,
+            q.mass,
+            q.inertia,
+            q.mat,
+            q.n,
+            walls.kind,
+            walls.geom,
+            walls.vel,
+            walls.mat,
+            h,
+            wf,
+            table,
+            1e-7,
+        )
         outs.append((q.f, q.t, q.roll, h, wf))
     assert np.abs(outs[0][4][:, 3]).min() > 0  # every wall touched something
     for a, b in zip(*outs):

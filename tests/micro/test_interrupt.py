@@ -14,6 +14,7 @@ thread steps (the handler runs in the main thread, wherever it is when the signa
 scenario sends them to a real `icebond micro run` process, for what only a process shows: the exit
 code, the one line on stderr, a second Ctrl-C landing in the interpreter's shutdown.
 """
+
 from __future__ import annotations
 
 import json
@@ -55,6 +56,7 @@ HANG_S = 120.0  # a run (or the wind-down after a signal) that takes longer than
 
 # -- the unit: deferred_interrupts with a real signal ---------------------------------------------
 
+
 def _wait_pending(timeout=2.0) -> bool:
     """The Python-level handler runs at the next bytecode check after the C handler: give it a moment."""
     t_end = time.monotonic() + timeout
@@ -72,15 +74,15 @@ def test_deferred_interrupts_records_a_real_signal_and_raises_only_when_asked():
     with deferred_interrupts():
         assert all(signal.getsignal(s) is not before[s] for s in SIGNALS)
         os.kill(os.getpid(), signal.SIGINT)
-        assert _wait_pending()       # recorded, nothing raised
-        time.sleep(0.01)             # more bytecodes: still nothing raised
+        assert _wait_pending()  # recorded, nothing raised
+        time.sleep(0.01)  # more bytecodes: still nothing raised
         assert pending()
         with deferred_interrupts():  # a nested block shares the record and installs nothing
             assert pending()
         assert pending()
         with pytest.raises(Interrupted, match="SIGINT"):
             raise_if_pending()
-        assert not pending()         # taken up: the block ends without raising again
+        assert not pending()  # taken up: the block ends without raising again
         raise_if_pending()
     assert {s: signal.getsignal(s) for s in SIGNALS} == before
     assert not pending()
@@ -117,6 +119,7 @@ def test_handlers_are_restored_after_the_block_also_on_an_exception():
 
 # -- runs, in this process and in a real `icebond micro run` process -------------------------------
 
+
 def _env() -> dict:
     env = dict(os.environ)
     # the tree this test file belongs to (the editable install points there too)
@@ -126,8 +129,7 @@ def _env() -> dict:
 
 def _start(case: Path, out: Path, restart: bool = False) -> subprocess.Popen:
     cmd = CLI + [str(case), "--out", str(out), "--no-progress"] + (["--restart"] if restart else [])
-    return subprocess.Popen(cmd, cwd=out.parent, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    return subprocess.Popen(cmd, cwd=out.parent, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def _wait(proc: subprocess.Popen, what: str) -> tuple[int, str, str]:
@@ -240,8 +242,8 @@ def _assert_same_vtk(ref: Path, out: Path) -> None:
             for key in da.keys():
                 x, y = np.asarray(da[key]), np.asarray(db[key])
                 assert x.dtype == y.dtype and np.array_equal(x, y), (
-                    f"vtk/{name}: {kind}[{key!r}] differs from the reference "
-                    f"(first differing row {_first_diff(x, y)})")
+                    f"vtk/{name}: {kind}[{key!r}] differs from the reference (first differing row {_first_diff(x, y)})"
+                )
         if name.startswith("bonds_"):
             assert np.array_equal(a.lines, b.lines), f"vtk/{name}: bond lines differ"
 
@@ -263,8 +265,10 @@ def _assert_same_csv(ref: Path, out: Path, name: str) -> None:
         return
     for k, (ra, rb) in enumerate(zip(a, b)):
         if ra != rb:
-            pytest.fail(f"{name}: line {k + 1} (data row {k}) differs from the uninterrupted run:\n"
-                        f"  reference: {ra}\n  restarted: {rb}\n({len(a)} vs {len(b)} lines)")
+            pytest.fail(
+                f"{name}: line {k + 1} (data row {k}) differs from the uninterrupted run:\n"
+                f"  reference: {ra}\n  restarted: {rb}\n({len(a)} vs {len(b)} lines)"
+            )
     pytest.fail(f"{name}: {len(b)} lines, the uninterrupted run {len(a)}")
 
 
@@ -312,8 +316,7 @@ def _send_at(running, send, out: Path, fraction: float, signals: list, gap: floa
         if running():
             send(s)
             sent.append(signal.Signals(s).name)
-    return {"alive": alive, "sent": sent, "at_s": time.monotonic() - t0,
-            "stepping_s": (tk - t0) / (k / FRAMES)}
+    return {"alive": alive, "sent": sent, "at_s": time.monotonic() - t0, "stepping_s": (tk - t0) / (k / FRAMES)}
 
 
 def _interrupt_here(case: Path, out: Path, signals: list, gap: float, fraction: float, what: str) -> dict:
@@ -325,8 +328,11 @@ def _interrupt_here(case: Path, out: Path, signals: list, gap: float, fraction: 
 
     def sender():
         try:
-            got.update(_send_at(lambda: not done.is_set(), lambda s: os.kill(os.getpid(), s), out, fraction,
-                                signals, gap, what))
+            got.update(
+                _send_at(
+                    lambda: not done.is_set(), lambda s: os.kill(os.getpid(), s), out, fraction, signals, gap, what
+                )
+            )
         except RuntimeError as exc:
             got["error"] = str(exc)
 
@@ -344,7 +350,7 @@ def _interrupt_here(case: Path, out: Path, signals: list, gap: float, fraction: 
             done.set()
             thread.join()
         got["late"] = pending()
-        if got["late"]:   # forget it: the test fails on it, the session goes on
+        if got["late"]:  # forget it: the test fails on it, the session goes on
             with pytest.raises(Interrupted):
                 raise_if_pending()
     return got
@@ -362,8 +368,9 @@ def _check_interrupted_then_restarted(ref: Reference, out: Path, fraction: float
     restart()
     assert not (out / "checkpoint.npz").exists()
     assert _summary(out)["completed"] is True
-    rewritten = [n for n, v in before.items()
-                 if ((out / "vtk" / n).stat().st_ino, (out / "vtk" / n).stat().st_mtime_ns) != v]
+    rewritten = [
+        n for n, v in before.items() if ((out / "vtk" / n).stat().st_ino, (out / "vtk" / n).stat().st_mtime_ns) != v
+    ]
     assert not rewritten, f"--restart rewrote {rewritten} of the interrupted run: it did not go on from checkpoint.npz"
     for name in CSV_FILES:
         _assert_same_csv(ref.out, out, name)
@@ -371,15 +378,19 @@ def _check_interrupted_then_restarted(ref: Reference, out: Path, fraction: float
     _assert_same_vtk(ref.out, out)
 
 
-@pytest.mark.parametrize("control,scenario", [("fixed", k) for k in SCENARIOS if k != PROCESS_SCENARIO]
-                         + [("adaptive", k) for k in ADAPTIVE_SCENARIOS])
+@pytest.mark.parametrize(
+    "control,scenario",
+    [("fixed", k) for k in SCENARIOS if k != PROCESS_SCENARIO] + [("adaptive", k) for k in ADAPTIVE_SCENARIOS],
+)
 def test_a_real_signal_then_restart_reproduces_the_uninterrupted_run(references, control, scenario, tmp_path):
     signals, gap, fraction = SCENARIOS[scenario]
     ref = references(control)
     out = tmp_path / "run"
     got = _interrupt_here(ref.case, out, signals, gap, fraction, f"{scenario}: run")
-    how = (f"{scenario}: {got.get('sent')} at {got.get('at_s', 0):.2f} s after the first frame (this run's "
-           f"stepping ~{got.get('stepping_s', 0):.2f} s); raised {got.get('raised')!r}; {got.get('error', '')}")
+    how = (
+        f"{scenario}: {got.get('sent')} at {got.get('at_s', 0):.2f} s after the first frame (this run's "
+        f"stepping ~{got.get('stepping_s', 0):.2f} s); raised {got.get('raised')!r}; {got.get('error', '')}"
+    )
     # a signal that came too late must not let the test pass on an uninterrupted run
     assert "error" not in got and got["alive"] and got["sent"] and not got["late"], f"the run had ended: {how}"
     assert len(got["sent"]) == len(signals), how
@@ -400,8 +411,10 @@ def test_ctrl_c_twice_on_a_real_process_then_restart_reproduces_the_uninterrupte
         _, stderr = proc.communicate()
         pytest.fail(f"{exc} (exit code {proc.returncode}):\n{stderr[-3000:]}")
     rc, stdout, stderr = _wait(proc, "interrupted run")
-    how = (f"{sent['sent']} at {sent['at_s']:.2f} s after the first frame (stepping ~{sent['stepping_s']:.2f} s); "
-           f"exit code {rc}\nstdout:\n{stdout[-2000:]}\nstderr:\n{stderr[-3000:]}")
+    how = (
+        f"{sent['sent']} at {sent['at_s']:.2f} s after the first frame (stepping ~{sent['stepping_s']:.2f} s); "
+        f"exit code {rc}\nstdout:\n{stdout[-2000:]}\nstderr:\n{stderr[-3000:]}"
+    )
     assert sent["alive"] and sent["sent"], f"the run had ended before the signal: {how}"
     # the run has stopped, written its files and returned 130 before the second Ctrl-C, which then lands
     # in the interpreter's shutdown (default handlers again) and ends the process by SIGINT: a shell
@@ -414,7 +427,9 @@ def test_ctrl_c_twice_on_a_real_process_then_restart_reproduces_the_uninterrupte
         rc, _, stderr = _wait(_start(ref.case, out, restart=True), "restarted run")
         assert rc == 0, f"restart failed ({rc}):\n{stderr[-3000:]}"
         if _sources_digest() != ref.sources:
-            pytest.fail("micro/ changed while this test ran (an edit elsewhere in the tree): the reference run "
-                        "and this one ran different code, so the comparison means nothing; run the test again")
+            pytest.fail(
+                "micro/ changed while this test ran (an edit elsewhere in the tree): the reference run "
+                "and this one ran different code, so the comparison means nothing; run the test again"
+            )
 
     _check_interrupted_then_restarted(ref, out, fraction, how, restart)

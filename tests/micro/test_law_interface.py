@@ -7,6 +7,7 @@ bar in series with two Hertz contacts. Its history goes through a checkpoint bit
 in the ParaView frames. tests/micro/test_mpi_micro.py runs it on 2 ranks. The registry of the package's own
 laws and the Python-side guard of the generic names are checked too.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,16 +18,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import spring_law as S
 from scipy.optimize import brentq
 
-import spring_law as S
 from icebond.micro import compression, laws, stepper
 from icebond.micro.case import CaseError, load_case
 from icebond.micro.laws.creep_bond import CreepBondArrays
 from icebond.micro.laws.hertz_mindlin import HertzMindlinPairs, HertzMindlinWalls
 from icebond.micro.laws.interface import bond_forces
 
-TESTS = Path(__file__).resolve().parents[1]   # tests/: spring_law.py
+TESTS = Path(__file__).resolve().parents[1]  # tests/: spring_law.py
 
 
 def bar_and_contacts_stress(strain: np.ndarray) -> np.ndarray:
@@ -37,8 +38,13 @@ def bar_and_contacts_stress(strain: np.ndarray) -> np.ndarray:
     e_star = 1.0 / ((1 - S.PARTICLE_NU**2) / S.PARTICLE_E + (1 - S.WALL_NU**2) / S.WALL_E)
 
     def force(u):
-        return brentq(lambda f: f / k + 2 * (3 * f / (4 * e_star * math.sqrt(S.R))) ** (2 / 3) - u, 0.0, k * u,
-                      xtol=1e-16, rtol=1e-13)
+        return brentq(
+            lambda f: f / k + 2 * (3 * f / (4 * e_star * math.sqrt(S.R))) ** (2 / 3) - u,
+            0.0,
+            k * u,
+            xtol=1e-16,
+            rtol=1e-13,
+        )
 
     return np.array([force(e * S.HEIGHT) for e in strain]) / (math.pi * S.R**2)
 
@@ -73,8 +79,14 @@ def test_an_outside_law_runs_from_a_toml_case_by_the_icebond_command(tmp_path):
     case = S.write_case(tmp_path, vtk_frames=2)
     icebond = Path(sys.executable).parent / "icebond"
     env = dict(os.environ, PYTHONPATH=_plugin_path(tmp_path))
-    r = subprocess.run([str(icebond), "micro", "run", str(case), "--out", str(tmp_path / "out")], cwd=tmp_path,
-                       env=env, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [str(icebond), "micro", "run", str(case), "--out", str(tmp_path / "out")],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     out = tmp_path / "out"
     summary = json.loads((out / "summary.json").read_text())
@@ -98,7 +110,7 @@ def test_an_outside_laws_history_goes_through_a_checkpoint_bit_for_bit(tmp_path)
     half = compression.build(case)
     half.sim.run(n // 2)
     state = half.sim.state_arrays()
-    assert "b.age" in state and "b.eps_cr" not in state   # the fields of this law, not the creep law's
+    assert "b.age" in state and "b.eps_cr" not in state  # the fields of this law, not the creep law's
     again = compression.build(case)
     again.sim.load_state_arrays(state)
     again.sim.run(n - n // 2)

@@ -1,4 +1,5 @@
 """Domain decomposition and task farm on 2 ranks (run by the MPI pass: mpiexec -n 2 ... -m mpi)."""
+
 import numpy as np
 import pytest
 
@@ -74,13 +75,17 @@ def test_two_ranks_give_the_serial_curve_and_broken_bonds_past_the_peak(comm):
     for k in ("time_s", "strain", "stress_Pa", "broken_bonds"):
         assert len(p[k]) == len(s[k]), k
         diff = np.nonzero(p[k] != s[k])[0]
-        assert diff.size == 0, (f"{k}: first differing row {diff[0]} of {len(s[k])} (peak at {ip}): "
-                                f"1 rank {s[k][diff[0]]!r}, 2 ranks {p[k][diff[0]]!r}")
+        assert diff.size == 0, (
+            f"{k}: first differing row {diff[0]} of {len(s[k])} (peak at {ip}): "
+            f"1 rank {s[k][diff[0]]!r}, 2 ranks {p[k][diff[0]]!r}"
+        )
     assert len(p_sets) == len(s_sets) > 10
     differ = [i for i, (a, b) in enumerate(zip(s_sets, p_sets)) if a != b]
-    assert not differ, (f"broken-bond sets first differ at record {differ[0]}: only serial "
-                        f"{sorted(s_sets[differ[0]] - p_sets[differ[0]])}, only 2 ranks "
-                        f"{sorted(p_sets[differ[0]] - s_sets[differ[0]])}")
+    assert not differ, (
+        f"broken-bond sets first differ at record {differ[0]}: only serial "
+        f"{sorted(s_sets[differ[0]] - p_sets[differ[0]])}, only 2 ranks "
+        f"{sorted(p_sets[differ[0]] - s_sets[differ[0]])}"
+    )
     assert len(s_sets[ip]) == s["broken_bonds"][ip] and len(s_sets[-1]) > len(s_sets[ip])
     # the lateral strain (lateral.csv) is a sum over each rank's particles reduced over the ranks, in
     # another order than the serial sum: equal to round-off, not bit for bit (measured: 608 of 1022 rows
@@ -110,8 +115,12 @@ def _cloud(n=60, seed=1):
     p = Particles.spheres(x, np.full(len(x), r), 2500.0)
     p.v[:] = rng.normal(0, 0.05, p.v.shape)
     p.v[:, 2] -= 0.3
-    walls = Walls.build([{"name": "base", "kind": "plane", "point": (0, 0, 0), "normal": (0, 0, 1), "mat": 1},
-                         {"name": "side", "kind": "cylinder", "radius": 3.5e-3, "mat": 1}])
+    walls = Walls.build(
+        [
+            {"name": "base", "kind": "plane", "point": (0, 0, 0), "normal": (0, 0, 1), "mat": 1},
+            {"name": "side", "kind": "cylinder", "radius": 3.5e-3, "mat": 1},
+        ]
+    )
     mat = ContactMaterial(1e8, 0.3, 0.4, 0.05, 0.3)
     return p, walls, pair_table([mat], [mat])
 
@@ -121,8 +130,9 @@ def test_ghosts_and_migration_with_particles_crossing_the_boundary(comm):
     for domain in (SerialDomain(), SlabDomain(comm)):
         p, walls, table = _cloud()
         bonds = Bonds.create(p.x, np.zeros((0, 2), np.int64), 1e-4)
-        sim = Simulation(p, bonds, walls, table, CreepBondParams(3.5e8, 0.31).packed(), dt=2e-7,
-                         gravity=(0, 0, -9.81), domain=domain)
+        sim = Simulation(
+            p, bonds, walls, table, CreepBondParams(3.5e8, 0.31).packed(), dt=2e-7, gravity=(0, 0, -9.81), domain=domain
+        )
         sim.run(20000)
         got = domain.gather_rows(sim, {"x": sim.p.x, "v": sim.p.v, "w": sim.p.w})
         got = domain.on_root(lambda: got)
@@ -131,7 +141,7 @@ def test_ghosts_and_migration_with_particles_crossing_the_boundary(comm):
     stats = psim.domain.stats()
     assert stats["migrated_particles"] > 5 and psim.n_rebuilds > 3
     np.testing.assert_array_equal(p["gid"], s["gid"])
-    for k in ("x", "v", "w"):      # the same trajectory to the last bit (micro/parallel.py)
+    for k in ("x", "v", "w"):  # the same trajectory to the last bit (micro/parallel.py)
         np.testing.assert_array_equal(p[k], s[k], err_msg=k)
     assert s["x"][:, 2].min() < 4e-3  # it has fallen onto the base
 
@@ -168,16 +178,21 @@ def test_task_farm_reports_a_failing_case_and_finishes_the_others(comm, tmp_path
         bad = paper_case("polyethylene", scale=0.7)
         bad.packing.porosity = 0.2
         (base / "bad.toml").write_text(case_to_toml(bad))
-    report = _run_farm(comm, base,
-                       '[[cases]]\nname = "broken_case"\nfile = "bad.toml"\n'
-                       '[sweep]\nmaterial = ["polyethylene"]\nscale = 0.6\nseed = [0, 1, 2]\n'
-                       '[overrides]\n"loading.end_strain" = 0.002\n"output.vtk_frames" = 0\n')
+    report = _run_farm(
+        comm,
+        base,
+        '[[cases]]\nname = "broken_case"\nfile = "bad.toml"\n'
+        '[sweep]\nmaterial = ["polyethylene"]\nscale = 0.6\nseed = [0, 1, 2]\n'
+        '[overrides]\n"loading.end_strain" = 0.002\n"output.vtk_frames" = 0\n',
+    )
     assert report["failed"] == ["broken_case"] and report["done"] == 3
     if comm.Get_rank() == 0:
         for seed in range(3):
             assert (base / "out" / f"polyethylene_scale0.6_seed{seed}" / "summary.json").is_file()
-        assert "could not" in (base / "out" / "broken_case.error.txt").read_text() or \
-            "did not converge" in (base / "out" / "broken_case.error.txt").read_text()
+        assert (
+            "could not" in (base / "out" / "broken_case.error.txt").read_text()
+            or "did not converge" in (base / "out" / "broken_case.error.txt").read_text()
+        )
         assert not list((base / "out").glob(".*.partial"))
     # a restarted batch skips the finished cases and retries the failed one
     report = run_batch(base / "batch.toml", base / "out", comm=comm, progress=lambda s: None)
@@ -186,10 +201,13 @@ def test_task_farm_reports_a_failing_case_and_finishes_the_others(comm, tmp_path
 
 def test_task_farm_with_two_ranks_per_case_matches_the_serial_run(comm, tmp_path_factory):
     base = _shared_dir(comm, tmp_path_factory, "farm2")
-    report = _run_farm(comm, base,
-                       '[batch]\nranks_per_case = 2\n'
-                       '[[cases]]\nname = "pe"\npaper = { material = "polyethylene", scale = 0.7 }\n'
-                       '[overrides]\n"loading.end_strain" = 0.01\n"output.vtk_frames" = 1\n')
+    report = _run_farm(
+        comm,
+        base,
+        "[batch]\nranks_per_case = 2\n"
+        '[[cases]]\nname = "pe"\npaper = { material = "polyethylene", scale = 0.7 }\n'
+        '[overrides]\n"loading.end_strain" = 0.01\n"output.vtk_frames" = 1\n',
+    )
     assert report["done"] == 1 and report["ranks_per_case"] == 2
     case = paper_case("polyethylene", "high", 100, scale=0.7)
     case.loading.end_strain = 0.01
@@ -200,7 +218,7 @@ def test_task_farm_with_two_ranks_per_case_matches_the_serial_run(comm, tmp_path
 
         s = json.loads((base / "out" / "pe" / "summary.json").read_text())
         assert s["ranks"] == 2
-        assert s["peak_stress_Pa"] == serial.summary["peak_stress_Pa"]      # bit for bit, through JSON
+        assert s["peak_stress_Pa"] == serial.summary["peak_stress_Pa"]  # bit for bit, through JSON
         assert s["youngs_modulus_Pa"] == serial.summary["youngs_modulus_Pa"]
         assert (base / "out" / "pe" / "particles.pvd").is_file()
 
@@ -239,9 +257,11 @@ def test_checkpoint_of_a_serial_run_restarts_on_two_ranks(comm, tmp_path_factory
     assert np.all(np.abs(sp - sf) <= 1e-11 * np.abs(sf))
     if not np.array_equal(sp, sf):
         first = int(np.nonzero(sp != sf)[0][0])
-        pytest.xfail(f"stress_Pa after a serial checkpoint restarted on 2 ranks: first differing row {first} "
-                     f"({float(sf[first])!r} serial, {float(sp[first])!r} restarted): wall-force running sum split "
-                     "over ranks")
+        pytest.xfail(
+            f"stress_Pa after a serial checkpoint restarted on 2 ranks: first differing row {first} "
+            f"({float(sf[first])!r} serial, {float(sp[first])!r} restarted): wall-force running sum split "
+            "over ranks"
+        )
 
 
 def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):
@@ -284,8 +304,9 @@ def _watchdog(comm, seconds):
     """Abort the whole job if the block has not finished in time: a deadlock fails instead of hanging."""
     import threading
 
-    t = threading.Timer(seconds, lambda: (print(f"watchdog: no progress in {seconds} s, aborting", flush=True),
-                                          comm.Abort(3)))
+    t = threading.Timer(
+        seconds, lambda: (print(f"watchdog: no progress in {seconds} s, aborting", flush=True), comm.Abort(3))
+    )
     t.daemon = True
     t.start()
     return t
@@ -329,7 +350,7 @@ def test_an_outside_law_from_its_case_file_gives_the_serial_run_on_two_ranks(com
     par_test = compression.build(case, domain=SlabDomain(comm))
     par = compression.run(case, test=par_test)
     stats = par.summary["decomposition"]
-    assert stats["ranks"] == 2 and stats["ghost_bytes_per_step"] > 0   # one sphere per slab: the bond crosses
+    assert stats["ranks"] == 2 and stats["ghost_bytes_per_step"] > 0  # one sphere per slab: the bond crosses
     for k in ("time_s", "strain", "stress_Pa"):
         np.testing.assert_array_equal(par.curve[k], serial.curve[k])
     got = par_test.sim.domain.gather_bonds(par_test.sim, {"age": par_test.sim.b.age})

@@ -1,15 +1,16 @@
 """The creep bond with the settings of MUSEN's ModelSBCreep that the paper does not report
 (docs/musen_parity.md): tangential yield, the stress criterion's sign taken from the total strain, and
 MUSEN's explicit creep numerics - each against a closed form, and the kernel against its NumPy twin."""
+
 import math
 
 import numpy as np
 import pytest
-
 from creep_bond_reference import creep_bond_forces_reference
+from random_bonds import random_bonds  # tests/random_bonds.py
+
 from icebond.micro.laws.creep_bond import CreepBondParams, creep_bond_forces
 from icebond.micro.state import Bonds
-from random_bonds import random_bonds  # tests/random_bonds.py
 
 E, NU = 3.5e8, 0.31
 G = E / (2 * (1 + NU))
@@ -25,8 +26,27 @@ def pair(L=L0, dy=0.0):
 def step(x, b, params, dt, v=None, kernel=creep_bond_forces):
     v = np.zeros_like(x) if v is None else v
     f, t = np.zeros_like(x), np.zeros_like(x)
-    nb = kernel(x, v, np.zeros_like(x), f, t, b.pairs, b.L0, b.area, b.inertia, b.radius, b.eps_cr, b.sigma_n,
-                b.ut, b.mt, b.mb, b.n_prev, b.broken, params.packed(), dt)
+    nb = kernel(
+        x,
+        v,
+        np.zeros_like(x),
+        f,
+        t,
+        b.pairs,
+        b.L0,
+        b.area,
+        b.inertia,
+        b.radius,
+        b.eps_cr,
+        b.sigma_n,
+        b.ut,
+        b.mt,
+        b.mb,
+        b.n_prev,
+        b.broken,
+        params.packed(),
+        dt,
+    )
     return f, nb
 
 
@@ -42,8 +62,8 @@ def test_tangential_yield_caps_tau_at_the_yield_strength(eps, ratio):
         x, b = pair(L0 * (1 + eps))
         v = np.zeros_like(x)
         v[1, 1] = vy
-        for k in range(1, 3001):     # u = vy dt k up to 3e-6 m: elastic tau would reach 4.0e5 Pa
-            x[1, 1] = 0.0             # the shear is in the displacement history only, not the geometry
+        for k in range(1, 3001):  # u = vy dt k up to 3e-6 m: elastic tau would reach 4.0e5 Pa
+            x[1, 1] = 0.0  # the shear is in the displacement history only, not the geometry
             f, _ = step(x, b, params, dt, v=v)
             elastic = G * vy * dt * k / L0
             expected = min(elastic, cap) if on else elastic
@@ -76,7 +96,7 @@ def test_explicit_creep_is_forward_euler_in_the_force_and_exact_creep_is_not():
     eps0, dt = 2e-3, 1e-6
     A = 0.01 / (E * dt)
     f0 = E * eps0 * AREA
-    for explicit, expected in ((True, 0.99 ** 100), (False, math.exp(-1.01))):
+    for explicit, expected in ((True, 0.99**100), (False, math.exp(-1.01))):
         params = CreepBondParams(E, NU, creep_A=A, creep_m=1.0, explicit_creep=explicit)
         x, b = pair(L0 * (1 + eps0))
         b.sigma_n[0] = E * eps0
@@ -101,7 +121,7 @@ def test_explicit_shear_creep_shrinks_the_shear_displacement_by_dt_A_tau_m_L0():
     step, so |u_N| = u0 (1 - G A dt)^N; the exact update gives u0 exp(-G A N dt)."""
     u0, dt = 1e-6, 1e-6
     A = 0.02 / (G * dt)
-    for explicit, expected in ((True, 0.98 ** 50), (False, math.exp(-1.0))):
+    for explicit, expected in ((True, 0.98**50), (False, math.exp(-1.0))):
         params = CreepBondParams(E, NU, creep_A=A, creep_m=1.0, explicit_creep=explicit)
         x, b = pair()
         b.ut[0] = [0.0, u0, 0.0]
@@ -110,14 +130,25 @@ def test_explicit_shear_creep_shrinks_the_shear_displacement_by_dt_A_tau_m_L0():
         assert b.ut[0, 1] / u0 == pytest.approx(expected, rel=1e-12), explicit
 
 
-@pytest.mark.parametrize("explicit,tangential_yield,by_strain", [(True, True, True), (False, True, False),
-                                                                 (True, False, False)])
+@pytest.mark.parametrize(
+    "explicit,tangential_yield,by_strain", [(True, True, True), (False, True, False), (True, False, False)]
+)
 def test_kernel_equals_numpy_reference_with_musen_settings(explicit, tangential_yield, by_strain):
     xs, b1, b2, v, _ = random_bonds(11)
-    params = CreepBondParams(E, NU, creep_A=0.1, creep_m=0.1, yield_strength=3e4, yield_compression_ratio=2.0,
-                             normal_strength=1.5e5, shear_strength=1.5e6, fracture_strain=0.02,
-                             tangential_yield=tangential_yield, stress_sign_by_strain=by_strain,
-                             explicit_creep=explicit)
+    params = CreepBondParams(
+        E,
+        NU,
+        creep_A=0.1,
+        creep_m=0.1,
+        yield_strength=3e4,
+        yield_compression_ratio=2.0,
+        normal_strength=1.5e5,
+        shear_strength=1.5e6,
+        fracture_strain=0.02,
+        tangential_yield=tangential_yield,
+        stress_sign_by_strain=by_strain,
+        explicit_creep=explicit,
+    )
     f1, nb1 = step(xs, b1, params, 1e-6, v=v)
     f2, nb2 = step(xs, b2, params, 1e-6, v=v, kernel=creep_bond_forces_reference)
     assert nb1 == nb2 and nb1 > 0 and (~b1.broken).sum() > 30
@@ -135,8 +166,17 @@ def test_the_paper_presets_state_every_setting_the_paper_leaves_out():
     from icebond.micro.presets import MATERIALS, paper_case, unreported_settings
 
     table = unreported_settings()
-    for key in ("yield_strength", "yield_compression_ratio", "tangential_yield", "fracture_strain",
-                "fracture_strain_compressive", "breakage", "stress_sign", "creep_integration", "creep_stress_unit"):
+    for key in (
+        "yield_strength",
+        "yield_compression_ratio",
+        "tangential_yield",
+        "fracture_strain",
+        "fracture_strain_compressive",
+        "breakage",
+        "stress_sign",
+        "creep_integration",
+        "creep_stress_unit",
+    ):
         assert f"bond_material.{key}" in table, key
     for material in MATERIALS:
         case = paper_case(material, "low", 75)
@@ -155,9 +195,15 @@ def test_a_case_with_musen_semantics_runs_from_its_toml(tmp_path):
     from icebond.micro.presets import paper_case
 
     d = paper_case("polyethylene", "high", 100).to_dict()
-    d["bond_material"].update(tangential_yield=True, stress_sign="total_strain", creep_integration="explicit",
-                              yield_strength=2.0e6, yield_compression_ratio=2.0, fracture_strain=0.1,
-                              breakage=["strain"])
+    d["bond_material"].update(
+        tangential_yield=True,
+        stress_sign="total_strain",
+        creep_integration="explicit",
+        yield_strength=2.0e6,
+        yield_compression_ratio=2.0,
+        fracture_strain=0.1,
+        breakage=["strain"],
+    )
     path = tmp_path / "musen.toml"
     path.write_text(case_to_toml(case_from_dict(d)))
     p = bond_params(load_case(path)).packed()

@@ -1,9 +1,10 @@
 """Cell-list pair search: kernel == brute-force twin, output format, sparse boxes, bad input."""
+
 import numpy as np
 import pytest
+from neighbours_reference import find_pairs_reference
 
 from icebond.micro.neighbours import find_pairs
-from neighbours_reference import find_pairs_reference
 
 
 def _check_format(p, n):

@@ -1,13 +1,14 @@
 """Packing generator: kernel == NumPy twin, paper particle counts, overlap/containment, seeds, shapes."""
+
 import math
 from functools import lru_cache
 
 import numpy as np
 import pytest
+from packing_reference import relax_step_reference
 
 from icebond.micro.neighbours import find_pairs
-from icebond.micro.packing import Box, Cylinder, Sphere, _FIRE, _relax_step, fire_state, generate_packing
-from packing_reference import relax_step_reference
+from icebond.micro.packing import _FIRE, Box, Cylinder, Sphere, _relax_step, fire_state, generate_packing
 
 SPECIMEN = Cylinder(diameter=10e-3, height=16e-3)  # paper Sec. 3.2
 TOL = 1e-7
@@ -25,6 +26,7 @@ def max_pair_overlap(x, r):
 
 
 # ---- kernel == reference ---------------------------------------------------------------------
+
 
 def _crowded(volume, n, radius, seed):
     """Centres anywhere in the volume (not shrunk): overlaps with each other and with the walls."""
@@ -72,6 +74,7 @@ def test_relax_step_does_not_move_a_converged_packing():
 
 # ---- paper counts (Table 3) and packing quality ----------------------------------------------
 
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_polyethylene_size_230_particles(seed):
     x, r = packed(1.8e-3, 0.44, seed)
@@ -87,13 +90,13 @@ def test_sand_size_11200_particles():
     assert max_pair_overlap(x, r) < TOL
     assert SPECIMEN.protrusion(x, r).max() < TOL
     # The porosity really is the requested one (the particle count is the only knob).
-    assert 1.0 - np.sum(4.0 / 3.0 * np.pi * r ** 3) / SPECIMEN.volume == pytest.approx(0.42, abs=2e-3)
+    assert 1.0 - np.sum(4.0 / 3.0 * np.pi * r**3) / SPECIMEN.volume == pytest.approx(0.42, abs=2e-3)
 
 
 def test_particle_count_formula():
     d, por = 1.8e-3, 0.44
     x, r = packed(d, por, 0)
-    assert len(r) == round((1 - por) * SPECIMEN.volume / (math.pi / 6 * d ** 3))
+    assert len(r) == round((1 - por) * SPECIMEN.volume / (math.pi / 6 * d**3))
     assert np.all(r == 0.9e-3) and x.shape == (len(r), 3) and x.dtype == np.float64
 
 
@@ -106,6 +109,7 @@ def test_tighter_and_looser_overlap_targets_are_met():
 
 # ---- reproducibility -------------------------------------------------------------------------
 
+
 def test_same_seed_is_bit_identical_and_other_seed_differs():
     x1, r1 = generate_packing(SPECIMEN, 1.8e-3, 0.44, 0)
     x2, r2 = generate_packing(SPECIMEN, 1.8e-3, 0.44, 0)
@@ -116,6 +120,7 @@ def test_same_seed_is_bit_identical_and_other_seed_differs():
 
 
 # ---- shapes, size spread -----------------------------------------------------------------------
+
 
 def test_box_packing():
     box = Box(lx=6e-3, ly=5e-3, lz=8e-3)
@@ -141,7 +146,7 @@ def test_size_spread():
     x, r = generate_packing(box, d, 0.5, 5, size_spread=s)
     assert r.min() >= 0.5 * d * (1 - s) and r.max() <= 0.5 * d * (1 + s)
     assert r.std() > 0.05 * 0.5 * d
-    assert len(r) == round(0.5 * box.volume / (math.pi / 6 * d ** 3 * (1 + s ** 2)))
+    assert len(r) == round(0.5 * box.volume / (math.pi / 6 * d**3 * (1 + s**2)))
     assert max_pair_overlap(x, r) < TOL and box.protrusion(x, r).max() < TOL
 
 
@@ -156,6 +161,7 @@ def test_container_helpers():
 
 
 # ---- failure modes -----------------------------------------------------------------------------
+
 
 def test_too_low_porosity_raises_runtime_error():
     with pytest.raises(RuntimeError, match="porosity 0.3 is probably too low"):
@@ -189,8 +195,15 @@ def test_bad_arguments_raise_value_error_naming_argument(kwargs, name):
         generate_packing(**args)
 
 
-@pytest.mark.parametrize("make, name", [(lambda: Cylinder(-1.0, 1.0), "diameter"), (lambda: Cylinder(1.0, 0.0), "height"),
-                                        (lambda: Box(1.0, float("inf"), 1.0), "ly"), (lambda: Sphere(-2.0), "diameter")])
+@pytest.mark.parametrize(
+    "make, name",
+    [
+        (lambda: Cylinder(-1.0, 1.0), "diameter"),
+        (lambda: Cylinder(1.0, 0.0), "height"),
+        (lambda: Box(1.0, float("inf"), 1.0), "ly"),
+        (lambda: Sphere(-2.0), "diameter"),
+    ],
+)
 def test_bad_container_raises_value_error(make, name):
     with pytest.raises(ValueError, match=rf"^{name}:"):
         make()

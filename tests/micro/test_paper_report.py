@@ -1,4 +1,5 @@
 """micro.paper_report on synthetic campaign folders: verdicts on data built to agree and to differ."""
+
 from __future__ import annotations
 
 import csv
@@ -15,13 +16,30 @@ from icebond.micro.presets import paper_data
 
 MATERIALS = ("polyethylene", "glass", "alpha_alumina", "sand")
 # E and strength (MPa) per saturation, rate, material: built to agree with every statement of the paper
-E = {100: {"high": (60, 50, 80, 200), "low": (40, 50, 60, 100)},
-     75: {"high": (30, 25, 40, 90), "low": (28, 24, 38, 80)}}
-S = {100: {"high": (3.0, 1.5, 4.0, 5.0), "low": (2.0, 1.5, 3.0, 4.5)},
-     75: {"high": (0.6, 0.3, 0.8, 1.0), "low": (0.4, 0.3, 0.6, 0.9)}}
-HEADER = ["material", "rate", "saturation", "n_particles", "n_bonds", "youngs_modulus_Pa", "breakage_stress_Pa",
-          "breakage_strain", "broken_bond_fraction", "n_fragments", "largest_fragment_fraction", "behaviour",
-          "steps", "wall_seconds"]
+E = {
+    100: {"high": (60, 50, 80, 200), "low": (40, 50, 60, 100)},
+    75: {"high": (30, 25, 40, 90), "low": (28, 24, 38, 80)},
+}
+S = {
+    100: {"high": (3.0, 1.5, 4.0, 5.0), "low": (2.0, 1.5, 3.0, 4.5)},
+    75: {"high": (0.6, 0.3, 0.8, 1.0), "low": (0.4, 0.3, 0.6, 0.9)},
+}
+HEADER = [
+    "material",
+    "rate",
+    "saturation",
+    "n_particles",
+    "n_bonds",
+    "youngs_modulus_Pa",
+    "breakage_stress_Pa",
+    "breakage_strain",
+    "broken_bond_fraction",
+    "n_fragments",
+    "largest_fragment_fraction",
+    "behaviour",
+    "steps",
+    "wall_seconds",
+]
 NUMERIC = [h for h in HEADER if h not in ("material", "rate", "saturation", "behaviour")]
 
 
@@ -35,9 +53,15 @@ def default_cases() -> dict:
                 n = d["counts"][m]["particles"][str(s)]
                 sizes = [int(0.6 * n), int(0.3 * n), 2] if s == 100 else [int(0.95 * n), 3, 2]
                 cases[f"{m}_{r}_{s}"] = dict(
-                    E=E[s][r][i] * 1e6, S=S[s][r][i] * 1e6, failed=True, n_particles=n,
-                    n_bonds=d["counts"][m]["bonds"][str(s)], sizes=sizes, loose=5,
-                    behaviour=accepted[(s, r, d["surface"][m])])
+                    E=E[s][r][i] * 1e6,
+                    S=S[s][r][i] * 1e6,
+                    failed=True,
+                    n_particles=n,
+                    n_bonds=d["counts"][m]["bonds"][str(s)],
+                    sizes=sizes,
+                    loose=5,
+                    behaviour=accepted[(s, r, d["surface"][m])],
+                )
     return cases
 
 
@@ -59,11 +83,13 @@ def _frame(folder, n=30):
     (folder / "particles.pvd").write_text(
         '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1"><Collection>\n'
         '<DataSet timestep="0.0" group="" part="0" file="vtk/particles_00000.vtp"/>\n'
-        '<DataSet timestep="0.5" group="" part="0" file="vtk/particles_00001.vtp"/>\n</Collection></VTKFile>\n')
+        '<DataSet timestep="0.5" group="" part="0" file="vtk/particles_00001.vtp"/>\n</Collection></VTKFile>\n'
+    )
 
 
-def write_campaign(root, over=None, seeds=1, unit="Pa", frames=("polyethylene_high_100", "glass_high_75"),
-                   quick=False, sand_scale=1.0):
+def write_campaign(
+    root, over=None, seeds=1, unit="Pa", frames=("polyethylene_high_100", "glass_high_75"), quick=False, sand_scale=1.0
+):
     """A campaign folder as `icebond micro paper` writes it; `over` = {case: {key: value}} changes cases.
     A spec's "behaviour" may be a list (one class per seed); E and strength vary by ±5 % over seeds."""
     cases = default_cases()
@@ -77,24 +103,46 @@ def write_campaign(root, over=None, seeds=1, unit="Pa", frames=("polyethylene_hi
             f = 1 + 0.05 * (k - (seeds - 1) / 2)
             beh = c["behaviour"][k] if isinstance(c["behaviour"], list) else c["behaviour"]
             e, st = c["E"] * f, c["S"] * f
-            summ = dict(n_particles=c["n_particles"], n_bonds=c["n_bonds"], n_broken_bonds=10, youngs_modulus_Pa=e,
-                        peak_stress_Pa=st, peak_strain=st / e, breakage_stress_Pa=st if c["failed"] else None,
-                        breakage_strain=st / e if c["failed"] else None, failed=c["failed"], behaviour=beh,
-                        dilatant=False, n_fragments=len(c["sizes"]),
-                        largest_fragment_fraction=c["sizes"][0] / c["n_particles"], loose_particles=c["loose"],
-                        fragment_sizes=c["sizes"], dt_min_s=1e-8, dt_max_s=2e-8, steps=100, wall_seconds=1.0,
-                        creep_stress_unit=unit, stopped_after_peak=c["failed"])
+            summ = dict(
+                n_particles=c["n_particles"],
+                n_bonds=c["n_bonds"],
+                n_broken_bonds=10,
+                youngs_modulus_Pa=e,
+                peak_stress_Pa=st,
+                peak_strain=st / e,
+                breakage_stress_Pa=st if c["failed"] else None,
+                breakage_strain=st / e if c["failed"] else None,
+                failed=c["failed"],
+                behaviour=beh,
+                dilatant=False,
+                n_fragments=len(c["sizes"]),
+                largest_fragment_fraction=c["sizes"][0] / c["n_particles"],
+                loose_particles=c["loose"],
+                fragment_sizes=c["sizes"],
+                dt_min_s=1e-8,
+                dt_max_s=2e-8,
+                steps=100,
+                wall_seconds=1.0,
+                creep_stress_unit=unit,
+                stopped_after_peak=c["failed"],
+            )
             run = root / name / (f"seed{k}" if seeds > 1 else "")
             run.mkdir(parents=True, exist_ok=True)
             (run / "summary.json").write_text(json.dumps(summ))
             strain = np.linspace(0, 2 * st / e, 12)
             stress = np.where(strain <= st / e, e * strain, 0.3 * st)
-            (run / "curve.csv").write_text(_csv(["time_s", "strain", "stress_Pa", "broken_bonds"],
-                                                [[t, a, b, 0] for t, a, b in zip(strain, strain, stress)]))
-            (run / "lateral.csv").write_text(_csv(["time_s", "lateral_strain", "lateral_stress_Pa"],
-                                                  [[t, 0.1 * t, 0.0] for t in strain]))
-            (run / "timestep.csv").write_text(_csv(["time_s", "dt_s", "limited_by"],
-                                                   [[t, 1e-8 * (1 + t), "rayleigh"] for t in strain]))
+            (run / "curve.csv").write_text(
+                _csv(
+                    ["time_s", "strain", "stress_Pa", "broken_bonds"],
+                    [[t, a, b, 0] for t, a, b in zip(strain, strain, stress)],
+                )
+            )
+            (run / "lateral.csv").write_text(
+                _csv(["time_s", "lateral_strain", "lateral_stress_Pa"], [[t, 0.1 * t, 0.0] for t in strain])
+            )
+            (run / "timestep.csv").write_text(
+                _csv(["time_s", "dt_s", "limited_by"], [[t, 1e-8 * (1 + t), "rayleigh"] for t in strain])
+            )
             if name in frames and k == 0:
                 _frame(run)
             per_seed.append(summ)
@@ -109,9 +157,19 @@ def write_campaign(root, over=None, seeds=1, unit="Pa", frames=("polyethylene_hi
         rows.append(row)
     header = HEADER + ([f"{h}_std" for h in NUMERIC] if seeds > 1 else [])
     (root / "table.csv").write_text(_csv(header, rows))
-    (root / "campaign.json").write_text(json.dumps(dict(
-        quick=quick, seeds=seeds, creep_stress_unit=unit, command="icebond micro paper --out X",
-        sand_scale=sand_scale, wall_seconds=123.0, cases=summaries0)))
+    (root / "campaign.json").write_text(
+        json.dumps(
+            dict(
+                quick=quick,
+                seeds=seeds,
+                creep_stress_unit=unit,
+                command="icebond micro paper --out X",
+                sand_scale=sand_scale,
+                wall_seconds=123.0,
+                cases=summaries0,
+            )
+        )
+    )
     return root
 
 
@@ -126,25 +184,28 @@ def test_all_statements_agree_on_agreeing_data(tmp_path):
     assert all(s["why"] == "" for s in evaluate(tmp_path))
 
 
-@pytest.mark.parametrize("over, statement", [
-    ({"glass_high_100": {"E": 100e6}}, "modulus_rate_100_glass"),            # glass E rises with the rate
-    ({"sand_low_100": {"E": 300e6}}, "modulus_rate_100"),
-    ({"alpha_alumina_low_100": {"S": 4.5e6}}, "strength_rate_100"),
-    ({"glass_high_100": {"S": 1.9e6}}, "strength_rate_100_glass"),            # x1.27 > 1.25
-    ({"polyethylene_low_100": {"S": 1.0e6}}, "glass_weakest_100"),
-    ({"alpha_alumina_high_100": {"S": 6.0e6}}, "sand_strongest_100"),
-    ({"polyethylene_high_75": {"S": 4.0e6}}, "saturation_weaker"),            # 75 % stronger than 100 %
-    ({"glass_low_75": {"E": 60e6}}, "saturation_weaker"),
-    ({"glass_low_75": {"S": 1.4e6}}, "saturation_strength_drops_more"),      # strength x0.93 > E x0.48
-    ({"sand_high_75": {"E": 110e6}}, "modulus_rate_75_slight"),               # x1.375
-    ({"sand_high_75": {"S": 0.8e6}}, "strength_rate_75_sand"),
-    ({"glass_high_100": {"behaviour": "ductile_hardening"}}, "table2_100_high_smooth"),
-    ({"sand_low_75": {"behaviour": "brittle"}}, "table2_75_low_rough"),
-    ({"polyethylene_high_100": {"sizes": [225, 2]}}, "fracture_100_large_pieces"),
-    ({"glass_high_75": {"sizes": [100, 90, 10]}}, "fracture_75_small_pieces"),
-    ({"glass_high_75": {"sizes": [80, 3], "loose": 150}}, "fracture_75_small_pieces"),  # main body gone
-    ({"glass_high_75": {"sizes": [230], "loose": 0}}, "fracture_75_small_pieces"),      # nothing shed
-])
+@pytest.mark.parametrize(
+    "over, statement",
+    [
+        ({"glass_high_100": {"E": 100e6}}, "modulus_rate_100_glass"),  # glass E rises with the rate
+        ({"sand_low_100": {"E": 300e6}}, "modulus_rate_100"),
+        ({"alpha_alumina_low_100": {"S": 4.5e6}}, "strength_rate_100"),
+        ({"glass_high_100": {"S": 1.9e6}}, "strength_rate_100_glass"),  # x1.27 > 1.25
+        ({"polyethylene_low_100": {"S": 1.0e6}}, "glass_weakest_100"),
+        ({"alpha_alumina_high_100": {"S": 6.0e6}}, "sand_strongest_100"),
+        ({"polyethylene_high_75": {"S": 4.0e6}}, "saturation_weaker"),  # 75 % stronger than 100 %
+        ({"glass_low_75": {"E": 60e6}}, "saturation_weaker"),
+        ({"glass_low_75": {"S": 1.4e6}}, "saturation_strength_drops_more"),  # strength x0.93 > E x0.48
+        ({"sand_high_75": {"E": 110e6}}, "modulus_rate_75_slight"),  # x1.375
+        ({"sand_high_75": {"S": 0.8e6}}, "strength_rate_75_sand"),
+        ({"glass_high_100": {"behaviour": "ductile_hardening"}}, "table2_100_high_smooth"),
+        ({"sand_low_75": {"behaviour": "brittle"}}, "table2_75_low_rough"),
+        ({"polyethylene_high_100": {"sizes": [225, 2]}}, "fracture_100_large_pieces"),
+        ({"glass_high_75": {"sizes": [100, 90, 10]}}, "fracture_75_small_pieces"),
+        ({"glass_high_75": {"sizes": [80, 3], "loose": 150}}, "fracture_75_small_pieces"),  # main body gone
+        ({"glass_high_75": {"sizes": [230], "loose": 0}}, "fracture_75_small_pieces"),  # nothing shed
+    ],
+)
 def test_statement_differs_on_data_built_to_differ(tmp_path, over, statement):
     v = verdicts(write_campaign(tmp_path, over=over))
     assert v[statement] == "differs"
@@ -153,10 +214,18 @@ def test_statement_differs_on_data_built_to_differ(tmp_path, over, statement):
     assert s["why"] and s["icebond"]
 
 
-@pytest.mark.parametrize("what, factor, verdict", [
-    ("n_particles", 1.14, "agrees"), ("n_particles", 0.86, "agrees"), ("n_particles", 1.16, "differs"),
-    ("n_bonds", 1.24, "agrees"), ("n_bonds", 0.76, "agrees"), ("n_bonds", 1.26, "differs"),
-    ("n_bonds", 0.74, "differs")])
+@pytest.mark.parametrize(
+    "what, factor, verdict",
+    [
+        ("n_particles", 1.14, "agrees"),
+        ("n_particles", 0.86, "agrees"),
+        ("n_particles", 1.16, "differs"),
+        ("n_bonds", 1.24, "agrees"),
+        ("n_bonds", 0.76, "agrees"),
+        ("n_bonds", 1.26, "differs"),
+        ("n_bonds", 0.74, "differs"),
+    ],
+)
 def test_count_bands(tmp_path, what, factor, verdict):
     n = default_cases()["glass_low_75"][what]
     v = verdicts(write_campaign(tmp_path, over={"glass_low_75": {what: round(n * factor)}}))
@@ -165,8 +234,11 @@ def test_count_bands(tmp_path, what, factor, verdict):
 
 def test_counts_of_a_shrunk_sand_specimen_are_scaled(tmp_path):
     # sand at scale 0.5 holds ~1/8 of the particles (slightly fewer: looser wall layer)
-    over = {f"sand_{r}_{s}": {"n_particles": 1300, "n_bonds": 7700 if s == 100 else 3950}
-            for r in ("high", "low") for s in (100, 75)}
+    over = {
+        f"sand_{r}_{s}": {"n_particles": 1300, "n_bonds": 7700 if s == 100 else 3950}
+        for r in ("high", "low")
+        for s in (100, 75)
+    }
     v = verdicts(write_campaign(tmp_path, over=over, quick=True, sand_scale=0.5))
     assert v["counts_particles"] == "agrees" and v["counts_bonds"] == "agrees"
     assert verdicts(write_campaign(tmp_path / "full", over=over))["counts_particles"] == "differs"
@@ -190,9 +262,14 @@ def test_unfailed_specimen_uses_its_peak(tmp_path):
 
 
 def test_multi_seed_folders(tmp_path):
-    write_campaign(tmp_path, seeds=3, over={
-        "glass_high_100": {"behaviour": ["brittle_after_yield", "brittle", "brittle"]},
-        "polyethylene_high_100": {"behaviour": ["brittle", "softening_dilatant", "softening_dilatant"]}})
+    write_campaign(
+        tmp_path,
+        seeds=3,
+        over={
+            "glass_high_100": {"behaviour": ["brittle_after_yield", "brittle", "brittle"]},
+            "polyethylene_high_100": {"behaviour": ["brittle", "softening_dilatant", "softening_dilatant"]},
+        },
+    )
     c = load_campaign(tmp_path)
     k = c.get("glass", "high", 100)
     assert len(k.folders) == 3 and [f.name for f in k.folders] == ["seed0", "seed1", "seed2"]
@@ -224,8 +301,15 @@ def _png_ok(path):
 
 def test_write_report_without_mpa_reading(tmp_path):
     # glass has the most fragments at 75 %, polyethylene (frames) at 100 % beats sand (none)
-    write_campaign(tmp_path, quick=True, sand_scale=0.5, over={
-        "sand_high_100": {"S": 7.0e6, "sizes": [6000, 3000, 100, 50, 9]}, "glass_high_75": {"sizes": [219, 3, 2, 2]}})
+    write_campaign(
+        tmp_path,
+        quick=True,
+        sand_scale=0.5,
+        over={
+            "sand_high_100": {"S": 7.0e6, "sizes": [6000, 3000, 100, 50, 9]},
+            "glass_high_75": {"sizes": [219, 3, 2, 2]},
+        },
+    )
     report = write_report(tmp_path).read_text()
     for s in paper_data()["statements"]:
         assert s["id"] in report

@@ -1,16 +1,17 @@
 """The time loop's pieces against their twins and independent references: leapfrog, the series cos/sin,
 the Rayleigh time (exact Rayleigh-wave root) and the bond time-step limit (eigenvalues of two bonded spheres)."""
+
 import math
 
 import numpy as np
 import pytest
+from stepper_reference import leapfrog_reference
 
 from icebond.micro.laws.creep_bond import CreepBondParams, _cos_sin, creep_bond_forces
 from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table
 from icebond.micro.simulation import Simulation, SimulationError
 from icebond.micro.state import Bonds, Particles, Walls
 from icebond.micro.stepper import leapfrog
-from stepper_reference import leapfrog_reference
 from icebond.micro.timestep import bond_critical_time, propose_time_step, rayleigh_time
 
 
@@ -39,8 +40,20 @@ def test_leapfrog_reports_nan_as_infinite_speed():
     x = np.zeros((2, 3))
     v = np.zeros((2, 3))
     v[1, 0] = np.nan
-    _, vmax = leapfrog(x, v, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2), np.ones(2), np.ones(2),
-                       np.zeros(3), 1e-3, 2, np.zeros((2, 3)))
+    _, vmax = leapfrog(
+        x,
+        v,
+        np.zeros((2, 3)),
+        np.zeros((2, 3)),
+        np.zeros((2, 3)),
+        np.zeros(2),
+        np.ones(2),
+        np.ones(2),
+        np.zeros(3),
+        1e-3,
+        2,
+        np.zeros((2, 3)),
+    )
     assert vmax == math.inf
 
 
@@ -57,8 +70,9 @@ def _rayleigh_root(nu):
     from scipy.optimize import brentq
 
     k = (1 - 2 * nu) / (2 * (1 - nu))
-    return brentq(lambda x: (2 - x * x) ** 2 - 4 * math.sqrt(1 - x * x) * math.sqrt(1 - k * x * x),
-                  0.5, 1 - 1e-12, xtol=1e-15)
+    return brentq(
+        lambda x: (2 - x * x) ** 2 - 4 * math.sqrt(1 - x * x) * math.sqrt(1 - k * x * x), 0.5, 1 - 1e-12, xtol=1e-15
+    )
 
 
 @pytest.mark.parametrize("nu", [0.0, 0.1, 0.2, 0.25, 0.31, 0.4, 0.5])
@@ -68,7 +82,7 @@ def test_rayleigh_time_against_the_exact_rayleigh_wave_speed(nu):
     exact root it is off by at most 0.30 % on 0 <= nu <= 0.5 (measured: -0.29 % at nu = 0, +0.22 % at
     0.25, -0.30 % at 0.5), so 0.35 % it is: the known root (x = 0.9194 at nu = 0.25) and any slip
     in G, rho or r (factor sqrt(2 (1 + nu)) for E in place of G) lie far outside."""
-    assert _rayleigh_root(0.25) == pytest.approx(0.91940, abs=1e-5)     # the textbook value
+    assert _rayleigh_root(0.25) == pytest.approx(0.91940, abs=1e-5)  # the textbook value
     r, rho, E = np.array([0.4e-3, 0.25e-3, 0.3e-3]), 2640.0, 72e9
     G = E / (2 * (1 + nu))
     exact = math.pi * r.min() / (_rayleigh_root(nu) * math.sqrt(G / rho))
@@ -100,18 +114,45 @@ def _exact_leapfrog_limit(p, b):
         else:
             w[part, comp - 3] = d / dt
         f, t = np.zeros_like(x), np.zeros_like(x)
-        creep_bond_forces(x, v, w, f, t, bb.pairs, bb.L0, bb.area, bb.inertia, bb.radius, bb.eps_cr, bb.sigma_n,
-                          bb.ut, bb.mt, bb.mb, bb.n_prev, bb.broken, params, dt)
+        creep_bond_forces(
+            x,
+            v,
+            w,
+            f,
+            t,
+            bb.pairs,
+            bb.L0,
+            bb.area,
+            bb.inertia,
+            bb.radius,
+            bb.eps_cr,
+            bb.sigma_n,
+            bb.ut,
+            bb.mt,
+            bb.mb,
+            bb.n_prev,
+            bb.broken,
+            params,
+            dt,
+        )
         K[:, a] = -np.concatenate([f[0], t[0], f[1], t[1]]) / d
-    assert np.abs(K - K.T).max() < 1e-8 * np.abs(K).max()         # a conservative linear system
+    assert np.abs(K - K.T).max() < 1e-8 * np.abs(K).max()  # a conservative linear system
     M = np.concatenate([np.repeat([p.mass[0], p.inertia[0]], 3), np.repeat([p.mass[1], p.inertia[1]], 3)])
     omega2 = np.linalg.eigvalsh(0.5 * (K + K.T) / np.sqrt(np.outer(M, M)))
     return 2.0 / math.sqrt(omega2.max())
 
 
 def _blows_up(p, b, dt):
-    sim = Simulation(p, b, Walls.build([]), pair_table([ContactMaterial(1e9, 0.3, 0.3, 0.0, 0.5)], []),
-                     CreepBondParams(EB, NUB).packed(), dt=dt, dt_proposed=dt, contact_bonded=False)
+    sim = Simulation(
+        p,
+        b,
+        Walls.build([]),
+        pair_table([ContactMaterial(1e9, 0.3, 0.3, 0.0, 0.5)], []),
+        CreepBondParams(EB, NUB).packed(),
+        dt=dt,
+        dt_proposed=dt,
+        contact_bonded=False,
+    )
     rng = np.random.default_rng(0)
     sim.p.v[:] = rng.normal(0, 1e-6, p.v.shape)
     sim.p.w[:] = rng.normal(0, 1e-2, p.w.shape)

@@ -16,6 +16,7 @@ them alone, which bounds the modulus by E_aff (H / (H - 2 r))^2.  Non-affine rel
 modulus lower, Hertz contacts between bonded neighbours make it higher.  The estimate shares no code
 with the solver: only the packing and the bond parameters are taken from the built test.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,8 +35,9 @@ def affine_youngs_modulus(test) -> float:
     n = branch / L[:, None]
     kn = Eb * b.area[live] / b.L0[live]
     kt = Gb * b.area[live] / b.L0[live]
-    C = (np.einsum("b,bi,bj,bk,bl->ijkl", (kn - kt) * L**2, n, n, n, n)
-         + np.einsum("b,bj,bl,ik->ijkl", kt * L**2, n, n, np.eye(3)))
+    C = np.einsum("b,bi,bj,bk,bl->ijkl", (kn - kt) * L**2, n, n, n, n) + np.einsum(
+        "b,bj,bl,ik->ijkl", kt * L**2, n, n, np.eye(3)
+    )
     C = 0.25 * (C + C.transpose(1, 0, 2, 3) + C.transpose(0, 1, 3, 2) + C.transpose(1, 0, 3, 2))
     C /= spec.area * spec.height
     voigt = [(0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1)]

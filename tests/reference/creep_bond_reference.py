@@ -1,11 +1,30 @@
 """Plain NumPy twins of icebond.micro.laws.creep_bond's kernels, for the tests (moved out of the library: the kernels are the code)."""
+
 import numpy as np
 
-from icebond.micro.laws.creep_bond import P_A, P_E, P_EMAX, P_EMAX_C, P_EXPLICIT, P_G, P_M, P_SIGN_STRAIN, P_SMAX, P_SY, P_SY_C, P_TMAX, P_TY, P_TY_C, ROUNDOFF, SPREAD_X
+from icebond.micro.laws.creep_bond import (
+    P_A,
+    P_E,
+    P_EMAX,
+    P_EMAX_C,
+    P_EXPLICIT,
+    P_G,
+    P_M,
+    P_SIGN_STRAIN,
+    P_SMAX,
+    P_SY,
+    P_SY_C,
+    P_TMAX,
+    P_TY,
+    P_TY_C,
+    ROUNDOFF,
+    SPREAD_X,
+)
 
 
-def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr, sigma_n, ut,
-                                mt, mb, n_prev, broken, params, dt):
+def creep_bond_forces_reference(
+    x, v, w, f, t, bonds, L0, area, inertia, radius_b, eps_cr, sigma_n, ut, mt, mb, n_prev, broken, params, dt
+):
     """Plain NumPy twin of :func:`creep_bond_forces` (vectorised over bonds, for tests)."""
     E, G, A, m = params[P_E], params[P_G], params[P_A], params[P_M]
     live = ~broken
@@ -63,19 +82,31 @@ def creep_bond_forces_reference(x, v, w, f, t, bonds, L0, area, inertia, radius_
         s_old = sigma_n[idx]
         d = sig - s_old
         load = np.abs(d) > ROUNDOFF * E * (np.abs(eps) + np.abs(eps_cr[idx]))
-        sig = np.array([_creep_step_py(np.array([s0]), np.array([dd if ld else 0.0]), E * A * dt, m)[0]
-                        for s0, dd, ld in zip(s_old, d, load)]) if len(idx) else sig
+        sig = (
+            np.array(
+                [
+                    _creep_step_py(np.array([s0]), np.array([dd if ld else 0.0]), E * A * dt, m)[0]
+                    for s0, dd, ld in zip(s_old, d, load)
+                ]
+            )
+            if len(idx)
+            else sig
+        )
         gl = G / l0
-        u = np.array([_creep_step_py(uo * gk, dk * gk, G * A * dt, m) / gk
-                      for uo, dk, gk in zip(u, du, gl)]).reshape(u.shape)
+        u = np.array([_creep_step_py(uo * gk, dk * gk, G * A * dt, m) / gk for uo, dk, gk in zip(u, du, gl)]).reshape(
+            u.shape
+        )
     else:
         u = u + du
     tau = np.linalg.norm(u, axis=1) * G / l0
     ab, rb = area[idx], radius_b[idx]
     sig_n = np.where(eps > 0.0, np.abs(sig), -np.abs(sig)) if params[P_SIGN_STRAIN] != 0.0 else sig
-    brk = ((sig_n + np.linalg.norm(g, axis=1) * rb / I >= params[P_SMAX])
-           | (tau + np.abs(torsion) * rb / (2 * I) >= params[P_TMAX])
-           | (eps >= params[P_EMAX]) | (eps <= -params[P_EMAX_C]))
+    brk = (
+        (sig_n + np.linalg.norm(g, axis=1) * rb / I >= params[P_SMAX])
+        | (tau + np.abs(torsion) * rb / (2 * I) >= params[P_TMAX])
+        | (eps >= params[P_EMAX])
+        | (eps <= -params[P_EMAX_C])
+    )
     broken[idx[brk]] = True
     ok = ~brk
     k = idx[ok]

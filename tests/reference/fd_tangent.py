@@ -1,4 +1,5 @@
 """Central-difference tangent of a macro law's stress update (shared by the law tests)."""
+
 import numpy as np
 
 

@@ -1,4 +1,5 @@
 """Plain NumPy twins of icebond.micro.laws.hertz_mindlin's kernels, for the tests (moved out of the library: the kernels are the code)."""
+
 import numpy as np
 
 from icebond.micro.laws.hertz_mindlin import C_BETA, C_ESTAR, C_GSTAR, C_MU, C_MUR, SQ56, WALL_PLANE
@@ -26,8 +27,9 @@ def _hm_reference(n, dn, rstar, mstar, vr, u, estar, gstar, beta, mu, dt):
     return fn[:, None] * n + ft, np.abs(fn), u
 
 
-def pair_contact_forces_reference(x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, bond_broken,
-                                  uhist, table, contact_bonded, dt):
+def pair_contact_forces_reference(
+    x, v, w, f, t, roll, r, mass, inertia, mat, pairs, pair_bond, bond_broken, uhist, table, contact_bonded, dt
+):
     """NumPy twin of :func:`pair_contact_forces`."""
     i, j = pairs[:, 0], pairs[:, 1]
     b = x[j] - x[i]
@@ -42,8 +44,19 @@ def pair_contact_forces_reference(x, v, w, f, t, roll, r, mass, inertia, mat, pa
     ai, aj = r[i] - 0.5 * dn, r[j] - 0.5 * dn
     vr = v[j] - v[i] - np.cross(aj[:, None] * w[j] + ai[:, None] * w[i], n)
     tab = table[mat[i], mat[j]]
-    F, fn, u = _hm_reference(n, dn, r[i] * r[j] / (r[i] + r[j]), mass[i] * mass[j] / (mass[i] + mass[j]), vr,
-                             uhist[k].copy(), tab[:, C_ESTAR], tab[:, C_GSTAR], tab[:, C_BETA], tab[:, C_MU], dt)
+    F, fn, u = _hm_reference(
+        n,
+        dn,
+        r[i] * r[j] / (r[i] + r[j]),
+        mass[i] * mass[j] / (mass[i] + mass[j]),
+        vr,
+        uhist[k].copy(),
+        tab[:, C_ESTAR],
+        tab[:, C_GSTAR],
+        tab[:, C_BETA],
+        tab[:, C_MU],
+        dt,
+    )
     uhist[k] = u
     nxF = np.cross(n, F)
     for q in range(len(k)):
@@ -56,8 +69,27 @@ def pair_contact_forces_reference(x, v, w, f, t, roll, r, mass, inertia, mat, pa
     return len(k)
 
 
-def wall_contact_forces_reference(x, v, w, f, t, roll, r, mass, inertia, mat, n_local, wall_kind, wall_geom,
-                                  wall_vel, wall_mat, whist, wall_force, table, dt):
+def wall_contact_forces_reference(
+    x,
+    v,
+    w,
+    f,
+    t,
+    roll,
+    r,
+    mass,
+    inertia,
+    mat,
+    n_local,
+    wall_kind,
+    wall_geom,
+    wall_vel,
+    wall_mat,
+    whist,
+    wall_force,
+    table,
+    dt,
+):
     """NumPy twin of :func:`wall_contact_forces`."""
     idx = np.arange(n_local)
     for k in range(len(wall_kind)):
@@ -80,8 +112,19 @@ def wall_contact_forces_reference(x, v, w, f, t, roll, r, mass, inertia, mat, n_
         ai = r[i] - dn
         vr = v[i] - ai[:, None] * np.cross(w[i], n) - wall_vel[k]
         tab = table[mat[i], wall_mat[k]]
-        F, fn, u = _hm_reference(n, dn, r[i], mass[i], vr, whist[i, k].copy(), tab[:, C_ESTAR], tab[:, C_GSTAR],
-                                 tab[:, C_BETA], tab[:, C_MU], dt)
+        F, fn, u = _hm_reference(
+            n,
+            dn,
+            r[i],
+            mass[i],
+            vr,
+            whist[i, k].copy(),
+            tab[:, C_ESTAR],
+            tab[:, C_GSTAR],
+            tab[:, C_BETA],
+            tab[:, C_MU],
+            dt,
+        )
         whist[i, k] = u
         f[i] += F
         wall_force[k, :3] -= F.sum(axis=0)

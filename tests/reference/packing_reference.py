@@ -1,7 +1,8 @@
 """Plain NumPy twins of icebond.micro.packing's kernels, for the tests (moved out of the library: the kernels are the code)."""
+
 import numpy as np
 
-from icebond.micro.packing import Box, Cylinder, _FIRE
+from icebond.micro.packing import _FIRE, Box, Cylinder
 
 
 def relax_step_reference(x, v, r, pairs, volume, state, tol):

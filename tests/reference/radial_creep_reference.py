@@ -16,6 +16,7 @@ and σ_r(r) = -(2/√3) ∫_a^r q(s)/s ds, σ_z = (σ_r + σ_θ)/2; the inner wa
 For a uniform A this is the Odqvist/Finnie–Heller field of macro.closed_forms (checked in the tests).
 The integrals are done by scipy's adaptive quadrature to 1e-12 relative, i.e. exactly for our purpose.
 """
+
 from __future__ import annotations
 
 import numpy as np

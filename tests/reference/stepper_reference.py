@@ -1,4 +1,5 @@
 """Plain NumPy twins of icebond.micro.stepper's kernels, for the tests (moved out of the library: the kernels are the code)."""
+
 import numpy as np
 
 

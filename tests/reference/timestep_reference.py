@@ -1,11 +1,26 @@
 """Plain NumPy twins of icebond.micro.timestep's kernels, for the tests (moved out of the library: the kernels are the code)."""
+
 import numpy as np
 
 from icebond.micro.timestep import C_ESTAR, C_GSTAR, WALL_PLANE
 
 
-def contact_stiffness_sums_reference(x, r, mat, n_local, pairs, pair_bond, bond_broken, table, contact_bonded,
-                                     wall_kind, wall_geom, wall_mat, k_trans, k_rot):
+def contact_stiffness_sums_reference(
+    x,
+    r,
+    mat,
+    n_local,
+    pairs,
+    pair_bond,
+    bond_broken,
+    table,
+    contact_bonded,
+    wall_kind,
+    wall_geom,
+    wall_mat,
+    k_trans,
+    k_rot,
+):
     """NumPy twin of :func:`contact_stiffness_sums`."""
     i, j = pairs[:, 0], pairs[:, 1]
     rs = r[i] + r[j]

@@ -23,6 +23,7 @@ its trial s_old + Δε by |s| + Δp(|s|) = |s_trial| (branch i's own a_i, n_i, �
 E_inf ε + Σ E_i s_i(ε) = σ is solved for ε by Newton from the glassy value in a bracket found by
 doubling steps, with bisection.  creep_strain = ε - Σ E_i s_i / Σ E_i, lateral_strain = -ν ε.
 """
+
 from __future__ import annotations
 
 import math
@@ -62,8 +63,7 @@ class _Channel:
         self.strain = new_strain
 
 
-def reference_response(card, times, strain=None, stress=None,
-                       substeps: int = 1) -> UniaxialResponse:
+def reference_response(card, times, strain=None, stress=None, substeps: int = 1) -> UniaxialResponse:
     """Integrate the card's law for a uniaxial strain *or* stress history.
 
     ``times`` are increasing sample times; ``strain`` (or ``stress``) gives the axial value at each and
@@ -72,7 +72,7 @@ def reference_response(card, times, strain=None, stress=None,
     backward-Euler steps (the Norton dashpot is first-order accurate in the step; Prony is exact for
     strain-controlled loading and second-order for stress control).
     """
-    t = np.asarray(times, dtype=float)           # arguments as macro.uniaxial.uniaxial_response checks them
+    t = np.asarray(times, dtype=float)  # arguments as macro.uniaxial.uniaxial_response checks them
     control = np.asarray(strain if strain is not None else stress, dtype=float)
     substeps = int(substeps)
     if card.law == "norton-branches":
@@ -93,8 +93,8 @@ def reference_response(card, times, strain=None, stress=None,
             frac = j / substeps
             dt = (t[k] - t_prev) / substeps
             c = c_prev + frac * (control[k] - c_prev)
-            ks, os_ = shear.split(dt)   # s11 = ks * e11 + os_  (ks = 2 G_alg)
-            kb, ob = bulk.split(dt)     # p = kb * θ + ob
+            ks, os_ = shear.split(dt)  # s11 = ks * e11 + os_  (ks = 2 G_alg)
+            kb, ob = bulk.split(dt)  # p = kb * θ + ob
             if stress is not None:
                 sig = c
             else:
@@ -117,13 +117,13 @@ def _hardening_increment(dH: float, p_old: float, alpha: float):
     if alpha == 0.0:
         return dH, 1.0
     a1 = 1.0 + alpha
-    h_old = p_old ** a1 / a1
+    h_old = p_old**a1 / a1
     if h_old > 0.0 and dH < h_old:
         dp = p_old * math.expm1(math.log1p(dH / h_old) / a1)
     else:
         dp = (a1 * (h_old + dH)) ** (1.0 / a1) - p_old
     p_new = p_old + dp
-    return dp, (p_new ** -alpha if p_new > 0.0 else math.inf)
+    return dp, (p_new**-alpha if p_new > 0.0 else math.inf)
 
 
 def _solve_stress(eps, ks, os_, kb, ob, e_cr, dtA, n, p_old, alpha):
@@ -157,8 +157,10 @@ def _solve_stress(eps, ks, os_, kb, ob, e_cr, dtA, n, p_old, alpha):
         if hi - lo <= tol:
             return new
         sig = new
-    raise RuntimeError(f"reference_response: the stress update did not converge (strain {eps!r}, "
-                       f"A dt = {dtA:.3g}, n = {n:g}, hardening = {alpha:g})")
+    raise RuntimeError(
+        f"reference_response: the stress update did not converge (strain {eps!r}, "
+        f"A dt = {dtA:.3g}, n = {n:g}, hardening = {alpha:g})"
+    )
 
 
 # -- norton-branches ---------------------------------------------------------------------------------
@@ -173,23 +175,24 @@ def _branch_return(x_t: float, dta: float, n: float, p_old: float, alpha: float)
     lo, hi, x = 0.0, x_t, x_t
     tol = 1e-15 * x_t
     for _ in range(300):
-        dp, soft = _hardening_increment(dta * x ** n, p_old, alpha)
+        dp, soft = _hardening_increment(dta * x**n, p_old, alpha)
         g = x + dp - x_t
         if g > 0:
             hi = x
         else:
             lo = x
         new = x - g / (1.0 + dta * n * x ** (n - 1.0) * soft)
-        if not lo < new < hi:                        # x stays > 0: the root is, since g(0) = -x_t
+        if not lo < new < hi:  # x stays > 0: the root is, since g(0) = -x_t
             new = 0.5 * (lo + hi)
         if abs(new - x) <= tol or hi - lo <= tol:
             x = new
             break
         x = new
     else:
-        raise RuntimeError(f"reference_response: branch return did not converge (a dt = {dta:.3g}, "
-                           f"n = {n:g}, hardening = {alpha:g})")
-    dp, soft = _hardening_increment(dta * x ** n, p_old, alpha)
+        raise RuntimeError(
+            f"reference_response: branch return did not converge (a dt = {dta:.3g}, n = {n:g}, hardening = {alpha:g})"
+        )
+    dp, soft = _hardening_increment(dta * x**n, p_old, alpha)
     return x, 1.0 / (1.0 + dta * n * x ** (n - 1.0) * soft) if x > 0 else 0.0, dp
 
 
@@ -235,24 +238,25 @@ def _solve_branches_strain(sigma, eps_old, s_old, p_old, dt, e_inf, e_i, rates, 
     """ε with F(ε) = E_inf ε + Σ E_i s_i(ε) - σ = 0.  F is continuous and strictly increasing
     (d s_i/dε = dx_i in (0, 1]) and unbounded, so the root is unique: Newton from the elastic (glassy)
     solution, first widening a bracket by doubling steps, then kept inside it by bisection."""
+
     def f(eps):
         s, ds, _ = _branches_step(eps, eps_old, s_old, p_old, dt, rates, n, alpha)
         return e_inf * eps + float(e_i @ s) - sigma, e_inf + float(e_i @ ds)
 
     E = e_inf + e_i.sum()
-    x = eps_old + (sigma - e_inf * eps_old - float(e_i @ s_old)) / E      # no creep in the step
+    x = eps_old + (sigma - e_inf * eps_old - float(e_i @ s_old)) / E  # no creep in the step
     fx, dfx = f(x)
     if fx == 0.0:
         return x
     scale = max(abs(x), abs(eps_old), abs(sigma) / E, np.finfo(float).tiny)
     h = max(abs(x - eps_old), scale * 1e-3)
     direction = 1.0 if fx < 0 else -1.0
-    while True:                                      # widen until F changes sign
+    while True:  # widen until F changes sign
         y = x + direction * h
         fy, dfy = f(y)
         if (fy > 0) == (direction > 0):
             break
-        x, fx, dfx = y, fy, dfy                      # the bracket's near end moves along
+        x, fx, dfx = y, fy, dfy  # the bracket's near end moves along
         h *= 2.0
         if h > 1e30 * scale:
             raise RuntimeError(f"reference_response: no strain found for stress {sigma!r}")
@@ -272,8 +276,10 @@ def _solve_branches_strain(sigma, eps_old, s_old, p_old, dt, e_inf, e_i, rates, 
             hi = x
         else:
             lo = x
-    raise RuntimeError(f"reference_response: the strain update did not converge (stress {sigma!r}, "
-                       f"n = {_exponent_text(n)}, hardening = {_exponent_text(alpha)})")
+    raise RuntimeError(
+        f"reference_response: the strain update did not converge (stress {sigma!r}, "
+        f"n = {_exponent_text(n)}, hardening = {_exponent_text(alpha)})"
+    )
 
 
 def _exponent_text(values) -> str:
