@@ -85,8 +85,8 @@ def _parser() -> argparse.ArgumentParser:
         type=float,
         default=PAPER_TIME_SCALE,
         metavar="S",
-        help=f"real seconds per micro second for --long-hold (default {PAPER_TIME_SCALE:g}, the "
-        "paper's punch speed-up; give the fit the same --time-scale)",
+        help=f"real seconds per micro second (default {PAPER_TIME_SCALE:g}, the paper's punch speed-up): "
+        "sizes --long-hold and is recorded in experiments.json, where the fit reads it",
     )
     f = sub.add_parser(
         "fit",
@@ -94,7 +94,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Fit the card to an experiments folder; a folder with temperatures.json "
         "(experiments --temperatures) gives a temperature-dependent card "
         "(time-temperature superposition, coupling/README.md 'Temperature').",
-        epilog="examples:\n  icebond coupling fit runs/exp --out card.toml --time-scale 200\n"
+        epilog="examples:\n  icebond coupling fit runs/exp --out card.toml             # real time: the experiments' time_scale\n"
         "  icebond coupling fit runs/exp --out card_prony.toml --law prony-norton\n\n"
         "exit status: 0 done, 2 a bad folder, option or fit (one line; an --out that would "
         "replace an input or a file the fit did not write is refused)\n",
@@ -110,9 +110,11 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument(
         "--time-scale",
         type=float,
-        default=1.0,
-        help="real seconds per micro second (200 for the paper's accelerated punch): the card's "
-        "times are stretched and its rates shrunk by this factor (default 1: micro time)",
+        default=None,
+        metavar="S",
+        help="real seconds per micro second: the card's times are stretched and its rates shrunk by S "
+        "(default: the time_scale the experiments recorded; another S reads micro time anew, refused for "
+        "a set with long holds)",
     )
     f.add_argument(
         "--law",
@@ -211,7 +213,7 @@ def _fit(args) -> int:
     from .fit import write_card
     from .report import plot_fit
     from .temperature_set import is_temperature_set
-    from .timescale import to_real_time
+    from .timescale import resolve_time_scale, to_real_time
 
     _refuse_fit_overwrite(args)
     if is_temperature_set(args.folder):
@@ -220,23 +222,27 @@ def _fit(args) -> int:
     from .fit import fit_experiment_set
 
     data = load_experiments(args.folder)
+    time_scale, whence = resolve_time_scale(
+        args.time_scale, data.time_scale, data.long, f"{Path(args.folder) / 'experiments.json'}"
+    )
     result = fit_experiment_set(data, law=args.law)
     out = Path(args.out)
     # the card may go to real time; the plots compare the law with the micro curves in micro time
-    write_card(replace(result, card=to_real_time(result.card, args.time_scale)), out)
+    write_card(replace(result, card=to_real_time(result.card, time_scale)), out)
     report = out.parent / f"{out.stem}_report"
     pngs = plot_fit(result, report)
     hold = result.holdout
     print(
         f"law {result.card.law}: card written to {out} (and {out.with_suffix('.json')}); {len(pngs)} plots "
         f"in {report}; "
-        f"hold-out RMS {hold.get('max_rms', float('nan')):.3f} (target {hold.get('target_rms', 0.1)})"
+        f"hold-out RMS {hold.get('max_rms', float('nan')):.3f} (target {hold.get('target_rms', 0.1)}); "
+        f"real time = micro time x {time_scale:g}, {whence}"
     )
     if any(e.long for e in data.experiments):  # experiments --long: what the long holds changed
         from .long_creep import write_long_comparison
 
         short = fit_experiment_set(replace(data, experiments=[e for e in data.experiments if not e.long]), law=args.law)
-        paths, cmp = write_long_comparison(result, short, args.time_scale, report)
+        paths, cmp = write_long_comparison(result, short, time_scale, report)
         v = cmp["validity_time_real_s"]
         ends = "; ".join(
             f"{r['stress_Pa'] / 1e6:.3g} MPa to {r['end_time_real_s']:.4g} s: micro {r['micro_strain']:.4g}, "
@@ -245,7 +251,7 @@ def _fit(args) -> int:
         )
         print(
             f"long holds ({ends}); validity time_s {v['short_card'][1]:.4g} s -> {v['card'][1]:.4g} s "
-            f"(real time at --time-scale {args.time_scale:g}); {paths[1]}"
+            f"(real time at time_scale {time_scale:g}); {paths[1]}"
         )
     return 0
 
@@ -291,12 +297,15 @@ def _fit_temperatures(args) -> int:
     from .fit import write_card
     from .fit_temperature import fit_temperatures
     from .report_temperature import plot_temperature_fit
-    from .timescale import to_real_time
+    from .temperature_set import INDEX, load_temperature_set
+    from .timescale import resolve_time_scale, to_real_time
 
+    recorded = load_temperature_set(args.folder).time_scale
+    time_scale, _ = resolve_time_scale(args.time_scale, recorded, False, str(Path(args.folder) / INDEX))
     result = fit_temperatures(args.folder, law=args.law)
     out = Path(args.out)
     # the shift factors are dimensionless: only the base card's times and rates go to real time
-    write_card(replace(result, card=to_real_time(result.card, args.time_scale)), out)
+    write_card(replace(result, card=to_real_time(result.card, time_scale)), out)
     report = out.parent / f"{out.stem}_report"
     pngs = plot_temperature_fit(result, report)
     law, hold, t = result.law, result.holdout, result.table

@@ -116,6 +116,8 @@ class ExperimentSet:
     experiments: list[Experiment]
     sha256: str  # of experiments.json
     temperature_K: float | None = None  # the runs' temperature (absent in files written before it)
+    time_scale: float | None = None  # real s per micro s the experiments were run for (None: not recorded)
+    long: bool = False  # the set holds long creep holds (sized in real time with time_scale)
 
 
 def load_experiments(folder) -> ExperimentSet:
@@ -155,6 +157,9 @@ def load_experiments(folder) -> ExperimentSet:
     temp = data.get("temperature_K")
     if temp is not None and not (is_number(temp) and temp > 0):
         raise FitError(f"{index}: temperature_K = {temp!r}: expected an absolute temperature > 0 in K")
+    scale = data.get("time_scale")
+    if scale is not None and not (is_number(scale) and 0 < scale < math.inf):
+        raise FitError(f"{index}: time_scale = {scale!r}: expected real seconds per micro second, a number > 0")
     return ExperimentSet(
         folder,
         data["case"],
@@ -164,6 +169,8 @@ def load_experiments(folder) -> ExperimentSet:
         out,
         hashlib.sha256(raw).hexdigest(),
         None if temp is None else float(temp),
+        None if scale is None else float(scale),
+        any(e.long for e in out),
     )
 
 

@@ -370,6 +370,7 @@ def run_experiments(
                     "icebond_version": icebond_version(),
                     "seeds": plan.seeds,
                     "quick": quick,
+                    "time_scale": plan.time_scale,
                 },
             )
         )
@@ -622,6 +623,8 @@ def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: 
         "icebond_version": icebond_version(),
         "seeds": plan.seeds,
         "quick": quick,
+        # real s per micro s: the experiments' own (their long holds were sized with it); the fit reads it
+        "time_scale": plan.time_scale,
         "base_strain_rate": r0,
         "peak_stress_slowest_Pa": st.levels["peak_stress_slowest_Pa"],
         "peak_strain_base": st.levels["peak_strain_base"],

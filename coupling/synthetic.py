@@ -188,6 +188,7 @@ def write_synthetic_experiments(
         "case_sha256": hashlib.sha256(card_text.encode()).hexdigest(),
         "icebond_version": icebond_version(),
         "seeds": seeds,
+        "time_scale": 1.0,  # the curves are in the card's own time
         "experiments": experiments,
     }
     path = write_json(folder / "experiments.json", index)

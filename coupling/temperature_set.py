@@ -69,6 +69,7 @@ class TemperatureSet:
     reference: float  # K: the case's bond reference temperature
     bond: dict = field(default_factory=dict)  # the bond's own Arrhenius law (for comparisons)
     creep_factors: list = field(default_factory=list)  # the bond's A(T)/A(T_ref) per temperature, or None
+    time_scale: float | None = None  # real s per micro s the experiments were run for (None: not recorded)
 
     def nearest(self, temperature: float, among=None) -> int:
         """Index of the temperature nearest ``temperature`` (of ``among`` indices; ties: the colder)."""
@@ -144,7 +145,10 @@ def load_temperature_set(folder, least: int = MIN_FIT_TEMPERATURES) -> Temperatu
         folders.append(folder / sub)
     factors = [by_t[T].get("creep_temperature_factor") for T in temps]
     bond = data.get("bond") if isinstance(data.get("bond"), dict) else {}
-    return TemperatureSet(folder, temps, folders, float(ref), bond, factors)
+    scale = data.get("time_scale")
+    if scale is not None and not (is_number(scale) and scale > 0):
+        raise FitError(f"{index}: time_scale = {scale!r}: expected real seconds per micro second, a number > 0")
+    return TemperatureSet(folder, temps, folders, float(ref), bond, factors, None if scale is None else float(scale))
 
 
 __all__ = [

@@ -405,6 +405,37 @@ def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tm
     assert load_card(tmp_path / "p.toml").law == "prony-norton"
 
 
+def test_the_fit_reads_the_time_scale_the_experiments_recorded(tmp_path, capsys):
+    """experiments.json's time_scale is the default of the fit's --time-scale (one default, where the
+    experiments were run); an index that records none needs the option, in one line."""
+    import json
+
+    from icebond.coupling.cli import main
+
+    exp = tmp_path / "exp"
+    write_synthetic_experiments(exp, BR, [0], RATES, CREEP, RELAX, points=80, confined=[0.1])
+    index = json.loads((exp / "experiments.json").read_text())
+    assert index["time_scale"] == 1.0  # synthetic curves are in the card's own time
+    index["time_scale"] = 10.0
+    (exp / "experiments.json").write_text(json.dumps(index))
+    assert main(["coupling", "fit", str(exp), "--out", str(tmp_path / "a.toml")]) == 0
+    assert "real time = micro time x 10, the experiments' time_scale 10" in capsys.readouterr().out
+    a = load_card(tmp_path / "a.toml")
+    assert a.extra["provenance"]["time_scale"] == 10.0
+    micro = fit_experiments(exp).card.branches.rates
+    assert np.allclose(np.array(a.branches.rates) * 10, micro, rtol=1e-12)
+    del index["time_scale"]
+    (exp / "experiments.json").write_text(json.dumps(index))
+    assert main(["coupling", "fit", str(exp), "--out", str(tmp_path / "b.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "records no time_scale" in err and "give --time-scale S" in err and "Traceback" not in err
+    assert not (tmp_path / "b.toml").exists()
+    index["time_scale"] = "200"
+    (exp / "experiments.json").write_text(json.dumps(index))
+    assert main(["coupling", "fit", str(exp), "--out", str(tmp_path / "c.toml")]) == 2
+    assert "time_scale = '200': expected real seconds per micro second" in capsys.readouterr().err
+
+
 def test_nnls_gives_no_modulus_to_a_column_of_negligible_norm():
     """A column 1e-46 of the others' size, whose direction would take up a residual of 1e-6 of the
     data: scaled to unit norm it got a coefficient of ~1e-6, ~1e40 once scaled back (the confined-only

@@ -170,9 +170,17 @@ def test_fit_with_long_holds_compares_the_short_time_card(long_set, tmp_path, ca
 
     out, data, _ = long_set
     card = tmp_path / "card.toml"
-    assert commands.main(["fit", str(out), "--out", str(card), "--time-scale", "200"]) == 0
+    # the experiments record their time scale; the fit reads it (no --time-scale), and refuses another one
+    # for a set whose long holds were sized in real time with it
+    assert data["time_scale"] == 200.0
+    assert commands.main(["fit", str(out), "--out", str(tmp_path / "other.toml"), "--time-scale", "100"]) == 2
+    err = capsys.readouterr().err
+    assert "--time-scale 100 contradicts" in err and "time_scale = 200" in err and "Traceback" not in err
+    assert not (tmp_path / "other.toml").exists()
+    assert commands.main(["fit", str(out), "--out", str(card)]) == 0
     printed = capsys.readouterr().out
     assert "long holds (" in printed and "validity time_s" in printed
+    assert "real time = micro time x 200, the experiments' time_scale 200" in printed
     cmp = json.loads((tmp_path / "card_report" / "long_creep.json").read_text())
     assert [r["name"] for r in cmp["holds"]] == [r["name"] for r in data["long"]["runs"]]
     # the long holds are a family of their own: their middle level is held out, as is the short holds'
