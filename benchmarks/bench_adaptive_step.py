@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from icebond.micro import compression
-from icebond.micro.presets import MATERIALS, RATES, paper_case
+from icebond.micro.paper.presets import MATERIALS, RATES, paper_case
 
 
 def main() -> None:

@@ -29,9 +29,9 @@ def main():
     ap.add_argument("--out", default=None, help="farm folder (default: a temporary one, removed after)")
     a = ap.parse_args()
     from icebond.micro.batch import BatchItem, run_items
-    from icebond.micro.campaign import campaign_case
     from icebond.micro.compression import build
     from icebond.micro.mpi import world
+    from icebond.micro.paper.campaign import campaign_case
 
     job = world()
     out = Path(a.out or (job.bcast(tempfile.mkdtemp(prefix="icebond_farm_")) if job.parallel else tempfile.mkdtemp()))

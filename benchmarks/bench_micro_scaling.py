@@ -18,8 +18,8 @@ import time
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 from icebond.micro import compression  # noqa: E402
+from icebond.micro.paper.presets import paper_case  # noqa: E402
 from icebond.micro.parallel import SerialDomain, make_domain  # noqa: E402
-from icebond.micro.presets import paper_case  # noqa: E402
 
 
 def timed(domain, steps, material):

@@ -21,7 +21,7 @@ import time
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 from icebond.micro import compression  # noqa: E402
-from icebond.micro.presets import paper_case  # noqa: E402
+from icebond.micro.paper.presets import paper_case  # noqa: E402
 
 
 def bench(material: str, steps: int, creep: bool = False) -> dict:

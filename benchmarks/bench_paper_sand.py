@@ -22,7 +22,7 @@ import time
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 from icebond.micro import compression  # noqa: E402
-from icebond.micro.presets import DEFAULT_END_STRAIN, paper_case  # noqa: E402
+from icebond.micro.paper.presets import DEFAULT_END_STRAIN, paper_case  # noqa: E402
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from icebond.micro import compression
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 
 MODULUS_HS = 9.5e7  # Pa: polyethylene 100 % high-rate modulus of the full-size campaign (docs/paper/full)
 

@@ -28,7 +28,7 @@ from icebond.micro.laws.creep_bond import P_A  # noqa: E402
 from icebond.micro.laws.creep_bond import creep_bond_step as bond_forces
 from icebond.micro.laws.hertz_mindlin import hertz_mindlin_pair_step as pair_forces  # noqa: E402
 from icebond.micro.laws.hertz_mindlin import hertz_mindlin_wall_step as wall_forces  # noqa: E402
-from icebond.micro.presets import paper_case  # noqa: E402
+from icebond.micro.paper.presets import paper_case  # noqa: E402
 
 
 def _timed(fn, steps: int) -> float:

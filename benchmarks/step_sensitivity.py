@@ -28,7 +28,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from icebond.micro import compression, timestep
-from icebond.micro.campaign import campaign_case
+from icebond.micro.paper.campaign import campaign_case
 
 DEFAULT_CASES = [
     "polyethylene:high:100:MPa",

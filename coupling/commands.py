@@ -129,7 +129,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _fit_law_name(name: str) -> str:
-    from .fit_common import law_fit_names
+    from .fit.common import law_fit_names
 
     names = law_fit_names()
     if name not in names:
@@ -166,7 +166,7 @@ def _experiments(args) -> int:
     from .experiments import run_experiments
 
     if args.temperatures is not None:  # checked here so that the message names the option
-        from .temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures
+        from .experiments.temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures
 
         check_temperatures(args.temperatures, "--temperatures", MIN_EXPERIMENT_TEMPERATURES)
     from dataclasses import replace
@@ -210,9 +210,9 @@ def _fit(args) -> int:
     from dataclasses import replace
     from pathlib import Path
 
+    from .experiments.temperature_set import is_temperature_set
     from .fit import write_card
     from .report import plot_fit
-    from .temperature_set import is_temperature_set
     from .timescale import resolve_time_scale, to_real_time
 
     _refuse_fit_overwrite(args)
@@ -239,7 +239,7 @@ def _fit(args) -> int:
         f"real time = micro time x {time_scale:g}, {whence}"
     )
     if any(e.long for e in data.experiments):  # experiments --long: what the long holds changed
-        from .long_creep import write_long_comparison
+        from .experiments.long_creep import write_long_comparison
 
         short = fit_experiment_set(replace(data, experiments=[e for e in data.experiments if not e.long]), law=args.law)
         paths, cmp = write_long_comparison(result, short, time_scale, report)
@@ -290,14 +290,14 @@ def _refuse_fit_overwrite(args) -> None:
 
 
 def _fit_temperatures(args) -> int:
-    """A folder with temperatures.json: the temperature-dependent card (coupling/fit_temperature.py)."""
+    """A folder with temperatures.json: the temperature-dependent card (coupling/fit/temperature.py)."""
     from dataclasses import replace
     from pathlib import Path
 
+    from .experiments.temperature_set import INDEX, load_temperature_set
     from .fit import write_card
-    from .fit_temperature import fit_temperatures
-    from .report_temperature import plot_temperature_fit
-    from .temperature_set import INDEX, load_temperature_set
+    from .fit.temperature import fit_temperatures
+    from .report.temperature import plot_temperature_fit
     from .timescale import resolve_time_scale, to_real_time
 
     recorded = load_temperature_set(args.folder).time_scale

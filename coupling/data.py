@@ -7,7 +7,7 @@
 ``ExperimentSet`` the whole folder with what the card's provenance records.  Every problem stops with
 one ``FitError`` line naming the file, the key or line, the value and what was expected.  The format is
 in ``coupling/README.md`` ("Input: the experiments folder").  Nothing here fits: the fitting modules
-(:mod:`coupling.fit_common`, :mod:`coupling.fit_prony_norton`, :mod:`coupling.fit_branches`) and the
+(:mod:`coupling.fit.common`, :mod:`coupling.fit.prony_norton`, :mod:`coupling.fit.branches`) and the
 validation (:mod:`coupling.validation`) take these objects.
 """
 

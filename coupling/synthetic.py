@@ -204,7 +204,7 @@ def write_synthetic_temperature_set(
     folder, card, temperatures, shift, reference: float, *, creep_factors=None, **kw
 ) -> dict[float, SyntheticSet]:
     """Synthetic experiments at several temperatures in the runner's layout
-    (:mod:`coupling.temperature_set`: DIR/T<K>K/ and DIR/temperatures.json).
+    (:mod:`coupling.experiments.temperature_set`: DIR/T<K>K/ and DIR/temperatures.json).
 
     At temperature T the experiments are those of ``card`` with every rate multiplied by ``shift(T)``
     (a thermorheologically simple material; ``shift``: a callable of T or one factor per temperature),
@@ -212,7 +212,7 @@ def write_synthetic_temperature_set(
     a temperature its own card (data that break superposition). ``reference``: the case's reference
     temperature that temperatures.json records; ``creep_factors``: the bond factors it records (None:
     none, as a set without micro runs)."""
-    from .temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures, folder_name, write_index
+    from .experiments.temperature_set import MIN_EXPERIMENT_TEMPERATURES, check_temperatures, folder_name, write_index
     from .timescale import shift_rates
 
     folder = Path(folder)

@@ -31,7 +31,7 @@ PAPER_TIME_SCALE = 200.0  # real s per micro s of the paper's cases (its punch s
 def to_real_time(card: MaterialCard, time_scale: float) -> MaterialCard:
     """The same law with micro time scaled to real time by ``time_scale`` (S > 0; 1 leaves it as it is)."""
     if not time_scale > 0:
-        raise ValueError(f"time scale {time_scale!r}: expected a positive time_scale (real seconds per micro second)")
+        raise ValueError(f"time scale {time_scale!r}: expected a positive factor (real seconds per micro second)")
     prov = dict(card.extra.get("provenance", {}))
     done = float(prov.get("time_scale", 1.0))
     if done != 1.0:

@@ -4,7 +4,7 @@ seeds, the validity range and the provenance (the card's [fit_error], [holdout],
 
 Everything here is the same for every law: the card is integrated (:func:`coupling.law.simulate`, i.e.
 macro's 1D integrator) under each experiment's measured control history and compared to the curve; the
-law's own entries come from its :class:`coupling.fit_common.LawFit`.
+law's own entries come from its :class:`coupling.fit.common.LawFit`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from icebond.macro.card import MaterialCard
 
 from .data import LEVEL_KEY, Experiment, ExperimentSet, FitError, from_rest, resolution
-from .fit_common import PREDICTION_SUBSTEPS, LawFit
+from .fit.common import PREDICTION_SUBSTEPS, LawFit
 from .law import PathResponse, relaxation_modulus, simulate
 
 HOLDOUT_TARGET = 0.10  # the issue's target for held-out curves (reported, not enforced)

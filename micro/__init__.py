@@ -12,9 +12,10 @@ its per-bond history, the NamedTuple bundle of its arrays and its numba kernel, 
 ``laws/__init__`` and for its bundle in ``laws/interface``); ``neighbours`` (Verlet list), ``stepper`` (the numba loop over
 the laws' bundles), ``timestep`` (fixed and adaptive step), ``simulation`` (the Simulation with its
 ordered operations), ``drivers`` (wall meter, servo, hold, lateral probe); ``packing``, ``bonding``,
-``fragments``, ``behaviour``; ``case`` (TOML <-> dataclasses), ``presets`` and ``data/`` (the paper's
-tables), ``compression`` (the uniaxial test), ``batch`` (task farm), ``campaign`` and ``paper_report``
-(the paper's campaign); ``output``, ``progress``, ``interrupt``; ``mpi`` (the one module that imports
+``fragments``, ``behaviour``; ``case`` (TOML <-> dataclasses), ``compression`` (the uniaxial test),
+``batch`` (task farm), ``calibrate`` and ``calibration_report`` (Bayesian calibration of case keys);
+``paper/`` (the paper's campaign: ``presets`` and ``paper.toml``, its tables and statements as cases and
+data, ``campaign`` and ``report``); ``output``, ``progress``, ``interrupt``; ``mpi`` (the one module that imports
 mpi4py) and ``parallel`` (the slab domain on it); ``jit`` (the numba options every kernel uses);
 ``cli``.  micro imports neither ``icebond.macro`` nor ``icebond.coupling``; its kernels import no I/O,
 no MPI and no case parsing.
@@ -44,7 +45,7 @@ def __getattr__(name):
 
         return getattr(compression, name)
     if name == "paper_case":
-        from .presets import paper_case
+        from .paper.presets import paper_case
 
         return paper_case
     raise AttributeError(name)

@@ -32,7 +32,7 @@ A case name may have '/'-separated segments (each one letters, digits, '_', '-',
 '.'): "creep_MPa/glass_low_75/seed0" runs in DIR/creep_MPa/glass_low_75/.seed0.partial and ends in
 DIR/creep_MPa/glass_low_75/seed0. A name may not be a folder of another one ("a" and "a/b"): the
 finished "a" would replace the folder holding "a/b". `run_items` runs a list of BatchItems made in
-Python (e.g. micro/campaign.py) on the same machinery.
+Python (e.g. micro/paper/campaign.py) on the same machinery.
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ from pathlib import Path
 
 from .case import Case, CaseError, load_case, read_toml, with_overrides
 from .output import write_atomic, write_json
-from .presets import MATERIALS, RATES, SATURATIONS, paper_case
+from .paper.presets import MATERIALS, RATES, SATURATIONS, paper_case
 
 SWEEP_KEYS = {"material": str, "rate": str, "saturation": int, "seed": int, "scale": float}
 

@@ -30,7 +30,7 @@ Config (TOML)::
     of = "youngs_modulus_Pa"
     min = 1.0                                       # E rises with the rate (a value with std, or bounds)
 
-A paper test is the campaign's run of that configuration (:func:`icebond.micro.campaign.campaign_case`:
+A paper test is the campaign's run of that configuration (:func:`icebond.micro.paper.campaign.campaign_case`:
 adaptive step, stopped at half the peak after it, sigma in Pa unless ``set`` says otherwise).
 
 **Misfit.** Each target gives one normalised residual r: (x - value) / std for a value; for a bound the
@@ -416,7 +416,7 @@ def _read_test(t, i: int, path: Path) -> CalibrationTest:
         _fail(src, f'{where}: expected either paper = {{ material, rate, saturation }} or case = "file.toml"')
     test = CalibrationTest(name)
     if "paper" in t:
-        from .presets import MATERIALS, RATES, SATURATIONS
+        from .paper.presets import MATERIALS, RATES, SATURATIONS
 
         p = check_table(t["paper"], _PAPER, f"{where}.paper", src, CalibrationError)
         for key, allowed in (("material", MATERIALS), ("rate", RATES), ("saturation", SATURATIONS)):
@@ -512,8 +512,8 @@ def base_case(cfg: CalibrationConfig, test: CalibrationTest, seed: int):
     """The test's case before the calibrated keys: the campaign's run of a paper configuration, or the
     case file; then the test's own `set` keys."""
     if test.paper is not None:
-        from .campaign import campaign_case
-        from .presets import DEFAULT_END_STRAIN
+        from .paper.campaign import campaign_case
+        from .paper.presets import DEFAULT_END_STRAIN
 
         p = test.paper
         case = campaign_case(

@@ -75,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog=CASE_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES
+    from .paper.presets import DEFAULT_END_STRAIN, MATERIALS, RATES
 
     c.add_argument(
         "--material",
@@ -191,9 +191,9 @@ def _open_unit_fraction(text: str) -> float:
 
 
 def _paper_parser(sub) -> None:
-    from .campaign import QUICK_SAND_SCALE
     from .case import TIME_STEP_CONTROLS
-    from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS
+    from .paper.campaign import QUICK_SAND_SCALE
+    from .paper.presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS
 
     p = sub.add_parser(
         "paper",
@@ -414,7 +414,7 @@ def _check_out(out: str) -> None:
 
 def _case(args) -> int:
     from .case import case_to_toml
-    from .presets import DEFAULT_END_STRAIN, paper_case, unreported_settings
+    from .paper.presets import DEFAULT_END_STRAIN, paper_case, unreported_settings
 
     case = paper_case(
         args.material,
@@ -440,11 +440,11 @@ def _case(args) -> int:
         note = (
             f"--scale {args.scale:g} changes the porosity {p0:g} -> {case.packing.porosity:.4g}: a smaller "
             "specimen has relatively more loosely packed wall layer, so the same bulk packing is more porous "
-            "(icebond.micro.presets.scaled_porosity)"
+            "(icebond.micro.paper.presets.scaled_porosity)"
         )
         sys.stdout.write(f"# {note}\n")
         print(f"icebond micro case: note: {note}", file=sys.stderr)
-    sys.stdout.write("# settings the paper does not report (micro/data/paper.toml [unreported]):\n")
+    sys.stdout.write("# settings the paper does not report (micro/paper/paper.toml [unreported]):\n")
     for dotted, entry in unreported_settings().items():
         shown = repr(entry["value"]) if "value" in entry else "(case default)"
         sys.stdout.write(f"#   {dotted} = {shown}: {entry['source']}\n")
@@ -455,7 +455,7 @@ def _case(args) -> int:
 def _run(args) -> int:
     from . import compression
     from .case import load_case
-    from .presets import default_case
+    from .paper.presets import default_case
 
     case = load_case(args.case) if args.case else default_case()
     from .case import plausibility_warnings
@@ -559,7 +559,7 @@ def read_overrides(path, what: str = "overrides") -> dict:
     from icebond.common.schema import read_toml
 
     from .case import CaseError
-    from .presets import MATERIALS
+    from .paper.presets import MATERIALS
 
     data = read_toml(path, what, CaseError)
     out = {"*": flat_overrides({k: v for k, v in data.items() if k not in MATERIALS})}
@@ -574,7 +574,7 @@ def read_overrides(path, what: str = "overrides") -> dict:
 def campaign_overrides(files: list[str], settings: list[str]) -> dict:
     """--overrides [MATERIAL=]FILE ... then --set KEY=VALUE ...: {"*" or material: {dotted: value}}."""
     from .case import CaseError
-    from .presets import MATERIALS
+    from .paper.presets import MATERIALS
 
     out: dict = {}
     for spec in files:
@@ -594,9 +594,9 @@ def campaign_overrides(files: list[str], settings: list[str]) -> dict:
 def _paper(args, argv) -> int:
     from icebond.common.schema import InputError
 
-    from .campaign import run_campaign
     from .case import CaseError
     from .mpi import world
+    from .paper.campaign import run_campaign
 
     root = world().is_root
     units = ("Pa", "MPa") if args.creep_stress_unit == "both" else (args.creep_stress_unit,)

@@ -48,7 +48,15 @@ def pytest_unconfigure(config):
         sys.stderr.flush()
 
 
+# fixtures that run micro experiments or a calibration before their tests (15-70 s each on this machine):
+# every test that uses one is `slow` too
+SLOW_FIXTURES = {"quick_set", "truth", "long_set"}
+
+
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
     # tests/chain/test_strict_json.py reads every JSON file the other tests wrote: it runs last
     items.sort(key=lambda item: item.path.name == "test_strict_json.py")
 

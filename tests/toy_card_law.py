@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from icebond.coupling.fit_common import LawFit, finish_card, initial_nu, register_law_fit, seed_and_bound_notes
+from icebond.coupling.fit.common import LawFit, finish_card, initial_nu, register_law_fit, seed_and_bound_notes
 from icebond.macro import tensor
 from icebond.macro.laws import CardLaw, CardTable, LawUpdate, register_card_law, register_card_table
 from icebond.macro.laws.registry import finite_positive, number, take

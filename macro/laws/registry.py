@@ -15,7 +15,7 @@ A law is one file that declares
 and registers them (:func:`register_card_table`, :func:`register_card_law`).  A law outside the
 package registers from its own module, imported by the user or named in the entry-point group
 ``icebond.card_laws`` of its distribution (loaded on the first lookup of a name not registered yet).
-The coupling level adds the law's fit and its report panel (:func:`icebond.coupling.fit_common.register_law_fit`).
+The coupling level adds the law's fit and its report panel (:func:`icebond.coupling.fit.common.register_law_fit`).
 
 The table readers below give one line naming the table, the key, the value and what was expected
 (:class:`CardError`), as every card error does.

@@ -9,7 +9,7 @@ import pytest
 import tomllib
 
 from icebond.coupling.cli import main as icebond
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 
 COMMANDS = [
     ["micro", "run"],

@@ -190,9 +190,9 @@ def test_numba_cache_is_keyed_by_the_kernel_modules_only(tmp_path):
     shutil.copytree(Path(numba_cache.__file__).parents[1] / "micro", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     names = {p.relative_to(pkg).as_posix() for p in numba_cache.kernel_sources(pkg)}
     assert {"jit.py", "stepper.py", "laws/creep_bond.py", "laws/hertz_mindlin.py", "laws/interface.py"} <= names
-    assert "paper_report.py" not in names and "cli.py" not in names
+    assert "paper/report.py" not in names and "cli.py" not in names
     key = numba_cache.cache_key(pkg)
-    (pkg / "paper_report.py").write_text((pkg / "paper_report.py").read_text() + "\n# edited\n")
+    (pkg / "paper" / "report.py").write_text((pkg / "paper" / "report.py").read_text() + "\n# edited\n")
     assert numba_cache.cache_key(pkg) == key
     (pkg / "laws" / "creep_bond.py").write_text((pkg / "laws" / "creep_bond.py").read_text() + "\n# edited\n")
     assert numba_cache.cache_key(pkg) != key

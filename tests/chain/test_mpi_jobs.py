@@ -5,8 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from icebond.micro.case import case_to_toml
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 
 MPIEXEC = str(Path(sys.executable).parent / "mpiexec")
 ENV = {k: v for k, v in os.environ.items() if not k.startswith(("PMI_", "HYDRA_", "MPI"))}
@@ -114,6 +116,7 @@ def test_an_existing_file_as_out_is_refused_on_every_rank_in_one_line(tmp_path):
     assert blocker.read_text() == "keep me"
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_a_two_rank_task_farm_ends_the_job_and_the_restart_finishes(tmp_path):
     # Ctrl-C reaches mpiexec, which passes it to both ranks; each stops its case at a consistent step
     # (checkpoint) or is between cases. A rank left waiting on the farm's shared counter or gather

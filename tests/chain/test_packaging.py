@@ -33,7 +33,7 @@ def test_no_generic_top_level_package_outside_the_checkout(level, tmp_path):
 def test_the_three_levels_import_under_icebond_with_their_data(tmp_path):
     r = python_elsewhere(
         "import icebond.micro, icebond.macro, icebond.coupling\n"
-        "from icebond.micro.presets import paper_data\n"
+        "from icebond.micro.paper.presets import paper_data\n"
         "print(icebond.micro.__file__); print(icebond.macro.__file__); print(icebond.coupling.__file__)\n"
         "print(sorted(paper_data()['materials']))",
         tmp_path,

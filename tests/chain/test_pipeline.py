@@ -24,8 +24,8 @@ import pytest
 import tomllib
 
 from icebond.coupling import pipeline
-from icebond.coupling.pipeline_config import read_config, stage_hashes
-from icebond.coupling.pipeline_report import RUN_MARKER
+from icebond.coupling.pipeline.config import read_config, stage_hashes
+from icebond.coupling.pipeline.report import RUN_MARKER
 
 SMALL = """\
 [micro]
@@ -195,6 +195,7 @@ def test_changing_a_macro_parameter_reruns_the_shaft_only(base, config, tmp_path
     assert "earth pressure p | 0.3 MPa | [macro] pressure" in (out / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_from_fit_reruns_the_fit_and_the_shaft_to_the_same_result(base, config, tmp_path, capsys):
     out = copy_of(base, tmp_path)
     assert pipeline.main([str(config), "--out", str(out), "--from", "fit"]) == 0
@@ -231,6 +232,7 @@ def test_an_edited_stage_output_is_refused_not_mixed(edit, base, config, tmp_pat
     "gone,ran",
     [("macro/shaft/fields.pvd", "macro"), ("micro/curve.csv", "micro"), ("fit/plots/report.txt", "fit, macro")],
 )
+@pytest.mark.slow
 def test_a_missing_stage_output_reruns_that_stage_and_what_reads_it(gone, ran, base, config, tmp_path, capsys):
     out = copy_of(base, tmp_path)
     (out / gone).unlink()
@@ -351,6 +353,7 @@ def test_quiet_prints_only_the_final_line(base, config, tmp_path):
     assert "[macro] running: its inputs changed" in log and log.rstrip().endswith(lines[0])
 
 
+@pytest.mark.slow
 def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_report(base, config, tmp_path, quick_set):
     out = tmp_path / "run"
     interrupted_experiments(quick_set, config, out, drop=quick_set.SLOW_RATE_RUNS)  # two rate tests to run
@@ -386,6 +389,7 @@ def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_repo
     assert result_part(out / "report.html") == result_part(base / "report.html")
 
 
+@pytest.mark.slow
 def test_two_ranks_farm_the_experiments_to_the_same_report(base, config, tmp_path, quick_set):
     """The experiments stage interrupted with the rate tests and the creep tests left (5 of 8 runs), gone on
     with on 2 ranks: the two ranks farm them, and fit and shaft follow, to the 1-rank report."""

@@ -9,7 +9,7 @@ from cards import NORTON_CARD  # tests/cards.py
 from icebond.coupling.cli import main as icebond
 from icebond.micro.compression import build
 from icebond.micro.estimate import estimate_case
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 
 CASE_ARGS = ["--material", "polyethylene", "--scale", "0.6"]
 

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from icebond.coupling.experiments import EXPERIMENT_HEADER, run_experiments
 
@@ -44,6 +45,7 @@ def test_quick_experiment_set(quick_set, tmp_path):
     assert again["experiments"] == data["experiments"]
 
 
+@pytest.mark.slow
 def test_ctrl_c_ends_the_experiments_with_one_line_and_a_rerun_goes_on(quick_set, tmp_path):
     """Two rate tests left to run of a set another invocation half finished: a real SIGINT once the
     first is done ends the command in one line; the rerun finishes the second and skips the rest."""

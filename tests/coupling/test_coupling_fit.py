@@ -383,6 +383,7 @@ def test_recovers_a_norton_branches_card_with_two_mechanisms(tmp_path):
     assert isinstance(back.branches.n, tuple) and back.branches.exponents == c.branches.exponents
 
 
+@pytest.mark.slow
 def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tmp_path, capsys):
     """`icebond coupling fit DIR --out card.toml [--time-scale S] [--law ...]`: the default law is
     norton-branches; the card goes to real time (branch rates / S), the report beside it."""
@@ -440,7 +441,7 @@ def test_nnls_gives_no_modulus_to_a_column_of_negligible_norm():
     """A column 1e-46 of the others' size, whose direction would take up a residual of 1e-6 of the
     data: scaled to unit norm it got a coefficient of ~1e-6, ~1e40 once scaled back (the confined-only
     fit's E of 4e44 Pa under scipy 1.17). Left out, it gets 0 and the rest is the least-squares solution."""
-    from icebond.coupling.fit_branches import _nnls
+    from icebond.coupling.fit.branches import _nnls
 
     rng = np.random.default_rng(3)
     good = rng.uniform(0.5, 1.0, size=(40, 2))
@@ -459,7 +460,7 @@ def test_nnls_keeps_a_small_column_above_the_threshold_and_drops_one_below(scale
     """NEGLIGIBLE_COLUMN = 1e-10 of the largest norm: a column 10 x above it is a real (if weak)
     branch and must get its own modulus back (3.0, to round-off of 1e-16 / 1e-9 of the scaled
     coefficient); 10 x below it gets none, and the other columns stay the least-squares solution."""
-    from icebond.coupling.fit_branches import _nnls
+    from icebond.coupling.fit.branches import _nnls
 
     rng = np.random.default_rng(5)
     good = rng.uniform(0.5, 1.0, size=(40, 2))

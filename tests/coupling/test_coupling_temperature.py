@@ -1,4 +1,4 @@
-"""The temperature-dependent card (coupling/fit_temperature.py): time-temperature superposition fitted to
+"""The temperature-dependent card (coupling/fit/temperature.py): time-temperature superposition fitted to
 synthetic sets whose rates are shifted by known factors, in the layout `icebond coupling experiments
 --temperatures` writes; and one tiny real run of that command.
 
@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 from icebond.coupling.data import FitError
+from icebond.coupling.experiments.temperature_set import INDEX, folder_name, is_temperature_set
 from icebond.coupling.fit import fit_experiments, load_experiments, write_card
-from icebond.coupling.fit_temperature import R_GAS, fit_temperatures
+from icebond.coupling.fit.temperature import R_GAS, fit_temperatures
 from icebond.coupling.synthetic import simulate, write_synthetic_temperature_set
-from icebond.coupling.temperature_set import INDEX, folder_name, is_temperature_set
 from icebond.coupling.timescale import shift_rates, to_real_time
 from icebond.macro.card import MaterialCard, load_card
 
@@ -124,6 +124,7 @@ def test_two_regimes_choose_the_table_and_reproduce_the_shifts(two_regime_fit):
     assert "bond_shift" not in r.table  # a set without micro runs has no bond factors
 
 
+@pytest.mark.slow
 def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
     """The failure mode of the micro quick set, on synthetic data: 3 rates over one decade (0.03-0.3 1/s),
     rate tests only, the bond's own shifts 0.19 and 6.85 (Cuffey & Paterson's two regimes), and a bond-like
@@ -134,7 +135,7 @@ def test_master_curve_recovers_large_shifts_where_the_1d_fit_misses(tmp_path):
     (measured 0.6 % and 0.8 %: noise-free, what is left is the 40-sample curves' and the dictionary's
     equation-error bias; 1.4 and 1.7 % on 20-sample curves, too close to the tolerance, hence 40 here),
     and the middle temperature is predicted within the 10 % target (measured 6.0 %)."""
-    from icebond.coupling.fit_temperature import fit_shifts
+    from icebond.coupling.fit.temperature import fit_shifts
 
     card = MaterialCard.from_dict(
         TRUE.to_dict()
@@ -173,7 +174,7 @@ def test_a_shift_beyond_the_search_limit_gets_the_note(arrhenius_fit, monkeypatc
     the truth but stops SHIFT_MOVE_DECADES (1) from the start, so the shift is left at that limit
     (0.28) and the note says no shift was found (a fit that ends inside the limit has none: the
     fixtures' tables have no notes)."""
-    from icebond.coupling import fit_temperature as ft
+    from icebond.coupling.fit import temperature as ft
 
     folder, _ = arrhenius_fit
     sets = {T: load_experiments(folder / folder_name(T)) for T in (263.15, 273.15)}
@@ -214,13 +215,14 @@ def test_card_round_trip_and_the_macro_level_reads_the_same_shifts(arrhenius_fit
                 assert math.isclose(back[0].temperature.shift_factor(T), math.exp(float(r.law.ln_a(T))), rel_tol=1e-12)
 
 
+@pytest.mark.slow
 def test_cli_reports_a_failed_holdout_where_superposition_breaks(tmp_path, capsys, monkeypatch):
     """The middle temperature's material is 1.5x stiffer (no shift factor maps it onto the others): the
     card built from 248 and 273 K predicts it up to 33 % off (measured, 16 samples per curve), above the
     10 % target, and the command says so (reported, not enforced, as the rate hold-out). --time-scale
     leaves [temperature]."""
-    from icebond.coupling import fit_temperature
     from icebond.coupling.cli import main
+    from icebond.coupling.fit import temperature as fit_temperature
 
     # one sweep: what is asserted (the hold-out's failure and its report, the bounded search) is there
     # after the first; the second only refines shifts that fit nothing

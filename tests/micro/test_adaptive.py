@@ -16,7 +16,7 @@ from icebond.micro.compression import bond_params
 from icebond.micro.laws.creep_bond import creep_bond_forces
 from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_contact_forces, pair_table
 from icebond.micro.neighbours import find_pairs
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 from icebond.micro.state import Bonds, Particles, Walls
 from icebond.micro.timestep import ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums, stiffness_time_step
 
@@ -275,7 +275,7 @@ def test_density_scaling_leaves_a_quasi_static_curve_unchanged():
 
 
 def test_campaign_density_scaling_keeps_the_inertial_number_across_rates():
-    from icebond.micro.campaign import campaign_case
+    from icebond.micro.paper.campaign import campaign_case
 
     low = campaign_case("sand", "low", 100, scale=0.3, density_scaling=100.0)
     high = campaign_case("sand", "high", 100, scale=0.3, density_scaling=100.0)

@@ -14,7 +14,7 @@ from icebond.micro.case import CaseError, case_from_dict, case_to_toml
 from icebond.micro.cli import main as micro_main
 from icebond.micro.laws.creep_bond import creep_bond_forces
 from icebond.micro.laws.ice_temperature import creep_factor
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 from icebond.micro.state import Bonds
 
 # Cuffey & Paterson (2010), Table 3.4: recommended A (Pa^-3 s^-1) against temperature (C); -10 C: 3.5e-25.

@@ -16,8 +16,8 @@ import shutil
 import pytest
 
 from icebond.coupling.cli import main as icebond
-from icebond.micro.campaign import campaign_case
 from icebond.micro.compression import run
+from icebond.micro.paper.campaign import campaign_case
 
 # icebond[calibrate]; the test command installs it (the config checks need no GrainLearning)
 needs_grainlearning = pytest.mark.skipif(

@@ -1,4 +1,4 @@
-"""`icebond micro paper` (micro/campaign.py): layout, table, restart, seeds, both creep readings, report,
+"""`icebond micro paper` (micro/paper/campaign.py): layout, table, restart, seeds, both creep readings, report,
 nested batch names and the CLI. Small subsets: polyethylene at the high rate, mostly at scale 0.7
 (73 particles, ~1-3 s a run once the kernels are cached)."""
 
@@ -11,10 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from icebond.micro import campaign, cli
+from icebond.micro import cli
 from icebond.micro.batch import BatchItem, check_names, load_batch, partial_folder, run_items
 from icebond.micro.case import CaseError
-from icebond.micro.presets import paper_case
+from icebond.micro.paper import campaign
+from icebond.micro.paper.presets import paper_case
 
 HEADER = (
     "material,rate,saturation,n_particles,n_bonds,youngs_modulus_Pa,breakage_stress_Pa,breakage_strain,"
@@ -632,6 +633,7 @@ def test_campaign_on_two_ranks(tmp_path_factory):
         assert meta["command"].endswith("--ranks-per-case 2")
 
 
+@pytest.mark.slow
 def test_a_restarted_campaign_reports_the_wall_time_of_all_its_invocations(tmp_path):
     import os
     import signal
@@ -643,7 +645,7 @@ def test_a_restarted_campaign_reports_the_wall_time_of_all_its_invocations(tmp_p
     env.update(NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
     out = tmp_path / "paper"
     script = (
-        "import sys\nfrom icebond.micro import campaign\n"
+        "import sys\nfrom icebond.micro.paper import campaign\n"
         "campaign.run_campaign(sys.argv[1], saturations=[100, 75], creep_stress_units=('Pa',), end_strain=0.1,"
         " materials=['polyethylene'], rates=['high'], scale=0.7, report=True,"
         " progress=lambda s: print(s, flush=True))\n"

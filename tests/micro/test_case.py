@@ -4,7 +4,7 @@ import pytest
 import tomllib
 
 from icebond.micro.case import CaseError, case_from_dict, case_to_toml, load_case
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 
 
 def base_dict():

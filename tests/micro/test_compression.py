@@ -15,7 +15,7 @@ from icebond.micro.case import CaseError, case_to_toml
 from icebond.micro.cli import main as micro_main
 from icebond.micro.laws.creep_bond import CreepBondParams
 from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 from icebond.micro.simulation import Simulation, SimulationError
 from icebond.micro.state import Bonds, Particles, Walls
 
@@ -330,7 +330,7 @@ def test_the_creep_diagnostic_says_when_the_bonds_relax_within_the_loading():
     rate of the RMS bond stress at the peak stays below the loading rate; with A x 100 the bonds relax
     within the loading (the ratio above 1) and carry far less; elastic bonds do not creep at all."""
     from icebond.micro.compression import run
-    from icebond.micro.presets import paper_case
+    from icebond.micro.paper.presets import paper_case
 
     out = {}
     for label, A, law in (("paper", 0.1, "creep"), ("fast", 10.0, "creep"), ("elastic", 0.0, "elastic")):

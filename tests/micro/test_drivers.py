@@ -5,7 +5,7 @@ import pytest
 
 from icebond.micro import compression
 from icebond.micro.drivers import BAND, LateralProbe
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 
 
 def small(**loading):

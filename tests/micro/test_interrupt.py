@@ -162,7 +162,7 @@ def _summary(out: Path) -> dict:
 
 def _write_case(path: Path, control: str) -> Path:
     from icebond.micro.case import case_to_toml
-    from icebond.micro.presets import paper_case
+    from icebond.micro.paper.presets import paper_case
 
     case = paper_case("sand", "high", scale=0.25, end_strain=END_STRAIN)
     case.loading.time_step_control = control

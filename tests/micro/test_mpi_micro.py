@@ -7,8 +7,8 @@ from icebond.micro import compression
 from icebond.micro.batch import run_batch
 from icebond.micro.laws.creep_bond import CreepBondParams
 from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_table
+from icebond.micro.paper.presets import paper_case
 from icebond.micro.parallel import SerialDomain, SlabDomain
-from icebond.micro.presets import paper_case
 from icebond.micro.simulation import Simulation
 from icebond.micro.state import Bonds, Particles, Walls
 

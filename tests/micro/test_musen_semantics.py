@@ -161,9 +161,9 @@ def test_kernel_equals_numpy_reference_with_musen_settings(explicit, tangential_
 
 
 def test_the_paper_presets_state_every_setting_the_paper_leaves_out():
-    """Every [unreported] entry of micro/data/paper.toml has a source and is what paper_case uses; the
+    """Every [unreported] entry of micro/paper/paper.toml has a source and is what paper_case uses; the
     MUSEN settings the paper does not report are all among them."""
-    from icebond.micro.presets import MATERIALS, paper_case, unreported_settings
+    from icebond.micro.paper.presets import MATERIALS, paper_case, unreported_settings
 
     table = unreported_settings()
     for key in (
@@ -192,7 +192,7 @@ def test_a_case_with_musen_semantics_runs_from_its_toml(tmp_path):
     from icebond.micro.case import CaseError, case_from_dict, case_to_toml, load_case
     from icebond.micro.compression import bond_params
     from icebond.micro.laws.creep_bond import P_EXPLICIT, P_SIGN_STRAIN, P_TY, P_TY_C
-    from icebond.micro.presets import paper_case
+    from icebond.micro.paper.presets import paper_case
 
     d = paper_case("polyethylene", "high", 100).to_dict()
     d["bond_material"].update(

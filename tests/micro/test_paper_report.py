@@ -1,4 +1,4 @@
-"""micro.paper_report on synthetic campaign folders: verdicts on data built to agree and to differ."""
+"""micro.paper.report on synthetic campaign folders: verdicts on data built to agree and to differ."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import shutil
 import numpy as np
 import pytest
 
-from icebond.micro.paper_report import compare_readings, evaluate, load_campaign, write_report
-from icebond.micro.presets import paper_data
+from icebond.micro.paper.presets import paper_data
+from icebond.micro.paper.report import compare_readings, evaluate, load_campaign, write_report
 
 MATERIALS = ("polyethylene", "glass", "alpha_alumina", "sand")
 # E and strength (MPa) per saturation, rate, material: built to agree with every statement of the paper
@@ -348,7 +348,7 @@ def test_write_report_with_mpa_reading(tmp_path):
 def test_every_statement_has_a_basis_for_the_papers_protocol():
     """Calibrated at 100 %, 75 % predicted: a statement on 100 % cases only is "calibrated", one that a 75 %
     case enters "predicted", the counts are "inputs", the load cell covers both."""
-    from icebond.micro.paper_report import _paper, statement_basis
+    from icebond.micro.paper.report import _paper, statement_basis
 
     basis = {st["id"]: statement_basis(st) for st in _paper()["statements"]}
     assert basis["modulus_rate_100"] == basis["table2_100_low_smooth"] == "calibrated"

@@ -1,6 +1,6 @@
 """Judge a paper campaign (`icebond micro paper --out DIR`) against Chan et al. (2022), from its files.
 
-``evaluate(DIR)`` returns one verdict per checkable statement of ``micro/data/paper.toml``
+``evaluate(DIR)`` returns one verdict per checkable statement of ``micro/paper/paper.toml``
 (``[[statements]]``: id, section, claim, check function, bands in ``args``, likely reason when icebond
 differs). ``write_report(DIR)`` writes ``DIR/report.md`` and PNG figures in ``DIR/figures/``.
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from icebond.common.atomic import atomic_path, figure, save_figure
 
-from .output import write_atomic
+from ..output import write_atomic
 from .presets import MATERIALS, RATES, SATURATIONS, paper_data, scaled_porosity
 
 __all__ = ["evaluate", "write_report", "compare_readings", "load_campaign", "load_cell_flags", "CHECKS"]
@@ -831,7 +831,7 @@ def write_report(campaign_dir) -> Path:
         "## The paper's statements",
         "",
         f"{counts['agrees']} agree, {counts['differs']} differ, {counts['not run']} not run. "
-        "Bands and proxies: `micro/data/paper.toml` ([[statements]]). Strength = breakage stress, or "
+        "Bands and proxies: `micro/paper/paper.toml` ([[statements]]). Strength = breakage stress, or "
         "the peak stress for a specimen that did not fail (n.f.).",
         "",
     ]

@@ -32,8 +32,9 @@ from scipy.optimize import least_squares, nnls
 
 from icebond.macro.card import MaterialCard, compact_per_branch
 
-from .data import Experiment, at_rest, resolution
-from .fit_common import (
+from ..data import Experiment, at_rest, resolution
+from ..law import BRANCHES, branch_responses
+from .common import (
     LawFit,
     finish_card,
     initial_nu,
@@ -43,7 +44,6 @@ from .fit_common import (
     residual_scale,
     seed_and_bound_notes,
 )
-from .law import BRANCHES, branch_responses
 
 VARPRO_SUBSTEPS = 2  # branch sub-steps per sample interval in the equation-error stage
 N_GRID = (0.1, 0.2, 0.4, 0.7, 1.0)  # the dictionary's exponents: n = 0.1 is the bonds' m, n = 1 with
@@ -165,7 +165,7 @@ class _BranchVarPro:
     def responses(self, block) -> np.ndarray:
         """Unit responses of every dictionary column to an unconfined curve's measured strain."""
         e, t, eps = block[:3]
-        # the times too: a curve pooled in reduced time (coupling.fit_temperature) keeps its name as its
+        # the times too: a curve pooled in reduced time (coupling.fit.temperature) keeps its name as its
         # shift factor changes
         key = (e.name, t.tobytes(), self.rates.tobytes(), self.n.tobytes(), self.alpha.tobytes())
         if key not in self.cache:
@@ -335,7 +335,7 @@ def _branch_diagnostics(pooled, fitted, strength_note, seed_notes, seed_params, 
 
 
 class BranchesFit(LawFit):
-    """The ``norton-branches`` law behind :class:`coupling.fit_common.LawFit`: the dictionary on the rate
+    """The ``norton-branches`` law behind :class:`coupling.fit.common.LawFit`: the dictionary on the rate
     grid of the fitted experiments; the unit responses are computed once for the pooled fit and the
     per-seed fits (they use the same curves)."""
 

@@ -4,7 +4,7 @@ What it runs
 ------------
 Chan et al. (2022) compress four materials (polyethylene, glass, alpha_alumina, sand) at two punch
 speeds (high, low) and two water saturations (100 %, 75 %): 16 configurations, each
-``micro.presets.paper_case(material, rate, saturation)`` with
+``micro.paper.presets.paper_case(material, rate, saturation)`` with
 
 * ``loading.time_step_control = "adaptive"``: the step follows the stiffness present (bonds, Hertz
   contacts at their actual overlaps, an impact term; micro/timestep.py) instead of the fixed bound for
@@ -38,7 +38,7 @@ Layout
     DIR/<material>_<rate>_<saturation>/seedK/   or one per packing seed K = 0..N-1 with N > 1
     DIR/table.csv, DIR/campaign.json        one row per configuration; settings and seed-0 summaries
     DIR/creep_MPa/...                       the same for the MPa reading
-    DIR/report.md, DIR/figures/             micro.paper_report.write_report(DIR)
+    DIR/report.md, DIR/figures/             micro.paper.report.write_report(DIR)
     DIR/batch.json                          the farm's report (micro/batch.py)
 
 The runs are BatchItems named like their folders ("creep_MPa/glass_low_75/seed1") and go through
@@ -63,9 +63,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .batch import BatchItem, run_items
-from .case import TIME_STEP_CONTROLS, Case, CaseError, with_overrides
-from .output import write_csv, write_json
+from ..batch import BatchItem, run_items
+from ..case import TIME_STEP_CONTROLS, Case, CaseError, with_overrides
+from ..output import write_csv, write_json
 from .presets import DEFAULT_END_STRAIN, MATERIALS, RATES, SATURATIONS, paper_case, paper_data
 
 __all__ = [
@@ -426,7 +426,7 @@ def run_campaign(
     the ideal for full-size sand on this machine: README, "The paper's campaign", with its command)
     instead of two at once.
     """
-    from .mpi import ranks
+    from ..mpi import ranks
 
     t0 = time.perf_counter()
     job = ranks(comm)
@@ -507,11 +507,11 @@ def run_campaign(
         p1 = paper_case("sand", scale=scales["sand"]).packing.porosity  # the same for every rate, saturation
         say(
             f"[paper] sand scaled {scales['sand']:g}: porosity {p0:g} -> {p1:.3f} (wall layer, "
-            "icebond.micro.presets.scaled_porosity)"
+            "icebond.micro.paper.presets.scaled_porosity)"
         )
     from icebond.common.plan import announce
 
-    from .estimate import items_plan
+    from ..estimate import items_plan
 
     plan = items_plan(items, "icebond micro paper", job.size)
     if announce(plan, yes=yes, check=check, log=say):
@@ -559,7 +559,7 @@ def run_campaign(
             readings[unit] = _write_reading(out, unit, configs, seeds, mine, say)
         path = None
         if report:
-            from .paper_report import load_campaign, write_report
+            from .report import load_campaign, write_report
 
             # the MPa reading alone: DIR's own report if a Pa reading is there, else creep_MPa's
             folder = out if "Pa" in units or load_campaign(out) is not None else out / UNIT_FOLDER["MPa"]

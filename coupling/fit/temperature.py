@@ -4,7 +4,7 @@ multiplied by one shift factor a_T, i.e. the law runs in reduced time ξ = a_T t
 
     result = fit_temperatures("runs/expT")     # DIR/temperatures.json and every DIR/T<K>K/ it lists
     write_card(result, "card.toml")              # the card with [temperature] and [temperature_fit]
-    coupling.report_temperature.plot_temperature_fit(result, "card_report")
+    coupling.report.temperature.plot_temperature_fit(result, "card_report")
 
 The master-curve fit (the reference T_b is the temperature nearest the case's bond reference; a = 1 there):
 
@@ -45,13 +45,13 @@ from scipy.optimize import minimize_scalar
 from icebond.macro.card import MaterialCard
 from icebond.macro.temperature import R_GAS  # the value the card's [temperature] law states
 
-from .data import Experiment, ExperimentSet, FitError, in_reduced_time, load_experiments
-from .fit import FitResult, fit_experiment_set, fit_law
-from .fit_common import PREDICTION_SUBSTEPS, plain
-from .law import BRANCHES, PathResponse
-from .temperature_set import TemperatureSet, folder_name, load_temperature_set
-from .timescale import shift_rates
-from .validation import HOLDOUT_TARGET, experiment_error, predict
+from ..data import Experiment, ExperimentSet, FitError, in_reduced_time, load_experiments
+from ..experiments.temperature_set import TemperatureSet, folder_name, load_temperature_set
+from ..law import BRANCHES, PathResponse
+from ..timescale import shift_rates
+from ..validation import HOLDOUT_TARGET, experiment_error, predict
+from . import FitResult, fit_experiment_set, fit_law
+from .common import PREDICTION_SUBSTEPS, plain
 
 # Arrhenius is kept while it costs at most one percentage point of relative RMS at every temperature
 # over the best shift there: a tenth of the hold-out target, and below the seed-to-seed scatter of the

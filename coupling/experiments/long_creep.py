@@ -15,8 +15,8 @@ from pathlib import Path
 
 from icebond.common.atomic import figure, save_figure, write_json, write_text
 
-from .data import Experiment
-from .validation import predict
+from ..data import Experiment
+from ..validation import predict
 
 
 def short_predictions(full, short) -> dict:

@@ -76,7 +76,7 @@ def _choice(options):
 
 
 def _micro_keys():
-    from icebond.micro.presets import MATERIALS, RATES, SATURATIONS
+    from icebond.micro.paper.presets import MATERIALS, RATES, SATURATIONS
 
     return [
         Key(
@@ -100,8 +100,8 @@ def _experiments_keys():
 
 
 def _fit_keys():
-    from .fit_common import law_fit_names
-    from .timescale import PAPER_TIME_SCALE
+    from ..fit.common import law_fit_names
+    from ..timescale import PAPER_TIME_SCALE
 
     return [
         Key("law", str, "norton-branches", _choice(law_fit_names()), "the law fitted"),
@@ -241,7 +241,7 @@ def resolve(data: dict, src: str, base: Path) -> Config:
             f"{', '.join(f'[{s}]' for s in STAGES)} (a key belongs into one of them)"
         )
     tables = {name: _table(data, name, src) for name in STAGES}
-    from .experiments import Plan
+    from ..experiments import Plan
 
     ex = tables["experiments"]
     plan = Plan.quick() if ex["quick"] else Plan()
@@ -270,7 +270,7 @@ def base_case(mi: dict, src: str, base: Path):
     """The micro case of the [micro] table: a paper configuration or a case file, at the table's
     scale, ending at its end strain (the agglomerate every experiment runs on; packing seed `seed`)."""
     from icebond.micro.case import CaseError, case_from_dict, load_case
-    from icebond.micro.presets import MIN_PARTICLES_ACROSS, paper_case, paper_data
+    from icebond.micro.paper.presets import MIN_PARTICLES_ACROSS, paper_case, paper_data
 
     scale = mi["scale"]
     try:
@@ -312,7 +312,7 @@ def base_case(mi: dict, src: str, base: Path):
                         f"{src}: [micro] scale = {_show(scale)}: expected 1 for a case with a "
                         "packing file or a box (only a generated cylinder can be scaled)"
                     )
-                from icebond.micro.presets import scaled_porosity
+                from icebond.micro.paper.presets import scaled_porosity
 
                 pk["porosity"] = scaled_porosity(
                     pk["porosity"], pk["particle_diameter"], pk["specimen_diameter"], pk["specimen_height"], scale

@@ -38,7 +38,7 @@ experiment.csv per run in the format coupling.fit reads.
 With ``temperatures`` the same set runs at each temperature ([loading] temperature of the case) as one
 task farm (phase 1: the rate tests of every temperature; phase 2: the rest of every temperature, each
 temperature's levels from its own phase 1), into DIR/T<K>K/ (each an ordinary experiments folder) and
-DIR/temperatures.json (the layout: :mod:`coupling.temperature_set`).
+DIR/temperatures.json (the layout: :mod:`coupling.experiments.temperature_set`).
 """
 
 from __future__ import annotations
@@ -54,9 +54,9 @@ from icebond.common.version import icebond_version
 from icebond.micro.batch import run_batch
 from icebond.micro.case import Case, case_to_toml, load_case
 from icebond.micro.output import write_csv, write_json
-from icebond.micro.presets import paper_case
+from icebond.micro.paper.presets import paper_case
 
-from .timescale import PAPER_TIME_SCALE
+from ..timescale import PAPER_TIME_SCALE
 
 LONG_DENSITY_TOLERANCE = 0.02  # largest creep-strain difference / final strain that density scaling may make
 EXPERIMENT_HEADER = ["time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa", "broken_bonds"]
@@ -97,7 +97,7 @@ def _base_case(case_path, plan: Plan) -> Case:
         return paper_case("polyethylene", "high", 100, scale=plan.scale, end_strain=plan.end_strain)
     case = load_case(case_path)
     if plan.scale != 1.0 and case.packing.file is None and case.packing.shape == "cylinder":
-        from icebond.micro.presets import scaled_porosity
+        from icebond.micro.paper.presets import scaled_porosity
 
         pk = case.packing
         pk.porosity = scaled_porosity(
@@ -244,7 +244,7 @@ def run_experiments(
     temperature of the case), as one task farm: phase 1 holds the rate tests of every temperature,
     phase 2 the rest of every temperature, each temperature's creep levels and relaxation strain from
     its own rate tests. Then out/T<K>K/ is an ordinary experiments folder for each, and the return
-    value is out/temperatures.json (:mod:`coupling.temperature_set`).
+    value is out/temperatures.json (:mod:`coupling.experiments.temperature_set`).
     ``plan``: the experiment plan (default: ``Plan.quick()`` with ``quick``, else ``Plan()``).
     ``check``: print what it would run and about how long (experiments_plan) and return None; ``yes``: run
     even above the plan's limits.

@@ -79,7 +79,7 @@ micro code, run with ``--from micro``). A stage runs in ``DIR/.STAGE.partial`` a
 stopped when run again: the micro test and the experiments resume from their checkpoints and finished
 runs (bit for bit), the fit and the shaft start over. The report depends only on the stage folders,
 except its last section (the run information below the marker
-:data:`icebond.coupling.pipeline_report.RUN_MARKER`: which stages ran, wall times).
+:data:`icebond.coupling.pipeline.report.RUN_MARKER`: which stages ran, wall times).
 
 **MPI.** Under mpiexec the experiments stage runs as a task farm on all ranks, every other stage on
 rank 0 (the others wait); only rank 0 prints and writes. ``--quiet`` prints only errors and the final
@@ -98,7 +98,7 @@ import warnings
 from dataclasses import asdict
 from pathlib import Path
 
-from .pipeline_config import STAGES, Config, PipelineError, read_config, stage_hashes, stage_inputs
+from .config import STAGES, Config, PipelineError, read_config, stage_hashes, stage_inputs
 
 EPILOG = """examples:
   icebond pipeline --out runs/pipeline                    # the built-in default (about a minute on 2 cores)
@@ -148,8 +148,8 @@ def pipeline_plan(cfg: Config, ranks: int):
     from icebond.macro.shaft import ShaftModel
     from icebond.micro.estimate import case_plan
 
-    from .experiments import Plan as ExperimentPlan
-    from .experiments import experiments_plan
+    from ..experiments import Plan as ExperimentPlan
+    from ..experiments import experiments_plan
 
     plan = Plan("icebond pipeline")
     micro = case_plan(cfg.case, plan.command)
@@ -399,9 +399,9 @@ def experiments_base_case(case, quick: bool):
     """The case to hand to run_experiments so that, after the experiment set shrinks it by its own
     scale (generated cylinder packings only), the experiments run on `case` itself."""
     from icebond.micro.case import case_from_dict
-    from icebond.micro.presets import scaled_porosity
+    from icebond.micro.paper.presets import scaled_porosity
 
-    from .experiments import Plan
+    from ..experiments import Plan
 
     q = (Plan.quick() if quick else Plan()).scale
     d = case.to_dict()
@@ -422,7 +422,7 @@ def run_micro(cfg: Config, folder: Path, log) -> None:
     from icebond.micro.mpi import SERIAL
     from icebond.micro.parallel import make_domain
 
-    from .pipeline_report import micro_figures
+    from .report import micro_figures
 
     case = cfg.case
     write_text(folder / "case.toml", case_to_toml(case))
@@ -444,8 +444,8 @@ def run_micro(cfg: Config, folder: Path, log) -> None:
 def run_experiments_stage(cfg: Config, out: Path, folder: Path, job, log) -> None:
     from icebond.micro.case import case_to_toml
 
-    from .experiments import run_experiments
-    from .pipeline_report import experiments_figure
+    from ..experiments import run_experiments
+    from .report import experiments_figure
 
     ex = cfg.tables["experiments"]
 
@@ -465,9 +465,9 @@ def run_experiments_stage(cfg: Config, out: Path, folder: Path, job, log) -> Non
 def run_fit(cfg: Config, out: Path, folder: Path, log) -> None:
     from dataclasses import replace
 
-    from .fit import fit_experiments, write_card
-    from .report import plot_fit
-    from .timescale import to_real_time
+    from ..fit import fit_experiments, write_card
+    from ..report import plot_fit
+    from ..timescale import to_real_time
 
     fit = cfg.tables["fit"]
     log(f"[fit] law {fit['law']} on {out / 'experiments'}")
@@ -553,7 +553,7 @@ def run_macro(cfg: Config, out: Path, folder: Path, log) -> None:
     from icebond.macro import design, load_card
     from icebond.macro.shaft import ShaftModel, run_shaft
 
-    from .pipeline_report import shaft_figure
+    from .report import shaft_figure
 
     ma = cfg.tables["macro"]
     card = load_card(out / "fit" / "card.toml")
@@ -612,7 +612,7 @@ def run_pipeline(cfg: Config, out, from_stage: str | None = None, log=print, com
     """Run (or reuse) every stage into `out` and write the report; returns {ran, reused, report}."""
     from icebond.micro.mpi import ranks
 
-    from .pipeline_report import build_report
+    from .report import build_report
 
     job = ranks(comm)
     out = Path(out)
@@ -693,7 +693,7 @@ def _one_line_errors() -> tuple:
     from icebond.macro.validity import ValidityError
     from icebond.micro.case import CaseError
 
-    from .data import FitError
+    from ..data import FitError
 
     return PipelineError, CaseError, CardError, FitError, ValidityError
 

@@ -7,8 +7,8 @@ from importlib import resources
 
 import tomllib
 
-from .case import Bonding, Case, CaseError, Loading, Output, Packing, ParticleMaterial, WallMaterial
-from .laws.creep_bond import CreepBondMaterial
+from ..case import Bonding, Case, CaseError, Loading, Output, Packing, ParticleMaterial, WallMaterial
+from ..laws.creep_bond import CreepBondMaterial
 
 MATERIALS = ("polyethylene", "glass", "alpha_alumina", "sand")
 RATES = ("high", "low")
@@ -39,7 +39,7 @@ def scaled_porosity(porosity: float, d: float, diameter: float, height: float, s
 
 
 def paper_data() -> dict:
-    return tomllib.loads(resources.files(__package__).joinpath("data/paper.toml").read_text())
+    return tomllib.loads(resources.files(__package__).joinpath("paper.toml").read_text())
 
 
 def paper_case(

@@ -1,5 +1,5 @@
 """The layout of a virtual-experiment set at several temperatures, shared by the runner
-(:mod:`coupling.experiments`), the temperature fit (:mod:`coupling.fit_temperature`) and the synthetic
+(:mod:`coupling.experiments`), the temperature fit (:mod:`coupling.fit.temperature`) and the synthetic
 writer (:mod:`coupling.synthetic`), so that none of them retypes it::
 
     DIR/temperatures.json             the temperatures, their folders, the case's reference temperature
@@ -18,7 +18,7 @@ from pathlib import Path
 
 from icebond.common.atomic import write_json
 
-from .data import FitError, is_number
+from ..data import FitError, is_number
 
 INDEX = "temperatures.json"
 # two temperatures are a valid set to run (and each one to fit alone); the temperature fit holds the

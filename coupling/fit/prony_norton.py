@@ -37,8 +37,9 @@ from scipy.optimize import least_squares, nnls
 from icebond.macro.card import MaterialCard
 from icebond.macro.uniaxial_kernels import integrate
 
-from .data import Experiment, at_rest, from_rest
-from .fit_common import (
+from ..data import Experiment, at_rest, from_rest
+from ..law import unit_responses
+from .common import (
     PREDICTION_SUBSTEPS,
     LawFit,
     elastic_ratios,
@@ -50,7 +51,6 @@ from .fit_common import (
     residual_scale,
     seed_and_bound_notes,
 )
-from .law import unit_responses
 
 N_BOUNDS = (0.05, 30.0)  # Norton exponent: the micro bonds creep with m = 0.1, the fits need n < 1
 ALPHA_BOUNDS = (0.0, 5.0)  # strain-hardening exponent α in ṗ = A q^n p^(-α)
@@ -632,7 +632,7 @@ def _diagnostics(
 
 
 class PronyNortonFit(LawFit):
-    """The ``prony-norton`` law behind :class:`coupling.fit_common.LawFit`: the τ grid ``taus`` (refined
+    """The ``prony-norton`` law behind :class:`coupling.fit.common.LawFit`: the τ grid ``taus`` (refined
     when ``refine``), a Norton dashpot when the fitted experiments hold creep tests, its creep rate
     parameterised at σ_ref = the geometric mean creep stress."""
 

@@ -2,8 +2,8 @@
 the strength, the card of a parameter set, and the small interface every law's fit implements.
 
 :class:`LawFit` is that interface: :mod:`coupling.fit` picks one implementation by the card's law name
-(:data:`LAW_FITS`: :class:`coupling.fit_prony_norton.PronyNortonFit`,
-:class:`coupling.fit_branches.BranchesFit`, and a plug-in's, :func:`register_law_fit`) and from then on
+(:data:`LAW_FITS`: :class:`coupling.fit.prony_norton.PronyNortonFit`,
+:class:`coupling.fit.branches.BranchesFit`, and a plug-in's, :func:`register_law_fit`) and from then on
 asks it, never the law name, for what differs between the laws: the fit of one set of experiments, the
 law's entries of ``[validity]``, ``[provenance]`` and ``[uncertainty]``, the diagnostics, and its panel
 and lines in the fit's report.  Everything else of a fit (loading, hold-out,
@@ -19,7 +19,7 @@ from scipy.optimize import least_squares
 
 from icebond.macro.card import CardError, MaterialCard
 
-from .data import Experiment, FitError, is_int, resolution
+from ..data import Experiment, FitError, is_int, resolution
 
 PREDICTION_SUBSTEPS = 8  # backward-Euler dashpot sub-steps per sample interval in predictions
 # The lateral strain of unconfined tests is there to give ν, on which their axial stress does not depend.
@@ -114,7 +114,7 @@ def law_fit_names() -> tuple[str, ...]:
     loaded: each registers when its module is imported)."""
     from icebond.macro.laws import law_names
 
-    from . import fit_branches, fit_prony_norton  # noqa: F401
+    from . import branches, prony_norton  # noqa: F401
 
     law_names()
     return tuple(LAW_FITS)

@@ -27,10 +27,10 @@ from matplotlib.figure import Figure
 from icebond.common.atomic import atomic_path, write_text
 from icebond.macro.laws import card_law
 
-from .data import group_label, level_name
-from .fit import FitResult, write_json
-from .fit_common import law_fit
-from .law import relaxation_modulus
+from ..data import group_label, level_name
+from ..fit import FitResult, write_json
+from ..fit.common import law_fit
+from ..law import relaxation_modulus
 
 _PARAM_LABELS = {
     "youngs_modulus": "E",
@@ -46,7 +46,7 @@ _PARAM_LABELS = {
 def plot_fit(result: FitResult, folder, *, report_extra: dict | None = None, text_extra: str = "") -> list[Path]:
     """Write the figures, report.json and report.txt; return their paths. ``report_extra`` (entries
     added to report.json) and ``text_extra`` (lines appended to report.txt): a fit built on this one,
-    e.g. the temperature fit (:mod:`coupling.report_temperature`)."""
+    e.g. the temperature fit (:mod:`coupling.report.temperature`)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     out = []

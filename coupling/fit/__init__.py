@@ -5,15 +5,15 @@
     coupling.report.plot_fit(result, "fit_report")       # PNGs, report.json, report.txt
 
 The law's fit is chosen once, by name, from :data:`LAW_FITS` (the interface is
-:class:`coupling.fit_common.LawFit`): ``norton-branches`` (the default: the moduli of a dictionary of
-Norton branches by NNLS, ν from the confined tests, :mod:`coupling.fit_branches`) or ``prony-norton``
-(a Prony series in series with one strain-hardening Norton dashpot, :mod:`coupling.fit_prony_norton`).
+:class:`coupling.fit.common.LawFit`): ``norton-branches`` (the default: the moduli of a dictionary of
+Norton branches by NNLS, ν from the confined tests, :mod:`coupling.fit.branches`) or ``prony-norton``
+(a Prony series in series with one strain-hardening Norton dashpot, :mod:`coupling.fit.prony_norton`).
 Everything else is the same for both laws:
 
 1. **Data** (:mod:`coupling.data`): the folder is read and checked; the hold-out is selected
    (:func:`coupling.validation.select_holdout`).
 2. **Law**: ``LawFit.fit`` on all seeds together (the card) and on every seed alone.
-3. **Strength** σ_f = σ_0 (rate/rate_0)^k (:func:`coupling.fit_common.fit_strength`): least_squares on
+3. **Strength** σ_f = σ_0 (rate/rate_0)^k (:func:`coupling.fit.common.fit_strength`): least_squares on
    the relative misfit of the peaks of the unconfined constant-rate tests, rate_0 the power of ten
    nearest their geometric mean rate.
 4. **Seeds.**  The card holds the fit to all seeds together (each curve weighted equally); the standard
@@ -37,7 +37,7 @@ import numpy as np
 from icebond.common.atomic import write_json as _write_json
 from icebond.macro.card import MaterialCard
 
-from .data import (
+from ..data import (
     HEADER,
     LEVEL_KEY,
     Experiment,
@@ -49,23 +49,8 @@ from .data import (
     load_experiments,
     read_curve,
 )
-from .fit_branches import BranchesFit, BranchParams
-from .fit_common import (
-    LATERAL_WEIGHT,
-    LAW_FITS,
-    PREDICTION_SUBSTEPS,
-    LawFit,
-    elastic_ratios,
-    fit_strength,
-    law_fit,
-    law_fit_names,
-    plain,
-    register_law_fit,
-    tau_grid,
-)
-from .fit_prony_norton import Params
-from .law import BRANCHES, PathResponse
-from .validation import (
+from ..law import BRANCHES, PathResponse
+from ..validation import (
     CREEP_TIME_FRACTION,
     HOLDOUT_TARGET,
     creep_time_check,
@@ -78,6 +63,21 @@ from .validation import (
     uncertainty,
     validity_ranges,
 )
+from .branches import BranchesFit, BranchParams
+from .common import (
+    LATERAL_WEIGHT,
+    LAW_FITS,
+    PREDICTION_SUBSTEPS,
+    LawFit,
+    elastic_ratios,
+    fit_strength,
+    law_fit,
+    law_fit_names,
+    plain,
+    register_law_fit,
+    tau_grid,
+)
+from .prony_norton import Params
 
 
 def __getattr__(name):
@@ -124,9 +124,9 @@ def fit_experiments(
 ) -> FitResult:
     """Fit the law to the experiments in ``folder`` (see the module docstring and coupling/README.md).
 
-    ``law``: a name of LAW_FITS (plug-ins: :func:`coupling.fit_common.register_law_fit`): "norton-branches" (default, :mod:`coupling.fit_branches`;
+    ``law``: a name of LAW_FITS (plug-ins: :func:`coupling.fit.common.register_law_fit`): "norton-branches" (default, :mod:`coupling.fit.branches`;
     ``n_prony``, ``times``, ``per_decade`` and ``refine`` are then not used) or "prony-norton"
-    (:mod:`coupling.fit_prony_norton`).
+    (:mod:`coupling.fit.prony_norton`).
 
     ``holdout``: see :func:`select_holdout` (None = one interior rate and one creep level).
     ``n_prony``: number of log-spaced relaxation times (None: ``per_decade`` per decade at round times).
@@ -160,7 +160,7 @@ def fit_experiment_set(
     law: str = BRANCHES,
 ) -> FitResult:
     """:func:`fit_experiments` on experiments already loaded (e.g. the pooled reduced-time experiments
-    of a temperature set, :mod:`coupling.fit_temperature`)."""
+    of a temperature set, :mod:`coupling.fit.temperature`)."""
     held, notes = select_holdout(data.experiments, holdout)
     fitted = [e for e in data.experiments if not e.holdout]
     law_fit, taus = _law_fit(

@@ -1,4 +1,4 @@
-"""Pictures and a summary of a temperature fit (:mod:`coupling.fit_temperature`).
+"""Pictures and a summary of a temperature fit (:mod:`coupling.fit.temperature`).
 
 ``plot_temperature_fit(result, folder)`` writes everything :func:`coupling.report.plot_fit` writes for
 the master-curve card (its pooled fit, the curves in reduced time at the reference), with report.json and report.txt extended by the
@@ -22,9 +22,9 @@ from types import SimpleNamespace
 import numpy as np
 from matplotlib.figure import Figure
 
-from .fit_temperature import TemperatureFitResult
-from .report import _experiment_figure, _group_file, _save, plot_fit
-from .temperature_set import folder_name
+from ..experiments.temperature_set import folder_name
+from ..fit.temperature import TemperatureFitResult
+from . import _experiment_figure, _group_file, _save, plot_fit
 
 
 def plot_temperature_fit(result: TemperatureFitResult, folder) -> list[Path]:
@@ -136,7 +136,7 @@ def _shift_figure(result: TemperatureFitResult) -> Figure:
     x = 1000.0 / TT
     ax.plot(x, law.ln_a(TT), "k-", label=f"card: {law.law}")
     if law.law != "arrhenius":
-        from .fit_temperature import arrhenius_ln_a
+        from ..fit.temperature import arrhenius_ln_a
 
         ax.plot(
             x,
