@@ -43,6 +43,8 @@ from .common import (
     register_law_fit,
     residual_scale,
     seed_and_bound_notes,
+    seed_spectra,
+    spectrum_axes,
 )
 
 VARPRO_SUBSTEPS = 2  # branch sub-steps per sample interval in the equation-error stage
@@ -370,18 +372,13 @@ class BranchesFit(LawFit):
     def spectrum_panel(ax, result) -> None:
         """The branch moduli against 1/a_i, one colour per exponent n (the dictionary's branches share rates)."""
         p = result.params
-        for s, sp in sorted(result.seed_params.items()):
-            keep = sp.weights > 0
-            ax.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}", color="0.6")
+        seed_spectra(ax, result, color="0.6")
         keep = p.weights > 0
         for j, n in enumerate(np.unique(p.n[keep])):
             sel = keep & (p.n == n)
             ax.vlines(p.times[sel], 0, p.weights[sel], color=f"C{j}", lw=2)
             ax.plot(p.times[sel], p.weights[sel], "s", color=f"C{j}", label=f"card, n = {n:g}")
-        ax.set_xscale("log")
-        ax.set_xlabel("branch time 1/a_i / s (at unit strain, p = 1)")
-        ax.set_ylabel("weight g_i")
-        ax.set_title(f"spectrum: g_inf = {1 - p.weights.sum():.3f}", fontsize=10)
+        spectrum_axes(ax, result, "branch time 1/a_i / s (at unit strain, p = 1)")
 
     @staticmethod
     def summary_lines(card) -> list[str]:

@@ -72,21 +72,30 @@ class LawFit:
         """The report's panel of the fitted spectrum (spectrum.png, left): here the parameter sets'
         ``weights`` against their ``times``, the card's and every seed's."""
         p = result.params
-        for s, sp in sorted(result.seed_params.items()):
-            keep = sp.weights > 0
-            ax.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}")
+        seed_spectra(ax, result)
         keep = p.weights > 0
         ax.vlines(p.times[keep], 0, p.weights[keep], color="k", lw=2)
         ax.plot(p.times[keep], p.weights[keep], "ks", label="card (all seeds)")
-        ax.set_xscale("log")
-        ax.set_xlabel("relaxation time τ_i / s")
-        ax.set_ylabel("weight g_i")
-        ax.set_title(f"spectrum: g_inf = {1 - p.weights.sum():.3f}", fontsize=10)
+        spectrum_axes(ax, result, "relaxation time τ_i / s")
 
     @staticmethod
     def summary_lines(card) -> list[str]:
         """The law's own lines of report.txt below the parameter table (its tables' lists)."""
         return []
+
+
+def seed_spectra(ax, result, **style) -> None:
+    """Every seed's own fit on a spectrum panel: its weights against its times (points)."""
+    for s, sp in sorted(result.seed_params.items()):
+        keep = sp.weights > 0
+        ax.plot(sp.times[keep], sp.weights[keep], "o", ms=4, alpha=0.6, label=f"seed {s}", **style)
+
+
+def spectrum_axes(ax, result, xlabel: str) -> None:
+    ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("weight g_i")
+    ax.set_title(f"spectrum: g_inf = {1 - result.params.weights.sum():.3f}", fontsize=10)
 
 
 # -- the fits by card law name (a plug-in registers its own: register_law_fit) ----------------------
