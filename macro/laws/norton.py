@@ -116,6 +116,5 @@ LAW = CardLaw(
     integrate=kernel("integrate_prony_norton"),
     relaxation_modulus=relaxation_modulus,
     norton=own_dashpot,
-    in_package=True,
     doc="elasticity in series with a strain-hardening J2 Norton dashpot",
 )

@@ -232,6 +232,5 @@ LAW = CardLaw(
     ("branches",),
     NortonBranches.from_card,
     integrate=kernel("integrate_branches"),
-    in_package=True,
     doc="a spring in parallel with Maxwell branches whose dashpots are strain-hardening power laws",
 )

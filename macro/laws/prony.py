@@ -208,6 +208,5 @@ LAW = CardLaw(
     integrate=kernel("integrate_prony_norton"),
     relaxation_modulus=relaxation_modulus,
     creeps=False,
-    in_package=True,
     doc="generalised Maxwell solid (Prony series), linear viscoelastic",
 )

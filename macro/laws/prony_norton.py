@@ -77,6 +77,5 @@ LAW = CardLaw(
     integrate=kernel("integrate_prony_norton"),
     relaxation_modulus=relaxation_modulus,
     norton=own_dashpot,
-    in_package=True,
     doc="a Prony series in series with a strain-hardening J2 Norton dashpot",
 )

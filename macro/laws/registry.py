@@ -64,7 +64,6 @@ class CardLaw:
     norton: Callable | None = None  # card -> (A, n, α) of its own dashpot, exact; None: no
     creeps: bool = True  # False: no creep at all (elastic, prony)
     doc: str = ""
-    in_package: bool = False
 
 
 TABLES: dict[str, CardTable] = {}

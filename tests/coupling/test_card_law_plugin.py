@@ -120,6 +120,24 @@ def test_the_point_law_driven_along_a_path_matches_each_laws_own_kernel(law, str
     np.testing.assert_allclose(driven[[1, 3]], own[[1, 3]], rtol=0, atol=1e-11 * stress)
 
 
+def test_each_tables_rates_are_what_its_scale_rates_scales():
+    """CardTable.rates names exactly the numbers scale_rates changes (the time scale and the temperature
+    shift act on them), for every table of the cards above, the plug-in's included."""
+    from dataclasses import fields
+
+    from icebond.macro.laws import TABLES
+
+    seen = set()
+    for data in CARDS.values():
+        for name, params in MaterialCard.from_dict(data).tables.items():
+            table = TABLES[name]
+            scaled = table.scale_rates(params, 4.0)
+            changed = {f.name for f in fields(params) if getattr(scaled, f.name) != getattr(params, f.name)}
+            assert changed == set(table.rates), name
+            seen.add(name)
+    assert seen == {"prony", "norton", "branches", "maxwell"}
+
+
 def _plugin_env(tmp_path: Path) -> dict:
     """PYTHONPATH with tests/ and a distribution whose ``icebond.card_laws`` entry point names the toy
     law's module, as pip would install a plug-in."""
