@@ -2,7 +2,7 @@
 
     python benchmarks/bench_coupling_fit.py [--folder DIR] [--samples N] [--seeds S]
 
-1. Kernel: ``coupling.law.branch_responses`` on one strain history (N samples) for the default
+1. Kernel: ``coupling.card_response.branch_responses`` on one strain history (N samples) for the default
    dictionary (every grid rate x every (n, α) of ``coupling.fit.branches``): branch-steps/s, where a
    branch-step is one backward-Euler update of one unit branch (samples x sub-steps x branches).
 2. Fit: ``fit_experiments(DIR)`` (default law) on DIR, or on a synthetic set written from a
@@ -24,9 +24,9 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from icebond.coupling.card_response import branch_responses  # noqa: E402
 from icebond.coupling.fit import fit_experiments  # noqa: E402
 from icebond.coupling.fit.branches import VARPRO_SUBSTEPS, dictionary  # noqa: E402
-from icebond.coupling.law import branch_responses  # noqa: E402
 from icebond.coupling.synthetic import write_synthetic_experiments  # noqa: E402
 from icebond.macro.card import MaterialCard  # noqa: E402
 

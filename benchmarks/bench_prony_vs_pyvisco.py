@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from icebond.coupling.card_response import relaxation_modulus
 from icebond.coupling.fit import fit_experiments, load_experiments
-from icebond.coupling.law import relaxation_modulus
 from icebond.coupling.synthetic import write_synthetic_experiments
 from icebond.macro.card import MaterialCard
 

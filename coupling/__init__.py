@@ -5,7 +5,7 @@ one-hour holds and their comparison, ``temperature_set`` a set over temperatures
 (the experiment data model); ``fit/`` fits the card (``fit/__init__`` the orchestration, ``common`` the
 ``LawFit`` interface, its registry by law name and the shared helpers, one file per law's fit:
 ``branches``, ``prony_norton``; ``temperature`` the time-temperature fit); ``validation`` holds hold-out,
-errors, uncertainty, validity and provenance; ``law`` the card on the experiments' two paths (on macro's
+errors, uncertainty, validity and provenance; ``card_response`` the card on the experiments' two paths (on macro's
 one 1D integrator, ``macro.uniaxial``); ``report/`` the fit's figures and tables (``temperature`` the
 temperature fit's); ``pipeline/`` the chain as restartable stages (``config`` its TOML, ``report`` its
 HTML report); ``synthetic``, ``timescale``, ``commands``/``cli``.  coupling may import micro (it drives

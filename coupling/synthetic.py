@@ -15,7 +15,7 @@ and noise, so this module writes exactly what ``coupling/experiments.py`` writes
 * **confined rate** (``confined``): constant rate on the uniaxial-strain path, up to the unconfined
   failure strain at that rate, with the lateral wall stress.
 
-Every curve is integrated by :func:`coupling.law.simulate` with ``substeps`` and 2 x ``substeps``
+Every curve is integrated by :func:`coupling.card_response.simulate` with ``substeps`` and 2 x ``substeps``
 backward-Euler dashpot sub-steps per sample interval and Richardson-extrapolated (second order), so the
 samples stand for the continuous law, not for one time discretisation of it.  ``noise`` adds Gaussian
 noise of standard deviation ``noise`` x (the column's largest magnitude) to the measured columns (the
@@ -40,9 +40,9 @@ from icebond.common.atomic import write_json, write_text
 from icebond.common.version import icebond_version
 from icebond.macro.card import MaterialCard
 
+from .card_response import PathResponse
+from .card_response import simulate as _simulate
 from .data import HEADER, level_name
-from .law import PathResponse
-from .law import simulate as _simulate
 
 SCATTER_KEYS = ("youngs_modulus", "poisson", "shear_weights", "A", "n", "sigma_0", "k")
 

@@ -2,7 +2,7 @@
 seeds, the validity range and the provenance (the card's [fit_error], [holdout], [uncertainty],
 [validity] and [provenance] tables; meanings in ``coupling/README.md``).
 
-Everything here is the same for every law: the card is integrated (:func:`coupling.law.simulate`, i.e.
+Everything here is the same for every law: the card is integrated (:func:`coupling.card_response.simulate`, i.e.
 macro's 1D integrator) under each experiment's measured control history and compared to the curve; the
 law's own entries come from its :class:`coupling.fit.common.LawFit`.
 """
@@ -17,9 +17,9 @@ import numpy as np
 
 from icebond.macro.card import MaterialCard
 
+from .card_response import PathResponse, relaxation_modulus, simulate
 from .data import LEVEL_KEY, Experiment, ExperimentSet, FitError, from_rest, resolution
 from .fit.common import PREDICTION_SUBSTEPS, LawFit
-from .law import PathResponse, relaxation_modulus, simulate
 
 HOLDOUT_TARGET = 0.10  # the issue's target for held-out curves (reported, not enforced)
 CREEP_TIME_FRACTION = 0.8  # hold-out creep: time to reach 80 % of the micro creep-strain increment

@@ -1,7 +1,7 @@
 """The one 1D integrator of a material card: the law along the two axial paths of a specimen.
 
 Used by macro (``uniaxial_response``: the FEM bar tests, ``macro.design``) and by coupling
-(``coupling.law.simulate``, the fit's predictions and its synthetic experiments); it knows cards only by
+(``coupling.card_response.simulate``, the fit's predictions and its synthetic experiments); it knows cards only by
 their attributes and imports no other macro module.  The numba kernels are in
 :mod:`macro.uniaxial_kernels`; their slow NumPy twin (the unconfined path) is
 ``tests/reference/uniaxial_reference.py``.
@@ -39,7 +39,7 @@ with bisection.  Its creep strain is that of the branch ensemble, ε - Σ E_i s_
 branch stiffness), and the unconfined lateral strain is -ν ε exactly.
 
 Sign convention: the law's own, tension positive (``uniaxial_response``); every law of the card is odd
-in the load, so ``coupling.law.simulate`` integrates a compression history as it is and only flips the
+in the load, so ``coupling.card_response.simulate`` integrates a compression history as it is and only flips the
 lateral strain to "expansion positive".
 """
 

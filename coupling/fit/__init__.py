@@ -18,7 +18,7 @@ Everything else is the same for both laws:
    nearest their geometric mean rate.
 4. **Seeds.**  The card holds the fit to all seeds together (each curve weighted equally); the standard
    deviation over the per-seed fits is the parameter uncertainty.
-5. **Errors** (:mod:`coupling.validation`).  The card is integrated (:mod:`coupling.law`, i.e. macro's 1D
+5. **Errors** (:mod:`coupling.validation`).  The card is integrated (:mod:`coupling.card_response`, i.e. macro's 1D
    integrator :mod:`macro.uniaxial`) under each experiment's measured control history and compared to
    the micro curve: fit errors for the fitted experiments, prediction errors for the held-out ones.
 
@@ -37,6 +37,7 @@ import numpy as np
 from icebond.common.atomic import write_json as _write_json
 from icebond.macro.card import MaterialCard
 
+from ..card_response import BRANCHES, PathResponse
 from ..data import (
     HEADER,
     LEVEL_KEY,
@@ -49,7 +50,6 @@ from ..data import (
     load_experiments,
     read_curve,
 )
-from ..law import BRANCHES, PathResponse
 from ..validation import (
     CREEP_TIME_FRACTION,
     HOLDOUT_TARGET,

@@ -32,8 +32,8 @@ from scipy.optimize import least_squares, nnls
 
 from icebond.macro.card import MaterialCard, compact_per_branch
 
+from ..card_response import BRANCHES, branch_responses
 from ..data import Experiment, at_rest, resolution
-from ..law import BRANCHES, branch_responses
 from .common import (
     LawFit,
     finish_card,

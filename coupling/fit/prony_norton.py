@@ -37,8 +37,8 @@ from scipy.optimize import least_squares, nnls
 from icebond.macro.card import MaterialCard
 from icebond.macro.uniaxial_kernels import integrate
 
+from ..card_response import unit_responses
 from ..data import Experiment, at_rest, from_rest
-from ..law import unit_responses
 from .common import (
     PREDICTION_SUBSTEPS,
     LawFit,

@@ -45,9 +45,9 @@ from scipy.optimize import minimize_scalar
 from icebond.macro.card import MaterialCard
 from icebond.macro.temperature import R_GAS  # the value the card's [temperature] law states
 
+from ..card_response import BRANCHES, PathResponse
 from ..data import Experiment, ExperimentSet, FitError, in_reduced_time, load_experiments
 from ..experiments.temperature_set import TemperatureSet, folder_name, load_temperature_set
-from ..law import BRANCHES, PathResponse
 from ..timescale import shift_rates
 from ..validation import HOLDOUT_TARGET, experiment_error, predict
 from . import FitResult, fit_experiment_set, fit_law

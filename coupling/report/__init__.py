@@ -27,10 +27,10 @@ from matplotlib.figure import Figure
 from icebond.common.atomic import atomic_path, write_text
 from icebond.macro.laws import card_law
 
+from ..card_response import relaxation_modulus
 from ..data import group_label, level_name
 from ..fit import FitResult, write_json
 from ..fit.common import law_fit
-from ..law import relaxation_modulus
 
 _PARAM_LABELS = {
     "youngs_modulus": "E",

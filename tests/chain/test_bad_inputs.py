@@ -444,7 +444,15 @@ def test_the_corpus_is_large_enough():
     """At least 120 malformed or absurd inputs over the corpora of the suite: this file's, the typed card
     tables and the fit's overwrite guard (test_guards.py), the calibration configs (test_calibrate.py),
     the plans' limits (test_plans.py) and the pipeline's configs (test_pipeline.py)."""
-    import test_calibrate
+    import importlib
+    import sys
+    from pathlib import Path
+
+    # the corpora's modules by name, also when this file runs alone (tests/micro is then not on the path)
+    micro_tests = str(Path(__file__).resolve().parents[1] / "micro")
+    if micro_tests not in sys.path:
+        sys.path.append(micro_tests)
+    test_calibrate = importlib.import_module("test_calibrate")
     import test_guards
     import test_pipeline
     import test_plans

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from uniaxial_reference import reference_response  # tests/reference/uniaxial_reference.py
 
+from icebond.coupling.card_response import relaxation_modulus
 from icebond.coupling.fit import FitError, fit_experiments, load_experiments, predict, write_card
-from icebond.coupling.law import relaxation_modulus
 from icebond.coupling.report import plot_fit
 from icebond.coupling.synthetic import write_synthetic_experiments
 from icebond.macro.card import MaterialCard, load_card

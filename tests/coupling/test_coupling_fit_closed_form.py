@@ -149,7 +149,7 @@ def test_closed_form_data_give_back_the_prony_series(fitted):
     relaxation times and weights within 5e-13 (the refinement lands on them between the grid points),
     sigma_0 and k within 1e-15.  Asserted 1e-9 throughout: 2000x the measured, and any error of the
     fit's model (a missed term, a first-order time discretisation, a wrong ramp) is orders larger."""
-    from icebond.coupling.law import relaxation_modulus as card_relaxation_modulus
+    from icebond.coupling.card_response import relaxation_modulus as card_relaxation_modulus
 
     r = fitted
     c = r.card

@@ -1,10 +1,10 @@
-"""coupling.law: the card's law on the experiments' two paths, against macro's 1D integrator and closed forms."""
+"""coupling.card_response: the card's law on the experiments' two paths, against macro's 1D integrator and closed forms."""
 
 import numpy as np
 import pytest
 from uniaxial_reference import reference_response  # the plain-Python integrator (tests/reference/uniaxial_reference.py)
 
-from icebond.coupling.law import branch_responses, relaxation_modulus, simulate, unit_responses
+from icebond.coupling.card_response import branch_responses, relaxation_modulus, simulate, unit_responses
 from icebond.macro.card import MaterialCard, uniaxial_response
 
 E, NU = 3.0e8, 0.3
@@ -151,7 +151,7 @@ def test_unit_responses_closed_form_ramp_and_jump():
 def test_the_fits_linear_model_is_the_integrated_law():
     """The fit writes every measured stress as Σ_j E_j R_τj[x] with x = ε - c (unconfined) or
     m ε - 2u c / l ε + u c (confined, axial / lateral).  Given the creep strain c, that is the integrated
-    law exactly (macro's 1D integrator unconfined, coupling.law confined), one step per sample."""
+    law exactly (macro's 1D integrator unconfined, coupling.card_response confined), one step per sample."""
     from icebond.coupling.fit import elastic_ratios
 
     g, tau = np.array([0.3, 0.2]), np.array([0.02, 0.4])
@@ -239,7 +239,7 @@ def test_branches_with_their_own_exponents():
 @pytest.mark.parametrize("substeps", [1, 3])
 @pytest.mark.parametrize("exponents", [(0.4, 0.4), ([0.3, 1.0], [0.5, 0.0])])
 def test_branches_unconfined_path_equals_macro_uniaxial(substeps, exponents):
-    """coupling.law (the package's kernel) and the tests' plain-Python reference integrate a
+    """coupling.card_response (the package's kernel) and the tests' plain-Python reference integrate a
     norton-branches card independently: same update,
     equal to round-off (both controls), with one (n, α) for all branches or one per branch."""
     c = branches_card(n=exponents[0], hardening=exponents[1])

@@ -1,11 +1,11 @@
 """macro.uniaxial (numba kernels, the one 1D integrator of a card) against its slow NumPy twin
-tests/reference/uniaxial_reference.py, and coupling.law.simulate as the same integrator in the curves' convention."""
+tests/reference/uniaxial_reference.py, and coupling.card_response.simulate as the same integrator in the curves' convention."""
 
 import numpy as np
 import pytest
 from uniaxial_reference import reference_response
 
-from icebond.coupling.law import simulate
+from icebond.coupling.card_response import simulate
 from icebond.macro.card import MaterialCard
 from icebond.macro.uniaxial import uniaxial_response
 
@@ -77,7 +77,7 @@ def test_kernels_equal_the_numpy_reference(name, substeps):
 
 @pytest.mark.parametrize("name", list(CARDS))
 def test_simulate_unconfined_is_uniaxial_response_in_the_curves_convention(name):
-    """One integrator: on the unconfined path coupling.law.simulate returns uniaxial_response's numbers
+    """One integrator: on the unconfined path coupling.card_response.simulate returns uniaxial_response's numbers
     bit for bit, the lateral strain as expansion positive, no lateral stress."""
     c = card(name)
     t, ramp = history()
