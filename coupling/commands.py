@@ -238,7 +238,7 @@ def _fit(args) -> int:
         f"hold-out RMS {hold.get('max_rms', float('nan')):.3f} (target {hold.get('target_rms', 0.1)}); "
         f"real time = micro time x {time_scale:g}, {whence}"
     )
-    if any(e.long for e in data.experiments):  # experiments --long: what the long holds changed
+    if data.long:  # experiments --long: what the long holds changed
         from .experiments.long_creep import write_long_comparison
 
         short = fit_experiment_set(replace(data, experiments=[e for e in data.experiments if not e.long]), law=args.law)

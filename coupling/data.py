@@ -117,7 +117,11 @@ class ExperimentSet:
     sha256: str  # of experiments.json
     temperature_K: float | None = None  # the runs' temperature (absent in files written before it)
     time_scale: float | None = None  # real s per micro s the experiments were run for (None: not recorded)
-    long: bool = False  # the set holds long creep holds (sized in real time with time_scale)
+
+    @property
+    def long(self) -> bool:
+        """The set holds long creep holds (their real durations were sized with time_scale)."""
+        return any(e.long for e in self.experiments)
 
 
 def load_experiments(folder) -> ExperimentSet:
@@ -170,7 +174,6 @@ def load_experiments(folder) -> ExperimentSet:
         hashlib.sha256(raw).hexdigest(),
         None if temp is None else float(temp),
         None if scale is None else float(scale),
-        any(e.long for e in out),
     )
 
 

@@ -126,7 +126,7 @@ def integrate_point_law(card, t, ctrl, stress_control: bool, confined: bool, sub
     a law without a 1D kernel of its own: one point, strain (ε_a, ε_r, ε_r, 0, 0, 0) in the law's Voigt
     order, the free strains found by Newton with the law's consistent tangent at every step (unconfined:
     the lateral stress 0; stress control: the axial stress the control value).  Slow (NumPy, one
-    point), exact to the Newton tolerance: the built-in laws' kernels agree with it (test)."""
+    point), exact to the Newton tolerance: both built-in kernels agree with it to 1e-11 of E ε on all four paths (test)."""
     from .laws import init_history, law_from_card
 
     law = law_from_card(card)

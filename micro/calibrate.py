@@ -572,26 +572,36 @@ def read_run(folder: Path) -> tuple[dict, tuple[np.ndarray, np.ndarray]] | None:
     return summary, (np.array([float(r["strain"]) for r in rows]), np.array([float(r["stress_Pa"]) for r in rows]))
 
 
-def sample_residuals(cfg: CalibrationConfig, runs: Path, iteration: int, sample: int) -> np.ndarray | None:
-    """The residual vector of one sample (None: one of its runs failed or is missing): the tests' targets
-    (each residual the mean over the seeds), then the relations (ratios of the means over the seeds)."""
-    out, summaries = [], {}
+def read_sample(cfg: CalibrationConfig, runs: Path, iteration: int, sample: int) -> dict[str, list] | None:
+    """Each test's runs of one sample, (summary, curve) per seed (None: one of them failed or is missing)."""
+    out = {}
     for test in cfg.tests:
-        per_seed = []
+        out[test.name] = []
         for seed in range(cfg.seeds):
             got = read_run(runs / run_name(iteration, sample, test.name, seed, cfg.seeds))
             if got is None:
                 return None
-            per_seed.append(test.residuals(*got))
-            summaries.setdefault(test.name, []).append(got[0])
-        out.extend(np.mean(per_seed, axis=0))
+            out[test.name].append(got)
+    return out
 
-    def mean_of(test, key):
-        v = [s.get(key) for s in summaries[test]]
-        return None if any(x is None for x in v) else float(np.mean(v))
 
+def seed_mean(runs: list, key: str) -> float | None:
+    """The mean over the seeds of a summary.json number (None: a seed's run leaves it undefined)."""
+    v = [summary.get(key) for summary, _ in runs]
+    return None if any(x is None for x in v) else float(np.mean(v))
+
+
+def sample_residuals(cfg: CalibrationConfig, runs: Path, iteration: int, sample: int) -> np.ndarray | None:
+    """The residual vector of one sample (None: one of its runs failed or is missing): the tests' targets
+    (each residual the mean over the seeds), then the relations (ratios of the means over the seeds)."""
+    got = read_sample(cfg, runs, iteration, sample)
+    if got is None:
+        return None
+    out = []
+    for test in cfg.tests:
+        out.extend(np.mean([test.residuals(*run) for run in got[test.name]], axis=0))
     for rel in cfg.relations:
-        out.append(rel.residual(mean_of(rel.tests[0], rel.key), mean_of(rel.tests[1], rel.key)))
+        out.append(rel.residual(seed_mean(got[rel.tests[0]], rel.key), seed_mean(got[rel.tests[1]], rel.key)))
     return np.array(out, dtype=float)
 
 

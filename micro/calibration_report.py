@@ -165,22 +165,16 @@ def best_against_targets(cfg, result: dict, out: Path) -> list[tuple[str, str, s
     """The best sample against every target: (what, target, the run's value, residual, share of the misfit),
     in the order of the residual vector (each test's targets, its class, its curve, then the relations);
     values are means over the seeds. Empty when one of its runs cannot be read."""
-    from .calibrate import read_run, run_name, sample_residuals
+    from .calibrate import read_sample, sample_residuals, seed_mean
 
     b = result["best_sample"]
     r = sample_residuals(cfg, out / "runs", b["iteration"], b["sample"])
-    if r is None:
+    runs = read_sample(cfg, out / "runs", b["iteration"], b["sample"])
+    if r is None or runs is None:
         return []
-    runs = {}
-    for test in cfg.tests:
-        runs[test.name] = [
-            read_run(out / "runs" / run_name(b["iteration"], b["sample"], test.name, seed, cfg.seeds))
-            for seed in range(cfg.seeds)
-        ]
 
     def mean_of(test: str, key: str):
-        v = [got[0].get(key) for got in runs[test]]
-        return None if any(x is None for x in v) else float(np.mean(v))
+        return seed_mean(runs[test], key)
 
     rows = []
     for test in cfg.tests:
