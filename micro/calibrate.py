@@ -110,6 +110,8 @@ SUMMARY_TARGETS = (
     "inertial_number",
     "n_bonds",
     "n_particles",
+    "creep_to_loading_rate_at_peak",
+    "plane_capacity_Pa",
 )
 TEST_KEYS = ("name", "paper", "case", "scale", "end_strain", "set", "behaviour", "curve", "curve_std")
 

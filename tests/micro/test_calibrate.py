@@ -350,3 +350,25 @@ def test_a_choice_parameter_and_a_relation_from_the_config(tmp_path):
         "bond_material.breakage": ["strain"],
         "bond_material.normal_strength": 3e6,
     }
+
+
+def test_the_diagnostics_of_summary_json_are_targets_too(tmp_path):
+    """A lower bound nothing else gives: the bonds must still carry the loading at the peak (their creep
+    rate below the loading rate, summary.json's creep_to_loading_rate_at_peak), else a fast-creeping set
+    relaxes a low-rate specimen to nothing and still meets a strength bound from above. A run that leaves
+    the ratio undefined (null) misses like any undefined target."""
+    from icebond.micro.calibrate import UNDEFINED_MISS, read_config
+
+    cfg_path = tmp_path / "cal.toml"
+    cfg_path.write_text(
+        "[calibration]\nruns_per_iteration = 3\nmax_iterations = 1\nseeds = 1\n[parameters]\n"
+        '"bond_material.creep_A" = { low = 1e-5, high = 0.1, scale = "log" }\n'
+        '[[tests]]\nname = "lo"\npaper = { material = "glass", rate = "low", saturation = 100 }\n'
+        "creep_to_loading_rate_at_peak = { max = 1.0 }\nplane_capacity_Pa = { min = 1e5 }\n"
+    )
+    test = read_config(cfg_path).tests[0]
+    assert [t.key for t in test.targets] == ["creep_to_loading_rate_at_peak", "plane_capacity_Pa"]
+    assert test.residuals({"creep_to_loading_rate_at_peak": 0.4, "plane_capacity_Pa": 2e6}, None) == [0.0, 0.0]
+    relaxed = test.residuals({"creep_to_loading_rate_at_peak": 3.0, "plane_capacity_Pa": 2e6}, None)
+    assert relaxed[0] == pytest.approx((3.0 - 1.0) / 0.05) and relaxed[1] == 0.0
+    assert test.residuals({"creep_to_loading_rate_at_peak": None, "plane_capacity_Pa": 2e6}, None)[0] == UNDEFINED_MISS
