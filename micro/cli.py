@@ -378,7 +378,7 @@ def _check_restart(out: Path, case) -> None:
     """--restart with nothing to go on from: a completed run is refused (it would be run again from the
     start), a folder without a checkpoint starts from the beginning and says so."""
     from .case import CaseError
-    from .compression import CHECKPOINT
+    from .checkpoint import CHECKPOINT
     from .mpi import world
 
     if (out / CHECKPOINT).is_file():

@@ -1,4 +1,5 @@
-"""Uniaxial compression of a bonded agglomerate: build the system from a case and run it.
+"""Uniaxial compression of a bonded agglomerate: the walls and loading of the test around a case's
+system (micro/system.py), its samples, summary and outputs, and the run with checkpoints (micro/checkpoint.py).
 
 Stress = punch force / initial specimen cross-section (compression positive), strain = punch
 displacement / initial height. The punch force of a curve sample is the mean over the steps since
@@ -18,19 +19,18 @@ from pathlib import Path
 
 import numpy as np
 
+from . import checkpoint
 from .behaviour import FAILURE_DROP, classify
-from .bonding import generate_bonds
 from .case import Case, CaseError
+from .checkpoint import CHECKPOINT
 from .drivers import SERVO_EVERY, LateralProbe, StrainHold, StressServo, WallForceMeter
 from .fragments import fragment_ids, fragment_stats
 from .interrupt import deferred_interrupts
-from .laws.hertz_mindlin import ContactMaterial, pair_table
 from .output import VTKSeries, write_csv, write_json
-from .packing import Box, Cylinder, generate_packing
 from .parallel import make_domain
 from .simulation import Simulation
-from .state import Bonds, Particles, Walls
-from .timestep import AdaptiveTimeStep, check_time_step, propose_time_step
+from .state import Walls
+from .system import bond_params, make_bonds, make_packing, make_simulation
 
 CURVE_HEADER = ["time_s", "strain", "stress_Pa", "broken_bonds"]
 # samples kept besides the curve files: the wall forces, and the RMS normal stress of the intact bonds
@@ -164,104 +164,6 @@ def plane_capacity(
     return {"plane_capacity_Pa": best[0], "plane_capacity_bonds": best[1]}
 
 
-def read_table_csv(path: Path, columns: list[str], what: str) -> np.ndarray:
-    """A CSV with a header line naming at least `columns`; returns those columns as floats."""
-    import csv
-
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        raise CaseError(f"{path}: empty {what} file: expected a header line {','.join(columns)}")
-    header = [h.strip() for h in rows[0]]
-    missing = [c for c in columns if c not in header]
-    if missing:
-        raise CaseError(f"{path}: {what} header {rows[0]}: expected columns {','.join(columns)}")
-    idx = [header.index(c) for c in columns]
-    try:
-        data = np.array([[float(row[k]) for k in idx] for row in rows[1:] if row], dtype=float)
-    except (ValueError, IndexError) as exc:
-        raise CaseError(f"{path}: {what} row is not numeric ({exc}): expected numbers in {','.join(columns)}") from None
-    if data.size == 0:
-        raise CaseError(f"{path}: {what} file has no rows")
-    if not np.all(np.isfinite(data)):
-        raise CaseError(f"{path}: {what} file has a non-finite value")
-    return data.reshape(-1, len(columns))
-
-
-def spatial_order(x: np.ndarray, cell: float) -> np.ndarray:
-    """Row order by cell (z, then y, then x): neighbours end up close in memory, which keeps the
-    force loops in cache (the generator's random order costs a cache miss per bond end)."""
-    c = np.floor((x - x.min(axis=0)) / cell).astype(np.int64)
-    return np.lexsort((c[:, 0], c[:, 1], c[:, 2]))
-
-
-def make_packing(case: Case) -> tuple[np.ndarray, np.ndarray]:
-    pk = case.packing
-    if pk.file is not None:
-        data = read_table_csv(case.resolve(pk.file), ["x", "y", "z", "r"], "packing")
-        if np.any(data[:, 3] <= 0):
-            raise CaseError(f"{case.resolve(pk.file)}: packing radius r must be positive")
-        return np.ascontiguousarray(data[:, :3]), np.ascontiguousarray(data[:, 3])
-    vol = (
-        Cylinder(pk.specimen_diameter, pk.specimen_height)
-        if pk.shape == "cylinder"
-        else Box(pk.specimen_diameter, pk.specimen_diameter, pk.specimen_height)
-    )
-    try:
-        x, r = generate_packing(
-            vol, pk.particle_diameter, pk.porosity, pk.seed, max_overlap=pk.max_overlap, size_spread=pk.size_spread
-        )
-    except (ValueError, RuntimeError) as exc:
-        raise CaseError(f"[packing]: {exc}") from None
-    # an imported packing keeps its rows (bond files and users refer to them); a generated one is
-    # ordered for speed
-    o = spatial_order(x, 2.0 * float(r.max()))
-    return np.ascontiguousarray(x[o]), np.ascontiguousarray(r[o])
-
-
-def make_bonds(case: Case, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    bd = case.bonding
-    db = case.bond_material.diameter
-    if bd.file is not None:
-        path = case.resolve(bd.file)
-        data = read_table_csv(path, ["i", "j"], "bonding")
-        if np.any(data != np.round(data)):
-            raise CaseError(f"{path}: bond rows i,j must be integers (0-based rows of the packing)")
-        ij = data.astype(np.int64)
-        n = len(r)
-        if ij.min() < 0 or ij.max() >= n:
-            raise CaseError(f"{path}: bond index out of range: expected 0 <= i, j < {n} (packing rows)")
-        if np.any(ij[:, 0] == ij[:, 1]):
-            raise CaseError(f"{path}: a bond joins a particle to itself")
-        ij = np.sort(ij, axis=1)
-        ij = np.unique(ij, axis=0)
-        diam = np.minimum(db, 2.0 * np.minimum(r[ij[:, 0]], r[ij[:, 1]]))
-        return ij, diam
-    try:
-        lo = -case.packing.max_overlap if bd.lgen_min is None else bd.lgen_min
-        return generate_bonds(x, r, lo, bd.lgen_max, db)
-    except ValueError as exc:
-        raise CaseError(f"[bonding]: {exc}") from None
-
-
-def bond_params(case: Case):
-    """The bond law's kernel parameters for the case, at its temperature (an object with .packed())."""
-    return case.bond_material.kernel_params(case.temperature)
-
-
-def contact_table(case: Case) -> np.ndarray:
-    pm, wm = case.particle_material, case.wall_material
-    part = ContactMaterial(pm.youngs_modulus, pm.poisson, pm.sliding_friction, pm.rolling_friction, pm.restitution)
-    wall = ContactMaterial(
-        wm.youngs_modulus,
-        wm.poisson,
-        wm.sliding_friction,
-        wm.rolling_friction,
-        pm.restitution if wm.restitution is None else wm.restitution,
-    )
-    return pair_table([part], [wall])
-
-
 def build(
     case: Case,
     x: np.ndarray | None = None,
@@ -284,12 +186,6 @@ def build(
         return xx, rr, bond_pairs, bond_diameters
 
     x, r, bond_pairs, bond_diameters = domain.on_root(make)
-    pm = case.particle_material
-    # density scaling: heavier particles allow a larger step (all limits scale with sqrt(mass)) and
-    # leave a quasi-static test unchanged while its inertial number stays small (summary: inertial_number)
-    density = pm.density * case.loading.density_scaling
-    particles = Particles.spheres(x, r, density)
-    bonds = Bonds.create(particles.x, bond_pairs, bond_diameters, law=case.bond_material.law)
     pk = case.packing
     area = math.pi * 0.25 * pk.specimen_diameter**2 if pk.shape == "cylinder" else pk.specimen_diameter**2
     z_base = float(np.min(x[:, 2] - r))
@@ -313,44 +209,8 @@ def build(
         specs.append(
             {"name": "lateral", "kind": "cylinder", "radius": 0.5 * pk.specimen_diameter, "mat": 1, "center": axis_xy}
         )
-    walls = Walls.build(specs)
-    bp = bond_params(case)
-    bm = case.bond_material
-    proposal = propose_time_step(
-        particles, bonds, density, pm.youngs_modulus, pm.poisson, bm.youngs_modulus, bm.poisson
-    )
-    adaptive = None
-    if ld.time_step_control == "adaptive":
-        adaptive = AdaptiveTimeStep(
-            proposal["proposed_time_step_s"],
-            bm.youngs_modulus,
-            bm.youngs_modulus / (2.0 * (1.0 + bm.poisson)),
-            contact_table(case),
-        )
-    if ld.time_step is None:
-        dt = proposal["proposed_time_step_s"]
-    else:
-        try:
-            check_time_step(ld.time_step, proposal)
-        except ValueError as exc:
-            raise CaseError(f"{case.name}: {exc}") from None
-        dt = ld.time_step
-    sim = Simulation(
-        particles,
-        bonds,
-        walls,
-        contact_table(case),
-        bp.packed(),
-        dt,
-        gravity=ld.gravity,
-        contact_bonded=case.bonding.contact_between_bonded,
-        skin=ld.skin,
-        dt_proposed=proposal["proposed_time_step_s"],
-        domain=domain,
-        adaptive=adaptive,
-        bond_law=case.bond_material.law,
-        contact_law=case.particle_material.law,
-    )
+    sim, bonds, time_step = make_simulation(case, x, r, bond_pairs, bond_diameters, Walls.build(specs), domain)
+    dt, adaptive = time_step["time_step_s"], sim.adaptive
 
     def time_to(strain):  # at punch_velocity
         return strain * pk.specimen_height / ld.punch_velocity
@@ -382,7 +242,7 @@ def build(
         case=case,
         sim=sim,
         specimen=specimen,
-        time_step=proposal | {"time_step_s": dt},
+        time_step=time_step,
         n_end=max(1, min(ends)),
         t_end=min(t_ends),
         n_particles=len(r),
@@ -390,7 +250,7 @@ def build(
         probe=LateralProbe(x, specimen),
         mean_diameter=2.0 * float(np.mean(r)),
         plane_capacity=plane_capacity(
-            x, bonds.pairs, bonds.diameter, getattr(bp, "normal_strength", math.inf), area, z_base, z_top
+            x, bonds.pairs, bonds.diameter, getattr(bond_params(case), "normal_strength", math.inf), area, z_base, z_top
         ),
     )
     if ld.control == "stress":
@@ -574,9 +434,6 @@ def _nan_to_none(d: dict) -> dict:
     return out
 
 
-CHECKPOINT = "checkpoint.npz"
-
-
 def run(
     case: Case,
     out: str | Path | None = None,
@@ -681,53 +538,25 @@ def _sampler(test: CompressionTest, stop_after_peak: float | None):
 
 
 def _checkpoint(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
-    import io
     import json
 
-    from .output import write_atomic
-
-    meters = test.meter.state("meter", test.sim)
+    extra = test.meter.state("meter", test.sim)
     if test.servo is not None:
-        meters |= test.servo.meter.state("servo", test.sim) | test.servo.state()
-    data = test.sim.state_arrays()
-    if data is None:  # not rank 0: it has given its part
-        return
-    data |= meters
+        extra |= test.servo.meter.state("servo", test.sim) | test.servo.state()
     for k, v in test.curve_arrays(raw=True).items():
-        data[f"curve.{k}"] = v
-    data["case_sha256"] = np.array(test.case.digest())
+        extra[f"curve.{k}"] = v
+    extra["case_sha256"] = np.array(test.case.digest())
     wall = test.wall_seconds()
-    data["wall_seconds"] = np.array(math.nan if wall is None else wall)
-    data["restarts"] = np.array(test.restarts)
-    data["vtk_frames"] = np.array(json.dumps(vtk.frames if vtk is not None else []))
-    buf = io.BytesIO()
-    np.savez(buf, **data)
-    write_atomic(path, buf.getvalue())
+    extra["wall_seconds"] = np.array(math.nan if wall is None else wall)
+    extra["restarts"] = np.array(test.restarts)
+    extra["vtk_frames"] = np.array(json.dumps(vtk.frames if vtk is not None else []))
+    checkpoint.save(path, test.sim, extra)
 
 
 def _restore(test: CompressionTest, vtk: VTKSeries | None, path: Path) -> None:
     import json
 
-    def load():
-        import zipfile
-
-        try:
-            with np.load(path, allow_pickle=False) as f:
-                data = {k: f[k] for k in f.files}
-            data["case_sha256"]
-        except (zipfile.BadZipFile, OSError, ValueError, KeyError, EOFError) as exc:
-            raise CaseError(
-                f"{path}: the checkpoint cannot be read ({type(exc).__name__}: {exc}; truncated or "
-                "damaged): remove it to run the case from the start"
-            ) from None
-        if str(data["case_sha256"]) != test.case.digest():
-            raise CaseError(
-                f"{path}: checkpoint of another case (its sha256 differs): remove it or use another --out folder"
-            )
-        return data
-
-    data = test.sim.domain.on_root(load)
-    test.sim.load_state_arrays(data)
+    data = checkpoint.load(path, test.sim, test.case.digest())
     n = len(data["curve.time_s"])  # a column added since the checkpoint was written starts unknown
     test.curve = {k: data[f"curve.{k}"].tolist() if f"curve.{k}" in data else [math.nan] * n for k in test.curve}
     wall = float(data["wall_seconds"]) if "wall_seconds" in data else math.nan

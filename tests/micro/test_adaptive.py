@@ -12,12 +12,12 @@ import pytest
 from timestep_reference import contact_stiffness_sums_reference
 
 from icebond.micro import compression
-from icebond.micro.compression import bond_params
 from icebond.micro.laws.creep_bond import creep_bond_forces
 from icebond.micro.laws.hertz_mindlin import ContactMaterial, pair_contact_forces, pair_table
 from icebond.micro.neighbours import find_pairs
 from icebond.micro.paper.presets import paper_case
 from icebond.micro.state import Bonds, Particles, Walls
+from icebond.micro.system import bond_params
 from icebond.micro.timestep import ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums, stiffness_time_step
 
 GLASS = ContactMaterial(7.23e10, 0.22, 0.4, 0.05, 0.1)

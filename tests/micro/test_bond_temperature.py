@@ -9,7 +9,7 @@ import pytest
 from test_case import base_dict
 from test_compression import small_case
 
-from icebond.micro import compression
+from icebond.micro import system
 from icebond.micro.case import CaseError, case_from_dict, case_to_toml
 from icebond.micro.cli import main as micro_main
 from icebond.micro.laws.creep_bond import creep_bond_forces
@@ -120,7 +120,7 @@ def test_relaxation_at_two_temperatures_follows_the_closed_form_at_the_tabulated
     table = {**CUFFEY_PATERSON_A, -10: A_MINUS_10}
     rate = {}
     for c in (c_cold, c_warm):
-        params = compression.bond_params(_case_at(273.15 + c))
+        params = system.bond_params(_case_at(273.15 + c))
         E, A, m = params.youngs_modulus, params.creep_A, params.creep_m
         eps0 = 2e-4
         sigma0 = E * eps0
@@ -196,14 +196,14 @@ def test_linear_strength_law_makes_a_colder_bond_stronger():
         yield_strength=math.inf,
         strength_temperature_coefficient=0.02,
     )
-    at_ref = _stress_at_breakage(compression.bond_params(_case_at(None, **bond)))
-    colder = _stress_at_breakage(compression.bond_params(_case_at(253.15, **bond)))  # 10 K colder: x 1.2
-    warmer = _stress_at_breakage(compression.bond_params(_case_at(268.15, **bond)))  # 5 K warmer: x 0.9
+    at_ref = _stress_at_breakage(system.bond_params(_case_at(None, **bond)))
+    colder = _stress_at_breakage(system.bond_params(_case_at(253.15, **bond)))  # 10 K colder: x 1.2
+    warmer = _stress_at_breakage(system.bond_params(_case_at(268.15, **bond)))  # 5 K warmer: x 0.9
     assert at_ref == pytest.approx(1.0e6, abs=1.01e3)
     assert colder == pytest.approx(1.2e6, abs=1.01e3)
     assert warmer == pytest.approx(0.9e6, abs=1.01e3)
     off = dict(bond, strength_temperature_coefficient=0.0)
-    assert _stress_at_breakage(compression.bond_params(_case_at(253.15, **off))) == at_ref
+    assert _stress_at_breakage(system.bond_params(_case_at(253.15, **off))) == at_ref
 
 
 def test_reference_temperature_is_bit_for_bit_the_run_without_temperature(tmp_path):

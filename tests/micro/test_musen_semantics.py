@@ -190,9 +190,9 @@ def test_the_paper_presets_state_every_setting_the_paper_leaves_out():
 def test_a_case_with_musen_semantics_runs_from_its_toml(tmp_path):
     """The MUSEN keys of a case file reach the kernel's parameters; a bad value is one line naming it."""
     from icebond.micro.case import CaseError, case_from_dict, case_to_toml, load_case
-    from icebond.micro.compression import bond_params
     from icebond.micro.laws.creep_bond import P_EXPLICIT, P_SIGN_STRAIN, P_TY, P_TY_C
     from icebond.micro.paper.presets import paper_case
+    from icebond.micro.system import bond_params
 
     d = paper_case("polyethylene", "high", 100).to_dict()
     d["bond_material"].update(
