@@ -26,7 +26,7 @@ from icebond.macro.card import MaterialCard
 from icebond.macro.discretisation import Discretisation
 from icebond.macro.laws import law_from_card
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
-from icebond.macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro.solver import Controls, Output, Problem, TimeStepping
 
 CARD = MaterialCard.from_dict(
     {
@@ -76,7 +76,7 @@ def main(argv=None):
 
     controls = Controls(args.steps * args.dt, dt_initial=args.dt, dt_max=args.dt, fixed_steps=True)
     t1 = time.perf_counter()
-    Simulation(prob, controls, [Output(rec)]).run()
+    TimeStepping(prob, controls, [Output(rec)]).run()
     total = time.perf_counter() - t1
     per_step = np.diff(stamps)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

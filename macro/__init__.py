@@ -49,7 +49,7 @@ _LAZY = {
     "CoulombWall": "wall",
     "WallInterface": "wall",
     "Problem": "solver",
-    "Simulation": "solver",
+    "TimeStepping": "solver",
     "Controls": "solver",
     "Output": "solver",
     "ConvergenceError": "solver",

@@ -55,7 +55,7 @@ from .loads import Amplitude, Dirichlet, Gravity, LoadError, LoadSet, Pressure
 from .output import VTKSeries, plot_curves, write_csv
 from .shaft import ShaftModel, run_shaft
 from .silo import SiloModel, run_silo
-from .solver import Controls, Output, Problem, Simulation
+from .solver import Controls, Output, Problem, TimeStepping
 from .validity import ValidityMonitor, guard
 from .wall import CoulombWall, WallInterface
 
@@ -358,7 +358,7 @@ def run_custom(card, model: CustomModel, out=None, log=None, allow_extrapolation
     outputs = [Output(record), Output(ValidityMonitor(validity, log))]
     if out is not None:
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
-    state = Simulation(problem, c, outputs, log=log, progress=progress).run()
+    state = TimeStepping(problem, c, outputs, log=log, progress=progress).run()
     if out is not None:
         write_json(Path(out) / "validity.json", validity.as_dict())
         header = ["time_s", "max_displacement_m", "max_von_mises_Pa", "max_eq_creep_strain", "newton_iterations"]

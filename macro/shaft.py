@@ -36,7 +36,7 @@ from .discretisation import Discretisation
 from .laws import card_law, law_from_card
 from .loads import Dirichlet, LoadSet, Pressure
 from .output import Projector, VTKSeries, plot_curves, write_csv
-from .solver import Controls, Output, Problem, Simulation
+from .solver import Controls, Output, Problem, TimeStepping
 from .validity import ValidityMonitor, guard
 
 
@@ -315,7 +315,7 @@ def run_shaft(
         )
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=frames))
     controls = Controls(model.duration, dt_initial=model.dt_initial, creep_increment=model.creep_increment)
-    state = Simulation(problem, controls, outputs, log=log, progress=progress).run()
+    state = TimeStepping(problem, controls, outputs, log=log, progress=progress).run()
     t, c = map(np.array, zip(*series))
     profile = radial_profile(problem, state, model)
     tprofile = None

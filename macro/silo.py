@@ -26,7 +26,7 @@ from .discretisation import Discretisation
 from .laws import law_from_card
 from .loads import Dirichlet, Gravity, LoadSet
 from .output import VTKSeries, plot_curves, write_csv
-from .solver import Controls, Output, Problem, Simulation
+from .solver import Controls, Output, Problem, TimeStepping
 from .validity import ValidityMonitor, guard
 from .wall import CoulombWall, WallInterface
 
@@ -156,7 +156,7 @@ def run_silo(
     if out is not None and model.vtk:
         outputs.append(Output(VTKSeries(out, meta=card.to_dict(), validity=validity), every=0, times=times))
     controls = Controls(model.duration, dt_initial=model.dt_initial, creep_increment=model.creep_increment)
-    state = Simulation(problem, controls, outputs, log=log, progress=progress).run()
+    state = TimeStepping(problem, controls, outputs, log=log, progress=progress).run()
     K = snaps.pop("K")
     t, settle = map(np.array, zip(*series))
     depth = next(iter(snaps.values()))[0]

@@ -264,8 +264,9 @@ class Output:
     times: tuple = ()
 
 
-class Simulation:
-    """Runs the time stepping of a problem and calls its outputs (in order) when triggered."""
+class TimeStepping:
+    """Runs the time stepping of a problem and calls its outputs (in order) when triggered (micro's
+    particle system is micro.simulation.Simulation; this one steps an FE problem in time)."""
 
     def __init__(
         self, problem: Problem, controls: Controls, outputs=(), log: Callable | None = None, progress: bool = False

@@ -13,7 +13,7 @@ from icebond.macro.card import MaterialCard, uniaxial_response
 from icebond.macro.discretisation import Discretisation
 from icebond.macro.laws import law_from_card
 from icebond.macro.loads import Amplitude, Dirichlet, LoadSet, Pressure
-from icebond.macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro.solver import Controls, Output, Problem, TimeStepping
 
 E, NU, L = 3.0e8, 0.3, 1.0
 EL = {"youngs_modulus": E, "poisson": NU}
@@ -70,7 +70,7 @@ def bar(card, formulation, load, amplitude, duration, dt):
             )
         )
 
-    Simulation(prob, Controls(duration, dt_initial=dt, fixed_steps=True), [Output(rec)]).run()
+    TimeStepping(prob, Controls(duration, dt_initial=dt, fixed_steps=True), [Output(rec)]).run()
     return np.array(out).T
 
 
@@ -127,7 +127,7 @@ def test_norton_relaxation_closed_form_fem():
     bcs = [Dirichlet("left", ("r",)), Dirichlet("bottom", ("z",)), Dirichlet("top", ("z",), 2e-3)]
     prob = Problem(disc, law_from_card(card), LoadSet(disc, bcs, []))
     out = []
-    Simulation(
+    TimeStepping(
         prob,
         Controls(3.0, dt_initial=1e-3, dt_max=0.02, creep_increment=2e-5),
         [Output(lambda _, s: out.append((s.t, s.stress[1].mean())))],
@@ -153,7 +153,7 @@ def _long_bar_strain_step(card):
     disc = Discretisation(mesh, "3d", 1)
     prob = Problem(disc, law_from_card(card), LoadSet(disc, bcs, []), linear_solver="direct")
     out = []
-    Simulation(
+    TimeStepping(
         prob,
         Controls(1.0, dt_initial=0.1, fixed_steps=True),
         [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))],

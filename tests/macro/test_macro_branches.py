@@ -19,7 +19,7 @@ from icebond.macro.discretisation import Discretisation
 from icebond.macro.laws import card_law, init_history, law_from_card
 from icebond.macro.laws.norton_branches import NortonBranches
 from icebond.macro.loads import Amplitude, Dirichlet, LoadSet
-from icebond.macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro.solver import Controls, Output, Problem, TimeStepping
 
 E, NU = 1.4e8, 0.1
 CARD_TEXT = """law = "norton-branches"
@@ -455,7 +455,7 @@ def test_fem_bar_strain_step_from_rest_sublinear():
     ]
     prob = Problem(disc, law_from_card(c), LoadSet(disc, bcs, []))
     out = []
-    Simulation(
+    TimeStepping(
         prob,
         Controls(1.0, dt_initial=0.1, fixed_steps=True),
         [Output(lambda _, s: out.append((s.t, s.stress[0].mean())))],

@@ -18,7 +18,7 @@ from icebond.macro.loads import Dirichlet, LoadSet, Pressure
 from icebond.macro.model import ModelError, parse_model
 from icebond.macro.silo import SiloModel
 from icebond.macro.silo import build as build_silo
-from icebond.macro.solver import Controls, ConvergenceError, Output, Problem, Simulation
+from icebond.macro.solver import Controls, ConvergenceError, Output, Problem, TimeStepping
 
 EL = {"youngs_modulus": 8.0e8, "poisson": 0.3}
 PR = {"shear_weights": [0.25, 0.15], "times": [3600.0, 86400.0]}
@@ -50,7 +50,7 @@ def quarter_ring(linear_solver, law="prony-norton", n=5):
 
 def history(prob, steps=4, dt=3600.0):
     out = []
-    Simulation(
+    TimeStepping(
         prob,
         Controls(steps * dt, dt_initial=dt, dt_max=dt, fixed_steps=True),
         [Output(lambda _, s: out.append((s.u.copy(), s.stress.copy())))],
@@ -92,7 +92,7 @@ def test_assembled_tangent_is_symmetric(law):
     """CG needs a symmetric tangent: every law's assembled consistent tangent, in a creep step after
     the instantaneous load, is symmetric to rounding (< 1e-13 of the largest entry)."""
     prob = quarter_ring("direct", law, n=2)
-    state = Simulation(prob, Controls(0.0)).run()
+    state = TimeStepping(prob, Controls(0.0)).run()
     f_ext = prob.loads.external_force(3600.0)
     _, upd, walls, _, _ = prob.evaluate(state.u * 1.01, state, 3600.0, f_ext)
     K = prob.matrix(upd, walls)
@@ -107,7 +107,7 @@ def test_non_convergent_iterative_solve_is_a_clear_error():
         r"smoothed-aggregation AMG\) did not converge: relative residual .* after 2 "
         r"iterations, needed .*max_iterations = 2",
     ):
-        Simulation(prob, Controls(3600.0, dt_initial=3600.0)).run()
+        TimeStepping(prob, Controls(3600.0, dt_initial=3600.0)).run()
 
 
 def test_iterative_gmres_with_a_wall_matches_direct():
@@ -115,7 +115,7 @@ def test_iterative_gmres_with_a_wall_matches_direct():
     card = MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": 5.0e7, "poisson": 0.3}})
     model = SiloModel(2.0, 12.0, 1600.0, 0.4, 0.0, radial_elements=4, vertical_elements=12)
     probs = {m: build_silo(card, model, linear_solver=m) for m in ("direct", "iterative")}
-    u = {m: Simulation(p, Controls(0.0)).run().u for m, p in probs.items()}
+    u = {m: TimeStepping(p, Controls(0.0)).run().u for m, p in probs.items()}
     assert probs["iterative"].solver.amg_setups >= 1 and not probs["iterative"].solver.symmetric
     assert np.abs(u["iterative"] - u["direct"]).max() < 1e-6 * np.abs(u["direct"]).max()
 
@@ -126,7 +126,7 @@ def test_auto_choice_and_model_file_option():
     assert auto.resolve(200_000, 2) == "direct"
     assert LinearSolverOptions(iterative_above=1000).resolve(1001, 2) == "iterative"
     prob = quarter_ring(None, "elastic", n=2)
-    Simulation(prob, Controls(0.0)).run()
+    TimeStepping(prob, Controls(0.0)).run()
     assert prob.solver.method == "direct"
     base = {
         "model": "custom",
@@ -185,7 +185,7 @@ def test_iterative_path_builds_the_near_null_space_once(monkeypatch):
 def tangent_system(law="prony-norton", n=2):
     """A creep-step tangent of the 3D wall and its right-hand side (free DOFs), with the problem."""
     prob = quarter_ring("direct", law, n=n)
-    state = Simulation(prob, Controls(0.0)).run()
+    state = TimeStepping(prob, Controls(0.0)).run()
     f_ext = prob.loads.external_force(3600.0)
     _, upd, walls, r, _ = prob.evaluate(state.u * 1.01, state, 3600.0, f_ext)
     return prob, prob.matrix(upd, walls), r[prob.free]

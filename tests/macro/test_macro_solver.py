@@ -7,7 +7,7 @@ from icebond.macro.card import MaterialCard
 from icebond.macro.discretisation import Discretisation
 from icebond.macro.laws import law_from_card
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
-from icebond.macro.solver import Controls, ConvergenceError, Problem, Simulation
+from icebond.macro.solver import Controls, ConvergenceError, Problem, TimeStepping
 
 
 def card(A):
@@ -27,12 +27,12 @@ def test_newton_failure_is_retried_then_reported():
     # one Newton iteration is not enough for a strongly nonlinear creep step: every try fails
     controls = Controls(10.0, dt_initial=1.0, dt_min=0.1, max_iterations=1, tolerance=1e-10)
     with pytest.raises(ConvergenceError, match=r"Newton did not converge at t = .* dt_min = 0.1 s reached"):
-        Simulation(tube(1e-30), controls, log=messages.append).run()
+        TimeStepping(tube(1e-30), controls, log=messages.append).run()
     assert messages and all("retrying with dt" in m for m in messages)
 
 
 def test_adaptive_steps_follow_the_creep_increment():
-    sim = Simulation(tube(1e-36), Controls(1000.0, dt_initial=1e-3, creep_increment=1e-3))
+    sim = TimeStepping(tube(1e-36), Controls(1000.0, dt_initial=1e-3, creep_increment=1e-3))
     incs = []
     sim.outputs.append(
         __import__("icebond.macro.solver", fromlist=["Output"]).Output(

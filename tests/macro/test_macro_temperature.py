@@ -26,7 +26,7 @@ from icebond.macro.laws import init_history, law_from_card
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
 from icebond.macro.output import element_average
 from icebond.macro.shaft import ShaftModel, build, inner_wall_convergence
-from icebond.macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro.solver import Controls, Output, Problem, TimeStepping
 from icebond.macro.temperature import R_GAS, TemperatureParams
 
 T_REF, T_COLD, T_WARM = 263.15, 248.15, 273.15
@@ -327,7 +327,7 @@ def _shaft_history(card, model):
     problem, inner = build(card, model)
     conv = inner_wall_convergence(problem, inner)
     hist = []
-    st = Simulation(
+    st = TimeStepping(
         problem,
         Controls(model.duration, creep_increment=model.creep_increment),
         [Output(lambda _, s: hist.append((s.t, conv(s.u))))],
@@ -399,7 +399,7 @@ def test_norton_tube_in_a_temperature_gradient_against_the_stationary_radial_sol
         prob = Problem(disc, law_from_card(card), loads, temperature=temp)
         inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
         hist = []
-        st = Simulation(
+        st = TimeStepping(
             prob,
             Controls(40 * t_r, dt_initial=1e-3 * t_r, creep_increment=2e-3),
             [Output(lambda _, s: hist.append((s.t, -s.u[inner].mean())))],

@@ -11,7 +11,7 @@ from icebond.macro.laws import law_from_card
 from icebond.macro.loads import Dirichlet, LoadSet, Pressure
 from icebond.macro.output import element_average
 from icebond.macro.shaft import ShaftModel, run_shaft
-from icebond.macro.solver import Controls, Output, Problem, Simulation
+from icebond.macro.solver import Controls, Output, Problem, TimeStepping
 
 E, NU, P, A_IN, B_OUT = 3.0e8, 0.3, 1.0e6, 1.0, 2.0
 ELASTIC = MaterialCard.from_dict({"law": "elastic", "elastic": {"youngs_modulus": E, "poisson": NU}})
@@ -48,7 +48,7 @@ def test_lame_mesh_convergence_order(order, expected):
     errs = []
     for nr in (4, 8, 16):
         disc, prob = ring(order, nr)
-        errs.append(displacement_error(disc, Simulation(prob, Controls(0.0)).run().u))
+        errs.append(displacement_error(disc, TimeStepping(prob, Controls(0.0)).run().u))
     slopes = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert abs(slopes[-1] - expected) < 0.25, (errs, slopes)
 
@@ -81,7 +81,7 @@ def test_lame_3d_tetrahedra():
     """3D P2 tetrahedra on a quarter ring slice (6 x 12 x 1): element-average hoop stress within 1 % of p
     (measured 0.72 %; 2.18 % on 3 x 6 x 1, so the error falls 3x per halving of h)."""
     disc, prob = ring(2, 6, formulation="3d")
-    st = Simulation(prob, Controls(0.0)).run()
+    st = TimeStepping(prob, Controls(0.0)).run()
     x = disc.x
     r = np.sqrt(x[0] ** 2 + x[1] ** 2)
     c, s = x[0] / r, x[1] / r
@@ -102,7 +102,7 @@ def steady_tube(nr):
     disc, prob = ring(2, nr, NORTON)
     inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
     hist = []
-    sim = Simulation(
+    sim = TimeStepping(
         prob,
         Controls(40 * T_R, dt_initial=1e-3 * T_R, creep_increment=2e-3),
         [
@@ -170,7 +170,7 @@ def test_hardening_tube_approaches_the_stationary_solution():
         disc, prob = ring(2, nr, card)
         inner = disc.basis.get_dofs(disc.mesh.boundaries["left"]).all("u^1")
         hist = []
-        st = Simulation(
+        st = TimeStepping(
             prob,
             Controls(t_end, dt_initial=1e-4 * T, creep_increment=2e-3),
             [Output(lambda _, s: hist.append((s.t, -s.u[inner].mean())))],
