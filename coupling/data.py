@@ -24,9 +24,11 @@ import numpy as np
 
 from icebond.common.schema import is_finite_number as is_number
 
+from .kinds import KINDS
+
 HEADER = ("time_s", "axial_strain", "lateral_strain", "axial_stress_Pa", "lateral_stress_Pa", "broken_bonds")
 
-LEVEL_KEY = {"rate": "strain_rate", "creep": "stress_Pa", "relaxation": "strain"}
+LEVEL_KEY = {k.name: k.level_key for k in KINDS.values()}  # kind -> its level in experiments.json
 
 
 class FitError(ValueError):
@@ -38,7 +40,7 @@ class Experiment:
     """One virtual experiment: its metadata and its curve (compression positive)."""
 
     name: str
-    kind: str  # rate | creep | relaxation
+    kind: str  # a name of coupling.kinds.KINDS: rate | creep | relaxation
     seed: int
     confined: bool
     level: float  # strain_rate (1/s), stress_Pa or strain
@@ -57,7 +59,7 @@ class Experiment:
 
     @property
     def control(self) -> str:
-        return "stress" if self.kind == "creep" else "strain"
+        return KINDS[self.kind].control
 
     @property
     def group(self) -> tuple:
@@ -87,7 +89,7 @@ def in_reduced_time(e: Experiment, a: float, name: str) -> Experiment:
         e,
         name=name,
         time=e.time * a,
-        level=e.level / a if e.kind == "rate" else e.level,
+        level=e.level / a if KINDS[e.kind].level_is_rate else e.level,
         ramp_time_s=None if e.ramp_time_s is None else e.ramp_time_s * a,
     )
 
@@ -210,9 +212,9 @@ def _experiment(index: Path, i: int, e, seeds, names) -> Experiment:
     if not is_number(level) or level <= 0:
         raise FitError(f"{where}: {key} = {level!r}: expected a finite number > 0 (compression positive)")
     ramp = None
-    if kind == "relaxation":
+    if KINDS[kind].needs_ramp:
         if "ramp_time_s" not in e:
-            raise FitError(f"{where}: key 'ramp_time_s' is missing (a relaxation experiment needs it)")
+            raise FitError(f"{where}: key 'ramp_time_s' is missing (a {kind} experiment needs it)")
         ramp = e["ramp_time_s"]
         if not is_number(ramp) or ramp < 0:
             raise FitError(f"{where}: ramp_time_s = {ramp!r}: expected a finite number >= 0")
@@ -220,8 +222,9 @@ def _experiment(index: Path, i: int, e, seeds, names) -> Experiment:
     if not isinstance(e["curve"], str) or not e["curve"]:
         raise FitError(f"{where}: curve = {e['curve']!r}: expected a path relative to the folder")
     long = e.get("long", False)
-    if not isinstance(long, bool) or (long and kind != "creep"):
-        raise FitError(f"{where}: long = {long!r}: expected true (a creep experiment's long hold) or false")
+    if not isinstance(long, bool) or (long and not KINDS[kind].may_be_long):
+        held = " or ".join(k.name for k in KINDS.values() if k.may_be_long)
+        raise FitError(f"{where}: long = {long!r}: expected true (a {held} experiment's long hold) or false")
     path = index.parent / e["curve"]
     cols = read_curve(path)
     exp = Experiment(name, kind, int(e["seed"]), e["confined"], float(level), ramp, path, *cols, long=long)
@@ -273,30 +276,10 @@ def read_curve(path: Path):
 
 
 def _mark_fitted_part(e: Experiment) -> None:
-    n = e.time.size
-    if e.kind == "rate":
-        ip = int(np.argmax(e.axial_stress))
-        # past the peak = the stress fell clearly (10 %) after its maximum: a failure, not noise
-        e.has_peak = ip < n - 1 and float(e.axial_stress[ip + 1 :].min()) < 0.9 * e.axial_stress[ip]
-        e.fit_end = ip + 1
-    elif e.kind == "creep":
-        # a servo that can no longer hold the load (specimen failed): stop at the first sample after
-        # the hold was reached where the stress is below 80 % of it; the law has no tertiary creep
-        held = np.nonzero(e.axial_stress >= 0.9 * e.level)[0]
-        if not held.size:
-            # nothing of a hold to fit (and no glassy modulus to scale its residual by)
-            top = float(np.max(e.axial_stress))
-            raise FitError(
-                f"{e.curve_path}: stress_Pa reaches at most {top:.6g} = {top / e.level:.1%} of the "
-                f"creep level {e.level:.6g} Pa: expected the hold to reach at least 90 % of it "
-                "(a specimen that failed under the ramp, or a servo that did not hold the load)"
-            )
-        e.fit_end = n
-        lost = np.nonzero(e.axial_stress[held[0] :] < 0.8 * e.level)[0]
-        if lost.size:
-            e.fit_end = int(held[0] + lost[0])
-    else:
-        e.fit_end = n
+    try:
+        e.fit_end, e.has_peak = KINDS[e.kind].fitted_part(e.axial_stress, e.level)
+    except ValueError as exc:
+        raise FitError(f"{e.curve_path}: {exc}") from None
     if e.fit_end < 3:
         raise FitError(f"{e.curve_path}: only {e.fit_end} samples before the peak/failure: expected at least 3 to fit")
     undefined = np.flatnonzero(~np.isfinite(e.lateral_strain[: e.fit_end]))

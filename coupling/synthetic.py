@@ -43,6 +43,7 @@ from icebond.macro.card import MaterialCard
 from .card_response import PathResponse
 from .card_response import simulate as _simulate
 from .data import HEADER, level_name
+from .kinds import CREEP, RATE, RELAXATION
 
 SCATTER_KEYS = ("youngs_modulus", "poisson", "shear_weights", "A", "n", "sigma_0", "k")
 
@@ -132,7 +133,7 @@ def write_synthetic_experiments(
             cols, fail_strain[r] = _rate_curve(c, float(r), points, max_strain, substeps)
             entries.append(
                 (
-                    {"name": name, "kind": "rate", "seed": seed, "strain_rate": float(r), "confined": False},
+                    {"name": name, "kind": RATE.name, "seed": seed, RATE.level_key: float(r), "confined": False},
                     _noisy(cols, noise, rng, stress_control=False),
                 )
             )
@@ -144,7 +145,7 @@ def write_synthetic_experiments(
             cols = _columns(res, np.zeros(t.size))
             entries.append(
                 (
-                    {"name": name, "kind": "rate", "seed": seed, "strain_rate": float(r), "confined": True},
+                    {"name": name, "kind": RATE.name, "seed": seed, RATE.level_key: float(r), "confined": True},
                     _noisy(cols, noise, rng, stress_control=False, confined=True),
                 )
             )
@@ -154,9 +155,9 @@ def write_synthetic_experiments(
                 (
                     {
                         "name": f"creep_{level_name(s)}_seed{seed}",
-                        "kind": "creep",
+                        "kind": CREEP.name,
                         "seed": seed,
-                        "stress_Pa": float(s),
+                        CREEP.level_key: float(s),
                         "confined": False,
                     },
                     _noisy(cols, noise, rng, stress_control=True),
@@ -168,9 +169,9 @@ def write_synthetic_experiments(
                 (
                     {
                         "name": f"relax_{level_name(e)}_seed{seed}",
-                        "kind": "relaxation",
+                        "kind": RELAXATION.name,
                         "seed": seed,
-                        "strain": float(e),
+                        RELAXATION.level_key: float(e),
                         "ramp_time_s": float(ramp_time_s),
                         "confined": False,
                     },

@@ -20,6 +20,7 @@ from icebond.macro.card import MaterialCard
 from .card_response import PathResponse, relaxation_modulus, simulate
 from .data import LEVEL_KEY, Experiment, ExperimentSet, FitError, from_rest, resolution
 from .fit.common import PREDICTION_SUBSTEPS, LawFit
+from .kinds import CREEP, KINDS, RATE
 
 HOLDOUT_TARGET = 0.10  # the target for held-out curves (reported, not enforced)
 CREEP_TIME_FRACTION = 0.8  # hold-out creep: time to reach 80 % of the micro creep-strain increment
@@ -38,7 +39,7 @@ def select_holdout(experiments: list[Experiment], holdout) -> tuple[list[str], l
     notes: list[str] = []
     chosen: set[str] = set()
     if holdout is None:
-        for kind, long, least in (("rate", False, 3), ("creep", False, 3), ("creep", True, 3)):
+        for kind, long, least in ((RATE.name, False, 3), (CREEP.name, False, 3), (CREEP.name, True, 3)):
             family = [e for e in experiments if e.kind == kind and not e.confined and e.long == long]
             if long and not family:
                 continue
@@ -182,12 +183,12 @@ def holdout_table(card, experiments, held, notes, predictions) -> dict:
             "confined": e.confined,
             "rms_error": experiment_error(e, predictions[e.name]),
         }
-        if e.kind == "rate" and not e.confined and e.has_peak and card.strength is not None:
+        if e.kind == RATE.name and not e.confined and e.has_peak and card.strength is not None:
             pred = float(card.strength.strength(e.level))
             r.update(
                 peak_micro_Pa=e.peak_stress, strength_law_Pa=pred, strength_error=(pred - e.peak_stress) / e.peak_stress
             )
-        if e.kind == "creep":
+        if e.kind == CREEP.name:
             r.update(creep_time_check(card, e))
         results[e.name] = r
     if results:
@@ -274,15 +275,10 @@ def validity_ranges(fitted: list[Experiment], taus) -> dict:
         "relaxation_times_s": rng(taus),
         "confined_tests": any(e.confined for e in fitted),
     }
-    rates = [e.level for e in fitted if e.kind == "rate"]
-    if rates:
-        out["strain_rate_per_s"] = rng(rates)
-    creep = [e.level for e in fitted if e.kind == "creep"]
-    if creep:
-        out["creep_stress_Pa"] = rng(creep)
-    relax = [e.level for e in fitted if e.kind == "relaxation"]
-    if relax:
-        out["relaxation_strain"] = rng(relax)
+    for kind in KINDS.values():
+        levels = [e.level for e in fitted if e.kind == kind.name]
+        if levels:
+            out[kind.validity_key] = rng(levels)
     return out
 
 

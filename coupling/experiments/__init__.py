@@ -56,6 +56,7 @@ from icebond.micro.case import Case, case_to_toml, load_case
 from icebond.micro.output import write_csv, write_json
 from icebond.micro.paper.presets import paper_case
 
+from ..kinds import CREEP, RATE, RELAXATION
 from ..timescale import PAPER_TIME_SCALE
 
 LONG_DENSITY_TOLERANCE = 0.02  # largest creep-strain difference / final strain that density scaling may make
@@ -409,7 +410,7 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
             # ramp at about the base rate (the servo's top speed is v0), then hold
             ramp = _ramp(sig, modulus, r0, plan)
             cases.append(_creep_case(base, name, s, sig, ramp, plan.hold_time, peak_strain, v0))
-            meta[name] = {"kind": "creep", "stress_Pa": sig, "ramp_time_s": ramp}
+            meta[name] = CREEP.entry(sig, ramp_time_s=ramp)
         if plan.relaxation:
             eps = plan.relax_fraction * peak_strain
             name = f"relax_{_tag(eps)}_seed{s}"
@@ -427,7 +428,7 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
                     lateral_wall=False,
                 )
             )
-            meta[name] = {"kind": "relaxation", "strain": eps, "ramp_time_s": ramp}
+            meta[name] = RELAXATION.entry(eps, ramp_time_s=ramp)
         if plan.confined:
             name = f"confined_rate_{_tag(r0)}_seed{s}"
             cases.append(
@@ -443,7 +444,7 @@ def _phase2_cases(st: _Set, plan: Plan, rate_name, v0: float, r0: float, rep1: d
                     lateral_wall=True,
                 )
             )
-            meta[name] = {"kind": "rate", "strain_rate": r0, "confined": True}
+            meta[name] = RATE.entry(r0, confined=True)
     if plan.long:
         # the check of density scaling for the long holds: the middle long level's short hold on the
         # first seed, adaptive step, with the real masses (first) and each factor tried
@@ -553,7 +554,7 @@ def _long_cases(st: _Set, plan: Plan) -> None:
                 density_scaling=f,
             )
         )
-        st.meta[name] = {"kind": "creep", "stress_Pa": sig, "ramp_time_s": ramp, "long": True}
+        st.meta[name] = CREEP.entry(sig, ramp_time_s=ramp, long=True)
     st.long = {
         "hold_real_s": plan.long_hold_real,
         "time_scale": plan.time_scale,
@@ -613,7 +614,7 @@ def _finish_set(st: _Set, plan: Plan, quick: bool, H: float, r0: float, failed: 
         if not (run / "summary.json").is_file():
             continue
         entry = {"name": c.name, "seed": c.packing.seed, "confined": False, "curve": f"runs/{c.name}/experiment.csv"}
-        entry |= st.meta.get(c.name, {"kind": "rate", "strain_rate": c.loading.punch_velocity / H})
+        entry |= st.meta.get(c.name, RATE.entry(c.loading.punch_velocity / H))
         experiments.append(entry)
         _experiment_csv(run)
     mine = sorted(f.removeprefix(st.prefix) for f in failed if f.startswith(st.prefix))

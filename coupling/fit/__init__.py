@@ -50,6 +50,7 @@ from ..data import (
     load_experiments,
     read_curve,
 )
+from ..kinds import RATE
 from ..validation import (
     CREEP_TIME_FRACTION,
     HOLDOUT_TARGET,
@@ -166,7 +167,7 @@ def fit_experiment_set(
     law_fit, taus = _law_fit(
         fitted, data.folder, n_prony, times, per_decade, refine, lateral_range, law, f" (after the hold-out {held})"
     )
-    rates = [e.level for e in fitted if e.kind == "rate" and not e.confined]
+    rates = [e.level for e in fitted if e.kind == RATE.name and not e.confined]
     rate_0 = 10.0 ** round(math.log10(float(np.exp(np.mean(np.log(rates)))))) if rates else 1.0
 
     def fit_set(exps):

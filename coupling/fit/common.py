@@ -20,6 +20,7 @@ from scipy.optimize import least_squares
 from icebond.macro.card import CardError, MaterialCard
 
 from ..data import Experiment, FitError, is_int, resolution
+from ..kinds import KINDS, RATE
 
 PREDICTION_SUBSTEPS = 8  # backward-Euler dashpot sub-steps per sample interval in predictions
 # The lateral strain of unconfined tests is there to give ν, on which their axial stress does not depend.
@@ -166,19 +167,14 @@ def lateral_strain_rows(e: Experiment, sa, er, lateral_range: float):
     packing may dilate (micro-cracks), which the laws do not describe, so rate tests fit it only while
     the stress sa is below ``lateral_range`` x its peak; the weight is LATERAL_WEIGHT / the largest
     fitted |er| (per row; the callers divide by their own sqrt of the row count)."""
-    mask = sa <= lateral_range * float(np.max(sa)) if e.kind == "rate" else np.ones(sa.size, dtype=bool)
+    mask = sa <= lateral_range * float(np.max(sa)) if KINDS[e.kind].lateral_below_peak else np.ones(sa.size, dtype=bool)
     return mask, LATERAL_WEIGHT / max(float(np.max(np.abs(er[mask]))), 1e-300)
 
 
 def residual_scale(e: Experiment, eps, sa) -> float:
     """Stress scale of an experiment's equation-error rows: its peak stress, or for creep tests
-    E_glassy ε_final, so that the residual reads as a strain error relative to the final strain (the
-    metric the creep fit is judged by): δσ ≈ E_glassy δε, E_glassy ≈ σ_hold/ε_hold."""
-    if e.kind == "creep":
-        k_hold = int(np.argmax(sa >= 0.95 * e.level)) if np.any(sa >= 0.95 * e.level) else 0
-        e_glassy = max(float(sa[k_hold]) / max(float(eps[k_hold]), 1e-300), 1e-300)
-        return e_glassy * max(abs(float(np.median(eps[-5:]))), 1e-300)
-    return max(float(np.max(np.abs(sa))), 1e-300)
+    E_glassy ε_final (coupling.kinds: each kind's residual_scale)."""
+    return KINDS[e.kind].residual_scale(e.level, eps, sa)
 
 
 def initial_nu(experiments: list[Experiment]) -> float:
@@ -222,7 +218,7 @@ def finish_card(data: dict, p, extra: dict | None, source: str) -> MaterialCard:
 
 def fit_strength(experiments: list[Experiment], rate_0: float):
     """(σ_0, k, note) from the peaks of the unconfined rate tests that went past their peak."""
-    pts = [(e.level, e.peak_stress) for e in experiments if e.kind == "rate" and not e.confined and e.has_peak]
+    pts = [(e.level, e.peak_stress) for e in experiments if e.kind == RATE.name and not e.confined and e.has_peak]
     if not pts:
         return None, None, "no unconfined rate test went past its peak: no strength"
     r, s = np.array(pts, dtype=float).T

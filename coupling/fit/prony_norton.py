@@ -39,6 +39,7 @@ from icebond.macro.uniaxial_kernels import integrate
 
 from ..card_response import unit_responses
 from ..data import Experiment, at_rest, from_rest
+from ..kinds import CREEP
 from .common import (
     PREDICTION_SUBSTEPS,
     LawFit,
@@ -332,7 +333,7 @@ def fit_viscoelastic(
     vp = _VarPro(experiments, taus, norton, sigma_ref, lateral_range)
     nu0 = initial_nu(experiments) if vp.has_lateral else 0.25
     if norton:
-        x0, n0 = _initial_norton([e for e in experiments if e.kind == "creep"], sigma_ref)
+        x0, n0 = _initial_norton([e for e in experiments if e.kind == CREEP.name], sigma_ref)
         # a few starts: the late creep rate also holds delayed viscoelastic creep, so it overestimates
         # hardening lowers the rate at p = 1 below the observed one by α log10(p), p ~ 1e-3: go down far
         starts = [
@@ -588,7 +589,7 @@ def _diagnostics(
             )
         if pooled.alpha >= ALPHA_BOUNDS[1] * (1 - 1e-6):
             notes.append(f"the hardening exponent α = {pooled.alpha:.4g} is at its bound {ALPHA_BOUNDS[1]:g}")
-        creep_exps = [e for e in fitted if e.kind == "creep"]
+        creep_exps = [e for e in fitted if e.kind == CREEP.name]
         hold = max(float(e.time[e.fit_end - 1] - e.time[0]) for e in creep_exps)
         final = min(abs(float(e.axial_strain[e.fit_end - 1])) for e in creep_exps)
         a1 = 1.0 + pooled.alpha
@@ -640,7 +641,7 @@ class PronyNortonFit(LawFit):
 
     def __init__(self, fitted: list[Experiment], taus: np.ndarray, *, refine: bool = True, lateral_range: float = 1.0):
         super().__init__(fitted, taus, refine=refine, lateral_range=lateral_range)
-        creep = [e for e in fitted if e.kind == "creep"]
+        creep = [e for e in fitted if e.kind == CREEP.name]
         self.norton = bool(creep)
         self.sigma_ref = float(np.exp(np.mean(np.log([e.level for e in creep])))) if creep else 1.0
 

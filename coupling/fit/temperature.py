@@ -48,6 +48,7 @@ from icebond.macro.temperature import R_GAS  # the value the card's [temperature
 from ..card_response import BRANCHES, PathResponse
 from ..data import Experiment, ExperimentSet, FitError, in_reduced_time, load_experiments
 from ..experiments.temperature_set import TemperatureSet, folder_name, load_temperature_set
+from ..kinds import RATE
 from ..timescale import shift_rates
 from ..validation import HOLDOUT_TARGET, experiment_error, predict
 from . import FitResult, fit_experiment_set, fit_law
@@ -309,7 +310,7 @@ def rate_curve_offset(cold: list[Experiment], warm: list[Experiment]) -> float |
     peak, lines of one common slope s (separate intercepts c) give the offset (c_cold - c_warm) / s; the
     offsets are averaged with weights s² (a horizontal offset's precision).  None when the tests cannot
     give it: fewer than two distinct rates, or every slope below START_MIN_SLOPE."""
-    tests = [[e for e in g if e.kind == "rate" and not e.confined] for g in (cold, warm)]
+    tests = [[e for e in g if e.kind == RATE.name and not e.confined] for g in (cold, warm)]
     if not all(tests) or len({math.log(e.level) for g in tests for e in g}) < 2:
         return None
     top = min(float(np.max(e.part("axial_strain"))) for g in tests for e in g)
@@ -464,7 +465,7 @@ def rate_window_gaps(sets: dict[float, ExperimentSet], ln_a: dict[float, float])
     temps = sorted(sets)
     for lo_T, hi_T in zip(temps, temps[1:]):
         win = [
-            np.log10([e.level for e in sets[T].experiments if e.kind == "rate"]) - ln_a[T] / math.log(10.0)
+            np.log10([e.level for e in sets[T].experiments if e.kind == RATE.name]) - ln_a[T] / math.log(10.0)
             for T in (lo_T, hi_T)
         ]
         if not all(w.size for w in win):
@@ -484,7 +485,7 @@ def rate_window_gaps(sets: dict[float, ExperimentSet], ln_a: dict[float, float])
 
 def reduced_rate_span(pooled: ExperimentSet) -> list[float]:
     """[slowest, fastest] reduced strain rate (1/s at the reference) of the pooled constant-rate tests."""
-    rates = [e.level for e in pooled.experiments if e.kind == "rate"]
+    rates = [e.level for e in pooled.experiments if e.kind == RATE.name]
     return [float(min(rates)), float(max(rates))] if rates else []
 
 

@@ -28,6 +28,8 @@ from matplotlib.figure import Figure
 
 from icebond.common.atomic import atomic_path, write_text
 
+from ..kinds import CREEP, KINDS, RATE
+
 RUN_MARKER = "<!-- run information below: it changes from run to run; everything above is the result -->"
 
 
@@ -142,14 +144,15 @@ def experiments_figure(folder: Path) -> Path:
     data = json.loads((folder / "experiments.json").read_text())
     fig = Figure(figsize=(10.5, 3.8), layout="constrained")
     ax_r, ax_c, ax_x = fig.subplots(1, 3)
-    rates = sorted({e["strain_rate"] for e in data["experiments"] if e["kind"] == "rate" and not e["confined"]})
-    creeps = sorted({e["stress_Pa"] for e in data["experiments"] if e["kind"] == "creep"})
+    rates = sorted({e[RATE.level_key] for e in data["experiments"] if e["kind"] == RATE.name and not e["confined"]})
+    creeps = sorted({e[CREEP.level_key] for e in data["experiments"] if e["kind"] == CREEP.name})
     styles = ["-", "--", ":", "-.", (0, (1, 3))]
     labelled = set()
     for e in sorted(data["experiments"], key=lambda e: (e["kind"], e["name"])):
         c = _read_csv(folder / e["curve"])
         ls = styles[data["seeds"].index(e["seed"]) % len(styles)] if e["seed"] in data["seeds"] else "-"
-        if e["kind"] == "rate":
+        # one panel per kind: its curves in the units of this overview (%, ms, MPa)
+        if e["kind"] == RATE.name:
             key = "confined" if e["confined"] else f"{e['strain_rate']:.4g} 1/s"
             col = "k" if e["confined"] else f"C{rates.index(e['strain_rate']) % 10}"
             ax_r.plot(
@@ -159,7 +162,7 @@ def experiments_figure(folder: Path) -> Path:
                 ls=ls,
                 label=None if key in labelled else key,
             )
-        elif e["kind"] == "creep":
+        elif e["kind"] == CREEP.name:
             key = f"{e['stress_Pa'] / 1e6:.3g} MPa"
             ax_c.plot(
                 c["time_s"] * 1e3,
@@ -449,12 +452,16 @@ def _experiments_section(doc: Doc, root: Path, holdout: set):
         f"{_g(data['base_strain_rate'])} 1/s; the creep levels are fractions of the slowest rate's mean peak "
         f"({_mpa(data['peak_stress_slowest_Pa'])})."
     )
-    level = {"rate": lambda v: f"{_g(v)} 1/s", "creep": _mpa, "relaxation": lambda v: f"strain {_pct(v)}"}
     rows = []
     for (kind, confined, lev), exps in sorted(kinds.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
         held = any(e["name"] in holdout for e in exps)
         rows.append(
-            [kind + (" (confined)" if confined else ""), level[kind](lev), len(exps), "held out" if held else "fitted"]
+            [
+                kind + (" (confined)" if confined else ""),
+                KINDS[kind].level_text(lev),
+                len(exps),
+                "held out" if held else "fitted",
+            ]
         )
     doc.table(["test", "level", "runs (seeds)", "in the fit"], rows)
     if data.get("failed"):
@@ -596,15 +603,11 @@ def _uncertainty_section(doc: Doc, unc: dict, card: dict) -> None:
 
 def _group_caption(stem: str) -> str:
     """The caption of a fit figure exp_<kind>_<level>[_confined] (coupling.report names them so)."""
-    m = re.fullmatch(r"exp_(rate|creep|relaxation)_([^_]+)(_confined)?", stem)
+    m = re.fullmatch(rf"exp_({'|'.join(KINDS)})_([^_]+)(_confined)?", stem)
     if m is None:
         return stem
     kind, lev, confined = m.group(1), float(m.group(2)), bool(m.group(3))
-    what = {
-        "rate": f"constant strain rate {_g(lev)} 1/s",
-        "creep": f"creep at {_mpa(lev)}",
-        "relaxation": f"relaxation after a strain step of {_pct(lev)}",
-    }[kind]
+    what = KINDS[kind].caption(lev)
     return f"{what}{' (confined)' if confined else ''}: micro curves (solid) and the card (dashed), micro time"
 
 

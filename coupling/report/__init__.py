@@ -31,6 +31,7 @@ from ..card_response import relaxation_modulus
 from ..data import group_label, level_name
 from ..fit import FitResult, write_json
 from ..fit.common import law_fit
+from ..kinds import KINDS, RATE
 
 _PARAM_LABELS = {
     "youngs_modulus": "E",
@@ -79,6 +80,7 @@ def _save(fig: Figure, path: Path) -> Path:
 
 def _experiment_figure(result: FitResult, group, exps) -> Figure:
     kind, confined, level = group
+    spec = KINDS[kind]
     fig = Figure(figsize=(7.0, 4.6), layout="constrained")
     ax = fig.subplots()
     held = any(e.holdout for e in exps)
@@ -87,23 +89,15 @@ def _experiment_figure(result: FitResult, group, exps) -> Figure:
         colour = f"C{i % 10}"
         pred = result.predictions[e.name]
         k = e.fit_end
-        if kind == "rate":
-            x, y, xp, yp = e.axial_strain, e.axial_stress / 1e6, pred.axial_strain, pred.axial_stress / 1e6
-            ax.set_xlabel("axial strain (compression +)")
-            ax.set_ylabel("axial stress / MPa")
-        elif kind == "creep":
-            x, y, xp, yp = e.time, e.axial_strain, pred.time, pred.axial_strain
-            ax.set_xlabel("time / s")
-            ax.set_ylabel("axial strain")
-        else:
-            x, y, xp, yp = e.time, e.axial_stress / 1e6, pred.time, pred.axial_stress / 1e6
-            ax.set_xlabel("time / s")
-            ax.set_ylabel("axial stress / MPa")
+        x, y = getattr(e, spec.x), getattr(e, spec.y) / spec.y_unit
+        xp, yp = getattr(pred, spec.x), getattr(pred, spec.y) / spec.y_unit
+        ax.set_xlabel(spec.x_label)
+        ax.set_ylabel(spec.y_label)
         ax.plot(x[:k], y[:k], "-", color=colour, lw=1.2, label=f"micro seed {e.seed}")
         if k < x.size:
             ax.plot(x[k - 1 :], y[k - 1 :], "-", color=colour, lw=0.8, alpha=0.35)
         ax.plot(xp, yp, "--", color="k", lw=1.0, zorder=3, label="law" if i == 0 else None)
-        if confined and kind != "creep":
+        if confined and spec.control == "strain":  # a driven confined test: its wall's stress too
             ax.plot(
                 x[:k],
                 e.lateral_stress[:k] / 1e6,
@@ -126,7 +120,7 @@ def _experiment_figure(result: FitResult, group, exps) -> Figure:
             err = result.holdout.get("results", {}).get(e.name, {}).get("rms_error")
         if err is not None:
             errs.append(err)
-    if kind in ("creep", "relaxation"):
+    if spec.log_time:
         ax.set_xscale("symlog", linthresh=max(float(min(e.time[1] - e.time[0] for e in exps)), 1e-12))
     what = "prediction (held out)" if held else "fit"
     rms = f", RMS {100 * max(errs):.2f} % (worst seed)" if errs else ""
@@ -189,7 +183,7 @@ def _strength_figure(result: FitResult) -> Figure:
     st = result.card.strength
     rates = []
     for e in result.experiments:
-        if e.kind == "rate" and not e.confined and e.has_peak:
+        if e.kind == RATE.name and not e.confined and e.has_peak:
             rates.append(e.level)
             ax.plot(
                 e.level,
