@@ -50,23 +50,27 @@ def main():
     if job.is_root:
         print(
             f"{len(items)} runs on {job.size} rank(s) in {wall:.1f} s: {3600 * len(items) / wall:,.0f} runs/hour, "
-            f"{wall * job.size / len(items):.2f} rank-seconds a run; failed: {report['failed']}"
+            f"{wall * job.size / len(items):.2f} rank-seconds a run; failed: {report['failed']}",
+            flush=True,
         )
         # where a run's time goes, measured on five of them alone: building the specimen, the run (stepping
         # with its sampling), and writing the files
         from icebond.micro.compression import run
+        from icebond.micro.parallel import SerialDomain
 
+        # on rank 0 alone: the probes' systems must not be decomposed over the world's ranks, which no
+        # longer take part (a world domain here waited forever in its first broadcast)
         t_build = t_run = t_files = 0.0
         for k in range(5):
             case = campaign_case("polyethylene", "high", 100, seed=1000 + k, scale=0.6, end_strain=0.05)
             case.output.vtk_frames = 0
             t = time.perf_counter()
-            test = build(case)
+            test = build(case, domain=SerialDomain())
             t_build += time.perf_counter() - t
             t = time.perf_counter()
             run(case, test=test, progress=False)
             t_run += time.perf_counter() - t
-            test = build(case)
+            test = build(case, domain=SerialDomain())
             t = time.perf_counter()
             run(case, out=out / f"probe{k}", test=test, progress=False)
             t_files += time.perf_counter() - t
