@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from strict_json import bare_constants
 
 _state = {"buffer": None, "status": 0}
 
@@ -53,12 +54,24 @@ def pytest_unconfigure(config):
 SLOW_FIXTURES = {"quick_set", "truth", "long_set"}
 
 
+# session fixtures whose users share a pytest-xdist worker (the fixture then runs once)
+SHARED_SESSION_FIXTURES = ("quick_set",)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
-    # tests/chain/test_strict_json.py reads every JSON file the other tests wrote: it runs last
-    items.sort(key=lambda item: item.path.name == "test_strict_json.py")
+    # with pytest-xdist (-n 2 --dist loadgroup) a group runs on one worker: a module's tests together (its
+    # module fixtures run once), and every module with a user of a shared session fixture in that
+    # fixture's group
+    shared = {}
+    for item in items:
+        for name in SHARED_SESSION_FIXTURES:
+            if name in getattr(item, "fixturenames", ()):
+                shared.setdefault(item.path, name)
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(shared.get(item.path, str(item.path))))
 
 
 class QuickSet:
@@ -92,3 +105,15 @@ def quick_set(tmp_path_factory) -> QuickSet:
     out = tmp_path_factory.mktemp("quick_set") / "exp"
     run_experiments(None, out, quick=True, seeds=1, progress=lambda s: None)
     return QuickSet(out)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def every_json_file_is_strict(tmp_path_factory):
+    """After the session (of each pytest-xdist worker): every JSON file the tests wrote under its
+    temporary folder is strict JSON, no bare NaN or Infinity (Python writes them; browsers' JSON.parse and
+    jq refuse them). A failure is an error at the teardown of the session's last test."""
+    yield
+    base = tmp_path_factory.getbasetemp()
+    files = [p for p in base.rglob("*.json") if p.is_file()]
+    bad = bare_constants(files, base)
+    assert not bad, f"{len(bad)} of {len(files)} JSON files are not strict: " + "; ".join(bad[:10])

@@ -1,32 +1,31 @@
-"""Every JSON file the test suite wrote is strict JSON: no bare NaN or Infinity (Python writes them, strict
-parsers such as browsers' JSON.parse and jq refuse them). It runs after the others (tests/conftest.py
-puts it last) and reads every *.json under the session's temporary folder."""
+"""The suite's strict-JSON check (tests/conftest.py: every JSON file a session wrote, parsed with bare
+constants refused, at the end of each session or pytest-xdist worker) can fail: it names a file with a
+bare NaN or Infinity, and leaves strict files and files that are not JSON at all alone."""
 
 from __future__ import annotations
 
 import json
+import tempfile
+from pathlib import Path
 
-import pytest
-
-
-def _refuse(name):
-    raise ValueError(f"bare {name}")
+from strict_json import bare_constants
 
 
-def test_every_json_file_the_suite_wrote_is_strict(tmp_path_factory):
-    base = tmp_path_factory.getbasetemp()
-    files = [p for p in base.rglob("*.json") if p.is_file()]
-    if len(files) < 20:
-        pytest.skip(f"only {len(files)} JSON files under {base}: run with the rest of the suite")
-    bad = []
-    for p in files:
-        try:
-            text = p.read_text(encoding="utf-8")
-            json.loads(text)
-        except ValueError:  # not JSON at all: a broken file a test wrote on purpose to be refused
-            continue
-        try:
-            json.loads(text, parse_constant=_refuse)
-        except ValueError as exc:
-            bad.append(f"{p.relative_to(base)}: {exc}")
-    assert not bad, f"{len(bad)} of {len(files)} JSON files are not strict: " + "; ".join(bad[:10])
+def test_the_check_names_every_file_with_a_bare_constant():
+    # outside the session's temporary folder, which the check itself scans at the end
+    with tempfile.TemporaryDirectory() as folder:
+        _check_in(Path(folder))
+
+
+def _check_in(tmp_path: Path) -> None:
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"E": 1.0, "note": None}))
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"E": ')  # not JSON: a test's deliberately broken input, not judged
+    nan = tmp_path / "sub" / "nan.json"
+    nan.parent.mkdir()
+    nan.write_text(json.dumps({"E": float("nan")}))
+    inf = tmp_path / "inf.json"
+    inf.write_text(json.dumps([1.0, -float("inf")]))
+    bad = bare_constants([good, broken, nan, inf], tmp_path)
+    assert bad == ["sub/nan.json: bare NaN", "inf.json: bare -Infinity"]
