@@ -742,8 +742,12 @@ def _check_folder(cfg: CalibrationConfig, out: Path) -> None:
         )
 
 
-def calibrate(cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_case: int = 1) -> dict:
-    """Run (or go on with) the calibration into `out`; returns calibration.json's content on every rank."""
+def calibrate(
+    cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_case: int = 1, so_far: bool = False
+) -> dict:
+    """Run (or go on with) the calibration into `out`; returns calibration.json's content on every rank.
+    so_far: run nothing, write the outputs of the iterations `out` has finished (an interrupted or running
+    calibration; calibration.json's "complete" is then false)."""
     from .batch import run_items
     from .mpi import ranks
 
@@ -751,6 +755,8 @@ def calibrate(cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_
     out = Path(out)
     say = progress if job.is_root else (lambda line: None)
     t0 = time.perf_counter()
+    if so_far:
+        return job.on_root(lambda: _outputs_so_far(cfg, out, time.perf_counter() - t0))
 
     def prepare():
         _check_folder(cfg, out)
@@ -821,6 +827,20 @@ def calibrate(cfg: CalibrationConfig, out, comm=None, progress=print, ranks_per_
         return result
 
     return job.on_root(finish)
+
+
+def _outputs_so_far(cfg: CalibrationConfig, out: Path, seconds: float) -> dict:
+    if not (out / "config.toml").is_file():
+        raise CalibrationError(f"--out {out}: no calibration there (no config.toml): nothing to report so far")
+    _check_folder(cfg, out)
+    history = []
+    while len(history) < cfg.max_iterations and _state_path(out, len(history)).is_file():
+        history.append(json.loads(_state_path(out, len(history)).read_text()))
+    if not history:
+        raise CalibrationError(f"--out {out}: no iteration finished yet: nothing to report so far")
+    result = summarise(cfg, history, out, seconds)
+    write_outputs(cfg, result, history, out)
+    return result
 
 
 def converged(cfg: CalibrationConfig, history: list) -> bool:
@@ -944,6 +964,8 @@ def summarise(cfg: CalibrationConfig, history: list, out: Path, seconds: float) 
             for st in history
         ],
         "converged": converged(cfg, history),
+        # ended: converged, or max_iterations run (false for the outputs of a calibration so far)
+        "complete": converged(cfg, history) or len(history) >= cfg.max_iterations,
         "method": "GrainLearning's iterative Bayesian filter: SMC with the likelihood exp(-misfit / (2 sigma)) "
         "tempered to the target effective sample size (sigma >= 1), weights / proposal density, "
         "Gaussian-mixture resampling; statistics of the last iteration's weighted samples",
@@ -1007,9 +1029,9 @@ def main_calibrate(args) -> int:
         what=f" at most ({cfg.runs_per_iteration} samples x {cfg.max_iterations} iterations)",
     )
     log = (lambda line: print(line, file=sys.stderr, flush=True)) if world().is_root else (lambda line: None)
-    if announce(plan, yes=args.yes, check=args.check, log=log):
+    if not args.so_far and announce(plan, yes=args.yes, check=args.check, log=log):
         return 0
-    res = calibrate(cfg, args.out, progress=lambda line: print(line, flush=True), comm=world())
+    res = calibrate(cfg, args.out, progress=lambda line: print(line, flush=True), comm=world(), so_far=args.so_far)
     if world().is_root:
         best = ", ".join(
             f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {json.dumps(v)}" for k, v in res["best"].items()

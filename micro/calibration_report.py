@@ -213,6 +213,9 @@ def write_report(cfg, result: dict, history: list, out: Path) -> Path:
             if result["converged"]
             else "The calibration stopped at max_iterations before the likelihood "
             "was untempered with the target effective sample size: widen the samples or the iterations."
+            if result.get("complete", True)
+            else f"**Not finished:** {len(history)} of at most {cfg.max_iterations} iterations so far "
+            "(`--so-far`); the same command without it goes on."
         ),
         "",
         "| parameter | mean | std | best | ci95 | bounds |",

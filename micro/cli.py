@@ -325,12 +325,19 @@ def _calibrate_parser(sub) -> None:
         "icebond.micro.calibrate.",
         epilog="examples:\n  icebond micro calibrate cal.toml --out runs/cal\n"
         "  mpiexec -n 2 icebond micro calibrate cal.toml --out runs/cal     # the runs over 2 ranks\n"
+        "  icebond micro calibrate cal.toml --out runs/cal --so-far     # the report of the iterations so far\n"
         "  icebond micro paper --out runs/paper --overrides alpha_alumina=runs/cal/best.toml\n"
         "exit status: 0 done, 2 bad config or folder, 130 interrupted (the same command goes on)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     c.add_argument("config", help="calibration config TOML ([calibration], [parameters], [[tests]])")
     c.add_argument("--out", required=True, metavar="DIR", help="calibration folder (made if missing; restartable)")
+    c.add_argument(
+        "--so-far",
+        action="store_true",
+        help="run nothing: write calibration.json, samples.csv, best.toml and report.md from the iterations "
+        "DIR has finished (an interrupted or running calibration)",
+    )
     _plan_options(c)
 
 

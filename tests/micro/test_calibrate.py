@@ -167,6 +167,37 @@ def test_a_finished_calibration_run_again_rewrites_its_report_and_keeps_its_wall
 
 
 @needs_grainlearning
+def test_so_far_reports_the_finished_iterations_of_an_unfinished_calibration_and_runs_nothing(truth, tmp_path, capsys):
+    """--so-far on a calibration interrupted in its last iteration: the outputs of the iterations before it
+    (statistics of the last finished one, "complete": false, the report says so), no run started; on a
+    folder with no finished iteration, or none at all, one line and exit 2."""
+    cfg, out, _ = truth
+    again = tmp_path / "again"
+    shutil.copytree(out, again)
+    full = json.loads((out / "calibration.json").read_text())
+    last = len(full["iterations"]) - 1
+    (again / "iterations" / f"iter{last:02d}.json").unlink()
+    for name in ("calibration.json", "samples.csv", "best.toml", "report.md"):
+        (again / name).unlink()
+    runs = sorted(p.stat().st_mtime_ns for p in (again / "runs").rglob("summary.json"))
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(again), "--so-far"]) == 0
+    res = json.loads((again / "calibration.json").read_text())
+    assert res["complete"] is False and full["complete"] is True
+    assert [it["iteration"] for it in res["iterations"]] == list(range(last))
+    assert res["wall_seconds"] == sum(it["wall_seconds"] for it in full["iterations"][:last])
+    assert res["samples"] == 8 * last and len((again / "samples.csv").read_text().splitlines()) == 1 + 8 * last
+    assert f"**Not finished:** {last} of at most 3 iterations" in (again / "report.md").read_text()
+    assert sorted(p.stat().st_mtime_ns for p in (again / "runs").rglob("summary.json")) == runs
+    capsys.readouterr()
+    for k in range(last):
+        (again / "iterations" / f"iter{k:02d}.json").unlink()
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(again), "--so-far"]) == 2
+    assert "no iteration finished yet" in capsys.readouterr().err
+    assert icebond(["micro", "calibrate", str(cfg), "--out", str(tmp_path / "none"), "--so-far"]) == 2
+    assert "no calibration there" in capsys.readouterr().err
+
+
+@needs_grainlearning
 def test_failed_runs_get_zero_weight_and_the_calibration_goes_on(tmp_path, capsys):
     """A fixed step far beyond the stable one blows the run up: those samples are recorded as failed,
     weigh nothing, and the stable ones carry the posterior."""
