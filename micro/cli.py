@@ -431,7 +431,7 @@ def _case(args) -> int:
         seed=args.seed,
         end_strain=DEFAULT_END_STRAIN if args.end_strain is None else args.end_strain,
     )
-    # a case to run, not a reference: the step follows the stiffness present (issue 10), as in micro paper
+    # a case to run, not a reference: the step follows the stiffness present, as in micro paper
     case.loading.time_step_control, case.loading.time_step = "adaptive", None
     at = ""
     if args.temperature is not None:

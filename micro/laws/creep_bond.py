@@ -30,7 +30,7 @@ readings differ by x/2 of the step's increment (below 5e-4 of it for x < 1e-3, w
 Where x is large - a bond loaded at a rate its creep outruns - the split leaves the bond one step's
 increment E eps_dot dt (minus its relaxation), a stress proportional to dt, instead of the steady
 flow stress (eps_dot / A)^(1/m) of the law: numerical viscosity that changed the curve of a creeping
-specimen at first order in the step (issue 10: the alpha-alumina low-rate runs, sigma in Pa). There
+specimen at first order in the step (the creeping alpha-alumina low-rate runs, sigma in Pa). There
 the update is s = R(s_old) + d psi: the old stress relaxes exactly (R, above), and the increment d
 enters evenly over the step, weighted by psi = (1 - rho) / y, where y = dt E A |s|^(m-1) and
 rho = R(s) / s are the relative creep and the exact relaxation ratio of the end stress itself; solved
@@ -40,8 +40,7 @@ m = 1 (psi = (1 - e^-y) / y, linear Maxwell) and for a frozen strain (d = 0) (te
 in the transients between it is a first-order step, and where y >> 1 one step from far off the flow
 stress can miss the ODE's end value by a large part of that step's change - no better than the split
 there. What it removes is the step-proportional stress of steady flow, which the split kept in every
-step (benchmarks/step_sensitivity.py: the fixed steps x 0.8 and x 0.6 of the creeping alpha-alumina
-low 100 % Pa run now agree with x 1 to 0.5 %, 1.3-2 % before).
+step (measured with benchmarks/step_sensitivity.py: docs/paper/README.md).
 """
 
 from __future__ import annotations
