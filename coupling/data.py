@@ -223,8 +223,8 @@ def _experiment(index: Path, i: int, e, seeds, names) -> Experiment:
         raise FitError(f"{where}: curve = {e['curve']!r}: expected a path relative to the folder")
     long = e.get("long", False)
     if not isinstance(long, bool) or (long and not KINDS[kind].may_be_long):
-        held = " or ".join(k.name for k in KINDS.values() if k.may_be_long)
-        raise FitError(f"{where}: long = {long!r}: expected true (a {held} experiment's long hold) or false")
+        holding = " or ".join(k.name for k in KINDS.values() if k.may_be_long)
+        raise FitError(f"{where}: long = {long!r}: expected true (a {holding} experiment's long hold) or false")
     path = index.parent / e["curve"]
     cols = read_curve(path)
     exp = Experiment(name, kind, int(e["seed"]), e["confined"], float(level), ramp, path, *cols, long=long)

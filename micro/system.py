@@ -133,13 +133,14 @@ def make_simulation(
     proposal = propose_time_step(
         particles, bonds, density, pm.youngs_modulus, pm.poisson, bm.youngs_modulus, bm.poisson
     )
+    table = contact_table(case)
     adaptive = None
     if ld.time_step_control == "adaptive":
         adaptive = AdaptiveTimeStep(
             proposal["proposed_time_step_s"],
             bm.youngs_modulus,
             bm.youngs_modulus / (2.0 * (1.0 + bm.poisson)),
-            contact_table(case),
+            table,
         )
     if ld.time_step is None:
         dt = proposal["proposed_time_step_s"]
@@ -153,7 +154,7 @@ def make_simulation(
         particles,
         bonds,
         walls,
-        contact_table(case),
+        table,
         bond_params(case).packed(),
         dt,
         gravity=ld.gravity,
