@@ -2,9 +2,11 @@
 
 numba re-validates a cached function against its own source file only, so a kernel that calls an
 edited kernel of another module would silently keep the old machine code. :func:`configure` points
-``NUMBA_CACHE_DIR`` at a folder keyed by the content of the package's *kernel* modules (the files that
-define or compile kernels): editing one of them recompiles every kernel, editing anything else (a
-report, the command line) recompiles nothing. The folder is ``$XDG_CACHE_HOME/icebond/numba/<key>``
+``NUMBA_CACHE_DIR`` at a folder keyed by the content of the *kernel* modules of micro and macro together
+(the files that define or compile kernels): editing one of them recompiles every kernel, editing anything
+else (a report, the command line) recompiles nothing. One key for both packages, whichever a process
+imports first: with a key per package, a process that imported macro before micro looked for micro's
+kernels in macro's folder and compiled them again. The folder is ``$XDG_CACHE_HOME/icebond/numba/<key>``
 (``~/.cache`` without XDG_CACHE_HOME); where that cannot be written (``HOME`` unset or read-only) the
 system's temporary folder, said once. A ``NUMBA_CACHE_DIR`` the user set is left alone.
 """
@@ -37,20 +39,32 @@ def kernel_sources(package: Path) -> list[Path]:
     return [p for p in files if any(m in p.read_text(encoding="utf-8") for m in KERNEL_MARKERS)]
 
 
-def cache_key(package: Path) -> str:
+def kernel_packages() -> tuple[Path, ...]:
+    """The folders of icebond's packages with kernels (micro, macro): the siblings of this package's folder,
+    in an installed tree (icebond/common, icebond/micro) as in the checkout (common/, micro/)."""
+    here = Path(__file__).resolve().parent.parent
+    return tuple(here / name for name in KERNEL_PACKAGES)
+
+
+KERNEL_PACKAGES = ("micro", "macro")
+
+
+def cache_key(*packages: Path) -> str:
     h = hashlib.sha256()
-    for f in kernel_sources(package):
-        h.update(f.relative_to(package).as_posix().encode())
-        h.update(f.read_bytes())
+    for package in packages:
+        for f in kernel_sources(package):
+            h.update(f"{Path(package).name}/{f.relative_to(package).as_posix()}".encode())
+            h.update(f.read_bytes())
     return h.hexdigest()[:16]
 
 
-def configure(package: Path) -> str | None:
-    """Set NUMBA_CACHE_DIR for the kernels of `package` (module docstring); returns the folder, or None
-    where the user set it or nothing is writable (numba then compiles without a cache of its own)."""
+def configure(*packages: Path) -> str | None:
+    """Set NUMBA_CACHE_DIR for the kernels of `packages` (default: :func:`kernel_packages`; module
+    docstring); returns the folder, or None where the user set it or nothing is writable (numba then
+    compiles without a cache of its own)."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return None
-    key = cache_key(package)
+    key = cache_key(*(packages or kernel_packages()))
     home = os.environ.get("HOME")
     user = Path(os.environ.get("XDG_CACHE_HOME") or (Path(home) / ".cache" if home else Path("/nonexistent")))
     temp = Path(tempfile.gettempdir()) / f"icebond-numba-{os.getuid()}"
@@ -75,3 +89,22 @@ def configure(package: Path) -> str | None:
         file=sys.stderr,
     )
     return None
+
+
+def kernel_stats(prefix: str) -> dict:
+    """The numba kernels of the imported modules under `prefix` (e.g. "icebond.micro") that were used in
+    this process: {"kernels": how many, "loaded": signatures read from the cache, "compiled": signatures
+    compiled here}. Signatures of kernels compiled without the cache count as compiled."""
+    from numba.core.dispatcher import Dispatcher
+
+    seen, loaded, compiled = set(), 0, 0
+    for name, module in list(sys.modules.items()):
+        if not (name == prefix or name.startswith(prefix + ".")) or module is None:
+            continue
+        for obj in list(vars(module).values()):
+            if isinstance(obj, Dispatcher) and id(obj) not in seen and obj.signatures:
+                seen.add(id(obj))
+                hits = sum(obj.stats.cache_hits.values())
+                loaded += hits
+                compiled += max(0, len(obj.signatures) - hits)
+    return {"kernels": len(seen), "loaded": loaded, "compiled": compiled}

@@ -15,11 +15,12 @@ LEVELS = {
     "macro": ("icebond.macro.cli", "scikit-fem models driven by a material card"),
     "coupling": ("icebond.coupling.commands", "virtual experiments and fits -> material card"),
     "pipeline": ("icebond.coupling.pipeline", "the whole chain: micro -> experiments -> fit -> shaft -> report"),
+    "compile": ("icebond.coupling.precompile", "compile every numba kernel into the cache (before a big mpiexec job)"),
 }
 
 
 def _usage() -> str:
-    lines = ["usage: icebond {micro,macro,coupling,pipeline} ...", "", "levels:"]
+    lines = ["usage: icebond {micro,macro,coupling,pipeline,compile} ...", "", "levels:"]
     lines += [f"  {name:<9} {help_}" for name, (_, help_) in LEVELS.items()]
     lines += [
         "",

@@ -18,7 +18,6 @@ kernels), ``icebond.common`` and the card it is given, never ``icebond.micro`` n
 from __future__ import annotations
 
 import importlib
-from pathlib import Path
 
 from icebond.common.numba_cache import configure as _configure_numba_cache
 
@@ -33,8 +32,8 @@ from .card import (
     load_card,
 )
 
-# numba's cache (unless micro set it up first): keyed by macro's kernel module (icebond.common.numba_cache)
-_configure_numba_cache(Path(__file__).parent)
+# numba's cache (unless micro set it up first, to the same folder): keyed by the kernel modules (icebond.common.numba_cache)
+_configure_numba_cache()
 
 _LAZY = {
     "UniaxialResponse": "uniaxial",

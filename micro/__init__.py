@@ -23,15 +23,13 @@ no MPI and no case parsing.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from icebond.common.numba_cache import configure as configure_numba_cache
 
 __all__ = ["load_case", "build", "run", "paper_case"]
 
 
-# numba's cache keyed by micro's kernel modules only (icebond.common.numba_cache), before any kernel compiles
-configure_numba_cache(Path(__file__).parent)
+# numba's cache keyed by the kernel modules only (icebond.common.numba_cache), before any kernel compiles
+configure_numba_cache()
 
 
 def __getattr__(name):

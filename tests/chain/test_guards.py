@@ -180,19 +180,28 @@ def test_numba_cache_falls_back_to_a_writable_folder(tmp_path, monkeypatch, caps
 
 
 def test_numba_cache_is_keyed_by_the_kernel_modules_only(tmp_path):
-    """Editing a report or the command line keeps every compiled kernel; editing a kernel module (a law)
-    gives another cache folder, so no kernel keeps machine code of an edited one it calls."""
+    """Editing a report or the command line keeps every compiled kernel; editing a kernel module (a law,
+    of micro or of macro) gives another cache folder, so no kernel keeps machine code of an edited one it
+    calls."""
     import shutil
 
     from icebond.common import numba_cache
 
-    pkg = tmp_path / "micro"
-    shutil.copytree(Path(numba_cache.__file__).parents[1] / "micro", pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    names = {p.relative_to(pkg).as_posix() for p in numba_cache.kernel_sources(pkg)}
+    pkgs = []
+    for src in numba_cache.kernel_packages():
+        pkgs.append(tmp_path / src.name)
+        shutil.copytree(src, pkgs[-1], ignore=shutil.ignore_patterns("__pycache__"))
+    micro, macro = pkgs
+    names = {p.relative_to(micro).as_posix() for p in numba_cache.kernel_sources(micro)}
     assert {"jit.py", "stepper.py", "laws/creep_bond.py", "laws/hertz_mindlin.py", "laws/interface.py"} <= names
     assert "paper/report.py" not in names and "cli.py" not in names
-    key = numba_cache.cache_key(pkg)
-    (pkg / "paper" / "report.py").write_text((pkg / "paper" / "report.py").read_text() + "\n# edited\n")
-    assert numba_cache.cache_key(pkg) == key
-    (pkg / "laws" / "creep_bond.py").write_text((pkg / "laws" / "creep_bond.py").read_text() + "\n# edited\n")
-    assert numba_cache.cache_key(pkg) != key
+    assert {p.name for p in numba_cache.kernel_sources(macro)} == {"uniaxial_kernels.py"}
+    key = numba_cache.cache_key(*pkgs)
+    (micro / "paper" / "report.py").write_text((micro / "paper" / "report.py").read_text() + "\n# edited\n")
+    (macro / "shaft.py").write_text((macro / "shaft.py").read_text() + "\n# edited\n")
+    assert numba_cache.cache_key(*pkgs) == key
+    (macro / "uniaxial_kernels.py").write_text((macro / "uniaxial_kernels.py").read_text() + "\n# edited\n")
+    key2 = numba_cache.cache_key(*pkgs)
+    assert key2 != key
+    (micro / "laws" / "creep_bond.py").write_text((micro / "laws" / "creep_bond.py").read_text() + "\n# edited\n")
+    assert numba_cache.cache_key(*pkgs) not in (key, key2)
