@@ -15,7 +15,7 @@ from .laws.interface import ParticleArrays
 from .neighbours import find_pairs
 from .parallel import SerialDomain
 from .state import BOND_GEOMETRY, Bonds, Particles, Walls
-from .timestep import ADAPT_EVERY
+from .timestep import ADAPT_EVERY, largest_speed_squared
 
 # under MPI the global rebuild/blow-up check runs at most this many steps apart
 MAX_CHECK_EVERY = 50
@@ -299,9 +299,7 @@ class Simulation:
         if self.domain.parallel:
             self.domain.exchange_ghosts(self.p)  # the ghosts' overlaps as of now
         nl = self.n_local
-        v_max = math.sqrt(
-            self.domain.allreduce_max(np.array([float(np.max(np.sum(self.p.v[:nl] ** 2, axis=1), initial=0.0))]))[0]
-        )
+        v_max = math.sqrt(self.domain.allreduce_max(np.array([largest_speed_squared(self.p.v, nl)]))[0])
         dt_est, limit = ad.estimate(self, v_max)
         if self.domain.parallel:
             # the smallest estimate and its limit travel together: encode the limit in the rung order

@@ -213,23 +213,50 @@ def bond_stiffness_sums(mass, inertia, pairs, L0, area, inertia_b, broken, bond_
     return 0.5 * np.asarray(mass) * rt, 0.5 * np.asarray(inertia) * rr
 
 
-def impact_stiffness(mass, r, estar_max, v_max):
-    """Normal stiffness at the Hertz impact overlap of equal particles meeting at 2 v_max."""
-    mstar, rstar = 0.5 * mass, 0.5 * r
-    dn = (15.0 * mstar * (2.0 * v_max) ** 2 / (16.0 * estar_max * np.sqrt(rstar))) ** 0.4
-    return 2.0 * estar_max * np.sqrt(rstar * dn)
+@kernel
+def largest_speed_squared(v, n):
+    """max |v_i|^2 over the first n rows (0 for none)."""
+    best = 0.0
+    for i in range(n):
+        s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        if s > best:
+            best = s
+    return best
 
 
-def stiffness_time_step(mass, inertia, r, kb_t, kb_r, kc_t, kc_r, k_imp) -> tuple[float, str]:
-    """ADAPTIVE_SAFETY x the smallest Gershgorin leapfrog limit over the rows, and what limits it."""
-    with np.errstate(divide="ignore"):  # a row with no spring at all has no limit (inf)
-        t_t = np.sqrt(2.0 * mass / (kb_t + kc_t + k_imp))
-        t_r = np.sqrt(2.0 * inertia / (kb_r + kc_r + k_imp * r * r))
-    i_t, i_r = int(np.argmin(t_t)), int(np.argmin(t_r))
-    i, rot = (i_t, False) if t_t[i_t] <= t_r[i_r] else (i_r, True)
-    parts = (kb_r[i], kc_r[i], k_imp[i] * r[i] ** 2) if rot else (kb_t[i], kc_t[i], k_imp[i])
-    limited_by = LIMITS[1 + int(np.argmax(parts))]
-    return ADAPTIVE_SAFETY * float(min(t_t[i_t], t_r[i_r])), limited_by
+@kernel
+def stiffness_time_step(mass, inertia, r, kb_t, kb_r, kc_t, kc_r, n, estar_max, v_max):
+    """ADAPTIVE_SAFETY x the smallest Gershgorin leapfrog limit over the first n rows, and what limits it
+    (an index into LIMITS): per row the bond and contact stiffness sums, plus the normal stiffness at
+    the Hertz impact overlap of two equal particles meeting at 2 v_max (tangential and rotational
+    rows alike; a row with no spring at all has no limit). (inf, 0) for no rows."""
+    t_best, i_t = math.inf, -1
+    r_best, i_r = math.inf, -1
+    k_imp_t = k_imp_r = 0.0
+    for i in range(n):
+        mstar = 0.5 * mass[i]
+        rstar = 0.5 * r[i]
+        dn = (15.0 * mstar * (2.0 * v_max) ** 2 / (16.0 * estar_max * math.sqrt(rstar))) ** 0.4
+        k_imp = 2.0 * estar_max * math.sqrt(rstar * dn)
+        tt = math.sqrt(2.0 * mass[i] / (kb_t[i] + kc_t[i] + k_imp))
+        tr = math.sqrt(2.0 * inertia[i] / (kb_r[i] + kc_r[i] + k_imp * r[i] * r[i]))
+        if i_t < 0 or tt < t_best:
+            t_best, i_t, k_imp_t = tt, i, k_imp
+        if i_r < 0 or tr < r_best:
+            r_best, i_r, k_imp_r = tr, i, k_imp
+    if n == 0:
+        return math.inf, 0
+    if t_best <= r_best:
+        parts = (kb_t[i_t], kc_t[i_t], k_imp_t)
+        dt = t_best
+    else:
+        parts = (kb_r[i_r], kc_r[i_r], k_imp_r * (r[i_r] * r[i_r]))
+        dt = r_best
+    k = 0
+    for j in range(1, 3):
+        if parts[j] > parts[k]:
+            k = j
+    return ADAPTIVE_SAFETY * dt, 1 + k
 
 
 class AdaptiveTimeStep:
@@ -274,8 +301,8 @@ class AdaptiveTimeStep:
             kc_r,
         )
         kb_t, kb_r = self.bond_sums(p, b)
-        k_imp = impact_stiffness(p.mass[:n], p.r[:n], self.estar_max, v_max)
-        return stiffness_time_step(p.mass[:n], p.inertia[:n], p.r[:n], kb_t[:n], kb_r[:n], kc_t[:n], kc_r[:n], k_imp)
+        dt, limit = stiffness_time_step(p.mass, p.inertia, p.r, kb_t, kb_r, kc_t, kc_r, n, self.estar_max, v_max)
+        return dt, LIMITS[limit]
 
     def bond_sums(self, p, b) -> tuple[np.ndarray, np.ndarray]:
         """bond_stiffness_sums of these arrays, kept while they stay the same objects and no bond breaks:

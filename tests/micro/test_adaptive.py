@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from timestep_reference import contact_stiffness_sums_reference
+from timestep_reference import contact_stiffness_sums_reference, stiffness_time_step_reference
 
 from icebond.micro import compression
 from icebond.micro.laws.creep_bond import creep_bond_forces
@@ -18,7 +18,14 @@ from icebond.micro.neighbours import find_pairs
 from icebond.micro.paper.presets import paper_case
 from icebond.micro.state import Bonds, Particles, Walls
 from icebond.micro.system import bond_params
-from icebond.micro.timestep import ADAPTIVE_SAFETY, LADDER_STEPS, contact_stiffness_sums, stiffness_time_step
+from icebond.micro.timestep import (
+    ADAPTIVE_SAFETY,
+    LADDER_STEPS,
+    LIMITS,
+    contact_stiffness_sums,
+    largest_speed_squared,
+    stiffness_time_step,
+)
 
 GLASS = ContactMaterial(7.23e10, 0.22, 0.4, 0.05, 0.1)
 STEEL = ContactMaterial(2.1e11, 0.3, 0.45, 0.05, 0.1)
@@ -115,7 +122,7 @@ def test_stiffness_kernel_equals_numpy_reference():
 
 def test_time_step_of_a_mass_on_springs_is_the_leapfrog_limit():
     # two free particles of mass m joined by one spring k: the relative motion has omega^2 = 2 k / m
-    # (reduced mass m / 2), and leapfrog is stable for omega dt < 2
+    # (reduced mass m / 2), and leapfrog is stable for omega dt < 2 (at rest: no impact stiffness)
     m, inertia, k = 2.0e-6, 1.0e-12, 3.0e5
     dt, limit = stiffness_time_step(
         np.array([m, m]),
@@ -125,10 +132,53 @@ def test_time_step_of_a_mass_on_springs_is_the_leapfrog_limit():
         np.zeros(2),
         np.zeros(2),
         np.zeros(2),
-        np.zeros(2),
+        2,
+        1e9,
+        0.0,
     )
-    assert limit == "bonds"
+    assert LIMITS[limit] == "bonds"
     assert dt == pytest.approx(ADAPTIVE_SAFETY * 2 / math.sqrt(2 * k / m), rel=1e-12)
+
+
+def test_stiffness_time_step_kernel_is_its_numpy_twin_to_the_last_bit():
+    """Rows where bonds, contacts or the impact limit, translation or rotation: the same step and limit
+    as the NumPy code the kernel replaced, to the bit (the adaptive runs stay what they were); only the
+    first n rows count; no rows give (inf, 0)."""
+    rng = np.random.default_rng(7)
+    seen = set()
+    for trial in range(300):
+        n = int(rng.integers(1, 40))
+        size = n + 3
+        r = rng.uniform(0.5e-3, 1e-3, size)
+        mass = 900.0 * 4.0 / 3.0 * np.pi * r**3
+        inertia = 0.4 * mass * r**2
+        scale = 10.0 ** rng.uniform(2, 6, (4, 1))
+        kb_t, kb_r, kc_t, kc_r = rng.uniform(0, 1, (4, size)) * scale * np.array([[1], [1e-6], [1], [1e-6]])
+        kb_t[rng.random(size) < 0.3] = 0.0
+        kc_t[rng.random(size) < 0.3] = 0.0
+        args = (
+            mass,
+            inertia,
+            r,
+            kb_t,
+            kb_r,
+            kc_t,
+            kc_r,
+            n,
+            10.0 ** rng.uniform(8, 10),
+            rng.uniform(0, 5) * (trial % 3 > 0),
+        )
+        got = stiffness_time_step(*args)
+        assert got == stiffness_time_step_reference(*args)
+        seen.add(got[1])
+    assert seen == {1, 2, 3}  # every limit was the answer somewhere
+    assert stiffness_time_step(mass, inertia, r, kb_t, kb_r, kc_t, kc_r, 0, 1e9, 1.0) == (math.inf, 0)
+
+
+def test_largest_speed_squared_of_the_owned_rows():
+    v = np.array([[1.0, 2.0, 2.0], [0.0, 0.0, 5.0], [9.0, 0.0, 0.0]])
+    assert largest_speed_squared(v, 2) == 25.0 and largest_speed_squared(v, 3) == 81.0
+    assert largest_speed_squared(v, 0) == 0.0
 
 
 def test_adaptive_run_gives_the_fixed_step_curve():
