@@ -254,7 +254,9 @@ def test_adaptive_refuses_a_fixed_time_step():
 
 
 def test_stop_after_peak_ends_the_run_below_that_fraction_of_the_peak():
-    c = paper_case("polyethylene", "high", 100, end_strain=0.1)
+    # the paper's polyethylene at scale 0.6 (44 particles: brittle near 4 % strain, in about 1 s; the full
+    # specimen took 25 s for the same check)
+    c = paper_case("polyethylene", "high", 100, end_strain=0.1, scale=0.6)
     c.output.progress = False
     c.output.vtk_frames = 0
     c.loading.time_step_control = "adaptive"
