@@ -47,12 +47,28 @@ def main(argv: list[str] | None = None) -> int:
         rc = _dispatch(argv)
     except (SystemExit, KeyboardInterrupt):
         raise
+    except BrokenPipeError:
+        return _reader_gone()
     except BaseException as exc:
         _abort(exc)
         return 1
     if rc == 130:
         _leave_together_or_abort(rc)
     return rc
+
+
+# the shell's status for a process ended by SIGPIPE (128 + 13): what `icebond ... | head` leaves behind
+EXIT_READER_GONE = 141
+
+
+def _reader_gone() -> int:
+    """stdout's reader went away (``icebond micro case ... | head``): stop quietly, as a command killed by
+    SIGPIPE would, instead of a traceback; stdout goes to /dev/null so the exit's flush cannot fail again."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return EXIT_READER_GONE
 
 
 def _leave_together_or_abort(rc: int) -> None:

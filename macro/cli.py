@@ -246,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConvergenceError as exc:
         _log(f"solver failed: {exc}")
         return 3
+    except BrokenPipeError:
+        raise  # stdout's reader went away (| head): icebond.coupling.cli ends quietly
     except OSError as exc:
         _log(f"error: {exc}")
         return 2

@@ -369,6 +369,8 @@ def main(argv: list[str] | None = None) -> int:
         if world().is_root:  # every rank raises it alike: one line, not one per rank
             print(f"icebond micro {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        raise  # stdout's reader went away (| head): not a failure of the results (icebond.coupling.cli)
     except OSError as exc:
         from .mpi import world
 

@@ -126,3 +126,23 @@ def test_case_scale_reports_the_porosity_change(capsys):
     line = f"--scale 0.5 changes the porosity {p_full:g} -> {p_scaled:.4g}"
     assert line in err and f"# {line}" in out and p_scaled > p_full
     assert tomllib.loads(out)["packing"]["porosity"] == p_scaled  # the comment is a comment
+
+
+def test_a_reader_that_went_away_ends_the_command_quietly():
+    """`icebond micro case | head`: when stdout's reader has gone the command stops with SIGPIPE's status
+    (141) and no traceback, not with BrokenPipeError's."""
+    import os
+    import subprocess
+    import sys
+
+    for args in (["--help"], ["micro", "case", "--material", "glass"]):
+        r, w = os.pipe()
+        os.close(r)  # the reader is gone before the first write
+        try:
+            p = subprocess.run(
+                [sys.executable, "-m", "icebond.coupling.cli", *args], stdout=w, stderr=subprocess.PIPE, text=True
+            )
+        finally:
+            os.close(w)
+        assert p.returncode == 141, p.stderr
+        assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr, p.stderr
