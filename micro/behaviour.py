@@ -30,6 +30,17 @@ Decision tree
    (hardening or a plateau to the end of the test)
    else (softening by less than FAILURE_DROP)                     -> ``softening_dilatant``
 
+Distance to a class (for calibrations)
+--------------------------------------
+:func:`class_distance` grades a miss: 0 in the class, else the sum of the relative violations of the
+conditions of the decision tree that lead to the nearest wanted class, in [CLASS_DISTANCE_FLOOR, 1]:
+the 20 % drop (post_peak_drop against FAILURE_DROP, relative to it), the sharpness (failure span over
+the elastic strain of the peak against SHARP_SPAN, relative to it), the knee (plastic strain at the
+peak over the elastic strain against KNEE_RATIO, relative to it) and the plateau (last stress over the
+peak against 1 - PLATEAU_DROP, relative to PLATEAU_DROP). A brittle curve wanted softening is the
+nearer to it the more gradually it fails; a class miss that a constant would weigh alike (a calibration
+then has nothing to climb) is graded by how far the curve is from the wanted class.
+
 Dilatancy (reported, not used to classify)
 ------------------------------------------
 Volumetric strain, extension positive: eps_v = 2 eps_lat - eps_axial, taken at the failure point if
@@ -45,7 +56,16 @@ import math
 
 import numpy as np
 
-__all__ = ["BEHAVIOURS", "classify", "FAILURE_DROP", "KNEE_RATIO", "SHARP_SPAN", "PLATEAU_DROP", "ELASTIC_WINDOW"]
+__all__ = [
+    "BEHAVIOURS",
+    "classify",
+    "class_distance",
+    "FAILURE_DROP",
+    "KNEE_RATIO",
+    "SHARP_SPAN",
+    "PLATEAU_DROP",
+    "ELASTIC_WINDOW",
+]
 
 BEHAVIOURS = ("brittle", "brittle_after_yield", "ductile_hardening", "softening_dilatant")
 
@@ -54,6 +74,7 @@ KNEE_RATIO = 0.5  # knee: plastic strain at the peak >= half the elastic strain 
 SHARP_SPAN = 0.5  # sharp: the 20 % drop happens within half the elastic strain of the peak
 PLATEAU_DROP = 0.05  # unfailed curve ending within 5 % of the peak counts as hardening/plateau
 ELASTIC_WINDOW = (0.1, 0.5)  # stress range (fractions of the peak) of the elastic fit
+CLASS_DISTANCE_FLOOR = 0.05  # the least a wrong class costs (a curve on a boundary of the tree)
 
 
 def _curve(name, value, n=None):
@@ -165,7 +186,48 @@ def classify(strain, stress, lateral_strain=None, youngs_modulus=None) -> dict:
         "failure_strain_span": span,
         "yield_knee": bool(knee),
         "plastic_strain_at_peak": float(plastic),
+        "elastic_strain_at_peak": float(eps_el),
+        "last_to_peak": float(sig[-1] / peak),
         "dilatant": dilatant,
         "volumetric_strain": vol,
         "rule": rule,
     }
+
+
+def _beyond(x: float, limit: float, scale: float, below: bool) -> float:
+    """How far x lies on the wrong side of `limit`, over `scale` (0 on the right side): the right side is
+    x <= limit with below, x > limit without."""
+    return max(0.0, (x - limit) if below else (limit - x)) / scale
+
+
+def _distance_to(judged: dict, cls: str) -> float:
+    drop = judged["post_peak_drop"]
+    el = judged["elastic_strain_at_peak"]
+    knee = judged["plastic_strain_at_peak"] / el
+    to_fail = _beyond(drop, FAILURE_DROP, FAILURE_DROP, below=False) if drop < FAILURE_DROP else 0.0
+    to_hold = _beyond(drop, FAILURE_DROP, FAILURE_DROP, below=True) if drop >= FAILURE_DROP else 0.0
+    span = judged["failure_strain_span"]
+    s = span / el if span is not None else None
+    if cls in ("brittle", "brittle_after_yield"):  # failed, sharp, knee or not
+        d = to_fail + (_beyond(s, SHARP_SPAN, SHARP_SPAN, below=True) if s is not None else 0.0)
+        return d + _beyond(knee, KNEE_RATIO, KNEE_RATIO, below=(cls == "brittle"))
+    if cls == "ductile_hardening":  # not failed, ending on a plateau
+        return to_hold + _beyond(judged["last_to_peak"], 1 - PLATEAU_DROP, PLATEAU_DROP, below=False)
+    # softening_dilatant: failed gradually, or not failed and ending below the plateau
+    gradual = to_fail + (_beyond(s, SHARP_SPAN, SHARP_SPAN, below=False) if s is not None else 0.0)
+    held = to_hold + _beyond(judged["last_to_peak"], 1 - PLATEAU_DROP, PLATEAU_DROP, below=True)
+    return min(gradual, held)
+
+
+def class_distance(judged: dict, wanted) -> float:
+    """0 if the classified curve `judged` (:func:`classify`'s dict, or a summary.json with its keys) is of
+    a class in `wanted`, else its distance to the nearest of them in [CLASS_DISTANCE_FLOOR, 1] (module
+    docstring); 1 for a curve that was not classified."""
+    wanted = (wanted,) if isinstance(wanted, str) else tuple(wanted)
+    if judged.get("behaviour") in wanted:
+        return 0.0
+    keys = ("post_peak_drop", "elastic_strain_at_peak", "plastic_strain_at_peak", "last_to_peak")
+    if judged.get("behaviour") is None or any(judged.get(k) is None for k in keys):
+        return 1.0
+    d = min(_distance_to(judged, c) for c in wanted)
+    return min(1.0, max(CLASS_DISTANCE_FLOOR, d))

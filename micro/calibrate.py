@@ -13,6 +13,7 @@ Config (TOML)::
     seeds = 1                     # packing seeds per sample (the residuals are averaged over them)
     # random_seed = 0             # of the Gaussian-mixture resampling
     # ess_target = 0.3            # effective sample size the likelihood is tempered to (GrainLearning)
+    # class_miss = "constant"     # a wrong class costs BEHAVIOUR_MISS; "graded": by its distance (below)
     [parameters]                  # dotted case keys, applied to every test unless `tests` names some
     "bond_material.normal_strength" = { low = 1e6, high = 3e7, scale = "log", also = ["bond_material.shear_strength"] }
     "bond_material.fracture_strain" = { low = 0.003, high = 0.2, scale = "log", tests = ["al_high"] }
@@ -35,7 +36,10 @@ adaptive step, stopped at half the peak after it, sigma in Pa unless ``set`` say
 
 **Misfit.** Each target gives one normalised residual r: (x - value) / std for a value; for a bound the
 distance beyond it over its softness ``std`` (default 5 % of the bound, r = 0 inside); for the class 0
-when the run shows it, else BEHAVIOUR_MISS (3: a wrong class weighs as a 3-sigma miss); for a curve the
+when the run shows it, else BEHAVIOUR_MISS (3: a wrong class weighs as a 3-sigma miss; with
+``class_miss = "graded"`` BEHAVIOUR_MISS times the run's distance to the nearest wanted class,
+micro/behaviour.py class_distance, between 0.05 and 1: a brittle run wanted softening costs the less the
+more gradually it fails, so that the samples near the class weigh more than those far from it); for a curve the
 RMS of the stress difference up to the target's peak over that peak, divided by ``curve_std`` (default
 0.1). A target the run leaves undefined (breakage_stress_Pa of a specimen that did not fail) counts
 UNDEFINED_MISS (3). The misfit of a sample is the sum of r^2 (chi-square); with several seeds each r is
@@ -86,10 +90,12 @@ from icebond.common.schema import (
     toml_value,
 )
 
+from .behaviour import class_distance
 from .case import CaseError, load_case, with_overrides
 from .output import write_atomic, write_json
 
 BEHAVIOUR_MISS = 3.0  # a run of the wrong class weighs as a 3-sigma miss
+CLASS_MISS = ("constant", "graded")  # [calibration] class_miss: the first is the default
 UNDEFINED_MISS = 3.0  # a target the run leaves undefined (null in summary.json)
 BOUND_SOFTNESS = 0.05  # a bound's default std: this fraction of its magnitude
 CURVE_STD = 0.1  # a curve's default std: RMS difference / peak
@@ -206,11 +212,15 @@ class CalibrationTest:
     behaviour: tuple[str, ...] = ()
     curve: tuple[np.ndarray, np.ndarray] | None = None
     curve_std: float = CURVE_STD
+    graded: bool = False  # class_miss = "graded": a class miss by its distance (micro/behaviour.py)
 
     def residuals(self, summary: dict, curve: tuple[np.ndarray, np.ndarray] | None) -> list[float]:
         out = [t.residual(summary.get(t.key)) for t in self.targets]
         if self.behaviour:
-            out.append(0.0 if summary.get("behaviour") in self.behaviour else BEHAVIOUR_MISS)
+            if self.graded:
+                out.append(BEHAVIOUR_MISS * class_distance(summary, self.behaviour))
+            else:
+                out.append(0.0 if summary.get("behaviour") in self.behaviour else BEHAVIOUR_MISS)
         if self.curve is not None:
             out.append(curve_error(self.curve, curve) / self.curve_std)
         return out
@@ -246,6 +256,7 @@ _CALIBRATION = Table(
         "seeds": integer(minimum=1),
         "random_seed": integer(minimum=0),
         "ess_target": number(minimum=0.0, open_min=True, maximum=1.0, open_max=True),
+        "class_miss": string(CLASS_MISS),
     },
     required=("runs_per_iteration", "max_iterations", "seeds"),
 )
@@ -343,6 +354,8 @@ def read_config(path) -> CalibrationConfig:
             )
         )
     relations = _read_relations(data.get("relations", []), names, src)
+    for test in tests:
+        test.graded = cal.get("class_miss", CLASS_MISS[0]) == "graded"
     cfg = CalibrationConfig(
         cal["runs_per_iteration"],
         cal["max_iterations"],

@@ -363,6 +363,11 @@ def summarize(test: CompressionTest, wall_seconds: float, completed: bool, fragm
         "behaviour_rule": judged.get("rule"),
         "post_peak_drop": judged.get("post_peak_drop"),
         "yield_knee": judged.get("yield_knee"),
+        # the classifier's measures (micro/behaviour.py), which grade a class miss in a calibration
+        "failure_strain_span": judged.get("failure_strain_span"),
+        "plastic_strain_at_peak": judged.get("plastic_strain_at_peak"),
+        "elastic_strain_at_peak": judged.get("elastic_strain_at_peak"),
+        "last_to_peak": judged.get("last_to_peak"),
         **(fragments or {}),
         "bond_law": bm.law,
         "temperature_K": test.case.temperature,

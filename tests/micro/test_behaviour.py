@@ -13,7 +13,16 @@ import math
 import numpy as np
 import pytest
 
-from icebond.micro.behaviour import BEHAVIOURS, FAILURE_DROP, KNEE_RATIO, PLATEAU_DROP, SHARP_SPAN, classify
+from icebond.micro.behaviour import (
+    BEHAVIOURS,
+    CLASS_DISTANCE_FLOOR,
+    FAILURE_DROP,
+    KNEE_RATIO,
+    PLATEAU_DROP,
+    SHARP_SPAN,
+    class_distance,
+    classify,
+)
 
 E = 1e8
 PEAK = 1e6
@@ -31,6 +40,8 @@ KEYS = {
     "failure_strain_span",
     "yield_knee",
     "plastic_strain_at_peak",
+    "elastic_strain_at_peak",
+    "last_to_peak",
     "dilatant",
     "volumetric_strain",
     "rule",
@@ -258,3 +269,33 @@ def test_fallback_fit_with_few_points():
 def test_invalid_input(strain, stress, kwargs, arg):
     with pytest.raises(ValueError, match=arg):
         classify(np.array(strain), np.array(stress), **kwargs)
+
+
+def test_class_distance_grades_a_sharp_failure_by_how_gradual_it_is():
+    """A brittle curve wanted softening: the slower its 20 % drop, the nearer (down to the floor at the
+    sharp limit); past the limit it is softening, distance 0; in its own class 0."""
+    d = []
+    for drop_over in (0.0005, 0.005, 0.015, 0.022):  # the 20 % drop within 0.22 x drop_over of the peak
+        r = classify(*brittle_curve(drop_over=drop_over, end=0.05))
+        assert r["behaviour"] == "brittle" and class_distance(r, "brittle") == 0.0
+        d.append(class_distance(r, "softening_dilatant"))
+    assert 1.0 >= d[0] > d[1] > d[2] > d[3] >= CLASS_DISTANCE_FLOOR
+    assert d[3] < 0.05 + CLASS_DISTANCE_FLOOR  # just inside the sharp limit: nearly softening
+    soft = classify(*brittle_curve(drop_over=0.03, end=0.05))
+    assert soft["behaviour"] == "softening_dilatant" and class_distance(soft, ["softening_dilatant"]) == 0.0
+    assert class_distance(soft, ("brittle", "softening_dilatant")) == 0.0
+
+
+def test_class_distance_of_an_unfailed_curve_to_failure_and_to_its_plateau():
+    """A curve that keeps 90 % of its peak is softening (below the 95 % plateau): the nearer to the
+    plateau the nearer to hardening; to brittle it lacks the whole failure, so farther than a curve that
+    lost 15 %; a curve not classified is at distance 1."""
+
+    def held(keep):
+        return classify(*piecewise((0, 0), (EPS_EL, PEAK), (0.03, keep * PEAK)))
+
+    near, far = held(0.94), held(0.85)
+    assert near["behaviour"] == far["behaviour"] == "softening_dilatant"
+    assert 0 < class_distance(near, "ductile_hardening") < class_distance(far, "ductile_hardening") <= 1.0
+    assert class_distance(near, "brittle") > class_distance(far, "brittle") > 0
+    assert class_distance({"behaviour": None}, "brittle") == 1.0

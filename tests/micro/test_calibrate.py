@@ -253,6 +253,10 @@ BAD = [
     ),
     ('[[tests]]\nname = "t"\ncase = "missing.toml"\npeak_stress_Pa = { max = 1e7 }\n', "no such file"),
     (
+        '[calibration]\nruns_per_iteration = 4\nmax_iterations = 2\nseeds = 1\nclass_miss = "smooth"\n',
+        "calibration.class_miss",
+    ),
+    (
         '[[tests]]\nname = "t"\npaper = { material = "glass", rate = "high", saturation = 100 }\ncurve = "c.csv"\n',
         "cannot read",
     ),
@@ -403,3 +407,36 @@ def test_the_diagnostics_of_summary_json_are_targets_too(tmp_path):
     relaxed = test.residuals({"creep_to_loading_rate_at_peak": 3.0, "plane_capacity_Pa": 2e6}, None)
     assert relaxed[0] == pytest.approx((3.0 - 1.0) / 0.05) and relaxed[1] == 0.0
     assert test.residuals({"creep_to_loading_rate_at_peak": None, "plane_capacity_Pa": 2e6}, None)[0] == UNDEFINED_MISS
+
+
+def test_a_graded_class_miss_weighs_a_run_by_its_distance_to_the_wanted_class(tmp_path):
+    """class_miss = "graded": a run of the wanted class costs nothing; a brittle run wanted softening costs
+    BEHAVIOUR_MISS times its distance to softening (less than a constant miss, more for a sharper
+    failure); the default keeps the constant miss of the committed calibrations."""
+    from icebond.micro.calibrate import BEHAVIOUR_MISS, read_config
+
+    def summary(span):  # a failed run: the 20 % drop within `span` of the peak (elastic strain 0.01)
+        return {
+            "behaviour": "brittle" if span <= 0.005 else "softening_dilatant",
+            "post_peak_drop": 0.6,
+            "failure_strain_span": span,
+            "elastic_strain_at_peak": 0.01,
+            "plastic_strain_at_peak": 0.0,
+            "last_to_peak": 0.4,
+        }
+
+    text = (
+        "[calibration]\nruns_per_iteration = 3\nmax_iterations = 1\nseeds = 1\nCLASS_MISS[parameters]\n"
+        '"bond_material.creep_A" = { low = 1e-5, high = 0.1, scale = "log" }\n'
+        '[[tests]]\nname = "lo"\npaper = { material = "sand", rate = "low", saturation = 100 }\n'
+        'scale = 0.3\nbehaviour = ["softening_dilatant", "ductile_hardening"]\n'
+    )
+    cfg_path = tmp_path / "cal.toml"
+    cfg_path.write_text(text.replace("CLASS_MISS", 'class_miss = "graded"\n'))
+    graded = read_config(cfg_path).tests[0]
+    cfg_path.write_text(text.replace("CLASS_MISS", ""))
+    constant = read_config(cfg_path).tests[0]
+    assert graded.residuals(summary(0.008), None) == [0.0] == constant.residuals(summary(0.008), None)
+    sharp, gradual = (graded.residuals(summary(s), None)[0] for s in (0.0005, 0.004))
+    assert BEHAVIOUR_MISS > sharp > gradual > 0.0
+    assert constant.residuals(summary(0.0005), None) == constant.residuals(summary(0.004), None) == [BEHAVIOUR_MISS]
