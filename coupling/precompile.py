@@ -5,7 +5,7 @@ micro step loop alone takes about 15 s on one core). Under ``mpiexec`` with an e
 compiles the same kernels at once, so a large job on a new machine, or after an update, can spend its
 first minute compiling N times over. Running ``icebond compile`` once before it (or under mpiexec: rank 0
 compiles, the others wait) leaves every rank a cache to load. micro and macro compile in two processes
-where there are two cores.
+where there are two cores (one under mpiexec).
 """
 
 from __future__ import annotations
@@ -69,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     from icebond.micro.mpi import world
 
     job = world()
-    out = job.on_root(lambda: compile_all(args.serial))
+    # under mpiexec rank 0 compiles in its own process: no fork of an MPI process
+    out = job.on_root(lambda: compile_all(args.serial or job.parallel))
     if job.is_root:
         n = {k: sum(out[p][k] for p in ("micro", "macro")) for k in ("loaded", "compiled")}
         print(

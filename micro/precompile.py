@@ -18,13 +18,14 @@ END_STRAIN = 1e-4  # a few hundred adaptive steps (the shortest run a case may a
 
 def compile_kernels() -> dict:
     """Run the tiny specimen (module docstring); returns :func:`kernel_stats` of micro's kernels."""
-    from .compression import run
+    from .compression import build, run
     from .paper.presets import paper_case
+    from .parallel import SerialDomain
 
     case = paper_case(*SPECIMEN, scale=SCALE)
     case.output.progress = False
     case.output.vtk_frames = 0
     case.output.checkpoints = 0
     case.loading.end_strain = END_STRAIN
-    run(case)
+    run(case, test=build(case, domain=SerialDomain()))  # this process alone, under mpiexec too
     return kernel_stats("icebond.micro")

@@ -189,3 +189,18 @@ def test_the_two_rank_pytest_pass_reports_once(tmp_path):
     )
     assert r.returncode == 0, r.stdout + r.stderr
     assert (r.stdout + r.stderr).count("1 passed") == 1
+
+
+def test_icebond_compile_under_mpiexec_compiles_on_rank_0_and_ends_every_rank():
+    """Rank 0 compiles (its tiny specimen on its own, not on the job's two ranks: the others wait in
+    the broadcast of its result), one line for the job, every rank exits 0."""
+    r = subprocess.run(
+        [MPIEXEC, "-n", "2", sys.executable, "-m", "icebond.coupling.cli", "compile"],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("icebond compile:")]
+    assert len(lines) == 1 and "loaded from the cache" in lines[0], r.stderr
