@@ -391,13 +391,14 @@ def test_sigint_during_the_experiments_then_a_rerun_gives_the_uninterrupted_repo
 
 @pytest.mark.slow
 def test_two_ranks_farm_the_experiments_to_the_same_report(base, config, tmp_path, quick_set):
-    """The experiments stage interrupted with the rate tests and the creep tests left (5 of 8 runs), gone on
-    with on 2 ranks: the two ranks farm them, and fit and shaft follow, to the 1-rank report."""
+    """The experiments stage interrupted with the creep tests left (3 of 8 runs), gone on with on 2 ranks:
+    the two ranks farm them, and fit and shaft follow, to the 1-rank report. (The creep tests alone: the
+    two slow rate tests, farmed in phase 1, added 7 s of runs and nothing the second phase's farm lacks.)"""
     out = copy_of(base, tmp_path)
     for name in ("experiments", "fit", "macro"):
         shutil.rmtree(out / name)
     creep = [d.name for d in (quick_set.folder / "runs").iterdir() if d.name.startswith("creep_")]
-    interrupted_experiments(quick_set, config, out, drop=list(quick_set.SLOW_RATE_RUNS) + creep)
+    interrupted_experiments(quick_set, config, out, drop=creep)
     mpiexec = str(Path(sys.executable).parent / "mpiexec")
     if not Path(mpiexec).is_file():
         pytest.skip("no mpiexec next to the interpreter")
