@@ -10,14 +10,17 @@ than half the skin since the last build) or when the state blew up.
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 import types
+from pathlib import Path
 
 from numba import njit
 
 from .jit import LAW_OPTIONS, kernel
 from .laws.hertz_mindlin import WALL_PLANE
-from .laws.interface import bond_forces, pair_forces, wall_forces
+from .laws.interface import bond_forces, pair_forces, registered_kernels, wall_forces
 
 STATUS_DONE, STATUS_REBUILD, STATUS_BLOWUP = 0, 1, 2
 
@@ -101,12 +104,29 @@ def run_steps(n_steps, dt, gravity, half_skin2, vlimit2, n_local, x_ref, P, B, C
     return n_steps, STATUS_DONE, n_broke, vmax, dmax
 
 
-def _uncached(dispatcher, **calls):
-    """A copy of a kernel compiled outside numba's cache, with the kernels it calls by name replaced."""
+def _copy(dispatcher, tag: str | None, **calls):
+    """A copy of a kernel with the kernels it calls by name replaced: cached under its own name, the
+    kernel's with `tag` appended (its own index file in numba's cache), or outside the cache (tag None)."""
     f = dispatcher.py_func
-    return njit(cache=False, **LAW_OPTIONS)(
-        types.FunctionType(f.__code__, dict(f.__globals__, **calls), f.__name__, f.__defaults__, f.__closure__)
-    )
+    g = types.FunctionType(f.__code__, dict(f.__globals__, **calls), f.__name__, f.__defaults__, f.__closure__)
+    if tag is None:
+        return njit(cache=False, **LAW_OPTIONS)(g)
+    g.__qualname__ = f"{f.__qualname__}__{tag}"
+    return njit(cache=True, **LAW_OPTIONS)(g)
+
+
+def outside_tag(law) -> str | None:
+    """The name an outside law's step loop is cached under: its bundle class and a digest of the source
+    files of that class and of the kernels registered for it (laws/interface.py), so that an edited law
+    file compiles anew; None (no cache) for a law without source files (defined interactively)."""
+    try:
+        files = {inspect.getfile(law.arrays)} | {inspect.getfile(k) for k in registered_kernels(law.arrays)}
+        h = hashlib.sha256()
+        for name in sorted(files):
+            h.update(Path(name).read_bytes())
+    except (TypeError, OSError):
+        return None
+    return f"{law.arrays.__name__}_{h.hexdigest()[:16]}"
 
 
 _OUTSIDE: dict = {}
@@ -114,12 +134,16 @@ _OUTSIDE: dict = {}
 
 def loop_for(law) -> object:
     """The step loop (run_steps) for a bond law of micro/laws/__init__.py. A law from outside the package
-    gets its own copy of the loop, compiled without the cache: numba's cache indexes the compiled loop
-    by its bundles' classes, and an index naming a class from a user's module could not be read by a
-    process that cannot import it (every other run)."""
+    gets its own copy of the loop (with compute_forces), cached under its own name (outside_tag): numba's
+    cache indexes a compiled loop by its bundles' classes, and a process that cannot import a user's
+    module could not read an index that names its class, so the package's loop never sees one; the
+    copy's index is read only by the processes that run that law. The digest in the name stands for the
+    law's files: a kernel that calls functions of yet another module of the user's is not watched."""
     if law.in_package:
         return run_steps
-    if not _OUTSIDE:
-        _OUTSIDE["compute_forces"] = _uncached(compute_forces)
-        _OUTSIDE["run_steps"] = _uncached(run_steps, compute_forces=_OUTSIDE["compute_forces"])
-    return _OUTSIDE["run_steps"]
+    tag = outside_tag(law)
+    key = tag or law.arrays
+    if key not in _OUTSIDE:
+        forces = _copy(compute_forces, tag)
+        _OUTSIDE[key] = _copy(run_steps, tag, compute_forces=forces)
+    return _OUTSIDE[key]

@@ -35,7 +35,7 @@ class BondLaw:
     arrays: type  # bundle; .of(simulation) gives a Simulation's bonds as one
     history: dict  # name -> initial(n_bonds, unit_vectors)
     outputs: dict = field(default_factory=dict)  # ParaView name -> history name
-    in_package: bool = False  # its kernels may enter the shared numba cache (micro/stepper.py)
+    in_package: bool = False  # it steps in the package loop itself (else a copy under its own name: micro/stepper.py)
 
     @property
     def history_names(self) -> tuple:

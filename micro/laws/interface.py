@@ -7,8 +7,9 @@ bundles, never a law's arrays, and a new bond or contact law is one file (its ca
 its bundle, its kernel registered here) plus one line in laws/__init__.py's registry.
 
 A law from outside the package (laws/__init__.py register_bond_law) works the same way; its step loop
-is compiled outside numba's cache (micro/stepper.py loop_for), which indexes the compiled loop by its
-bundles' classes: an index naming a class from a user's module could not be read by other runs.
+is a copy cached under its own name (micro/stepper.py loop_for): numba's cache indexes a compiled loop
+by its bundles' classes, and an index naming a class from a user's module could not be read by runs
+that cannot import it, so only the runs of that law read the copy's index.
 
 Every generic has the signature (particles, state, n_local, dt): the forces of one law on the
 particles (a ParticleArrays; the first n_local are owned by this rank, the rest are ghosts), with
@@ -61,10 +62,20 @@ def wall_forces(particles, state, n_local, dt):
     raise TypeError("wall_forces is compiled into numba kernels; call a law's own kernel from Python")
 
 
+_KERNELS: dict = {}  # bundle class -> the Python functions of the kernels registered for it
+
+
+def registered_kernels(bundle: type) -> list:
+    """The Python functions of the kernels `implements` registered for this bundle class."""
+    return list(_KERNELS.get(bundle, ()))
+
+
 def implements(generic, bundle: type):
     """Decorator: the kernel `k(particles, state, n_local, dt)` is `generic` for states of class bundle."""
 
     def register(kernel):
+        _KERNELS.setdefault(bundle, []).append(getattr(kernel, "py_func", kernel))
+
         @overload(generic, jit_options=LAW_OPTIONS)
         def _typed(particles, state, n_local, dt):
             if isinstance(state, types.BaseNamedTuple) and state.instance_class is bundle:

@@ -127,12 +127,96 @@ def test_an_outside_laws_history_goes_through_a_checkpoint_bit_for_bit(tmp_path)
     assert_bar_curve(compression.run(case, test=compression.build(case)).curve)
 
 
-def test_an_outside_law_steps_in_its_own_uncached_loop():
-    """numba's cache indexes the compiled loop by the bundles' classes: a user's class must stay out of it."""
+def test_an_outside_law_steps_in_a_copy_of_the_loop_cached_under_its_own_name():
+    """numba's cache indexes the compiled loop by the bundles' classes: a user's class must stay out of the
+    package loop's index, so the law gets a copy with its own index file, named by its bundle and files."""
     assert stepper.loop_for(laws.bond_law("creep")) is stepper.run_steps
     outside = stepper.loop_for(laws.bond_law("spring"))
-    assert outside is not stepper.run_steps
-    assert type(stepper.run_steps._cache).__name__ == "FunctionCache" and type(outside._cache).__name__ == "NullCache"
+    tag = stepper.outside_tag(laws.bond_law("spring"))
+    assert outside is not stepper.run_steps and tag.startswith("SpringArrays_")
+    assert type(outside._cache).__name__ == "FunctionCache" and outside.py_func.__qualname__ == f"run_steps__{tag}"
+    assert outside._cache._cache_file._index_name != stepper.run_steps._cache._cache_file._index_name
+
+
+GLUE_BUNDLE = """
+from typing import NamedTuple
+import numpy as np
+
+class GlueArrays(NamedTuple):
+    pairs: np.ndarray
+    params: np.ndarray
+"""
+GLUE_KERNEL = """
+from glue_bundle import GlueArrays
+from icebond.micro.jit import kernel
+from icebond.micro.laws.interface import bond_forces, implements
+
+@implements(bond_forces, GlueArrays)
+@kernel
+def glue_step(P, B, n_local, dt):
+    return 0
+"""
+
+
+def test_the_cache_name_of_an_outside_loop_follows_the_law_files(tmp_path, monkeypatch):
+    """The name is a digest of the file of the law's bundle class and of the files of the kernels
+    registered for it, read when the loop is asked for: an edited kernel file or bundle file gets another
+    name (so no machine code of the old file is loaded), another file of the folder does not; a bundle
+    without a source file gets a loop outside the cache."""
+    from typing import NamedTuple
+
+    (tmp_path / "glue_bundle.py").write_text(GLUE_BUNDLE)
+    (tmp_path / "glue_kernel.py").write_text(GLUE_KERNEL)
+    (tmp_path / "notes.py").write_text("# not the law's\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import glue_bundle
+    import glue_kernel  # noqa: F401  (registers glue_step for GlueArrays)
+
+    law = laws.BondLaw(S.SpringMaterial, glue_bundle.GlueArrays, history={})
+    first = stepper.outside_tag(law)
+    assert first.startswith("GlueArrays_") and stepper.outside_tag(law) == first
+    (tmp_path / "notes.py").write_text("# edited\n")
+    assert stepper.outside_tag(law) == first
+    (tmp_path / "glue_kernel.py").write_text(GLUE_KERNEL.replace("return 0", "return 1"))
+    kernel_edited = stepper.outside_tag(law)
+    (tmp_path / "glue_bundle.py").write_text(GLUE_BUNDLE + "# edited\n")
+    both_edited = stepper.outside_tag(law)
+    assert len({first, kernel_edited, both_edited}) == 3
+    nowhere = NamedTuple("Nowhere", [("pairs", np.ndarray)])
+    nowhere.__module__ = "a_module_nobody_imported"
+    loose = laws.BondLaw(S.SpringMaterial, nowhere, history={})
+    assert stepper.outside_tag(loose) is None
+    assert type(stepper.loop_for(loose)._cache).__name__ == "NullCache"
+
+
+LOADS_FROM_CACHE = """
+import json, sys
+sys.path.insert(0, {tests!r})
+import spring_law as S
+from icebond.micro import compression, laws, stepper
+from icebond.micro.case import load_case
+case = load_case(S.write_case({out!r}))
+r = compression.run(case, test=compression.build(case))
+loop = stepper.loop_for(laws.bond_law("spring"))
+print(json.dumps({{"hits": len(loop.stats.cache_hits), "misses": len(loop.stats.cache_misses),
+                  "stress": [float(v) for v in r.curve["stress_Pa"]]}}))
+"""
+
+
+def test_a_second_process_loads_an_outside_laws_loop_from_the_cache(tmp_path):
+    """The first process of the law may compile its loop (about 15 s on one core, unless an earlier test
+    did); the next loads it, and steps to the same curve."""
+    import json
+
+    got = []
+    for k in range(2):
+        (tmp_path / str(k)).mkdir()
+        code = LOADS_FROM_CACHE.format(tests=str(TESTS), out=str(tmp_path / str(k)))
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-3000:]
+        got.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    assert got[1]["misses"] == 0 and got[1]["hits"] == 1
+    assert got[1]["stress"] == got[0]["stress"]
 
 
 def test_a_bond_table_without_the_keys_the_engine_reads_is_refused():
