@@ -204,8 +204,8 @@ def _distance_to(judged: dict, cls: str) -> float:
     drop = judged["post_peak_drop"]
     el = judged["elastic_strain_at_peak"]
     knee = judged["plastic_strain_at_peak"] / el
-    to_fail = _beyond(drop, FAILURE_DROP, FAILURE_DROP, below=False) if drop < FAILURE_DROP else 0.0
-    to_hold = _beyond(drop, FAILURE_DROP, FAILURE_DROP, below=True) if drop >= FAILURE_DROP else 0.0
+    to_fail = _beyond(drop, FAILURE_DROP, FAILURE_DROP, below=False)  # a drop of more than 20 % is missing
+    to_hold = _beyond(drop, FAILURE_DROP, FAILURE_DROP, below=True)  # the drop is more than 20 %
     span = judged["failure_strain_span"]
     s = span / el if span is not None else None
     if cls in ("brittle", "brittle_after_yield"):  # failed, sharp, knee or not
