@@ -21,7 +21,7 @@ Config (TOML)::
     [[tests]]
     name = "al_high"
     paper = { material = "alpha_alumina", rate = "high", saturation = 100 }   # or case = "file.toml"
-    # scale = 0.3  end_strain = 0.06  set = { "loading.density_scaling" = 10.0 }   (optional)
+    # scale = 0.3  keep_strain_rate = true  end_strain = 0.06  set = { "loading.density_scaling" = 10.0 }   (optional)
     youngs_modulus_Pa = { value = 3.0e8, std = 0.5e8 }   # any number of summary.json: a value with std,
     peak_stress_Pa = { max = 9.95e6 }                    # or a bound (min and/or max; std: its softness)
     behaviour = "brittle_after_yield"               # optional: the class (or a list of classes) to show
@@ -32,7 +32,10 @@ Config (TOML)::
     min = 1.0                                       # E rises with the rate (a value with std, or bounds)
 
 A paper test is the campaign's run of that configuration (:func:`icebond.micro.paper.campaign.campaign_case`:
-adaptive step, stopped at half the peak after it, sigma in Pa unless ``set`` says otherwise).
+adaptive step, stopped at half the peak after it, sigma in Pa unless ``set`` says otherwise). With
+``scale`` < 1 the specimen shrinks and keeps the paper's punch speed, so its strain rate is 1/scale
+times the paper's (the quick campaign's sand); ``keep_strain_rate = true`` scales the punch speed too,
+so that a creeping specimen sees the paper's rate (the plan says which for every scaled test).
 
 **Misfit.** Each target gives one normalised residual r: (x - value) / std for a value; for a bound the
 distance beyond it over its softness ``std`` (default 5 % of the bound, r = 0 inside); for the class 0
@@ -81,6 +84,7 @@ from icebond.common.schema import (
     Expected,
     InputError,
     Table,
+    boolean,
     check_table,
     integer,
     list_of,
@@ -119,7 +123,18 @@ SUMMARY_TARGETS = (
     "creep_to_loading_rate_at_peak",
     "plane_capacity_Pa",
 )
-TEST_KEYS = ("name", "paper", "case", "scale", "end_strain", "set", "behaviour", "curve", "curve_std")
+TEST_KEYS = (
+    "name",
+    "paper",
+    "case",
+    "scale",
+    "keep_strain_rate",
+    "end_strain",
+    "set",
+    "behaviour",
+    "curve",
+    "curve_std",
+)
 
 
 class CalibrationError(InputError):
@@ -206,6 +221,7 @@ class CalibrationTest:
     paper: dict | None = None
     case: str | None = None
     scale: float = 1.0
+    keep_strain_rate: bool = False  # a scaled paper test: the punch speed x scale (the paper's strain rate)
     end_strain: float | None = None
     settings: dict = field(default_factory=dict)
     targets: list[Target] = field(default_factory=list)
@@ -457,6 +473,13 @@ def _read_test(t, i: int, path: Path) -> CalibrationTest:
                 _fail(src, f"{where}.{key} = {t[key]!r}: expected {exc.args[0]}")
     if "scale" in t and test.paper is None:
         _fail(src, f"{where}.scale: only for a paper test (a case file has its own specimen)")
+    if "keep_strain_rate" in t:
+        if test.paper is None:
+            _fail(src, f"{where}.keep_strain_rate: only for a paper test (a case file has its own punch speed)")
+        try:
+            test.keep_strain_rate = boolean()(t["keep_strain_rate"])
+        except Expected as exc:
+            _fail(src, f"{where}.keep_strain_rate = {t['keep_strain_rate']!r}: expected {exc.args[0]}")
     if "set" in t:
         test.settings = check_table(t["set"], Table(rest=toml_value()), f"{where}.set", src, CalibrationError)
     if "behaviour" in t:
@@ -539,6 +562,8 @@ def base_case(cfg: CalibrationConfig, test: CalibrationTest, seed: int):
             scale=test.scale,
             end_strain=test.end_strain or DEFAULT_END_STRAIN,
         )
+        if test.keep_strain_rate:  # the same strain rate on the smaller specimen: the paper's test, shrunk
+            case.loading.punch_velocity *= test.scale
     else:
         case = load_case(test.case)
         case.packing.seed = seed
@@ -1025,6 +1050,17 @@ def write_outputs(cfg: CalibrationConfig, result: dict, history: list, out: Path
     write_report(cfg, result, history, out)
 
 
+def scale_notes(cfg: CalibrationConfig) -> list[str]:
+    """One line for each scaled paper test that keeps the paper's punch speed: its strain rate is then
+    1/scale times the paper's, which moves a rate-dependent (creeping) specimen to another test."""
+    return [
+        f"icebond micro calibrate: note: test {t.name!r} at scale {t.scale:g} keeps the paper's punch speed, so "
+        f"its strain rate is {1 / t.scale:.3g}x the paper's (keep_strain_rate = true keeps the rate)"
+        for t in cfg.tests
+        if t.paper is not None and t.scale < 1.0 and not t.keep_strain_rate
+    ]
+
+
 def main_calibrate(args) -> int:
     """The command-line entry (icebond micro calibrate)."""
     from icebond.common.plan import announce
@@ -1042,6 +1078,8 @@ def main_calibrate(args) -> int:
         what=f" at most ({cfg.runs_per_iteration} samples x {cfg.max_iterations} iterations)",
     )
     log = (lambda line: print(line, file=sys.stderr, flush=True)) if world().is_root else (lambda line: None)
+    for line in scale_notes(cfg):
+        log(line)
     if not args.so_far and announce(plan, yes=args.yes, check=args.check, log=log):
         return 0
     res = calibrate(cfg, args.out, progress=lambda line: print(line, flush=True), comm=world(), so_far=args.so_far)

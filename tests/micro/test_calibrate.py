@@ -440,3 +440,31 @@ def test_a_graded_class_miss_weighs_a_run_by_its_distance_to_the_wanted_class(tm
     sharp, gradual = (graded.residuals(summary(s), None)[0] for s in (0.0005, 0.004))
     assert BEHAVIOUR_MISS > sharp > gradual > 0.0
     assert constant.residuals(summary(0.0005), None) == constant.residuals(summary(0.004), None) == [BEHAVIOUR_MISS]
+
+
+def test_a_scaled_paper_test_keeps_the_strain_rate_on_request_and_the_plan_says_which(tmp_path):
+    """scale 0.3 alone keeps the paper's punch speed (3.33x the paper's strain rate, said in the plan);
+    keep_strain_rate = true scales the punch speed with the specimen: the paper's strain rate."""
+    from icebond.micro.calibrate import base_case, read_config, scale_notes
+    from icebond.micro.paper.presets import paper_case
+
+    body = (
+        "[calibration]\nruns_per_iteration = 3\nmax_iterations = 1\nseeds = 1\n[parameters]\n"
+        '"bond_material.creep_A" = { low = 1e-5, high = 0.1, scale = "log" }\n'
+        '[[tests]]\nname = "kept"\npaper = { material = "sand", rate = "low", saturation = 100 }\nscale = 0.3\n'
+        "keep_strain_rate = true\npeak_stress_Pa = { max = 9.95e6 }\n"
+        '[[tests]]\nname = "fast"\npaper = { material = "sand", rate = "low", saturation = 100 }\nscale = 0.3\n'
+        "peak_stress_Pa = { max = 9.95e6 }\n"
+    )
+    cfg_path = tmp_path / "cal.toml"
+    cfg_path.write_text(body)
+    cfg = read_config(cfg_path)
+    full = paper_case("sand", "low", 100)
+    rate = full.loading.punch_velocity / full.packing.specimen_height
+    kept, fast = (base_case(cfg, t, 0) for t in cfg.tests)
+    assert kept.loading.punch_velocity / kept.packing.specimen_height == pytest.approx(rate, rel=1e-12)
+    assert fast.loading.punch_velocity == full.loading.punch_velocity
+    notes = scale_notes(cfg)
+    assert len(notes) == 1 and "'fast' at scale 0.3" in notes[0] and "3.33x the paper's" in notes[0]
+    cfg_path.write_text(body.replace("keep_strain_rate = true", "keep_strain_rate = 1"))
+    assert icebond(["micro", "calibrate", str(cfg_path), "--out", str(tmp_path / "o"), "--check"]) == 2
