@@ -738,7 +738,9 @@ def _quick_notes(c: Campaign) -> list[str]:
         "≈11,200). Size effects: the loosely packed wall layer (fewer bonds per particle) is a larger share, "
         "fewer flaws and fewer grains per fragment make strength and fracture pattern scatter more, and the "
         "counts are compared with the paper's scaled by volume and solid fraction. The sand statements "
-        "are judged on this small specimen.",
+        f"are judged on this small specimen. It keeps the paper's punch speed, so its strain rate is 1/{s:g} = "
+        f"{1 / s:.3g}x the paper's: a creeping bond sees a faster test than the paper's (the full-size "
+        "specimen at the paper's rate can differ in class and strength, docs/paper/calibrated/README.md).",
         "",
     ]
 
