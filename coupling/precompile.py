@@ -1,7 +1,7 @@
 """``icebond compile``: compile every numba kernel of micro and macro into numba's cache now.
 
-A process that finds a kernel in the cache loads it in milliseconds; one that does not compiles it (the
-micro step loop alone takes about 15 s on one core). Under ``mpiexec`` with an empty cache every rank
+A process that finds a kernel in the cache loads it in milliseconds; one that does not compiles it (47
+functions of micro and macro: 18-22 s with this command in fresh clones on the project's 2-core machine). Under ``mpiexec`` with an empty cache every rank
 compiles the same kernels at once, so a large job on a new machine, or after an update, can spend its
 first minute compiling N times over. Running ``icebond compile`` once before it (or under mpiexec: rank 0
 compiles, the others wait) leaves every rank a cache to load. micro and macro compile in two processes

@@ -1,8 +1,8 @@
 """Compile (or load from numba's cache) every kernel a run of micro uses, by running a tiny specimen.
 
 The step loop is compiled for the classes of the laws' bundles and the other kernels for the arrays
-a run hands them, so the surest way to compile exactly what a run needs is a run: the built-in sand
-case shrunk to a quarter, for a few steps, written nowhere (about 40 particles; seconds when cached).
+a run hands them, so the surest way to compile exactly what a run needs is a run: the paper's sand
+preset shrunk to a quarter (148 particles, 653 bonds), 244 adaptive steps, written nowhere.
 ``icebond compile`` calls this before a large mpiexec job, so that its ranks load the kernels instead
 of each compiling them at once.
 """
@@ -13,7 +13,7 @@ from icebond.common.numba_cache import kernel_stats
 
 SPECIMEN = ("sand", "high", 100)  # material, rate, saturation of the paper's presets
 SCALE = 0.25
-END_STRAIN = 1e-4  # a few hundred adaptive steps (the shortest run a case may ask for is about 100)
+END_STRAIN = 1e-4  # 244 adaptive steps (the shortest run a case may ask for is about 100)
 
 
 def compile_kernels() -> dict:

@@ -141,9 +141,8 @@ def loop_for(law) -> object:
     law's files: a kernel that calls functions of yet another module of the user's is not watched."""
     if law.in_package:
         return run_steps
-    tag = outside_tag(law)
-    key = tag or law.arrays
-    if key not in _OUTSIDE:
-        forces = _copy(compute_forces, tag)
-        _OUTSIDE[key] = _copy(run_steps, tag, compute_forces=forces)
-    return _OUTSIDE[key]
+    loop = _OUTSIDE.get(law.arrays)
+    if loop is None:  # once per process (the Simulation asks at every call of the loop): the module in
+        tag = outside_tag(law)  # memory is the code it runs, whatever happens to its file later
+        loop = _OUTSIDE[law.arrays] = _copy(run_steps, tag, compute_forces=_copy(compute_forces, tag))
+    return loop

@@ -3,12 +3,14 @@ the report's figure captions found again from the figure names the fit report wr
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from icebond.coupling.data import level_name
 from icebond.coupling.kinds import CREEP, KINDS, RATE, RELAXATION
 from icebond.coupling.pipeline.report import _group_caption
+from icebond.coupling.report import _group_file
 
 
 def test_a_rate_test_is_fitted_up_to_its_peak_and_past_it_only_after_a_clear_drop():
@@ -36,7 +38,8 @@ def test_a_relaxation_is_fitted_whole():
 def test_every_kind_s_fit_figure_gets_its_caption(kind):
     k = KINDS[kind]
     level = {"rate": 3.33333, "creep": 1.30692e6, "relaxation": 0.0204368}[kind]
-    stem = f"exp_{kind}_{level_name(level)}"
-    assert _group_caption(stem).startswith(k.caption(level) + ": micro curves")
-    assert _group_caption(stem + "_confined").startswith(k.caption(level) + " (confined): micro curves")
+    # the file names as the fit report writes them, read back by the pipeline report
+    plain, confined = (Path(_group_file((kind, c, level))).stem for c in (False, True))
+    assert _group_caption(plain).startswith(k.caption(level) + ": micro curves")
+    assert _group_caption(confined).startswith(k.caption(level) + " (confined): micro curves")
     assert _group_caption("exp_unknown_1") == "exp_unknown_1"

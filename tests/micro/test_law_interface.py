@@ -204,7 +204,7 @@ print(json.dumps({{"hits": len(loop.stats.cache_hits), "misses": len(loop.stats.
 
 
 def test_a_second_process_loads_an_outside_laws_loop_from_the_cache(tmp_path):
-    """The first process of the law may compile its loop (about 15 s on one core, unless an earlier test
+    """The first process of the law may compile its loop (about 20 s here, unless an earlier test
     did); the next loads it, and steps to the same curve."""
     import json
 
