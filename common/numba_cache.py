@@ -20,6 +20,7 @@ import tempfile
 from pathlib import Path
 
 # text that marks a module whose functions numba compiles (micro.jit's decorator, numba's own, overloads)
+KERNEL_PACKAGES = ("micro", "macro")  # the packages whose kernels share one cache key
 KERNEL_MARKERS = ("@kernel", "@njit", "@overload", "from numba import", "from .jit import", "from ..jit import")
 
 
@@ -44,9 +45,6 @@ def kernel_packages() -> tuple[Path, ...]:
     in an installed tree (icebond/common, icebond/micro) as in the checkout (common/, micro/)."""
     here = Path(__file__).resolve().parent.parent
     return tuple(here / name for name in KERNEL_PACKAGES)
-
-
-KERNEL_PACKAGES = ("micro", "macro")
 
 
 def cache_key(*packages: Path) -> str:
