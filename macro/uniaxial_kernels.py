@@ -121,9 +121,14 @@ def _solve(a, d, b, n, alpha, p, h):
         else:
             lo = y
         y_new = y - g / (a + ddp)
+        # converged before the bracket is asked: at the root the step can be below half an ulp, and
+        # y_new == y sits on the bracket's edge, which would send a converged root into bisection
+        if abs(y_new - y) <= 1e-15 * y:
+            y = y_new
+            break
         if not lo < y_new < hi:
             y_new = 0.5 * (lo + hi)
-        if abs(y_new - y) <= 1e-15 * y or hi - lo <= 1e-15 * hi:
+        if hi - lo <= 1e-15 * hi:
             y = y_new
             break
         y = y_new
@@ -290,9 +295,11 @@ def _strain_at_stress(val, eps, bound, g, ka, einf, E, y, dt, rates, n, alpha, p
         else:
             lo = eps_new
         new = eps_new - f / df
+        if abs(new - eps_new) <= 1e-15 * max(abs(new), 1e-300):
+            break  # (before the bracket: see _solve)
         if not lo < new < hi:
             new = 0.5 * (lo + hi)
-        if abs(new - eps_new) <= 1e-15 * max(abs(new), 1e-300) or hi - lo <= 1e-16:
+        if hi - lo <= 1e-16:
             break
         eps_new = new
     return eps_new
