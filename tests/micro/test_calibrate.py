@@ -1,9 +1,10 @@
 """`icebond micro calibrate`: a known parameter set recovered from its own results (synthetic truth),
 the outputs, bounds, a restart, failed runs at zero weight, and bad configs in one line.
 
-The specimen is the paper's polyethylene at scale 0.6 (44 particles, high rate, to 5 % strain, about
-0.7 s a run); the normal strength is set far above the shear one, so that the shear strength alone
-decides the peak, which rises with it (1.65, 2.29, 2.79 MPa at 1.5, 2, 2.5 MPa; brittle at 2 MPa).
+The specimen is the paper's polyethylene at scale 0.6 (44 particles, high rate, to 5 % strain), its
+masses scaled by 100 (4,700 steps, about 0.4 s a run; the real masses take 31,700): the test is of the
+calibration, not of the specimen's inertia. The normal strength is set far above the shear one, so that
+the shear strength alone decides the peak, which rises with it (1.58, 2.32, 2.83 MPa at 1.5, 2, 2.5 MPa).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ name = "pe"
 paper = {{ material = "polyethylene", rate = "high", saturation = 100 }}
 scale = 0.6
 end_strain = 0.05
-set = {{ "bond_material.normal_strength" = 1.0e8 }}
+set = {{ "bond_material.normal_strength" = 1.0e8, "loading.density_scaling" = 100.0 }}
 peak_stress_Pa = {{ value = {peak!r}, std = {std!r} }}
 """
 
@@ -39,6 +40,7 @@ peak_stress_Pa = {{ value = {peak!r}, std = {std!r} }}
 def truth_peak() -> float:
     case = campaign_case("polyethylene", "high", 100, scale=0.6, end_strain=0.05)
     case.bond_material.normal_strength, case.bond_material.shear_strength = 1.0e8, TRUTH
+    case.loading.density_scaling = 100.0
     case.output.vtk_frames = 0
     return run(case, progress=False).summary["peak_stress_Pa"]
 
