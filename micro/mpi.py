@@ -6,7 +6,8 @@ callers never branch on whether MPI is there. What the layers need, and nothing 
 
 * who: ``rank``, ``size``, ``is_root``, ``parallel``;
 * decide on rank 0: ``on_root(fn)`` runs fn there and hands its result (or its exception) to every rank;
-* ``barrier()``, collectives on Python objects (``bcast``, ``gather``, ``allgather``, ``alltoall``) and on arrays
+* ``barrier()`` (it, ``on_root`` and ``gather`` wait idle, not spinning), collectives on Python objects
+  (``bcast``, ``gather``, ``allgather``, ``alltoall``) and on arrays
   (``allreduce_sum``, ``allreduce_max``, element-wise), point-to-point array exchange (``exchange``) for ghost layers;
 * ``split(color)`` into groups (a task farm's ranks per case), ``counter(n)`` a shared atomic counter
   (one-sided fetch-and-add on rank 0), ``poke()`` to let MPI progress such requests;
@@ -128,6 +129,7 @@ class MPIRanks:
                 result = fn()
             except Exception as exc:
                 err = exc
+        self._meet_idle()
         result, err = self.comm.bcast((result, err), root=0)
         if err is not None:
             raise err
@@ -138,6 +140,7 @@ class MPIRanks:
 
     def gather(self, obj) -> list | None:
         """Every rank's obj, in rank order, on rank 0 (None elsewhere)."""
+        self._meet_idle()
         return self.comm.gather(obj, root=0)
 
     def allgather(self, obj) -> list:
@@ -165,7 +168,19 @@ class MPIRanks:
         return self._allreduce(x, MPI.MAX)
 
     def barrier(self) -> None:
-        self.comm.Barrier()
+        self._meet_idle()
+
+    def _meet_idle(self) -> None:
+        """Wait for the other ranks without spinning. MPICH's blocking collectives poll at full speed, so a
+        rank waiting in on_root, gather or barrier for another's fit, shaft or last farm case burnt a core
+        for the whole wait (on a 2-core machine: the other rank's, or the next job's); a non-blocking
+        barrier tested at falling frequency (0.1 ms up to 5 ms) sleeps instead, and its tests keep MPI
+        progressing (the farm's one-sided counter on rank 0)."""
+        req = self.comm.Ibarrier()
+        pause = 1e-4
+        while not req.Test():
+            time.sleep(pause)
+            pause = min(2.0 * pause, 5e-3)
 
     def exchange(self, sends: dict, recvs: dict, tag: int = 0) -> None:
         """Send each array sends[q] to rank q and fill recvs[q] (preallocated, right size) from rank q."""

@@ -294,6 +294,33 @@ def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):
     assert ran > 0.3 and waited < 0.25 * ran, (ran, waited)
 
 
+def test_a_rank_waiting_for_rank_0_sleeps_instead_of_spinning(comm):
+    """on_root, gather and barrier wait in a non-blocking barrier tested at falling frequency: while rank 0
+    works for 1 s, rank 1 uses a few ms of CPU (MPICH's blocking bcast polls: the full second)."""
+    import time
+
+    from icebond.micro.mpi import ranks
+
+    job = ranks(comm)
+
+    def work():
+        t_end = time.perf_counter() + 1.0
+        while time.perf_counter() < t_end:  # rank 0 busy (a fit, a shaft, a last farm case)
+            pass
+        return "done"
+
+    for name, wait in (
+        ("on_root", lambda: job.on_root(work)),
+        ("barrier", lambda: (job.is_root and work(), job.barrier())),
+    ):
+        comm.Barrier()
+        cpu0, t0 = time.process_time(), time.perf_counter()
+        wait()
+        cpu1, wall1 = comm.allgather((time.process_time() - cpu0, time.perf_counter() - t0))[1]
+        assert wall1 > 0.9 and cpu1 < 0.2 * wall1, (name, cpu1, wall1)
+    assert job.on_root(lambda: 7) == 7 and job.gather(job.rank) == ([0, 1] if job.is_root else None)
+
+
 def max_op():
     from mpi4py import MPI
 
