@@ -270,6 +270,13 @@ def _paper_parser(sub) -> None:
         "(default: all). docs/paper/README.md shows where the scaling passes the 2 %% check",
     )
     p.add_argument(
+        "--keep-strain-rate",
+        action="store_true",
+        help="scale the punch speed with a scaled specimen (--quick's sand), so that it is loaded at the "
+        "paper's strain rate; without it the specimen keeps the paper's punch speed (sand at 0.3: 3.33x "
+        "the paper's strain rate, where creeping bonds relax less)",
+    )
+    p.add_argument(
         "--end-strain",
         type=_open_unit_fraction,
         default=DEFAULT_END_STRAIN,
@@ -625,6 +632,7 @@ def _paper(args, argv) -> int:
             time_step_control=args.time_step_control,
             ranks_per_case=args.ranks_per_case,
             overrides=overrides,
+            keep_strain_rate=args.keep_strain_rate,
             check=args.check,
             yes=args.yes,
             progress=lambda line: print(line, flush=True),

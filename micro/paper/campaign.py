@@ -136,12 +136,17 @@ def campaign_case(
     density_scaling: float = 1.0,
     time_step_control: str = "adaptive",
     overrides: dict | None = None,
+    keep_strain_rate: bool = False,
 ) -> Case:
     """One run of the campaign: the paper case with the campaign's overrides (module docstring);
     time_step_control="fixed" keeps the paper case's worst-case step (the reference the adaptive step
     is checked against, docs/paper/README.md). overrides: dotted case keys set last (a calibrated
-    set, another creep numerics: ``icebond micro paper --set/--overrides``)."""
+    set, another creep numerics: ``icebond micro paper --set/--overrides``). keep_strain_rate: a scaled
+    specimen's punch speed x scale, so that it is loaded at the paper's strain rate (by default it keeps
+    the paper's punch speed: 1/scale times the paper's strain rate)."""
     case = paper_case(material, rate, saturation, scale=scale, seed=seed, end_strain=end_strain)
+    if keep_strain_rate:
+        case.loading.punch_velocity *= scale
     case.loading.density_scaling = rate_density_scaling(density_scaling, rate)
     case.loading.time_step_control = time_step_control
     case.loading.stop_after_peak = STOP_AFTER_PEAK
@@ -172,6 +177,7 @@ def campaign_items(
     density_scaled=MATERIALS,
     time_step_control: str = "adaptive",
     overrides: dict | None = None,
+    keep_strain_rate: bool = False,
 ) -> list[BatchItem]:
     items = []
     for unit in units:
@@ -191,6 +197,7 @@ def campaign_items(
                             density_scaling=density_scaling if m in density_scaled else 1.0,
                             time_step_control=time_step_control,
                             overrides=material_overrides(overrides, m),
+                            keep_strain_rate=keep_strain_rate,
                         )
                         case.name = name
                         items.append(BatchItem(name, case))
@@ -278,6 +285,7 @@ def _command(
     density_scaled=MATERIALS,
     time_step_control="adaptive",
     ranks_per_case=1,
+    keep_strain_rate=False,
 ) -> str:
     """The CLI command equivalent to a call from Python."""
     cmd = ["icebond", "micro", "paper", "--out", str(out)] + (["--quick"] if quick else [])
@@ -302,6 +310,8 @@ def _command(
         cmd += ["--time-step-control", time_step_control]
     if ranks_per_case != 1:
         cmd += ["--ranks-per-case", str(ranks_per_case)]
+    if keep_strain_rate:
+        cmd += ["--keep-strain-rate"]
     return shlex.join(cmd)
 
 
@@ -408,6 +418,7 @@ def run_campaign(
     time_step_control: str = "adaptive",
     ranks_per_case: int = 1,
     overrides: dict | None = None,
+    keep_strain_rate: bool = False,
     check: bool = False,
     yes: bool = False,
 ) -> dict:
@@ -419,6 +430,8 @@ def run_campaign(
     it and gets the same dict: the farm's report ("batch"), "failed" run names, per reading the
     table path, rows and missing configurations ("readings"), "report" (path or None), "wall_seconds".
     overrides: {"*": {dotted key: value}, material: {...}}, set on every case (of that material) last.
+    keep_strain_rate: every scaled specimen (the quick sand, ``scale``) is pushed at punch speed x scale,
+    the paper's strain rate; by default it keeps the paper's punch speed (1/scale times the rate).
     check: print the plan (runs, estimated time) and return {"plan": ...} without running; yes: run even
     above the plan's limits (common/plan.py).
     ranks_per_case: the farm's group size (micro.batch.run_items): 2 runs each case domain-decomposed
@@ -456,6 +469,8 @@ def run_campaign(
         )
     if isinstance(ranks_per_case, bool) or not isinstance(ranks_per_case, (int, np.integer)) or ranks_per_case < 1:
         raise CaseError(f"ranks_per_case = {ranks_per_case!r}: expected an integer >= 1")
+    if not isinstance(keep_strain_rate, bool):
+        raise CaseError(f"keep_strain_rate = {keep_strain_rate!r}: expected true or false")
     if job.size % min(int(ranks_per_case), job.size):
         raise CaseError(f"ranks_per_case = {ranks_per_case}: does not divide the {job.size} ranks")
     scales = {
@@ -477,6 +492,7 @@ def run_campaign(
             density_scaled,
             time_step_control,
             int(ranks_per_case),
+            keep_strain_rate,
         )
     if job.parallel and not command.startswith("mpiexec"):
         command = f"mpiexec -n {job.size} {command}"
@@ -496,6 +512,7 @@ def run_campaign(
         density_scaled,
         time_step_control,
         overrides,
+        keep_strain_rate,
     )
     configs = [(m, r, s) for m in materials for r in rates for s in saturations]
     say(
@@ -505,9 +522,14 @@ def run_campaign(
     if "sand" in materials and scales["sand"] != 1.0:
         p0 = paper_data()["materials"]["sand"]["porosity"]
         p1 = paper_case("sand", scale=scales["sand"]).packing.porosity  # the same for every rate, saturation
+        rate = (
+            "the paper's strain rate (--keep-strain-rate)"
+            if keep_strain_rate
+            else f"the paper's punch speed: {1 / scales['sand']:.3g}x its strain rate (--keep-strain-rate keeps it)"
+        )
         say(
             f"[paper] sand scaled {scales['sand']:g}: porosity {p0:g} -> {p1:.3f} (wall layer, "
-            "icebond.micro.paper.presets.scaled_porosity)"
+            f"icebond.micro.paper.presets.scaled_porosity); {rate}"
         )
     from icebond.common.plan import announce
 
@@ -548,6 +570,7 @@ def run_campaign(
             "density_scaling": {r: rate_density_scaling(float(density_scaling), r) for r in RATES},
             "density_scaled_materials": [m for m in materials if m in density_scaled],
             "specimen_scale": {m: scales[m] for m in materials},
+            "keep_strain_rate": keep_strain_rate,
             "overrides": {m: material_overrides(overrides, m) for m in materials},
             "ranks": job.size,
             "ranks_per_case": batch["ranks_per_case"],

@@ -738,11 +738,22 @@ def _quick_notes(c: Campaign) -> list[str]:
         "≈11,200). Size effects: the loosely packed wall layer (fewer bonds per particle) is a larger share, "
         "fewer flaws and fewer grains per fragment make strength and fracture pattern scatter more, and the "
         "counts are compared with the paper's scaled by volume and solid fraction. The sand statements "
-        f"are judged on this small specimen. It keeps the paper's punch speed, so its strain rate is 1/{s:g} = "
-        f"{1 / s:.3g}x the paper's: a creeping bond sees a faster test than the paper's (the full-size "
-        "specimen at the paper's rate can differ in class and strength, docs/paper/calibrated/README.md).",
+        f"are judged on this small specimen. {_rate_note(c.meta, s)}",
         "",
     ]
+
+
+def _rate_note(meta: dict, s: float) -> str:
+    if meta.get("keep_strain_rate"):
+        return (
+            f"Its punch speed is the paper's x {s:g} (--keep-strain-rate): it is loaded at the paper's strain "
+            "rate, as a creeping bond would see the paper's test."
+        )
+    return (
+        f"It keeps the paper's punch speed, so its strain rate is 1/{s:g} = {1 / s:.3g}x the paper's: a "
+        "creeping bond sees a faster test than the paper's (the full-size specimen at the paper's rate can "
+        "differ in class and strength, docs/paper/calibrated/README.md; --keep-strain-rate keeps the rate)."
+    )
 
 
 def _invocations(meta: dict) -> str:

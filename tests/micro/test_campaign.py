@@ -15,6 +15,7 @@ from icebond.micro import cli
 from icebond.micro.batch import BatchItem, check_names, load_batch, partial_folder, run_items
 from icebond.micro.case import CaseError
 from icebond.micro.paper import campaign
+from icebond.micro.paper.campaign import run_name
 from icebond.micro.paper.presets import paper_case
 
 HEADER = (
@@ -313,30 +314,43 @@ def test_a_failing_case_is_reported_and_left_out_of_the_table(tmp_path, monkeypa
 
 
 def test_cli_runs_a_quick_campaign(tmp_path, capsys):
-    argv = [
-        "paper",
-        "--out",
-        str(tmp_path),
-        "--quick",
-        "--materials",
-        "polyethylene",
-        "--rates",
-        "high",
-        "--saturations",
-        "75",
-        "--creep-stress-unit",
-        "Pa",
-        "--end-strain",
-        "0.003",
-    ]
+    """--quick shrinks the sand alone; --keep-strain-rate pushes it at the paper's punch speed x its scale,
+    so its summary's loading rate is the full-size specimen's; the flag is in campaign.json, the command,
+    the plan line and the report's note."""
+    argv = ["paper", "--out", str(tmp_path), "--quick", "--materials", "polyethylene", "sand", "--rates", "high"]
+    argv += ["--saturations", "75", "--creep-stress-unit", "Pa", "--end-strain", "0.001", "--keep-strain-rate"]
     assert cli.main(argv) == 0
-    out = capsys.readouterr().out.strip().splitlines()
-    assert out[-1] == f"report: {tmp_path / 'report.md'}" and (tmp_path / "report.md").is_file()
+    out = capsys.readouterr().out
+    assert out.strip().splitlines()[-1] == f"report: {tmp_path / 'report.md'}" and (tmp_path / "report.md").is_file()
+    assert "the paper's strain rate (--keep-strain-rate)" in out
     _, rows = read_table(tmp_path / "table.csv")
-    assert len(rows) == 1 and int(rows[0]["n_particles"]) > 200  # full size with --quick (sand alone shrinks)
+    pe = next(r for r in rows if r["material"] == "polyethylene")
+    assert int(pe["n_particles"]) > 200  # full size with --quick (sand alone shrinks)
     meta = json.loads((tmp_path / "campaign.json").read_text())
     assert meta["quick"] is True and meta["sand_scale"] == campaign.QUICK_SAND_SCALE
-    assert meta["command"] == "icebond micro " + " ".join(argv)
+    assert meta["keep_strain_rate"] is True and meta["command"] == "icebond micro " + " ".join(argv)
+    for m in ("polyethylene", "sand"):
+        full = paper_case(m, "high", 75)
+        got = json.loads((tmp_path / run_name(m, "high", 75, 0, 1, "Pa") / "summary.json").read_text())
+        assert got["loading_rate_per_s"] == pytest.approx(
+            full.loading.punch_velocity / full.packing.specimen_height, rel=1e-9
+        ), m
+    assert "(--keep-strain-rate): it is loaded at the paper's strain rate" in (tmp_path / "report.md").read_text()
+
+
+def test_without_keep_strain_rate_the_quick_sand_keeps_the_punch_speed_and_the_plan_says_so(tmp_path, capsys):
+    full = paper_case("sand", "low", 100)
+    fast = campaign.campaign_case("sand", "low", 100, scale=campaign.QUICK_SAND_SCALE)
+    assert fast.loading.punch_velocity == full.loading.punch_velocity  # 1/0.3 times the strain rate
+    kept = campaign.campaign_case("sand", "low", 100, scale=campaign.QUICK_SAND_SCALE, keep_strain_rate=True)
+    assert kept.loading.punch_velocity / kept.packing.specimen_height == pytest.approx(
+        full.loading.punch_velocity / full.packing.specimen_height, rel=1e-12
+    )
+    assert cli.main(["paper", "--out", str(tmp_path / "p"), "--quick", "--materials", "sand", "--check"]) == 0
+    assert "the paper's punch speed: 3.33x its strain rate (--keep-strain-rate keeps it)" in capsys.readouterr().out
+    assert not (tmp_path / "p" / "campaign.json").exists()
+    with pytest.raises(CaseError, match="keep_strain_rate = 1: expected true or false"):
+        campaign.run_campaign(tmp_path / "q", materials=["sand"], keep_strain_rate=1, check=True)
 
 
 def test_set_and_overrides_reach_every_case_and_the_record(tmp_path, capsys):
