@@ -49,6 +49,17 @@ def pytest_unconfigure(config):
         sys.stderr.flush()
 
 
+def pytest_ignore_collect(collection_path, config):
+    """The MPI pass (``-m mpi``) imports only the test modules that hold an MPI test: collecting all of
+    them took each rank 5-10 s to deselect the other 1,100 tests. A module holds one where its text names
+    the marker (``pytest.mark.mpi``, as ``pytestmark`` or on a test)."""
+    if config.getoption("markexpr", "") != "mpi":
+        return None
+    if collection_path.suffix != ".py" or not collection_path.name.startswith("test_"):
+        return None
+    return True if "mark.mpi" not in collection_path.read_text(encoding="utf-8") else None
+
+
 # fixtures that run micro experiments or a calibration before their tests (15-70 s each on this machine):
 # every test that uses one is `slow` too
 SLOW_FIXTURES = {"quick_set", "truth", "long_set"}
