@@ -92,10 +92,11 @@ def configure(*packages: Path) -> str | None:
 def kernel_stats(prefix: str) -> dict:
     """The numba kernels of the imported modules under `prefix` (e.g. "icebond.micro") that were used in
     this process: {"kernels": how many, "loaded": signatures read from the cache, "compiled": signatures
-    compiled here}. Signatures of kernels compiled without the cache count as compiled."""
+    compiled here, "signatures": every one used, as "module.function(argument types)", sorted}.
+    Signatures of kernels compiled without the cache count as compiled."""
     from numba.core.dispatcher import Dispatcher
 
-    seen, loaded, compiled = set(), 0, 0
+    seen, loaded, compiled, used = set(), 0, 0, set()
     for name, module in list(sys.modules.items()):
         if not (name == prefix or name.startswith(prefix + ".")) or module is None:
             continue
@@ -105,4 +106,6 @@ def kernel_stats(prefix: str) -> dict:
                 hits = sum(obj.stats.cache_hits.values())
                 loaded += hits
                 compiled += max(0, len(obj.signatures) - hits)
-    return {"kernels": len(seen), "loaded": loaded, "compiled": compiled}
+                where = f"{obj.py_func.__module__}.{obj.py_func.__qualname__}"
+                used.update(f"{where}({', '.join(map(str, sig))})" for sig in obj.signatures)
+    return {"kernels": len(seen), "loaded": loaded, "compiled": compiled, "signatures": sorted(used)}

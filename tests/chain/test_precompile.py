@@ -38,20 +38,34 @@ def _python(code, env=None):
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
 
 
-def test_after_icebond_compile_a_new_process_compiles_nothing(tmp_path):
-    """In an empty cache folder (so that no earlier test's kernels hide one the command misses: this is a
-    cold compile, about 20 s on two cores)."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
-    done = subprocess.run(
-        [sys.executable, "-m", "icebond.coupling.cli", "compile"], capture_output=True, text=True, env=env, timeout=600
-    )
+COMPILE_ALL = """
+import json, os
+from icebond.coupling.precompile import compile_all
+out = compile_all()
+print(json.dumps({"cache": os.environ["NUMBA_CACHE_DIR"], **{p: out[p] for p in ("micro", "macro")}}))
+"""
+
+
+def test_after_icebond_compile_a_new_process_compiles_nothing():
+    """`icebond compile`'s work (compile_all, in the session's cache folder) uses every kernel signature
+    that a new process running another specimen, the 1D card laws and the fits' response kernels uses,
+    and that process then loads them all from the cache. The set inclusion holds whatever an earlier run
+    left in the folder (a kernel the command misses is missing from its set even where another test
+    cached it), so the folder need not be empty: a cold compile took 23 s here; this folder is warm after
+    the README's icebond compile."""
+    done = _python(COMPILE_ALL)
     assert done.returncode == 0, done.stderr
-    assert "0 kernel(s) loaded from the cache" in done.stderr and str(tmp_path / "numba") in done.stderr
-    r = _python(NEW_PROCESS, env)
+    ours = json.loads(done.stdout.strip().splitlines()[-1])
+    r = _python(NEW_PROCESS + "import os; print(os.environ['NUMBA_CACHE_DIR'])")
     assert r.returncode == 0, r.stderr
-    stats = json.loads(r.stdout.strip().splitlines()[-1])
-    assert stats["icebond.micro"]["kernels"] >= 3 and stats["icebond.macro"]["kernels"] >= 4
-    assert stats["icebond.micro"]["compiled"] == 0 and stats["icebond.macro"]["compiled"] == 0, stats
+    *_, line, cache = r.stdout.strip().splitlines()
+    stats = json.loads(line)
+    assert cache == ours["cache"]  # one folder for the command and the process after it
+    for p, short in (("icebond.micro", "micro"), ("icebond.macro", "macro")):
+        assert stats[p]["kernels"] >= (3 if short == "micro" else 4), stats
+        missed = set(stats[p]["signatures"]) - set(ours[short]["signatures"])
+        assert not missed, f"icebond compile leaves out {sorted(missed)}"
+        assert stats[p]["compiled"] == 0, stats
 
 
 def test_micro_and_macro_share_one_cache_folder_whichever_comes_first():
