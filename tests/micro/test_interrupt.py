@@ -38,9 +38,10 @@ CLI = [sys.executable, "-m", "icebond.coupling.cli", "micro", "run"]
 # micro/cli.py: KeyboardInterrupt (interrupt.Interrupted is one, for SIGINT and SIGTERM alike) -> 130
 EXIT_INTERRUPTED = 130
 
-# sand at a quarter of the paper's size, high rate: 148 particles, ~12k steps to 0.5 % strain, about
-# 2 s of stepping on one core of the test machine (fixed and adaptive step alike)
-END_STRAIN = 0.005
+# sand at a quarter of the paper's size, high rate: 148 particles, ~6k steps to 0.25 % strain, about
+# 1 s of stepping on one core of the test machine (fixed and adaptive step alike); the signals are sent
+# when a frame appears, so a shorter run only shortens the waits
+END_STRAIN = 0.0025
 FRAMES = 10  # VTK frames over the run: frame 0 at step 0, frame k at k/FRAMES of the steps
 
 # summary.json keys that may differ between an uninterrupted and an interrupted+restarted run:
