@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+SPIN_S = 0.02  # seconds a rank waiting for the others polls before it sleeps between polls (MPIRanks._meet_idle)
 ABORT_GRACE_S = 0.5  # seconds between a rank's last words and MPI_Abort (mpiexec may drop them otherwise)
 
 
@@ -171,14 +172,19 @@ class MPIRanks:
         self._meet_idle()
 
     def _meet_idle(self) -> None:
-        """Wait for the other ranks without spinning. MPICH's blocking collectives poll at full speed, so a
-        rank waiting in on_root, gather or barrier for another's fit, shaft or last farm case burnt a core
-        for the whole wait (on a 2-core machine: the other rank's, or the next job's); a non-blocking
-        barrier tested at falling frequency (0.1 ms up to 5 ms) sleeps instead, and its tests keep MPI
-        progressing (the farm's one-sided counter on rank 0)."""
+        """Wait for the other ranks without spinning through a long wait. MPICH's blocking collectives
+        poll at full speed, so a rank waiting in on_root, gather or barrier for another's fit, shaft or
+        last farm case burnt a core for the whole wait (on a 2-core machine: the other rank's, or the next
+        job's). A non-blocking barrier is polled for SPIN_S (the short waits of ranks stepping one specimen
+        together, per output sample: sleeping there made the 2-rank runs up to 1.6x slower), then tested
+        at falling frequency (0.1 ms up to 5 ms) between sleeps; its tests keep MPI progressing (the farm's
+        one-sided counter on rank 0)."""
         req = self.comm.Ibarrier()
+        spin_until = time.perf_counter() + SPIN_S
         pause = 1e-4
         while not req.Test():
+            if time.perf_counter() < spin_until:
+                continue
             time.sleep(pause)
             pause = min(2.0 * pause, 5e-3)
 

@@ -295,8 +295,9 @@ def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):
 
 
 def test_a_rank_waiting_for_rank_0_sleeps_instead_of_spinning(comm):
-    """on_root, gather and barrier wait in a non-blocking barrier tested at falling frequency: while rank 0
-    works for 1 s, rank 1 uses a few ms of CPU (MPICH's blocking bcast polls: the full second)."""
+    """on_root, gather and barrier wait in a non-blocking barrier, polled for 20 ms and then tested at
+    falling frequency: while rank 0 works for 1 s, rank 1 uses a few tens of ms of CPU (MPICH's blocking
+    bcast polls: the whole second, 0.5 s of CPU measured with the machine shared)."""
     import time
 
     from icebond.micro.mpi import ranks
