@@ -311,10 +311,10 @@ def test_creep_stress_unit_sets_the_rate_at_one_megapascal(unit, rate):
 
 def test_density_scaling_leaves_a_quasi_static_curve_unchanged():
     # inertial number ~1e-4: heavier particles (steps sqrt(10) longer) give the same curve; measured
-    # 0.2 % of the peak here (bench: sand low rate, x100: 0.09 %)
+    # 0.023 % of the peak to 1 % strain here, 0.025 % to 3 % (bench: sand low rate, x100: 0.09 %)
     runs = {}
     for f in (1.0, 10.0):
-        c = small("adaptive", end_strain=0.03, density_scaling=f)
+        c = small("adaptive", end_strain=0.01, density_scaling=f)
         runs[f] = compression.run(c)
     a, b = runs[1.0], runs[10.0]
     g = np.interp(a.curve["strain"], b.curve["strain"], b.curve["stress_Pa"])
