@@ -24,8 +24,8 @@ from icebond.micro import compression  # noqa: E402
 from icebond.micro.paper.presets import paper_case  # noqa: E402
 
 
-def bench(material: str, steps: int, creep: bool = False) -> dict:
-    case = paper_case(material, "high", 100)
+def bench(material: str, steps: int, creep: bool = False, scale: float = 1.0) -> dict:
+    case = paper_case(material, "high", 100, scale=scale)
     if not creep:
         case.bond_material.creep_A = 0.0
         case.bond_material.law = "elastic"
