@@ -399,8 +399,11 @@ def test_cli_fit_writes_the_default_branches_card_and_prony_norton_on_request(tm
     assert (tmp_path / "b_report" / "report.txt").is_file() and (tmp_path / "b_report" / "spectrum.png").is_file()
     micro = fit_experiments(tmp_path / "exp").card.branches.rates
     assert np.allclose(np.array(b.branches.rates) * 10, micro, rtol=1e-12)
+    # the other law on request, on the same tests at 30 points a curve (its output-error polish integrates
+    # every curve ~750 times: 80 points took 8 s of this test)
+    write_synthetic_experiments(tmp_path / "few", BR, [0], RATES, CREEP, RELAX, points=30, confined=[0.1])
     assert (
-        main(["coupling", "fit", str(tmp_path / "exp"), "--out", str(tmp_path / "p.toml"), "--law", "prony-norton"])
+        main(["coupling", "fit", str(tmp_path / "few"), "--out", str(tmp_path / "p.toml"), "--law", "prony-norton"])
         == 0
     )
     assert load_card(tmp_path / "p.toml").law == "prony-norton"
