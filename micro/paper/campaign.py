@@ -45,7 +45,7 @@ The runs are BatchItems named like their folders ("creep_MPa/glass_low_75/seed1"
 micro.batch.run_items: longest first from a shared counter under mpiexec, DIR/<parent>/.<last>.partial
 renamed when complete, finished runs skipped and partial ones resumed from their checkpoints when the
 same command is run again, a failing run written to DIR/<name>.error.txt while the others go on. A
-finished run whose case differs from the one asked for (another --quick or --end-strain, or seed
+finished run whose case differs from the one asked for (another --quick, --end-strain or --keep-strain-rate, or seed
 folders where a one-seed run is expected) stops the campaign before anything runs.
 
 The MPa reading alone (``creep_stress_units=("MPa",)``) writes only DIR/creep_MPa/ and leaves DIR's
@@ -348,7 +348,7 @@ def _check_existing(out: Path, items: list[BatchItem], seeds: int) -> None:
         elif s.get("case_sha256") != it.case.digest():
             problems.append(
                 f"{d}: finished with another case (its case_sha256 differs: another --quick, "
-                "--end-strain or icebond version?)"
+                "--end-strain, --keep-strain-rate or icebond version?)"
             )
     if problems:
         more = f" (and {len(problems) - 1} more like it)" if len(problems) > 1 else ""
