@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from .mpi import ranks
-from .state import Bonds, Particles
+from .state import WALL_PLANE, Bonds, Particles
 
 IMBALANCE_LIMIT = 1.10
 
@@ -81,6 +81,9 @@ class SerialDomain:
     def count_broken(self, sim) -> int:
         return int(sim.b.broken.sum())
 
+    def wall_ranks(self, walls) -> np.ndarray:
+        return np.zeros(len(walls.names), dtype=np.int64)
+
     def stats(self) -> dict:
         return {}
 
@@ -134,6 +137,16 @@ class SlabDomain:
 
     def owner(self, z: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.bounds, z, side="right").astype(np.int64)
+
+    def wall_ranks(self, walls) -> np.ndarray:
+        """The rank that keeps each wall's running force sum when a checkpoint is restored (after start):
+        a plane across the slabs (the punch, the bottom plate) touches only the particles of the slab it
+        lies in, so that rank alone adds to its sum, as in the run that wrote the checkpoint, and the
+        restarted run's wall forces are that run's to the bit; any other wall (the mould), rank 0."""
+        out = np.zeros(len(walls.names), dtype=np.int64)
+        across = (walls.kind == WALL_PLANE) & (np.abs(walls.geom[:, 3 + self.axis]) > 0.5)
+        out[across] = self.owner(walls.geom[across, self.axis])
+        return out
 
     def start(self, sim) -> None:
         """Every rank holds the same global system: keep what this rank owns (no ghosts yet)."""

@@ -532,8 +532,10 @@ class Simulation:
         )
         self.walls.geom[:] = data["walls.geom"]
         self.walls.vel[:] = data["walls.vel"]
-        self.walls.force_sum[:] = data["walls.force_sum"] if self.domain.is_root else 0.0
         self._start(np.ascontiguousarray(data["pairs_gid"], dtype=np.int64), np.ascontiguousarray(data["uhist"]))
+        # each wall's running sum on the one rank that adds to it (known once the domain has started)
+        mine = self.domain.wall_ranks(self.walls) == self.domain.rank
+        self.walls.force_sum[:] = np.where(mine[:, None], data["walls.force_sum"], 0.0)
 
     # -- diagnostics --------------------------------------------------------------------------
     def kinetic_energy(self) -> float:

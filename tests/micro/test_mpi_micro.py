@@ -245,23 +245,11 @@ def test_checkpoint_of_a_serial_run_restarts_on_two_ranks(comm, tmp_path_factory
         np.testing.assert_array_equal(got[k][np.argsort(got["gid"])], full_state[k], err_msg=k)
     for k in ("time_s", "strain", "broken_bonds"):
         np.testing.assert_array_equal(res.curve[k], full.curve[k], err_msg=k)
-    # Known defect: the punch stress after the restart differs in the last bits.  A curve sample is the
-    # mean of the wall-force running sum since the previous sample; the checkpoint keeps that sum (summed
-    # over ranks) on rank 0 and the other ranks restart theirs from zero, so the 2-rank run adds the new
-    # forces to other partial sums than the serial run does (micro/simulation.py load_state_arrays,
-    # walls.force_sum; micro/drivers.py WallForceMeter.restore).  Measured: from the first sample after
-    # the checkpoint (row 571 of 1025) 362 rows differ, by at most 1.8e-12 relative.  Anything beyond the
-    # round-off of that running sum (~ steps x eps = 36000 x 1.1e-16 = 4e-12; asserted 1e-11) fails here;
-    # the bit-for-bit claim is marked as an expected failure until fixed.
-    sp, sf = res.curve["stress_Pa"], full.curve["stress_Pa"]
-    assert np.all(np.abs(sp - sf) <= 1e-11 * np.abs(sf))
-    if not np.array_equal(sp, sf):
-        first = int(np.nonzero(sp != sf)[0][0])
-        pytest.xfail(
-            f"stress_Pa after a serial checkpoint restarted on 2 ranks: first differing row {first} "
-            f"({float(sf[first])!r} serial, {float(sp[first])!r} restarted): wall-force running sum split "
-            "over ranks"
-        )
+    # and the punch stress too: a curve sample is the mean of the wall-force running sum since the previous
+    # sample, and the restart puts each wall's sum on the rank that adds to it (the punch: the top slab's;
+    # micro/parallel.py wall_ranks). It used to go to rank 0, and from the first sample after the
+    # checkpoint 362 of 1025 rows differed by up to 1.8e-12 relative
+    np.testing.assert_array_equal(res.curve["stress_Pa"], full.curve["stress_Pa"])
 
 
 def test_farm_counter_answers_while_rank_0_is_running_a_case(comm):
