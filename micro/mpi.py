@@ -176,8 +176,9 @@ class MPIRanks:
         poll at full speed, so a rank waiting in on_root, gather or barrier for another's fit, shaft or
         last farm case burnt a core for the whole wait (on a 2-core machine: the other rank's, or the next
         job's). A non-blocking barrier is polled for SPIN_S (the short waits of ranks stepping one specimen
-        together, per output sample: sleeping there made the 2-rank runs up to 1.6x slower), then tested
-        at falling frequency (0.1 ms up to 5 ms) between sleeps; its tests keep MPI progressing (the farm's
+        together, per output sample, so that a sleep of up to 5 ms is not added to each: a precaution, no
+        slowdown was measured without it once the machine's own slowness was taken out), then tested at
+        falling frequency (0.1 ms up to 5 ms) between sleeps; its tests keep MPI progressing (the farm's
         one-sided counter on rank 0)."""
         req = self.comm.Ibarrier()
         spin_until = time.perf_counter() + SPIN_S
