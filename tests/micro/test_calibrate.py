@@ -13,6 +13,7 @@ import csv
 import importlib.util
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -470,3 +471,36 @@ def test_a_scaled_paper_test_keeps_the_strain_rate_on_request_and_the_plan_says_
     assert len(notes) == 1 and "'fast' at scale 0.3" in notes[0] and "3.33x the paper's" in notes[0]
     cfg_path.write_text(body.replace("keep_strain_rate = true", "keep_strain_rate = 1"))
     assert icebond(["micro", "calibrate", str(cfg_path), "--out", str(tmp_path / "o"), "--check"]) == 2
+
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "paper" / "calibrated"
+
+
+def test_the_recorded_calibrations_of_the_paper_still_read_and_their_sets_land_on_the_paper_cases():
+    """docs/paper/calibrated/ is the record of the paper's protocol, and its commands are for users to rerun:
+    every calibration config there must still read and build each test's case, and every set it hands to
+    `icebond micro paper --overrides` must name case keys that land on that material's case with their
+    values (a key renamed in the code would otherwise surface only in the next campaign)."""
+    from icebond.micro.calibrate import base_case, read_config
+    from icebond.micro.case import with_overrides
+    from icebond.micro.cli import read_overrides
+    from icebond.micro.paper.presets import MATERIALS
+
+    configs = [p for p in sorted(DOCS.glob("*.toml")) if "[calibration]" in p.read_text(encoding="utf-8")]
+    assert {"sand_rate_window.toml", "alpha_alumina_order.toml", "glass_wide.toml"} <= {p.name for p in configs}
+    for path in configs:
+        cfg = read_config(path)
+        for test in cfg.tests:
+            assert base_case(cfg, test, 0).packing.seed == 0, (path, test.name)
+    sets = sorted(DOCS.glob("*/best.toml")) + sorted(DOCS.glob("order/*.toml")) + [DOCS / "sand_full_size.toml"]
+    assert len(sets) >= 15
+    for path in sets:
+        name = path.parent.name if path.name == "best.toml" else path.stem
+        material = next(m for m in MATERIALS if name.startswith(m))
+        keys = read_overrides(path)["*"]
+        assert "bond_material.normal_strength" in keys or "bond_material.fracture_strain" in keys, path
+        case = with_overrides(campaign_case(material, "high", 100), keys, source=str(path))
+        for key, value in keys.items():
+            table, field = key.split(".")
+            landed = getattr(getattr(case, table), field)
+            assert (list(landed) if isinstance(value, list) else landed) == value, (path, key, landed)
