@@ -603,7 +603,10 @@ def campaign_overrides(files: list[str], settings: list[str]) -> dict:
             out.setdefault(material or who, {}).update(keys)
     for text in settings:
         key, value = parse_setting(text)
-        out.setdefault("*", {})[key] = value
+        # --set comes last, so it wins over a material's own table too, where that table sets the key
+        # (material_overrides lets the material's table win over "*")
+        for table in [out.setdefault("*", {}), *(keys for who, keys in out.items() if who != "*")]:
+            table[key] = value
     return {k: v for k, v in out.items() if v}
 
 

@@ -409,6 +409,22 @@ def test_set_and_overrides_reach_every_case_and_the_record(tmp_path, capsys):
     assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
 
 
+def test_set_wins_over_a_materials_own_overrides_table(tmp_path):
+    """--set is applied after --overrides: a key that a material's table sets too (a calibrated set given
+    as MATERIAL=FILE, or a [material] table) takes the --set value for that material, not the file's."""
+    best = tmp_path / "best.toml"
+    best.write_text('"bond_material.creep_A" = 0.05\n"bond_material.fracture_strain" = 0.01\n')
+    tables = tmp_path / "tables.toml"
+    tables.write_text('[glass]\n"bond_material.creep_A" = 0.002\n')
+    out = cli.campaign_overrides([f"sand={best}", str(tables)], ["bond_material.creep_A=0.0633"])
+    sand = campaign.material_overrides(out, "sand")
+    assert sand == {"bond_material.creep_A": 0.0633, "bond_material.fracture_strain": 0.01}
+    assert campaign.material_overrides(out, "glass") == {"bond_material.creep_A": 0.0633}
+    assert campaign.material_overrides(out, "polyethylene") == {"bond_material.creep_A": 0.0633}
+    case = campaign.campaign_case("sand", "low", 100, overrides=sand)
+    assert case.bond_material.creep_A == 0.0633
+
+
 def test_quick_prints_the_sand_porosity_correction_once(tmp_path, monkeypatch):
     class Stop(Exception):
         pass
