@@ -60,9 +60,7 @@ class WallForceMeter:
         return {f"{prefix}.last": sim.domain.allreduce_sum(self.last), f"{prefix}.last_step": np.int64(self.last_step)}
 
     def restore(self, data, prefix: str, sim) -> None:
-        # on the rank that keeps the wall's running sum (Simulation.load_state_arrays, domain.wall_ranks)
-        mine = sim.domain.wall_ranks(sim.walls) == sim.domain.rank
-        self.last = np.where(mine[:, None], np.array(data[f"{prefix}.last"]), 0.0)
+        self.last = sim.on_wall_ranks(data[f"{prefix}.last"])
         self.last_step = int(data[f"{prefix}.last_step"])
 
 

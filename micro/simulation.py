@@ -533,9 +533,13 @@ class Simulation:
         self.walls.geom[:] = data["walls.geom"]
         self.walls.vel[:] = data["walls.vel"]
         self._start(np.ascontiguousarray(data["pairs_gid"], dtype=np.int64), np.ascontiguousarray(data["uhist"]))
-        # each wall's running sum on the one rank that adds to it (known once the domain has started)
+        self.walls.force_sum[:] = self.on_wall_ranks(data["walls.force_sum"])
+
+    def on_wall_ranks(self, per_wall) -> np.ndarray:
+        """A restored per-wall running sum (one row per wall), kept on the one rank that adds to each wall's
+        sum (domain.wall_ranks, known once the domain has started) and zero on the others."""
         mine = self.domain.wall_ranks(self.walls) == self.domain.rank
-        self.walls.force_sum[:] = np.where(mine[:, None], data["walls.force_sum"], 0.0)
+        return np.where(mine[:, None], np.asarray(per_wall), 0.0)
 
     # -- diagnostics --------------------------------------------------------------------------
     def kinetic_energy(self) -> float:
