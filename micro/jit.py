@@ -11,3 +11,6 @@ from numba import njit
 
 LAW_OPTIONS = {"error_model": "numpy"}
 kernel = njit(cache=True, **LAW_OPTIONS)
+# for a small function that takes an array (a table): numba inlines it into its caller, where a call
+# would count references to the array on every call (atomic increments in the hot loop)
+inlined = njit(cache=True, inline="always", **LAW_OPTIONS)

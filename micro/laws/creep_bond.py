@@ -54,8 +54,9 @@ import numpy as np
 from icebond.common.constants import MELTING_POINT
 from icebond.common.schema import is_finite_number
 
-from ..jit import kernel
+from ..jit import inlined, kernel
 from . import ice_temperature
+from .fixed_power import TABLE_SIZE, fixed_power, power_table
 from .interface import bond_forces, implements
 from .scatter import add_pair_force
 
@@ -64,6 +65,10 @@ from .scatter import add_pair_force
     14
 )
 N_PARAMS = 14
+# after them the tables of |s|^(m-1) (the relative creep) and of (1 - y)^(1/(1-m)) (the relaxation)
+P_POW = N_PARAMS
+P_POW_RELAX = N_PARAMS + TABLE_SIZE
+N_PACKED = N_PARAMS + 2 * TABLE_SIZE
 
 
 @dataclass(frozen=True)
@@ -97,7 +102,7 @@ class CreepBondParams:
         return self.youngs_modulus / (2.0 * (1.0 + self.poisson))
 
     def packed(self) -> np.ndarray:
-        p = np.empty(N_PARAMS)
+        p = np.empty(N_PACKED)
         p[P_E] = self.youngs_modulus
         p[P_G] = self.shear_modulus
         p[P_A] = self.creep_A
@@ -112,7 +117,14 @@ class CreepBondParams:
         p[P_TY_C] = self.yield_strength * self.yield_compression_ratio if self.tangential_yield else math.inf
         p[P_SIGN_STRAIN] = 1.0 if self.stress_sign_by_strain else 0.0
         p[P_EXPLICIT] = 1.0 if self.explicit_creep else 0.0
+        p[P_POW:P_POW_RELAX], p[P_POW_RELAX:] = creep_power_tables(self.creep_m)
         return p
+
+
+def creep_power_tables(m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's power tables (fixed_power.py) for creep exponent m: of m - 1 (the relative creep
+    k dt s^(m-1)) and of 1 / (1 - m) (a step's relaxation ratio; none for m = 1, which takes exp)."""
+    return power_table(m - 1.0), power_table(1.0 / (1.0 - m) if m != 1.0 else math.nan)
 
 
 def bond_section(diameter):
@@ -154,11 +166,12 @@ def _psi_given_rho(y, m, rho, one_rho):
     then carries rho's round-off over y, below 1e-12 of psi), without a transcendental function. With
     rho' = -rho / (1 - (1-m) y): psi' = (rho y / inner - (1 - rho)) / y^2 and
     psi'' = -m rho / (y inner^2) - 2 psi' / y."""
+    iy = 1.0 / y  # two reciprocals instead of five divisions: they sit on the loaded step's chain
     if rho == 0.0:  # fully relaxed within the step: psi = 1/y
-        return 1.0 / y, -1.0 / (y * y), 2.0 / (y * y * y)
-    inner = 1.0 - (1.0 - m) * y
-    dp = (rho * y / inner - one_rho) / (y * y)
-    return one_rho / y, dp, -m * rho / (y * inner * inner) - 2.0 * dp / y
+        return iy, -iy * iy, 2.0 * iy * iy * iy
+    i_inner = 1.0 / (1.0 - (1.0 - m) * y)
+    dp = (rho * y * i_inner - one_rho) * (iy * iy)
+    return one_rho * iy, dp, (-m * rho * i_inner * i_inner - 2.0 * dp) * iy
 
 
 @kernel
@@ -230,8 +243,10 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0, rho0):
         if H == 0.0:
             return p
         dy = (m - 1.0) * y  # d y / d w
-        dH = (b + e * p) / L2 * dp * dy - 1.0 if L2 > 0.0 else 0.0
-        step = -H / dH if dH < 0.0 else math.nan
+        iL2 = 1.0 / L2
+        dH = (b + e * p) * iL2 * dp * dy - 1.0 if L2 > 0.0 else 0.0
+        i_dH = 1.0 / dH
+        step = -H * i_dH if dH < 0.0 else math.nan
         if dH < 0.0 and abs(step) < 0.1:
             # Newton: w + step misses log |s| by about |H_ww| / (2 |H_w|) step^2, H_ww = g_ww of
             # g = log |r + d psi(w)|: |g_ww| <= 3 (e / L2) psi_w^2 + sqrt(e / L2) |psi_ww| by Cauchy-Schwarz
@@ -240,10 +255,11 @@ def loaded_weight(a, b, e, k_dt, m, q0, y0, rho0):
             # times |d| / |s|. Both at this w (the step is short: < 0.1 in log |s|). Accepted when they add
             # up to below 1e-8 of |s|: far below a step's first-order error in a transient, and in steady
             # flow the first evaluation is the root
-            sr = math.sqrt(e / L2)
+            sr2 = e * iL2
+            sr = math.sqrt(sr2)
             pw = dp * dy
             pww = d2p * dy * dy + dp * (m - 1.0) * dy
-            if ((3.0 * sr * sr * pw * pw + sr * abs(pww)) / -dH + sr * abs(pww)) * step * step <= 2e-8:
+            if ((3.0 * sr2 * pw * pw + sr * abs(pww)) * -i_dH + sr * abs(pww)) * step * step <= 2e-8:
                 return p + pw * step
         if w != w:
             w = math.log(q0)
@@ -276,36 +292,47 @@ def creep_relax(s, k_dt, m):
     x = k dt s^(m-1) the relative decrease an explicit step would make. pow() dominates the bond loop,
     so for x < 1e-3 (nearly every bond, nearly every step) (1 - y)^a is summed as its series,
     1 - a y + a(a-1)/2 y^2 - a(a-1)(a-2)/6 y^3, whose first omitted term is ~ x^4/24 < 5e-14: one pow
-    instead of two, same result to round-off.
+    instead of two, same result to round-off. (libm's pow; the kernel's tables: fixed_power.py)
     """
-    return relax_at(s, relative_creep(s, k_dt, m), m)
+    libm = np.zeros(2)
+    libm[0] = m - 1.0
+    x = relative_creep(s, k_dt, m, libm)
+    libm[0] = 1.0 / (1.0 - m) if m != 1.0 else math.nan
+    return relax_at(s, x, m, libm)
 
 
-@kernel
-def relative_creep(s, k_dt, m):
-    """x = k dt s^(m-1) (0 for s = 0 or no creep)."""
+@inlined
+def relative_creep(s, k_dt, m, pow_m1):
+    """x = k dt s^(m-1) (0 for s = 0 or no creep); pow_m1 the power table of m - 1."""
     if k_dt == 0.0 or s == 0.0:
         return 0.0
     if m == 1.0:
         return k_dt
-    return k_dt * s ** (m - 1.0)
+    return k_dt * fixed_power(s, pow_m1)
 
 
-@kernel
-def relax_at(s, x, m):
-    """creep_relax given the relative creep x of s."""
+@inlined
+def relax_at(s, x, m, pow_relax):
+    """creep_relax given the relative creep x of s; pow_relax the power table of 1 / (1 - m)."""
+    return s * relax_ratio(x, m, pow_relax)
+
+
+@inlined
+def relax_ratio(x, m, pow_relax):
+    """R(s) / s at relative creep x: (1 - (1-m) x)^(1/(1-m)). Below x = 1e-3 its series (creep_relax) with
+    a y = x, a (a-1) y^2 / 2 = m x^2 / 2 and (a-2) y / 3 = (2m - 1) x / 3, which needs no division:
+    the tangential step's scale comes straight from it, on the bond's longest chain of dependent
+    operations (the step is bound by that chain's latency, not by its operation count)."""
     if x == 0.0:
-        return s
+        return 1.0
     if m == 1.0:
-        return s * math.exp(-x)
-    y = (1.0 - m) * x
+        return math.exp(-x)
     if x < 1e-3:
-        a = 1.0 / (1.0 - m)
-        return s * (1.0 - a * y * (1.0 - 0.5 * (a - 1.0) * y * (1.0 - (a - 2.0) / 3.0 * y)))
-    q = 1.0 - y
+        return 1.0 - x * (1.0 - 0.5 * m * x * (1.0 - (2.0 * m - 1.0) / 3.0 * x))
+    q = 1.0 - (1.0 - m) * x
     if q <= 0.0:  # only for m < 1: the stress has fully relaxed within this step
         return 0.0
-    return s * q ** (1.0 / (1.0 - m))
+    return fixed_power(q, pow_relax)
 
 
 @kernel
@@ -333,29 +360,30 @@ def creeps_little(s, k_dt, m, s_split):
     return k_dt < SPREAD_X
 
 
-@kernel
-def relaxed_old(q0, k_dt, m, s_gone):
+@inlined
+def relaxed_old(q0, k_dt, m, s_gone, pow_m1, pow_relax):
     """(x, R(q0)) of the loaded step's old stress q0 >= 0: its relative creep and its exact relaxation;
     at or below s_gone (creep_thresholds) it relaxes fully, R = 0, and x (NaN) is not computed: it is
     needed only if the stiff closed form of loaded_weight does not apply."""
     if q0 <= s_gone:
         return math.nan, 0.0
-    x = relative_creep(q0, k_dt, m)
-    return x, relax_at(q0, x, m)
+    x = relative_creep(q0, k_dt, m, pow_m1)
+    return x, relax_at(q0, x, m, pow_relax)
 
 
-@kernel
-def creep_normal(trial, s_old, k_dt, m, scale, s_split, s_gone):
+@inlined
+def creep_normal(trial, s_old, k_dt, m, scale, s_split, s_gone, pow_m1, pow_relax):
     """Creep of one step for the normal stress: `trial` = s_old + the step's elastic increment (after
     the yield cap), `scale` = E (|eps| + |eps_cr|), the size of the terms the increment was computed
-    from (an increment at their round-off is no loading); s_split, s_gone from creep_thresholds. The
+    from (an increment at their round-off is no loading); s_split, s_gone from creep_thresholds, pow_m1
+    and pow_relax the power tables of m - 1 and 1 / (1 - m) (fixed_power.py). The
     split where a step's creep is small, the loaded step above SPREAD_X (module docstring)."""
     q = abs(trial)
     if creeps_little(q, k_dt, m, s_split):
-        rel = relax_at(q, relative_creep(q, k_dt, m), m)
+        rel = relax_at(q, relative_creep(q, k_dt, m, pow_m1), m, pow_relax)
         return rel if trial >= 0.0 else -rel
     q0 = abs(s_old)
-    x_old, r = relaxed_old(q0, k_dt, m, s_gone)
+    x_old, r = relaxed_old(q0, k_dt, m, s_gone, pow_m1, pow_relax)
     rho0 = r / q0 if q0 > 0.0 else 1.0
     if s_old < 0.0:
         r = -r
@@ -420,6 +448,10 @@ def creep_bond_forces(
     ty_c = params[P_TY_C]
     sign_by_strain = params[P_SIGN_STRAIN] != 0.0
     explicit = params[P_EXPLICIT] != 0.0
+    if params.shape[0] != N_PACKED:
+        raise ValueError("creep bond parameters: not a CreepBondParams.packed() vector (wrong length)")
+    pow_m1 = params[P_POW:P_POW_RELAX]
+    pow_relax = params[P_POW_RELAX:N_PACKED]
     iE = 1.0 / E
     a_dt = A * dt
     kn_dt = E * A * dt
@@ -497,7 +529,9 @@ def creep_bond_forces(
             if sig <= 0.0:
                 creep_step = -creep_step
         elif A > 0.0:
-            sig = creep_normal(sig, sigma_n[k], kn_dt, m, E * (abs(eps) + abs(eps_cr[k])), sn_split, sn_gone)
+            sig = creep_normal(
+                sig, sigma_n[k], kn_dt, m, E * (abs(eps) + abs(eps_cr[k])), sn_split, sn_gone, pow_m1, pow_relax
+            )
         # tangential: predictor, optional yield cap (radial return of u_t), creep shrinks |u_t| (Eq. 10-11)
         tx = ux + dux
         ty_ = uy + duy
@@ -528,16 +562,15 @@ def creep_bond_forces(
                 uz = tz
         elif umag > 0.0 and A > 0.0:
             if creeps_little(tau, kt_dt, m, st_split):
-                tau_new = relax_at(tau, relative_creep(tau, kt_dt, m), m)
-                scale = tau_new / tau
+                scale = relax_ratio(relative_creep(tau, kt_dt, m, pow_m1), m, pow_relax)
                 ux = tx * scale
                 uy = ty_ * scale
                 uz = tz * scale
-                tau = tau_new
+                tau *= scale
             else:  # loaded step on the shear displacement: r = the carried old one, relaxed
                 uo = math.sqrt(ux * ux + uy * uy + uz * uz)
                 tau_old = uo * G * il0
-                x_old, r_old = relaxed_old(tau_old, kt_dt, m, st_gone)
+                x_old, r_old = relaxed_old(tau_old, kt_dt, m, st_gone, pow_m1, pow_relax)
                 scale = r_old / tau_old if uo > 0.0 else 1.0
                 ux *= scale
                 uy *= scale

@@ -492,16 +492,17 @@ def test_loaded_step_newton_within_its_stated_accuracy(m):
     moved the twin's |s| by 4e-8)."""
     from creep_bond_reference import _creep_step_py
 
-    from icebond.micro.laws.creep_bond import creep_normal, creep_thresholds
+    from icebond.micro.laws.creep_bond import creep_normal, creep_power_tables, creep_thresholds
 
     rng = np.random.default_rng(11)
+    tables = creep_power_tables(m)
     worst = 0.0
     for _ in range(2000):
         s_old = 10.0 ** rng.uniform(-3, 7) * rng.choice([-1.0, 1.0])
         d = abs(s_old) * 10.0 ** rng.uniform(-4, 0.5) * rng.choice([-1.0, 1.0])
         k_dt = 10.0 ** rng.uniform(-4, 4) * abs(s_old) ** (1.0 - m)  # x at the old stress
         split, gone = creep_thresholds(k_dt, m)
-        got = creep_normal(s_old + d, s_old, k_dt, m, abs(s_old) + abs(d), split, gone)
+        got = creep_normal(s_old + d, s_old, k_dt, m, abs(s_old) + abs(d), split, gone, *tables)
         want = float(_creep_step_py(np.array([s_old]), np.array([d]), k_dt, m)[0])
         worst = max(worst, abs(got - want) / max(abs(want), 1e-300))
         assert got == pytest.approx(want, rel=1e-8, abs=1e-12 * (abs(s_old) + abs(d))), (s_old, d, k_dt)
