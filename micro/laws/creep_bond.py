@@ -289,8 +289,8 @@ def creep_relax(s, k_dt, m):
     """Exact solution of ds/dt = -k s^m over one step for s >= 0 (k_dt = k * dt).
 
     s_new^(1-m) = s^(1-m) - (1-m) k dt, i.e. s_new = s (1 - y)^(1/(1-m)) with y = (1-m) x and
-    x = k dt s^(m-1) the relative decrease an explicit step would make. pow() dominates the bond loop,
-    so for x < 1e-3 (nearly every bond, nearly every step) (1 - y)^a is summed as its series,
+    x = k dt s^(m-1) the relative decrease an explicit step would make. For x < 1e-3 (nearly every bond,
+    nearly every step) (1 - y)^a is summed as its series,
     1 - a y + a(a-1)/2 y^2 - a(a-1)(a-2)/6 y^3, whose first omitted term is ~ x^4/24 < 5e-14: one pow
     instead of two, same result to round-off. (libm's pow; the kernel's tables: fixed_power.py)
     """

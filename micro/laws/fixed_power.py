@@ -1,8 +1,8 @@
 """s**c for a fixed exponent c, from tables built once per exponent: the creep bond's pow.
 
-Why: a creep bond evaluates |sigma|^(m-1) for its normal and its tangential stress every step, and
-libm's pow costs ~30 ns of latency on the bond's dependency chain (about as much as the whole elastic
-bond; benchmarks/README.md). With c fixed, s = 2^e (1 + f) splits into
+Why: a creep bond evaluates |sigma|^(m-1) for its normal and its tangential stress every step, on
+the chain of dependent operations that bounds the bond's cost, and libm's pow is long on a chain
+(benchmarks/README.md, "What the creep bond's time is"). With c fixed, s = 2^e (1 + f) splits into
 
     s^c = T_e[e] * T_m[j] * (1 + r)^c,   r = (1 + f - z_j) / z_j,  z_j = 1 + (j + 1/2) / 2^BITS,
 
