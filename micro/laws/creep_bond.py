@@ -56,7 +56,7 @@ from icebond.common.schema import is_finite_number
 
 from ..jit import inlined, kernel
 from . import ice_temperature
-from .fixed_power import TABLE_SIZE, fixed_power, power_table
+from .fixed_power import TABLE_SIZE, fixed_power, libm_table, power_table
 from .interface import bond_forces, implements
 from .scatter import add_pair_force
 
@@ -294,11 +294,8 @@ def creep_relax(s, k_dt, m):
     1 - a y + a(a-1)/2 y^2 - a(a-1)(a-2)/6 y^3, whose first omitted term is ~ x^4/24 < 5e-14: one pow
     instead of two, same result to round-off. (libm's pow; the kernel's tables: fixed_power.py)
     """
-    libm = np.zeros(2)
-    libm[0] = m - 1.0
-    x = relative_creep(s, k_dt, m, libm)
-    libm[0] = 1.0 / (1.0 - m) if m != 1.0 else math.nan
-    return relax_at(s, x, m, libm)
+    x = relative_creep(s, k_dt, m, libm_table(m - 1.0))
+    return relax_at(s, x, m, libm_table(1.0 / (1.0 - m) if m != 1.0 else math.nan))
 
 
 @inlined

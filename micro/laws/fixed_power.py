@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jit import inlined
+from ..jit import inlined, kernel
 
 BITS = 8
 DEGREE = 6  # fixed_power's sum is written out to this degree
@@ -62,6 +62,14 @@ def power_table(c: float) -> np.ndarray:
         tab[_O_IZ:_O_M] = 1.0 / z
         tab[_O_M:_O_C] = np.power(z, c)
     tab[_O_C:] = coef[:-1]
+    return tab
+
+
+@kernel
+def libm_table(c):
+    """The shortest table fixed_power takes: [c, 0], whose zero usable flag sends every power to libm."""
+    tab = np.zeros(2)
+    tab[0] = c
     return tab
 
 

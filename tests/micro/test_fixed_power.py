@@ -6,7 +6,7 @@ from numba import njit
 from random_bonds import random_bonds  # tests/random_bonds.py
 
 from icebond.micro.laws.creep_bond import N_PARAMS, CreepBondParams, creep_bond_forces
-from icebond.micro.laws.fixed_power import fixed_power, power_table
+from icebond.micro.laws.fixed_power import fixed_power, libm_table, power_table
 
 
 @njit(cache=True)
@@ -57,6 +57,7 @@ def test_an_exponent_the_series_does_not_cover_defers_to_libm(c):
     with np.errstate(all="ignore"):
         want = np.power(s, c)
     np.testing.assert_array_equal(_powers(s, tab), want)
+    np.testing.assert_array_equal(_powers(s, libm_table(c)), want)  # the two-entry table creep_relax takes
 
 
 def test_the_creep_kernel_refuses_a_parameter_vector_without_its_tables():
