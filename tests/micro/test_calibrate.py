@@ -488,10 +488,18 @@ def test_the_recorded_calibrations_of_the_paper_still_read_and_their_sets_land_o
 
     configs = [p for p in sorted(DOCS.glob("*.toml")) if "[calibration]" in p.read_text(encoding="utf-8")]
     assert {"sand_rate_window.toml", "alpha_alumina_order.toml", "glass_wide.toml"} <= {p.name for p in configs}
+
+    def landed(case, key):
+        table, field = key.split(".")
+        return getattr(getattr(case, table), field)
+
     for path in configs:
         cfg = read_config(path)
         for test in cfg.tests:
-            assert base_case(cfg, test, 0).packing.seed == 0, (path, test.name)
+            case = base_case(cfg, test, 0)
+            assert case.packing.seed == 0, (path, test.name)
+            for key, value in test.settings.items():  # the test's own `set` keys reach its case
+                assert landed(case, key) == value, (path, test.name, key)
     sets = sorted(DOCS.glob("*/best.toml")) + sorted(DOCS.glob("order/*.toml")) + [DOCS / "sand_full_size.toml"]
     assert len(sets) >= 15
     for path in sets:
@@ -501,6 +509,5 @@ def test_the_recorded_calibrations_of_the_paper_still_read_and_their_sets_land_o
         assert "bond_material.normal_strength" in keys or "bond_material.fracture_strain" in keys, path
         case = with_overrides(campaign_case(material, "high", 100), keys, source=str(path))
         for key, value in keys.items():
-            table, field = key.split(".")
-            landed = getattr(getattr(case, table), field)
-            assert (list(landed) if isinstance(value, list) else landed) == value, (path, key, landed)
+            got = landed(case, key)
+            assert (list(got) if isinstance(value, list) else got) == value, (path, key, got)

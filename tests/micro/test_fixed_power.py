@@ -32,7 +32,9 @@ def test_within_four_ulp_of_libm_over_the_whole_normal_range(c):
         want = np.power(s, c)
     finite = np.isfinite(want) & (np.abs(want) >= np.finfo(float).tiny)
     assert finite.mean() > 0.05
-    got = _powers(s, power_table(c))
+    tab = power_table(c)
+    assert tab[1] == 1.0  # the table itself is used for these exponents, not libm behind it
+    got = _powers(s, tab)
     assert _ulps(got[finite], want[finite]).max() <= 4.0
     # where the result over- or underflows, libm decides: the same bits
     np.testing.assert_array_equal(got[~finite], want[~finite])

@@ -9,20 +9,20 @@ import os
 import tomllib
 
 from icebond.micro import compression
-from icebond.micro.case import case_to_toml, with_overrides
+from icebond.micro.case import case_to_toml
 from icebond.micro.paper.campaign import campaign_case
 
-sets = tomllib.load(open("docs/paper/calibrated/order/sand.toml", "rb"))
+with open("docs/paper/calibrated/order/sand.toml", "rb") as f:
+    sets = tomllib.load(f)
 
 
 def case_at(scale, strength_factor):
-    c = campaign_case("sand", "low", 100, seed=0, scale=scale)
-    c.loading.punch_velocity *= scale
+    """The campaign's case of sand low 100 % at `scale`, at the paper's strain rate, masses x 100, with the
+    set and its bond strength x strength_factor."""
     ov = dict(sets)
-    ov["bond_material.normal_strength"] = sets["bond_material.normal_strength"] * strength_factor
-    ov["bond_material.shear_strength"] = sets["bond_material.shear_strength"] * strength_factor
-    ov["loading.density_scaling"] = 100.0
-    return with_overrides(c, ov, source="sand06")
+    for key in ("bond_material.normal_strength", "bond_material.shear_strength"):
+        ov[key] = sets[key] * strength_factor
+    return campaign_case("sand", "low", 100, scale=scale, density_scaling=100.0, keep_strain_rate=True, overrides=ov)
 
 
 os.makedirs("runs/sand06", exist_ok=True)
